@@ -1,0 +1,187 @@
+"""Assembler: DOF map, fixed sparsity pattern, internal force, tangent stiffness, lumped mass, energies.
+
+DOFs are node-major: dof = node · dim + axis. The sparsity pattern of K and the scatter map from the member
+blocks into CSR storage are computed once per Assembler; every later tangent only fills the data array.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from . import members as mk
+from .errors import ValidationError
+from .structure import Structure
+
+__all__ = ["Assembler", "MemberState"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class MemberState:
+    """Member quantities at one configuration (all shape (n_members,) except ``direction``)."""
+
+    length: FloatArray
+    direction: FloatArray
+    k_eff: FloatArray
+    force: FloatArray
+
+    @property
+    def slack(self) -> NDArray[np.bool_]:
+        return self.k_eff == 0.0
+
+
+@dataclass(frozen=True)
+class _Pattern:
+    indptr: NDArray[np.int32]
+    indices: NDArray[np.int32]
+    scatter: NDArray[np.int64]  # COO entry -> position in data
+    nnz: int
+    shape: tuple[int, int]
+    keep: NDArray[np.bool_] | None  # COO entries kept (reduced pattern) or None for all
+
+    def build(self, values: FloatArray) -> sp.csr_matrix:
+        v = values if self.keep is None else values[self.keep]
+        data = np.bincount(self.scatter, weights=v, minlength=self.nnz)
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+
+def _pattern(rows: NDArray[np.int64], cols: NDArray[np.int64], n: int,
+             keep: NDArray[np.bool_] | None) -> _Pattern:
+    key = rows * n + cols
+    uniq, scatter = np.unique(key, return_inverse=True)
+    r = uniq // n
+    c = uniq % n
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(r, minlength=n), out=indptr[1:])
+    return _Pattern(indptr.astype(np.int32), c.astype(np.int32), scatter.ravel(), int(uniq.size), (n, n), keep)
+
+
+class Assembler:
+    """Assembles a :class:`~tensfem.structure.Structure`'s internal forces and tangent stiffness.
+
+    Parameters
+    ----------
+    structure : Structure
+
+    Examples
+    --------
+    >>> asm = Assembler(s)
+    >>> f = asm.internal_force(x)            # (n_nodes, dim)
+    >>> K = asm.tangent_stiffness(x)         # scipy.sparse CSR, (n_dofs, n_dofs)
+    """
+
+    def __init__(self, structure: Structure) -> None:
+        self.structure = structure
+        s = structure
+        self.dim = s.dim
+        self.n_nodes = s.n_nodes
+        self.n_dofs = s.n_dofs
+        self._k = s.stiffness
+        self._rest = s.rest_length
+        self._is_cable = s.is_cable
+        self._members = s.members
+        fixed = s.fixed.ravel()
+        self.free_dofs: NDArray[np.int64] = np.flatnonzero(~fixed)
+        self.fixed_dofs: NDArray[np.int64] = np.flatnonzero(fixed)
+
+    # ------------------------------------------------------------------ helpers
+    def positions(self, x: ArrayLike) -> FloatArray:
+        """Validate and return positions as an (n_nodes, dim) float array."""
+        X = np.asarray(x, dtype=np.float64)
+        if X.shape != (self.n_nodes, self.dim):
+            if X.shape == (self.n_dofs,):
+                return X.reshape(self.n_nodes, self.dim)
+            raise ValidationError("x", f"expected positions of shape {(self.n_nodes, self.dim)}, got {X.shape}")
+        return X
+
+    def member_state(self, x: ArrayLike) -> MemberState:
+        """Lengths, directions, effective stiffness and axial forces at positions ``x``."""
+        X = self.positions(x)
+        length, direction = mk.kinematics(X, self._members)
+        k_eff = mk.effective_stiffness(length, self._rest, self._k, self._is_cable)
+        return MemberState(length, direction, k_eff, mk.axial_force(length, self._rest, k_eff))
+
+    # ------------------------------------------------------------------ forces and energies
+    def internal_force(self, x: ArrayLike, state: MemberState | None = None) -> FloatArray:
+        """Internal nodal forces f_int = ∂E/∂x [N], shape (n_nodes, dim)."""
+        st = self.member_state(x) if state is None else state
+        return mk.nodal_force(st.force, st.direction, self._members, self.n_nodes)
+
+    def member_energy(self, x: ArrayLike) -> FloatArray:
+        """Elastic energy of each member [J], shape (n_members,)."""
+        st = self.member_state(x)
+        return mk.elastic_energy(st.length, self._rest, st.k_eff)
+
+    def elastic_energy(self, x: ArrayLike) -> float:
+        return float(self.member_energy(x).sum())
+
+    def kinetic_energy(self, v: ArrayLike) -> float:
+        V = np.asarray(v, dtype=np.float64).reshape(self.n_nodes, self.dim)
+        return float(0.5 * np.sum(self.structure.node_mass[:, None] * V * V))
+
+    def lumped_mass(self) -> FloatArray:
+        """Diagonal of the lumped mass matrix [kg], shape (n_dofs,), node-major."""
+        return np.repeat(self.structure.node_mass, self.dim)
+
+    # ------------------------------------------------------------------ tangent
+    @cached_property
+    def _coo(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        d = self.dim
+        ends = self._members  # (m, 2)
+        dofs = (ends[:, :, None] * d + np.arange(d)[None, None, :]).reshape(-1, 2 * d)  # (m, 2d)
+        rows = np.repeat(dofs, 2 * d, axis=1).ravel()
+        cols = np.tile(dofs, (1, 2 * d)).ravel()
+        return rows, cols
+
+    @cached_property
+    def _full_pattern(self) -> _Pattern:
+        rows, cols = self._coo
+        return _pattern(rows, cols, self.n_dofs, None)
+
+    @cached_property
+    def _reduced_pattern(self) -> _Pattern:
+        rows, cols = self._coo
+        red = np.full(self.n_dofs, -1, dtype=np.int64)
+        red[self.free_dofs] = np.arange(self.free_dofs.size)
+        keep = (red[rows] >= 0) & (red[cols] >= 0)
+        return _pattern(red[rows[keep]], red[cols[keep]], int(self.free_dofs.size), keep)
+
+    def _block_values(self, st: MemberState, geometric: bool) -> FloatArray:
+        kb = mk.tangent_blocks(st.length, st.direction, st.force, st.k_eff, geometric)
+        full = np.concatenate([np.concatenate([kb, -kb], axis=2), np.concatenate([-kb, kb], axis=2)], axis=1)
+        return full.ravel()
+
+    def tangent_stiffness(self, x: ArrayLike, *, reduced: bool = False, geometric: bool = True,
+                          state: MemberState | None = None) -> sp.csr_matrix:
+        """Tangent stiffness K = K_material + K_geometric [N/m], scipy CSR.
+
+        Parameters
+        ----------
+        x : (n_nodes, dim) positions
+        reduced : bool
+            If True, only the free DOFs (rows and columns of ``free_dofs``), shape (n_free, n_free).
+        geometric : bool
+            Include the geometric (stress) stiffness; False only for diagnostics.
+        """
+        st = self.member_state(x) if state is None else state
+        pattern = self._reduced_pattern if reduced else self._full_pattern
+        return pattern.build(self._block_values(st, geometric))
+
+    def material_stiffness(self, x: ArrayLike) -> sp.csr_matrix:
+        return self.tangent_stiffness(x, geometric=False)
+
+    def geometric_stiffness(self, x: ArrayLike) -> sp.csr_matrix:
+        st = self.member_state(x)
+        return self.tangent_stiffness(x, state=st) - self.tangent_stiffness(x, geometric=False, state=st)
+
+    def tangent_matvec(self, x: ArrayLike, v: ArrayLike, state: MemberState | None = None) -> FloatArray:
+        """K(x) v for v of shape (n_nodes, dim), without assembling K."""
+        st = self.member_state(x) if state is None else state
+        kb = mk.tangent_blocks(st.length, st.direction, st.force, st.k_eff)
+        return mk.tangent_matvec(kb, self.positions(v), self._members, self.n_nodes)

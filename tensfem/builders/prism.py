@@ -1,0 +1,115 @@
+"""Regular minimal n-prism (t-prism for n = 3), PHYSICS.md §2.
+
+Bottom nodes 0..n−1 at z = 0 on a circle of radius r, top nodes n..2n−1 at z = h rotated by the twist α.
+Bars join bottom i to top i; cross cables join bottom i to top i−1 (the shorter diagonal for α > 120° when
+n = 3); base cables form the two n-gons. Defaults: the paper's small-scale prism with r = 5.0 mm (the radius
+that reproduces the published fits, PHYSICS.md §2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ValidationError
+from ..structure import MemberKind, Structure
+
+__all__ = ["Prism", "prism", "TI6AL4V", "SPECTRA"]
+
+TI6AL4V = {"E": 120e9, "rho": 4420.0}  # Pa, kg/m³ (PHYSICS.md §1)
+SPECTRA = {"E": 5.48e9, "rho": 980.0}
+
+
+@dataclass(frozen=True)
+class Prism:
+    """A prism and its member/node groups."""
+
+    structure: Structure
+    n: int
+    radius: float
+    height: float
+    twist_deg: float
+    bottom: NDArray[np.int64]
+    top: NDArray[np.int64]
+    bars: NDArray[np.int64]
+    cross_cables: NDArray[np.int64]
+    bottom_cables: NDArray[np.int64]
+    top_cables: NDArray[np.int64]
+    mass: float  # total member mass [kg]
+
+
+def prism(n: int = 3, radius: float = 5.0e-3, height: float = 5.41e-3, twist_deg: float = 150.0,
+          bar_diameter: float = 0.8e-3, cable_diameter: float = 0.28e-3,
+          bar_E: float = TI6AL4V["E"], bar_rho: float = TI6AL4V["rho"],
+          cable_E: float = SPECTRA["E"], cable_rho: float = SPECTRA["rho"],
+          prestrain: float = 0.0) -> Prism:
+    """Build a regular minimal n-prism.
+
+    Parameters
+    ----------
+    n : number of bars (3 for the t-prism)
+    radius : base circumradius r [m]
+    height : initial height h0 [m]
+    twist_deg : twist of the top polygon relative to the bottom [deg]; 90° + 180°/n holds a self-stress
+    bar_diameter, cable_diameter : [m]
+    bar_E, cable_E : Young's moduli [Pa]; bar_rho, cable_rho: densities [kg/m³]
+    prestrain : cable prestrain (l − l̄)/l̄; 0 is the paper's zero self-stress (bars keep l̄ = l)
+
+    Notes
+    -----
+    The lowest bottom edge (nodes 0 → 1) is parallel to x, so the three planar rigid motions can be removed by
+    fixing x, y of node 0 and y of node 1. Masses are the bar masses lumped at the bar ends (cables massless).
+    """
+    if not isinstance(n, (int, np.integer)) or n < 3:
+        raise ValidationError("prism.n", f"must be an integer ≥ 3, got {n!r}")
+    for name, v in (("radius", radius), ("height", height), ("bar_diameter", bar_diameter),
+                    ("cable_diameter", cable_diameter), ("bar_E", bar_E), ("cable_E", cable_E)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValidationError(f"prism.{name}", f"must be positive and finite, got {v!r}")
+    i = np.arange(n)
+    phi = -np.pi / 2 - np.pi / n + 2 * np.pi * i / n  # node 0 → 1 edge parallel to x
+    alpha = np.deg2rad(twist_deg)
+    bottom = np.column_stack([radius * np.cos(phi), radius * np.sin(phi), np.zeros(n)])
+    top = np.column_stack([radius * np.cos(phi + alpha), radius * np.sin(phi + alpha), np.full(n, height)])
+    nodes = np.vstack([bottom, top])
+    bars = np.column_stack([i, n + i])
+    cross = np.column_stack([i, n + (i - 1) % n])
+    bcab = np.column_stack([i, (i + 1) % n])
+    tcab = np.column_stack([n + i, n + (i + 1) % n])
+    members = np.vstack([bars, cross, bcab, tcab])
+    kinds = [MemberKind.BAR] * n + [MemberKind.CABLE] * (3 * n)
+    A_bar = np.pi * bar_diameter**2 / 4
+    A_cab = np.pi * cable_diameter**2 / 4
+    EA = np.array([bar_E * A_bar] * n + [cable_E * A_cab] * (3 * n))
+    p = np.array([0.0] * n + [prestrain] * (3 * n))
+    lengths = np.linalg.norm(nodes[members[:, 1]] - nodes[members[:, 0]], axis=1)
+    bar_mass = bar_rho * A_bar * lengths[:n]
+    cable_mass = float(cable_rho * A_cab * lengths[n:].sum())
+    node_mass = np.zeros(2 * n)
+    np.add.at(node_mass, bars[:, 0], bar_mass / 2)
+    np.add.at(node_mass, bars[:, 1], bar_mass / 2)
+    fixed = np.zeros((2 * n, 3), dtype=bool)
+    fixed[:n, 2] = True
+    fixed[0, :2] = True
+    fixed[1, 1] = True
+    s = Structure(nodes, members, kinds, axial_stiffness=EA, prestrain=p, node_mass=node_mass, fixed=fixed)
+    m = 4 * n
+    idx = np.arange(m)
+    return Prism(s, int(n), float(radius), float(height), float(twist_deg), i.copy(), n + i,
+                 idx[:n], idx[n:2 * n], idx[2 * n:3 * n], idx[3 * n:], float(bar_mass.sum() + cable_mass))
+
+
+def twist_angle(x: np.ndarray, p: Prism) -> float:
+    """Mean twist [deg] of the top polygon relative to the bottom, about the polygons' centroids."""
+    b = x[p.bottom, :2] - x[p.bottom, :2].mean(axis=0)
+    t = x[p.top, :2] - x[p.top, :2].mean(axis=0)
+    ang = np.arctan2(t[:, 1], t[:, 0]) - np.arctan2(b[:, 1], b[:, 0])
+    return float(np.rad2deg(np.mod(ang, 2 * np.pi)).mean())
+
+
+def base_radius(x: np.ndarray, p: Prism) -> float:
+    """Mean circumradius of the bottom polygon [m]."""
+    b = x[p.bottom, :2] - x[p.bottom, :2].mean(axis=0)
+    return float(np.linalg.norm(b, axis=1).mean())

@@ -1,0 +1,86 @@
+"""Pure array kernels shared by statics and dynamics (PHYSICS.md §1).
+
+Notation (``docs/notation.md``): for member i joining nodes a → b, ``d = x_b − x_a``, ``l = |d|``,
+``e = d / l``, ``t = k̃ (l − l̄)`` with ``k̃ = k`` for bars and taut cables and ``k̃ = 0`` for slack cables
+(``l < l̄``). A cable at exactly ``l = l̄`` counts as taut (the paper's ``l ≥ l̄`` convention), so a zero-prestress
+cable contributes its material stiffness at the start of a path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+def kinematics(x: FloatArray, members: NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
+    """Member lengths and unit directions.
+
+    Parameters
+    ----------
+    x : (n_nodes, dim) positions [m]
+    members : (n_members, 2) node indices
+
+    Returns
+    -------
+    length : (n_members,) [m]
+    direction : (n_members, dim) unit vectors from end 0 to end 1
+    """
+    d = x[members[:, 1]] - x[members[:, 0]]
+    length = np.sqrt(np.einsum("ij,ij->i", d, d))
+    return length, d / length[:, None]
+
+
+def effective_stiffness(length: FloatArray, rest_length: FloatArray, stiffness: FloatArray,
+                        is_cable: BoolArray) -> FloatArray:
+    """k̃: k for bars and taut cables, 0 for slack cables (l < l̄)."""
+    return np.where(is_cable & (length < rest_length), 0.0, stiffness)
+
+
+def axial_force(length: FloatArray, rest_length: FloatArray, k_eff: FloatArray) -> FloatArray:
+    """t = k̃ (l − l̄) [N], positive in tension."""
+    return k_eff * (length - rest_length)
+
+
+def elastic_energy(length: FloatArray, rest_length: FloatArray, k_eff: FloatArray) -> FloatArray:
+    """Per-member elastic energy ½ k̃ (l − l̄)² [J]."""
+    s = length - rest_length
+    return 0.5 * k_eff * s * s
+
+
+def nodal_force(t: FloatArray, direction: FloatArray, members: NDArray[np.int64], n_nodes: int) -> FloatArray:
+    """Internal nodal forces f = ∂E/∂x, shape (n_nodes, dim): +t e at end 1, −t e at end 0."""
+    return nodal_force_from_vectors(t[:, None] * direction, members, n_nodes)
+
+
+def tangent_blocks(length: FloatArray, direction: FloatArray, t: FloatArray, k_eff: FloatArray,
+                   geometric: bool = True) -> FloatArray:
+    """Member tangent blocks k_m = k̃ e eᵀ + (t / l)(I − e eᵀ), shape (n_members, dim, dim).
+
+    The member's 2·dim × 2·dim stiffness is ``[[k_m, −k_m], [−k_m, k_m]]``. The first term is the material
+    stiffness, the second the geometric (stress) stiffness. ``geometric=False`` drops the latter (used by the
+    tests to show the Taylor test catches it).
+    """
+    dim = direction.shape[1]
+    ee = direction[:, :, None] * direction[:, None, :]
+    blocks = k_eff[:, None, None] * ee
+    if geometric:
+        blocks += (t / length)[:, None, None] * (np.eye(dim)[None] - ee)
+    return blocks
+
+
+def tangent_matvec(blocks: FloatArray, v: FloatArray, members: NDArray[np.int64], n_nodes: int) -> FloatArray:
+    """K v without assembling K: member b gets k_m (v_b − v_a), member a its negative. v: (n_nodes, dim)."""
+    w = np.einsum("mij,mj->mi", blocks, v[members[:, 1]] - v[members[:, 0]])
+    return nodal_force_from_vectors(w, members, n_nodes)
+
+
+def nodal_force_from_vectors(w: FloatArray, members: NDArray[np.int64], n_nodes: int) -> FloatArray:
+    """Scatter per-member vectors w (n_members, dim): +w to end 1, −w to end 0."""
+    dim = w.shape[1]
+    f = np.zeros((n_nodes, dim))
+    for a in range(dim):  # loop over ≤ 3 axes, not members
+        f[:, a] = np.bincount(members[:, 1], w[:, a], n_nodes) - np.bincount(members[:, 0], w[:, a], n_nodes)
+    return f

@@ -1,0 +1,119 @@
+"""A static problem: a structure, a reference load and a prescribed-displacement pattern, both scaled by λ.
+
+With free DOFs u and load factor λ the residual is (paper eq. 8 without inertia)
+
+    R(u, λ) = f_int(x(u, λ))_free − λ f_ref,    x = X + u (free) + λ d_ref (prescribed DOFs),
+
+so that ∂R/∂u = K_ff and ∂R/∂λ = K_fp d_ref − f_ref =: −q. Load control (f_ref ≠ 0), control of a group of
+prescribed DOFs that move together (d_ref ≠ 0 on the group, e.g. all top nodes of a prism sharing one height),
+and their combination are the same equations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from ..assembly import Assembler, MemberState
+from ..errors import ValidationError
+from ..structure import Structure
+
+__all__ = ["StaticProblem"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StaticProblem:
+    """Structure + loading for path-following.
+
+    Parameters
+    ----------
+    structure : Structure
+        Its ``fixed`` DOFs stay at their reference position.
+    load : (n_nodes, dim) array, optional
+        Reference external load f_ref [N]; the applied load is λ f_ref.
+    prescribed : (n_nodes, dim) array, optional
+        Reference displacement d_ref [m] of prescribed DOFs; every DOF where it is non-zero is removed from the
+        unknowns and moved by λ d_ref. A group of DOFs with equal entries moves together.
+    x0 : (n_nodes, dim) array, optional
+        Starting positions (the reference nodes when omitted).
+    """
+
+    structure: Structure
+    load: FloatArray = field(default=None)  # type: ignore[assignment]
+    prescribed: FloatArray = field(default=None)  # type: ignore[assignment]
+    x0: FloatArray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        s = self.structure
+        shape = (s.n_nodes, s.dim)
+        for name in ("load", "prescribed", "x0"):
+            v = getattr(self, name)
+            if v is None:
+                v = s.nodes.copy() if name == "x0" else np.zeros(shape)
+            arr = np.array(v, dtype=np.float64)
+            if arr.shape != shape:
+                raise ValidationError(f"StaticProblem.{name}", f"expected shape {shape}, got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ValidationError(f"StaticProblem.{name}", "non-finite values")
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        pres = self.prescribed != 0
+        if np.any(pres & s.fixed):
+            i = np.argwhere(pres & s.fixed)[0]
+            raise ValidationError("StaticProblem.prescribed", "DOF is already fixed by a support", tuple(i))
+        if np.any((self.load != 0) & (s.fixed | pres)):
+            i = np.argwhere((self.load != 0) & (s.fixed | pres))[0]
+            raise ValidationError("StaticProblem.load", "load on a fixed or prescribed DOF", tuple(i))
+        if not (np.any(self.load != 0) or np.any(pres)):
+            raise ValidationError("StaticProblem", "give a non-zero load or prescribed displacement pattern")
+        held = s.replace(fixed=s.fixed | pres)
+        object.__setattr__(self, "_asm", Assembler(held))
+
+    # ------------------------------------------------------------------ maps
+    @property
+    def assembler(self) -> Assembler:
+        """Assembler whose free DOFs are the unknowns u (supports and prescribed DOFs removed)."""
+        return self._asm  # type: ignore[attr-defined,no-any-return]
+
+    @property
+    def n_free(self) -> int:
+        return int(self.assembler.free_dofs.size)
+
+    def positions(self, u: FloatArray, lam: float) -> FloatArray:
+        x = self.x0.ravel() + lam * self.prescribed.ravel()
+        x[self.assembler.free_dofs] += u
+        return x.reshape(self.x0.shape)
+
+    @property
+    def f_ref(self) -> FloatArray:
+        return self.load.ravel()[self.assembler.free_dofs]
+
+    # ------------------------------------------------------------------ residual and derivatives
+    def residual(self, u: FloatArray, lam: float) -> tuple[FloatArray, FloatArray, MemberState]:
+        """R(u, λ), the full internal force vector, and the member state."""
+        asm = self.assembler
+        x = self.positions(u, lam)
+        st = asm.member_state(x)
+        f = asm.internal_force(x, st).ravel()
+        return f[asm.free_dofs] - lam * self.f_ref, f, st
+
+    def tangent(self, u: FloatArray, lam: float, st: MemberState) -> tuple[sp.csr_matrix, FloatArray]:
+        """K_ff and q = f_ref − K_fp d_ref (so that dR = K_ff du − q dλ)."""
+        asm = self.assembler
+        x = self.positions(u, lam)
+        K = asm.tangent_stiffness(x, reduced=True, state=st)
+        q = self.f_ref.copy()
+        if np.any(self.prescribed):
+            q -= asm.tangent_matvec(x, self.prescribed, st).ravel()[asm.free_dofs]
+        return K, q
+
+    def reactions(self, f_full: FloatArray) -> FloatArray:
+        """Internal forces on the held DOFs (supports and prescribed), shape (n_nodes, dim), zero elsewhere."""
+        r = f_full.reshape(self.x0.shape).copy()
+        r.ravel()[self.assembler.free_dofs] = 0.0
+        return r

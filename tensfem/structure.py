@@ -1,0 +1,284 @@
+"""Frozen, validated description of a pin-jointed network of bars and cables (PHYSICS.md §1).
+
+Arrays follow the struct-of-arrays convention: nodes ``(n_nodes, dim)``, members ``(n_members, 2)`` and one
+entry per member in ``kind``, ``axial_stiffness`` and ``rest_length``. Units are SI (m, N, kg).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ValidationError
+
+__all__ = ["MemberKind", "Structure"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+
+class MemberKind(enum.IntEnum):
+    """Kind of a member: a bar carries tension and compression, a cable carries tension only."""
+
+    BAR = 0
+    CABLE = 1
+
+
+def _parse_kinds(kind: Any, n_members: int) -> NDArray[np.int8]:
+    field = "Structure.kind"
+    if isinstance(kind, (str, MemberKind)):
+        kind = [kind] * n_members
+    try:
+        items = list(kind)
+    except TypeError:
+        raise ValidationError(field, f"expected a sequence of 'bar'/'cable', got {type(kind).__name__}") from None
+    if len(items) != n_members:
+        raise ValidationError(field, f"expected {n_members} entries (one per member), got {len(items)}")
+    out = np.empty(n_members, dtype=np.int8)
+    for i, item in enumerate(items):
+        if isinstance(item, MemberKind):
+            out[i] = int(item)
+        elif isinstance(item, str) and item.strip().lower() in ("bar", "cable"):
+            out[i] = MemberKind.BAR if item.strip().lower() == "bar" else MemberKind.CABLE
+        elif isinstance(item, (int, np.integer)) and not isinstance(item, bool) and int(item) in (0, 1):
+            out[i] = int(item)
+        else:
+            raise ValidationError(field, f"unknown member kind {item!r}; use 'bar' or 'cable'", i)
+    return out
+
+
+def _float_array(value: ArrayLike, field: str, shape: tuple[int, ...]) -> FloatArray:
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValidationError(field, "must be numeric") from None
+    if arr.ndim == 0 and len(shape) == 1:
+        arr = np.full(shape, float(arr))
+    if arr.shape != shape:
+        raise ValidationError(field, f"expected shape {shape}, got {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx = np.argwhere(bad)[0]
+        raise ValidationError(field, f"non-finite value {float(arr[tuple(idx)])!r}", tuple(int(i) for i in idx)
+                              if arr.ndim > 1 else int(idx[0]))
+    return arr
+
+
+def _require_positive(arr: FloatArray, field: str) -> None:
+    bad = np.flatnonzero(~(arr > 0))
+    if bad.size:
+        raise ValidationError(field, f"must be positive, got {float(arr[bad[0]])!r}", int(bad[0]))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Structure:
+    """A pin-jointed network in 1, 2 or 3 dimensions.
+
+    Parameters
+    ----------
+    nodes : array_like, shape (n_nodes, dim)
+        Reference node coordinates [m], dim in {1, 2, 3}.
+    members : array_like of int, shape (n_members, 2)
+        Node indices of the two ends of each member.
+    kind : sequence of {"bar", "cable"} or MemberKind, or one value for all
+        Member kinds.
+    axial_stiffness : array_like, shape (n_members,) or scalar, optional
+        EA [N]. Give this or ``stiffness``.
+    stiffness : array_like, shape (n_members,) or scalar, optional
+        Spring constant k = EA / rest_length [N/m]; converted to EA with the rest length.
+    rest_length : array_like, shape (n_members,), optional
+        Rest lengths l̄ [m]. At most one of ``rest_length``, ``prestrain``, ``prestress``; if none is given the
+        rest length equals the reference length (zero prestress).
+    prestrain : array_like, optional
+        (l − l̄)/l̄ in the reference configuration, so l̄ = l / (1 + prestrain).
+    prestress : array_like, optional
+        Axial force t = EA (l − l̄)/l̄ [N] in the reference configuration, so l̄ = EA l / (EA + t).
+    node_mass : array_like, shape (n_nodes,) or scalar
+        Lumped node masses [kg]; zero is allowed (statics, massless junctions) but not negative.
+    fixed : array_like of bool, shape (n_nodes, dim), optional
+        True where a degree of freedom is held by a support.
+    allow_duplicate_members : bool
+        Members joining the same pair of nodes are rejected unless this is True (the 2D lattice doubles the
+        overlapping cable segments on purpose, PHYSICS.md §5).
+    """
+
+    nodes: FloatArray
+    members: IntArray
+    kind: NDArray[np.int8]
+    axial_stiffness: FloatArray
+    rest_length: FloatArray
+    node_mass: FloatArray
+    fixed: BoolArray
+
+    def __init__(
+        self,
+        nodes: ArrayLike,
+        members: ArrayLike,
+        kind: Sequence[str | MemberKind] | str | MemberKind | ArrayLike,
+        axial_stiffness: ArrayLike | None = None,
+        rest_length: ArrayLike | None = None,
+        node_mass: ArrayLike = 0.0,
+        fixed: ArrayLike | None = None,
+        *,
+        stiffness: ArrayLike | None = None,
+        prestrain: ArrayLike | None = None,
+        prestress: ArrayLike | None = None,
+        allow_duplicate_members: bool = False,
+    ) -> None:
+        # --- nodes
+        try:
+            X = np.array(nodes, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValidationError("Structure.nodes", "must be a numeric array of shape (n_nodes, dim)") from None
+        if X.ndim != 2 or X.shape[0] < 1 or X.shape[1] not in (1, 2, 3):
+            raise ValidationError("Structure.nodes", f"expected shape (n_nodes, dim) with dim 1, 2 or 3, got {X.shape}")
+        n_nodes, dim = X.shape
+        X = _float_array(X, "Structure.nodes", (n_nodes, dim))
+        # --- members
+        try:
+            C_raw = np.array(members)
+        except (TypeError, ValueError):
+            raise ValidationError("Structure.members", "must be an integer array of shape (n_members, 2)") from None
+        if C_raw.size == 0:
+            C_raw = C_raw.reshape(0, 2)
+        if C_raw.ndim != 2 or C_raw.shape[1] != 2:
+            raise ValidationError("Structure.members", f"expected shape (n_members, 2), got {C_raw.shape}")
+        if C_raw.dtype.kind not in "iu":
+            if C_raw.dtype.kind == "f" and np.all(np.isfinite(C_raw)) and np.all(C_raw == np.round(C_raw)):
+                pass
+            else:
+                raise ValidationError("Structure.members", f"node indices must be integers, got dtype {C_raw.dtype}")
+        C = C_raw.astype(np.int64)
+        n_members = C.shape[0]
+        bad = np.argwhere((C < 0) | (C >= n_nodes))
+        if bad.size:
+            i, j = (int(v) for v in bad[0])
+            raise ValidationError("Structure.members", f"refers to node {C[i, j]}, but node indices run 0..{n_nodes - 1}", i)
+        same = np.flatnonzero(C[:, 0] == C[:, 1])
+        if same.size:
+            raise ValidationError("Structure.members", f"both ends are node {C[same[0], 0]}", int(same[0]))
+        lengths = np.linalg.norm(X[C[:, 1]] - X[C[:, 0]], axis=1)
+        scale = max(float(np.ptp(X, axis=0).max()) if n_nodes > 1 else 0.0, 1e-300)
+        zero = np.flatnonzero(lengths <= 1e-12 * scale)
+        if zero.size:
+            i = int(zero[0])
+            raise ValidationError("Structure.members", f"ends (nodes {C[i, 0]} and {C[i, 1]}) coincide: zero length", i)
+        if not allow_duplicate_members and n_members > 1:
+            key = np.sort(C, axis=1)
+            _, first, counts = np.unique(key, axis=0, return_index=True, return_counts=True)
+            if (counts > 1).any():
+                pair = key[first[np.argmax(counts > 1)]]
+                dup = np.flatnonzero((key == pair).all(axis=1))
+                raise ValidationError(
+                    "Structure.members",
+                    f"duplicates member {int(dup[0])} (nodes {pair[0]}-{pair[1]}); pass allow_duplicate_members=True "
+                    "if this is intended",
+                    int(dup[1]),
+                )
+        kinds = _parse_kinds(kind, n_members)
+        # --- rest length
+        given = [name for name, v in (("rest_length", rest_length), ("prestrain", prestrain),
+                                      ("prestress", prestress)) if v is not None]
+        if len(given) > 1:
+            raise ValidationError("Structure." + given[1], f"give only one of rest_length, prestrain, prestress (got {given})")
+        if (axial_stiffness is None) == (stiffness is None):
+            raise ValidationError("Structure.axial_stiffness", "give exactly one of axial_stiffness (EA) or stiffness (k)")
+        if prestress is not None and axial_stiffness is None:
+            raise ValidationError("Structure.prestress", "needs axial_stiffness (EA), not stiffness (k)")
+        if rest_length is not None:
+            L0 = _float_array(rest_length, "Structure.rest_length", (n_members,))
+        elif prestrain is not None:
+            p = _float_array(prestrain, "Structure.prestrain", (n_members,))
+            badp = np.flatnonzero(p <= -1)
+            if badp.size:
+                raise ValidationError("Structure.prestrain", f"must exceed -1, got {float(p[badp[0]])!r}", int(badp[0]))
+            L0 = lengths / (1.0 + p)
+        else:
+            L0 = lengths.copy()
+        if axial_stiffness is not None:
+            EA = _float_array(axial_stiffness, "Structure.axial_stiffness", (n_members,))
+            _require_positive(EA, "Structure.axial_stiffness")
+        if prestress is not None:
+            t = _float_array(prestress, "Structure.prestress", (n_members,))
+            denom = EA + t
+            badt = np.flatnonzero(denom <= 0)
+            if badt.size:
+                raise ValidationError("Structure.prestress", f"compression {float(t[badt[0]])!r} N reaches EA", int(badt[0]))
+            L0 = EA * lengths / denom
+        _require_positive(L0, "Structure.rest_length")
+        if stiffness is not None:
+            k = _float_array(stiffness, "Structure.stiffness", (n_members,))
+            _require_positive(k, "Structure.stiffness")
+            EA = k * L0
+        # --- masses and supports
+        m = _float_array(node_mass, "Structure.node_mass", (n_nodes,))
+        neg = np.flatnonzero(m < 0)
+        if neg.size:
+            raise ValidationError("Structure.node_mass", f"must not be negative, got {float(m[neg[0]])!r}", int(neg[0]))
+        if fixed is None:
+            F = np.zeros((n_nodes, dim), dtype=bool)
+        else:
+            F = np.array(fixed)
+            if F.shape != (n_nodes, dim):
+                raise ValidationError("Structure.fixed", f"expected shape {(n_nodes, dim)}, got {F.shape}")
+            if F.dtype != np.bool_:
+                if not np.isin(F, (0, 1)).all():
+                    raise ValidationError("Structure.fixed", "must be boolean (True where a DOF is held)")
+                F = F.astype(bool)
+        for name, value in (("nodes", X), ("members", C), ("kind", kinds), ("axial_stiffness", EA),
+                            ("rest_length", L0), ("node_mass", m), ("fixed", F)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    # ------------------------------------------------------------------ derived quantities
+    @property
+    def dim(self) -> int:
+        """Spatial dimension (1, 2 or 3)."""
+        return int(self.nodes.shape[1])
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.nodes.shape[0])
+
+    @property
+    def n_members(self) -> int:
+        return int(self.members.shape[0])
+
+    @property
+    def n_dofs(self) -> int:
+        return self.n_nodes * self.dim
+
+    @property
+    def stiffness(self) -> FloatArray:
+        """Spring constants k = EA / l̄ [N/m], shape (n_members,)."""
+        return self.axial_stiffness / self.rest_length
+
+    @property
+    def is_cable(self) -> BoolArray:
+        return self.kind == MemberKind.CABLE
+
+    @property
+    def is_bar(self) -> BoolArray:
+        return self.kind == MemberKind.BAR
+
+    def lengths(self, x: ArrayLike | None = None) -> FloatArray:
+        """Member lengths [m] at positions ``x`` (reference nodes when omitted)."""
+        X = self.nodes if x is None else np.asarray(x, dtype=np.float64)
+        return np.linalg.norm(X[self.members[:, 1]] - X[self.members[:, 0]], axis=1)
+
+    def replace(self, **changes: Any) -> Structure:
+        """A copy with some fields changed (validated again), like :func:`dataclasses.replace`."""
+        fields = dict(nodes=self.nodes, members=self.members, kind=self.kind, axial_stiffness=self.axial_stiffness,
+                      rest_length=self.rest_length, node_mass=self.node_mass, fixed=self.fixed)
+        fields.update(changes)
+        return Structure(allow_duplicate_members=True, **fields)
+
+    def __repr__(self) -> str:
+        return (f"Structure(dim={self.dim}, n_nodes={self.n_nodes}, n_members={self.n_members}, "
+                f"bars={int(self.is_bar.sum())}, cables={int(self.is_cable.sum())}, fixed_dofs={int(self.fixed.sum())})")

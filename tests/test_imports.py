@@ -1,0 +1,27 @@
+import subprocess
+import sys
+
+BLOCKED = ["meshio", "pyvista", "vtk", "matplotlib", "numba", "sksparse", "dask", "distributed", "rich"]
+
+
+def test_import_without_optional_packages():
+    """`import tensfem` and a linear solve work with every optional package blocked; the scipy path is used."""
+    code = f"""
+import sys
+for name in {BLOCKED!r}:
+    sys.modules[name] = None
+import numpy as np, scipy.sparse as sp
+import tensfem as tf
+import tensfem.statics, tensfem.builders
+assert not tf.have_cholmod()
+F = tf.factorize(sp.identity(1000, format="csc"))
+assert F.method == "superlu", F.method
+p = tf.builders.prism()
+tf.Assembler(p.structure).tangent_stiffness(p.structure.nodes)
+loaded = [m for m in {BLOCKED!r} if sys.modules.get(m) is not None]
+assert not loaded, loaded
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
