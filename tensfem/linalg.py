@@ -95,7 +95,7 @@ def _dense(K: FloatArray) -> Factorization:
         raise SolverError("matrix is exactly singular (zero pivot in dense LDLᵀ)")
 
     def solve(b: FloatArray) -> FloatArray:
-        x, info2 = sla.lapack.dsytrs(lu, piv, b, lower=1)
+        x, _info = sla.lapack.dsytrs(lu, piv, b, lower=1)
         return np.asarray(x)
 
     return Factorization("dense", n, solve, pv)

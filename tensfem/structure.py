@@ -159,7 +159,8 @@ class Structure:
         bad = np.argwhere((C < 0) | (C >= n_nodes))
         if bad.size:
             i, j = (int(v) for v in bad[0])
-            raise ValidationError("Structure.members", f"refers to node {C[i, j]}, but node indices run 0..{n_nodes - 1}", i)
+            raise ValidationError("Structure.members",
+                                  f"refers to node {C[i, j]}, but node indices run 0..{n_nodes - 1}", i)
         same = np.flatnonzero(C[:, 0] == C[:, 1])
         if same.size:
             raise ValidationError("Structure.members", f"both ends are node {C[same[0], 0]}", int(same[0]))
@@ -186,9 +187,11 @@ class Structure:
         given = [name for name, v in (("rest_length", rest_length), ("prestrain", prestrain),
                                       ("prestress", prestress)) if v is not None]
         if len(given) > 1:
-            raise ValidationError("Structure." + given[1], f"give only one of rest_length, prestrain, prestress (got {given})")
+            raise ValidationError("Structure." + given[1],
+                                  f"give only one of rest_length, prestrain, prestress (got {given})")
         if (axial_stiffness is None) == (stiffness is None):
-            raise ValidationError("Structure.axial_stiffness", "give exactly one of axial_stiffness (EA) or stiffness (k)")
+            raise ValidationError("Structure.axial_stiffness",
+                                  "give exactly one of axial_stiffness (EA) or stiffness (k)")
         if prestress is not None and axial_stiffness is None:
             raise ValidationError("Structure.prestress", "needs axial_stiffness (EA), not stiffness (k)")
         if rest_length is not None:
@@ -209,7 +212,8 @@ class Structure:
             denom = EA + t
             badt = np.flatnonzero(denom <= 0)
             if badt.size:
-                raise ValidationError("Structure.prestress", f"compression {float(t[badt[0]])!r} N reaches EA", int(badt[0]))
+                raise ValidationError("Structure.prestress", f"compression {float(t[badt[0]])!r} N reaches EA",
+                                      int(badt[0]))
             L0 = EA * lengths / denom
         _require_positive(L0, "Structure.rest_length")
         if stiffness is not None:
@@ -274,11 +278,13 @@ class Structure:
 
     def replace(self, **changes: Any) -> Structure:
         """A copy with some fields changed (validated again), like :func:`dataclasses.replace`."""
-        fields = dict(nodes=self.nodes, members=self.members, kind=self.kind, axial_stiffness=self.axial_stiffness,
-                      rest_length=self.rest_length, node_mass=self.node_mass, fixed=self.fixed)
+        fields: dict[str, Any] = dict(nodes=self.nodes, members=self.members, kind=self.kind,
+                                      axial_stiffness=self.axial_stiffness, rest_length=self.rest_length,
+                                      node_mass=self.node_mass, fixed=self.fixed)
         fields.update(changes)
         return Structure(allow_duplicate_members=True, **fields)
 
     def __repr__(self) -> str:
         return (f"Structure(dim={self.dim}, n_nodes={self.n_nodes}, n_members={self.n_members}, "
-                f"bars={int(self.is_bar.sum())}, cables={int(self.is_cable.sum())}, fixed_dofs={int(self.fixed.sum())})")
+                f"bars={int(self.is_bar.sum())}, cables={int(self.is_cable.sum())}, "
+                f"fixed_dofs={int(self.fixed.sum())})")

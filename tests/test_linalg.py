@@ -59,7 +59,8 @@ def test_tangent_inertia_of_compressed_column():
     fixed = np.array([[True, True], [False, False], [True, True]])
     s = tf.Structure(X, [[0, 1], [1, 2]], "bar", axial_stiffness=[1e6, 1.0], fixed=fixed)
     asm = tf.Assembler(s)
-    for top, n_neg in ((1 - 1e-7, 0), (1 - 5e-7, 0), (1 - 2e-6, 1), (1 - 1e-5, 1)):  # P = 0.1 … 10 N, P_cr ≈ k_s L = 1 N
+    # P = 0.1 … 10 N against P_cr ≈ k_s L = 1 N
+    for top, n_neg in ((1 - 1e-7, 0), (1 - 5e-7, 0), (1 - 2e-6, 1), (1 - 1e-5, 1)):
         x = X.copy()
         x[1, 1] = top
         K = asm.tangent_stiffness(x, reduced=True)

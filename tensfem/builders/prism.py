@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from ..errors import ValidationError
 from ..structure import MemberKind, Structure
 
-__all__ = ["Prism", "prism", "TI6AL4V", "SPECTRA"]
+__all__ = ["SPECTRA", "TI6AL4V", "Prism", "prism"]
 
 TI6AL4V = {"E": 120e9, "rho": 4420.0}  # Pa, kg/m³ (PHYSICS.md §1)
 SPECTRA = {"E": 5.48e9, "rho": 980.0}

@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import ValidationError
 from ..structure import Structure
 
-__all__ = ["TwoString", "two_string", "exact_force"]
+__all__ = ["TwoString", "exact_force", "two_string"]
 
 
 @dataclass(frozen=True)

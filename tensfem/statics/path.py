@@ -201,8 +201,9 @@ class _State:
 
 def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float | None = None,
                max_steps: int = 1000, stop: Callable[[FloatArray, float], bool] | None = None,
-               rtol: float = 1e-11, stability: bool = True, branch_switch: bool = False,
-               jump_factor: float = 20.0, progress: Callable[[int, float], None] | None = None) -> EquilibriumPath:
+               rtol: float = 1e-11, stability: bool = True, locate_events: bool = True,
+               branch_switch: bool = False, jump_factor: float = 1.0,
+               progress: Callable[[int, float], None] | None = None) -> EquilibriumPath:
     """Trace the equilibrium path of ``problem`` from λ = 0 at ``problem.x0``.
 
     Parameters
@@ -214,9 +215,11 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
     stop : optional ``stop(x, lam) -> bool`` evaluated after each converged step
     rtol : Newton tolerance, relative to the size of the member forces and applied loads
     stability : record the lowest eigenvalue and inertia of K_ff at every converged point
+    locate_events : bisect a step in which the inertia of K_ff changes so that the reported limit point or
+        bifurcation lies where det K_ff = 0 (to ~1e-10 of the step), not at the end of the step
     branch_switch : at the first bifurcation, perturb along the critical eigenvector and follow that branch
         (arc-length only)
-    jump_factor : a converged step whose increment exceeds ``jump_factor`` × its predictor is rejected as a
+    jump_factor : a converged step whose correction exceeds ``jump_factor`` × its predictor is rejected as a
         jump to another branch (how displacement control fails at a snap-back instead of silently jumping)
     progress : optional callback ``progress(step, lam)``
 
@@ -225,149 +228,205 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
     EquilibriumPath
         Non-convergence is reported by ``status`` and ``message``, never raised.
     """
-    if lam_max is None and stop is None and max_steps is None:
-        raise ValidationError("trace_path", "give lam_max, stop or max_steps")
     if controller.step == 0 or not math.isfinite(controller.step):
         raise ValidationError("controller.step", f"must be non-zero and finite, got {controller.step!r}")
+    if max_steps < 1:
+        raise ValidationError("max_steps", f"must be ≥ 1, got {max_steps!r}")
     n = problem.n_free
     if isinstance(controller, DisplacementControl) and not 0 <= controller.dof < n:
         raise ValidationError("DisplacementControl.dof", f"must index the {n} unknowns, got {controller.dof}")
     t0 = time.perf_counter()
+    tr = _Tracer(problem, controller, rtol, jump_factor, lam_max)
     path = EquilibriumPath()
-    counter = [0]
-    asm = problem.assembler
-    ea_max = float(asm.structure.axial_stiffness.max())
-    cables = asm.structure.is_cable
+    cables = problem.assembler.structure.is_cable
     state = _State(np.zeros(n), 0.0)
-    # converge the start (it is an equilibrium for a self-stressed structure; check it)
     R, f_full, st = problem.residual(state.u, 0.0)
-    scale = _force_scale(st.force, 0.0, problem.f_ref)
-    if np.linalg.norm(R) > 1e-8 * scale + 1e-12 * ea_max:
+    if np.linalg.norm(R) > 1e-8 * _force_scale(st.force, 0.0, problem.f_ref) + 1e-12 * tr.ea_max:
         path.status, path.message = -1, f"the start is not an equilibrium (|R| = {np.linalg.norm(R):.3e} N)"
         return path
-    lin = _Linear(*problem.tangent(state.u, 0.0, st), counter)
+    lin = _Linear(*problem.tangent(state.u, 0.0, st), tr.counter)
     _record(path, problem, state, f_full, st, 0, lin, stability)
     prev_slack = st.slack[cables].copy()
-
     ds_min, ds_max = controller.bounds()
     ds = float(controller.step)
-    psi2 = controller.psi**2 if isinstance(controller, ArcLength) else 0.0
-    tangent: FloatArray | None = None  # (n+1,) previous path tangent (u part, λ part)
-    prev_step: FloatArray | None = None
-    switched = False
+    tangent: FloatArray | None = None  # unit secant of the last step (u part, λ part)
     perturb: FloatArray | None = None
+    switched = False
     k = 0
-    while k < max_steps:
+    while True:
         if lam_max is not None and state.lam >= lam_max * (1 - 1e-12):
             break
-        # ---------------------------------------------------------------- predictor
+        if k >= max_steps:
+            path.status, path.message = 1, f"reached max_steps = {max_steps}"
+            break
         try:
-            t_new = _path_tangent(lin, tangent, psi2, perturb)
+            t_new = perturb if perturb is not None else _path_tangent(lin, tangent, tr.psi2)
         except SolverError as exc:
             path.status, path.message = -1, f"step {k + 1}: no path tangent ({exc})"
             break
         perturb = None
-        step_ok = False
-        while not step_ok:
-            if isinstance(controller, LoadControl):
-                dlam = ds
-                if lam_max is not None:
-                    dlam = min(dlam, lam_max - state.lam)
-                if lin.fact is None:
-                    path.status, path.message = -1, (f"step {k + 1}: K_ff is singular at λ = {state.lam:.6g}; "
-                                                     "load control cannot start here (use arc-length)")
-                    break
-                pred = np.append(lin.Kq * dlam, dlam)
-            elif isinstance(controller, DisplacementControl):
-                tu = t_new[controller.dof]
-                if abs(tu) < 1e-14 * np.linalg.norm(t_new):
-                    path.status, path.message = -1, f"step {k + 1}: controlled DOF does not move along the path"
-                    break
-                pred = t_new * (ds / tu)
+        # ---------------------------------------------------------------- predictor-corrector with cut-backs
+        result: _Step | str = "no step"
+        while True:
+            result = tr.step(state, lin, t_new, ds)
+            if isinstance(result, _Step):
+                break
+            if result.startswith("fatal:"):
+                break
+            path.n_rejected += 1
+            ds *= 0.5
+            if abs(ds) < ds_min:
+                break
+        if not isinstance(result, _Step):
+            path.status = -1
+            if result.startswith("fatal:"):
+                path.message = f"step {k + 1}: {result[6:]}"
             else:
-                pred = t_new * ds
-            res = _correct(problem, controller, state, pred, ds, psi2, rtol, ea_max, counter)
-            if res is not None:
-                new_state, iters, f_full, st, lin_new = res
-                inc = np.append(new_state.u - state.u, new_state.lam - state.lam)
-                big = np.linalg.norm(inc) > jump_factor * max(np.linalg.norm(pred), 1e-300)
-                if big and not isinstance(controller, ArcLength):
-                    res = None
-                    reason = "jumped to a distant branch"
-            else:
-                reason = "Newton did not converge"
-            if res is None:
-                path.n_rejected += 1
-                ds *= 0.5
-                if abs(ds) < ds_min:
-                    path.status = -1
-                    path.message = (f"step {k + 1}: step size fell below its minimum {ds_min:.3g} at "
-                                    f"λ = {state.lam:.6g} ({reason}); "
-                                    + ("a snap-back or limit point the controller cannot pass — try ArcLength"
-                                       if not isinstance(controller, ArcLength) else "arc-length failed"))
-                    break
-                continue
-            step_ok = True
-        if not step_ok:
+                hint = ("a snap-back or limit point this controller cannot pass — try ArcLength"
+                        if not isinstance(controller, ArcLength) else "arc-length failed after its cut-backs")
+                path.message = (f"step {k + 1}: step size fell below its minimum {ds_min:.3g} at "
+                                f"λ = {state.lam:.6g} ({result}); {hint}")
             break
         k += 1
-        inc = np.append(new_state.u - state.u, new_state.lam - state.lam)
-        prev_tangent_lam = None if tangent is None else tangent[-1]
-        tangent = inc / max(_norm(inc, psi2), 1e-300)
-        prev_step = inc
-        state = new_state
-        lin = lin_new
         neg_before = path.negative_pivots[-1] if path.negative_pivots else None
-        load_before = _load_measure(path, problem, -1)
-        _record(path, problem, state, f_full, st, iters, lin, stability)
-        # ---------------------------------------------------------------- events
-        t_after = _path_tangent_safe(lin, tangent, psi2)
-        if prev_tangent_lam is not None and t_after is not None and t_after[-1] * tangent[-1] < 0 < abs(tangent[-1]):
-            path.events.append(PathEvent("limit_point", k, state.lam, "dλ/ds changes sign (load-factor extremum)"))
-        if len(path.lam) >= 3:
-            l0, l1, l2 = load_before_prev(path, problem), load_before, _load_measure(path, problem, -1)
-            if l1 > l0 and l1 > l2 and np.any(problem.prescribed):
+        # ---------------------------------------------------------------- events inside the step
+        new_lin = result.lin
+        neg_after = _negative_count(new_lin)
+        if stability and locate_events and neg_before is not None and neg_after != neg_before:
+            loc = tr.locate(state, lin, t_new, result.ds, neg_before)
+            at = loc if loc is not None else result
+            t_end = _path_tangent_safe(new_lin, t_new, tr.psi2)
+            is_limit = t_end is not None and t_end[-1] * t_new[-1] < 0
+            kind: Literal["limit_point", "bifurcation"] = "limit_point" if is_limit else "bifurcation"
+            detail = (f"det K_ff = 0 (negative eigenvalues {neg_before} → {neg_after}); "
+                      + ("dλ/ds changes sign: load-factor extremum" if is_limit
+                         else "no load-factor extremum: bifurcation"))
+            path.events.append(PathEvent(kind, k, at.state.lam, detail))
+            if kind == "bifurcation" and branch_switch and not switched and isinstance(controller, ArcLength):
+                _, phi = lowest_eigenvalue(at.lin.K)
+                tu = t_new[:-1]
+                phi = phi - (phi @ tu) * tu / max(float(tu @ tu), 1e-300)
+                perturb = np.append(phi / np.linalg.norm(phi), 0.0)
+                switched = True
+                result = at  # restart from the located bifurcation point
+                path.events.append(PathEvent("branch_switch", k, at.state.lam,
+                                             "next predictor along the critical eigenvector"))
+        inc = np.append(result.state.u - state.u, result.state.lam - state.lam)
+        if np.linalg.norm(inc) > 0:
+            tangent = inc / max(_norm(inc, tr.psi2), float(np.linalg.norm(inc)) * 1e-300, 1e-300)
+        state, lin = result.state, result.lin
+        load_prev = _load_measure(path, problem, -1)
+        _record(path, problem, state, result.f_full, result.st, result.iterations, lin, stability)
+        if len(path.lam) >= 3 and np.any(problem.prescribed):
+            l0, l1 = _load_measure(path, problem, -3), load_prev
+            if l1 > l0 and l1 > _load_measure(path, problem, -1):
                 path.events.append(PathEvent("load_maximum", k - 1, path.lam[-2],
-                                             f"reaction maximum {l1:.6g} N·(unit pattern)"))
-        if stability and neg_before is not None and path.negative_pivots[-1] != neg_before:
-            is_limit = any(e.kind == "limit_point" and e.step == k for e in path.events)
-            if not is_limit:
-                path.events.append(PathEvent("bifurcation", k, state.lam,
-                                             f"inertia of K_ff changed from {neg_before} to "
-                                             f"{path.negative_pivots[-1]} negative eigenvalues"))
-                if branch_switch and not switched and isinstance(controller, ArcLength):
-                    _, phi = lowest_eigenvalue(lin.K)
-                    phi = phi - (phi @ tangent[:-1]) * tangent[:-1] / max(tangent[:-1] @ tangent[:-1], 1e-300)
-                    perturb = np.append(phi / np.linalg.norm(phi), 0.0)
-                    switched = True
-                    path.events.append(PathEvent("branch_switch", k, state.lam,
-                                                 "predictor along the critical eigenvector"))
-        slack = st.slack[cables]
+                                             f"maximum of the reaction work-conjugate to λ: {l1:.6g}"))
+        slack = result.st.slack[cables]
         if np.any(slack != prev_slack):
             idx = np.flatnonzero(cables)
-            went_slack = idx[slack & ~prev_slack]
-            went_taut = idx[~slack & prev_slack]
-            if went_slack.size:
-                path.events.append(PathEvent("slack", k, state.lam, f"cables {went_slack.tolist()} went slack"))
-            if went_taut.size:
-                path.events.append(PathEvent("taut", k, state.lam, f"cables {went_taut.tolist()} became taut"))
+            for kind2, sel in (("slack", slack & ~prev_slack), ("taut", ~slack & prev_slack)):
+                if sel.any():
+                    word = "went slack" if kind2 == "slack" else "became taut"
+                    path.events.append(PathEvent(kind2, k, state.lam, f"cables {idx[sel].tolist()} {word}"))  # type: ignore[arg-type]
             prev_slack = slack.copy()
-        # ---------------------------------------------------------------- adapt and stop
-        lo, hi = ds_min, ds_max
-        ds = float(np.clip(ds * np.clip(math.sqrt(controller.target_iterations / max(iters, 1)), 0.5, 2.0), lo, hi))
+        factor = float(np.clip(math.sqrt(controller.target_iterations / max(result.iterations, 1)), 0.5, 2.0))
+        ds = float(np.clip(abs(ds) * factor, ds_min, ds_max)) * (1 if ds > 0 else -1)
         if progress is not None:
             progress(k, state.lam)
         if stop is not None and stop(problem.positions(state.u, state.lam), state.lam):
             path.message = f"stop condition met at step {k}"
             break
-    else:
-        path.status, path.message = 1, f"reached max_steps = {max_steps}"
     if path.status == 0 and not path.message:
         path.message = f"reached λ = {state.lam:.6g} in {k} steps"
-    path.n_factorizations = counter[0]
+    path.n_factorizations = tr.counter[0]
     path.wall_s = time.perf_counter() - t0
-    del prev_step
     return path
+
+
+@dataclass
+class _Step:
+    state: _State
+    iterations: int
+    f_full: FloatArray
+    st: Any
+    lin: _Linear
+    ds: float
+
+
+class _Tracer:
+    """Predictor + corrector for one controller; ``step`` returns a converged _Step or a reason string."""
+
+    def __init__(self, problem: StaticProblem, controller: Controller, rtol: float, jump_factor: float,
+                 lam_max: float | None) -> None:
+        self.problem = problem
+        self.controller = controller
+        self.rtol = rtol
+        self.jump_factor = jump_factor
+        self.lam_max = lam_max
+        self.counter = [0]
+        self.ea_max = float(problem.assembler.structure.axial_stiffness.max())
+        # arc-length measures steps in displacement (ψ scales λ); the other controllers only need a direction
+        self.psi2 = controller.psi**2 if isinstance(controller, ArcLength) else 1.0
+
+    def predict(self, state: _State, lin: _Linear, t_new: FloatArray, ds: float) -> FloatArray | str:
+        c = self.controller
+        n = state.u.size
+        if isinstance(c, LoadControl):
+            dlam = ds if self.lam_max is None else min(ds, self.lam_max - state.lam)
+            if lin.fact is not None:
+                return np.append(lin.Kq * dlam, dlam)
+            if np.any(self.problem.prescribed):
+                # singular K_ff (e.g. a zero-prestress start): move only the prescribed DOFs and let the
+                # corrector work on the tangent at the new λ, which the prescribed motion stiffens
+                return np.append(np.zeros(n), dlam)
+            return f"fatal:K_ff is singular at λ = {state.lam:.6g}; load control cannot start here (use ArcLength)"
+        if isinstance(c, DisplacementControl):
+            tu = t_new[c.dof]
+            if abs(tu) < 1e-14 * np.linalg.norm(t_new):
+                return "fatal:the controlled DOF does not move along the path"
+            return t_new * (ds / tu)
+        return t_new * ds
+
+    def step(self, state: _State, lin: _Linear, t_new: FloatArray, ds: float) -> _Step | str:
+        pred = self.predict(state, lin, t_new, ds)
+        if isinstance(pred, str):
+            return pred
+        res = _correct(self.problem, self.controller, state, pred, ds, self.psi2, self.rtol, self.ea_max,
+                       self.counter)
+        if res is None:
+            return "Newton did not converge"
+        new_state, iters, f_full, st, lin_new = res
+        if lin.fact is not None and not isinstance(self.controller, ArcLength):
+            corr = np.linalg.norm(new_state.u - state.u - pred[:-1])
+            if corr > self.jump_factor * np.linalg.norm(pred[:-1]) and corr > 1e-12:
+                return "the corrector jumped to a distant branch"
+        return _Step(new_state, iters, f_full, st, lin_new, ds)
+
+    def locate(self, state: _State, lin: _Linear, t_new: FloatArray, ds: float, neg_before: int,
+               n_bisect: int = 40) -> _Step | None:
+        """Bisect the step length for the first point where the inertia of K_ff differs from the start's."""
+        lo, hi = 0.0, ds
+        best: _Step | None = None
+        for _ in range(n_bisect):
+            mid = 0.5 * (lo + hi)
+            r = self.step(state, lin, t_new, mid)
+            if not isinstance(r, _Step):
+                return best
+            if _negative_count(r.lin) == neg_before:
+                lo = mid
+            else:
+                hi, best = mid, r
+            if hi - lo <= 1e-10 * abs(ds):
+                break
+        return best
+
+
+def _negative_count(lin: _Linear) -> int:
+    if lin.fact is not None:
+        return lin.fact.inertia.negative
+    ev = np.linalg.eigvalsh(lin.K.toarray()) if lin.K.shape[0] <= 2000 else np.array([lowest_eigenvalue(lin.K)[0]])
+    return int(np.sum(ev < -1e-12 * max(float(np.abs(ev).max()), 1e-300)))
 
 
 def _norm(v: FloatArray, psi2: float) -> float:
@@ -384,31 +443,24 @@ def _load_measure(path: EquilibriumPath, problem: StaticProblem, i: int) -> floa
     return float(np.sum(r * problem.prescribed)) + path.lam[i] * float(problem.f_ref @ problem.f_ref)
 
 
-def load_before_prev(path: EquilibriumPath, problem: StaticProblem) -> float:
-    return _load_measure(path, problem, -3)
-
-
-def _path_tangent(lin: _Linear, prev: FloatArray | None, psi2: float, perturb: FloatArray | None) -> FloatArray:
+def _path_tangent(lin: _Linear, prev: FloatArray | None, psi2: float) -> FloatArray:
     """Unit tangent (du, dλ) of the path at the current point, continuing the previous direction."""
     n = lin.K.shape[0]
-    if perturb is not None:
-        return perturb
     if prev is None:
         if lin.fact is not None:
             t = np.append(lin.Kq, 1.0)
         else:
             t = np.append(_null_direction(lin.K, lin.q), 0.0)
         return t / _norm_unit(t, psi2)
-    a = prev[:-1].copy()
-    b = psi2 * float(prev[-1]) if psi2 > 0 else float(prev[-1])
-    du, dl = lin.bordered(a, b, np.zeros(n), 1.0)
+    # border with the previous tangent in the arc-length metric: (t_u, ψ² t_λ)·t = 1 keeps the direction
+    du, dl = lin.bordered(prev[:-1].copy(), psi2 * float(prev[-1]), np.zeros(n), 1.0)
     t = np.append(du, dl)
     return t / _norm_unit(t, psi2)
 
 
 def _path_tangent_safe(lin: _Linear, prev: FloatArray, psi2: float) -> FloatArray | None:
     try:
-        return _path_tangent(lin, prev, psi2, None)
+        return _path_tangent(lin, prev, psi2)
     except SolverError:
         return None
 
@@ -426,13 +478,8 @@ def _record(path: EquilibriumPath, problem: StaticProblem, state: _State, f_full
     path.member_force.append(st.force.copy())
     path.iterations.append(iters)
     if stability:
-        w, _ = lowest_eigenvalue(lin.K) if lin.K.shape[0] else (math.nan, None)
-        path.lowest_eigenvalue.append(w)
-        if lin.fact is not None:
-            path.negative_pivots.append(lin.fact.inertia.negative)
-        else:
-            ev = np.linalg.eigvalsh(lin.K.toarray()) if lin.K.shape[0] <= 2000 else np.array([w])
-            path.negative_pivots.append(int(np.sum(ev < -1e-12 * max(abs(ev).max(), 1e-300))))
+        path.lowest_eigenvalue.append(lowest_eigenvalue(lin.K)[0] if lin.K.shape[0] else math.nan)
+        path.negative_pivots.append(_negative_count(lin))
 
 
 def _correct(problem: StaticProblem, controller: Controller, start: _State, pred: FloatArray, ds: float,
@@ -462,6 +509,8 @@ def _correct(problem: StaticProblem, controller: Controller, start: _State, pred
                 a[controller.dof] = 1.0
                 g = (u[controller.dof] - start.u[controller.dof]) - float(pred[controller.dof])
                 du, dl = lin.bordered(a, 0.0, -R, -g)
+            elif not isinstance(controller, ArcLength):
+                raise SolverError(f"unknown controller {controller!r}")
             elif controller.variant == "riks" or lin.fact is None:
                 a = pred[:-1]
                 b = psi2 * float(pred[-1]) if psi2 > 0 else 0.0

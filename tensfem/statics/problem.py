@@ -11,11 +11,11 @@ and their combination are the same equations.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from ..assembly import Assembler, MemberState
 from ..errors import ValidationError
@@ -44,9 +44,9 @@ class StaticProblem:
     """
 
     structure: Structure
-    load: FloatArray = field(default=None)  # type: ignore[assignment]
-    prescribed: FloatArray = field(default=None)  # type: ignore[assignment]
-    x0: FloatArray = field(default=None)  # type: ignore[assignment]
+    load: FloatArray = None  # type: ignore[assignment]
+    prescribed: FloatArray = None  # type: ignore[assignment]
+    x0: FloatArray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         s = self.structure

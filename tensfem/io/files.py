@@ -1,0 +1,97 @@
+"""Atomic output files: every file is written under a temporary name in its folder, then renamed.
+
+A killed run therefore never leaves a half-written file under the final name.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["atomic_path", "write_csv", "write_json", "write_text"]
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds."""
+    final = Path(path)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, final)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_text(path: str | os.PathLike[str], text: str) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, Mapping):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.floating, float)):
+        f = float(v)
+        return f if math.isfinite(f) else None
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def write_json(path: str | os.PathLike[str], data: Mapping[str, Any]) -> Path:
+    """JSON with numpy scalars converted and non-finite numbers written as null."""
+    return write_text(path, json.dumps(_jsonable(data), indent=2, sort_keys=False) + "\n")
+
+
+def write_csv(path: str | os.PathLike[str], columns: Mapping[str, Sequence[float] | np.ndarray],
+              comment: str | None = None) -> Path:
+    """Columns of equal length as CSV with a header row; ``comment`` lines start with '#'.
+
+    Floats are written with 17 significant digits so that values round-trip exactly.
+    """
+    names = list(columns)
+    arrays = [np.asarray(columns[k]) for k in names]
+    n = len(arrays[0]) if arrays else 0
+    if any(len(a) != n for a in arrays):
+        raise ValueError("write_csv: columns differ in length")
+    lines = []
+    if comment:
+        lines += [f"# {line}" for line in comment.splitlines()]
+    lines.append(",".join(names))
+    for i in range(n):
+        lines.append(",".join(_fmt(a[i]) for a in arrays))
+    return write_text(path, "\n".join(lines) + "\n")
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v)) if math.isfinite(float(v)) else "nan"
+    return str(v)
+
+
+def read_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """Read a CSV written by :func:`write_csv` (or any numeric CSV with one header row; '#' lines skipped)."""
+    rows = [ln for ln in Path(path).read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.startswith("#")]
+    header = [h.strip() for h in rows[0].split(",")]
+    data = np.array([[float(v) for v in r.split(",")] for r in rows[1:]], dtype=np.float64).reshape(-1, len(header))
+    return {h: data[:, i] for i, h in enumerate(header)}

@@ -1,0 +1,109 @@
+"""Ready-made static cases of the paper: the t-prism under uniform compression and the two-string system.
+
+Both start from the exact zero-stiffness state and are traced by displacement control of a DOF group
+(PHYSICS.md §2–3): the prism's three top heights move together (every horizontal coordinate free, only the
+planar rigid motions removed), the two-string's centre node moves transversally or horizontally.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..builders.prism import Prism, base_radius, twist_angle
+from ..builders.two_string import TwoString, exact_force
+from ..errors import ValidationError
+from .path import EquilibriumPath, LoadControl, trace_path
+from .problem import StaticProblem
+
+__all__ = ["PrismCurve", "TwoStringCurve", "trace_prism", "trace_two_string", "two_string_exact"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PrismCurve:
+    """Force–strain response of a prism under uniform compression; arrays share the length of ``eps``."""
+
+    prism: Prism
+    path: EquilibriumPath
+    eps: FloatArray
+    force: FloatArray  # total compressive force on the top nodes [N]
+    twist_deg: FloatArray
+    base_radius: FloatArray  # [m]
+    bar_force: FloatArray  # mean axial force per group [N], tension positive
+    cross_cable_force: FloatArray
+    base_cable_force: FloatArray
+    lowest_eigenvalue: FloatArray
+
+    def columns(self) -> dict[str, FloatArray]:
+        return {"eps": self.eps, "force_N": self.force, "twist_deg": self.twist_deg,
+                "lowest_eigenvalue": self.lowest_eigenvalue, "bar_force_N": self.bar_force,
+                "cross_cable_force_N": self.cross_cable_force, "base_cable_force_N": self.base_cable_force,
+                "base_radius_m": self.base_radius}
+
+
+def trace_prism(p: Prism, eps_max: float = 0.95, step: float = 0.0025) -> PrismCurve:
+    """Trace F(ε) of ``p`` with ε = (h0 − h)/h0 stepped uniformly by ``step`` up to ``eps_max``."""
+    if not (0 < eps_max < 1):
+        raise ValidationError("eps_max", f"must lie in (0, 1), got {eps_max!r}")
+    if not (0 < step <= eps_max):
+        raise ValidationError("step", f"must lie in (0, eps_max], got {step!r}")
+    s = p.structure
+    d = np.zeros((s.n_nodes, 3))
+    d[p.top, 2] = -p.height  # λ = ε: top nodes share the height h0 (1 − ε)
+    path = trace_path(StaticProblem(s, prescribed=d), LoadControl(step=step, max_step=step), lam_max=eps_max,
+                      max_steps=int(np.ceil(eps_max / step * 2)) + 10)
+    X = np.array(path.x)
+    t = np.array(path.member_force)
+    return PrismCurve(
+        p, path, np.array(path.lam), -np.array([r[p.top, 2].sum() for r in path.reactions]),
+        np.array([twist_angle(x, p) for x in X]), np.array([base_radius(x, p) for x in X]),
+        t[:, p.bars].mean(axis=1), t[:, p.cross_cables].mean(axis=1),
+        t[:, np.r_[p.bottom_cables, p.top_cables]].mean(axis=1), np.array(path.lowest_eigenvalue))
+
+
+@dataclass(frozen=True)
+class TwoStringCurve:
+    system: TwoString
+    path: EquilibriumPath
+    direction: str
+    displacement: FloatArray  # y (transverse) or x (horizontal) of the centre node [m]
+    force: FloatArray  # force on the centre node along the direction [N]
+    exact: FloatArray
+
+    @property
+    def max_relative_error(self) -> float:
+        m = np.abs(self.exact) > 0
+        return float(np.max(np.abs(self.force[m] - self.exact[m]) / np.abs(self.exact[m]))) if m.any() else 0.0
+
+
+def two_string_exact(u: FloatArray, ts: TwoString, direction: str) -> FloatArray:
+    """Exact force for a centre displacement u: eq. 6 (transverse) or the bilinear horizontal law."""
+    if direction == "transverse":
+        return exact_force(u, ts.k, ts.l0, ts.lbar)
+    left = ts.l0 + u  # left string stretched, right string shortened by a horizontal shift u
+    right = ts.l0 - u
+    t_left = np.where(left >= ts.lbar, ts.k * (left - ts.lbar), 0.0)
+    t_right = np.where(right >= ts.lbar, ts.k * (right - ts.lbar), 0.0)
+    return t_left - t_right
+
+
+def trace_two_string(ts: TwoString, direction: Literal["transverse", "horizontal"] = "transverse",
+                     u_max: float | None = None, step: float | None = None) -> TwoStringCurve:
+    """Trace the two-string response from u = 0 (the exact, possibly zero-stiffness, start)."""
+    if direction not in ("transverse", "horizontal"):
+        raise ValidationError("direction", f"must be 'transverse' or 'horizontal', got {direction!r}")
+    u_max = 0.5 * ts.l0 if u_max is None else float(u_max)
+    step = u_max / 100 if step is None else float(step)
+    d = np.zeros((3, 2))
+    d[ts.centre, 1 if direction == "transverse" else 0] = 1.0
+    path = trace_path(StaticProblem(ts.structure, prescribed=d), LoadControl(step=step, max_step=step),
+                      lam_max=u_max, max_steps=int(np.ceil(u_max / step * 2)) + 10)
+    u = np.array(path.lam)
+    axis = 1 if direction == "transverse" else 0
+    f = np.array([r[ts.centre, axis] for r in path.reactions])
+    return TwoStringCurve(ts, path, direction, u, f, two_string_exact(u, ts, direction))
