@@ -55,7 +55,9 @@ def trace_prism(p: Prism, eps_max: float = 0.95, step: float = 0.0025) -> PrismC
     s = p.structure
     d = np.zeros((s.n_nodes, 3))
     d[p.top, 2] = -p.height  # λ = ε: top nodes share the height h0 (1 − ε)
-    path = trace_path(StaticProblem(s, prescribed=d), LoadControl(step=step, max_step=step), lam_max=eps_max,
+    # uniform steps (cut back only on failure): the fits depend on the sampling, so keep it on the grid
+    fixed = LoadControl(step=step, max_step=step, target_iterations=25)
+    path = trace_path(StaticProblem(s, prescribed=d), fixed, lam_max=eps_max,
                       max_steps=int(np.ceil(eps_max / step * 2)) + 10)
     X = np.array(path.x)
     t = np.array(path.member_force)
@@ -101,8 +103,9 @@ def trace_two_string(ts: TwoString, direction: Literal["transverse", "horizontal
     step = u_max / 100 if step is None else float(step)
     d = np.zeros((3, 2))
     d[ts.centre, 1 if direction == "transverse" else 0] = 1.0
-    path = trace_path(StaticProblem(ts.structure, prescribed=d), LoadControl(step=step, max_step=step),
-                      lam_max=u_max, max_steps=int(np.ceil(u_max / step * 2)) + 10)
+    fixed = LoadControl(step=step, max_step=step, target_iterations=25)
+    path = trace_path(StaticProblem(ts.structure, prescribed=d), fixed, lam_max=u_max,
+                      max_steps=int(np.ceil(u_max / step * 2)) + 10)
     u = np.array(path.lam)
     axis = 1 if direction == "transverse" else 0
     f = np.array([r[ts.centre, axis] for r in path.reactions])

@@ -260,7 +260,7 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
             path.status, path.message = 1, f"reached max_steps = {max_steps}"
             break
         try:
-            t_new = perturb if perturb is not None else _path_tangent(lin, tangent, tr.psi2)
+            t_new = perturb if perturb is not None else tr.tangent(lin, tangent)
         except SolverError as exc:
             path.status, path.message = -1, f"step {k + 1}: no path tangent ({exc})"
             break
@@ -295,7 +295,7 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
         if stability and locate_events and neg_before is not None and neg_after != neg_before:
             loc = tr.locate(state, lin, t_new, result.ds, neg_before)
             at = loc if loc is not None else result
-            t_end = _path_tangent_safe(new_lin, t_new, tr.psi2)
+            t_end = tr.tangent_or_none(new_lin, t_new)
             is_limit = t_end is not None and t_end[-1] * t_new[-1] < 0
             kind: Literal["limit_point", "bifurcation"] = "limit_point" if is_limit else "bifurcation"
             detail = (f"det K_ff = 0 (negative eigenvalues {neg_before} → {neg_after}); "
@@ -369,6 +369,28 @@ class _Tracer:
         # arc-length measures steps in displacement (ψ scales λ); the other controllers only need a direction
         self.psi2 = controller.psi**2 if isinstance(controller, ArcLength) else 1.0
 
+    def tangent(self, lin: _Linear, prev: FloatArray | None) -> FloatArray:
+        """Path tangent oriented by the controller: the controlled DOF (displacement control), λ (load
+        control), or continuation of the previous tangent in the arc-length metric."""
+        c = self.controller
+        n = lin.K.shape[0]
+        if isinstance(c, DisplacementControl):
+            a = np.zeros(n)
+            a[c.dof] = 1.0 if c.step > 0 else -1.0
+            du, dl = lin.bordered(a, 0.0, np.zeros(n), 1.0)
+            t = np.append(du, dl)
+            return t / float(np.linalg.norm(t))
+        if isinstance(c, LoadControl):
+            t = np.append(lin.Kq, 1.0) if lin.fact is not None else np.append(np.zeros(n), 1.0)
+            return t / float(np.linalg.norm(t))
+        return _path_tangent(lin, prev, self.psi2)
+
+    def tangent_or_none(self, lin: _Linear, prev: FloatArray | None) -> FloatArray | None:
+        try:
+            return self.tangent(lin, prev)
+        except SolverError:
+            return None
+
     def predict(self, state: _State, lin: _Linear, t_new: FloatArray, ds: float) -> FloatArray | str:
         c = self.controller
         n = state.u.size
@@ -417,7 +439,7 @@ class _Tracer:
                 lo = mid
             else:
                 hi, best = mid, r
-            if hi - lo <= 1e-10 * abs(ds):
+            if abs(hi - lo) <= 1e-10 * abs(ds):
                 break
         return best
 
@@ -456,13 +478,6 @@ def _path_tangent(lin: _Linear, prev: FloatArray | None, psi2: float) -> FloatAr
     du, dl = lin.bordered(prev[:-1].copy(), psi2 * float(prev[-1]), np.zeros(n), 1.0)
     t = np.append(du, dl)
     return t / _norm_unit(t, psi2)
-
-
-def _path_tangent_safe(lin: _Linear, prev: FloatArray, psi2: float) -> FloatArray | None:
-    try:
-        return _path_tangent(lin, prev, psi2)
-    except SolverError:
-        return None
 
 
 def _norm_unit(t: FloatArray, psi2: float) -> float:

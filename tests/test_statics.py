@@ -1,0 +1,217 @@
+import numpy as np
+import pytest
+
+import tensfem as tf
+from tensfem.analysis import fit_windows
+from tensfem.statics import ArcLength, DisplacementControl, LoadControl, StaticProblem, trace_path
+from tensfem.statics.cases import trace_prism, trace_two_string, two_string_exact
+
+PAPER_FITS = [(0.00, 0.05, 2199, 2.70), (0.05, 0.10, 848, 2.37), (0.10, 0.20, 269, 1.85),
+              (0.20, 0.30, 113, 1.31), (0.30, 0.40, 63, 0.83)]  # paper Sect. 2.1
+
+
+@pytest.fixture(scope="module")
+def prism_curve():
+    return trace_prism(tf.builders.prism(), eps_max=0.95, step=0.0025)
+
+
+# ---------------------------------------------------------------------------- two-string (exact law, eq. 6)
+@pytest.mark.parametrize("prestrain", [0.0, 0.01, 0.2])
+def test_two_string_transverse_exact_from_y0(prestrain):
+    c = trace_two_string(tf.builders.two_string(prestrain=prestrain), "transverse")
+    assert c.path.status == 0, c.path.message
+    assert c.displacement[0] == 0.0 and c.displacement[-1] == pytest.approx(0.5 * c.system.l0)
+    assert c.max_relative_error < 1e-9
+
+
+def test_two_string_zero_prestress_is_cubic_at_start():
+    ts = tf.builders.two_string()
+    c = trace_two_string(ts, "transverse", u_max=0.02 * ts.l0, step=0.002 * ts.l0)
+    y, f = c.displacement[1:], c.force[1:]
+    slope = np.polyfit(np.log(y), np.log(f), 1)[0]
+    assert slope == pytest.approx(3.0, abs=0.01)  # no linear term when l̄ = l0
+    assert f == pytest.approx(ts.k * ts.lbar / ts.l0**3 * y**3, rel=1e-3)  # leading Taylor term, eq. 7
+
+
+@pytest.mark.parametrize("prestrain", [0.0, 0.01])
+def test_two_string_horizontal_bilinear_with_slack_kink(prestrain):
+    ts = tf.builders.two_string(prestrain=prestrain)
+    c = trace_two_string(ts, "horizontal", u_max=0.1 * ts.l0, step=0.001 * ts.l0)
+    assert c.path.status == 0, c.path.message
+    assert np.allclose(c.force, c.exact, rtol=1e-10, atol=1e-12 * ts.k * ts.l0)
+    slack = [e for e in c.path.events if e.kind == "slack"]
+    assert len(slack) == 1 and slack[0].detail == "cables [1] went slack"
+    kink = ts.l0 - ts.lbar  # the right string goes slack once the shift exceeds l0 − l̄
+    assert c.displacement[slack[0].step - 1] <= kink + 1e-15 < c.displacement[slack[0].step] + 1e-15
+
+
+@pytest.mark.parametrize("controller", [ArcLength(step=1e-4), ArcLength(step=1e-4, variant="riks"),
+                                        ArcLength(step=1e-4, psi=1e-3)], ids=["cylindrical", "riks", "spherical"])
+def test_arc_length_under_load_from_singular_start(controller):
+    ts = tf.builders.two_string()
+    f = np.zeros((3, 2))
+    f[1, 1] = 1.0
+    path = trace_path(StaticProblem(ts.structure, load=f), controller,
+                      stop=lambda x, lam: x[1, 1] > 0.5 * ts.l0, max_steps=500)
+    assert path.status == 0, path.message
+    y = np.array([x[1, 1] for x in path.x])
+    assert np.all(np.diff(y) > 0)
+    exact = two_string_exact(y, ts, "transverse")
+    assert np.allclose(path.lam, exact, rtol=1e-9, atol=0)
+
+
+def test_load_control_refuses_singular_start():
+    ts = tf.builders.two_string()
+    f = np.zeros((3, 2))
+    f[1, 1] = 1.0
+    path = trace_path(StaticProblem(ts.structure, load=f), LoadControl(step=0.1), lam_max=1.0)
+    assert path.status == -1
+    assert "K_ff is singular" in path.message and "ArcLength" in path.message
+
+
+# ---------------------------------------------------------------------------- von Mises truss (snap-through)
+def von_mises_load():
+    vm = tf.builders.von_mises()
+    f = np.zeros((3, 2))
+    f[2, 1] = -1.0
+    return vm, StaticProblem(vm.structure, load=f)
+
+
+@pytest.mark.parametrize("variant", ["crisfield", "riks"])
+def test_von_mises_snap_through_by_arc_length(variant):
+    vm, pb = von_mises_load()
+    path = trace_path(pb, ArcLength(step=0.005, max_step=0.02, variant=variant),
+                      stop=lambda x, lam: vm.h - x[2, 1] > 2.2 * vm.h, max_steps=400)
+    assert path.status == 0, path.message
+    w = vm.h - np.array([x[2, 1] for x in path.x])
+    p_exact = vm.load_exact(w)
+    p_max = float(vm.load_exact(vm.limit_points()[0]))
+    assert np.max(np.abs(np.array(path.lam) - p_exact)) < 1e-9 * p_max
+    assert np.all(np.diff(w) > 0)  # the path never turns back
+    limits = [e for e in path.events if e.kind == "limit_point"]
+    assert [np.sign(e.lam) for e in limits] == [1, -1]
+    for e, sign in zip(limits, (1, -1), strict=True):
+        assert e.lam == pytest.approx(sign * p_max, rel=1e-8)
+    assert not [e for e in path.events if e.kind == "bifurcation"]
+
+
+def test_von_mises_load_control_stops_at_limit_point():
+    vm, pb = von_mises_load()
+    path = trace_path(pb, LoadControl(step=5.0), lam_max=40.0)
+    p_max = float(vm.load_exact(vm.limit_points()[0]))
+    assert path.status == -1 and "try ArcLength" in path.message
+    assert path.lam[-1] == pytest.approx(p_max, rel=1e-3) and path.lam[-1] < p_max
+
+
+def test_displacement_control_of_free_dof_passes_snap_through():
+    vm, pb = von_mises_load()
+    dof = int(np.flatnonzero(pb.assembler.free_dofs == 2 * 2 + 1)[0])  # apex y
+    path = trace_path(pb, DisplacementControl(step=-0.01, dof=dof), stop=lambda x, lam: x[2, 1] < -0.2,
+                      max_steps=200)
+    assert path.status == 0, path.message
+    w = vm.h - np.array([x[2, 1] for x in path.x])
+    assert np.allclose(path.lam, vm.load_exact(w), rtol=0, atol=1e-9 * 30)
+    assert [e.kind for e in path.events if e.kind == "limit_point"] == ["limit_point"] * 2
+
+
+# ---------------------------------------------------------------------------- snap-back
+def test_snap_back_arc_length_traces_it_and_displacement_control_fails():
+    ks = 300.0
+    vm = tf.builders.von_mises(spring_k=ks)
+    f = np.zeros((4, 2))
+    f[3, 1] = -1.0
+    path = trace_path(StaticProblem(vm.structure, load=f), ArcLength(step=0.01),
+                      stop=lambda x, lam: vm.h - x[2, 1] > 2.2 * vm.h, max_steps=400)
+    assert path.status == 0, path.message
+    X = np.array(path.x)
+    w, v = vm.h - X[:, 2, 1], (vm.h + 0.5) - X[:, 3, 1]
+    lam = np.array(path.lam)
+    assert np.max(np.abs(lam - vm.load_exact(w))) < 1e-9 * 30
+    assert np.allclose(v, w + lam / ks, atol=1e-12)
+    assert np.any(np.diff(v) < 0), "the load point must move back: a snap-back"
+    d = np.zeros((4, 2))
+    d[3, 1] = -1.0
+    disp = trace_path(StaticProblem(vm.structure, prescribed=d), LoadControl(step=0.01), lam_max=0.6)
+    assert disp.status == -1 and "step size fell below its minimum" in disp.message
+    assert disp.lam[-1] < v.max()
+
+
+# ---------------------------------------------------------------------------- bifurcation
+def column(k_bar=1e6, k_s=1.0):
+    """Vertical bar 0-1 pinned at 0, top node 1 held laterally by two horizontal springs to fixed nodes."""
+    X = np.array([[0.0, 0.0], [0.0, 1.0], [-1.0, 1.0], [1.0, 1.0]])
+    fixed = np.array([[True, True], [False, False], [True, True], [True, True]])
+    s = tf.Structure(X, [[0, 1], [1, 2], [1, 3]], "bar", axial_stiffness=[k_bar, k_s, k_s], fixed=fixed)
+    f = np.zeros((4, 2))
+    f[1, 1] = -1.0
+    return StaticProblem(s, load=f), 2 * k_s * 1.0 / (1 + 2 * k_s / k_bar)
+
+
+def test_bifurcation_detected_and_located():
+    pb, p_cr = column()
+    path = trace_path(pb, ArcLength(step=1e-7), stop=lambda x, lam: lam > 1.5 * p_cr, max_steps=200)
+    assert path.status == 0, path.message
+    bif = [e for e in path.events if e.kind == "bifurcation"]
+    assert len(bif) == 1 and not [e for e in path.events if e.kind == "limit_point"]
+    assert bif[0].lam == pytest.approx(p_cr, rel=1e-6)
+    assert path.negative_pivots[0] == 0 and path.negative_pivots[-1] == 1
+    assert max(abs(x[1, 0]) for x in path.x) < 1e-12  # without switching, the path stays straight
+
+
+def test_branch_switching_follows_the_buckled_branch():
+    pb, p_cr = column()
+    path = trace_path(pb, ArcLength(step=1e-7, max_step=0.05), branch_switch=True,
+                      stop=lambda x, lam: abs(x[1, 0]) > 0.2, max_steps=400)
+    assert path.status == 0, path.message
+    kinds = [e.kind for e in path.events]
+    assert "bifurcation" in kinds and "branch_switch" in kinds
+    X = np.array(path.x)
+    assert abs(X[-1, 1, 0]) > 0.2
+    # on the buckled branch the load stays near P_cr (rigid bar + springs: P = 2 k_s L cos θ-ish, > 0)
+    after = np.array(path.lam)[np.abs(X[:, 1, 0]) > 0.05]
+    assert np.all(after > 0) and np.all(after < 1.2 * p_cr)
+
+
+# ---------------------------------------------------------------------------- the t-prism
+def test_prism_reproduces_paper_fits(prism_curve):
+    c = prism_curve
+    assert c.path.status == 0, c.path.message
+    assert c.eps[-1] == pytest.approx(0.95)
+    edges = [0, 0.05, 0.10, 0.20, 0.30, 0.40]
+    for fit, (lo, hi, c_paper, n_paper) in zip(fit_windows(c.eps, c.force, edges), PAPER_FITS, strict=True):
+        assert fit.eps_lo == lo and fit.eps_hi == hi
+        assert abs(fit.n - n_paper) <= 0.02, (lo, hi, fit.n)
+        assert abs(fit.c / c_paper - 1) <= 0.03, (lo, hi, fit.c)
+
+
+def test_prism_shape_of_curve(prism_curve):
+    c = prism_curve
+    i_max = int(np.argmax(c.force))
+    assert 0.45 <= c.eps[i_max] <= 0.55  # stiffening, then softening past a maximum near ε ≈ 0.5
+    assert c.twist_deg[0] == pytest.approx(150.0)
+    assert c.twist_deg[i_max] == pytest.approx(180.0, abs=1.0)
+    assert np.all(np.diff(c.twist_deg) >= -1e-9)
+    maxima = [e for e in c.path.events if e.kind == "load_maximum"]
+    slack = [e for e in c.path.events if e.kind == "slack"]
+    assert len(maxima) == 1 and abs(maxima[0].lam - c.eps[i_max]) < 1e-12
+    assert slack and slack[0].detail == "cables [3, 4, 5] went slack"  # the cross cables
+    assert abs(c.force[0]) < 1e-12 and c.force[1] > 0
+    e = c.eps[1:9]  # F ∝ ε³ at the very start (zero prestress)
+    assert np.polyfit(np.log(e), np.log(c.force[1:9]), 1)[0] == pytest.approx(3.0, abs=0.15)
+    assert np.all(c.lowest_eigenvalue > 0)  # stable under displacement control all the way
+
+
+def test_prism_extreme_stiffness_ratios():
+    """Bars 10^4, 10^6 and 10^8 times stiffer (in k) than the cables: every path is traced, and F converges to
+    the rigid-bar limit like 1/ratio."""
+    base = tf.builders.prism()
+    k = base.structure.stiffness
+    current = k[base.bars].mean() / k[base.cross_cables].mean()
+    forces = []
+    for ratio in (1e4, 1e6, 1e8):
+        c = trace_prism(tf.builders.prism(bar_E=120e9 * ratio / current), eps_max=0.9, step=0.01)
+        assert c.path.status == 0, c.path.message
+        assert max(c.path.iterations) <= 10
+        forces.append(c.force[np.searchsorted(c.eps, 0.3)])
+    d1, d2 = abs(forces[1] - forces[0]), abs(forces[2] - forces[1])
+    assert d2 < 0.05 * d1  # 1/ratio convergence would give 0.01
