@@ -90,8 +90,20 @@ def _fmt(v: Any) -> str:
 
 
 def read_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
-    """Read a CSV written by :func:`write_csv` (or any numeric CSV with one header row; '#' lines skipped)."""
+    """Read a CSV with one header row ('#' lines skipped): numeric columns as float arrays, others as str."""
     rows = [ln for ln in Path(path).read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.startswith("#")]
+    if not rows:
+        raise ValueError("empty file")
     header = [h.strip() for h in rows[0].split(",")]
-    data = np.array([[float(v) for v in r.split(",")] for r in rows[1:]], dtype=np.float64).reshape(-1, len(header))
-    return {h: data[:, i] for i, h in enumerate(header)}
+    cells = [r.split(",") for r in rows[1:]]
+    bad = next((i for i, c in enumerate(cells) if len(c) != len(header)), None)
+    if bad is not None:
+        raise ValueError(f"row {bad + 2} has {len(cells[bad])} fields, the header {len(header)}")
+    out: dict[str, np.ndarray] = {}
+    for j, h in enumerate(header):
+        col = [c[j].strip() for c in cells]
+        try:
+            out[h] = np.array([float(v) for v in col], dtype=np.float64)
+        except ValueError:
+            out[h] = np.array(col, dtype=str)
+    return out

@@ -321,7 +321,7 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
             l0, l1 = _load_measure(path, problem, -3), load_prev
             if l1 > l0 and l1 > _load_measure(path, problem, -1):
                 path.events.append(PathEvent("load_maximum", k - 1, path.lam[-2],
-                                             f"maximum of the reaction work-conjugate to λ: {l1:.6g}"))
+                                             f"maximum of the generalized reaction dE/dλ = {l1:.6g} (N·m per unit λ)"))
         slack = result.st.slack[cables]
         if np.any(slack != prev_slack):
             idx = np.flatnonzero(cables)

@@ -1,0 +1,184 @@
+"""Command-line interface: parse, call the library, print. ``tensfem --help`` lists the commands."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from .errors import TensfemError, ValidationError
+
+log = logging.getLogger("tensfem")
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0 or v != v or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be positive and finite, got {text!r}")
+    return v
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if v != v or abs(v) == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return v
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="tensfem", description="Nonlinear mechanics of tensegrity structures.")
+    ap.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("prism", help="trace the t-prism force–strain curve and write the fitting report")
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--n", type=int, default=3, help="bars of the prism (3: t-prism)")
+    p.add_argument("--radius", type=_positive, default=5.0e-3, help="base circumradius [m]")
+    p.add_argument("--height", type=_positive, default=5.41e-3, help="initial height h0 [m]")
+    p.add_argument("--twist", type=_finite, default=150.0, help="twist angle [deg]")
+    p.add_argument("--eps-max", type=_positive, default=0.95)
+    p.add_argument("--step", type=_positive, default=0.0025, help="strain step of the traced curve")
+    p.add_argument("--windows", type=_floats, default=[0, 0.05, 0.10, 0.20, 0.30, 0.40])
+    p.add_argument("--chain-mass", type=_positive, default=24.82e-3, help="disc mass for the Nesterenko table [kg]")
+    p.add_argument("--no-plots", action="store_true")
+
+    t = sub.add_parser("two-string", help="trace the two-string system against its exact law")
+    t.add_argument("--out", required=True, type=Path)
+    t.add_argument("--prestrain", type=_finite, default=0.0, help="P = (l0 − l̄)/l̄")
+    t.add_argument("--direction", choices=["transverse", "horizontal"], default="transverse")
+    t.add_argument("--k", type=_positive, default=1000.0, help="string stiffness [N/m]")
+    t.add_argument("--l0", type=_positive, default=0.01, help="string length [m]")
+    t.add_argument("--u-max", type=_positive, default=None, help="largest displacement [m] (default 0.5 l0)")
+    t.add_argument("--steps", type=int, default=200)
+    t.add_argument("--no-plots", action="store_true")
+
+    f = sub.add_parser("fit", help="power-law fitting report for any CSV curve")
+    f.add_argument("curve", type=Path)
+    f.add_argument("--x", required=True)
+    f.add_argument("--y", required=True)
+    f.add_argument("--windows", type=_floats, required=True)
+    f.add_argument("--out", required=True, type=Path)
+    f.add_argument("--no-plots", action="store_true")
+
+    c = sub.add_parser("statics-convergence", help="statics error against step size and run time")
+    c.add_argument("--out", required=True, type=Path)
+    c.add_argument("--repeats", type=int, default=3)
+    c.add_argument("--no-plots", action="store_true")
+
+    d = sub.add_parser("demo", help="the main job: every static report into one folder")
+    d.add_argument("--out", type=Path, default=Path("out"))
+    return ap
+
+
+def _cmd_prism(a: argparse.Namespace) -> str:
+    from .builders import prism
+    from .io.static_reports import write_prism_report
+    from .statics.cases import trace_prism
+
+    p = prism(n=a.n, radius=a.radius, height=a.height, twist_deg=a.twist)
+    curve = trace_prism(p, eps_max=a.eps_max, step=a.step)
+    s = write_prism_report(curve, a.out, a.windows, chain_mass=a.chain_mass, step=a.step,
+                           plots_enabled=not a.no_plots)
+    fits = ", ".join(f"[{f['eps_lo']:g},{f['eps_hi']:g}]: c={f['c']:.4g} N n={f['n']:.3f}" for f in s["fits"])
+    return (f"prism: {s['message']}; peak {s['peak_force_N']:.4g} N at eps={s['peak_eps']:.3g}; "
+            f"path {s['wall_s']:.3f} s\n  fits {fits}\n  wrote {a.out}/curve.csv, fits.csv, summary.json, report.md")
+
+
+def _cmd_two_string(a: argparse.Namespace) -> str:
+    from .builders import two_string
+    from .io.static_reports import write_two_string_report
+    from .statics.cases import trace_two_string
+
+    if a.steps < 1:
+        raise ValidationError("--steps", f"must be ≥ 1, got {a.steps}")
+    ts = two_string(k=a.k, l0=a.l0, prestrain=a.prestrain)
+    u_max = 0.5 * ts.l0 if a.u_max is None else a.u_max
+    curve = trace_two_string(ts, a.direction, u_max=u_max, step=u_max / a.steps)
+    s = write_two_string_report(curve, a.out, a.prestrain, plots_enabled=not a.no_plots)
+    return (f"two-string ({a.direction}, prestrain {a.prestrain:g}): {s['message']}; max relative error "
+            f"{s['max_relative_error']:.2e}; wrote {a.out}/curve.csv, summary.json, report.md")
+
+
+def _cmd_fit(a: argparse.Namespace) -> str:
+    import numpy as np
+
+    from .io.files import read_csv
+    from .io.static_reports import write_fit_report
+
+    if not a.curve.is_file():
+        raise ValidationError("CURVE", f"no such file: {a.curve}")
+    try:
+        data = read_csv(a.curve)
+    except (ValueError, IndexError) as exc:
+        raise ValidationError("CURVE", f"{a.curve} is not a numeric CSV with one header row ({exc})") from None
+    for opt, col in (("--x", a.x), ("--y", a.y)):
+        if col not in data:
+            raise ValidationError(opt, f"column {col!r} not in {a.curve} (columns: {', '.join(data)})")
+    for opt, col in (("--x", a.x), ("--y", a.y)):
+        if data[col].dtype.kind != "f":
+            raise ValidationError(opt, f"column {col!r} of {a.curve} is not numeric")
+    x, y = np.asarray(data[a.x]), np.asarray(data[a.y])
+    s = write_fit_report(x, y, a.x, a.y, a.windows, a.out, str(a.curve), plots_enabled=not a.no_plots)
+    return "fit: " + ", ".join(f"[{f['eps_lo']:g},{f['eps_hi']:g}]: c={f['c']:.4g} n={f['n']:.3f}"
+                               for f in s["fits"]) + f"; wrote {a.out}/fits.csv, report.md"
+
+
+def _cmd_statics_convergence(a: argparse.Namespace) -> str:
+    from .io.static_reports import write_statics_convergence
+
+    if a.repeats < 1:
+        raise ValidationError("--repeats", f"must be ≥ 1, got {a.repeats}")
+    s = write_statics_convergence(a.out, a.repeats, plots_enabled=not a.no_plots)
+    orders = ", ".join(f"{k} {v:.2f}" for k, v in s["orders_curve_error_vs_step"].items())
+    return f"statics-convergence: orders {orders}; wrote {a.out}/convergence.csv, convergence.json, report.md"
+
+
+def _cmd_demo(a: argparse.Namespace) -> str:
+    out: Path = a.out
+    lines = []
+    p = _parser()
+    for argv in (["prism", "--out", str(out / "prism")],
+                 ["two-string", "--out", str(out / "two_string")],
+                 ["two-string", "--out", str(out / "two_string_prestressed"), "--prestrain", "0.01"],
+                 ["two-string", "--out", str(out / "two_string_horizontal"), "--prestrain", "0.01",
+                  "--direction", "horizontal"],
+                 ["statics-convergence", "--out", str(out / "statics_convergence"), "--repeats", "2"]):
+        t0 = time.perf_counter()
+        lines.append(COMMANDS[argv[0]](p.parse_args(argv)) + f"  [{time.perf_counter() - t0:.1f} s]")
+    return "\n".join(lines)
+
+
+COMMANDS = {"prism": _cmd_prism, "two-string": _cmd_two_string, "fit": _cmd_fit,
+            "statics-convergence": _cmd_statics_convergence, "demo": _cmd_demo}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = _parser()
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(name)s: %(message)s")
+    try:
+        print(COMMANDS[args.command](args))
+    except TensfemError as exc:
+        print(f"tensfem {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""Matplotlib figures for the static reports (imported lazily; the Agg backend, no display needed)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .files import atomic_path
+
+if TYPE_CHECKING:
+    from ..analysis.powerlaw import PowerLawFit
+    from ..statics.cases import PrismCurve
+
+__all__ = ["plot_fits", "plot_prism", "plot_work_precision", "plot_xy"]
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, path: str | os.PathLike[str]) -> Path:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=130, bbox_inches="tight")
+    _plt().close(fig)
+    return Path(path)
+
+
+def plot_fits(x: np.ndarray, y: np.ndarray, fits: Sequence[PowerLawFit], path: str | os.PathLike[str],
+              xlabel: str = "strain ε", ylabel: str = "force F [N]", loglog: bool = False,
+              title: str = "") -> Path:
+    """Samples with each window's power law c xⁿ overlaid (window shaded)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    sel = x > 0 if loglog else np.ones_like(x, dtype=bool)
+    ax.plot(x[sel], y[sel], "k.", ms=2.5, label="tensfem")
+    colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(fits), 1)))
+    for f, col in zip(fits, colors, strict=False):
+        lo = max(f.eps_lo, float(x[x > 0].min())) if loglog else f.eps_lo
+        xx = np.geomspace(lo, f.eps_hi, 100) if loglog else np.linspace(lo, f.eps_hi, 100)
+        ax.plot(xx, f.c * xx**f.n, "-", color=col, lw=2,
+                label=f"[{f.eps_lo:g}, {f.eps_hi:g}]: c = {f.c:.4g} N, n = {f.n:.3f}")
+        ax.axvspan(f.eps_lo, f.eps_hi, color=col, alpha=0.07)
+    if loglog:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title or ("power-law fits, log–log axes" if loglog else "power-law fits (least squares on F)"))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7.5, loc="upper left")
+    return _save(fig, path)
+
+
+def plot_prism(curve: PrismCurve, folder: str | os.PathLike[str]) -> dict[str, Path]:
+    """Twist / base radius and member-group forces / lowest eigenvalue against ε."""
+    plt = _plt()
+    out: dict[str, Path] = {}
+    folder = Path(folder)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(curve.eps, curve.twist_deg, "C0-")
+    ax.set_xlabel("strain ε")
+    ax.set_ylabel("twist angle [deg]", color="C0")
+    ax.axhline(180, color="C0", ls=":", lw=1)
+    ax2 = ax.twinx()
+    ax2.plot(curve.eps, curve.base_radius * 1e3, "C1--")
+    ax2.set_ylabel("base circumradius [mm]", color="C1")
+    ax.set_title("t-prism: twist and base expansion under uniform compression")
+    ax.grid(True, alpha=0.3)
+    out["twist"] = _save(fig, folder / "twist.png")
+    fig, (ax, axb) = plt.subplots(2, 1, figsize=(6.4, 6.0), sharex=True)
+    ax.plot(curve.eps, curve.bar_force, label="bars")
+    ax.plot(curve.eps, curve.cross_cable_force, label="cross cables")
+    ax.plot(curve.eps, curve.base_cable_force, label="base cables")
+    ax.plot(curve.eps, curve.force, "k--", label="applied force F")
+    ax.set_ylabel("axial force [N] (tension > 0)")
+    ax.legend(fontsize=8)
+    ax.grid(True, alpha=0.3)
+    ax.set_title("member-group forces (mean per group)")
+    axb.semilogy(curve.eps, np.maximum(curve.lowest_eigenvalue, 1e-300), "C3-")
+    axb.set_xlabel("strain ε")
+    axb.set_ylabel("lowest eigenvalue of K_ff [N/m]")
+    axb.grid(True, which="both", alpha=0.3)
+    out["member_forces"] = _save(fig, folder / "member_forces.png")
+    return out
+
+
+def plot_xy(series: Sequence[tuple[np.ndarray, np.ndarray, str, str]], path: str | os.PathLike[str],
+            xlabel: str, ylabel: str, title: str = "", logx: bool = False, logy: bool = False) -> Path:
+    """Generic line plot: series of (x, y, style, label)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for x, y, style, label in series:
+        ax.plot(x, y, style, label=label, ms=3)
+    if logx:
+        ax.set_xscale("log")
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str], x: str, y: str,
+                        group: str, xlabel: str, ylabel: str, title: str) -> Path:
+    """Log–log scatter of y against x, one line per value of ``group``."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for i, g in enumerate(dict.fromkeys(r[group] for r in rows)):
+        pts = sorted((r[x], r[y]) for r in rows if r[group] == g and r[y] > 0 and r[x] > 0)
+        if pts:
+            xs, ys = zip(*pts, strict=True)
+            ax.loglog(xs, ys, "o-", color=f"C{i}", label=str(g), ms=4)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)

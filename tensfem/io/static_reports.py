@@ -1,0 +1,254 @@
+"""Writers for the static commands: ``prism``, ``two-string``, ``fit`` and ``statics-convergence``.
+
+Each writes CSV/JSON/Markdown/PNG atomically into its output folder and returns the summary it wrote.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..analysis import fit_windows, nesterenko
+from ..analysis.powerlaw import PowerLawFit
+from ..analysis.reference import CHAIN_DISC_MASS_KG, CHAIN_PRECOMPRESSION, PRISM_FITS
+from ..builders.prism import Prism
+from ..statics.cases import PrismCurve, TwoStringCurve, trace_prism
+from . import plots
+from .files import write_csv, write_json, write_text
+from .report import environment, footer, md_table
+
+__all__ = ["write_fit_report", "write_prism_report", "write_statics_convergence", "write_two_string_report"]
+
+
+def _fits_csv(path: Path, fits: Sequence[PowerLawFit], paper: Sequence[tuple[float, float, float, float]] | None
+              ) -> None:
+    cols: dict[str, Any] = {
+        "eps_lo": [f.eps_lo for f in fits], "eps_hi": [f.eps_hi for f in fits], "c_N": [f.c for f in fits],
+        "n": [f.n for f in fits], "method": [f.method for f in fits], "n_samples": [f.n_samples for f in fits],
+        "rms_residual_N": [f.rms_residual for f in fits]}
+    if paper is not None:
+        cols["paper_c_N"] = [p[2] for p in paper]
+        cols["paper_n"] = [p[3] for p in paper]
+    write_csv(path, cols, comment="power-law fits F = c eps^n; c in N; least squares on F in linear space "
+                                  "unless method says loglog")
+
+
+def _paper_for(fits: Sequence[PowerLawFit]) -> list[tuple[float, float, float, float]] | None:
+    edges = [(f.eps_lo, f.eps_hi) for f in fits]
+    if edges == [(p[0], p[1]) for p in PRISM_FITS]:
+        return list(PRISM_FITS)
+    return None
+
+
+def write_prism_report(curve: PrismCurve, out: str | Path, windows: Sequence[float], chain_mass: float =
+                       CHAIN_DISC_MASS_KG, eps0: float = CHAIN_PRECOMPRESSION, step: float = 0.0025,
+                       plots_enabled: bool = True) -> dict[str, Any]:
+    """curve.csv, fits.csv, summary.json, report.md (+ PNGs) for a traced prism."""
+    out = Path(out)
+    p: Prism = curve.prism
+    cols = curve.columns()
+    write_csv(out / "curve.csv", cols, comment=(
+        "t-prism under uniform compression (tensfem prism); SI units: force N, radius m; "
+        "eps = (h0 - h)/h0; member forces are group means, tension positive; "
+        "lowest_eigenvalue of the reduced tangent K_ff in N/m"))
+    fits = fit_windows(curve.eps, curve.force, windows, "linear")
+    loglog = fit_windows(curve.eps, curve.force, windows, "loglog")
+    paper = _paper_for(fits)
+    _fits_csv(out / "fits.csv", fits, paper)
+    # sampling sensitivity of the first window: re-trace only [0, w1] at finer steps
+    w0, w1 = windows[0], windows[1]
+    sampling = []
+    for h in (0.005, 0.0025, 0.001, 0.0005):
+        ratio = h / step
+        if ratio >= 1 and abs(ratio - round(ratio)) < 1e-9:  # a subsample of the traced grid
+            e, f = curve.eps[:: round(ratio)], curve.force[:: round(ratio)]
+        else:
+            fine = trace_prism(p, eps_max=w1, step=h)
+            e, f = fine.eps, fine.force
+        sampling.append((h, fit_windows(e, f, [w0, w1])[0]))
+    i_max = int(np.argmax(curve.force))
+    a = p.height
+    chain_rows = []
+    for fit in fits:
+        if fit.n > 1:
+            ch = nesterenko(fit.c, fit.n, chain_mass, a, eps_m=fit.eps_hi, eps0=eps0)
+            chain_rows.append([f"[{fit.eps_lo:g}, {fit.eps_hi:g}]", fit.c, fit.n, ch.c_n, ch.wave_width_units,
+                               ch.solitary_speed, ch.solitary_speed / a, ch.sound_speed])
+        else:
+            chain_rows.append([f"[{fit.eps_lo:g}, {fit.eps_hi:g}]", fit.c, fit.n, "–", "– (n ≤ 1: no solitary wave)",
+                               "–", "–", "–"])
+    events = [dict(kind=e.kind, step=e.step, eps=float(e.lam), detail=e.detail) for e in curve.path.events]
+    summary: dict[str, Any] = {
+        "case": "t-prism uniform compression",
+        "status": curve.path.status, "message": curve.path.message,
+        "parameters": {"n": p.n, "radius_m": p.radius, "height_m": p.height, "twist_deg": p.twist_deg,
+                       "eps_max": float(curve.eps[-1]), "step": step, "mass_kg": p.mass},
+        "n_points": int(curve.eps.size), "wall_s": curve.path.wall_s,
+        "n_factorizations": curve.path.n_factorizations,
+        "peak_force_N": float(curve.force[i_max]), "peak_eps": float(curve.eps[i_max]),
+        "twist_at_peak_deg": float(curve.twist_deg[i_max]),
+        "fits": [f.as_dict() for f in fits], "fits_loglog": [f.as_dict() for f in loglog],
+        "events": events, "units": "SI (m, N, kg, s)", "environment": environment()}
+    write_json(out / "summary.json", summary)
+    figs: dict[str, str] = {}
+    if plots_enabled:
+        figs["fits"] = plots.plot_fits(curve.eps, curve.force, fits, out / "force_fits.png").name
+        figs["loglog"] = plots.plot_fits(curve.eps, curve.force, fits, out / "force_loglog.png", loglog=True).name
+        figs.update({k: v.name for k, v in plots.plot_prism(curve, out).items()})
+    rows = []
+    for i, fit in enumerate(fits):
+        ref = paper[i] if paper else None
+        rows.append([f"[{fit.eps_lo:g}, {fit.eps_hi:g}]", fit.c, fit.n,
+                     ref[2] if ref else "–", ref[3] if ref else "–",
+                     f"{100 * (fit.c / ref[2] - 1):+.2f} %" if ref else "–",
+                     f"{fit.n - ref[3]:+.3f}" if ref else "–", fit.n_samples, fit.rms_residual])
+    md = ["# t-prism under uniform compression\n",
+          f"Status: **{curve.path.message}** ({curve.eps.size} converged points, ε step {step:g}, "
+          f"{curve.path.wall_s:.3f} s wall time for the path, {curve.path.n_factorizations} factorizations).\n",
+          f"Geometry: n = {p.n}, r = {p.radius * 1e3:g} mm, h0 = {p.height * 1e3:g} mm, twist {p.twist_deg:g}°, "
+          f"zero self-stress, prism mass {p.mass * 1e3:.4f} g (PHYSICS.md §2). Bottom nodes at z = 0, the top "
+          "nodes share one prescribed height (displacement control of the DOF group), every horizontal "
+          "coordinate free except the three planar rigid motions. The path starts at the exact zero-stiffness "
+          "state ε = 0.\n",
+          f"Peak force **{curve.force[i_max]:.4g} N at ε = {curve.eps[i_max]:.4g}** (twist "
+          f"{curve.twist_deg[i_max]:.2f}°).\n",
+          "## Power-law fits F = c εⁿ\n",
+          "Least squares on F in linear space (what Mathematica's FindFit does), on the traced points with "
+          f"lo ≤ ε ≤ hi (uniform sampling Δε = {step:g}).\n",
+          md_table(["window", "c [N]", "n", "paper c [N]", "paper n", "Δc", "Δn", "samples", "rms residual [N]"],
+                   rows)]
+    if figs:
+        md += [f"\n![F–ε with fits]({figs['fits']})\n", f"![log–log]({figs['loglog']})\n"]
+    md += ["\n### Log–log regression (labelled alternative, not the paper's method)\n",
+           md_table(["window", "c [N]", "n"], [[f"[{f.eps_lo:g}, {f.eps_hi:g}]", f.c, f.n] for f in loglog]),
+           f"\n### Sampling sensitivity of the first window [{w0:g}, {w1:g}]\n",
+           md_table(["Δε", "samples", "c [N]", "n"], [[h, f.n_samples, f.c, f.n] for h, f in sampling]),
+           "\n## Nesterenko predictions (eqs. 1–3) for a chain of these prisms\n",
+           f"Disc mass m = {chain_mass * 1e3:g} g, spacing a = h0 = {a * 1e3:g} mm, precompression ε0 = {eps0:g}; "
+           "V_s evaluated at ε_m = the window's upper bound; speeds in m/s (unit length a) and units/s.\n",
+           md_table(["window", "c [N]", "n", "c_n [m/s]", "L_n / a", "V_s [m/s]", "V_s [units/s]", "c0 [m/s]"],
+                    chain_rows)]
+    if figs:
+        md += ["\n## Twist, base radius, member forces and stability\n", f"![twist]({figs['twist']})\n",
+               f"![member forces]({figs['member_forces']})\n"]
+    md += ["\n## Events along the path\n",
+           md_table(["kind", "step", "ε", "detail"], [[e["kind"], e["step"], e["eps"], e["detail"]] for e in events])
+           if events else "none\n",
+           "\nCaveat (PHYSICS.md §2): the line model ignores bar–bar contact; real 0.8 mm bars would touch "
+           "beyond ε ≈ 0.15.\n", footer()]
+    write_text(out / "report.md", "\n".join(md))
+    return summary
+
+
+def write_two_string_report(curve: TwoStringCurve, out: str | Path, prestrain: float,
+                            plots_enabled: bool = True) -> dict[str, Any]:
+    out = Path(out)
+    ts = curve.system
+    col = "y_m" if curve.direction == "transverse" else "x_m"
+    write_csv(out / "curve.csv", {col: curve.displacement, "force_N": curve.force, "exact_N": curve.exact},
+              comment=f"two-string system, {curve.direction} displacement of the centre node; SI units (m, N); "
+                      "exact_N from PHYSICS.md §3")
+    summary = {"case": "two-string", "direction": curve.direction, "prestrain": prestrain,
+               "k_N_per_m": ts.k, "l0_m": ts.l0, "lbar_m": ts.lbar,
+               "max_relative_error": curve.max_relative_error,
+               "status": curve.path.status, "message": curve.path.message, "n_points": int(curve.force.size),
+               "wall_s": curve.path.wall_s,
+               "events": [dict(kind=e.kind, step=e.step, u_m=float(e.lam), detail=e.detail)
+                          for e in curve.path.events],
+               "units": "SI (m, N)", "environment": environment()}
+    write_json(out / "summary.json", summary)
+    md = [f"# Two-string system ({curve.direction})\n",
+          f"k = {ts.k:g} N/m, l0 = {ts.l0:g} m, l̄ = {ts.lbar:.6g} m (prestrain {prestrain:g}). "
+          f"Traced from the exact start u = 0 by displacement control of the centre node: {curve.path.message}.\n",
+          f"Maximum relative error against the exact law: **{curve.max_relative_error:.3e}**.\n"]
+    if plots_enabled:
+        u = curve.displacement
+        png = plots.plot_xy([(u, curve.force, "k.", "tensfem"), (u, curve.exact, "C1-", "exact (PHYSICS.md §3)")],
+                            out / "two_string.png", f"{col[0]} [m]", "force [N]",
+                            f"two-string, {curve.direction}, prestrain {prestrain:g}")
+        md.append(f"![two-string]({png.name})\n")
+    md.append(footer())
+    write_text(out / "report.md", "\n".join(md))
+    return summary
+
+
+def write_fit_report(x: np.ndarray, y: np.ndarray, xname: str, yname: str, windows: Sequence[float], out: str | Path,
+                     source: str, plots_enabled: bool = True) -> dict[str, Any]:
+    out = Path(out)
+    fits = fit_windows(x, y, windows, "linear")
+    loglog = fit_windows(x, y, windows, "loglog")
+    _fits_csv(out / "fits.csv", fits, None)
+    write_csv(out / "fits_loglog.csv", {"eps_lo": [f.eps_lo for f in loglog], "eps_hi": [f.eps_hi for f in loglog],
+                                        "c_N": [f.c for f in loglog], "n": [f.n for f in loglog]},
+              comment="log-log regression alternative (not least squares on F)")
+    dx = np.diff(np.sort(x))
+    min_dx, max_dx = (float(dx.min()), float(dx.max())) if dx.size else (float("nan"), float("nan"))
+    summary: dict[str, Any] = {"source": source, "x": xname, "y": yname, "windows": list(windows),
+               "fits": [f.as_dict() for f in fits], "fits_loglog": [f.as_dict() for f in loglog],
+               "sampling": {"n": int(x.size), "min_dx": min_dx, "max_dx": max_dx}}
+    write_json(out / "summary.json", summary)
+    md = [f"# Power-law fits of `{yname}` against `{xname}`\n", f"Source: `{source}`, {x.size} samples, spacing "
+          f"{min_dx:.3g} … {max_dx:.3g}.\n",
+          "## Least squares on y in linear space (FindFit)\n",
+          md_table(["window", "c", "n", "samples", "rms residual", "max rel. residual"],
+                   [[f"[{f.eps_lo:g}, {f.eps_hi:g}]", f.c, f.n, f.n_samples, f.rms_residual, f.max_rel_residual]
+                    for f in fits]),
+          "\n## Log–log regression (alternative)\n",
+          md_table(["window", "c", "n", "samples", "rms residual"],
+                   [[f"[{f.eps_lo:g}, {f.eps_hi:g}]", f.c, f.n, f.n_samples, f.rms_residual] for f in loglog])]
+    if plots_enabled:
+        a = plots.plot_fits(x, y, fits, out / "fits.png", xlabel=xname, ylabel=yname)
+        b = plots.plot_fits(x, y, fits, out / "fits_loglog.png", xlabel=xname, ylabel=yname, loglog=True)
+        md += [f"\n![fits]({a.name})\n", f"![log–log]({b.name})\n"]
+    md.append(footer())
+    write_text(out / "report.md", "\n".join(md))
+    return summary
+
+
+def write_statics_convergence(out: str | Path, repeats: int = 3, plots_enabled: bool = True) -> dict[str, Any]:
+    from ..statics.convergence import statics_work_precision
+
+    out = Path(out)
+    t0 = time.perf_counter()
+    rows = statics_work_precision(repeats)
+    keys = list(rows[0])
+    write_csv(out / "convergence.csv", {k: [r[k] for r in rows] for k in keys},
+              comment="statics error against run time; errors relative to the max |force| on the range")
+    orders = {}
+    for g in dict.fromkeys(r["case"] + " / " + r["controller"] for r in rows):
+        sel = [r for r in rows if r["case"] + " / " + r["controller"] == g and r["rtol"] == 1e-11]
+        h = np.array([r["step"] for r in sel])
+        e = np.array([r["curve_error"] for r in sel])
+        orders[g] = float(np.polyfit(np.log(h), np.log(e), 1)[0])
+    summary = {"orders_curve_error_vs_step": orders, "wall_s": time.perf_counter() - t0,
+               "max_pointwise_error": max(r["pointwise_error"] for r in rows), "environment": environment()}
+    write_json(out / "convergence.json", summary)
+    md = ["# Statics: error against step size and run time\n",
+          "Errors are **relative** to the largest |force| on the traced range. *Pointwise*: converged points "
+          "against the exact law (controlled by the Newton tolerance). *Curve*: the piecewise-linear curve "
+          "through the converged points against the exact curve on 4001 points (controlled by the step). Wall "
+          f"time: best of {repeats} runs in this process.\n",
+          md_table(["case", "controller", "step", "rtol", "pointwise err", "curve err", "wall [s]", "steps",
+                    "factorizations"],
+                   [[r["case"], r["controller"], r["step"], r["rtol"], r["pointwise_error"], r["curve_error"],
+                     r["wall_s"], r["steps"], r["factorizations"]] for r in rows], ".3g"),
+          "\nFitted order of the curve error in the step size: "
+          + ", ".join(f"{k}: {v:.2f}" for k, v in orders.items()) + ".\n",
+          "Newton converges quadratically, so the pointwise error sits at round-off for every tolerance tried "
+          f"(max {summary['max_pointwise_error']:.2g}); the cost of accuracy is set by how finely the curve is "
+          "sampled, which is second order in the step.\n"]
+    if plots_enabled:
+        sel = [dict(r, label=f"{r['case']} / {r['controller']}") for r in rows if r["rtol"] == 1e-11]
+        a = plots.plot_work_precision(sel, out / "error_vs_step.png", "step", "curve_error", "label",
+                                      "step (m of displacement or arc length)", "relative curve error",
+                                      "statics: curve error against step size")
+        b = plots.plot_work_precision(sel, out / "error_vs_time.png", "wall_s", "curve_error", "label",
+                                      "wall time [s]", "relative curve error", "statics: error against run time")
+        md += [f"![error vs step]({a.name})\n", f"![error vs time]({b.name})\n"]
+    md.append(footer())
+    write_text(out / "report.md", "\n".join(md))
+    return summary

@@ -1,0 +1,94 @@
+import json
+
+import numpy as np
+import pytest
+
+from tensfem.cli import main
+from tensfem.io.files import read_csv
+
+
+def test_prism_cli_writes_everything(tmp_path, capsys):
+    out = tmp_path / "prism"
+    assert main(["prism", "--out", str(out)]) == 0
+    assert "fits" in capsys.readouterr().out
+    curve = read_csv(out / "curve.csv")
+    for col in ("eps", "force_N", "twist_deg", "lowest_eigenvalue", "bar_force_N", "cross_cable_force_N",
+                "base_cable_force_N", "base_radius_m"):
+        assert col in curve
+    assert curve["eps"][-1] == pytest.approx(0.95)
+    fits = read_csv(out / "fits.csv")  # the numeric columns
+    assert fits["eps_lo"].tolist() == [0, 0.05, 0.1, 0.2, 0.3]
+    assert np.all(np.abs(fits["n"] - fits["paper_n"]) <= 0.02)
+    assert np.all(np.abs(fits["c_N"] / fits["paper_c_N"] - 1) <= 0.03)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == 0 and 0.45 < summary["peak_eps"] < 0.55
+    report = (out / "report.md").read_text()
+    for png in ("force_fits.png", "force_loglog.png", "twist.png", "member_forces.png"):
+        assert (out / png).stat().st_size > 10_000 and png in report
+    assert "Nesterenko" in report and "Sampling sensitivity" in report
+    assert not list(out.glob(".*.tmp"))  # no temporary files left behind
+
+
+def test_fit_cli_on_prism_curve_matches_prism_fits(tmp_path):
+    out = tmp_path / "p"
+    assert main(["prism", "--out", str(out), "--no-plots"]) == 0
+    fo = tmp_path / "f"
+    assert main(["fit", str(out / "curve.csv"), "--x", "eps", "--y", "force_N", "--windows",
+                 "0,0.05,0.1,0.2,0.3,0.4", "--out", str(fo)]) == 0
+    a, b = read_csv(out / "fits.csv"), read_csv(fo / "fits.csv")
+    assert np.allclose(a["c_N"], b["c_N"], rtol=1e-10) and np.allclose(a["n"], b["n"], rtol=1e-10)
+    assert (fo / "fits.png").exists() and "Log–log regression" in (fo / "report.md").read_text()
+
+
+@pytest.mark.parametrize("prestrain,direction", [("0", "transverse"), ("0.01", "transverse"),
+                                                 ("0.01", "horizontal"), ("0", "horizontal")])
+def test_two_string_cli(tmp_path, prestrain, direction):
+    out = tmp_path / "ts"
+    assert main(["two-string", "--out", str(out), "--prestrain", prestrain, "--direction", direction,
+                 "--no-plots"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("k_N_per_m", "l0_m", "lbar_m", "max_relative_error"):
+        assert key in s
+    assert s["max_relative_error"] < 1e-9
+    c = read_csv(out / "curve.csv")
+    u = c["y_m" if direction == "transverse" else "x_m"]
+    assert u[0] == 0 and u[-1] >= 0.5 * s["l0_m"] * (1 - 1e-12)
+    assert "force_N" in c
+
+
+def test_statics_convergence_cli(tmp_path):
+    out = tmp_path / "c"
+    assert main(["statics-convergence", "--out", str(out), "--repeats", "1", "--no-plots"]) == 0
+    s = json.loads((out / "convergence.json").read_text())
+    for order in s["orders_curve_error_vs_step"].values():
+        assert order == pytest.approx(2.0, abs=0.15)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["fit", "missing.csv", "--x", "a", "--y", "b", "--windows", "0,1"], "CURVE: no such file"),
+    (["prism", "--eps-max", "1.5"], "eps_max: must lie in (0, 1)"),
+    (["prism", "--twist", "120"], None),  # a mechanism: must end with a status, not a traceback
+])
+def test_cli_errors_are_clear(tmp_path, capsys, argv, message):
+    argv = [*argv, "--out", str(tmp_path / "o")]
+    rc = main(argv)
+    err = capsys.readouterr().err
+    if message is None:
+        assert rc in (0, 2)
+    else:
+        assert rc == 2 and message in err and "Traceback" not in err
+
+
+def test_fit_cli_missing_column(tmp_path, capsys):
+    f = tmp_path / "c.csv"
+    f.write_text("a,b\n0,0\n0.1,1\n0.2,4\n0.3,9\n")
+    assert main(["fit", str(f), "--x", "a", "--y", "force", "--windows", "0,0.3", "--out", str(tmp_path)]) == 2
+    assert "--y: column 'force' not in" in capsys.readouterr().err
+    assert main(["fit", str(f), "--x", "a", "--y", "b", "--windows", "0.3,0", "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()  # nothing written for rejected input
+
+
+def test_argparse_rejects_bad_numbers(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["prism", "--out", "x", "--radius", "-1"])
+    assert e.value.code == 2 and "must be positive" in capsys.readouterr().err
