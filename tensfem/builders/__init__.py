@@ -1,8 +1,9 @@
 """Builders: one module per structure family. Each returns a :class:`~tensfem.Structure` plus what
 post-processing needs (node groups)."""
 
+from .chain import Chain, chain, prism_law
 from .prism import Prism, prism
 from .two_string import TwoString, two_string
 from .von_mises import VonMises, von_mises
 
-__all__ = ["Prism", "TwoString", "VonMises", "prism", "two_string", "von_mises"]
+__all__ = ["Chain", "Prism", "chain", "prism_law", "TwoString", "VonMises", "prism", "two_string", "von_mises"]

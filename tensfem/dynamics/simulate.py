@@ -1,0 +1,230 @@
+"""Explicit time integration with energy audit, observers and clean stops (DESIGN.md: `simulate`).
+
+``simulate`` never raises for a diverging run: it stops, keeps what it has recorded, and says when and why in
+``status``/``message`` (NaN or infinite state, energy drift above its threshold, time step above the stable
+limit as member forces grow). Invalid input (a requested time step above the critical one without
+``allow_unstable``) is refused with a :class:`~tensfem.errors.ValidationError` before any work.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import ValidationError
+from .integrators import REFERENCE_METHODS, SplitScheme, State, get_integrator
+from .model import Model
+from .timestep import TimeStepEstimate, critical_time_step
+
+__all__ = ["FIELDS", "Observer", "Trajectory", "simulate", "simulate_reference"]
+
+log = logging.getLogger(__name__)
+FloatArray = NDArray[np.float64]
+
+FIELDS = ("x", "v", "strain", "member_energy", "energy")
+
+
+@dataclass(frozen=True)
+class Observer:
+    """Record ``fields`` every ``every`` steps (and at the start and the end).
+
+    fields : subset of ``FIELDS``: positions ``x``, velocities ``v``, member ``strain``, ``member_energy``
+        (elastic, per member), ``energy`` (kinetic, potential, total).
+    """
+
+    every: int = 100
+    fields: tuple[str, ...] = ("energy",)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.every, int) or self.every < 1:
+            raise ValidationError("Observer.every", f"must be a positive integer, got {self.every!r}")
+        bad = [f for f in self.fields if f not in FIELDS]
+        if bad:
+            raise ValidationError("Observer.fields", f"unknown field {bad[0]!r}; use {', '.join(FIELDS)}")
+
+
+@dataclass
+class Trajectory:
+    """Recorded frames and counters of one run. ``status``: 0 finished, −1 stopped early (see message)."""
+
+    t: list[float] = field(default_factory=list)
+    data: dict[str, list[Any]] = field(default_factory=dict)
+    status: int = 0
+    message: str = ""
+    n_steps: int = 0
+    n_force: int = 0
+    dt: float = math.nan
+    wall_s: float = 0.0
+    energy0: float = math.nan
+    energy_drift: float = 0.0
+    timestep: TimeStepEstimate | None = None
+    method: str = ""
+
+    def array(self, name: str) -> NDArray[Any]:
+        return np.array(self.data[name])
+
+
+def _record(traj: Trajectory, model: Model, t: float, x: FloatArray, v: FloatArray, x_ref: FloatArray,
+            fields: Sequence[str]) -> float | None:
+    traj.t.append(t)
+    st = model.member_state(x) if any(f in fields for f in ("strain", "member_energy", "energy")) else None
+    total = None
+    for f in fields:
+        if f == "x":
+            value: Any = x.copy()
+        elif f == "v":
+            value = v.copy()
+        elif f == "strain":
+            value = model.strain(x, st)
+        elif f == "member_energy":
+            value = model.member_energy(x, st)
+        else:
+            kin = model.kinetic_energy(v)
+            pot = float(model.member_energy(x, st).sum() - np.sum(model.f_ext * (x - x_ref)))
+            total = kin + pot
+            value = (kin, pot, total)
+        traj.data.setdefault(f, []).append(value)
+    return total
+
+
+def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integrator: str | SplitScheme = "verlet",
+             dt: float | None = None, safety: float = 0.5, allow_unstable: bool = False,
+             observers: Sequence[Observer] = (Observer(),), max_drift: float = 0.5, check_every: int = 100,
+             progress: Callable[[float], None] | None = None) -> Trajectory:
+    """Integrate M ẍ = f_ext − f_int(x) from (x0, v0) to ``t_end``.
+
+    Parameters
+    ----------
+    model : TrussModel or ChainModel
+    x0, v0 : (n_nodes, dim) initial positions [m] and velocities [m/s]
+    t_end : end time [s]
+    integrator : "verlet", "yoshida4", "pefrl" or a SplitScheme
+    dt : time step [s]; default ``safety`` × the critical step
+    safety : fraction of the critical step used when ``dt`` is None
+    allow_unstable : run a ``dt`` above the critical step instead of refusing it
+    observers : what to record and how often; energy is always audited at ``check_every``
+    max_drift : stop when the relative energy error |E − E0| / |E0| exceeds this (energy blow-up); a
+        symplectic run keeps it bounded, typically far below the default
+    check_every : steps between NaN / energy / stability checks
+
+    Returns
+    -------
+    Trajectory
+    """
+    scheme = get_integrator(integrator)
+    x = np.array(x0, dtype=np.float64)
+    v = np.array(v0, dtype=np.float64)
+    if x.shape != model.shape or v.shape != model.shape:
+        raise ValidationError("x0/v0", f"expected shape {model.shape}, got {x.shape} and {v.shape}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+        raise ValidationError("x0/v0", "initial state has non-finite values")
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ValidationError("t_end", f"must be positive and finite, got {t_end!r}")
+    if not 0 < safety <= 1:
+        raise ValidationError("safety", f"must lie in (0, 1], got {safety!r}")
+    v = np.where(model.structure.fixed, 0.0, v)
+    est = critical_time_step(model, x, scheme)
+    if dt is None:
+        if not math.isfinite(est.critical):
+            raise ValidationError("dt", "the structure has no stiffness at the start; give dt explicitly")
+        dt = safety * est.critical
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValidationError("dt", f"must be positive and finite, got {dt!r}")
+    if dt > est.critical * (1 + 1e-9) and not allow_unstable:
+        raise ValidationError("dt", f"{dt:.4g} s exceeds the critical time step {est.critical:.4g} s of "
+                                    f"{scheme.name} (ω_max = {est.omega_max:.4g} rad/s by {est.method}); "
+                                    "lower it or pass allow_unstable=True")
+    traj = Trajectory(dt=dt, timestep=est, method=scheme.name)
+    n_steps = int(math.ceil(t_end / dt - 1e-9))
+    fields = sorted({f for o in observers for f in o.fields} | {"energy"}, key=FIELDS.index)
+    cadences = [(o.every, set(o.fields)) for o in observers]
+    x_ref = x.copy()
+    e0 = _record(traj, model, 0.0, x, v, x_ref, fields)
+    assert e0 is not None
+    traj.energy0 = e0
+    escale = max(abs(e0), 1e-300)
+    bound0 = est.omega_bound  # Gershgorin bound at the state the estimate used
+    accel = model.acceleration
+    state: State = scheme.init(0.0, x, v)
+    t0 = time.perf_counter()
+    k = 0
+    while k < n_steps:
+        h = min(dt, t_end - state.t) if k == n_steps - 1 else dt
+        state = scheme.step(state, h, accel)
+        k += 1
+        last = k == n_steps
+        due = [f for every, fs in cadences if k % every == 0 or last for f in fs]
+        check = k % check_every == 0 or last
+        if not (due or check):
+            continue
+        if not (np.all(np.isfinite(state.x)) and np.all(np.isfinite(state.v))):
+            traj.status, traj.message = -1, f"stopped at t = {state.t:.6g} s (step {k}): non-finite state (NaN/inf)"
+            break
+        if check:
+            wb = model.omega_bound(state.x)
+            omega_now = est.omega_max * wb / bound0 if bound0 > 0 else wb
+            if wb > bound0 and dt * omega_now > scheme.stability_limit * 1.05 and not allow_unstable:
+                traj.status = -1
+                traj.message = (f"stopped at t = {state.t:.6g} s (step {k}): member forces grew and dt = {dt:.4g} s "
+                                f"now exceeds the estimated stable limit {scheme.stability_limit / omega_now:.4g} s")
+                break
+        rec_fields = sorted(set(due) | {"energy"}, key=FIELDS.index)
+        e = _record(traj, model, state.t, state.x, state.v, x_ref, rec_fields)
+        assert e is not None
+        drift = abs(e - e0) / escale
+        traj.energy_drift = max(traj.energy_drift, drift)
+        if not math.isfinite(e) or drift > max_drift:
+            traj.status = -1
+            traj.message = (f"stopped at t = {state.t:.6g} s (step {k}): relative energy drift {drift:.3g} exceeds "
+                            f"{max_drift:g} (energy blow-up)")
+            break
+        if progress is not None:
+            progress(state.t)
+    traj.wall_s = time.perf_counter() - t0
+    traj.n_steps = k
+    traj.n_force = state.n_force
+    if traj.status == 0:
+        traj.message = f"reached t = {state.t:.6g} s in {k} steps of {dt:.4g} s ({scheme.name})"
+    return traj
+
+
+def simulate_reference(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, method: str = "RK45",
+                       rtol: float = 1e-6, atol: float | None = None, t_eval: ArrayLike | None = None,
+                       fields: Sequence[str] = ("x", "energy")) -> Trajectory:
+    """scipy ``solve_ivp`` (RK45 is MATLAB's ode45 analogue, or DOP853) on the same force routine."""
+    from scipy.integrate import solve_ivp
+
+    if method not in REFERENCE_METHODS:
+        raise ValidationError("method", f"unknown reference method {method!r}; use {', '.join(REFERENCE_METHODS)}")
+    x = np.array(x0, dtype=np.float64)
+    v = np.where(model.structure.fixed, 0.0, np.array(v0, dtype=np.float64))
+    n = x.size
+    shape = model.shape
+
+    def rhs(_t: float, y: FloatArray) -> FloatArray:
+        return np.concatenate([y[n:], model.acceleration(y[:n].reshape(shape)).ravel()])
+
+    scale = float(np.abs(x).max()) or 1.0
+    if atol is None:
+        atol = rtol * scale
+    t0 = time.perf_counter()
+    sol = solve_ivp(rhs, (0.0, t_end), np.concatenate([x.ravel(), v.ravel()]), method=method, rtol=rtol,
+                    atol=atol, t_eval=None if t_eval is None else np.asarray(t_eval))
+    wall = time.perf_counter() - t0
+    traj = Trajectory(method=method, wall_s=wall, n_force=int(sol.nfev), n_steps=int(sol.t.size - 1))
+    for i, t in enumerate(sol.t):
+        _record(traj, model, float(t), sol.y[:n, i].reshape(shape), sol.y[n:, i].reshape(shape), x, fields)
+    if traj.data.get("energy"):
+        e = np.array(traj.data["energy"])[:, 2]
+        traj.energy0 = float(e[0])
+        traj.energy_drift = float(np.max(np.abs(e - e[0])) / max(abs(e[0]), 1e-300))
+    traj.status = 0 if sol.success else -1
+    traj.message = sol.message
+    return traj

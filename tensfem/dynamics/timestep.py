@@ -1,0 +1,75 @@
+"""Stable time step of an explicit scheme: h_crit = (scheme stability limit) / ω_max.
+
+ω_max is the highest natural frequency of the linearised system, found by Lanczos (scipy ``eigsh``) on the
+mass-scaled tangent M^-1/2 K M^-1/2 of the free DOFs; when Lanczos fails (or ``method="bound"``) the block
+Gershgorin bound of :meth:`Model.omega_bound` is used instead (an upper bound, so the step is conservative).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+from .integrators import SplitScheme
+from .model import Model
+
+__all__ = ["TimeStepEstimate", "critical_time_step", "highest_frequency"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TimeStepEstimate:
+    omega_max: float  # rad/s
+    method: str  # "lanczos", "dense" or "bound"
+    omega_bound: float  # Gershgorin bound at the same state
+    critical: float  # s, for the scheme
+    scheme: str
+
+
+def highest_frequency(model: Model, x: NDArray[np.float64],
+                      method: Literal["auto", "lanczos", "bound"] = "auto", stiffest: bool = False
+                      ) -> tuple[float, str]:
+    """ω_max at state x, or with every member at its stiffest (``stiffest=True``, see Model.stiffest_state)."""
+    st = model.stiffest_state(x) if stiffest else model.member_state(x)
+    bound = model.omega_bound(x, st)
+    if method == "bound":
+        return bound, "bound"
+    K = model.tangent(x, st)
+    n = K.shape[0]
+    if n == 0:
+        return 0.0, "dense"
+    s = sp.diags(1.0 / np.sqrt(model.free_mass))
+    D = (s @ K @ s).tocsr()
+    if n <= 300:
+        w = np.linalg.eigvalsh(D.toarray())
+        return math.sqrt(max(float(w[-1]), 0.0)), "dense"
+    try:
+        w = spla.eigsh(D, k=1, which="LA", tol=1e-4, maxiter=5000, return_eigenvectors=False)
+        return math.sqrt(max(float(w[0]), 0.0)), "lanczos"
+    except (spla.ArpackNoConvergence, spla.ArpackError) as exc:
+        log.warning("Lanczos did not converge (%s); using the Gershgorin bound", exc)
+        return bound, "bound"
+
+
+def critical_time_step(model: Model, x: NDArray[np.float64], scheme: SplitScheme,
+                       method: Literal["auto", "lanczos", "bound"] = "auto", stiffest: bool = True
+                       ) -> TimeStepEstimate:
+    """Largest stable step of ``scheme`` (inf for a structure with no stiffness).
+
+    With ``stiffest=True`` (the default) the estimate holds for every state the run can reach while the
+    geometric stiffness stays small against the material one: all cables taut, the chain law at its steepest
+    (its contact lock). ``simulate`` re-checks the actual state during the run.
+    """
+    w, how = highest_frequency(model, x, method, stiffest)
+    crit = scheme.stability_limit / w if w > 0 else math.inf
+    st = model.stiffest_state(x) if stiffest else model.member_state(x)
+    return TimeStepEstimate(w, how + (" (stiffest members)" if stiffest else ""), model.omega_bound(x, st), crit,
+                            scheme.name)
