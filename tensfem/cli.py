@@ -81,6 +81,11 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--repeats", type=int, default=3)
     c.add_argument("--no-plots", action="store_true")
 
+    r = sub.add_parser("run", help="run a scene file (TOML) and write what it requests")
+    r.add_argument("scene", type=Path)
+    r.add_argument("--out", required=True, type=Path)
+    r.add_argument("--no-plots", action="store_true")
+
     d = sub.add_parser("demo", help="the main job: every static report into one folder")
     d.add_argument("--out", type=Path, default=Path("out"))
     return ap
@@ -164,7 +169,19 @@ def _cmd_demo(a: argparse.Namespace) -> str:
     return "\n".join(lines)
 
 
-COMMANDS = {"prism": _cmd_prism, "two-string": _cmd_two_string, "fit": _cmd_fit,
+def _cmd_run(a: argparse.Namespace) -> str:
+    from .io.runner import run_scene
+    from .io.scene import load_scene
+
+    scene = load_scene(a.scene)
+    s = run_scene(scene, a.out, plots_enabled=not a.no_plots)
+    keys = ("n_members", "n_steps", "dt", "wall_s", "energy_drift", "wave_speed_units_per_s", "wave_speed_m_per_s",
+            "wave_support_units")
+    return f"run {scene.name}: {s['message']}\n  " + ", ".join(
+        f"{k}={s[k]:.4g}" if isinstance(s.get(k), float) else f"{k}={s.get(k)}" for k in keys) + f"\n  wrote {a.out}"
+
+
+COMMANDS = {"run": _cmd_run, "prism": _cmd_prism, "two-string": _cmd_two_string, "fit": _cmd_fit,
             "statics-convergence": _cmd_statics_convergence, "demo": _cmd_demo}
 
 

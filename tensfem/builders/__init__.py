@@ -6,4 +6,4 @@ from .prism import Prism, prism
 from .two_string import TwoString, two_string
 from .von_mises import VonMises, von_mises
 
-__all__ = ["Chain", "Prism", "chain", "prism_law", "TwoString", "VonMises", "prism", "two_string", "von_mises"]
+__all__ = ["Chain", "Prism", "TwoString", "VonMises", "chain", "prism", "prism_law", "two_string", "von_mises"]

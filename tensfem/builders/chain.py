@@ -58,7 +58,7 @@ def chain(law: TabulatedLaw, n_discs: int = 700, disc_mass: float = 24.82e-3, sp
     if not (0 <= precompression < law.eps_cut):
         raise ValidationError("chain.precompression", f"must lie in [0, {law.eps_cut:g}), got {precompression!r}")
     n = int(n_discs)
-    x0 = (np.arange(n) * spacing * (1 - precompression))[:, None]
+    x0: NDArray[np.float64] = (np.arange(n, dtype=np.float64) * spacing * (1 - precompression))[:, None]
     members = np.column_stack([np.arange(n - 1), np.arange(1, n)])
     fixed = np.zeros((n, 1), dtype=bool)
     fixed[-1] = True

@@ -52,10 +52,13 @@ class Observer:
 
 @dataclass
 class Trajectory:
-    """Recorded frames and counters of one run. ``status``: 0 finished, −1 stopped early (see message)."""
+    """Recorded frames and counters of one run. ``status``: 0 finished, −1 stopped early (see message).
 
-    t: list[float] = field(default_factory=list)
+    Each field has its own record times (``times[name]``); ``t`` are those of the energy audit.
+    """
+
     data: dict[str, list[Any]] = field(default_factory=dict)
+    times: dict[str, list[float]] = field(default_factory=dict)
     status: int = 0
     message: str = ""
     n_steps: int = 0
@@ -67,13 +70,19 @@ class Trajectory:
     timestep: TimeStepEstimate | None = None
     method: str = ""
 
+    @property
+    def t(self) -> list[float]:
+        return self.times.get("energy", [])
+
     def array(self, name: str) -> NDArray[Any]:
         return np.array(self.data[name])
+
+    def time(self, name: str) -> NDArray[np.float64]:
+        return np.array(self.times[name])
 
 
 def _record(traj: Trajectory, model: Model, t: float, x: FloatArray, v: FloatArray, x_ref: FloatArray,
             fields: Sequence[str]) -> float | None:
-    traj.t.append(t)
     st = model.member_state(x) if any(f in fields for f in ("strain", "member_energy", "energy")) else None
     total = None
     for f in fields:
@@ -91,6 +100,7 @@ def _record(traj: Trajectory, model: Model, t: float, x: FloatArray, v: FloatArr
             total = kin + pot
             value = (kin, pot, total)
         traj.data.setdefault(f, []).append(value)
+        traj.times.setdefault(f, []).append(t)
     return total
 
 
@@ -142,7 +152,7 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
                                     f"{scheme.name} (ω_max = {est.omega_max:.4g} rad/s by {est.method}); "
                                     "lower it or pass allow_unstable=True")
     traj = Trajectory(dt=dt, timestep=est, method=scheme.name)
-    n_steps = int(math.ceil(t_end / dt - 1e-9))
+    n_steps = math.ceil(t_end / dt - 1e-9)
     fields = sorted({f for o in observers for f in o.fields} | {"energy"}, key=FIELDS.index)
     cadences = [(o.every, set(o.fields)) for o in observers]
     x_ref = x.copy()

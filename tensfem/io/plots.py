@@ -128,3 +128,21 @@ def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)
+
+
+def plot_waveplot(times: np.ndarray, eps: np.ndarray, path: str | os.PathLike[str], n_curves: int = 8,
+                  title: str = "") -> Path:
+    """Strain profiles ε_i(t) at ``n_curves`` times, each offset vertically (the paper's waveplot)."""
+    plt = _plt()
+    idx = np.unique(np.linspace(0, len(times) - 1, n_curves).round().astype(int))
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    amp = float(np.nanmax(eps)) if eps.size else 1.0
+    off = 0.6 * amp
+    for k, i in enumerate(idx):
+        ax.plot(np.arange(eps.shape[1]), eps[i] + k * off, lw=1.0, color=plt.cm.viridis(k / max(len(idx) - 1, 1)))
+        ax.text(eps.shape[1] * 1.005, k * off, f"t = {times[i]:.3f} s", fontsize=7, va="bottom")
+    ax.set_xlabel("prism index (chain units)")
+    ax.set_ylabel("compressive strain ε (offset per time)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path)
