@@ -78,7 +78,7 @@ def wave_speed(t: ArrayLike, position: ArrayLike, lo: float, hi: float) -> WaveS
         raise ValidationError("wave_speed", f"only {int(m.sum())} samples with the wave in [{lo:g}, {hi:g}] units; "
                               "run longer or record more often")
     A = np.vstack([T[m], np.ones(m.sum())]).T
-    coef, res, *_ = np.linalg.lstsq(A, X[m], rcond=None)
+    coef, *_ = np.linalg.lstsq(A, X[m], rcond=None)
     n = int(m.sum())
     resid = X[m] - A @ coef
     s2 = float(resid @ resid) / max(n - 2, 1)

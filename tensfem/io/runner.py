@@ -140,7 +140,7 @@ def run_chain(scene: Scene, out: str | Path, progress: Callable[[float], None] |
         arrays.update({f"t_{f}": traj.time(f) for f in requested})
         with atomic_path(out / "fields.npz") as tmp:
             with tmp.open("wb") as fh:
-                np.savez_compressed(fh, **arrays)
+                np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
     write_json(out / "summary.json", summary)
     md = [f"# Scene `{scene.name}`: 1D chain of {scene.structure_params['n_discs']} discs and t-prisms\n",
           f"{traj.message}. Critical step {summary['critical_dt']:.4g} s ({summary['critical_dt_method']}), "
