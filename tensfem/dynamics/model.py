@@ -54,6 +54,7 @@ class Model:
             self.f_ext = np.where(free, fe, 0.0)
         self._members = structure.members
         self._rest = structure.rest_length
+        self._free = free
 
     # ---------------------------------------------------------------- per model
     def member_state(self, x: FloatArray) -> MemberState:
@@ -71,8 +72,8 @@ class Model:
     def force(self, x: FloatArray) -> FloatArray:
         """Total nodal force f_ext − f_int [N], zero on fixed DOFs, shape (n_nodes, dim)."""
         st = self.member_state(x)
-        f = self.f_ext - mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
-        return f
+        return np.where(self._free, self.f_ext - mk.nodal_force(st.force, st.direction, self._members,
+                                                                 self.shape[0]), 0.0)
 
     def acceleration(self, x: FloatArray) -> FloatArray:
         return self.inv_mass * self.force(x)

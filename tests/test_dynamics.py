@@ -1,0 +1,196 @@
+import math
+
+import numpy as np
+import pytest
+
+import tensfem as tf
+from tensfem.builders import chain, prism_law
+from tensfem.dynamics import (INTEGRATORS, ChainModel, Observer, TrussModel, critical_time_step, get_integrator,
+                              simulate, simulate_reference)
+from tensfem.laws import TabulatedLaw
+
+
+def linear_chain(n=12, k=1000.0, m=0.01, a=0.01):
+    """Fixed-fixed mass-spring chain of 1D bars with its exact lowest mode."""
+    X = np.arange(n + 2, dtype=float)[:, None] * a
+    C = np.c_[np.arange(n + 1), np.arange(1, n + 2)]
+    fixed = np.zeros((n + 2, 1), bool)
+    fixed[[0, -1]] = True
+    s = tf.Structure(X, C, "bar", stiffness=k, node_mass=m, fixed=fixed)
+    j = np.arange(n + 2)
+    shape = np.sin(np.pi * j / (n + 1))[:, None]
+    omega1 = 2 * math.sqrt(k / m) * math.sin(math.pi / (2 * (n + 1)))
+    omega_max = 2 * math.sqrt(k / m) * math.sin(n * math.pi / (2 * (n + 1)))
+    return TrussModel(s), X, shape, omega1, omega_max
+
+
+def mode_error(traj, X, shape, omega1, amp):
+    t = traj.time("x")
+    x = traj.array("x")
+    exact = X[None] + amp * shape[None] * np.cos(omega1 * t)[:, None, None]
+    return float(np.max(np.abs(x - exact)) / amp)
+
+
+@pytest.mark.parametrize("name,order,tol", [("verlet", 2, 0.1), ("yoshida4", 4, 0.3), ("pefrl", 4, 0.3)])
+def test_convergence_orders(name, order, tol):
+    model, X, shape, w1, _ = linear_chain()
+    amp = 1e-4
+    T = 2 * math.pi / w1
+    dts, errs = [], []
+    for frac in (0.1, 0.05, 0.025, 0.0125):
+        dt = frac / w1
+        tr = simulate(model, X + amp * shape, np.zeros_like(X), 2 * T, integrator=name, dt=dt,
+                      observers=[Observer(every=5, fields=("x",))])
+        assert tr.status == 0, tr.message
+        dts.append(dt)
+        errs.append(mode_error(tr, X, shape, w1, amp))
+    slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
+    assert slope == pytest.approx(order, abs=tol)
+
+
+def test_critical_step_matches_analytic_highest_mode():
+    model, X, _, _, w_max = linear_chain(n=40)
+    for name, s in INTEGRATORS.items():
+        est = critical_time_step(model, X, s)
+        assert est.omega_max == pytest.approx(w_max, rel=1e-8), name
+        assert est.critical == pytest.approx(s.stability_limit / w_max, rel=1e-8)
+        assert est.omega_bound >= est.omega_max * (1 - 1e-12)  # Gershgorin is an upper bound
+    assert INTEGRATORS["verlet"].stability_limit == pytest.approx(2.0, abs=1e-9)
+
+
+def test_stability_limit_is_sharp():
+    model, X, shape, _, _ = linear_chain(n=6)
+    x0 = X + 1e-5 * np.random.default_rng(1).normal(size=X.shape) * (~model.structure.fixed)
+    est = critical_time_step(model, X, get_integrator("verlet"))
+    ok = simulate(model, x0, np.zeros_like(X), 2000 * est.critical, dt=0.98 * est.critical, max_drift=100.0)
+    assert ok.status == 0 and ok.energy_drift < 100.0  # bounded (large: the highest mode near its limit)
+    bad = simulate(model, x0, np.zeros_like(X), 2000 * est.critical, dt=1.05 * est.critical, allow_unstable=True,
+                   max_drift=100.0)
+    assert bad.status == -1 and "energy blow-up" in bad.message
+    assert len(bad.t) >= 2  # what was recorded before the stop is kept
+
+
+def test_dt_above_critical_is_refused():
+    model, X, _, _, _ = linear_chain()
+    est = critical_time_step(model, X, get_integrator("verlet"))
+    with pytest.raises(tf.ValidationError, match=r"dt: .* exceeds the critical time step"):
+        simulate(model, X, np.zeros_like(X), 1.0, dt=1.1 * est.critical)
+
+
+def test_nan_state_stops_cleanly():
+    model, X, shape, _, _ = linear_chain()
+    calls = {"n": 0}
+    real = model.acceleration
+
+    def poisoned(x):
+        calls["n"] += 1
+        a = real(x)
+        return a * np.nan if calls["n"] > 250 else a
+
+    model.acceleration = poisoned  # type: ignore[method-assign]
+    tr = simulate(model, X + 1e-4 * shape, np.zeros_like(X), 1.0, check_every=50)
+    assert tr.status == -1 and "non-finite state" in tr.message and "t = " in tr.message
+    assert tr.n_steps <= 300 and len(tr.t) >= 2
+
+
+def test_energy_drift_smooth_case_short():
+    """PEFRL at 0.5 × critical on a smooth (lowest-mode) oscillation: relative drift < 1e-6 (2·10⁴ steps here,
+    10⁵ in the slow test)."""
+    model, X, shape, _, _ = linear_chain(n=30)
+    est = critical_time_step(model, X, get_integrator("pefrl"))
+    tr = simulate(model, X + 1e-4 * shape, np.zeros_like(X), 2e4 * 0.5 * est.critical, integrator="pefrl",
+                  safety=0.5, observers=[Observer(every=100)])
+    assert tr.n_steps == 20000 and tr.energy_drift < 1e-6
+
+
+@pytest.mark.slow
+def test_energy_drift_smooth_case_1e5_steps():
+    model, X, shape, _, _ = linear_chain(n=30)
+    est = critical_time_step(model, X, get_integrator("pefrl"))
+    tr = simulate(model, X + 1e-4 * shape, np.zeros_like(X), 1e5 * 0.5 * est.critical, integrator="pefrl",
+                  safety=0.5, observers=[Observer(every=1000)])
+    assert tr.n_steps == 100000 and tr.energy_drift < 1e-6
+
+
+def test_reference_solvers_agree_with_exact():
+    model, X, shape, w1, _ = linear_chain()
+    amp = 1e-4
+    for method in ("RK45", "DOP853"):
+        tr = simulate_reference(model, X + amp * shape, np.zeros_like(X), 2 * math.pi / w1, method=method,
+                                rtol=1e-9, atol=1e-14)
+        assert tr.status == 0
+        assert mode_error(tr, X, shape, w1, amp) < 1e-5
+        assert tr.n_force > 0
+
+
+def test_free_body_conserves_momentum_and_fixed_dofs_stay():
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-1, 1, size=(6, 2))
+    C = np.array([[0, 1], [1, 2], [2, 3], [3, 4], [4, 5], [5, 0], [0, 3]])
+    L = np.linalg.norm(X[C[:, 1]] - X[C[:, 0]], axis=1)
+    s = tf.Structure(X, C, ["bar", "cable"] * 3 + ["bar"], axial_stiffness=50.0, rest_length=L * 0.97,
+                     node_mass=rng.uniform(0.5, 1.0, 6))
+    model = TrussModel(s)
+    v0 = rng.normal(size=X.shape)
+    tr = simulate(model, X, v0, 0.5, observers=[Observer(every=10, fields=("v",))])
+    p = np.einsum("n,tnd->td", s.node_mass, tr.array("v"))
+    assert np.allclose(p, p[0], atol=1e-10)
+    held = s.replace(fixed=np.array([[True, True]] + [[False, False]] * 5))
+    tr2 = simulate(TrussModel(held), X, v0, 0.2, observers=[Observer(every=10, fields=("x", "v"))])
+    assert np.all(tr2.array("x")[:, 0] == X[0]) and np.all(tr2.array("v")[:, 0] == 0)
+
+
+def test_massless_free_node_is_rejected():
+    s = tf.Structure([[0.0], [1.0]], [[0, 1]], "bar", stiffness=1.0, node_mass=[1.0, 0.0])
+    with pytest.raises(tf.ValidationError, match=r"node 1 has free degrees of freedom but no mass"):
+        TrussModel(s)
+
+
+# ---------------------------------------------------------------------------- tabulated law and chain
+@pytest.fixture(scope="module")
+def laws():
+    return {f: prism_law(lock_factor=f)[0] for f in (20.0, 5.0)}, prism_law()[1]
+
+
+def test_tabulated_law_properties(laws):
+    law = laws[0][20.0]
+    e = np.linspace(-0.1, 0.8, 2001)
+    F = law(e)
+    assert np.all(F[e <= 0] == 0) and np.all(np.diff(F) >= -1e-12)
+    assert float(law(law.eps_cut + 0.01)) == pytest.approx(law.f_cut + 0.01 * law.slope)
+    h = 1e-6  # energy is the antiderivative of the force
+    mid = np.array([0.02, 0.2, 0.44, 0.5, 0.7])
+    dW = (law.energy(mid + h) - law.energy(mid - h)) / (2 * h)
+    assert np.allclose(dW, law(mid), rtol=1e-5)
+    assert law.inverse(float(law(0.3))) == pytest.approx(0.3, abs=1e-9)
+    with pytest.raises(tf.ValidationError, match="regularization"):
+        TabulatedLaw(law.strain, law.force, regularization="spline")  # type: ignore[arg-type]
+
+
+def test_precompressed_chain_rests_in_equilibrium(laws):
+    law = laws[0][20.0]
+    ch = chain(law, n_discs=50)
+    model = ChainModel(ch.structure, law, ch.external_force)
+    f = model.force(ch.x0)
+    assert np.max(np.abs(f)) < 1e-9 * ch.precompression_force + 1e-15
+    tr = simulate(model, ch.x0, np.zeros_like(ch.x0), 0.01, observers=[Observer(every=50, fields=("v",))])
+    assert np.max(np.abs(tr.array("v"))) < 1e-9
+
+
+def test_leading_wave_independent_of_lock_at_low_impact(laws):
+    """At v0 = 0.5 m/s the leading wave stays on the traced curve: the lock stiffness does not change it."""
+    from tensfem.analysis import track_leading_wave, wave_speed
+
+    speeds = []
+    for law in laws[0].values():
+        ch = chain(law, n_discs=200)
+        model = ChainModel(ch.structure, law, ch.external_force)
+        v0 = np.zeros_like(ch.x0)
+        v0[0, 0] = 0.5
+        tr = simulate(model, ch.x0, v0, 0.2, integrator="pefrl", safety=0.3,
+                      observers=[Observer(every=100, fields=("strain",))])
+        waves = track_leading_wave(-tr.array("strain"), 0.01)
+        pos = [w.position if w else np.nan for w in waves]
+        speeds.append(wave_speed(tr.time("strain"), pos, 20, 180).units_per_s)
+        assert max(w.amplitude for w in waves if w) < law.eps_cut
+    assert speeds[0] == pytest.approx(speeds[1], rel=0.02)

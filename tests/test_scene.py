@@ -1,0 +1,86 @@
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tensfem.cli import main
+from tensfem.io.scene import SceneError, load_scene, parse_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = sorted((ROOT / "scenes").glob("*.toml"))
+
+
+def base():
+    return tomllib.loads((ROOT / "scenes" / "chain1d.toml").read_text())
+
+
+@pytest.mark.parametrize("path", SCENES, ids=[p.name for p in SCENES])
+def test_shipped_scenes_parse(path):
+    scene = load_scene(path)
+    assert scene.name and scene.integrator["t_end"] > 0
+
+
+@pytest.mark.parametrize("edit, pattern", [
+    (lambda d: d["integrator"].update(metod="verlet"), r"\[integrator\] metod: unknown key; did you mean 'method'"),
+    (lambda d: d.update(integrater={}), r"\[integrater\]: unknown section; did you mean \[integrator\]"),
+    (lambda d: d["integrator"].update(dt=-1.0), r"\[integrator\] dt: must be positive"),
+    (lambda d: d["integrator"].update(dt="fast"), r"\[integrator\] dt: must be \"auto\""),
+    (lambda d: d["integrator"].update(method="euler"), r"\[integrator\] method: must be one of"),
+    (lambda d: d["integrator"].pop("t_end"), r"\[integrator\] t_end: required key is missing"),
+    (lambda d: d["structure"].update(n_discs=2.5), r"\[structure\] n_discs: expected integer, got float 2.5"),
+    (lambda d: d["structure"].update(n_discs=True), r"\[structure\] n_discs: expected integer, got a boolean"),
+    (lambda d: d["structure"].update(disc_mass=0), r"\[structure\] disc_mass: must be positive"),
+    (lambda d: d["structure"].update(precompression=0.5), r"\[structure\] precompression: must be below"),
+    (lambda d: d["impact"].update(v0=float("nan")), r"\[impact\] v0: must be finite"),
+    (lambda d: d["output"].update(fields=["stress"]), r"\[output\] fields: unknown field 'stress'"),
+    (lambda d: d["scene"].update(structure="tower"), r"\[scene\] structure: must be one of 'chain'"),
+    (lambda d: d.pop("impact"), r"\[impact\]: required section is missing"),
+])
+def test_scene_errors_name_file_key_and_reason(edit, pattern):
+    d = base()
+    edit(d)
+    with pytest.raises(SceneError, match=r"^my\.toml: " + pattern):
+        parse_scene(d, "my.toml")
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(SceneError, match="does not exist"):
+        load_scene(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[scene\nname = 1")
+    with pytest.raises(SceneError, match=r"bad.toml: TOML: not valid TOML"):
+        load_scene(bad)
+
+
+def test_run_small_chain_scene(tmp_path, capsys):
+    text = (ROOT / "scenes" / "chain1d.toml").read_text()
+    text = text.replace("n_discs = 700", "n_discs = 150").replace("t_end = 0.4", "t_end = 0.08")
+    text = text.replace('compare_regularization = "lock"', 'compare_regularization = "none"')
+    scene = tmp_path / "small.toml"
+    scene.write_text(text)
+    out = tmp_path / "out"
+    assert main(["run", str(scene), "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("n_members", "n_steps", "dt", "wall_s", "energy_drift", "wave_speed_m_per_s",
+                "wave_speed_units_per_s", "wave_support_units"):
+        assert s[key] is not None, key
+    assert s["n_members"] == 149 and s["energy_drift"] < 1e-2
+    assert s["wave_speed_m_per_s"] == pytest.approx(s["wave_speed_units_per_s"] * 0.00541)
+    assert "a = h0" in s["wave_speed_note"]
+    with np.load(out / "fields.npz") as z:
+        assert set(z.files) == {"strain", "t_strain"}  # only what the scene asked for
+        assert z["strain"].shape[1] == 149
+    assert (out / "waveplot.png").stat().st_size > 10_000
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_run_rejects_bad_scene_without_writing(tmp_path, capsys):
+    d = (ROOT / "scenes" / "chain1d.toml").read_text().replace("t_end = 0.4", "t_end = -1")
+    scene = tmp_path / "bad.toml"
+    scene.write_text(d)
+    out = tmp_path / "out"
+    assert main(["run", str(scene), "--out", str(out)]) == 2
+    assert "[integrator] t_end: must be positive" in capsys.readouterr().err
+    assert not out.exists()
