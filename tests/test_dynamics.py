@@ -5,8 +5,16 @@ import pytest
 
 import tensfem as tf
 from tensfem.builders import chain, prism_law
-from tensfem.dynamics import (INTEGRATORS, ChainModel, Observer, TrussModel, critical_time_step, get_integrator,
-                              simulate, simulate_reference)
+from tensfem.dynamics import (
+    INTEGRATORS,
+    ChainModel,
+    Observer,
+    TrussModel,
+    critical_time_step,
+    get_integrator,
+    simulate,
+    simulate_reference,
+)
 from tensfem.laws import TabulatedLaw
 
 
@@ -59,7 +67,7 @@ def test_critical_step_matches_analytic_highest_mode():
 
 
 def test_stability_limit_is_sharp():
-    model, X, shape, _, _ = linear_chain(n=6)
+    model, X, _, _, _ = linear_chain(n=6)
     x0 = X + 1e-5 * np.random.default_rng(1).normal(size=X.shape) * (~model.structure.fixed)
     est = critical_time_step(model, X, get_integrator("verlet"))
     ok = simulate(model, x0, np.zeros_like(X), 2000 * est.critical, dt=0.98 * est.critical, max_drift=100.0)
