@@ -86,6 +86,16 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, type=Path)
     r.add_argument("--no-plots", action="store_true")
 
+    cv = sub.add_parser("convergence", help="work–precision of the explicit integrators against RK45/DOP853")
+    cv.add_argument("--out", required=True, type=Path)
+    cv.add_argument("--repeats", type=int, default=2)
+    cv.add_argument("--no-plots", action="store_true")
+    cv.add_argument("--quick", action="store_true", help="smaller chain and shorter sweeps")
+
+    sb = sub.add_parser("stability", help="table of stiff and extreme dynamic cases")
+    sb.add_argument("--out", required=True, type=Path)
+    sb.add_argument("--quick", action="store_true", help="fewer steps per case")
+
     d = sub.add_parser("demo", help="the main job: every static report into one folder")
     d.add_argument("--out", type=Path, default=Path("out"))
     return ap
@@ -163,7 +173,9 @@ def _cmd_demo(a: argparse.Namespace) -> str:
                  ["two-string", "--out", str(out / "two_string_prestressed"), "--prestrain", "0.01"],
                  ["two-string", "--out", str(out / "two_string_horizontal"), "--prestrain", "0.01",
                   "--direction", "horizontal"],
-                 ["statics-convergence", "--out", str(out / "statics_convergence"), "--repeats", "2"]):
+                 ["statics-convergence", "--out", str(out / "statics_convergence"), "--repeats", "2"],
+                 ["run", "scenes/chain1d.toml", "--out", str(out / "chain1d")],
+                 ["stability", "--out", str(out / "stability"), "--quick"]):
         t0 = time.perf_counter()
         lines.append(COMMANDS[argv[0]](p.parse_args(argv)) + f"  [{time.perf_counter() - t0:.1f} s]")
     return "\n".join(lines)
@@ -181,7 +193,23 @@ def _cmd_run(a: argparse.Namespace) -> str:
         f"{k}={s[k]:.4g}" if isinstance(s.get(k), float) else f"{k}={s.get(k)}" for k in keys) + f"\n  wrote {a.out}"
 
 
-COMMANDS = {"run": _cmd_run, "prism": _cmd_prism, "two-string": _cmd_two_string, "fit": _cmd_fit,
+def _cmd_convergence(a: argparse.Namespace) -> str:
+    from .io.dynamics_reports import write_convergence
+
+    if a.repeats < 1:
+        raise ValidationError("--repeats", f"must be ≥ 1, got {a.repeats}")
+    s = write_convergence(a.out, a.repeats, plots_enabled=not a.no_plots, quick=a.quick)
+    return "convergence: orders " + ", ".join(f"{k} {v:.2f}" for k, v in s["orders"].items()) + f"; wrote {a.out}"
+
+
+def _cmd_stability(a: argparse.Namespace) -> str:
+    from .io.dynamics_reports import write_stability
+
+    s = write_stability(a.out, quick=a.quick)
+    return "stability: " + "; ".join(f"{r['detail']}: {r['outcome']}" for r in s["rows"]) + f"; wrote {a.out}"
+
+
+COMMANDS = {"run": _cmd_run, "convergence": _cmd_convergence, "stability": _cmd_stability, "prism": _cmd_prism, "two-string": _cmd_two_string, "fit": _cmd_fit,
             "statics-convergence": _cmd_statics_convergence, "demo": _cmd_demo}
 
 

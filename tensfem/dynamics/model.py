@@ -68,6 +68,10 @@ class Model:
         length = self.member_state(x).length if st is None else st.length
         return (length - self._rest) / self._rest
 
+    def check_state(self, x: FloatArray) -> str | None:
+        """A reason to stop the run at state x (None: carry on)."""
+        return None
+
     # ---------------------------------------------------------------- shared
     def force(self, x: FloatArray) -> FloatArray:
         """Total nodal force f_ext − f_int [N], zero on fixed DOFs, shape (n_nodes, dim)."""
@@ -150,6 +154,14 @@ class ChainModel(Model):
     def member_energy(self, x: FloatArray, st: MemberState | None = None) -> FloatArray:
         length = self.member_state(x).length if st is None else st.length
         return self.law.energy(self.compressive_strain(length)) * self._rest
+
+    def check_state(self, x: FloatArray) -> str | None:
+        gap = x[self._members[:, 1], 0] - x[self._members[:, 0], 0]
+        bad = np.flatnonzero(gap <= 0)
+        if bad.size:
+            i = int(bad[0])
+            return f"discs {i} and {i + 1} met or crossed (prism {i} crushed to ε ≥ 1)"
+        return None
 
     def stiffest_state(self, x: FloatArray) -> MemberState:
         length, direction = mk.kinematics(x, self._members)

@@ -178,6 +178,10 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
             traj.status, traj.message = -1, f"stopped at t = {state.t:.6g} s (step {k}): non-finite state (NaN/inf)"
             break
         if check:
+            reason = model.check_state(state.x)
+            if reason is not None:
+                traj.status, traj.message = -1, f"stopped at t = {state.t:.6g} s (step {k}): {reason}"
+                break
             wb = model.omega_bound(state.x)
             omega_now = est.omega_max * wb / bound0 if bound0 > 0 else wb
             if wb > bound0 and dt * omega_now > scheme.stability_limit * 1.05 and not allow_unstable:
@@ -193,7 +197,7 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
         if not math.isfinite(e) or drift > max_drift:
             traj.status = -1
             traj.message = (f"stopped at t = {state.t:.6g} s (step {k}): relative energy drift {drift:.3g} exceeds "
-                            f"{max_drift:g} (energy blow-up)")
+                            f"{max_drift:g} (energy blow-up, or a step too close to the stability limit)")
             break
         if progress is not None:
             progress(state.t)

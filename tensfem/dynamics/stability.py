@@ -1,0 +1,109 @@
+"""Stiff and extreme cases for the explicit integrator: what is accepted, refused or stopped, and why.
+
+Each case runs through :func:`simulate` exactly as a user would; the table is generated, never typed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..builders import chain, prism_law
+from ..errors import ValidationError
+from ..structure import Structure
+from .integrators import get_integrator
+from .model import ChainModel, Model, TrussModel
+from .simulate import Observer, simulate
+from .timestep import critical_time_step
+
+__all__ = ["stability_table", "x_module"]
+
+# PHYSICS.md §5 corner coordinates of the rotated 20 mm square (mm), counter-clockwise from the top
+_CORNERS = np.array([[4.4721, 13.4164], [-13.4164, 4.4721], [-4.4721, -13.4164], [13.4164, -4.4721]]) * 1e-3
+
+
+def x_module(bar_cable_ratio: float | None = None, prestrain: float = 1e-5, slack: bool = False) -> Structure:
+    """One X-module (PHYSICS.md §5): bars N–S and W–E (Ti ⌀1.75 mm), side cables (Nylon ⌀0.25 mm), its own
+    self-stress from the cable prestrain (bars −√2 t). ``bar_cable_ratio`` rescales the bars' k."""
+    X = _CORNERS
+    C = np.array([[0, 2], [1, 3], [0, 1], [1, 2], [2, 3], [3, 0]])
+    L = np.linalg.norm(X[C[:, 1]] - X[C[:, 0]], axis=1)
+    EA_bar = 120e9 * math.pi * 1.75e-3**2 / 4
+    EA_cab = 0.5e9 * math.pi * 0.25e-3**2 / 4
+    EA = np.array([EA_bar, EA_bar, EA_cab, EA_cab, EA_cab, EA_cab])
+    if bar_cable_ratio is not None:
+        k = EA / L
+        EA[:2] = bar_cable_ratio * k[2] * L[:2]
+    t_cable = EA_cab * prestrain
+    t = np.array([-math.sqrt(2) * t_cable] * 2 + [t_cable] * 4)
+    rest = EA * L / (EA + t)
+    if slack:
+        rest[2:] = 1.1 * L[2:]
+    mass = np.full(4, 0.742e-3 + 0.5 * 4420 * math.pi * 1.75e-3**2 / 4 * L[0])
+    return Structure(X, C, ["bar", "bar", "cable", "cable", "cable", "cable"], axial_stiffness=EA,
+                     rest_length=rest, node_mass=mass)
+
+
+def _impact(s: Structure, v0: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
+    v = np.zeros_like(s.nodes)
+    v[1, 0] = v0  # the W corner pushed in +x
+    return s.nodes.copy(), v
+
+
+def _row(case: str, detail: str, model: Model, x0: np.ndarray, v0: np.ndarray, t_end: float, dt_factor: float,
+         allow: bool = False, integrator: str = "verlet", max_steps: int = 40000) -> dict[str, Any]:
+    scheme = get_integrator(integrator)
+    est = critical_time_step(model, x0, scheme)
+    dt = dt_factor * est.critical
+    t_end = min(t_end, max_steps * dt)
+    row: dict[str, Any] = dict(case=case, detail=detail, integrator=integrator, dt_factor=dt_factor, dt=dt,
+                               critical_dt=est.critical, t_end=t_end)
+    try:
+        tr = simulate(model, x0, v0, t_end, integrator=integrator, dt=dt, allow_unstable=allow,
+                      observers=[Observer(every=100, fields=("strain",))], max_drift=0.5)
+    except ValidationError as exc:
+        row.update(outcome="refused", steps=0, energy_drift=math.nan, reason=str(exc))
+        return row
+    strain = np.abs(tr.array("strain")).max() if tr.data.get("strain") else math.nan
+    row.update(outcome="accepted" if tr.status == 0 else "stopped", steps=tr.n_steps,
+               energy_drift=tr.energy_drift, max_abs_strain=float(strain), reason=tr.message)
+    return row
+
+
+def stability_table(quick: bool = False) -> list[dict[str, Any]]:
+    rows: list[dict[str, Any]] = []
+    steps = 5000 if quick else 40000
+    # 1. time step relative to the critical one (X-module, 5 m/s impact)
+    s = x_module()
+    x0, v0 = _impact(s)
+    m = TrussModel(s)
+    for f in (0.5, 0.9, 1.0, 1.1):
+        rows.append(_row("dt / critical", f"X-module, v0 = 5 m/s, dt = {f:g} × critical", m, x0, v0, 1.0, f,
+                         max_steps=steps))
+    rows.append(_row("dt / critical", "X-module, dt = 1.1 × critical with allow_unstable", m, x0, v0, 1.0, 1.1,
+                     allow=True, max_steps=steps))
+    # 2. stiffness ratios (bar k / cable k)
+    for e in (2, 4, 6, 8):
+        s = x_module(bar_cable_ratio=10.0**e)
+        x0, v0 = _impact(s)
+        rows.append(_row("stiffness ratio", f"X-module, bar/cable k = 1e{e}", TrussModel(s), x0, v0, 1.0, 0.5,
+                         max_steps=steps))
+    # 3. zero prestress and 4. all cables slack
+    s = x_module(prestrain=0.0)
+    rows.append(_row("zero prestress", "X-module, rest lengths = lengths", TrussModel(s), *_impact(s), 1.0, 0.5,
+                     max_steps=steps))
+    s = x_module(slack=True)
+    rows.append(_row("all cables slack", "X-module, cable rest lengths 1.1 l", TrussModel(s), *_impact(s), 1.0,
+                     0.5, max_steps=steps))
+    # 5. crushing chain impacts
+    law, _ = prism_law()
+    ch = chain(law, n_discs=100)
+    model = ChainModel(ch.structure, law, ch.external_force)
+    for v in (5.0, 10.0, 20.0, 50.0):
+        vel = np.zeros_like(ch.x0)
+        vel[0, 0] = v
+        rows.append(_row("chain impact", f"100 discs, lock ×20, v0 = {v:g} m/s, PEFRL", model, ch.x0, vel, 0.02,
+                         0.1, integrator="pefrl", max_steps=steps))
+    return rows
