@@ -209,8 +209,9 @@ def _cmd_stability(a: argparse.Namespace) -> str:
     return "stability: " + "; ".join(f"{r['detail']}: {r['outcome']}" for r in s["rows"]) + f"; wrote {a.out}"
 
 
-COMMANDS = {"run": _cmd_run, "convergence": _cmd_convergence, "stability": _cmd_stability, "prism": _cmd_prism, "two-string": _cmd_two_string, "fit": _cmd_fit,
-            "statics-convergence": _cmd_statics_convergence, "demo": _cmd_demo}
+COMMANDS = {"run": _cmd_run, "convergence": _cmd_convergence, "stability": _cmd_stability, "prism": _cmd_prism,
+            "two-string": _cmd_two_string, "fit": _cmd_fit, "statics-convergence": _cmd_statics_convergence,
+            "demo": _cmd_demo}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

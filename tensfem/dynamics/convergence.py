@@ -63,8 +63,8 @@ def chain_wave_case(n_discs: int = 150, v0: float = 1.0, t_end: float = 0.08) ->
         sel = t >= 0.25 * t_end
         return float(pos[-1]), float(np.polyfit(t[sel], pos[sel], 1)[0])
 
-    case = dict(name=f"chain leading wave ({n_discs} discs, v0 = {v0:g} m/s)", model=model, x0=ch.x0, v0=v,
-                t_end=t_end, samples=16, observables=observables,
+    case: dict[str, Any] = dict(name=f"chain leading wave ({n_discs} discs, v0 = {v0:g} m/s)", model=model,
+                                x0=ch.x0, v0=v, t_end=t_end, samples=16, observables=observables,
                 error_kind="absolute position error of the leading wave at t_end [chain units]; speed error "
                            "relative")
     ref = _run(case, "pefrl", dt=0.01 * critical_time_step(model, ch.x0, get_integrator("pefrl")).critical)[0]
