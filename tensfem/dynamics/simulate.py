@@ -107,7 +107,8 @@ def _record(traj: Trajectory, model: Model, t: float, x: FloatArray, v: FloatArr
 def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integrator: str | SplitScheme = "verlet",
              dt: float | None = None, safety: float = 0.5, allow_unstable: bool = False,
              observers: Sequence[Observer] = (Observer(),), max_drift: float = 0.5, check_every: int = 100,
-             progress: Callable[[float], None] | None = None) -> Trajectory:
+             progress: Callable[[float], None] | None = None,
+             on_frame: tuple[int, Callable[[float, FloatArray, FloatArray], None]] | None = None) -> Trajectory:
     """Integrate M ẍ = f_ext − f_int(x) from (x0, v0) to ``t_end``.
 
     Parameters
@@ -123,6 +124,8 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
     max_drift : stop when the relative energy error |E − E0| / |E0| exceeds this (energy blow-up); a
         symplectic run keeps it bounded, typically far below the default
     check_every : steps between NaN / energy / stability checks
+    on_frame : ``(every, callback)``: ``callback(t, x, v)`` at step 0 and every ``every`` steps (streamed output,
+        e.g. VTU frames), only for finite states
 
     Returns
     -------
@@ -163,6 +166,9 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
     bound0 = est.omega_bound  # Gershgorin bound at the state the estimate used
     accel = model.acceleration
     state: State = scheme.init(0.0, x, v)
+    frame_every, frame_cb = on_frame if on_frame is not None else (0, None)
+    if frame_cb is not None:
+        frame_cb(0.0, x, v)
     t0 = time.perf_counter()
     k = 0
     while k < n_steps:
@@ -172,7 +178,8 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
         last = k == n_steps
         due = [f for every, fs in cadences if k % every == 0 or last for f in fs]
         check = k % check_every == 0 or last
-        if not (due or check):
+        frame = frame_cb is not None and k % frame_every == 0
+        if not (due or check or frame):
             continue
         if not (np.all(np.isfinite(state.x)) and np.all(np.isfinite(state.v))):
             traj.status, traj.message = -1, f"stopped at t = {state.t:.6g} s (step {k}): non-finite state (NaN/inf)"
@@ -189,6 +196,10 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
                 traj.message = (f"stopped at t = {state.t:.6g} s (step {k}): member forces grew and dt = {dt:.4g} s "
                                 f"now exceeds the estimated stable limit {scheme.stability_limit / omega_now:.4g} s")
                 break
+        if frame and frame_cb is not None:
+            frame_cb(state.t, state.x, state.v)
+        if not (due or check):
+            continue
         rec_fields = sorted(set(due) | {"energy"}, key=FIELDS.index)
         e = _record(traj, model, state.t, state.x, state.v, x_ref, rec_fields)
         assert e is not None

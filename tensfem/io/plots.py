@@ -146,3 +146,45 @@ def plot_waveplot(times: np.ndarray, eps: np.ndarray, path: str | os.PathLike[st
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     return _save(fig, path)
+
+
+def plot_lattice_snapshots(snaps: Sequence[dict[str, Any]], members: np.ndarray, path: str | os.PathLike[str],
+                           spacing: float, title: str = "") -> Path:
+    """Deformed 2D configurations coloured by member energy fraction (%), Ê_ccw annotated, window dashed.
+
+    snaps : dicts with t, x (n_nodes, 2), fraction (n_members,), and optionally ehat, centre (lattice units).
+    """
+    plt = _plt()
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import LogNorm
+
+    n = len(snaps)
+    fig, axes = plt.subplots(n, 1, figsize=(11, 1.35 * n + 0.8), squeeze=False)
+    vmax = max(float(np.max(s["fraction"])) * 100 for s in snaps)
+    norm = LogNorm(vmin=max(vmax * 1e-4, 1e-6), vmax=vmax)
+    lc = None
+    for ax, s in zip(axes[:, 0], snaps, strict=True):
+        x = s["x"]
+        seg = np.stack([x[members[:, 0]], x[members[:, 1]]], axis=1)
+        order = np.argsort(s["fraction"])
+        lc = LineCollection(seg[order], array=np.maximum(s["fraction"][order] * 100, norm.vmin), cmap="inferno",
+                            norm=norm, linewidths=0.8)
+        ax.add_collection(lc)
+        ax.set_xlim(x[:, 0].min() - spacing, x[:, 0].max() + spacing)
+        ax.set_ylim(x[:, 1].min() - spacing * 0.5, x[:, 1].max() + spacing * 0.5)
+        ax.set_aspect("equal")
+        ax.set_yticks([])
+        ax.set_facecolor("#f4f4f4")
+        label = f"t = {s['t']:.3f} s"
+        if s.get("centre") is not None and np.isfinite(s["centre"]):
+            c = s["centre"] * spacing
+            ax.axvspan(c - 2.5 * spacing, c + 2.5 * spacing, fill=False, ls="--", ec="C0", lw=1)
+            ax.text(c + 2.7 * spacing, x[:, 1].max(), f"{100 * s['ehat']:.1f} %", color="red", fontsize=9,
+                    va="top")
+        ax.set_title(label, fontsize=8, loc="left")
+    axes[-1, 0].set_xlabel("x [m]")
+    if lc is not None:
+        fig.colorbar(lc, ax=axes[:, 0].tolist(), label="member energy fraction [%]", shrink=0.8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return _save(fig, path)

@@ -15,17 +15,20 @@ from ..builders import chain, prism_law
 from ..dynamics import ChainModel, Observer, simulate
 from ..dynamics.simulate import Trajectory
 from ..errors import ValidationError
-from .files import atomic_path, write_json, write_text
+from . import plots
+from .files import atomic_path, write_csv, write_json, write_text
 from .report import environment, footer, md_table
 from .scene import Scene
 
-__all__ = ["run_chain", "run_scene"]
+__all__ = ["run_chain", "run_scene", "run_strip2d"]
 
 
 def run_scene(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
               plots_enabled: bool = True) -> dict[str, Any]:
     if scene.structure == "chain":
         return run_chain(scene, out, progress, plots_enabled)
+    if scene.structure == "strip2d":
+        return run_strip2d(scene, out, progress, plots_enabled)
     raise ValidationError(f"{scene.source}: [scene] structure", f"no runner for {scene.structure!r}")
 
 
@@ -169,11 +172,170 @@ def run_chain(scene: Scene, out: str | Path, progress: Callable[[float], None] |
                   "**the leading wave depends on the regularisation**: its amplitude lies in the crushed range "
                   f"beyond eps_cut = {lw['eps_cut']:g}, where the static curve gives no information.") + "\n"]
     if plots_enabled and scene.output["waveplot"]:
-        from .plots import plot_waveplot
-
-        png = plot_waveplot(main["times"], main["eps"], out / "waveplot.png",
+        png = plots.plot_waveplot(main["times"], main["eps"], out / "waveplot.png",
                             title=f"{scene.name}: compressive strain of each prism (offset per time)")
         md.append(f"\n![waveplot]({png.name})\n")
+    md.append(footer())
+    write_text(out / "report.md", "\n".join(md))
+    return summary
+
+
+def _strip_setup(scene: Scene) -> tuple[Any, Any, np.ndarray]:
+    from ..builders.strip2d import strip2d
+
+    sp = scene.structure_params
+    st = strip2d(sp["rows"], sp["cols"], prestrain=sp["prestrain"], handedness=sp["handedness"])
+    s = st.structure
+    v0 = np.zeros_like(s.nodes)
+    mid = sp["rows"] // 2
+    speed = float(scene.impact["v0"])
+    if scene.impact["mode"] == "single":
+        fixed = np.zeros_like(s.fixed)
+        fixed[(st.node_col == sp["cols"] - 1) & (st.corner == 3)] = True  # max-x corner of the last column
+        s = s.replace(fixed=fixed)
+        v0[st.cell_nodes(0, mid), 0] = speed
+    else:
+        v0[st.cell_nodes(0, mid), 0] = speed
+        v0[st.cell_nodes(sp["cols"] - 1, mid), 0] = -speed
+    return st, s, v0
+
+
+def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
+                plots_enabled: bool = True) -> dict[str, Any]:
+    """2D strip impact (PHYSICS.md §5, §7, §8): ccw tracking, statistics, correlation, VTU series, pictures."""
+    from ..analysis.ccw import ccw_statistics, energy_correlation, member_energies, nodal_energies, track_ccw
+    from ..dynamics import TrussModel
+
+    out = Path(out)
+    st, s, v0 = _strip_setup(scene)
+    sp, ig, op = scene.structure_params, scene.integrator, scene.output
+    model = TrussModel(s)
+    a = st.spacing
+    members = s.members
+    is_bar, is_cable = s.is_bar, s.is_cable
+    mass = s.node_mass
+    X0 = s.nodes
+
+    def energies(x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
+        mst = model.member_state(x)
+        el = model.member_energy(x, mst)
+        ke = 0.5 * mass * np.sum(v * v, axis=1)
+        return el, ke, mst
+
+    series = None
+    if op["vtu"]:
+        from .vtu import PvdSeries
+
+        series = PvdSeries(out, "frames")
+        wanted = set(op["vtu_fields"])
+
+        def frame(t: float, x: np.ndarray, v: np.ndarray) -> None:
+            el, ke, mst = energies(x, v)
+            me = member_energies(el, ke, members, is_bar)
+            pdata = {k: val for k, val in (("displacement", x - X0), ("velocity", v), ("kinetic_energy", ke))
+                     if k in wanted}
+            cdata = {k: val for k, val in (("kind", s.kind.astype(np.int32)), ("axial_force", mst.force),
+                                           ("strain", (mst.length - s.rest_length) / s.rest_length),
+                                           ("energy_fraction", me / max(me.sum(), 1e-300)),
+                                           ("slack", mst.slack.astype(np.int32))) if k in wanted}
+            assert series is not None
+            series.add(t, x, members, pdata, cdata)
+
+        on_frame = (op["vtu_every"] or op["every"], frame)
+    else:
+        on_frame = None
+    traj = simulate(model, s.nodes, v0, ig["t_end"], integrator=ig["method"],
+                    dt=None if ig["dt"] == "auto" else float(ig["dt"]), safety=ig["safety"],
+                    allow_unstable=ig["allow_unstable"], max_drift=ig["max_drift"],
+                    observers=[Observer(every=op["every"], fields=tuple(dict.fromkeys(("x", "v", *op["fields"]))))],
+                    progress=progress, on_frame=on_frame)
+    t0 = time.perf_counter()
+    T = traj.time("x")
+    Xs, Vs = traj.array("x"), traj.array("v")
+    pos = 0.5 * (X0[members[:, 0], 0] + X0[members[:, 1], 0]) / a
+    fractions = np.empty((T.size, members.shape[0]))
+    nodal = np.empty((T.size, s.n_nodes))
+    max_cable = 0.0
+    for i in range(T.size):
+        el, ke, mst = energies(Xs[i], Vs[i])
+        me = member_energies(el, ke, members, is_bar)
+        fractions[i] = me / max(me.sum(), 1e-300)
+        nodal[i] = nodal_energies(el, ke, members, s.n_nodes)
+        strain = (mst.length - s.rest_length) / s.rest_length
+        max_cable = max(max_cable, float(strain[is_cable].max()))
+    track = track_ccw(T, fractions, pos)
+    summary: dict[str, Any] = {
+        "scene": scene.name, "source": scene.source, "status": traj.status, "message": traj.message,
+        "n_members": s.n_members, "n_nodes": s.n_nodes, "n_steps": traj.n_steps, "dt": traj.dt,
+        "integrator": traj.method, "critical_dt": traj.timestep.critical if traj.timestep else None,
+        "wall_s": traj.wall_s, "n_force_evaluations": traj.n_force, "energy_drift": traj.energy_drift,
+        "energy0_J": traj.energy0, "max_cable_strain": max_cable, "lattice_spacing_m": a,
+        "impact": dict(scene.impact), "units": "SI (m, N, kg, s)", "environment": environment()}
+    if scene.impact["mode"] == "single":
+        try:
+            stats = ccw_statistics(track, a, float(sp["part2_start"]), sp["cols"] - 0.5)
+        except ValidationError as exc:
+            summary["ccw_note"] = str(exc)
+        else:
+            summary.update(ccw_speed_mean_m_per_s=stats["V_mean"], ccw_speed_std_m_per_s=stats["V_std"],
+                           ccw_speed_fit_m_per_s=stats["V_fit"], ccw_t_a=stats["t_a"], ccw_t_b=stats["t_b"],
+                           ccw_energy_fraction_t_a=stats["E_a"], ccw_energy_fraction_t_b=stats["E_b"],
+                           ccw_energy_change=stats["dE_rel"])
+            p1 = st.node_col < sp["part2_start"]
+            tc1, c1 = energy_correlation(T, nodal[:, p1], 0.0)
+            tc2, c2 = energy_correlation(T, nodal[:, ~p1], stats["t_a"])
+            write_csv(out / "correlation.csv", {"t_s": tc1, "C_part1": c1,
+                                                "C_part2": np.interp(tc1, tc2, c2, left=np.nan)},
+                      comment="energy correlation C(t, t0): Part 1 with t0 = 0, Part 2 with t0 = t_a")
+            summary["correlation_file"] = "correlation.csv"
+    ok = np.isfinite(track.centre)
+    for t_probe in (0.073,):
+        if ok.any() and T[ok].min() <= t_probe <= T[ok].max():
+            summary[f"ccw_energy_fraction_at_{t_probe:g}s"] = float(np.interp(t_probe, T[ok],
+                                                                               track.energy_fraction[ok]))
+    write_csv(out / "ccw_energy_fraction.csv", {"t_s": T, "centre_lattice_units": track.centre,
+                                                "ccw_energy_fraction": track.energy_fraction},
+              comment="compact-wave track: centre (x / a) and Ê_ccw, the energy fraction within ±2.5 a")
+    summary["ccw_energy_fraction"] = "ccw_energy_fraction.csv"
+    if op["fields"]:
+        with atomic_path(out / "fields.npz") as tmp:
+            with tmp.open("wb") as fh:
+                np.savez_compressed(fh, **{f: traj.array(f) for f in op["fields"]},  # type: ignore[arg-type]
+                                    **{f"t_{f}": traj.time(f) for f in op["fields"]})
+    md = [f"# Scene `{scene.name}`: {sp['rows']}×{sp['cols']} strip, {scene.impact['mode']} impact at "
+          f"{scene.impact['v0']:g} m/s\n",
+          f"{traj.message}; {s.n_members} members, {s.n_nodes} nodes; loop {traj.wall_s:.1f} s; relative energy "
+          f"drift {traj.energy_drift:.2e}; max cable strain {100 * max_cable:.2f} %.\n",
+          "Topology reconstructed (PHYSICS.md §5): differences from the paper may come from it.\n"]
+    if "ccw_speed_mean_m_per_s" in summary:
+        md += [md_table(["V̄_ccw [m/s]", "s_V [m/s]", "V fit [m/s]", "ε_m [%]", "δÊ_ccw [%]", "t_a [s]", "t_b [s]"],
+                        [[summary["ccw_speed_mean_m_per_s"], summary["ccw_speed_std_m_per_s"],
+                          summary["ccw_speed_fit_m_per_s"], 100 * max_cable, 100 * summary["ccw_energy_change"],
+                          summary["ccw_t_a"], summary["ccw_t_b"]]])]
+    if plots_enabled and op["plots"]:
+        times = op["snapshots"] or list(np.linspace(0, T[-1], 5)[1:])
+        snaps = []
+        for tp in times:
+            i = int(np.argmin(np.abs(T - tp)))
+            snaps.append(dict(t=float(T[i]), x=Xs[i], fraction=fractions[i], ehat=float(track.energy_fraction[i]),
+                              centre=float(track.centre[i])))
+        png = plots.plot_lattice_snapshots(snaps, members, out / "snapshots.png", a,
+                                           title=f"{scene.name}: member energy fractions")
+        e_png = plots.plot_xy([(T, 100 * track.energy_fraction, "C3-", "Ê_ccw")], out / "ccw_energy.png",
+                              "t [s]", "Ê_ccw [%]", "energy fraction carried by the compact wave")
+        md += [f"\n![snapshots]({png.name})\n", f"![Ê_ccw]({e_png.name})\n"]
+        if (out / "correlation.csv").exists():
+            from .files import read_csv
+
+            c = read_csv(out / "correlation.csv")
+            c_png = plots.plot_xy([(c["t_s"], c["C_part1"], "C0--", "Part 1 (t0 = 0)"),
+                                   (c["t_s"], c["C_part2"], "C3-", "Part 2 (t0 = t_a)")], out / "correlation.png",
+                                  "t [s]", "C(t, t0)", "energy correlation")
+            md.append(f"![correlation]({c_png.name})\n")
+    if series is not None:
+        md.append(f"\nVTU series: `{series.index.name}` ({len(series.entries)} frames) — open in ParaView.\n")
+    summary["analysis_wall_s"] = time.perf_counter() - t0
+    write_json(out / "summary.json", summary)
     md.append(footer())
     write_text(out / "report.md", "\n".join(md))
     return summary

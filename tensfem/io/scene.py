@@ -61,6 +61,13 @@ def _one_of(*options: str) -> Check:
     return check
 
 
+def _one_of_int(*options: int) -> Check:
+    def check(v: Any) -> str | None:
+        return None if v in options else f"must be one of {', '.join(map(str, options))}, got {v!r}"
+
+    return check
+
+
 def _int_at_least(n: int) -> Check:
     def check(v: Any) -> str | None:
         return None if v >= n else f"must be an integer ≥ {n}, got {v!r}"
@@ -83,27 +90,51 @@ def _dt(v: Any) -> str | None:
 def _fields(v: Any) -> str | None:
     from ..dynamics.simulate import FIELDS
 
+    if not all(isinstance(i, str) for i in v):
+        return "expected a list of strings"
     bad = [f for f in v if f not in FIELDS]
     return None if not bad else f"unknown field {bad[0]!r}; use {', '.join(FIELDS)}"
+
+
+VTU_FIELDS = ("displacement", "velocity", "kinetic_energy", "kind", "axial_force", "strain", "energy_fraction",
+              "slack")
+
+
+def _vtu_fields(v: Any) -> str | None:
+    if not all(isinstance(i, str) for i in v):
+        return "expected a list of strings"
+    bad = [f for f in v if f not in VTU_FIELDS]
+    return None if not bad else f"unknown field {bad[0]!r}; use {', '.join(VTU_FIELDS)}"
+
+
+def _times(v: Any) -> str | None:
+    if not all(isinstance(i, (int, float)) and not isinstance(i, bool) and i >= 0 for i in v):
+        return "expected a list of non-negative times in seconds"
+    return None
 
 
 # key -> (types, default (None: required), check)
 Spec = dict[str, tuple[tuple[type, ...], Any, Check | None]]
 NUM = (int, float)
 SCHEMA: dict[str, Spec] = {
-    "scene": {"name": ((str,), None, None), "structure": ((str,), None, _one_of("chain")),
+    "scene": {"name": ((str,), None, None), "structure": ((str,), None, _one_of("chain", "strip2d")),
               "description": ((str,), "", None)},
-    "impact": {"v0": (NUM, None, _finite)},
+    "impact": {"v0": (NUM, None, _finite), "mode": ((str,), "single", _one_of("single", "double"))},
     "integrator": {"method": ((str,), "pefrl", _one_of("verlet", "yoshida4", "pefrl")),
                    "dt": ((str, int, float), "auto", _dt), "safety": (NUM, 0.1, _fraction),
                    "t_end": (NUM, None, _positive), "allow_unstable": ((bool,), False, None),
                    "max_drift": (NUM, 0.5, _positive)},
     "output": {"every": ((int,), 100, _int_at_least(1)), "fields": ((list,), ["strain"], _fields),
-               "waveplot": ((bool,), True, None)},
+               "waveplot": ((bool,), True, None), "vtu": ((bool,), False, None),
+               "vtu_every": ((int,), 0, _int_at_least(0)), "vtu_fields": ((list,), list(VTU_FIELDS), _vtu_fields),
+               "snapshots": ((list,), [], _times), "plots": ((bool,), True, None)},
 }
 STRUCTURE_SCHEMA: dict[str, Spec] = {
     "chain": {"n_discs": ((int,), 700, _int_at_least(3)), "disc_mass": (NUM, 24.82e-3, _positive),
               "spacing": (NUM, 5.41e-3, _positive), "precompression": (NUM, 0.01, _nonneg)},
+    "strip2d": {"rows": ((int,), None, _int_at_least(1)), "cols": ((int,), None, _int_at_least(2)),
+                "prestrain": (NUM, 1e-5, _nonneg), "handedness": ((int,), 1, _one_of_int(1, -1)),
+                "part2_start": (NUM, 18.0, _nonneg)},
 }
 LAW_SCHEMA: Spec = {
     "eps_cut": (NUM, 0.45, _positive), "regularization": ((str,), "lock", _one_of("lock", "linear")),
@@ -148,8 +179,6 @@ def _section(source: str, name: str, table: Any, spec: Spec) -> dict[str, Any]:
             raise SceneError(source, f"[{name}] {key}", f"expected {_names(types)}, got a boolean")
         if not isinstance(v, types):
             raise SceneError(source, f"[{name}] {key}", f"expected {_names(types)}, got {type(v).__name__} {v!r}")
-        if isinstance(v, list) and not all(isinstance(i, str) for i in v):
-            raise SceneError(source, f"[{name}] {key}", "expected a list of strings")
         if check is not None:
             problem = check(v)
             if problem:
@@ -178,12 +207,18 @@ def parse_scene(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
     kind = head["structure"]
     struct = _section(source, "structure", data.get("structure", {}), STRUCTURE_SCHEMA[kind])
     law = _section(source, "law", data.get("law", {}), LAW_SCHEMA) if kind == "chain" else {}
+    if kind != "chain" and "law" in data:
+        raise SceneError(source, "[law]", f"only chain scenes have a [law] section (this is {kind!r})")
     if kind == "chain" and struct["precompression"] >= law["eps_cut"]:
         raise SceneError(source, "[structure] precompression",
                          f"must be below [law] eps_cut = {law['eps_cut']:g}, got {struct['precompression']!r}")
     if kind == "chain" and law["eps_cut"] >= 0.95:
         raise SceneError(source, "[law] eps_cut", f"must be below 0.95 (the traced range), got {law['eps_cut']!r}")
     sections = {k: _section(source, k, data.get(k, {}), SCHEMA[k]) for k in ("impact", "integrator", "output")}
+    if kind == "chain" and sections["impact"]["mode"] != "single":
+        raise SceneError(source, "[impact] mode", "a chain is struck on its first disc only (mode = \"single\")")
+    if kind == "strip2d" and struct["part2_start"] >= struct["cols"]:
+        raise SceneError(source, "[structure] part2_start", f"must be below cols = {struct['cols']}")
     return Scene(source, head["name"], kind, head["description"], MappingProxyType(struct), MappingProxyType(law),
                  *(MappingProxyType(sections[k]) for k in ("impact", "integrator", "output")))
 

@@ -1,0 +1,143 @@
+"""Compact compression waves (ccw) in lattices: member energies, the wave tracker, Ê_ccw, V_ccw, and the energy
+correlation function (PHYSICS.md §8, paper Sect. 5).
+
+Member energy (paper): a bar carries its elastic energy ½ k̃ (l − l̄)² plus the kinetic energy of its two end
+nodes; a cable its elastic energy. With one bar per node these sum to the total energy. The *energy fraction*
+is member energy / total energy.
+
+Tracker: member positions are their reference mid-points in lattice units (x / a). At the first frame where the
+front-most energy packet has separated from the impacted base, the centre starts at the packet's energy
+centroid; each later frame re-centres by mean shift — the energy centroid of the members within ``half_width``
+(2.5 lattice spaces: the paper's window of five) of the previous centre — so the track is continuous in time.
+Ê_ccw is the sum of the energy fractions inside that window.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import ValidationError
+
+__all__ = ["CcwTrack", "energy_correlation", "member_energies", "nodal_energies", "track_ccw", "ccw_statistics"]
+
+FloatArray = NDArray[np.float64]
+
+
+def member_energies(elastic: ArrayLike, kinetic_nodes: ArrayLike, members: NDArray[np.int64],
+                    is_bar: NDArray[np.bool_]) -> FloatArray:
+    """Paper's member energy: elastic, plus for bars the kinetic energy of both end nodes. Shape (n_members,)."""
+    e = np.array(elastic, dtype=np.float64)
+    k = np.asarray(kinetic_nodes, dtype=np.float64)
+    e[is_bar] += k[members[is_bar, 0]] + k[members[is_bar, 1]]
+    return e
+
+
+def nodal_energies(elastic: ArrayLike, kinetic_nodes: ArrayLike, members: NDArray[np.int64], n_nodes: int
+                   ) -> FloatArray:
+    """E_j = ½ m_j v_j² + ¼ Σ_i k̃_i (l_i − l̄_i)² = kinetic + half the elastic energy of the attached members."""
+    half = 0.5 * np.asarray(elastic, dtype=np.float64)
+    return (np.asarray(kinetic_nodes, dtype=np.float64) + np.bincount(members[:, 0], half, n_nodes)
+            + np.bincount(members[:, 1], half, n_nodes))
+
+
+@dataclass(frozen=True)
+class CcwTrack:
+    t: FloatArray
+    centre: FloatArray  # lattice units (nan before the wave has separated)
+    energy_fraction: FloatArray  # Ê_ccw
+    half_width: float
+
+
+def track_ccw(t: ArrayLike, fractions: ArrayLike, position: ArrayLike, half_width: float = 2.5,
+              threshold: float = 0.05) -> CcwTrack:
+    """Track the front-most energy packet frame by frame.
+
+    The member fractions are binned by lattice column and summed over windows of 2·half_width columns; the
+    wave is the right-most local maximum of that windowed energy carrying at least ``threshold`` of the total,
+    re-centred on the energy centroid of the members within ``half_width`` (at most one column of shift).
+
+    Parameters
+    ----------
+    t : (n_frames,) times
+    fractions : (n_frames, n_members) energy fractions
+    position : (n_members,) member positions in lattice units
+    """
+    T = np.asarray(t, dtype=np.float64)
+    F = np.asarray(fractions, dtype=np.float64)
+    x = np.asarray(position, dtype=np.float64)
+    if F.ndim != 2 or F.shape != (T.size, x.size):
+        raise ValidationError("track_ccw", f"fractions must be (n_frames, n_members) = {(T.size, x.size)}")
+    col = np.clip(np.floor(x - x.min() + 0.5).astype(int), 0, None)
+    n_col = int(col.max()) + 1
+    k = int(round(half_width))
+    centre = np.full(T.size, np.nan)
+    ehat = np.full(T.size, np.nan)
+    for i in range(T.size):
+        f = F[i]
+        E = np.bincount(col, f, n_col)
+        W = np.convolve(E, np.ones(2 * k + 1), mode="same")
+        peak = (W >= np.r_[-1.0, W[:-1]]) & (W >= np.r_[W[1:], -1.0]) & (W >= threshold)
+        if not peak.any():
+            continue
+        c0 = float(np.flatnonzero(peak).max()) + float(x.min())
+        w = np.abs(x - c0) <= half_width
+        c = float(np.clip(np.sum(f[w] * x[w]) / max(f[w].sum(), 1e-300), c0 - 1, c0 + 1))
+        w = np.abs(x - c) <= half_width
+        centre[i], ehat[i] = c, float(f[w].sum())
+    return CcwTrack(T, centre, ehat, half_width)
+
+
+def ccw_statistics(track: CcwTrack, spacing: float, part2_start: float, base: float) -> dict[str, float]:
+    """V_ccw mean and standard deviation [m/s], Ê_ccw at t_a and t_b, δÊ_ccw over [t_a, t_b].
+
+    V_ccw samples are least-squares slopes of the centre over moving windows one lattice passage (a / V) long;
+    ``V_fit`` is the slope over the whole of [t_a, t_b].
+
+    t_a: first time the window lies inside Part 2 (centre − half_width ≥ ``part2_start``, lattice units);
+    t_b: last time before the window's front reaches ``base`` (the fixed end).
+    """
+    c, t, hw = track.centre, track.t, track.half_width
+    ok = np.isfinite(c)
+    inside = ok & (c - hw >= part2_start)
+    if not inside.any():
+        raise ValidationError("ccw_statistics", "the wave never fully entered Part 2; run longer")
+    ia = int(np.flatnonzero(inside)[0])
+    idx = np.arange(c.size)
+    reached = np.flatnonzero(ok & (idx > ia) & (c + hw >= base))
+    if reached.size:
+        ib = int(reached[0]) - 1
+    else:  # the front never reached the base: stop at the farthest point (before any reflection)
+        cc = np.where(ok & (idx >= ia), c, -np.inf)
+        ib = int(np.argmax(cc))
+    if ib - ia < 2:
+        raise ValidationError("ccw_statistics", "too few frames between t_a and t_b; record more often")
+    sel = slice(ia, ib + 1)
+    ts, xs = t[sel], c[sel] * spacing
+    fit = float(np.polyfit(ts, xs, 1)[0])
+    # speed over moving windows one lattice passage long (a / V): the centroid jitters within a cell, so
+    # frame-to-frame differences measure the lattice, not the wave
+    span = spacing / abs(fit) if fit != 0 else ts[-1] - ts[0]
+    v = np.array([np.polyfit(ts[m], xs[m], 1)[0] for t0 in ts if t0 + span <= ts[-1]
+                  for m in [(ts >= t0) & (ts <= t0 + span)] if m.sum() >= 3])
+    if v.size < 2:
+        v = np.gradient(xs, ts)
+    ea, eb = float(track.energy_fraction[ia]), float(track.energy_fraction[ib])
+    return {"t_a": float(t[ia]), "t_b": float(t[ib]), "V_mean": float(v.mean()), "V_std": float(v.std(ddof=1)),
+            "V_fit": float(fit), "E_a": ea, "E_b": eb, "dE_rel": (ea - eb) / ea if ea > 0 else float("nan"),
+            "n_frames": int(ib - ia + 1)}
+
+
+def energy_correlation(t: ArrayLike, nodal: ArrayLike, t0: float) -> tuple[FloatArray, FloatArray]:
+    """C(t, t0) = c(t)/c(t0) with c(t) = ⟨mean_j E_j²⟩ − ⟨mean_j E_j⟩², ⟨·⟩ the time average from t0 to t
+    (the paper's formula with its N_a − N_b sign slip corrected). Returns (times ≥ t0, C)."""
+    T = np.asarray(t, dtype=np.float64)
+    E = np.asarray(nodal, dtype=np.float64)
+    sel = T >= t0 - 1e-15
+    T, E = T[sel], E[sel]
+    m2 = np.cumsum(np.mean(E * E, axis=1)) / np.arange(1, T.size + 1)
+    m1 = np.cumsum(np.mean(E, axis=1)) / np.arange(1, T.size + 1)
+    c = m2 - m1 * m1
+    return T, c / c[0] if c[0] > 0 else c * np.nan
