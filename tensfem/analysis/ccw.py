@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ValidationError
 
-__all__ = ["CcwTrack", "energy_correlation", "member_energies", "nodal_energies", "track_ccw", "ccw_statistics"]
+__all__ = ["CcwTrack", "ccw_statistics", "energy_correlation", "member_energies", "nodal_energies", "track_ccw"]
 
 FloatArray = NDArray[np.float64]
 

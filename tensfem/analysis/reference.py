@@ -21,3 +21,15 @@ CHAIN_N_DISCS = 700
 CHAIN_PRECOMPRESSION = 0.01
 CHAIN_IMPACT_VELOCITY = 5.0
 CHAIN_WAVE_SUPPORT_UNITS = (6.0, 7.0)
+
+# Sect. 5.1, Table 2: 3×50 strip, single impact: v0 [m/s] -> (mean V_ccw [m/s], s_V [m/s], ε_m [%], ΔÊ_ccw [%])
+STRIP_TABLE2: dict[float, tuple[float, float, float, float]] = {
+    5.00: (5.67, 0.02, 33.46, 1.92),
+    3.75: (5.10, 0.02, 18.41, 0.87),
+    2.50: (4.27, 0.02, 8.09, 0.65),
+}
+STRIP_EHAT_AT_0073 = 0.19  # Ê_ccw ≈ 19 % at t = 0.073 s for v0 = 5 m/s (Sect. 5.1 and 6)
+# Sect. 5.2: decrease of Ê_ccw after the collision in the double-impact strips, and V_ccw around it (3×80)
+STRIP_COLLISION_EHAT_DROP = {"1x80": 8.7, "3x80": 4.5, "5x80": 3.6}  # %
+STRIP3x80_V_BEFORE_AFTER = (5.64, 5.62)  # m/s at t = 0.150 s and 0.187 s
+BEAM3D_EHAT = 0.38  # ≈ 38 % before the fixed end (Sect. 6)

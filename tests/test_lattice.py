@@ -1,0 +1,137 @@
+import json
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tensfem as tf
+from tensfem.analysis.ccw import ccw_statistics, energy_correlation, member_energies, track_ccw
+from tensfem.builders.strip2d import strip2d
+from tensfem.cli import main
+from tensfem.io.vtu import PvdSeries, read_frame
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_strip_topology_and_self_stress():
+    st = strip2d(3, 8)
+    s = st.structure
+    mm = 1e-3
+    assert np.allclose(s.nodes[:4] / mm, [[4.4721, 13.4164], [-13.4164, 4.4721], [-4.4721, -13.4164],
+                                          [13.4164, -4.4721]], atol=1e-4)
+    assert st.spacing == pytest.approx(10 * math.sqrt(5) * mm)
+    L = s.lengths()
+    assert np.allclose(np.unique(np.round(L / mm, 6)), [10, 20, math.sqrt(800)])
+    # every interior contact: a corner at the midpoint of the neighbour's side, the shared 10 mm segment twice
+    key = np.sort(s.members, axis=1)
+    _, counts = np.unique(key, axis=0, return_counts=True)
+    assert counts.max() == 2 and (counts == 2).sum() > 0
+    # each pair of neighbours (3 × 7 along x, 2 × 8 along y) shares one 10 mm segment, kept once per cell
+    assert (counts == 2).sum() == 3 * 7 + 2 * 8
+    f = tf.Assembler(s).internal_force(s.nodes)
+    t = tf.Assembler(s).member_state(s.nodes).force
+    # the superposed X-module self-stress is exact; what remains is round-off of l − l̄ in the stiff bars
+    assert np.abs(f).max() < 1e-6 * np.abs(t).max()
+    assert np.allclose(t[s.is_cable], 0.5e9 * math.pi * 0.25e-3**2 / 4 * 1e-5, rtol=1e-6)
+    assert s.node_mass[0] == pytest.approx(0.8925e-3, rel=1e-3)
+
+
+def test_mirror_handedness():
+    a, b = strip2d(1, 3), strip2d(1, 3, handedness=-1)
+    assert np.allclose(np.sort(a.structure.lengths()), np.sort(b.structure.lengths()))
+    assert not np.allclose(a.structure.nodes, b.structure.nodes)
+
+
+def test_member_energies_sum_to_total():
+    st = strip2d(2, 4)
+    s = st.structure
+    rng = np.random.default_rng(0)
+    x = s.nodes + rng.normal(size=s.nodes.shape) * 1e-4
+    v = rng.normal(size=s.nodes.shape)
+    el = tf.Assembler(s).member_energy(x)
+    ke = 0.5 * s.node_mass * np.sum(v * v, axis=1)
+    me = member_energies(el, ke, s.members, s.is_bar)
+    assert me.sum() == pytest.approx(el.sum() + ke.sum(), rel=1e-12)
+
+
+def test_vtu_round_trip_and_pvd_valid_after_each_frame(tmp_path):
+    rng = np.random.default_rng(1)
+    st = strip2d(1, 3)
+    s = st.structure
+    series = PvdSeries(tmp_path, "frames")
+    for k in range(3):
+        x = s.nodes + rng.normal(size=s.nodes.shape) * 1e-4
+        pd = {"velocity": rng.normal(size=s.nodes.shape), "kinetic_energy": rng.random(s.n_nodes)}
+        cd = {"axial_force": rng.normal(size=s.n_members), "kind": s.kind.astype(np.int32)}
+        series.add(0.01 * k, x, s.members, pd, cd)
+        root = ET.parse(series.index).getroot()  # valid XML after every frame
+        files = [d.get("file") for d in root.iter("DataSet")]
+        assert len(files) == k + 1 and all((tmp_path / f).exists() for f in files)
+        m = read_frame(tmp_path / files[-1])
+        assert np.allclose(m.points[:, :2], x) and np.all(m.points[:, 2] == 0)
+        assert np.array_equal(m.cells[0].data, s.members)
+        assert np.allclose(m.point_data["velocity"][:, :2], pd["velocity"])
+        assert np.allclose(m.point_data["kinetic_energy"], pd["kinetic_energy"])
+        assert np.allclose(m.cell_data["axial_force"][0], cd["axial_force"])
+        assert np.array_equal(m.cell_data["kind"][0], cd["kind"])
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_tracker_recovers_a_synthetic_packet():
+    pos = np.repeat(np.arange(60.0), 4)
+    t = np.linspace(0, 1, 201)
+    speed = 40.0  # lattice units per second
+    frac = np.zeros((t.size, pos.size))
+    for i, ti in enumerate(t):
+        c = 3 + speed * ti
+        pkt = np.exp(-0.5 * ((pos - c) / 0.8) ** 2)
+        thermal = np.exp(-0.5 * (pos / 1.5) ** 2)
+        frac[i] = 0.3 * pkt / pkt.sum() + 0.7 * thermal / thermal.sum()
+    tr = track_ccw(t, frac, pos)
+    late = t > 0.3
+    assert np.allclose(tr.centre[late], 3 + speed * t[late], atol=0.05)
+    assert np.allclose(tr.energy_fraction[late], 0.3, atol=0.01)
+    stats = ccw_statistics(tr, 0.02, 18, 43.5)
+    assert stats["V_mean"] == pytest.approx(speed * 0.02, rel=1e-3) and stats["V_std"] < 0.01 * speed * 0.02
+
+
+def test_energy_correlation():
+    t = np.linspace(0, 1, 11)
+    E = np.ones((11, 5))
+    E[0] = [5, 0, 0, 0, 0]  # all energy at one node, then spread out evenly
+    tt, C = energy_correlation(t, E, 0.0)
+    assert C[0] == pytest.approx(1.0) and np.all(np.diff(C) < 0)
+    tt2, C2 = energy_correlation(t, np.tile([[5.0, 0, 0, 0, 0]], (11, 1)), 0.0)
+    assert np.allclose(C2, 1.0)  # localised energy stays correlated
+
+
+def test_render_png_offscreen(tmp_path):
+    pytest.importorskip("pyvista")
+    from tensfem.io.render import render_members
+
+    st = strip2d(2, 3)
+    p = render_members(st.structure.nodes, st.structure.members, tmp_path / "r.png",
+                       scalars=np.arange(st.structure.n_members, dtype=float))
+    data = p.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+
+
+def test_small_strip_scene_end_to_end(tmp_path):
+    text = (ROOT / "scenes" / "strip3x50_v5.toml").read_text()
+    text = (text.replace("cols = 50", "cols = 12").replace("part2_start = 18", "part2_start = 4")
+            .replace("t_end = 0.30", "t_end = 0.02").replace("vtu_every = 2000", "vtu_every = 500")
+            .replace("snapshots = [0.02, 0.073, 0.15, 0.22, 0.29]", "snapshots = [0.01, 0.02]"))
+    scene = tmp_path / "s.toml"
+    scene.write_text(text)
+    out = tmp_path / "o"
+    assert main(["run", str(scene), "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == 0 and s["energy_drift"] < 1e-4 and s["max_cable_strain"] > 0
+    root = ET.parse(out / "frames.pvd").getroot()
+    assert len(list(root.iter("DataSet"))) >= 2
+    m = read_frame(out / "frames_00001.vtu")
+    assert set(m.cell_data) == {"kind", "axial_force", "strain", "energy_fraction", "slack"}
+    assert (out / "snapshots.png").stat().st_size > 10_000
+    assert (out / "ccw_energy_fraction.csv").exists()
