@@ -94,10 +94,10 @@ def strip2d(rows: int, cols: int, side: float = 20e-3, theta: float = math.atan(
         for k in cand:
             if k in (p, q):
                 continue
-            s = float(np.dot(X[k] - P, Q - P)) / L**2
+            frac = float(np.dot(X[k] - P, Q - P)) / L**2
             dist = abs((Q - P)[0] * (X[k] - P)[1] - (Q - P)[1] * (X[k] - P)[0]) / L
-            if dist < tol and 0 < s < 1:
-                on.append((s, k))
+            if dist < tol and 0 < frac < 1:
+                on.append((frac, k))
         chain = [p] + [k for _, k in sorted(on)] + [q]
         for u, v in zip(chain, chain[1:], strict=False):
             seg.append((u, v))

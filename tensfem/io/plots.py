@@ -167,7 +167,8 @@ def plot_lattice_snapshots(snaps: Sequence[dict[str, Any]], members: np.ndarray,
         x = s["x"]
         seg = np.stack([x[members[:, 0]], x[members[:, 1]]], axis=1)
         order = np.argsort(s["fraction"])
-        lc = LineCollection(seg[order], array=np.maximum(s["fraction"][order] * 100, norm.vmin), cmap="inferno",
+        lc = LineCollection(list(seg[order]), array=np.maximum(s["fraction"][order] * 100, float(norm.vmin or 0)),
+                            cmap="inferno",
                             norm=norm, linewidths=0.8)
         ax.add_collection(lc)
         ax.set_xlim(x[:, 0].min() - spacing, x[:, 0].max() + spacing)

@@ -29,7 +29,7 @@ def render_members(x: NDArray[np.float64], members: NDArray[np.int64], path: str
         plotter.add_mesh(mesh, scalars=scalar_name, cmap="inferno", line_width=2, log_scale=log_scale)
     else:
         plotter.add_mesh(mesh, color="black", line_width=2)
-    plotter.view_isometric()
+    plotter.view_isometric()  # type: ignore[call-arg]
     with atomic_path(path) as tmp:
         plotter.screenshot(str(tmp.with_suffix(".png")))
         os.replace(tmp.with_suffix(".png"), tmp)

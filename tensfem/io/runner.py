@@ -300,8 +300,8 @@ def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None]
     if op["fields"]:
         with atomic_path(out / "fields.npz") as tmp:
             with tmp.open("wb") as fh:
-                np.savez_compressed(fh, **{f: traj.array(f) for f in op["fields"]},  # type: ignore[arg-type]
-                                    **{f"t_{f}": traj.time(f) for f in op["fields"]})
+                arrays = {f: traj.array(f) for f in op["fields"]} | {f"t_{f}": traj.time(f) for f in op["fields"]}
+                np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
     md = [f"# Scene `{scene.name}`: {sp['rows']}×{sp['cols']} strip, {scene.impact['mode']} impact at "
           f"{scene.impact['v0']:g} m/s\n",
           f"{traj.message}; {s.n_members} members, {s.n_nodes} nodes; loop {traj.wall_s:.1f} s; relative energy "
