@@ -324,6 +324,15 @@ def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None]
         e_png = plots.plot_xy([(T, 100 * track.energy_fraction, "C3-", "Ê_ccw")], out / "ccw_energy.png",
                               "t [s]", "Ê_ccw [%]", "energy fraction carried by the compact wave")
         md += [f"\n![snapshots]({png.name})\n", f"![Ê_ccw]({e_png.name})\n"]
+        line = np.flatnonzero((st.node_row == sp["rows"] // 2) & (st.corner == 0))  # N corners of the middle row
+        line = line[np.argsort(X0[line, 0])]
+        prof = []
+        for tp in times:
+            i = int(np.argmin(np.abs(T - tp)))
+            prof.append((X0[line, 0], Vs[i][line, 0], "-", f"t = {T[i]:.3f} s"))
+        v_png = plots.plot_xy(prof, out / "velocity_profiles.png", "x [m]", "horizontal velocity [m/s]",
+                              "nodal velocity profiles along the middle row (N corners)")
+        md.append(f"![velocity profiles]({v_png.name})\n")
         if (out / "correlation.csv").exists():
             from .files import read_csv
 
