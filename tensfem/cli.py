@@ -85,6 +85,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scene", type=Path)
     r.add_argument("--out", required=True, type=Path)
     r.add_argument("--no-plots", action="store_true")
+    r.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
+                   help="write DIR/checkpoint.npz every STEPS steps (a multiple of 100)")
+    r.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz")
 
     cv = sub.add_parser("convergence", help="work–precision of the explicit integrators against RK45/DOP853")
     cv.add_argument("--out", required=True, type=Path)
@@ -186,7 +189,8 @@ def _cmd_run(a: argparse.Namespace) -> str:
     from .io.scene import load_scene
 
     scene = load_scene(a.scene)
-    s = run_scene(scene, a.out, plots_enabled=not a.no_plots)
+    s = run_scene(scene, a.out, plots_enabled=not a.no_plots, checkpoint_every=a.checkpoint_every,
+                  resume=a.resume)
     keys = ("n_members", "n_steps", "dt", "wall_s", "energy_drift", "wave_speed_units_per_s", "wave_speed_m_per_s",
             "wave_support_units")
     return f"run {scene.name}: {s['message']}\n  " + ", ".join(

@@ -23,7 +23,7 @@ from .integrators import REFERENCE_METHODS, SplitScheme, State, get_integrator
 from .model import Model
 from .timestep import TimeStepEstimate, critical_time_step
 
-__all__ = ["FIELDS", "Observer", "Trajectory", "simulate", "simulate_reference"]
+__all__ = ["FIELDS", "Checkpoint", "Observer", "Trajectory", "simulate", "simulate_reference"]
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -48,6 +48,25 @@ class Observer:
         bad = [f for f in self.fields if f not in FIELDS]
         if bad:
             raise ValidationError("Observer.fields", f"unknown field {bad[0]!r}; use {', '.join(FIELDS)}")
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """Everything a run needs to continue exactly where it was (taken right after a recorded step)."""
+
+    k: int
+    t: float
+    x: FloatArray
+    v: FloatArray
+    a: FloatArray | None
+    n_force: int
+    dt: float
+    scheme: str
+    n_steps_total: int
+    data: dict[str, list[Any]]
+    times: dict[str, list[float]]
+    energy0: float
+    energy_drift: float
 
 
 @dataclass
@@ -108,7 +127,9 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
              dt: float | None = None, safety: float = 0.5, allow_unstable: bool = False,
              observers: Sequence[Observer] = (Observer(),), max_drift: float = 0.5, check_every: int = 100,
              progress: Callable[[float], None] | None = None,
-             on_frame: tuple[int, Callable[[float, FloatArray, FloatArray], None]] | None = None) -> Trajectory:
+             on_frame: tuple[int, Callable[[float, FloatArray, FloatArray], None]] | None = None,
+             checkpoint: tuple[int, Callable[[Checkpoint], None]] | None = None,
+             resume: Checkpoint | None = None) -> Trajectory:
     """Integrate M ẍ = f_ext − f_int(x) from (x0, v0) to ``t_end``.
 
     Parameters
@@ -124,6 +145,9 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
     max_drift : stop when the relative energy error |E − E0| / |E0| exceeds this (energy blow-up); a
         symplectic run keeps it bounded, typically far below the default
     check_every : steps between NaN / energy / stability checks
+    checkpoint : ``(every, callback)``: ``callback(Checkpoint)`` every ``every`` steps, to save the run
+    resume : a :class:`Checkpoint` of this very run (same model, x0, v0 and settings) to continue from; the
+        continued run's results equal the uninterrupted run's bit for bit
     on_frame : ``(every, callback)``: ``callback(t, x, v)`` at step 0 and every ``every`` steps (streamed output,
         e.g. VTU frames), only for finite states
 
@@ -159,18 +183,35 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
     fields = sorted({f for o in observers for f in o.fields} | {"energy"}, key=FIELDS.index)
     cadences = [(o.every, set(o.fields)) for o in observers]
     x_ref = x.copy()
-    e0 = _record(traj, model, 0.0, x, v, x_ref, fields)
-    assert e0 is not None
-    traj.energy0 = e0
-    escale = max(abs(e0), 1e-300)
     bound0 = est.omega_bound  # Gershgorin bound at the state the estimate used
     accel = model.acceleration
-    state: State = scheme.init(0.0, x, v)
     frame_every, frame_cb = on_frame if on_frame is not None else (0, None)
-    if frame_cb is not None:
-        frame_cb(0.0, x, v)
+    ckpt_every, ckpt_cb = checkpoint if checkpoint is not None else (0, None)
+    if ckpt_cb is not None and (ckpt_every < 1 or ckpt_every % check_every):
+        raise ValidationError("checkpoint_every", f"must be a positive multiple of check_every = {check_every}, "
+                                                  f"got {ckpt_every}")
+    if resume is None:
+        e0 = _record(traj, model, 0.0, x, v, x_ref, fields)
+        assert e0 is not None
+        traj.energy0 = e0
+        state: State = scheme.init(0.0, x, v)
+        if frame_cb is not None:
+            frame_cb(0.0, x, v)
+        k = 0
+    else:
+        if resume.dt != dt or resume.scheme != scheme.name or resume.n_steps_total != n_steps:
+            raise ValidationError("resume", f"the checkpoint (dt {resume.dt:.6g}, {resume.scheme}, "
+                                            f"{resume.n_steps_total} steps) is not of this run (dt {dt:.6g}, "
+                                            f"{scheme.name}, {n_steps} steps)")
+        state = State(resume.t, resume.x.copy(), resume.v.copy(),
+                      None if resume.a is None else resume.a.copy(), resume.n_force)
+        k = resume.k
+        traj.data = {f: list(vals) for f, vals in resume.data.items()}
+        traj.times = {f: list(vals) for f, vals in resume.times.items()}
+        traj.energy0, traj.energy_drift = resume.energy0, resume.energy_drift
+    e0 = traj.energy0
+    escale = max(abs(e0), 1e-300)
     t0 = time.perf_counter()
-    k = 0
     while k < n_steps:
         h = min(dt, t_end - state.t) if k == n_steps - 1 else dt
         state = scheme.step(state, h, accel)
@@ -212,6 +253,11 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
             break
         if progress is not None:
             progress(state.t)
+        if ckpt_cb is not None and k % ckpt_every == 0 and not last:
+            ckpt_cb(Checkpoint(k, state.t, state.x.copy(), state.v.copy(),
+                               None if state.a is None else state.a.copy(), state.n_force, dt, scheme.name,
+                               n_steps, {f: list(v_) for f, v_ in traj.data.items()},
+                               {f: list(v_) for f, v_ in traj.times.items()}, traj.energy0, traj.energy_drift))
     traj.wall_s = time.perf_counter() - t0
     traj.n_steps = k
     traj.n_force = state.n_force

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -13,7 +14,7 @@ import numpy as np
 from ..analysis import fit_power_law, nesterenko, track_leading_wave, wave_speed
 from ..builders import chain, prism_law
 from ..dynamics import ChainModel, Observer, simulate
-from ..dynamics.simulate import Trajectory
+from ..dynamics.simulate import Checkpoint, Trajectory
 from ..errors import ValidationError
 from . import plots
 from .files import atomic_path, write_csv, write_json, write_text
@@ -23,17 +24,70 @@ from .scene import Scene
 __all__ = ["run_chain", "run_scene", "run_strip2d"]
 
 
+class _Checkpointing:
+    """Checkpoint files of a scene run: ``DIR/checkpoint.npz``, written atomically, tied to the scene text."""
+
+    def __init__(self, scene: Scene, out: Path, every: int | None, resume: bool) -> None:
+        self.path = out / "checkpoint.npz"
+        self.every = every
+        self.scene_hash = hashlib.sha256(Path(scene.source).read_bytes()).hexdigest() if Path(
+            scene.source).is_file() else scene.name
+        self.loaded: Checkpoint | None = None
+        self.extra: dict[str, Any] = {}
+        if resume:
+            if not self.path.is_file():
+                raise ValidationError("--resume", f"no checkpoint at {self.path}")
+            self.loaded, self.extra = self._load()
+
+    def _load(self) -> tuple[Checkpoint, dict[str, Any]]:
+        with np.load(self.path, allow_pickle=False) as z:
+            if str(z["scene_hash"]) != self.scene_hash:
+                raise ValidationError("--resume", f"{self.path} was written for another scene file")
+            fields = [str(f) for f in z["fields"]]
+            data = {f: list(z[f"data_{f}"]) for f in fields}
+            times = {f: [float(t) for t in z[f"times_{f}"]] for f in fields}
+            ck = Checkpoint(int(z["k"]), float(z["t"]), z["x"], z["v"], z["a"] if bool(z["has_a"]) else None,
+                            int(z["n_force"]), float(z["dt"]), str(z["scheme"]), int(z["n_steps_total"]), data,
+                            times, float(z["energy0"]), float(z["energy_drift"]))
+            extra = {"frames": [(float(t), str(f)) for t, f in zip(z["frame_t"], z["frame_file"], strict=True)]}
+        return ck, extra
+
+    def callback(self, frames: Callable[[], list[tuple[float, str]]] | None = None
+                 ) -> tuple[int, Callable[[Checkpoint], None]] | None:
+        if not self.every:
+            return None
+
+        def save(ck: Checkpoint) -> None:
+            fr = frames() if frames is not None else []
+            arrays: dict[str, Any] = dict(
+                k=ck.k, t=ck.t, x=ck.x, v=ck.v, a=ck.a if ck.a is not None else np.zeros(0), has_a=ck.a is not None,
+                n_force=ck.n_force, dt=ck.dt, scheme=ck.scheme, n_steps_total=ck.n_steps_total, energy0=ck.energy0,
+                energy_drift=ck.energy_drift, scene_hash=self.scene_hash, fields=np.array(sorted(ck.data)),
+                frame_t=np.array([f[0] for f in fr], dtype=float), frame_file=np.array([f[1] for f in fr], dtype=str))
+            for f in ck.data:
+                arrays[f"data_{f}"] = np.array(ck.data[f])
+                arrays[f"times_{f}"] = np.array(ck.times[f])
+            with atomic_path(self.path) as tmp:
+                with tmp.open("wb") as fh:
+                    np.savez(fh, **arrays)
+
+        return self.every, save
+
+
 def run_scene(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
-              plots_enabled: bool = True) -> dict[str, Any]:
+              plots_enabled: bool = True, checkpoint_every: int | None = None, resume: bool = False
+              ) -> dict[str, Any]:
+    """Run a scene into ``out``; ``checkpoint_every`` steps a checkpoint, ``resume`` continues from it."""
+    ck = _Checkpointing(scene, Path(out), checkpoint_every, resume)
     if scene.structure == "chain":
-        return run_chain(scene, out, progress, plots_enabled)
+        return run_chain(scene, out, progress, plots_enabled, ck)
     if scene.structure == "strip2d":
-        return run_strip2d(scene, out, progress, plots_enabled)
+        return run_strip2d(scene, out, progress, plots_enabled, ck)
     raise ValidationError(f"{scene.source}: [scene] structure", f"no runner for {scene.structure!r}")
 
 
 def _chain_once(scene: Scene, law_kw: Mapping[str, Any], progress: Callable[[float], None] | None,
-                record_fields: tuple[str, ...]) -> dict[str, Any]:
+                record_fields: tuple[str, ...], ck: _Checkpointing | None = None) -> dict[str, Any]:
     sp, lw, ig = scene.structure_params, scene.law, scene.integrator
     t0 = time.perf_counter()
     law, h0 = prism_law(step=lw["prism_step"], eps_cut=lw["eps_cut"], **law_kw)
@@ -47,7 +101,8 @@ def _chain_once(scene: Scene, law_kw: Mapping[str, Any], progress: Callable[[flo
     traj = simulate(model, ch.x0, v0, ig["t_end"], integrator=ig["method"],
                     dt=None if ig["dt"] == "auto" else float(ig["dt"]), safety=ig["safety"],
                     allow_unstable=ig["allow_unstable"], max_drift=ig["max_drift"],
-                    observers=[Observer(every=scene.output["every"], fields=fields)], progress=progress)
+                    observers=[Observer(every=scene.output["every"], fields=fields)], progress=progress,
+                    checkpoint=ck.callback() if ck else None, resume=ck.loaded if ck else None)
     eps = -traj.array("strain")  # compressive strain of each prism
     times = traj.time("strain")
     waves = track_leading_wave(eps, sp["precompression"])
@@ -77,13 +132,13 @@ def _support(e: np.ndarray, eps0: float, fraction: float) -> int:
 
 
 def run_chain(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
-              plots_enabled: bool = True) -> dict[str, Any]:
+              plots_enabled: bool = True, ck: _Checkpointing | None = None) -> dict[str, Any]:
     """The 1D chain of PHYSICS.md §4; summary.json, requested fields (fields.npz), waveplot, report.md."""
     out = Path(out)
     lw = scene.law
     requested = tuple(scene.output["fields"])
     main = _chain_once(scene, {"regularization": lw["regularization"], "lock_factor": lw["lock_factor"]},
-                       progress, requested)
+                       progress, requested, ck)
     traj: Trajectory = main["traj"]
     a = float(scene.structure_params["spacing"])
     sp_ = main["speed"]
@@ -201,7 +256,7 @@ def _strip_setup(scene: Scene) -> tuple[Any, Any, np.ndarray]:
 
 
 def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
-                plots_enabled: bool = True) -> dict[str, Any]:
+                plots_enabled: bool = True, ck: _Checkpointing | None = None) -> dict[str, Any]:
     """2D strip impact (PHYSICS.md §5, §7, §8): ccw tracking, statistics, correlation, VTU series, pictures."""
     from ..analysis.ccw import ccw_statistics, energy_correlation, member_energies, nodal_energies, track_ccw
     from ..dynamics import TrussModel
@@ -227,6 +282,8 @@ def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None]
         from .vtu import PvdSeries
 
         series = PvdSeries(out, "frames")
+        if ck is not None and ck.loaded is not None:
+            series.entries = list(ck.extra.get("frames", []))
         wanted = set(op["vtu_fields"])
 
         def frame(t: float, x: np.ndarray, v: np.ndarray) -> None:
@@ -248,7 +305,9 @@ def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None]
                     dt=None if ig["dt"] == "auto" else float(ig["dt"]), safety=ig["safety"],
                     allow_unstable=ig["allow_unstable"], max_drift=ig["max_drift"],
                     observers=[Observer(every=op["every"], fields=tuple(dict.fromkeys(("x", "v", *op["fields"]))))],
-                    progress=progress, on_frame=on_frame)
+                    progress=progress, on_frame=on_frame,
+                    checkpoint=ck.callback((lambda: list(series.entries)) if series is not None else None)
+                    if ck else None, resume=ck.loaded if ck else None)
     t0 = time.perf_counter()
     T = traj.time("x")
     Xs, Vs = traj.array("x"), traj.array("v")

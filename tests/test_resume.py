@@ -1,0 +1,63 @@
+"""A run killed with SIGKILL mid-way and resumed from its checkpoint gives the uninterrupted results bit for bit."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from tensfem.cli import main
+
+from .test_determinism import digest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def small_strip(tmp_path: Path) -> Path:
+    text = (ROOT / "scenes" / "strip3x50_v5.toml").read_text()
+    text = (text.replace("cols = 50", "cols = 10").replace("part2_start = 18", "part2_start = 4")
+            .replace("t_end = 0.30", "t_end = 0.06").replace("vtu_every = 2000", "vtu_every = 1000")
+            .replace("fields = []", 'fields = ["x"]').replace("snapshots = [0.02, 0.073, 0.15, 0.22, 0.29]",
+                                                               "plots = false"))
+    scene = tmp_path / "s.toml"
+    scene.write_text(text)
+    return scene
+
+
+def test_sigkill_then_resume_is_bit_identical(tmp_path):
+    scene = small_strip(tmp_path)
+    ref = tmp_path / "ref"
+    assert main(["run", str(scene), "--out", str(ref), "--checkpoint-every", "1000"]) == 0
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "tensfem.cli", "run", str(scene), "--out", str(out),
+                             "--checkpoint-every", "1000"], cwd=ROOT)
+    deadline = time.time() + 120
+    while not (out / "checkpoint.npz").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    killed = proc.poll() is None
+    if killed:
+        os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert killed, "the run finished before it could be killed; make it longer"
+    assert not (out / "summary.json").exists()
+    # what the killed run left is valid: the PVD index lists only complete frames
+    import xml.etree.ElementTree as ET
+
+    for d in ET.parse(out / "frames.pvd").getroot().iter("DataSet"):
+        assert (out / d.get("file")).stat().st_size > 0
+    assert main(["run", str(scene), "--out", str(out), "--checkpoint-every", "1000", "--resume"]) == 0
+    assert digest(out) == digest(ref)
+    assert (out / "frames.pvd").read_text() == (ref / "frames.pvd").read_text()
+
+
+def test_resume_without_checkpoint_is_refused(tmp_path, capsys):
+    scene = small_strip(tmp_path)
+    assert main(["run", str(scene), "--out", str(tmp_path / "o"), "--resume"]) == 2
+    assert "--resume: no checkpoint" in capsys.readouterr().err
+
+
+def test_checkpoint_every_must_be_a_multiple_of_the_check(tmp_path, capsys):
+    scene = small_strip(tmp_path)
+    assert main(["run", str(scene), "--out", str(tmp_path / "o"), "--checkpoint-every", "150"]) == 2
+    assert "checkpoint_every: must be a positive multiple" in capsys.readouterr().err
