@@ -7,6 +7,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -85,3 +86,10 @@ def test_cli_fuzz(tmp_path_factory, args):
     assert rc in (0, 2)
     if rc == 2:
         assert not out.exists()
+
+
+@pytest.mark.slow
+@settings(max_examples=20000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(mutated_scene())
+def test_scene_loader_fuzz_long(d):
+    test_scene_loader_fuzz.hypothesis.inner_test(d)
