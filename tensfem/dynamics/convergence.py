@@ -22,7 +22,7 @@ from .model import ChainModel, Model, TrussModel
 from .simulate import Observer, Trajectory, simulate, simulate_reference
 from .timestep import critical_time_step
 
-__all__ = ["chain_wave_case", "fitted_order", "smooth_case", "work_precision"]
+__all__ = ["chain_wave_case", "fitted_order", "lattice_case", "smooth_case", "work_precision"]
 
 SYMPLECTIC = ("verlet", "yoshida4", "pefrl")
 REFERENCE = ("RK45", "DOP853")
@@ -78,6 +78,32 @@ def chain_wave_case(n_discs: int = 150, v0: float = 1.0, t_end: float = 0.08) ->
 
     case["error"] = error
     case["speed_error"] = speed_error
+    return case
+
+
+def lattice_case(rows: int = 3, cols: int = 6, v0: float = 5.0, t_end: float = 0.005) -> dict[str, Any]:
+    """A small 2D strip (PHYSICS.md §5) struck at its central left cell, right base fixed."""
+    from ..builders.strip2d import strip2d
+
+    st = strip2d(rows, cols)
+    fixed = np.zeros_like(st.structure.fixed)
+    fixed[(st.node_col == cols - 1) & (st.corner == 3)] = True
+    s = st.structure.replace(fixed=fixed)
+    model = TrussModel(s)
+    v = np.zeros_like(s.nodes)
+    v[st.cell_nodes(0, rows // 2), 0] = v0
+    case: dict[str, Any] = dict(name=f"lattice ({rows}×{cols} strip, v0 = {v0:g} m/s)", model=model, x0=s.nodes,
+                                v0=v, t_end=t_end, samples=10,
+                                error_kind="relative: max over nodes and 11 times of |x − x_ref| / max |x_ref − X|"
+                                           " (reference: PEFRL at 1 % of the critical step)")
+    ref = _run(case, "pefrl", dt=0.01 * critical_time_step(model, s.nodes, get_integrator("pefrl")).critical)[0]
+    xr = ref.array("x")
+    scale = float(np.abs(xr - s.nodes[None]).max())
+
+    def error(tr: Trajectory) -> float:
+        return float(np.abs(tr.array("x") - xr).max() / scale)
+
+    case["error"] = error
     return case
 
 

@@ -39,23 +39,23 @@ def _winner_lines(rows: list[dict[str, Any]], key: str = "error") -> list[str]:
 def write_convergence(out: str | Path, repeats: int = 2, plots_enabled: bool = True, quick: bool = False
                       ) -> dict[str, Any]:
     """Work–precision report; ``quick`` uses a 60-disc chain and shorter sweeps (for tests)."""
-    from ..dynamics.convergence import chain_wave_case, fitted_order, smooth_case, work_precision
+    from ..dynamics.convergence import chain_wave_case, fitted_order, lattice_case, smooth_case, work_precision
 
     out = Path(out)
     t0 = time.perf_counter()
-    cases = [smooth_case(), chain_wave_case(n_discs=60, t_end=0.03) if quick else chain_wave_case()]
+    cases = [smooth_case(), chain_wave_case(n_discs=60, t_end=0.03) if quick else chain_wave_case(),
+             lattice_case(cols=3, t_end=0.001) if quick else lattice_case()]
     sweep: dict[str, Any] = (dict(fractions=(0.2, 0.1, 0.05, 0.025), rtols=(1e-4, 1e-7, 1e-10)) if quick else {})
     all_rows: list[dict[str, Any]] = []
     orders: dict[str, dict[str, Any]] = {}
     md = ["# Explicit dynamics: error against run time (work–precision)\n",
           "Symplectic schemes are swept in dt (fractions of each scheme's own critical step), scipy's RK45 (the "
           "analogue of MATLAB's ode45, used by the paper) and DOP853 in rtol (atol = 1e-3 rtol), all on the "
-          f"same force routine in this process; wall time is the best of {repeats} runs. A lattice observable "
-          "is not in this report yet (the 2D/3D lattices are a later issue).\n"]
+          f"same force routine in this process; wall time is the best of {repeats} runs.\n"]
     for ci, case in enumerate(cases):
         rows = work_precision(case, repeats=repeats, **sweep)
         all_rows += rows
-        md += [f"\n## ({'ab'[ci]}) {case['name']}\n", f"Error: {case['error_kind']}.\n"]
+        md += [f"\n## ({'abc'[ci]}) {case['name']}\n", f"Error: {case['error_kind']}.\n"]
         case_orders: dict[str, Any] = {}
         for mth in dict.fromkeys(r["method"] for r in rows):
             sel = [r for r in rows if r["method"] == mth]
@@ -83,7 +83,7 @@ def write_convergence(out: str | Path, repeats: int = 2, plots_enabled: bool = T
                + ", ".join(f"{k} {v['order']:.2f} ± {v['stderr']:.2f} (in {v['in']})" for k, v in case_orders.items())
                + ".\n", "\nWho wins:\n", *_winner_lines(rows), ""]
         if plots_enabled:
-            tag = "smooth" if ci == 0 else "chain"
+            tag = ("smooth", "chain", "lattice")[ci]
             a = plots.plot_work_precision(rows, out / f"{tag}_error_vs_time.png", "wall_s", "error", "method",
                                           "wall time [s]", "error", f"{case['name']}: error vs wall time")
             b = plots.plot_work_precision(rows, out / f"{tag}_error_vs_work.png", "force_evaluations", "error",
