@@ -169,5 +169,5 @@ def lowest_eigenvalue(K: Any) -> tuple[float, FloatArray]:
         A = K.toarray() if sp.issparse(K) else np.asarray(K, dtype=np.float64)
         w, V = np.linalg.eigh(A)
         return float(w[0]), V[:, 0]
-    w, V = spla.eigsh(sp.csr_matrix(K), k=1, which="SA", tol=1e-8)
+    w, V = spla.eigsh(sp.csr_matrix(K), k=1, which="SA", tol=1e-8, v0=np.random.default_rng(0).uniform(0.5, 1.5, n))
     return float(w[0]), V[:, 0]

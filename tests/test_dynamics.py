@@ -202,3 +202,31 @@ def test_leading_wave_independent_of_lock_at_low_impact(laws):
         speeds.append(wave_speed(tr.time("strain"), pos, 20, 180).units_per_s)
         assert max(w.amplitude for w in waves if w) < law.eps_cut
     assert speeds[0] == pytest.approx(speeds[1], rel=0.02)
+
+
+def test_fused_numba_matches_numpy_bit_for_bit():
+    pytest.importorskip("numba")
+    from tensfem.builders.strip2d import strip2d
+
+    st = strip2d(3, 20)
+    s = st.structure
+    model = TrussModel(s)
+    v0 = np.zeros_like(s.nodes)
+    v0[st.cell_nodes(0, 1), 0] = 5.0
+    v0[st.cell_nodes(19, 1), 0] = -5.0
+    runs = {}
+    for backend in ("numpy", "numba"):
+        for name in ("verlet", "pefrl"):
+            runs[backend, name] = simulate(model, s.nodes, v0, 0.004, integrator=name, backend=backend,
+                                           observers=[Observer(every=37, fields=("x", "v"))])
+    for name in ("verlet", "pefrl"):
+        a, b = runs["numpy", name], runs["numba", name]
+        assert a.n_steps == b.n_steps and a.n_force == b.n_force and a.dt == b.dt
+        assert np.array_equal(a.array("x"), b.array("x")) and np.array_equal(a.array("v"), b.array("v"))
+        assert a.t == b.t
+
+
+def test_backend_errors():
+    model, X, _, _, _ = linear_chain()
+    with pytest.raises(tf.ValidationError, match="backend: unknown backend 'gpu'"):
+        simulate(model, X, np.zeros_like(X), 0.01, backend="gpu")

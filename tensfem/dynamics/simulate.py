@@ -129,7 +129,7 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
              progress: Callable[[float], None] | None = None,
              on_frame: tuple[int, Callable[[float, FloatArray, FloatArray], None]] | None = None,
              checkpoint: tuple[int, Callable[[Checkpoint], None]] | None = None,
-             resume: Checkpoint | None = None) -> Trajectory:
+             resume: Checkpoint | None = None, backend: str = "numpy") -> Trajectory:
     """Integrate M ẍ = f_ext − f_int(x) from (x0, v0) to ``t_end``.
 
     Parameters
@@ -148,6 +148,8 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
     checkpoint : ``(every, callback)``: ``callback(Checkpoint)`` every ``every`` steps, to save the run
     resume : a :class:`Checkpoint` of this very run (same model, x0, v0 and settings) to continue from; the
         continued run's results equal the uninterrupted run's bit for bit
+    backend : "numpy" (reference), "numba" (fused kernel of :mod:`tensfem.dynamics.fused`, truss models
+        only; agrees with numpy to round-off) or "auto" (numba when installed and the model is a TrussModel)
     on_frame : ``(every, callback)``: ``callback(t, x, v)`` at step 0 and every ``every`` steps (streamed output,
         e.g. VTU frames), only for finite states
 
@@ -211,11 +213,25 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
         traj.energy0, traj.energy_drift = resume.energy0, resume.energy_drift
     e0 = traj.energy0
     escale = max(abs(e0), 1e-300)
+    fused = _fused_stepper(model, scheme, backend)
+    periods = [e for e in ([every for every, _ in cadences] + [check_every, frame_every, ckpt_every]) if e > 0]
     t0 = time.perf_counter()
     while k < n_steps:
-        h = min(dt, t_end - state.t) if k == n_steps - 1 else dt
-        state = scheme.step(state, h, accel)
-        k += 1
+        if fused is None or k == n_steps - 1:
+            h = min(dt, t_end - state.t) if k == n_steps - 1 else dt
+            state = scheme.step(state, h, accel)
+            k += 1
+        else:  # advance to the next step at which something is due, in one fused call
+            nxt = min([(k // p + 1) * p for p in periods] + [n_steps - 1])
+            m = nxt - k
+            xs, vs = state.x.copy(), state.v.copy()
+            a_arr = state.a.copy() if state.a is not None else np.zeros_like(xs)
+            n_ev, valid = fused(xs, vs, a_arr, state.a is not None, m, dt)
+            t_new = state.t
+            for _ in range(m):  # accumulate time exactly as the step-by-step path does
+                t_new += dt
+            state = State(t_new, xs, vs, a_arr if valid else None, state.n_force + n_ev)
+            k = nxt
         last = k == n_steps
         due = [f for every, fs in cadences if k % every == 0 or last for f in fs]
         check = k % check_every == 0 or last
@@ -264,6 +280,20 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
     if traj.status == 0:
         traj.message = f"reached t = {state.t:.6g} s in {k} steps of {dt:.4g} s ({scheme.name})"
     return traj
+
+
+def _fused_stepper(model: Model, scheme: SplitScheme, backend: str) -> Callable[..., tuple[int, bool]] | None:
+    from .fused import fused_available, make_fused_stepper
+    from .model import TrussModel
+
+    if backend not in ("numpy", "numba", "auto"):
+        raise ValidationError("backend", f"unknown backend {backend!r}; use numpy, numba or auto")
+    if backend == "numpy":
+        return None
+    ok = fused_available() and type(model) is TrussModel and type(model).acceleration is Model.acceleration
+    if backend == "numba" and not ok:
+        raise ValidationError("backend", "numba is not installed or the model is not a plain TrussModel")
+    return make_fused_stepper(model, scheme) if ok else None
 
 
 def simulate_reference(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, method: str = "RK45",

@@ -52,7 +52,9 @@ def highest_frequency(model: Model, x: NDArray[np.float64],
         w = np.linalg.eigvalsh(D.toarray())
         return math.sqrt(max(float(w[-1]), 0.0)), "dense"
     try:
-        w = spla.eigsh(D, k=1, which="LA", tol=1e-4, maxiter=5000, return_eigenvectors=False)
+        # a fixed start vector: ARPACK's default is random, which would make dt (and the run) irreproducible
+        start = np.random.default_rng(0).uniform(0.5, 1.5, n)
+        w = spla.eigsh(D, k=1, which="LA", tol=1e-4, maxiter=5000, v0=start, return_eigenvectors=False)
         return math.sqrt(max(float(w[0]), 0.0)), "lanczos"
     except (spla.ArpackNoConvergence, spla.ArpackError) as exc:
         log.warning("Lanczos did not converge (%s); using the Gershgorin bound", exc)

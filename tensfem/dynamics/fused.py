@@ -1,0 +1,112 @@
+"""A fused explicit step for truss models (numba, optional ``fast`` extra) with a numpy fallback.
+
+One pass over the members computes the axial forces and scatters them to the nodes, one pass over the DOFs
+applies a kick or a drift; no array is allocated per step. The operation order reproduces the numpy path
+(`members.kinematics` → `nodal_force` as two ordered sums → `f_ext − f_int` → kick/drift), so both agree to
+round-off. Energies are not computed here: ``simulate`` evaluates them only at its audit steps.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["fused_available", "make_fused_stepper"]
+
+FloatArray = NDArray[np.float64]
+
+
+@functools.cache
+def fused_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except Exception:
+        return False
+    return True
+
+
+@functools.cache
+def _kernels() -> Any:
+    import numba
+
+    @numba.njit(cache=True, fastmath=False)
+    def accel(x, a, b0, b1, members, k, rest, is_cable, f_ext, inv_m, free):  # pragma: no cover - jitted
+        n_nodes, dim = x.shape
+        b0[:] = 0.0
+        b1[:] = 0.0
+        for m in range(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            ll = 0.0
+            for d in range(dim):
+                dd = x[j, d] - x[i, d]
+                ll += dd * dd
+            ll = np.sqrt(ll)
+            ke = k[m]
+            if is_cable[m] and ll < rest[m]:
+                ke = 0.0
+            t = ke * (ll - rest[m])
+            for d in range(dim):
+                w = t * ((x[j, d] - x[i, d]) / ll)
+                b1[j, d] += w
+                b0[i, d] += w
+        for n in range(n_nodes):
+            for d in range(dim):
+                if free[n, d]:
+                    a[n, d] = inv_m[n, d] * (f_ext[n, d] - (b1[n, d] - b0[n, d]))
+                else:
+                    a[n, d] = 0.0
+
+    @numba.njit(cache=True, fastmath=False)
+    def run(x, v, a, a_valid, n_steps, h, kinds, coefs, b0, b1, members, k, rest, is_cable, f_ext, inv_m,
+            free):  # pragma: no cover - jitted
+        n_eval = 0
+        valid = a_valid
+        for _ in range(n_steps):
+            for o in range(kinds.shape[0]):
+                c = coefs[o] * h
+                if kinds[o] == 0:  # drift
+                    for n in range(x.shape[0]):
+                        for d in range(x.shape[1]):
+                            x[n, d] += c * v[n, d]
+                    valid = False
+                else:  # kick
+                    if not valid:
+                        accel(x, a, b0, b1, members, k, rest, is_cable, f_ext, inv_m, free)
+                        n_eval += 1
+                        valid = True
+                    for n in range(x.shape[0]):
+                        for d in range(x.shape[1]):
+                            v[n, d] += c * a[n, d]
+        return n_eval, valid
+
+    return run
+
+
+def make_fused_stepper(model: Any, scheme: Any) -> Callable[..., tuple[int, bool]]:
+    """``step(x, v, a, a_valid, n_steps, h) -> (force evaluations, a_valid)``, advancing x, v, a in place."""
+    s = model.structure
+    members = np.ascontiguousarray(s.members)
+    k = np.ascontiguousarray(s.stiffness)
+    rest = np.ascontiguousarray(s.rest_length)
+    is_cable = np.ascontiguousarray(s.is_cable)
+    f_ext = np.ascontiguousarray(model.f_ext)
+    inv_m = np.ascontiguousarray(model.inv_mass)
+    free = np.ascontiguousarray(~s.fixed)
+    kinds = np.array([0 if kind == "drift" else 1 for kind, _ in scheme.ops], dtype=np.int64)
+    coefs = np.array([c for _, c in scheme.ops], dtype=np.float64)
+    b0 = np.zeros(model.shape)
+    b1 = np.zeros(model.shape)
+    run = _kernels()
+
+    def step(x: FloatArray, v: FloatArray, a: FloatArray, a_valid: bool, n_steps: int, h: float
+             ) -> tuple[int, bool]:
+        n, valid = run(x, v, a, a_valid, n_steps, h, kinds, coefs, b0, b1, members, k, rest, is_cable, f_ext,
+                       inv_m, free)
+        return int(n), bool(valid)
+
+    return step
