@@ -303,7 +303,7 @@ def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None]
         on_frame = None
     traj = simulate(model, s.nodes, v0, ig["t_end"], integrator=ig["method"],
                     dt=None if ig["dt"] == "auto" else float(ig["dt"]), safety=ig["safety"],
-                    allow_unstable=ig["allow_unstable"], max_drift=ig["max_drift"],
+                    allow_unstable=ig["allow_unstable"], max_drift=ig["max_drift"], backend=ig["backend"],
                     observers=[Observer(every=op["every"], fields=tuple(dict.fromkeys(("x", "v", *op["fields"]))))],
                     progress=progress, on_frame=on_frame,
                     checkpoint=ck.callback((lambda: list(series.entries)) if series is not None else None)
