@@ -38,22 +38,38 @@ def _kernels() -> Any:
         n_nodes, dim = x.shape
         b0[:] = 0.0
         b1[:] = 0.0
-        for m in range(members.shape[0]):
-            i = members[m, 0]
-            j = members[m, 1]
-            ll = 0.0
-            for d in range(dim):
-                dd = x[j, d] - x[i, d]
-                ll += dd * dd
-            ll = np.sqrt(ll)
-            ke = k[m]
-            if is_cable[m] and ll < rest[m]:
-                ke = 0.0
-            t = ke * (ll - rest[m])
-            for d in range(dim):
-                w = t * ((x[j, d] - x[i, d]) / ll)
-                b1[j, d] += w
-                b0[i, d] += w
+        if dim == 2:  # the lattice case, written out (same operation order as the general loop)
+            for m in range(members.shape[0]):
+                i = members[m, 0]
+                j = members[m, 1]
+                d0 = x[j, 0] - x[i, 0]
+                d1 = x[j, 1] - x[i, 1]
+                ll = np.sqrt(d0 * d0 + d1 * d1)
+                r = rest[m]
+                t = 0.0 if (is_cable[m] and ll < r) else k[m] * (ll - r)
+                w0 = t * (d0 / ll)
+                w1 = t * (d1 / ll)
+                b1[j, 0] += w0
+                b0[i, 0] += w0
+                b1[j, 1] += w1
+                b0[i, 1] += w1
+        else:
+            for m in range(members.shape[0]):
+                i = members[m, 0]
+                j = members[m, 1]
+                ll = 0.0
+                for d in range(dim):
+                    dd = x[j, d] - x[i, d]
+                    ll += dd * dd
+                ll = np.sqrt(ll)
+                ke = k[m]
+                if is_cable[m] and ll < rest[m]:
+                    ke = 0.0
+                t = ke * (ll - rest[m])
+                for d in range(dim):
+                    w = t * ((x[j, d] - x[i, d]) / ll)
+                    b1[j, d] += w
+                    b0[i, d] += w
         for n in range(n_nodes):
             for d in range(dim):
                 if free[n, d]:
