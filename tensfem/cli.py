@@ -99,6 +99,14 @@ def _parser() -> argparse.ArgumentParser:
     sb.add_argument("--out", required=True, type=Path)
     sb.add_argument("--quick", action="store_true", help="fewer steps per case")
 
+    w = sub.add_parser("sweep", help="run the Cartesian product of scene settings as Dask tasks")
+    w.add_argument("scene", type=Path)
+    w.add_argument("--set", dest="settings", action="append", required=True, metavar="SECTION.KEY=V1,V2,…")
+    w.add_argument("--out", required=True, type=Path)
+    w.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    w.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    w.add_argument("--plot", default=None, help="summary value to plot against the swept parameter")
+
     d = sub.add_parser("demo", help="the main job: every static report into one folder")
     d.add_argument("--out", type=Path, default=Path("out"))
     return ap
@@ -213,9 +221,19 @@ def _cmd_stability(a: argparse.Namespace) -> str:
     return "stability: " + "; ".join(f"{r['detail']}: {r['outcome']}" for r in s["rows"]) + f"; wrote {a.out}"
 
 
-COMMANDS = {"run": _cmd_run, "convergence": _cmd_convergence, "stability": _cmd_stability, "prism": _cmd_prism,
-            "two-string": _cmd_two_string, "fit": _cmd_fit, "statics-convergence": _cmd_statics_convergence,
-            "demo": _cmd_demo}
+def _cmd_sweep(a: argparse.Namespace) -> str:
+    from .io.sweep import run_sweep
+
+    def report(i: int, n: int, name: str) -> None:
+        print(f"[{i}/{n}] {name}", flush=True)
+
+    rows = run_sweep(a.scene, a.settings, a.out, a.scheduler, a.workers, a.plot, progress=report)
+    return f"sweep: {len(rows)} runs; wrote {a.out}/results.csv"
+
+
+COMMANDS = {"sweep": _cmd_sweep, "run": _cmd_run, "convergence": _cmd_convergence, "stability": _cmd_stability,
+            "prism": _cmd_prism, "two-string": _cmd_two_string, "fit": _cmd_fit,
+            "statics-convergence": _cmd_statics_convergence, "demo": _cmd_demo}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

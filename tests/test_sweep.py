@@ -1,0 +1,50 @@
+import json
+from pathlib import Path
+
+import pytest
+
+from tensfem.errors import ValidationError
+from tensfem.io.files import read_csv
+from tensfem.io.sweep import parse_settings, run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def small_chain(tmp_path: Path) -> Path:
+    text = (ROOT / "scenes" / "chain1d.toml").read_text()
+    text = (text.replace("n_discs = 700", "n_discs = 60").replace("t_end = 0.4 ", "t_end = 0.01 ")
+            .replace('compare_regularization = "lock"', 'compare_regularization = "none"'))
+    p = tmp_path / "chain.toml"
+    p.write_text(text)
+    return p
+
+
+def test_parse_settings():
+    assert parse_settings(["impact.v0=2.5,3.75,5"]) == [("impact", "v0", [2.5, 3.75, 5])]
+    with pytest.raises(ValidationError, match=r"--set: expected section\.key"):
+        parse_settings(["v0=1"])
+
+
+def test_sweep_on_local_cluster_and_skip_completed(tmp_path):
+    pytest.importorskip("distributed")
+    scene = small_chain(tmp_path)
+    out = tmp_path / "sweep"
+    seen: list[str] = []
+    rows = run_sweep(scene, ["impact.v0=0.5,1.0"], out, plot_key="energy0_J",
+                     progress=lambda i, n, name: seen.append(name))
+    assert len(rows) == 2 and sorted(seen) == sorted(r["folder"] for r in rows)
+    res = read_csv(out / "results.csv")
+    assert list(res["impact.v0"]) == [0.5, 1.0] and "energy_drift" in res
+    for r in rows:
+        assert json.loads((out / r["folder"] / "summary.json").read_text())["status"] == 0
+    assert (out / "sweep.png").exists()
+    seen.clear()
+    run_sweep(scene, ["impact.v0=0.5,1.0"], out, progress=lambda i, n, name: seen.append(name))
+    assert seen == []  # completed runs are skipped
+
+
+def test_sweep_validates_every_variant_first(tmp_path):
+    scene = small_chain(tmp_path)
+    with pytest.raises(ValidationError, match=r"\[impact\] v0: expected"):
+        run_sweep(scene, ["impact.v0=1.0,fast"], tmp_path / "o")
+    assert not (tmp_path / "o").exists()
