@@ -135,3 +135,36 @@ def test_small_strip_scene_end_to_end(tmp_path):
     assert set(m.cell_data) == {"kind", "axial_force", "strain", "energy_fraction", "slack"}
     assert (out / "snapshots.png").stat().st_size > 10_000
     assert (out / "ccw_energy_fraction.csv").exists()
+
+
+def test_beam_cell_and_interfaces():
+    from tensfem.builders.beam3d import beam3d, cell_geometry
+
+    X, bars, cables = cell_geometry()
+    mm = 1e-3
+    assert {tuple(np.round(p / mm, 6)) for p in X[bars[:2].ravel()]} == {(-10, 0, 5), (10, 0, 5), (-10, 0, -5),
+                                                                         (10, 0, -5)}
+    assert cables.shape == (24, 2) and np.all(np.bincount(cables.ravel()) == 4)
+    assert np.allclose(np.linalg.norm(X[cables[:, 1]] - X[cables[:, 0]], axis=1), 5 * mm * math.sqrt(6))
+    for interface, per_face in (("cross", 4), ("diamond", 4)):
+        bm = beam3d(3, 2, 2, interface=interface)
+        s = bm.structure
+        n_faces = 2 * 2 * 2 + 3 * 2 * 1 * 2  # x-faces (2 per row of 3) + y- and z-faces
+        assert s.n_members == 12 * 30 + per_face * n_faces
+        assert s.n_nodes == 12 * 12 + (n_faces if interface == "cross" else 0)
+        f = tf.Assembler(s).internal_force(s.nodes)
+        t = tf.Assembler(s).member_state(s.nodes).force
+        assert np.abs(f).max() < 1e-6 * np.abs(t).max()  # each cell's self-stress, interfaces unstressed
+        assert np.all(t[s.is_cable & (bm.member_cell >= 0)] > 0) and np.all(t[s.is_bar] < 0)
+
+
+def test_small_beam_scene_runs(tmp_path):
+    scene = tmp_path / "b.toml"
+    scene.write_text('[scene]\nname = "b"\nstructure = "beam3d"\n[structure]\nnx = 4\npart2_start = 1\n'
+                     '[impact]\nv0 = 1.25\n[integrator]\nt_end = 0.004\nsafety = 0.1\n'
+                     '[output]\nevery = 200\nfields = []\nvtu = true\nvtu_every = 1000\nsnapshots = [0.002, 0.004]\n')
+    out = tmp_path / "o"
+    assert main(["run", str(scene), "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == 0 and s["energy_drift"] < 1e-5
+    assert (out / "render3d.png").stat().st_size > 5000 and (out / "frames.pvd").exists()

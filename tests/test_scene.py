@@ -35,7 +35,8 @@ def test_shipped_scenes_parse(path):
     (lambda d: d["structure"].update(precompression=0.5), r"\[structure\] precompression: must be below"),
     (lambda d: d["impact"].update(v0=float("nan")), r"\[impact\] v0: must be finite"),
     (lambda d: d["output"].update(fields=["stress"]), r"\[output\] fields: unknown field 'stress'"),
-    (lambda d: d["scene"].update(structure="tower"), r"\[scene\] structure: must be one of 'chain'"),
+    (lambda d: d["scene"].update(structure="tower"),
+     r"\[scene\] structure: must be one of 'chain', 'strip2d', 'beam3d'"),
     (lambda d: d.pop("impact"), r"\[impact\]: required section is missing"),
 ])
 def test_scene_errors_name_file_key_and_reason(edit, pattern):

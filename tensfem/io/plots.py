@@ -164,7 +164,7 @@ def plot_lattice_snapshots(snaps: Sequence[dict[str, Any]], members: np.ndarray,
     norm = LogNorm(vmin=max(vmax * 1e-4, 1e-6), vmax=vmax)
     lc = None
     for ax, s in zip(axes[:, 0], snaps, strict=True):
-        x = s["x"]
+        x = s["x"][:, :2]  # 3D: projection on the x–y plane
         seg = np.stack([x[members[:, 0]], x[members[:, 1]]], axis=1)
         order = np.argsort(s["fraction"])
         lc = LineCollection(list(seg[order]), array=np.maximum(s["fraction"][order] * 100, float(norm.vmin or 0)),

@@ -21,7 +21,7 @@ from .files import atomic_path, write_csv, write_json, write_text
 from .report import environment, footer, md_table
 from .scene import Scene
 
-__all__ = ["run_chain", "run_scene", "run_strip2d"]
+__all__ = ["run_chain", "run_lattice", "run_scene"]
 
 
 class _Checkpointing:
@@ -81,8 +81,8 @@ def run_scene(scene: Scene, out: str | Path, progress: Callable[[float], None] |
     ck = _Checkpointing(scene, Path(out), checkpoint_every, resume)
     if scene.structure == "chain":
         return run_chain(scene, out, progress, plots_enabled, ck)
-    if scene.structure == "strip2d":
-        return run_strip2d(scene, out, progress, plots_enabled, ck)
+    if scene.structure in ("strip2d", "beam3d"):
+        return run_lattice(scene, out, progress, plots_enabled, ck)
     raise ValidationError(f"{scene.source}: [scene] structure", f"no runner for {scene.structure!r}")
 
 
@@ -235,34 +235,52 @@ def run_chain(scene: Scene, out: str | Path, progress: Callable[[float], None] |
     return summary
 
 
-def _strip_setup(scene: Scene) -> tuple[Any, Any, np.ndarray]:
-    from ..builders.strip2d import strip2d
-
+def _lattice_setup(scene: Scene) -> tuple[Any, Any, np.ndarray, int, np.ndarray]:
+    """Builder result, structure with supports, initial velocities, number of columns, a longitudinal line."""
     sp = scene.structure_params
-    st = strip2d(sp["rows"], sp["cols"], prestrain=sp["prestrain"], handedness=sp["handedness"])
-    s = st.structure
-    v0 = np.zeros_like(s.nodes)
-    mid = sp["rows"] // 2
     speed = float(scene.impact["v0"])
-    if scene.impact["mode"] == "single":
-        fixed = np.zeros_like(s.fixed)
-        fixed[(st.node_col == sp["cols"] - 1) & (st.corner == 3)] = True  # max-x corner of the last column
-        s = s.replace(fixed=fixed)
-        v0[st.cell_nodes(0, mid), 0] = speed
+    single = scene.impact["mode"] == "single"
+    st: Any
+    if scene.structure == "strip2d":
+        from ..builders.strip2d import strip2d
+
+        st = strip2d(sp["rows"], sp["cols"], prestrain=sp["prestrain"], handedness=sp["handedness"])
+        s = st.structure
+        n_cols = sp["cols"]
+        mid = sp["rows"] // 2
+        first, last = st.cell_nodes(0, mid), st.cell_nodes(n_cols - 1, mid)
+        held = (st.node_col == n_cols - 1) & (st.corner == 3)  # the max-x corner of each last-column cell
+        line = np.flatnonzero((st.node_row == mid) & (st.corner == 0))  # N corners of the middle row
     else:
-        v0[st.cell_nodes(0, mid), 0] = speed
-        v0[st.cell_nodes(sp["cols"] - 1, mid), 0] = -speed
-    return st, s, v0
+        from ..builders.beam3d import beam3d
+
+        bm = beam3d(sp["nx"], sp["ny"], sp["nz"], interface=sp["interface"], prestrain=sp["prestrain"])
+        s = bm.structure
+        n_cols = sp["nx"]
+        first, last = bm.layer_nodes(0), bm.layer_nodes(n_cols - 1)
+        held = s.nodes[:, 0] >= s.nodes[:, 0].max() - 1e-9 * bm.spacing  # all nodes on the right base face
+        line = np.flatnonzero((bm.node_cell >= 0) & (np.abs(s.nodes[:, 1] - s.nodes[:, 1].min()) < 1e-9))
+        st = bm
+    v0 = np.zeros_like(s.nodes)
+    v0[first, 0] = speed
+    if single:
+        fixed = np.zeros_like(s.fixed)
+        fixed[held] = True
+        s = s.replace(fixed=fixed)
+    else:
+        v0[last, 0] = -speed
+    line = line[np.argsort(s.nodes[line, 0])]
+    return st, s, v0, n_cols, line
 
 
-def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
+def run_lattice(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
                 plots_enabled: bool = True, ck: _Checkpointing | None = None) -> dict[str, Any]:
-    """2D strip impact (PHYSICS.md §5, §7, §8): ccw tracking, statistics, correlation, VTU series, pictures."""
+    """2D strip or 3D beam impact (PHYSICS.md §5–8): ccw tracking, statistics, correlation, VTU, pictures."""
     from ..analysis.ccw import ccw_statistics, energy_correlation, member_energies, nodal_energies, track_ccw
     from ..dynamics import TrussModel
 
     out = Path(out)
-    st, s, v0 = _strip_setup(scene)
+    st, s, v0, n_cols, line = _lattice_setup(scene)
     sp, ig, op = scene.structure_params, scene.integrator, scene.output
     model = TrussModel(s)
     a = st.spacing
@@ -332,7 +350,7 @@ def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None]
         "impact": dict(scene.impact), "units": "SI (m, N, kg, s)", "environment": environment()}
     if scene.impact["mode"] == "single":
         try:
-            stats = ccw_statistics(track, a, float(sp["part2_start"]), sp["cols"] - 0.5)
+            stats = ccw_statistics(track, a, float(sp["part2_start"]), n_cols - 0.5)
         except ValidationError as exc:
             summary["ccw_note"] = str(exc)
         else:
@@ -361,11 +379,12 @@ def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None]
             with tmp.open("wb") as fh:
                 arrays = {f: traj.array(f) for f in op["fields"]} | {f"t_{f}": traj.time(f) for f in op["fields"]}
                 np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-    md = [f"# Scene `{scene.name}`: {sp['rows']}×{sp['cols']} strip, {scene.impact['mode']} impact at "
-          f"{scene.impact['v0']:g} m/s\n",
+    size = (f"{sp['rows']}×{sp['cols']} strip" if scene.structure == "strip2d"
+            else f"{sp['ny']}×{sp['nz']}×{sp['nx']} beam ({sp['interface']} interfaces)")
+    md = [f"# Scene `{scene.name}`: {size}, {scene.impact['mode']} impact at {scene.impact['v0']:g} m/s\n",
           f"{traj.message}; {s.n_members} members, {s.n_nodes} nodes; loop {traj.wall_s:.1f} s; relative energy "
           f"drift {traj.energy_drift:.2e}; max cable strain {100 * max_cable:.2f} %.\n",
-          "Topology reconstructed (PHYSICS.md §5): differences from the paper may come from it.\n"]
+          "Topology reconstructed (PHYSICS.md §5–6): differences from the paper may come from it.\n"]
     if "ccw_speed_mean_m_per_s" in summary:
         md += [md_table(["V̄_ccw [m/s]", "s_V [m/s]", "V fit [m/s]", "ε_m [%]", "δÊ_ccw [%]", "t_a [s]", "t_b [s]"],
                         [[summary["ccw_speed_mean_m_per_s"], summary["ccw_speed_std_m_per_s"],
@@ -383,15 +402,20 @@ def run_strip2d(scene: Scene, out: str | Path, progress: Callable[[float], None]
         e_png = plots.plot_xy([(T, 100 * track.energy_fraction, "C3-", "Ê_ccw")], out / "ccw_energy.png",
                               "t [s]", "Ê_ccw [%]", "energy fraction carried by the compact wave")
         md += [f"\n![snapshots]({png.name})\n", f"![Ê_ccw]({e_png.name})\n"]
-        line = np.flatnonzero((st.node_row == sp["rows"] // 2) & (st.corner == 0))  # N corners of the middle row
-        line = line[np.argsort(X0[line, 0])]
         prof = []
         for tp in times:
             i = int(np.argmin(np.abs(T - tp)))
             prof.append((X0[line, 0], Vs[i][line, 0], "-", f"t = {T[i]:.3f} s"))
         v_png = plots.plot_xy(prof, out / "velocity_profiles.png", "x [m]", "horizontal velocity [m/s]",
-                              "nodal velocity profiles along the middle row (N corners)")
+                              "nodal velocity profiles along a longitudinal line of nodes")
         md.append(f"![velocity profiles]({v_png.name})\n")
+        if s.dim == 3:
+            from .render import render_members
+
+            i = int(np.argmin(np.abs(T - times[len(times) // 2])))
+            r_png = render_members(Xs[i], members, out / "render3d.png", scalars=np.maximum(fractions[i], 1e-8),
+                                   log_scale=True)
+            md.append(f"![3D]({r_png.name})\n")
         if (out / "correlation.csv").exists():
             from .files import read_csv
 

@@ -117,7 +117,7 @@ def _times(v: Any) -> str | None:
 Spec = dict[str, tuple[tuple[type, ...], Any, Check | None]]
 NUM = (int, float)
 SCHEMA: dict[str, Spec] = {
-    "scene": {"name": ((str,), None, None), "structure": ((str,), None, _one_of("chain", "strip2d")),
+    "scene": {"name": ((str,), None, None), "structure": ((str,), None, _one_of("chain", "strip2d", "beam3d")),
               "description": ((str,), "", None)},
     "impact": {"v0": (NUM, None, _finite), "mode": ((str,), "single", _one_of("single", "double"))},
     "integrator": {"method": ((str,), "pefrl", _one_of("verlet", "yoshida4", "pefrl")),
@@ -136,6 +136,9 @@ STRUCTURE_SCHEMA: dict[str, Spec] = {
     "strip2d": {"rows": ((int,), None, _int_at_least(1)), "cols": ((int,), None, _int_at_least(2)),
                 "prestrain": (NUM, 1e-5, _nonneg), "handedness": ((int,), 1, _one_of_int(1, -1)),
                 "part2_start": (NUM, 18.0, _nonneg)},
+    "beam3d": {"nx": ((int,), None, _int_at_least(2)), "ny": ((int,), 2, _int_at_least(1)),
+               "nz": ((int,), 2, _int_at_least(1)), "interface": ((str,), "cross", _one_of("cross", "diamond")),
+               "prestrain": (NUM, 1e-5, _nonneg), "part2_start": (NUM, 6.0, _nonneg)},
 }
 LAW_SCHEMA: Spec = {
     "eps_cut": (NUM, 0.45, _positive), "regularization": ((str,), "lock", _one_of("lock", "linear")),
@@ -218,8 +221,9 @@ def parse_scene(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
     sections = {k: _section(source, k, data.get(k, {}), SCHEMA[k]) for k in ("impact", "integrator", "output")}
     if kind == "chain" and sections["impact"]["mode"] != "single":
         raise SceneError(source, "[impact] mode", "a chain is struck on its first disc only (mode = \"single\")")
-    if kind == "strip2d" and struct["part2_start"] >= struct["cols"]:
-        raise SceneError(source, "[structure] part2_start", f"must be below cols = {struct['cols']}")
+    n_long = struct.get("cols", struct.get("nx"))
+    if kind != "chain" and struct["part2_start"] >= n_long:
+        raise SceneError(source, "[structure] part2_start", f"must be below the number of columns {n_long}")
     return Scene(source, head["name"], kind, head["description"], MappingProxyType(struct), MappingProxyType(law),
                  *(MappingProxyType(sections[k]) for k in ("impact", "integrator", "output")))
 

@@ -1,0 +1,149 @@
+"""3D beams of expanded-octahedron cells (PHYSICS.md §6, reconstructed topology; weaker evidence).
+
+A cell is a 20 mm cube holding 6 bars of 20 mm parallel to the axes in pairs 10 mm apart and 12 nodes on the cube
+faces, joined by the 24 cables of length a√6 (a = 5 mm). Cells sit on a simple cubic lattice of period 20 mm;
+cells with i + j + k odd are rotated by 90° about x, so that the two node pairs on a shared face form a "+".
+Interfaces: ``"cross"`` — the two face cables cross at the face centre through a light junction node (its mass
+``junction_mass``), i.e. four 5 mm cables from the junction to the four face nodes; ``"diamond"`` — each face node
+joined to both face nodes of the other cell. Each cell carries its own self-stress (the cell's one state of
+self-stress, scaled to the cable prestrain); interface cables start unstressed, so the prestressed beam is in
+exact equilibrium.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import null_space
+
+from ..errors import ValidationError
+from ..structure import MemberKind, Structure
+
+__all__ = ["Beam3D", "beam3d", "cell_geometry"]
+
+
+@dataclass(frozen=True)
+class Beam3D:
+    structure: Structure
+    shape: tuple[int, int, int]
+    spacing: float
+    node_cell: NDArray[np.int64]  # −1 for junction nodes
+    member_cell: NDArray[np.int64]  # −1 for interface members
+    node_col: NDArray[np.int64]  # cell index i along x (junctions: the lower one)
+    member_col: NDArray[np.int64]
+
+    def layer_nodes(self, i: int) -> NDArray[np.int64]:
+        return np.flatnonzero((self.node_col == i) & (self.node_cell >= 0))
+
+
+def cell_geometry(side: float = 20e-3) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    """Nodes (12, 3), bars (6, 2) and cables (24, 2) of one cell centred at the origin."""
+    h, q = side / 2, side / 4
+    nodes: list[NDArray[np.float64]] = []
+    bars: list[tuple[int, int]] = []
+    for axis in range(3):
+        for s in (+1, -1):  # the two parallel bars of this axis, offset ±q along the next-next axis
+            off = np.zeros(3)
+            off[(axis + 2) % 3] = s * q
+            a, b = off.copy(), off.copy()
+            a[axis], b[axis] = -h, +h
+            bars.append((len(nodes), len(nodes) + 1))
+            nodes += [a, b]
+    X = np.array(nodes)
+    d = np.linalg.norm(X[:, None] - X[None], axis=2)
+    target = q * math.sqrt(6)
+    i, j = np.nonzero(np.triu(np.isclose(d, target, rtol=1e-9)))
+    return X, np.array(bars), np.column_stack([i, j])
+
+
+def beam3d(nx: int, ny: int, nz: int, interface: Literal["cross", "diamond"] = "cross", side: float = 20e-3,
+           bar_diameter: float = 1.75e-3, cable_diameter: float = 0.25e-3, bar_E: float = 120e9,
+           bar_rho: float = 4420.0, cable_E: float = 0.5e9, lump_mass: float = 4 / 3 * math.pi * 2.5e-3**3 * 11340,
+           junction_mass: float = 2e-6, prestrain: float = 1e-5) -> Beam3D:
+    """Build an nx × ny × nz beam (x longitudinal), SI units, PHYSICS.md §6 defaults."""
+    for name, v in (("nx", nx), ("ny", ny), ("nz", nz)):
+        if not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValidationError(f"beam3d.{name}", f"must be a positive integer, got {v!r}")
+    if interface not in ("cross", "diamond"):
+        raise ValidationError("beam3d.interface", f"must be 'cross' or 'diamond', got {interface!r}")
+    Xc, bars_c, cables_c = cell_geometry(side)
+    if cables_c.shape[0] != 24:
+        raise ValidationError("beam3d", f"cell has {cables_c.shape[0]} cables, expected 24")  # pragma: no cover
+    # the cell's self-stress: null space of the equilibrium matrix of one free cell
+    C = np.vstack([bars_c, cables_c])
+    D = Xc[C[:, 1]] - Xc[C[:, 0]]
+    L = np.linalg.norm(D, axis=1)
+    A = np.zeros((36, C.shape[0]))
+    for m, (a, b) in enumerate(C):
+        A[3 * b:3 * b + 3, m] += D[m] / L[m]
+        A[3 * a:3 * a + 3, m] -= D[m] / L[m]
+    S = null_space(A)
+    if S.shape[1] != 1:
+        raise ValidationError("beam3d", f"cell has {S.shape[1]} states of self-stress, expected 1")  # pragma: no cover
+    s_vec = S[:, 0] * np.sign(S[6, 0])  # cables in tension
+    rot = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], dtype=float)  # 90° about x
+    nodes: list[NDArray[np.float64]] = []
+    members: list[tuple[int, int]] = []
+    kinds: list[MemberKind] = []
+    member_cell: list[int] = []
+    node_cell: list[int] = []
+    t_ref: list[float] = []
+    cell_index: dict[tuple[int, int, int], int] = {}
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                c = len(cell_index)
+                cell_index[i, j, k] = c
+                R = rot if (i + j + k) % 2 else np.eye(3)
+                base = len(nodes)
+                nodes += list(Xc @ R.T + np.array([i, j, k]) * side)
+                node_cell += [c] * 12
+                members += [(base + a, base + b) for a, b in C]
+                kinds += [MemberKind.BAR] * 6 + [MemberKind.CABLE] * 24
+                member_cell += [c] * 30
+                t_ref += list(s_vec)
+    X = np.array(nodes)
+    # interfaces between neighbouring cells
+    for (i, j, k), c in cell_index.items():
+        for axis, (di, dj, dk) in enumerate(((1, 0, 0), (0, 1, 0), (0, 0, 1))):
+            nb = cell_index.get((i + di, j + dj, k + dk))
+            if nb is None:
+                continue
+            centre = (np.array([i, j, k]) + 0.5 * np.array([di, dj, dk])) * side
+            own = [n for n in range(12 * c, 12 * c + 12) if abs(X[n, axis] - centre[axis]) < 1e-9 * side]
+            oth = [n for n in range(12 * nb, 12 * nb + 12) if abs(X[n, axis] - centre[axis]) < 1e-9 * side]
+            if len(own) != 2 or len(oth) != 2:
+                raise ValidationError("beam3d", "face without two nodes per cell")  # pragma: no cover
+            if interface == "cross":
+                junction = len(X)
+                X = np.vstack([X, centre])
+                node_cell.append(-1)
+                pairs = [(junction, n) for n in own + oth]
+            else:
+                pairs = [(a, b) for a in own for b in oth]
+            members += pairs
+            kinds += [MemberKind.CABLE] * len(pairs)
+            member_cell += [-1] * len(pairs)
+            t_ref += [0.0] * len(pairs)
+    M = np.array(members)
+    Lm = np.linalg.norm(X[M[:, 1]] - X[M[:, 0]], axis=1)
+    kind_arr = np.array(kinds, dtype=np.int8)
+    A_bar = math.pi * bar_diameter**2 / 4
+    A_cab = math.pi * cable_diameter**2 / 4
+    EA = np.where(kind_arr == MemberKind.BAR, bar_E * A_bar, cable_E * A_cab)
+    t_ref_arr = np.array(t_ref)
+    cab = kind_arr == MemberKind.CABLE
+    scale = cable_E * A_cab * prestrain / np.abs(t_ref_arr[cab & (t_ref_arr != 0)]).mean()
+    t = t_ref_arr * scale
+    rest = EA * Lm / (EA + t)
+    node_cell_arr = np.array(node_cell)
+    mass = np.where(node_cell_arr >= 0, lump_mass + 0.5 * bar_rho * A_bar * side, junction_mass)
+    s = Structure(X, M, kind_arr, axial_stiffness=EA, rest_length=rest, node_mass=mass)
+    ncol = np.floor(X[:, 0] / side + 0.5 - 1e-9).astype(np.int64)
+    mcell = np.array(member_cell)
+    mcol = np.floor(0.5 * (X[M[:, 0], 0] + X[M[:, 1], 0]) / side + 0.5 - 1e-9).astype(np.int64)
+    return Beam3D(s, (int(nx), int(ny), int(nz)), float(side), node_cell_arr, mcell, ncol, mcol)
