@@ -90,6 +90,37 @@ def track_ccw(t: ArrayLike, fractions: ArrayLike, position: ArrayLike, half_widt
     return CcwTrack(T, centre, ehat, half_width)
 
 
+def follow_ccw(t: ArrayLike, fractions: ArrayLike, position: ArrayLike, start: float, velocity: float,
+               t_start: float, half_width: float = 2.5) -> CcwTrack:
+    """Follow one wave by continuity (e.g. the right-going wave of a double impact, through the collision).
+
+    From ``t_start`` on, each frame's centre is the energy centroid within ``half_width`` of the position
+    predicted from the previous centre and ``velocity`` (lattice units per second; updated from the track), with
+    at most one column of correction per frame. ``start`` is the centre at ``t_start``.
+    """
+    T = np.asarray(t, dtype=np.float64)
+    F = np.asarray(fractions, dtype=np.float64)
+    x = np.asarray(position, dtype=np.float64)
+    centre = np.full(T.size, np.nan)
+    ehat = np.full(T.size, np.nan)
+    i0 = int(np.searchsorted(T, t_start))
+    if i0 >= T.size:
+        return CcwTrack(T, centre, ehat, half_width)
+    c, vel = float(start), float(velocity)
+    for i in range(i0, T.size):
+        pred = c if i == i0 else c + vel * (T[i] - T[i - 1])
+        w = np.abs(x - pred) <= half_width
+        f = F[i]
+        new = float(np.sum(f[w] * x[w]) / f[w].sum()) if f[w].sum() > 0 else pred
+        new = float(np.clip(new, pred - 1, pred + 1))
+        if i > i0 and T[i] > T[i - 1]:
+            vel = 0.8 * vel + 0.2 * (new - c) / (T[i] - T[i - 1])
+        c = new
+        w = np.abs(x - c) <= half_width
+        centre[i], ehat[i] = c, float(f[w].sum())
+    return CcwTrack(T, centre, ehat, half_width)
+
+
 def ccw_statistics(track: CcwTrack, spacing: float, part2_start: float, base: float) -> dict[str, float]:
     """V_ccw mean and standard deviation [m/s], Ê_ccw at t_a and t_b, δÊ_ccw over [t_a, t_b].
 

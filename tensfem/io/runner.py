@@ -273,6 +273,36 @@ def _lattice_setup(scene: Scene) -> tuple[Any, Any, np.ndarray, int, np.ndarray]
     return st, s, v0, n_cols, line
 
 
+def _collision(T: np.ndarray, fractions: np.ndarray, pos: np.ndarray, track: Any, n_cols: int, a: float
+               ) -> dict[str, Any]:
+    """Double impact: follow the right-going wave through the collision at mid-length; Ê and V before/after."""
+    from ..analysis.ccw import follow_ccw, track_ccw
+
+    left = pos < n_cols / 2 - 3  # before the collision the right-going wave is the front-most packet here
+    lt = track_ccw(T, fractions[:, left], pos[left])
+    ok = np.flatnonzero(np.isfinite(lt.centre) & (lt.centre > 8) & (lt.centre < n_cols / 2 - 6))
+    if ok.size < 3:
+        return {"collision_note": "the right-going wave did not separate before mid-length; run longer"}
+    i0 = int(ok[0])
+    v0 = float(np.polyfit(T[ok], lt.centre[ok], 1)[0])
+    ft = follow_ccw(T, fractions, pos, float(lt.centre[i0]), v0, float(T[i0]))
+    c = ft.centre
+    mid = (n_cols - 1) / 2
+    res: dict[str, Any] = {"collision_track": ft}
+    before = np.flatnonzero(np.isfinite(c) & (c >= mid - 10) & (c <= mid - 6))
+    after = np.flatnonzero(np.isfinite(c) & (c >= mid + 6) & (c <= mid + 10))
+    if before.size >= 3 and after.size >= 3:
+        eb, ea = float(np.mean(ft.energy_fraction[before])), float(np.mean(ft.energy_fraction[after]))
+        res.update(ccw_energy_fraction_before_collision=eb, ccw_energy_fraction_after_collision=ea,
+                   ccw_energy_drop_in_collision=(eb - ea) / eb,
+                   ccw_speed_before_collision_m_per_s=float(np.polyfit(T[before], c[before], 1)[0]) * a,
+                   ccw_speed_after_collision_m_per_s=float(np.polyfit(T[after], c[after], 1)[0]) * a,
+                   collision_time_s=float(np.interp(mid, c[np.isfinite(c)], T[np.isfinite(c)])))
+    else:
+        res["collision_note"] = "the followed wave did not pass mid-length ± 10 columns; run longer"
+    return res
+
+
 def run_lattice(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
                 plots_enabled: bool = True, ck: _Checkpointing | None = None) -> dict[str, Any]:
     """2D strip or 3D beam impact (PHYSICS.md §5–8): ccw tracking, statistics, correlation, VTU, pictures."""
@@ -365,6 +395,13 @@ def run_lattice(scene: Scene, out: str | Path, progress: Callable[[float], None]
                                                 "C_part2": np.interp(tc1, tc2, c2, left=np.nan)},
                       comment="energy correlation C(t, t0): Part 1 with t0 = 0, Part 2 with t0 = t_a")
             summary["correlation_file"] = "correlation.csv"
+    if scene.impact["mode"] == "double":
+        summary.update(_collision(T, fractions, pos, track, n_cols, a))
+        if "collision_track" in summary:
+            ft = summary.pop("collision_track")
+            write_csv(out / "ccw_right_going.csv", {"t_s": T, "centre_lattice_units": ft.centre,
+                                                    "ccw_energy_fraction": ft.energy_fraction},
+                      comment="double impact: the right-going wave followed through the collision")
     ok = np.isfinite(track.centre)
     for t_probe in (0.073,):
         if ok.any() and T[ok].min() <= t_probe <= T[ok].max():
