@@ -13,7 +13,15 @@ import shutil
 import time
 from pathlib import Path
 
-from tensfem.analysis.reference import CHAIN_WAVE_SUPPORT_UNITS, PRISM_FITS, STRIP_EHAT_AT_0073, STRIP_TABLE2
+from tensfem.analysis.reference import (
+    BEAM3D_EHAT,
+    CHAIN_WAVE_SUPPORT_UNITS,
+    PRISM_FITS,
+    STRIP_COLLISION_EHAT_DROP,
+    STRIP_EHAT_AT_0073,
+    STRIP_TABLE2,
+    STRIP3x80_V_BEFORE_AFTER,
+)
 from tensfem.builders import prism
 from tensfem.io.files import write_text
 from tensfem.io.report import footer, md_table
