@@ -186,6 +186,7 @@ def _cmd_demo(a: argparse.Namespace) -> str:
                   "--direction", "horizontal"],
                  ["statics-convergence", "--out", str(out / "statics_convergence"), "--repeats", "2"],
                  ["run", "scenes/chain1d.toml", "--out", str(out / "chain1d")],
+                 ["run", "scenes/strip3x50_v5.toml", "--out", str(out / "strip3x50_v5")],
                  ["stability", "--out", str(out / "stability"), "--quick"]):
         t0 = time.perf_counter()
         lines.append(COMMANDS[argv[0]](p.parse_args(argv)) + f"  [{time.perf_counter() - t0:.1f} s]")
