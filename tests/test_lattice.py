@@ -122,7 +122,7 @@ def test_small_strip_scene_end_to_end(tmp_path):
     text = (ROOT / "scenes" / "strip3x50_v5.toml").read_text()
     text = (text.replace("cols = 50", "cols = 12").replace("part2_start = 18", "part2_start = 4")
             .replace("t_end = 0.30", "t_end = 0.02").replace("vtu_every = 2000", "vtu_every = 500")
-            .replace("snapshots = [0.02, 0.073, 0.15, 0.22, 0.29]", "snapshots = [0.01, 0.02]"))
+            .replace("snapshots = [0.02, 0.073, 0.15, 0.22, 0.29]", "snapshots = [0.01, 0.02]\nanimation = true"))
     scene = tmp_path / "s.toml"
     scene.write_text(text)
     out = tmp_path / "o"
@@ -135,6 +135,7 @@ def test_small_strip_scene_end_to_end(tmp_path):
     assert set(m.cell_data) == {"kind", "axial_force", "strain", "energy_fraction", "slack"}
     assert (out / "snapshots.png").stat().st_size > 10_000
     assert (out / "ccw_energy_fraction.csv").exists()
+    assert (out / "animation.gif").read_bytes()[:6] == b"GIF89a"
 
 
 def test_beam_cell_and_interfaces():

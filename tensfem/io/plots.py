@@ -189,3 +189,42 @@ def plot_lattice_snapshots(snaps: Sequence[dict[str, Any]], members: np.ndarray,
     if title:
         fig.suptitle(title, fontsize=10)
     return _save(fig, path)
+
+
+def animate_lattice(times: np.ndarray, xs: np.ndarray, fractions: np.ndarray, members: np.ndarray,
+                    path: str | os.PathLike[str], spacing: float, max_frames: int = 60, fps: int = 10) -> Path:
+    """GIF of the deformed lattice coloured by member energy fraction (Pillow writer, no external tools)."""
+    plt = _plt()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import LogNorm
+
+    idx = np.unique(np.linspace(0, len(times) - 1, min(max_frames, len(times))).round().astype(int))
+    vmax = float(fractions[idx].max()) * 100
+    norm = LogNorm(vmin=max(vmax * 1e-4, 1e-6), vmax=vmax)
+    x0 = xs[0][:, :2]
+    fig, ax = plt.subplots(figsize=(10, 2.2))
+    ax.set_xlim(x0[:, 0].min() - spacing, x0[:, 0].max() + spacing)
+    ax.set_ylim(x0[:, 1].min() - 0.5 * spacing, x0[:, 1].max() + 0.5 * spacing)
+    ax.set_aspect("equal")
+    ax.set_yticks([])
+    lc = LineCollection([], cmap="inferno", norm=norm, linewidths=0.8)
+    ax.add_collection(lc)
+    title = ax.set_title("", fontsize=8, loc="left")
+    fig.colorbar(lc, ax=ax, label="energy fraction [%]", shrink=0.8)
+
+    def update(k: int) -> Any:
+        i = idx[k]
+        x = xs[i][:, :2]
+        lc.set_segments(list(np.stack([x[members[:, 0]], x[members[:, 1]]], axis=1)))
+        lc.set_array(np.maximum(fractions[i] * 100, float(norm.vmin or 0)))
+        title.set_text(f"t = {times[i]:.3f} s")
+        return (lc, title)
+
+    anim = FuncAnimation(fig, update, frames=len(idx), blit=False)
+    with atomic_path(path) as tmp:
+        gif = tmp.with_suffix(".gif")  # Pillow picks the format from the extension
+        anim.save(str(gif), writer=PillowWriter(fps=fps))
+        os.replace(gif, tmp)
+    _plt().close(fig)
+    return Path(path)

@@ -446,6 +446,9 @@ def run_lattice(scene: Scene, out: str | Path, progress: Callable[[float], None]
         v_png = plots.plot_xy(prof, out / "velocity_profiles.png", "x [m]", "horizontal velocity [m/s]",
                               "nodal velocity profiles along a longitudinal line of nodes")
         md.append(f"![velocity profiles]({v_png.name})\n")
+        if op["animation"]:
+            gif = plots.animate_lattice(T, Xs, fractions, members, out / "animation.gif", a)
+            md.append(f"![animation]({gif.name})\n")
         if s.dim == 3:
             from .render import render_members
 

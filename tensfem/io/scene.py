@@ -128,7 +128,8 @@ SCHEMA: dict[str, Spec] = {
     "output": {"every": ((int,), 100, _int_at_least(1)), "fields": ((list,), ["strain"], _fields),
                "waveplot": ((bool,), True, None), "vtu": ((bool,), False, None),
                "vtu_every": ((int,), 0, _int_at_least(0)), "vtu_fields": ((list,), list(VTU_FIELDS), _vtu_fields),
-               "snapshots": ((list,), [], _times), "plots": ((bool,), True, None)},
+               "snapshots": ((list,), [], _times), "plots": ((bool,), True, None),
+               "animation": ((bool,), False, None)},
 }
 STRUCTURE_SCHEMA: dict[str, Spec] = {
     "chain": {"n_discs": ((int,), 700, _int_at_least(3)), "disc_mass": (NUM, 24.82e-3, _positive),
