@@ -7,7 +7,7 @@ import numpy as np
 from tensfem.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-VOLATILE = {"wall_s", "law_wall_s", "analysis_wall_s", "environment", "source"}
+VOLATILE = {"wall_s", "law_wall_s", "analysis_wall_s", "output_s", "output_share", "environment", "source"}
 
 
 def digest(folder: Path) -> dict[str, str]:

@@ -88,6 +88,7 @@ class Trajectory:
     energy_drift: float = 0.0
     timestep: TimeStepEstimate | None = None
     method: str = ""
+    output_s: float = 0.0  # part of wall_s spent recording fields and in on_frame callbacks
 
     @property
     def t(self) -> list[float]:
@@ -253,12 +254,15 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
                 traj.message = (f"stopped at t = {state.t:.6g} s (step {k}): member forces grew and dt = {dt:.4g} s "
                                 f"now exceeds the estimated stable limit {scheme.stability_limit / omega_now:.4g} s")
                 break
+        t_out = time.perf_counter()
         if frame and frame_cb is not None:
             frame_cb(state.t, state.x, state.v)
         if not (due or check):
+            traj.output_s += time.perf_counter() - t_out
             continue
         rec_fields = sorted(set(due) | {"energy"}, key=FIELDS.index)
         e = _record(traj, model, state.t, state.x, state.v, x_ref, rec_fields)
+        traj.output_s += time.perf_counter() - t_out
         assert e is not None
         drift = abs(e - e0) / escale
         traj.energy_drift = max(traj.energy_drift, drift)

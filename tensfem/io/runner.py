@@ -149,6 +149,7 @@ def run_chain(scene: Scene, out: str | Path, progress: Callable[[float], None] |
         "critical_dt": traj.timestep.critical if traj.timestep else None,
         "critical_dt_method": traj.timestep.method if traj.timestep else None,
         "wall_s": traj.wall_s, "law_wall_s": main["law_s"], "n_force_evaluations": traj.n_force,
+        "output_s": traj.output_s, "output_share": traj.output_s / traj.wall_s if traj.wall_s > 0 else 0.0,
         "energy_drift": traj.energy_drift, "energy0_J": traj.energy0,
         "wave_speed_units_per_s": sp_.units_per_s if sp_ else None,
         "wave_speed_stderr_units_per_s": sp_.stderr_units_per_s if sp_ else None,
@@ -376,6 +377,7 @@ def run_lattice(scene: Scene, out: str | Path, progress: Callable[[float], None]
         "n_members": s.n_members, "n_nodes": s.n_nodes, "n_steps": traj.n_steps, "dt": traj.dt,
         "integrator": traj.method, "critical_dt": traj.timestep.critical if traj.timestep else None,
         "wall_s": traj.wall_s, "n_force_evaluations": traj.n_force, "energy_drift": traj.energy_drift,
+        "output_s": traj.output_s, "output_share": traj.output_s / traj.wall_s if traj.wall_s > 0 else 0.0,
         "energy0_J": traj.energy0, "max_cable_strain": max_cable, "lattice_spacing_m": a,
         "impact": dict(scene.impact), "units": "SI (m, N, kg, s)", "environment": environment()}
     if scene.impact["mode"] == "single":
