@@ -8,6 +8,7 @@ Usage: python benchmarks/run.py [--quick]
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -112,10 +113,11 @@ def main() -> None:
         label = f"{kind} {size if kind == 'chain' else '×'.join(map(str, size))}"  # type: ignore[arg-type]
         r_np, _ = rate(model, x, v, "numpy", min_time)
         r_nb = rate(model, x, v, "numba", min_time)[0] if fused_available() else float("nan")
+        r_par = rate(model, x, v, "numba-parallel", min_time)[0] if fused_available() else float("nan")
         r_rk = rk45_rate(model, x, v) if model.structure.n_members <= 20_000 else float("nan")
         m = model.structure.n_members
-        rows.append([label, m, r_np, r_nb, r_nb / r_np, r_rk, r_rk / r_np, memory_per_member(model)])
-        for name, r in (("numpy", r_np), ("numba (fused)", r_nb), ("scipy RK45", r_rk)):
+        rows.append([label, m, r_np, r_nb, r_nb / r_np, r_par / r_nb, r_rk, r_rk / r_np, memory_per_member(model)])
+        for name, r in (("numpy", r_np), ("numba (fused)", r_nb), ("numba, threads", r_par), ("scipy RK45", r_rk)):
             if np.isfinite(r):
                 plot_rows.append({"members": m, "rate": r, "path": f"{kind}: {name}"})
         print(rows[-1], flush=True)
@@ -127,8 +129,10 @@ def main() -> None:
           "in the same process (machines here are noisy; never gate CI on the absolute numbers). Member-updates "
           "per second = members × force evaluations / wall time of the integration loop (velocity Verlet, "
           "0.5 × critical step, energy audit every 100 steps).\n",
-          md_table(["case", "members", "numpy [upd/s]", "numba [upd/s]", "numba / numpy", "RK45 [upd/s]",
-                    "RK45 / numpy", "bytes / member"], rows, ".3g"),
+          md_table(["case", "members", "numpy [upd/s]", "numba [upd/s]", "numba / numpy",
+                    f"threads ({os.cpu_count()} cores) / numba", "RK45 [upd/s]", "RK45 / numpy", "bytes / member"],
+                   rows, ".3g"),
+          "\nThe threaded kernel (`backend=\"numba-parallel\"`) pays where the ratio in its column exceeds 1.\n",
           "\n![throughput](throughput.png)\n",
           "\n## Sparse factorization of a lattice tangent (left and right bases fixed, prestressed)\n",
           md_table(["method", "DOFs", "factorize [s]", "relative residual", "negative pivots"], fac, ".3g"),

@@ -215,15 +215,16 @@ def test_fused_numba_matches_numpy_bit_for_bit():
     v0[st.cell_nodes(0, 1), 0] = 5.0
     v0[st.cell_nodes(19, 1), 0] = -5.0
     runs = {}
-    for backend in ("numpy", "numba"):
+    for backend in ("numpy", "numba", "numba-parallel"):
         for name in ("verlet", "pefrl"):
             runs[backend, name] = simulate(model, s.nodes, v0, 0.004, integrator=name, backend=backend,
                                            observers=[Observer(every=37, fields=("x", "v"))])
     for name in ("verlet", "pefrl"):
-        a, b = runs["numpy", name], runs["numba", name]
-        assert a.n_steps == b.n_steps and a.n_force == b.n_force and a.dt == b.dt
-        assert np.array_equal(a.array("x"), b.array("x")) and np.array_equal(a.array("v"), b.array("v"))
-        assert a.t == b.t
+        for fast in ("numba", "numba-parallel"):
+            a, b = runs["numpy", name], runs[fast, name]
+            assert a.n_steps == b.n_steps and a.n_force == b.n_force and a.dt == b.dt
+            assert np.array_equal(a.array("x"), b.array("x")) and np.array_equal(a.array("v"), b.array("v"))
+            assert a.t == b.t
 
 
 def test_backend_errors():

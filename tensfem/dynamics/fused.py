@@ -103,8 +103,77 @@ def _kernels() -> Any:
     return run
 
 
-def make_fused_stepper(model: Any, scheme: Any) -> Callable[..., tuple[int, bool]]:
-    """``step(x, v, a, a_valid, n_steps, h) -> (force evaluations, a_valid)``, advancing x, v, a in place."""
+@functools.cache
+def _parallel_kernels() -> Any:
+    """Threaded variant: member forces in parallel into a per-member buffer, then each node gathers its members
+    in increasing member order (the order of ``np.bincount``), so the result is still bit-identical."""
+    import numba
+
+    @numba.njit(parallel=True, cache=True, fastmath=False)
+    def accel(x, a, w, members, k, rest, is_cable, f_ext, inv_m, free, p1, i1, p0, i0):  # pragma: no cover
+        n_nodes, dim = x.shape
+        for m in numba.prange(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            ll = 0.0
+            for d in range(dim):
+                dd = x[j, d] - x[i, d]
+                ll += dd * dd
+            ll = np.sqrt(ll)
+            ke = k[m]
+            if is_cable[m] and ll < rest[m]:
+                ke = 0.0
+            t = ke * (ll - rest[m])
+            for d in range(dim):
+                w[m, d] = t * ((x[j, d] - x[i, d]) / ll)
+        for n in numba.prange(n_nodes):
+            for d in range(dim):
+                s1 = 0.0
+                for q in range(p1[n], p1[n + 1]):
+                    s1 += w[i1[q], d]
+                s0 = 0.0
+                for q in range(p0[n], p0[n + 1]):
+                    s0 += w[i0[q], d]
+                a[n, d] = inv_m[n, d] * (f_ext[n, d] - (s1 - s0)) if free[n, d] else 0.0
+
+    @numba.njit(parallel=True, cache=True, fastmath=False)
+    def run(x, v, a, a_valid, n_steps, h, kinds, coefs, w, members, k, rest, is_cable, f_ext, inv_m, free,
+            p1, i1, p0, i0):  # pragma: no cover - jitted
+        n_eval = 0
+        valid = a_valid
+        for _ in range(n_steps):
+            for o in range(kinds.shape[0]):
+                c = coefs[o] * h
+                if kinds[o] == 0:
+                    for n in numba.prange(x.shape[0]):
+                        for d in range(x.shape[1]):
+                            x[n, d] += c * v[n, d]
+                    valid = False
+                else:
+                    if not valid:
+                        accel(x, a, w, members, k, rest, is_cable, f_ext, inv_m, free, p1, i1, p0, i0)
+                        n_eval += 1
+                        valid = True
+                    for n in numba.prange(x.shape[0]):
+                        for d in range(x.shape[1]):
+                            v[n, d] += c * a[n, d]
+        return n_eval, valid
+
+    return run
+
+
+def _incidence(end: NDArray[np.int64], n_nodes: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    order = np.argsort(end, kind="stable")  # members of each node in increasing index order
+    ptr = np.zeros(n_nodes + 1, dtype=np.int64)
+    np.cumsum(np.bincount(end, minlength=n_nodes), out=ptr[1:])
+    return ptr, order.astype(np.int64)
+
+
+def make_fused_stepper(model: Any, scheme: Any, parallel: bool = False) -> Callable[..., tuple[int, bool]]:
+    """``step(x, v, a, a_valid, n_steps, h) -> (force evaluations, a_valid)``, advancing x, v, a in place.
+
+    ``parallel=True`` uses numba threads (member loop and node gather); results are identical.
+    """
     s = model.structure
     members = np.ascontiguousarray(s.members)
     k = np.ascontiguousarray(s.stiffness)
@@ -115,6 +184,19 @@ def make_fused_stepper(model: Any, scheme: Any) -> Callable[..., tuple[int, bool
     free = np.ascontiguousarray(~s.fixed)
     kinds = np.array([0 if kind == "drift" else 1 for kind, _ in scheme.ops], dtype=np.int64)
     coefs = np.array([c for _, c in scheme.ops], dtype=np.float64)
+    if parallel:
+        prun = _parallel_kernels()
+        w = np.zeros((members.shape[0], model.shape[1]))
+        p1, i1 = _incidence(members[:, 1], model.shape[0])
+        p0, i0 = _incidence(members[:, 0], model.shape[0])
+
+        def pstep(x: FloatArray, v: FloatArray, a: FloatArray, a_valid: bool, n_steps: int, h: float
+                  ) -> tuple[int, bool]:
+            n, valid = prun(x, v, a, a_valid, n_steps, h, kinds, coefs, w, members, k, rest, is_cable, f_ext,
+                            inv_m, free, p1, i1, p0, i0)
+            return int(n), bool(valid)
+
+        return pstep
     b0 = np.zeros(model.shape)
     b1 = np.zeros(model.shape)
     run = _kernels()
