@@ -150,7 +150,8 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
     resume : a :class:`Checkpoint` of this very run (same model, x0, v0 and settings) to continue from; the
         continued run's results equal the uninterrupted run's bit for bit
     backend : "numpy" (reference), "numba" (fused kernel of :mod:`tensfem.dynamics.fused`, truss models
-        only; bit-identical to numpy), "numba-parallel" (threaded, also identical) or "auto" (numba when installed and the model is a TrussModel)
+        only; bit-identical to numpy), "numba-parallel" (threaded, also identical) or "auto" (numba when
+        installed and the model is a TrussModel)
     on_frame : ``(every, callback)``: ``callback(t, x, v)`` at step 0 and every ``every`` steps (streamed output,
         e.g. VTU frames), only for finite states
 
