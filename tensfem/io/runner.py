@@ -438,8 +438,10 @@ def run_lattice(scene: Scene, out: str | Path, progress: Callable[[float], None]
                               centre=float(track.centre[i])))
         png = plots.plot_lattice_snapshots(snaps, members, out / "snapshots.png", a,
                                            title=f"{scene.name}: member energy fractions")
-        e_png = plots.plot_xy([(T, 100 * track.energy_fraction, "C3-", "Ê_ccw")], out / "ccw_energy.png",
-                              "t [s]", "Ê_ccw [%]", "energy fraction carried by the compact wave")
+        sep = np.where(np.isfinite(track.centre) & (track.centre >= 6), 100 * track.energy_fraction, np.nan)
+        e_png = plots.plot_xy([(T, sep, "C3-", "Ê_ccw (once the wave is ≥ 6 columns from the impact)")],
+                              out / "ccw_energy.png", "t [s]", "Ê_ccw [%]",
+                              "energy fraction carried by the compact wave")
         md += [f"\n![snapshots]({png.name})\n", f"![Ê_ccw]({e_png.name})\n"]
         prof = []
         for tp in times:
