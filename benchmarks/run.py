@@ -106,7 +106,8 @@ def main() -> None:
     a = ap.parse_args()
     min_time = 0.2 if a.quick else 1.0
     cases = [("chain", n) for n in ((100, 1000, 10_000) if a.quick else (100, 1000, 10_000, 100_000, 1_000_000))]
-    cases += [("strip", rc) for rc in (((1, 10), (3, 50)) if a.quick else ((1, 10), (3, 50), (5, 80), (10, 200)))]
+    cases += [("strip", rc) for rc in (((1, 10), (3, 50)) if a.quick else
+                                       ((1, 10), (3, 50), (5, 80), (10, 200), (20, 500), (60, 1700)))]
     rows, plot_rows = [], []
     for kind, size in cases:
         model, x, v = chain(size) if kind == "chain" else strip(*size)  # type: ignore[arg-type, misc]
