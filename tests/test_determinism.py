@@ -6,7 +6,8 @@ import numpy as np
 
 from tensfem.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+from .scenes_helper import SMALL_STRIP, edited_scene
+
 VOLATILE = {"wall_s", "law_wall_s", "analysis_wall_s", "output_s", "output_share", "environment", "source"}
 
 
@@ -24,13 +25,9 @@ def digest(folder: Path) -> dict[str, str]:
 
 
 def test_same_scene_gives_identical_results(tmp_path):
-    text = (ROOT / "scenes" / "strip3x50_v5.toml").read_text()
-    text = (text.replace("cols = 50", "cols = 10").replace("part2_start = 18", "part2_start = 4")
-            .replace("t_end = 0.30", "t_end = 0.01").replace("vtu = true", "vtu = false")
-            .replace("fields = []", 'fields = ["x", "strain"]').replace("snapshots = [0.02, 0.073, 0.15, 0.22, 0.29]",
-                                                                         "plots = false"))
-    scene = tmp_path / "s.toml"
-    scene.write_text(text)
+    scene = edited_scene(tmp_path, "strip3x50_v5", {**SMALL_STRIP, "t_end = 0.30": "t_end = 0.01",
+                                                    "vtu = true": "vtu = false",
+                                                    "fields = []": 'fields = ["x", "strain"]'})
     runs = []
     for name in ("a", "b"):
         assert main(["run", str(scene), "--out", str(tmp_path / name)]) == 0

@@ -9,20 +9,16 @@ from pathlib import Path
 
 from tensfem.cli import main
 
+from .scenes_helper import SMALL_STRIP, edited_scene
 from .test_determinism import digest
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def small_strip(tmp_path: Path) -> Path:
-    text = (ROOT / "scenes" / "strip3x50_v5.toml").read_text()
-    text = (text.replace("cols = 50", "cols = 10").replace("part2_start = 18", "part2_start = 4")
-            .replace("t_end = 0.30", "t_end = 0.06").replace("vtu_every = 2000", "vtu_every = 1000")
-            .replace("fields = []", 'fields = ["x"]').replace("snapshots = [0.02, 0.073, 0.15, 0.22, 0.29]",
-                                                               "plots = false"))
-    scene = tmp_path / "s.toml"
-    scene.write_text(text)
-    return scene
+    return edited_scene(tmp_path, "strip3x50_v5", {**SMALL_STRIP, "t_end = 0.30": "t_end = 0.06",
+                                                  "vtu_every = 2000": "vtu_every = 1000",
+                                                  "fields = []": 'fields = ["x"]'})
 
 
 def test_sigkill_then_resume_is_bit_identical(tmp_path):

@@ -30,8 +30,30 @@ def fused_available() -> bool:
 
 
 @functools.cache
+def _length_force() -> Any:
+    """Shared jitted member law: length l and axial force t = k̃ (l − l̄) of member m (slack cables: 0)."""
+    import numba
+
+    @numba.njit(cache=True, fastmath=False, inline="always")
+    def length_force(x, m, i, j, k, rest, is_cable):  # pragma: no cover - jitted
+        ll = 0.0
+        for d in range(x.shape[1]):
+            dd = x[j, d] - x[i, d]
+            ll += dd * dd
+        ll = np.sqrt(ll)
+        ke = k[m]
+        if is_cable[m] and ll < rest[m]:
+            ke = 0.0
+        return ll, ke * (ll - rest[m])
+
+    return length_force
+
+
+@functools.cache
 def _kernels() -> Any:
     import numba
+
+    length_force = _length_force()
 
     @numba.njit(cache=True, fastmath=False)
     def accel(x, a, b0, b1, members, k, rest, is_cable, f_ext, inv_m, free):  # pragma: no cover - jitted
@@ -57,15 +79,7 @@ def _kernels() -> Any:
             for m in range(members.shape[0]):
                 i = members[m, 0]
                 j = members[m, 1]
-                ll = 0.0
-                for d in range(dim):
-                    dd = x[j, d] - x[i, d]
-                    ll += dd * dd
-                ll = np.sqrt(ll)
-                ke = k[m]
-                if is_cable[m] and ll < rest[m]:
-                    ke = 0.0
-                t = ke * (ll - rest[m])
+                ll, t = length_force(x, m, i, j, k, rest, is_cable)
                 for d in range(dim):
                     w = t * ((x[j, d] - x[i, d]) / ll)
                     b1[j, d] += w
@@ -109,21 +123,15 @@ def _parallel_kernels() -> Any:
     in increasing member order (the order of ``np.bincount``), so the result is still bit-identical."""
     import numba
 
+    length_force = _length_force()
+
     @numba.njit(parallel=True, cache=True, fastmath=False)
     def accel(x, a, w, members, k, rest, is_cable, f_ext, inv_m, free, p1, i1, p0, i0):  # pragma: no cover
         n_nodes, dim = x.shape
         for m in numba.prange(members.shape[0]):
             i = members[m, 0]
             j = members[m, 1]
-            ll = 0.0
-            for d in range(dim):
-                dd = x[j, d] - x[i, d]
-                ll += dd * dd
-            ll = np.sqrt(ll)
-            ke = k[m]
-            if is_cable[m] and ll < rest[m]:
-                ke = 0.0
-            t = ke * (ll - rest[m])
+            ll, t = length_force(x, m, i, j, k, rest, is_cable)
             for d in range(dim):
                 w[m, d] = t * ((x[j, d] - x[i, d]) / ll)
         for n in numba.prange(n_nodes):
