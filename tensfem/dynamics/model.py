@@ -85,9 +85,10 @@ class Model:
     def kinetic_energy(self, v: FloatArray) -> float:
         return float(0.5 * np.sum(self.structure.node_mass[:, None] * v * v))
 
-    def potential_energy(self, x: FloatArray, x_ref: FloatArray) -> float:
+    def potential_energy(self, x: FloatArray, x_ref: FloatArray, member_energy: FloatArray | None = None) -> float:
         """Elastic energy plus the potential −f_ext·(x − x_ref) of the constant external load."""
-        return float(self.member_energy(x).sum() - np.sum(self.f_ext * (x - x_ref)))
+        e = self.member_energy(x) if member_energy is None else member_energy
+        return float(e.sum() - np.sum(self.f_ext * (x - x_ref)))
 
     def stiffest_state(self, x: FloatArray) -> MemberState:
         """Member state with every member at the largest stiffness its law can reach and no stress: the

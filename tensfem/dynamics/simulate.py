@@ -104,6 +104,7 @@ class Trajectory:
 def _record(traj: Trajectory, model: Model, t: float, x: FloatArray, v: FloatArray, x_ref: FloatArray,
             fields: Sequence[str]) -> float | None:
     st = model.member_state(x) if any(f in fields for f in ("strain", "member_energy", "energy")) else None
+    me = model.member_energy(x, st) if any(f in fields for f in ("member_energy", "energy")) else None
     total = None
     for f in fields:
         if f == "x":
@@ -113,10 +114,10 @@ def _record(traj: Trajectory, model: Model, t: float, x: FloatArray, v: FloatArr
         elif f == "strain":
             value = model.strain(x, st)
         elif f == "member_energy":
-            value = model.member_energy(x, st)
+            value = me
         else:
             kin = model.kinetic_energy(v)
-            pot = float(model.member_energy(x, st).sum() - np.sum(model.f_ext * (x - x_ref)))
+            pot = model.potential_energy(x, x_ref, me)
             total = kin + pot
             value = (kin, pot, total)
         traj.data.setdefault(f, []).append(value)
