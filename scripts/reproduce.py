@@ -58,9 +58,25 @@ def main() -> None:
     lo, hi = CHAIN_WAVE_SUPPORT_UNITS
     rows.append(["chain: leading-wave support [units]", f"{lo:g}–{hi:g}", ch["wave_support_units"],
                  f"{ch['wave_support_units'] - lo:+g} (vs {lo:g})", wall,
-                 "wave in the regularised range beyond ε = 0.45; see chain1d report"])
+                 "flat-topped wave of the traced curve; 1 % of the peak; see chain1d report"])
     rows.append(["chain: leading-wave speed [m/s] (a = h0)", "–", ch["wave_speed_m_per_s"], "–", wall,
                  "not reported by the paper"])
+    rows.append(["chain: leading-wave amplitude ε", "–", ch["wave_amplitude_strain"], "–", wall,
+                 "on the traced curve" if ch["wave_on_traced_curve"] else "beyond eps_cut (regularised range)"])
+    ray = ch["nesterenko"].get("rayleigh")
+    if ray:
+        rows.append(["chain: Rayleigh slope m c²/a vs chord of F(ε) [N]", ray["chord_of_traced_curve_N"],
+                     ray["slope_from_speed_N"], f"{100 * ray['relative_difference']:.2f} %", wall,
+                     "steady-wave check (the 'paper' column is the chord of tensfem's traced curve)"])
+    win = [w for w in ch["nesterenko"].get("windows", []) if w["window"] == [0.2, 0.3]]
+    if win and "L_n_units" in win[0]:
+        rows.append(["chain: Nesterenko L_n, fit on [0.2, 0.3] [units]", 7.08, win[0]["L_n_units"],
+                     f"{win[0]['L_n_units'] - 7.08:+.2f}", wall, "Sect. 2.1 (our fit of the same window)"])
+    rc = ch.get("regularization_check")
+    if rc:
+        rows.append(["chain: leading-wave speed across regularisations", "independent (PHYSICS.md §4)",
+                     f"max rel. difference {rc['max_relative_speed_difference']:.2g}", "–", wall,
+                     f"{len(rc['alternatives']) + 1} laws past eps_cut (scenes/chain1d.toml)"])
     shutil.copy(a.out / "chain1d" / "waveplot.png", figs / "chain1d_waveplot.png")
     # 3×50 strips (Sect. 5.1, Table 2)
     for v0, name in ((5.0, "strip3x50_v5"), (3.75, "strip3x50_v3p75"), (2.5, "strip3x50_v2p5")):

@@ -15,3 +15,17 @@ def edited_scene(tmp_path: Path, name: str, edits: dict[str, str]) -> Path:
     out = tmp_path / f"{name}_edited.toml"
     out.write_text(text)
     return out
+
+
+def small_chain_text(n_discs: int, t_end: float, compare: bool = False) -> str:
+    """scenes/chain1d.toml with fewer discs, a shorter run and (by default) no [[law.compare]] runs."""
+    text = (ROOT / "scenes" / "chain1d.toml").read_text()
+    for old, new in {"n_discs = 700": f"n_discs = {n_discs}", "t_end = 0.8 ": f"t_end = {t_end} "}.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    if not compare:
+        head, sep, rest = text.partition("[[law.compare]]")
+        assert sep, "chain1d.toml has no [[law.compare]]"
+        text = head + rest[rest.index("[impact]"):]
+        assert "compare" not in text.split("[impact]")[0].split("[law]")[1].replace("# Second", "")
+    return text

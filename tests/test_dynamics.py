@@ -204,6 +204,68 @@ def test_leading_wave_independent_of_lock_at_low_impact(laws):
     assert speeds[0] == pytest.approx(speeds[1], rel=0.02)
 
 
+def test_linear_continuation_with_lock_strain(laws):
+    law0 = laws[0][20.0]
+    law = TabulatedLaw(law0.strain, law0.force, regularization="linear", min_slope_factor=0.5, lock_strain=0.9)
+    assert law.slope == pytest.approx(0.5 * law.max_slope) and law.lock_slope == pytest.approx(20 * law.max_slope)
+    assert law.stiffest_slope == pytest.approx(law.slope + law.lock_slope)
+    e = np.linspace(0.3, 0.99, 3001)
+    assert np.all(np.diff(law(e)) > 0)  # keeps rising through both kinks
+    mid = np.array([0.44, 0.6, 0.89, 0.95])
+    h = 1e-6
+    assert np.allclose((law(mid + h) - law(mid - h)) / (2 * h), law.tangent(mid), rtol=1e-6)
+    assert np.allclose((law.energy(mid + h) - law.energy(mid - h)) / (2 * h), law(mid), rtol=1e-6)
+    for x in (0.3, 0.6, 0.95):
+        assert law.inverse(float(law(x))) == pytest.approx(x, abs=1e-9)
+    with pytest.raises(tf.ValidationError, match="lock_strain: only the 'linear'"):
+        TabulatedLaw(law0.strain, law0.force, regularization="lock", lock_strain=0.9)
+    with pytest.raises(tf.ValidationError, match=r"lock_strain: must lie in \(eps_cut = 0.45, 1\)"):
+        TabulatedLaw(law0.strain, law0.force, regularization="linear", lock_strain=0.4)
+
+
+def _chain_wave(law, v0=5.0, n=300, t_end=0.15):
+    from tensfem.analysis import track_leading_wave, wave_speed
+
+    ch = chain(law, n_discs=n)
+    model = ChainModel(ch.structure, law, ch.external_force)
+    v = np.zeros_like(ch.x0)
+    v[0, 0] = v0
+    tr = simulate(model, ch.x0, v, t_end, integrator="pefrl", safety=0.1,
+                  observers=[Observer(every=100, fields=("strain",))])
+    assert tr.status == 0, tr.message
+    eps = -tr.array("strain")
+    waves = track_leading_wave(eps, 0.01)
+    pos = np.array([w.position if w else np.nan for w in waves])
+    inside = [w for w, p in zip(waves, pos, strict=True) if w and 30 <= p <= 0.9 * n]
+    return (wave_speed(tr.time("strain"), pos, 30, 0.9 * n).units_per_s,
+            float(np.median([w.amplitude for w in inside])), float(np.median([w.support for w in inside])),
+            float(eps.max()))
+
+
+def test_5ms_leading_wave_is_the_flat_topped_wave_of_the_traced_curve(laws):
+    """PHYSICS.md §4 at v0 = 5 m/s. With soft continuations past eps_cut (below the Rayleigh line) the leading wave
+    is the same for every regularisation: amplitude on the traced curve, 6–7 units wide (the paper's support), and
+    on the Rayleigh line m c²/a = chord of the traced curve. A stiff lock at eps_cut carries a different, faster
+    and narrower wave that lives in the lock: the check that would catch a regularisation-dependent result."""
+    law0 = laws[0][20.0]
+    m, a = 24.82e-3, laws[1]
+    soft = [TabulatedLaw(law0.strain, law0.force, eps_cut=cut, regularization="linear", min_slope_factor=f,
+                         lock_strain=ls) for cut, f, ls in ((0.45, 0.5, 0.9), (0.45, 0.25, 0.9), (0.40, 0.5, 0.8))]
+    res = [_chain_wave(law) for law in soft]
+    c, amp = res[0][0], res[0][1]
+    assert amp < 0.45  # on the traced curve (with eps_cut = 0.40 it reaches 0.457, 5 % higher, same speed)
+    for speed, amp_i, support, _ in res:
+        assert speed == pytest.approx(c, rel=0.01) and amp_i == pytest.approx(amp, rel=0.06)
+        assert 6 <= support <= 7.5
+    k_r = m * (c * a) ** 2 / a
+    chord = float((law0(amp) - law0(0.01)) / (amp - 0.01))
+    assert k_r == pytest.approx(chord, rel=0.02)
+    assert all(law.slope < k_r for law in soft)
+    speed, amp_lock, support, _ = _chain_wave(law0)  # "lock" at eps_cut: steeper than the Rayleigh line
+    assert law0.slope > k_r and amp_lock > law0.eps_cut
+    assert speed > 1.3 * c and support < 6
+
+
 def test_fused_numba_matches_numpy_bit_for_bit():
     pytest.importorskip("numba")
     from tensfem.builders.strip2d import strip2d

@@ -8,6 +8,8 @@ import pytest
 from tensfem.cli import main
 from tensfem.io.scene import SceneError, load_scene, parse_scene
 
+from .scenes_helper import small_chain_text
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = sorted((ROOT / "scenes").glob("*.toml"))
 
@@ -38,6 +40,14 @@ def test_shipped_scenes_parse(path):
     (lambda d: d["scene"].update(structure="tower"),
      r"\[scene\] structure: must be one of 'chain', 'strip2d', 'beam3d'"),
     (lambda d: d.pop("impact"), r"\[impact\]: required section is missing"),
+    (lambda d: d["law"].update(regularization="spline"), r"\[law\] regularization: must be one of"),
+    (lambda d: d["law"].update(regularization="lock"), r"\[law\] lock_strain: only regularization = \"linear\""),
+    (lambda d: d["law"].update(lock_strain=0.3), r"\[law\] lock_strain: must exceed eps_cut = 0.45"),
+    (lambda d: d["law"].update(lock_strain="never"), r"\[law\] lock_strain: must be \"none\" or a strain"),
+    (lambda d: d["law"]["compare"][1].update(lock_strain=0.35),
+     r"\[law.compare #2\] lock_strain: must exceed eps_cut = 0.4"),
+    (lambda d: d["law"]["compare"][0].update(min_slop_factor=0.1),
+     r"\[law.compare #1\] min_slop_factor: unknown key; did you mean 'min_slope_factor'"),
 ])
 def test_scene_errors_name_file_key_and_reason(edit, pattern):
     d = base()
@@ -56,9 +66,7 @@ def test_bad_files(tmp_path):
 
 
 def test_run_small_chain_scene(tmp_path, capsys):
-    text = (ROOT / "scenes" / "chain1d.toml").read_text()
-    text = text.replace("n_discs = 700", "n_discs = 150").replace("t_end = 0.4", "t_end = 0.08")
-    text = text.replace('compare_regularization = "lock"', 'compare_regularization = "none"')
+    text = small_chain_text(150, 0.08)
     scene = tmp_path / "small.toml"
     scene.write_text(text)
     out = tmp_path / "out"
@@ -78,7 +86,7 @@ def test_run_small_chain_scene(tmp_path, capsys):
 
 
 def test_run_rejects_bad_scene_without_writing(tmp_path, capsys):
-    d = (ROOT / "scenes" / "chain1d.toml").read_text().replace("t_end = 0.4", "t_end = -1")
+    d = small_chain_text(150, -1)
     scene = tmp_path / "bad.toml"
     scene.write_text(d)
     out = tmp_path / "out"

@@ -7,15 +7,14 @@ from tensfem.errors import ValidationError
 from tensfem.io.files import read_csv
 from tensfem.io.sweep import parse_settings, run_sweep
 
+from .scenes_helper import small_chain_text
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def small_chain(tmp_path: Path) -> Path:
-    text = (ROOT / "scenes" / "chain1d.toml").read_text()
-    text = (text.replace("n_discs = 700", "n_discs = 60").replace("t_end = 0.4 ", "t_end = 0.01 ")
-            .replace('compare_regularization = "lock"', 'compare_regularization = "none"'))
     p = tmp_path / "chain.toml"
-    p.write_text(text)
+    p.write_text(small_chain_text(60, 0.01))
     return p
 
 

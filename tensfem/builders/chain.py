@@ -33,8 +33,12 @@ class Chain:
 
 
 def prism_law(eps_max: float = 0.95, step: float = 0.0025, eps_cut: float = 0.45,
-              regularization: str = "lock", lock_factor: float = 20.0) -> tuple[TabulatedLaw, float]:
-    """The t-prism's static F(ε) (traced by the statics) as a tabulated chain law; returns (law, h0)."""
+              regularization: str = "lock", lock_factor: float = 20.0, min_slope_factor: float = 0.1,
+              lock_strain: float | None = None) -> tuple[TabulatedLaw, float]:
+    """The t-prism's static F(ε) (traced by the statics) as a tabulated chain law; returns (law, h0).
+
+    The regularisation keywords are those of :class:`~tensfem.laws.TabulatedLaw`.
+    """
     from ..statics.cases import trace_prism
     from .prism import prism
 
@@ -43,7 +47,7 @@ def prism_law(eps_max: float = 0.95, step: float = 0.0025, eps_cut: float = 0.45
     if c.path.status != 0:
         raise ValidationError("chain.law", f"the prism curve could not be traced: {c.path.message}")
     law = TabulatedLaw(c.eps, c.force, eps_cut=eps_cut, regularization=regularization,  # type: ignore[arg-type]
-                       lock_factor=lock_factor)
+                       lock_factor=lock_factor, min_slope_factor=min_slope_factor, lock_strain=lock_strain)
     return law, p.height
 
 

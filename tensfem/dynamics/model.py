@@ -166,5 +166,5 @@ class ChainModel(Model):
 
     def stiffest_state(self, x: FloatArray) -> MemberState:
         length, direction = mk.kinematics(x, self._members)
-        k = max(self.law.max_slope, self.law.slope) / self._rest
+        k = self.law.stiffest_slope / self._rest
         return MemberState(length, direction, k, np.zeros_like(length))

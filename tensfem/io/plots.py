@@ -132,19 +132,44 @@ def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[
 
 def plot_waveplot(times: np.ndarray, eps: np.ndarray, path: str | os.PathLike[str], n_curves: int = 8,
                   title: str = "") -> Path:
-    """Strain profiles ε_i(t) at ``n_curves`` times, each offset vertically (the paper's waveplot)."""
+    """Strain profiles ε_i(t) at ``n_curves`` times, each offset vertically (the paper's waveplot).
+
+    A prism that lost contact (ε < 0: the unilateral contact opened, e.g. the struck disc bouncing back) is drawn
+    at 0. The offset is 0.8 × the median of the per-frame maxima (the travelling wave), not the impact transient.
+    """
     plt = _plt()
     idx = np.unique(np.linspace(0, len(times) - 1, n_curves).round().astype(int))
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    amp = float(np.nanmax(eps)) if eps.size else 1.0
-    off = 0.6 * amp
+    fig, (ax, az) = plt.subplots(1, 2, figsize=(10.5, 4.8), gridspec_kw={"width_ratios": [2.3, 1]})
+    shown = np.clip(eps, 0.0, None)
+    amp = float(np.nanmedian(shown.max(axis=1))) if eps.size else 1.0
+    off = 0.8 * amp if amp > 0 else 1.0
     for k, i in enumerate(idx):
-        ax.plot(np.arange(eps.shape[1]), eps[i] + k * off, lw=1.0, color=plt.cm.viridis(k / max(len(idx) - 1, 1)))
+        ax.plot(np.arange(eps.shape[1]), shown[i] + k * off, lw=1.0,
+                color=plt.cm.viridis(k / max(len(idx) - 1, 1)))
         ax.text(eps.shape[1] * 1.005, k * off, f"t = {times[i]:.3f} s", fontsize=7, va="bottom")
     ax.set_xlabel("prism index (chain units)")
-    ax.set_ylabel("compressive strain ε (offset per time)")
-    ax.set_title(title)
+    ax.set_ylabel("compressive strain ε (offset per time; contact lost → 0)")
+    ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
+    # right: the front-most pulse of each frame, centred on its peak, one marker per chain unit
+    half = 12
+    for k, i in enumerate(idx[1:], start=1):
+        e = shown[i]
+        front = np.flatnonzero(e > 0.5 * e.max()) if e.max() > 0 else np.array([], dtype=int)
+        if front.size == 0:
+            continue
+        p = int(front.max())
+        while p > 0 and e[p - 1] >= e[p]:
+            p -= 1
+        j = np.arange(max(p - half, 0), min(p + half + 1, e.size))
+        az.plot(j - p, e[j], "o-", ms=3, lw=0.8, color=plt.cm.viridis(k / max(len(idx) - 1, 1)),
+                label=f"{times[i]:.3f} s")
+    az.set_xlabel("chain units from the peak")
+    az.set_ylabel("compressive strain ε")
+    az.set_title("leading wave, centred", fontsize=10)
+    az.grid(True, alpha=0.3)
+    az.legend(fontsize=6)
+    fig.tight_layout()
     return _save(fig, path)
 
 

@@ -19,7 +19,7 @@ from ..errors import ValidationError
 from . import plots
 from .files import atomic_path, write_csv, write_json, write_text
 from .report import environment, footer, md_table
-from .scene import Scene
+from .scene import Scene, law_kwargs
 
 __all__ = ["run_chain", "run_lattice", "run_scene"]
 
@@ -90,7 +90,7 @@ def _chain_once(scene: Scene, law_kw: Mapping[str, Any], progress: Callable[[flo
                 record_fields: tuple[str, ...], ck: _Checkpointing | None = None) -> dict[str, Any]:
     sp, lw, ig = scene.structure_params, scene.law, scene.integrator
     t0 = time.perf_counter()
-    law, h0 = prism_law(step=lw["prism_step"], eps_cut=lw["eps_cut"], **law_kw)
+    law, h0 = prism_law(step=lw["prism_step"], **law_kwargs(law_kw))
     t_law = time.perf_counter() - t0
     ch = chain(law, n_discs=sp["n_discs"], disc_mass=sp["disc_mass"], spacing=sp["spacing"],
                precompression=sp["precompression"])
@@ -131,17 +131,61 @@ def _support(e: np.ndarray, eps0: float, fraction: float) -> int:
     return 0 if w is None else w.support
 
 
+# the paper's fit windows of the t-prism curve (Sect. 2.1), used for the Nesterenko predictions
+PAPER_WINDOWS = ((0.0, 0.05), (0.05, 0.10), (0.10, 0.20), (0.20, 0.30), (0.30, 0.40))
+
+
+def _law_summary(law_kw: Mapping[str, Any], run: Mapping[str, Any], k_rayleigh: float) -> dict[str, Any]:
+    """What the regularised branch looks like, and whether the run reached it (see :mod:`tensfem.laws`)."""
+    law = run["law"]
+    top = float(run["eps"].max())
+    return {**law_kwargs(law_kw), "branch_slope_N": law.slope,
+            "lock_slope_N": law.slope + law.lock_slope if law.lock_strain is not None else None,
+            "branch_below_rayleigh_line": bool(law.slope < k_rayleigh) if math.isfinite(k_rayleigh) else None,
+            "max_strain": top, "entered_regularised_range": bool(top > law.eps_cut),
+            "reached_lock": bool(top > (law.lock_strain if law.lock_strain is not None else law.eps_cut))
+            if law.regularization == "lock" or law.lock_strain is not None else False}
+
+
+def _nesterenko_summary(scene: Scene, law: Any, a: float, eps_m: float, speed_m_s: float) -> dict[str, Any]:
+    """Eqs. 1–3 with power laws fitted to the traced curve: on the paper's windows and on [ε0, ε_m]."""
+    sp = scene.structure_params
+    eps0 = float(sp["precompression"])
+    out: dict[str, Any] = {"eps_m": eps_m, "eps0": eps0, "windows": []}
+    if not (math.isfinite(eps_m) and eps_m <= law.eps_cut):
+        out["note"] = (f"the leading-wave amplitude ε = {eps_m:.3g} lies beyond eps_cut = {law.eps_cut:g}, in the "
+                       "regularised part of the law: fits of the static curve do not describe it")
+        return out
+    for lo, hi in (*PAPER_WINDOWS, (eps0, eps_m)):
+        e = np.linspace(lo, hi, 200)
+        fit = fit_power_law(e, law(e), lo, hi)
+        row: dict[str, Any] = {"window": [lo, hi], "c_N": fit.c, "n": fit.n,
+                               "wave_range": bool((lo, hi) == (eps0, eps_m))}
+        if fit.n > 1:
+            ch_ = nesterenko(fit.c, fit.n, sp["disc_mass"], a, eps_m=eps_m, eps0=eps0)
+            row.update(L_n_units=ch_.wave_width_units, V_s_m_per_s=ch_.solitary_speed,
+                       V_s_units_per_s=ch_.solitary_speed / a, c0_m_per_s=ch_.sound_speed)
+        out["windows"].append(row)
+    # a steady wave lies on the Rayleigh line through (ε0, F0) and (ε_m, F(ε_m)) with slope m c²/a
+    k_r = sp["disc_mass"] * speed_m_s ** 2 / a if math.isfinite(speed_m_s) else math.nan
+    chord = float((law(eps_m) - law(eps0)) / (eps_m - eps0))
+    out["rayleigh"] = {"slope_from_speed_N": k_r, "chord_of_traced_curve_N": chord,
+                       "relative_difference": abs(k_r / chord - 1) if math.isfinite(k_r) else None}
+    return out
+
+
 def run_chain(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
               plots_enabled: bool = True, ck: _Checkpointing | None = None) -> dict[str, Any]:
     """The 1D chain of PHYSICS.md §4; summary.json, requested fields (fields.npz), waveplot, report.md."""
     out = Path(out)
     lw = scene.law
     requested = tuple(scene.output["fields"])
-    main = _chain_once(scene, {"regularization": lw["regularization"], "lock_factor": lw["lock_factor"]},
-                       progress, requested, ck)
+    main = _chain_once(scene, lw, progress, requested, ck)
     traj: Trajectory = main["traj"]
     a = float(scene.structure_params["spacing"])
     sp_ = main["speed"]
+    speed_m_s = sp_.units_per_s * a if sp_ else math.nan
+    k_rayleigh = scene.structure_params["disc_mass"] * speed_m_s ** 2 / a
     summary: dict[str, Any] = {
         "scene": scene.name, "source": scene.source, "status": traj.status, "message": traj.message,
         "n_members": int(main["chain"].structure.n_members), "n_nodes": int(main["chain"].structure.n_nodes),
@@ -160,38 +204,26 @@ def run_chain(scene: Scene, out: str | Path, progress: Callable[[float], None] |
         "wave_window_units": list(main["window"]),
         "wave_support_units": main["support"], "wave_support_units_threshold_1e-3": main["support_1e3"],
         "wave_amplitude_strain": main["amplitude"],
-        "regularization": {"kind": lw["regularization"], "lock_factor": lw["lock_factor"], "eps_cut": lw["eps_cut"]},
+        "wave_on_traced_curve": bool(main["amplitude"] <= lw["eps_cut"]),
+        "regularization": _law_summary(lw, main, k_rayleigh),
         "units": "SI (m, N, kg, s)", "environment": environment(),
     }
-    # Nesterenko prediction at the measured amplitude (only where the amplitude lies on the traced curve)
-    law = main["law"]
-    em = main["amplitude"]
-    if math.isfinite(em) and em <= lw["eps_cut"]:
-        e = np.linspace(max(0.5 * em, 1e-4), em, 50)
-        fit = fit_power_law(e, law(e), float(e[0]), float(e[-1]))
-        ch_ = nesterenko(fit.c, fit.n, scene.structure_params["disc_mass"], a, eps_m=em,
-                         eps0=scene.structure_params["precompression"]) if fit.n > 1 else None
-        summary["nesterenko"] = {"fit_window": [float(e[0]), float(e[-1])], "c_N": fit.c, "n": fit.n,
-                                 **({"V_s_m_per_s": ch_.solitary_speed, "V_s_units_per_s": ch_.solitary_speed / a,
-                                     "L_n_units": ch_.wave_width_units, "c0_m_per_s": ch_.sound_speed}
-                                    if ch_ else {"note": "n ≤ 1: no solitary-wave prediction"})}
-    else:
-        summary["nesterenko"] = {"note": f"the leading-wave amplitude ε = {em:.3g} lies beyond eps_cut = "
-                                         f"{lw['eps_cut']:g}, in the regularised part of the law: eqs. 1-3 "
-                                         "(fitted on the static curve) do not apply"}
-    if lw["compare_regularization"] != "none":
-        alt = _chain_once(scene, {"regularization": lw["compare_regularization"],
-                                  "lock_factor": lw["compare_lock_factor"]}, None, ())
-        s1, s2 = main["speed"], alt["speed"]
-        rel = abs(s2.units_per_s / s1.units_per_s - 1) if (s1 and s2) else math.nan
+    summary["nesterenko"] = _nesterenko_summary(scene, main["law"], a, main["amplitude"], speed_m_s)
+    if lw["compare"]:
+        rows = []
+        for alt_kw in lw["compare"]:
+            alt = _chain_once(scene, alt_kw, None, ())
+            s2 = alt["speed"]
+            rel = abs(s2.units_per_s / sp_.units_per_s - 1) if (sp_ and s2) else math.nan
+            rows.append({"law": _law_summary(alt_kw, alt, k_rayleigh),
+                         "wave_speed_units_per_s": s2.units_per_s if s2 else None,
+                         "wave_amplitude_strain": alt["amplitude"], "wave_support_units": alt["support"],
+                         "relative_speed_difference": rel, "status": alt["traj"].status,
+                         "message": alt["traj"].message})
+        rels = [r["relative_speed_difference"] for r in rows]
         summary["regularization_check"] = {
-            "alternative": {"kind": lw["compare_regularization"], "lock_factor": lw["compare_lock_factor"]},
-            "wave_speed_units_per_s": s2.units_per_s if s2 else None,
-            "wave_amplitude_strain": alt["amplitude"], "wave_support_units": alt["support"],
-            "relative_speed_difference": rel,
-            "independent": bool(rel < 0.02) if math.isfinite(rel) else False,
-            "max_strain": float(alt["eps"].max()),
-        }
+            "alternatives": rows, "max_relative_speed_difference": max(rels),
+            "independent": bool(all(math.isfinite(r) and r < 0.02 for r in rels))}
     summary["max_strain"] = float(main["eps"].max())
     # requested fields only
     if requested:
@@ -212,21 +244,46 @@ def run_chain(scene: Scene, out: str | Path, progress: Callable[[float], None] |
               ["support [units] (1 % of peak)", main["support"]],
               ["support [units] (0.1 % of peak)", main["support_1e3"]],
               ["amplitude ε", main["amplitude"]], ["max strain anywhere", summary["max_strain"]]]),
-          f"\n{summary['wave_speed_note']}.\n",
-          "\n## Nesterenko (eqs. 1–3)\n", "```\n" + "\n".join(f"{k}: {v}" for k, v in summary["nesterenko"].items())
-          + "\n```\n"]
+          f"\n{summary['wave_speed_note']}.\n", "\n## Nesterenko (eqs. 1–3)\n"]
+    ns = summary["nesterenko"]
+    if "note" in ns:
+        md.append(ns["note"] + ".\n")
+    else:
+        md += [f"Power laws F = c εⁿ fitted to the traced curve; predictions at the measured amplitude "
+               f"ε_m = {ns['eps_m']:.4g} (ε0 = {ns['eps0']:g}).\n",
+               md_table(["fit window", "c [N]", "n", "L_n [units]", "V_s [units/s]"],
+                        [[f"[{w['window'][0]:.3g}, {w['window'][1]:.3g}]" + (" (the wave's range)"
+                                                                            if w["wave_range"] else ""),
+                          w["c_N"], w["n"], w.get("L_n_units", "n ≤ 1"), w.get("V_s_units_per_s", "–")]
+                         for w in ns["windows"]]),
+               "\nA steady wave lies on the Rayleigh line through (ε0, F0) and (ε_m, F(ε_m)), slope m c²/a: from "
+               f"the measured speed {ns['rayleigh']['slope_from_speed_N']:.4g} N, chord of the traced curve "
+               f"{ns['rayleigh']['chord_of_traced_curve_N']:.4g} N (relative difference "
+               f"{ns['rayleigh']['relative_difference']:.2g}).\n"]
     if "regularization_check" in summary:
         rc = summary["regularization_check"]
+
+        def _name(d: Mapping[str, Any]) -> str:
+            txt = f"{d['regularization']}, eps_cut {d['eps_cut']:g}, slope {d['branch_slope_N']:.3g} N"
+            if d["lock_slope_N"] is not None:
+                txt += f", lock at {d['lock_strain']:g}"
+            return txt
+
         md += ["\n## Does the leading wave depend on the regularisation?\n",
-               md_table(["law past eps_cut", "speed [units/s]", "amplitude ε", "support [units]"], [
-                   [f"{lw['regularization']} (×{lw['lock_factor']:g})", summary["wave_speed_units_per_s"] or "–",
-                    main["amplitude"], main["support"]],
-                   [f"{rc['alternative']['kind']} (×{rc['alternative']['lock_factor']:g})",
-                    rc["wave_speed_units_per_s"] or "–", rc["wave_amplitude_strain"], rc["wave_support_units"]]]),
-               f"\nRelative speed difference {rc['relative_speed_difference']:.3g}: "
+               f"Rayleigh slope of the leading wave m c²/a = {k_rayleigh:.4g} N.\n",
+               md_table(["law past eps_cut", "speed [units/s]", "amplitude ε", "support [units]", "max strain",
+                         "branch below Rayleigh line"],
+                        [[_name(summary["regularization"]), summary["wave_speed_units_per_s"] or "–",
+                          main["amplitude"], main["support"], summary["regularization"]["max_strain"],
+                          summary["regularization"]["branch_below_rayleigh_line"]]]
+                        + [[_name(r["law"]), r["wave_speed_units_per_s"] or "–", r["wave_amplitude_strain"],
+                            r["wave_support_units"], r["law"]["max_strain"], r["law"]["branch_below_rayleigh_line"]]
+                           for r in rc["alternatives"]]),
+               f"\nLargest relative speed difference {rc['max_relative_speed_difference']:.3g}: "
                + ("**independent** of the regularisation (< 2 %)." if rc["independent"] else
-                  "**the leading wave depends on the regularisation**: its amplitude lies in the crushed range "
-                  f"beyond eps_cut = {lw['eps_cut']:g}, where the static curve gives no information.") + "\n"]
+                  "**the leading wave depends on the regularisation**: a regularised branch steeper than the "
+                  "Rayleigh line carries a faster family of waves that the static curve says nothing about "
+                  "(see tensfem.laws).") + "\n"]
     if plots_enabled and scene.output["waveplot"]:
         png = plots.plot_waveplot(main["times"], main["eps"], out / "waveplot.png",
                             title=f"{scene.name}: compressive strain of each prism (offset per time)")

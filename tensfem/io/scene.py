@@ -8,8 +8,10 @@ Layout (``scenes/chain1d.toml``)::
 
     [scene]       name, structure ("chain")
     [structure]   builder parameters (chain: n_discs, disc_mass, spacing, precompression)
-    [law]         chain law: eps_cut, regularization, lock_factor, prism_step, compare_regularization,
-                  compare_lock_factor
+    [law]         chain law: prism_step, eps_cut, regularization ("linear" or "lock"), min_slope_factor,
+                  lock_strain (number or "none"), lock_factor
+    [[law.compare]]  optional, repeatable: the same law keys (bar prism_step) overriding [law] for a second
+                  run that checks the leading wave against the regularisation
     [impact]      v0 (m/s, on the first disc)
     [integrator]  method, dt ("auto" or seconds), safety, t_end, allow_unstable, max_drift
     [output]      every (steps), fields, waveplot
@@ -28,7 +30,7 @@ from typing import Any
 
 from ..errors import ValidationError
 
-__all__ = ["Scene", "SceneError", "load_scene", "parse_scene"]
+__all__ = ["Scene", "SceneError", "law_kwargs", "load_scene", "parse_scene"]
 
 
 class SceneError(ValidationError):
@@ -141,12 +143,53 @@ STRUCTURE_SCHEMA: dict[str, Spec] = {
                "nz": ((int,), 2, _int_at_least(1)), "interface": ((str,), "cross", _one_of("cross", "diamond")),
                "prestrain": (NUM, 1e-5, _nonneg), "part2_start": (NUM, 6.0, _nonneg)},
 }
+def _lock_strain(v: Any) -> str | None:
+    if v == "none":
+        return None
+    if isinstance(v, str):
+        return f"must be \"none\" or a strain in (eps_cut, 1), got {v!r}"
+    return None if 0 < v < 1 else f"must lie in (eps_cut, 1), got {v!r}"
+
+
 LAW_SCHEMA: Spec = {
-    "eps_cut": (NUM, 0.45, _positive), "regularization": ((str,), "lock", _one_of("lock", "linear")),
+    "eps_cut": (NUM, 0.45, _positive), "regularization": ((str,), "linear", _one_of("lock", "linear")),
+    "min_slope_factor": (NUM, 0.5, _positive), "lock_strain": ((str, int, float), "none", _lock_strain),
     "lock_factor": (NUM, 20.0, _positive), "prism_step": (NUM, 0.0025, _positive),
-    "compare_regularization": ((str,), "lock", _one_of("lock", "linear", "none")),
-    "compare_lock_factor": (NUM, 5.0, _positive),
+    "compare": ((list,), [], None),
 }
+LAW_KEYS = ("eps_cut", "regularization", "min_slope_factor", "lock_strain", "lock_factor")
+
+
+def _law(source: str, table: Any) -> dict[str, Any]:
+    """[law] and its [[law.compare]] alternatives (each inheriting what it does not override)."""
+    law = _section(source, "law", table, LAW_SCHEMA)
+    _check_law(source, "law", law)
+    alternatives = []
+    for i, alt in enumerate(law["compare"]):
+        spec = {k: (LAW_SCHEMA[k][0], law[k], LAW_SCHEMA[k][2]) for k in LAW_KEYS}
+        a = _section(source, f"law.compare #{i + 1}", alt, spec)
+        _check_law(source, f"law.compare #{i + 1}", a)
+        alternatives.append(MappingProxyType(a))
+    law["compare"] = tuple(alternatives)
+    return law
+
+
+def _check_law(source: str, name: str, law: Mapping[str, Any]) -> None:
+    if law["eps_cut"] >= 0.95:
+        raise SceneError(source, f"[{name}] eps_cut", f"must be below 0.95 (the traced range), got {law['eps_cut']!r}")
+    ls = law["lock_strain"]
+    if ls != "none" and law["regularization"] != "linear":
+        raise SceneError(source, f"[{name}] lock_strain",
+                         "only regularization = \"linear\" takes a lock_strain (\"lock\" locks at eps_cut)")
+    if ls != "none" and ls <= law["eps_cut"]:
+        raise SceneError(source, f"[{name}] lock_strain", f"must exceed eps_cut = {law['eps_cut']:g}, got {ls!r}")
+
+
+def law_kwargs(law: Mapping[str, Any]) -> dict[str, Any]:
+    """Keyword arguments of :class:`tensfem.laws.TabulatedLaw` from a [law] (or compare) mapping."""
+    kw = {k: law[k] for k in LAW_KEYS}
+    kw["lock_strain"] = None if kw["lock_strain"] == "none" else float(kw["lock_strain"])
+    return kw
 
 
 @dataclass(frozen=True)
@@ -211,14 +254,12 @@ def parse_scene(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
     head = _section(source, "scene", data["scene"], SCHEMA["scene"])
     kind = head["structure"]
     struct = _section(source, "structure", data.get("structure", {}), STRUCTURE_SCHEMA[kind])
-    law = _section(source, "law", data.get("law", {}), LAW_SCHEMA) if kind == "chain" else {}
+    law = _law(source, data.get("law", {})) if kind == "chain" else {}
     if kind != "chain" and "law" in data:
         raise SceneError(source, "[law]", f"only chain scenes have a [law] section (this is {kind!r})")
     if kind == "chain" and struct["precompression"] >= law["eps_cut"]:
         raise SceneError(source, "[structure] precompression",
                          f"must be below [law] eps_cut = {law['eps_cut']:g}, got {struct['precompression']!r}")
-    if kind == "chain" and law["eps_cut"] >= 0.95:
-        raise SceneError(source, "[law] eps_cut", f"must be below 0.95 (the traced range), got {law['eps_cut']!r}")
     sections = {k: _section(source, k, data.get(k, {}), SCHEMA[k]) for k in ("impact", "integrator", "output")}
     if kind == "chain" and sections["impact"]["mode"] != "single":
         raise SceneError(source, "[impact] mode", "a chain is struck on its first disc only (mode = \"single\")")
