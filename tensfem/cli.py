@@ -106,6 +106,9 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     w.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     w.add_argument("--plot", default=None, help="summary value to plot against the swept parameter")
+    w.add_argument("--nesterenko-n", type=float, default=None,
+                   help="contact exponent n of the Nesterenko scaling V ∝ v0^((n-1)/(n+1)) drawn on speed sweeps "
+                        "(default: 3, the cubic two-string law, for lattices; chains use their own prediction)")
 
     d = sub.add_parser("demo", help="the main job: every static report into one folder")
     d.add_argument("--out", type=Path, default=Path("out"))
@@ -228,7 +231,8 @@ def _cmd_sweep(a: argparse.Namespace) -> str:
     def report(i: int, n: int, name: str) -> None:
         print(f"[{i}/{n}] {name}", flush=True)
 
-    rows = run_sweep(a.scene, a.settings, a.out, a.scheduler, a.workers, a.plot, progress=report)
+    rows = run_sweep(a.scene, a.settings, a.out, a.scheduler, a.workers, a.plot, progress=report,
+                     nesterenko_n=a.nesterenko_n)
     return f"sweep: {len(rows)} runs; wrote {a.out}/results.csv"
 
 

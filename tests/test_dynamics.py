@@ -289,6 +289,26 @@ def test_fused_numba_matches_numpy_bit_for_bit():
             assert a.t == b.t
 
 
+def test_fused_chain_matches_numpy_bit_for_bit(laws):
+    """The chain's tabulated law in the fused kernel (PCHIP, linear continuation, lock) equals ChainModel's."""
+    pytest.importorskip("numba")
+    law0 = laws[0][20.0]
+    for law in (law0, TabulatedLaw(law0.strain, law0.force, regularization="linear", min_slope_factor=0.25,
+                                   lock_strain=0.7)):
+        ch = chain(law, n_discs=80)
+        model = ChainModel(ch.structure, law, ch.external_force)
+        v0 = np.zeros_like(ch.x0)
+        v0[0, 0] = 5.0
+        runs = [simulate(model, ch.x0, v0, 0.03, integrator="pefrl", safety=0.1, backend=b,
+                         observers=[Observer(every=41, fields=("x", "v", "strain"))]) for b in ("numpy", "numba")]
+        a, b = runs
+        assert a.status == b.status == 0 and a.n_force == b.n_force
+        assert np.array_equal(a.array("x"), b.array("x")) and np.array_equal(a.array("v"), b.array("v"))
+        assert float((-a.array("strain")).max()) > law.eps_cut  # the run exercised the regularised branch
+    with pytest.raises(tf.ValidationError, match="the chain has no threaded kernel"):
+        simulate(model, ch.x0, v0, 0.001, backend="numba-parallel")
+
+
 def test_backend_errors():
     model, X, _, _, _ = linear_chain()
     with pytest.raises(tf.ValidationError, match="backend: unknown backend 'gpu'"):

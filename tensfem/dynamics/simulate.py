@@ -150,9 +150,9 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
     checkpoint : ``(every, callback)``: ``callback(Checkpoint)`` every ``every`` steps, to save the run
     resume : a :class:`Checkpoint` of this very run (same model, x0, v0 and settings) to continue from; the
         continued run's results equal the uninterrupted run's bit for bit
-    backend : "numpy" (reference), "numba" (fused kernel of :mod:`tensfem.dynamics.fused`, truss models
-        only; bit-identical to numpy), "numba-parallel" (threaded, also identical) or "auto" (numba when
-        installed and the model is a TrussModel)
+    backend : "numpy" (reference), "numba" (fused kernel of :mod:`tensfem.dynamics.fused` for TrussModel and
+        ChainModel; bit-identical to numpy), "numba-parallel" (threaded, TrussModel only, also identical) or
+        "auto" (numba when installed and the model is one of those two)
     on_frame : ``(every, callback)``: ``callback(t, x, v)`` at step 0 and every ``every`` steps (streamed output,
         e.g. VTU frames), only for finite states
 
@@ -290,15 +290,16 @@ def simulate(model: Model, x0: ArrayLike, v0: ArrayLike, t_end: float, *, integr
 
 def _fused_stepper(model: Model, scheme: SplitScheme, backend: str) -> Callable[..., tuple[int, bool]] | None:
     from .fused import fused_available, make_fused_stepper
-    from .model import TrussModel
+    from .model import ChainModel, TrussModel
 
     if backend not in ("numpy", "numba", "numba-parallel", "auto"):
         raise ValidationError("backend", f"unknown backend {backend!r}; use numpy, numba, numba-parallel or auto")
     if backend == "numpy":
         return None
-    ok = fused_available() and type(model) is TrussModel and type(model).acceleration is Model.acceleration
+    ok = (fused_available() and type(model) in (TrussModel, ChainModel)
+          and type(model).acceleration is Model.acceleration)
     if backend in ("numba", "numba-parallel") and not ok:
-        raise ValidationError("backend", "numba is not installed or the model is not a plain TrussModel")
+        raise ValidationError("backend", "numba is not installed or the model is not a plain TrussModel/ChainModel")
     return make_fused_stepper(model, scheme, parallel=backend == "numba-parallel") if ok else None
 
 

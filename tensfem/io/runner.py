@@ -102,7 +102,8 @@ def _chain_once(scene: Scene, law_kw: Mapping[str, Any], progress: Callable[[flo
                     dt=None if ig["dt"] == "auto" else float(ig["dt"]), safety=ig["safety"],
                     allow_unstable=ig["allow_unstable"], max_drift=ig["max_drift"],
                     observers=[Observer(every=scene.output["every"], fields=fields)], progress=progress,
-                    checkpoint=ck.callback() if ck else None, resume=ck.loaded if ck else None)
+                    checkpoint=ck.callback() if ck else None, resume=ck.loaded if ck else None,
+                    backend=ig["backend"])
     eps = -traj.array("strain")  # compressive strain of each prism
     times = traj.time("strain")
     waves = track_leading_wave(eps, sp["precompression"])

@@ -11,11 +11,14 @@ from __future__ import annotations
 import copy
 import itertools
 import logging
+import math
 import re
 import tomllib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ..errors import ValidationError
 from .files import write_csv, write_json
@@ -65,7 +68,18 @@ def _run_one(data: dict[str, Any], source: str, out: str) -> dict[str, Any]:
 
 def run_sweep(scene_path: str | Path, settings: Sequence[str], out: str | Path, scheduler: str | None = None,
               n_workers: int = 2, plot_key: str | None = None,
-              progress: Callable[[int, int, str], None] | None = None) -> list[dict[str, Any]]:
+              progress: Callable[[int, int, str], None] | None = None,
+              nesterenko_n: float | None = None) -> list[dict[str, Any]]:
+    """Run the Cartesian product of ``settings`` ("section.key=v1,v2,…") of a scene as Dask tasks.
+
+    Writes ``results.csv``, ``sweep.json`` and, for one numeric swept parameter, ``sweep.png``: the plotted
+    summary value against it. When that value is a wave speed and the parameter the impact speed, the plot adds
+    the Nesterenko scaling V ∝ v0^((n−1)/(n+1)) (``nesterenko_n``; default n = 3, the cubic law of the
+    two-string interlock, for lattices, and the chain's own per-run V_s prediction for chains) and a power-law
+    fit with the n it implies; both go to ``sweep.json`` under "nesterenko".
+    """
+    if nesterenko_n is not None and not (math.isfinite(nesterenko_n) and nesterenko_n > 1):
+        raise ValidationError("--nesterenko-n", f"must be a number > 1, got {nesterenko_n!r}")
     p = Path(scene_path)
     if not p.is_file():
         raise ValidationError(str(p), "does not exist")
@@ -119,17 +133,66 @@ def run_sweep(scene_path: str | Path, settings: Sequence[str], out: str | Path, 
     keys = list(dict.fromkeys(k for r in rows for k in r))
     write_csv(out / "results.csv", {k: [r.get(k, float("nan")) for r in rows] for k in keys},
               comment=f"sweep of {p} over {', '.join(s + '.' + k for s, k, _ in sets)}; SI units")
-    write_json(out / "sweep.json", {"scene": str(p), "settings": list(settings), "runs": rows})
     yk = plot_key or next((k for k in ("ccw_speed_mean_m_per_s", "wave_speed_m_per_s") if k in keys), None)
+    info: dict[str, Any] = {"scene": str(p), "settings": list(settings), "runs": rows}
     if yk and len(sets) == 1:
-        from . import plots
-
-        x = [r[f"{sets[0][0]}.{sets[0][1]}"] for r in rows]
-        y = [r.get(yk, float("nan")) for r in rows]
-        if all(isinstance(v, (int, float)) for v in x):
-            import numpy as np
-
+        xname = f"{sets[0][0]}.{sets[0][1]}"
+        x = np.array([r[xname] for r in rows], dtype=float) if all(
+            isinstance(r[xname], (int, float)) for r in rows) else None
+        if x is not None:
             order = np.argsort(x)
-            plots.plot_xy([(np.array(x)[order], np.array(y)[order], "o-", yk)], out / "sweep.png",
-                          f"{sets[0][0]}.{sets[0][1]}", yk, f"sweep of {p.name}")
+            y = np.array([r.get(yk, float("nan")) for r in rows], dtype=float)
+            series = [(x[order], y[order], "o-", yk)]
+            if xname == "impact.v0" and (yk.endswith("speed_mean_m_per_s") or yk == "wave_speed_m_per_s"):
+                over, series_n = _nesterenko_overlay(base, variants, x, y, nesterenko_n)
+                info["nesterenko"] = over
+                series += series_n
+            from . import plots
+
+            plots.plot_xy(series, out / "sweep.png", xname, yk, f"sweep of {p.name}")
+    write_json(out / "sweep.json", info)
     return rows
+
+
+def _nesterenko_overlay(base: Mapping[str, Any], variants: Sequence[tuple[Any, Any, Path]], x: np.ndarray,
+                        y: np.ndarray, n_given: float | None
+                        ) -> tuple[dict[str, Any], list[tuple[np.ndarray, np.ndarray, str, str]]]:
+    """Power-law fit of the speeds and the Nesterenko scaling through the fastest run (see :func:`run_sweep`)."""
+    import json
+
+    from ..analysis.nesterenko import exponent_from_speed_slope, speed_exponent
+
+    ok = np.isfinite(y) & (y > 0) & (x > 0)
+    over: dict[str, Any] = {}
+    series: list[tuple[np.ndarray, np.ndarray, str, str]] = []
+    grid = np.linspace(x[ok].min(), x[ok].max(), 50) if ok.sum() >= 2 else np.array([])
+    if ok.sum() >= 2:
+        beta, logA = np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)
+        over["fit"] = {"exponent": float(beta), "prefactor": float(np.exp(logA))}
+        try:
+            over["fit"]["implied_n"] = exponent_from_speed_slope(float(beta))
+        except ValidationError:
+            over["fit"]["implied_n"] = None
+        n_txt = f", n = {over['fit']['implied_n']:.2f}" if over["fit"]["implied_n"] else ""
+        series.append((grid, np.exp(logA) * grid ** beta, "k:", f"fit V ∝ v0^{beta:.3f}{n_txt}"))
+    kind = base.get("scene", {}).get("structure")
+    if kind == "chain" and n_given is None:
+        pred = []
+        for _, _, folder in variants:
+            ns = json.loads((folder / "summary.json").read_text()).get("nesterenko", {})
+            wr = [w for w in ns.get("windows", []) if w.get("wave_range") and "V_s_m_per_s" in w]
+            pred.append(wr[0]["V_s_m_per_s"] if wr else float("nan"))
+        pr = np.array(pred)
+        over["chain_prediction_m_per_s"] = [float(v) for v in pr]
+        order = np.argsort(x)
+        series.append((x[order], pr[order], "s--", "Nesterenko V_s (fit on the wave's strain range)"))
+    elif ok.any():
+        n = 3.0 if n_given is None else float(n_given)
+        beta_n = speed_exponent(n)
+        i = int(np.argmax(np.where(ok, x, -np.inf)))
+        over["scaling"] = {"n": n, "exponent": beta_n, "anchor": [float(x[i]), float(y[i])],
+                           "n_source": "given" if n_given is not None else "cubic two-string law (paper Sect. 2.2)"}
+        if grid.size:
+            series.append((grid, y[i] * (grid / x[i]) ** beta_n, "--",
+                           f"Nesterenko V ∝ v0^{beta_n:.3f} (n = {n:g}) through the fastest run"))
+    return over, series

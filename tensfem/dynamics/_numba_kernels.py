@@ -1,0 +1,180 @@
+"""Jitted kernels of :mod:`tensfem.dynamics.fused` (imports numba; loaded only when a fused run is asked for).
+
+Module-level functions, so that numba's on-disk cache works (closures are recompiled in every process).
+"""
+
+import numba
+import numpy as np
+
+__all__ = ["run", "run_parallel"]
+
+
+@numba.njit(cache=True, fastmath=False, inline="always")
+def length_force(x, m, i, j, k, rest, is_cable):  # pragma: no cover - jitted
+    """Length l and axial force t = k̃ (l − l̄) of member m (slack cables: 0)."""
+    ll = 0.0
+    for d in range(x.shape[1]):
+        dd = x[j, d] - x[i, d]
+        ll += dd * dd
+    ll = np.sqrt(ll)
+    ke = k[m]
+    if is_cable[m] and ll < rest[m]:
+        ke = 0.0
+    return ll, ke * (ll - rest[m])
+
+
+@numba.njit(cache=True, fastmath=False)
+def accel(x, a, b0, b1, members, k, rest, is_cable, f_ext, inv_m, free):  # pragma: no cover - jitted
+    n_nodes, dim = x.shape
+    b0[:] = 0.0
+    b1[:] = 0.0
+    if dim == 2:  # the lattice case, written out (same operation order as the general loop)
+        for m in range(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            d0 = x[j, 0] - x[i, 0]
+            d1 = x[j, 1] - x[i, 1]
+            ll = np.sqrt(d0 * d0 + d1 * d1)
+            r = rest[m]
+            t = 0.0 if (is_cable[m] and ll < r) else k[m] * (ll - r)
+            w0 = t * (d0 / ll)
+            w1 = t * (d1 / ll)
+            b1[j, 0] += w0
+            b0[i, 0] += w0
+            b1[j, 1] += w1
+            b0[i, 1] += w1
+    else:
+        for m in range(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            ll, t = length_force(x, m, i, j, k, rest, is_cable)
+            for d in range(dim):
+                w = t * ((x[j, d] - x[i, d]) / ll)
+                b1[j, d] += w
+                b0[i, d] += w
+    for n in range(n_nodes):
+        for d in range(dim):
+            if free[n, d]:
+                a[n, d] = inv_m[n, d] * (f_ext[n, d] - (b1[n, d] - b0[n, d]))
+            else:
+                a[n, d] = 0.0
+
+
+@numba.njit(cache=True, fastmath=False, inline="always")
+def chain_law(e, breaks, pc, prm):  # pragma: no cover - jitted
+    """F(ε) of :class:`~tensfem.laws.TabulatedLaw`, evaluated as scipy evaluates the PCHIP (interval by
+    ``searchsorted``, then c3 + c2 s + c1 s² + c0 s³ summed in that order): bit-identical to the numpy path."""
+    # prm: eps_cut, f_cut, slope, has_lock, lock_strain, lock_slope
+    if e <= 0.0:
+        return 0.0
+    if e > prm[0]:
+        f = prm[1] + prm[2] * (e - prm[0])
+        if prm[3] != 0.0:
+            f = f + prm[5] * max(e - prm[4], 0.0)
+        return f
+    i = np.searchsorted(breaks, e, side="right") - 1
+    if i > pc.shape[1] - 1:
+        i = pc.shape[1] - 1
+    s = e - breaks[i]
+    res = 0.0
+    z = 1.0
+    for q in range(pc.shape[0]):
+        res = res + pc[pc.shape[0] - q - 1, i] * z
+        if q < pc.shape[0] - 1:
+            z *= s
+    return res
+
+@numba.njit(cache=True, fastmath=False)
+def accel_chain(x, a, b0, b1, members, rest, breaks, pc, prm, f_ext, inv_m, free):  # pragma: no cover
+    n_nodes, dim = x.shape
+    b0[:] = 0.0
+    b1[:] = 0.0
+    for m in range(members.shape[0]):
+        i = members[m, 0]
+        j = members[m, 1]
+        ll = 0.0
+        for d in range(dim):
+            dd = x[j, d] - x[i, d]
+            ll += dd * dd
+        ll = np.sqrt(ll)
+        t = -chain_law((rest[m] - ll) / rest[m], breaks, pc, prm)
+        for d in range(dim):
+            w = t * ((x[j, d] - x[i, d]) / ll)
+            b1[j, d] += w
+            b0[i, d] += w
+    for n in range(n_nodes):
+        for d in range(dim):
+            if free[n, d]:
+                a[n, d] = inv_m[n, d] * (f_ext[n, d] - (b1[n, d] - b0[n, d]))
+            else:
+                a[n, d] = 0.0
+
+
+@numba.njit(cache=True, fastmath=False)
+def run(x, v, a, a_valid, n_steps, h, kinds, coefs, b0, b1, members, k, rest, is_cable, f_ext, inv_m, free,
+        is_chain, breaks, pc, prm):  # pragma: no cover - jitted
+    n_eval = 0
+    valid = a_valid
+    for _ in range(n_steps):
+        for o in range(kinds.shape[0]):
+            c = coefs[o] * h
+            if kinds[o] == 0:  # drift
+                for n in range(x.shape[0]):
+                    for d in range(x.shape[1]):
+                        x[n, d] += c * v[n, d]
+                valid = False
+            else:  # kick
+                if not valid:
+                    if is_chain:
+                        accel_chain(x, a, b0, b1, members, rest, breaks, pc, prm, f_ext, inv_m, free)
+                    else:
+                        accel(x, a, b0, b1, members, k, rest, is_cable, f_ext, inv_m, free)
+                    n_eval += 1
+                    valid = True
+                for n in range(x.shape[0]):
+                    for d in range(x.shape[1]):
+                        v[n, d] += c * a[n, d]
+    return n_eval, valid
+
+
+@numba.njit(parallel=True, cache=True, fastmath=False)
+def accel_parallel(x, a, w, members, k, rest, is_cable, f_ext, inv_m, free, p1, i1, p0, i0):  # pragma: no cover
+    n_nodes, dim = x.shape
+    for m in numba.prange(members.shape[0]):
+        i = members[m, 0]
+        j = members[m, 1]
+        ll, t = length_force(x, m, i, j, k, rest, is_cable)
+        for d in range(dim):
+            w[m, d] = t * ((x[j, d] - x[i, d]) / ll)
+    for n in numba.prange(n_nodes):
+        for d in range(dim):
+            s1 = 0.0
+            for q in range(p1[n], p1[n + 1]):
+                s1 += w[i1[q], d]
+            s0 = 0.0
+            for q in range(p0[n], p0[n + 1]):
+                s0 += w[i0[q], d]
+            a[n, d] = inv_m[n, d] * (f_ext[n, d] - (s1 - s0)) if free[n, d] else 0.0
+
+@numba.njit(parallel=True, cache=True, fastmath=False)
+def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, w, members, k, rest, is_cable, f_ext, inv_m, free,
+        p1, i1, p0, i0):  # pragma: no cover - jitted
+    n_eval = 0
+    valid = a_valid
+    for _ in range(n_steps):
+        for o in range(kinds.shape[0]):
+            c = coefs[o] * h
+            if kinds[o] == 0:
+                for n in numba.prange(x.shape[0]):
+                    for d in range(x.shape[1]):
+                        x[n, d] += c * v[n, d]
+                valid = False
+            else:
+                if not valid:
+                    accel_parallel(x, a, w, members, k, rest, is_cable, f_ext, inv_m, free, p1, i1, p0, i0)
+                    n_eval += 1
+                    valid = True
+                for n in numba.prange(x.shape[0]):
+                    for d in range(x.shape[1]):
+                        v[n, d] += c * a[n, d]
+    return n_eval, valid
