@@ -131,16 +131,24 @@ class EquilibriumPath:
 
 
 # ---------------------------------------------------------------------------- linear algebra helpers
+@dataclass
+class _Solver:
+    """Which sparse factorization the tracer uses, and how many it made."""
+
+    method: str = "auto"
+    n: int = 0
+
+
 class _Linear:
     """K_ff factorized once per iteration, with a bordered fallback when K is singular."""
 
-    def __init__(self, K: sp.csr_matrix, q: FloatArray, counter: list[int]) -> None:
+    def __init__(self, K: sp.csr_matrix, q: FloatArray, counter: _Solver) -> None:
         self.K = K
         self.q = q
         self.fact: Factorization | None
         try:
-            self.fact = factorize(K)
-            counter[0] += 1
+            self.fact = factorize(K, method=counter.method)  # type: ignore[arg-type]
+            counter.n += 1
         except SolverError:
             self.fact = None
         self._Kq: FloatArray | None = None
@@ -203,7 +211,7 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
                max_steps: int = 1000, stop: Callable[[FloatArray, float], bool] | None = None,
                rtol: float = 1e-11, stability: bool = True, locate_events: bool = True,
                branch_switch: bool = False, jump_factor: float = 1.0,
-               progress: Callable[[int, float], None] | None = None) -> EquilibriumPath:
+               progress: Callable[[int, float], None] | None = None, solver: str = "auto") -> EquilibriumPath:
     """Trace the equilibrium path of ``problem`` from λ = 0 at ``problem.x0``.
 
     Parameters
@@ -222,6 +230,8 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
     jump_factor : a converged step whose correction exceeds ``jump_factor`` × its predictor is rejected as a
         jump to another branch (how displacement control fails at a snap-back instead of silently jumping)
     progress : optional callback ``progress(step, lam)``
+    solver : sparse factorization of K_ff, as :func:`tensfem.factorize` (``"auto"``, ``"cholmod"``, ``"superlu"``,
+        ``"dense"``)
 
     Returns
     -------
@@ -236,7 +246,9 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
     if isinstance(controller, DisplacementControl) and not 0 <= controller.dof < n:
         raise ValidationError("DisplacementControl.dof", f"must index the {n} unknowns, got {controller.dof}")
     t0 = time.perf_counter()
-    tr = _Tracer(problem, controller, rtol, jump_factor, lam_max)
+    if solver not in ("auto", "dense", "cholmod", "superlu"):
+        raise ValidationError("solver", f"unknown solver {solver!r}; use auto, dense, cholmod or superlu")
+    tr = _Tracer(problem, controller, rtol, jump_factor, lam_max, solver)
     path = EquilibriumPath()
     cables = problem.assembler.structure.is_cable
     state = _State(np.zeros(n), 0.0)
@@ -339,7 +351,7 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
             break
     if path.status == 0 and not path.message:
         path.message = f"reached λ = {state.lam:.6g} in {k} steps"
-    path.n_factorizations = tr.counter[0]
+    path.n_factorizations = tr.counter.n
     path.wall_s = time.perf_counter() - t0
     return path
 
@@ -358,14 +370,21 @@ class _Tracer:
     """Predictor + corrector for one controller; ``step`` returns a converged _Step or a reason string."""
 
     def __init__(self, problem: StaticProblem, controller: Controller, rtol: float, jump_factor: float,
-                 lam_max: float | None) -> None:
+                 lam_max: float | None, solver: str = "auto") -> None:
         self.problem = problem
         self.controller = controller
         self.rtol = rtol
         self.jump_factor = jump_factor
         self.lam_max = lam_max
-        self.counter = [0]
-        self.ea_max = float(problem.assembler.structure.axial_stiffness.max())
+        self.counter = _Solver(solver)
+        st = problem.assembler.structure
+        # Round-off floor of the residual norm: member stretches l − l̄ come from absolute positions, so each
+        # member force carries an error ~ ε_mach k̃ |x|; summed over the members in quadrature. For large, stiff
+        # lattices (k̃ ~ 1e7 N/m, |x| ~ 1 m, 1e5 members) this floor lies above rtol × the tiny prestress forces.
+        k_max = float(np.max(st.axial_stiffness / st.rest_length))
+        x_max = float(np.abs(problem.x0).max())
+        noise = 10 * np.finfo(float).eps * k_max * x_max * math.sqrt(st.n_members)
+        self.ea_max = max(float(st.axial_stiffness.max()), noise / 1e-15)  # floor = 1e-15 × ea_max
         # arc-length measures steps in displacement (ψ scales λ); the other controllers only need a direction
         self.psi2 = controller.psi**2 if isinstance(controller, ArcLength) else 1.0
 
@@ -498,7 +517,7 @@ def _record(path: EquilibriumPath, problem: StaticProblem, state: _State, f_full
 
 
 def _correct(problem: StaticProblem, controller: Controller, start: _State, pred: FloatArray, ds: float,
-             psi2: float, rtol: float, ea_max: float, counter: list[int]
+             psi2: float, rtol: float, ea_max: float, counter: _Solver
              ) -> tuple[_State, int, FloatArray, Any, _Linear] | None:
     """Newton corrector from the predicted point; None when it does not converge."""
     n = start.u.size
