@@ -1,6 +1,7 @@
-"""Benchmarks: explicit member-updates per second (numpy, fused numba, scipy RK45), memory per member, and the
-sparse factorization of a large lattice tangent (CHOLMOD vs SuperLU). All in one process; results are reported
-as ratios to the numpy path run right beside them, and written to benchmarks/README.md (never typed by hand).
+"""Benchmarks: explicit member-updates per second (numpy, fused numba, scipy RK45) for truss chains, lattices and
+the tabulated-law chain of PHYSICS.md §4, memory per member, the share of run time spent writing output, and
+static path-following on a 2D lattice of 1e5 DOFs (CHOLMOD vs SuperLU). All in one process; results are reported
+as ratios to a baseline run right beside them, and written to benchmarks/README.md (never typed by hand).
 
 Usage: python benchmarks/run.py [--quick]
 """
@@ -8,21 +9,32 @@ Usage: python benchmarks/run.py [--quick]
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 import tensfem as tf
+from tensfem.builders.chain import chain as build_chain
+from tensfem.builders.chain import prism_law
 from tensfem.builders.strip2d import strip2d
-from tensfem.dynamics import TrussModel, simulate, simulate_reference
+from tensfem.dynamics import ChainModel, TrussModel, simulate, simulate_reference
 from tensfem.dynamics.fused import fused_available
+from tensfem.dynamics.model import Model
 from tensfem.io import plots
 from tensfem.io.files import write_text
 from tensfem.io.report import footer, md_table
+from tensfem.io.runner import run_scene
+from tensfem.io.scene import parse_scene
+from tensfem.laws import TabulatedLaw
+from tensfem.statics.path import LoadControl, trace_path
+from tensfem.statics.problem import StaticProblem
 
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
 
 
 def chain(n_members: int) -> tuple[TrussModel, np.ndarray, np.ndarray]:
@@ -44,7 +56,21 @@ def strip(rows: int, cols: int) -> tuple[TrussModel, np.ndarray, np.ndarray]:
     return TrussModel(s), s.nodes, v
 
 
-def rate(model: TrussModel, x: np.ndarray, v: np.ndarray, backend: str, min_time: float) -> tuple[float, int]:
+def law_chain(n_discs: int) -> tuple[Model, np.ndarray, np.ndarray]:
+    """The 1D chain of scenes/chain1d.toml (tabulated t-prism law), first disc struck at 5 m/s."""
+    law = _chain_law()
+    ch = build_chain(law, n_discs=n_discs)
+    v = np.zeros_like(ch.x0)
+    v[0, 0] = 5.0
+    return ChainModel(ch.structure, law, ch.external_force), ch.x0, v
+
+
+@functools.cache
+def _chain_law() -> TabulatedLaw:
+    return prism_law(regularization="linear", min_slope_factor=0.5, lock_strain=0.9)[0]
+
+
+def rate(model: Model, x: np.ndarray, v: np.ndarray, backend: str, min_time: float) -> tuple[float, int]:
     """Member-updates per second of velocity Verlet (best of two runs of about ``min_time``)."""
     est = simulate(model, x, v, 1e-12, dt=1e-12, backend=backend)  # warm up (and compile)
     dt = 0.5 * est.timestep.critical if est.timestep else 1e-6
@@ -60,7 +86,7 @@ def rate(model: TrussModel, x: np.ndarray, v: np.ndarray, backend: str, min_time
     return best, steps
 
 
-def rk45_rate(model: TrussModel, x: np.ndarray, v: np.ndarray) -> float:
+def rk45_rate(model: Model, x: np.ndarray, v: np.ndarray) -> float:
     est = simulate(model, x, v, 1e-12, dt=1e-12)
     t_end = 200 * est.timestep.critical if est.timestep else 1e-3
     tr = simulate_reference(model, x, v, t_end, method="RK45", rtol=1e-6, fields=())
@@ -73,6 +99,67 @@ def memory_per_member(model: TrussModel) -> float:
               model.f_ext]
     state = 3 * s.nodes.nbytes + 2 * s.nodes.nbytes  # x, v, a + two scatter buffers of the fused kernel
     return (sum(a.nbytes for a in arrays) + state) / s.n_members
+
+
+def static_push(rows: int, cols: int, push: float, step: float) -> tuple[list[list[object]], dict[str, Any]]:
+    """Path-following on a strip (PHYSICS.md §5, prestrain 1e-5): the W corners of the first column held, the
+    E corners of the last column pushed together along −x by λ (load control of the prescribed group), y of
+    the pushed corners held. The same path with each sparse solver; the curves must agree."""
+    st = strip2d(rows, cols)
+    s = st.structure
+    fixed = np.zeros_like(s.fixed)
+    pushed = (st.node_col == cols - 1) & (st.corner == 3)
+    fixed[(st.node_col == 0) & (st.corner == 1)] = True
+    fixed[pushed, 1] = True
+    d = np.zeros_like(s.nodes)
+    d[pushed, 0] = -1.0
+    problem = StaticProblem(s.replace(fixed=fixed), prescribed=d)
+    rows_out: list[list[object]] = []
+    curves: dict[str, Any] = {}
+    for method in ("superlu", "cholmod"):
+        if method == "cholmod" and not tf.have_cholmod():
+            rows_out.append([method, problem.n_free, s.n_members, "not installed", "–", "–", "–", "–", "–"])
+            continue
+        path = trace_path(problem, LoadControl(step=step), lam_max=push, stability=False, locate_events=False,
+                          solver=method)
+        force = np.array([-float(np.sum(r[pushed, 0])) for r in path.reactions])  # compressive reaction [N]
+        curves[method] = (np.array(path.lam), force)
+        n_it = int(np.sum(path.iterations))
+        rows_out.append([method, problem.n_free, s.n_members, path.wall_s, len(path.lam) - 1, n_it,
+                         path.n_factorizations, path.wall_s / max(path.n_factorizations, 1),
+                         path.status == 0])
+    agree = None
+    if len(curves) == 2:
+        (l1, f1), (l2, f2) = curves["superlu"], curves["cholmod"]
+        if l1.shape == l2.shape and np.allclose(l1, l2):
+            agree = float(np.max(np.abs(f1 - f2)) / max(np.abs(f1).max(), 1e-300))
+    return rows_out, {"curves": curves, "agreement": agree, "dofs": problem.n_free}
+
+
+def output_share(t_end: float) -> list[list[object]]:
+    """The 3×50 strip scene for ``t_end`` with no frames, VTU frames of every field at the scene's cadence, and a
+    VTU frame every 200 steps: loop time, time spent writing output, its share, bytes written."""
+    import shutil
+    import tempfile
+    import tomllib
+
+    base = tomllib.loads((ROOT / "scenes" / "strip3x50_v5.toml").read_text())
+    base["integrator"]["t_end"] = t_end
+    base["output"].update(snapshots=[], plots=False)
+    out_rows: list[list[object]] = []
+    for label, vtu, every in (("no VTU", False, 0), ("VTU every 2000 steps (scene)", True, 2000),
+                              ("VTU every 200 steps", True, 200)):
+        d = {k: dict(v) for k, v in base.items()}
+        d["output"].update(vtu=vtu, vtu_every=every)
+        tmp = Path(tempfile.mkdtemp(prefix="tensfem-bench-"))
+        try:
+            r = run_scene(parse_scene(d, "strip3x50_v5 (benchmark)"), tmp)
+            size = sum(f.stat().st_size for f in tmp.rglob("*") if f.is_file())
+            n_vtu = len(list(tmp.rglob("*.vtu")))
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        out_rows.append([label, r["n_steps"], n_vtu, r["wall_s"], r["output_s"], r["output_share"], size / 1e6])
+    return out_rows
 
 
 def factorization(rows: int, cols: int) -> list[list[object]]:
@@ -108,13 +195,21 @@ def main() -> None:
     cases = [("chain", n) for n in ((100, 1000, 10_000) if a.quick else (100, 1000, 10_000, 100_000, 1_000_000))]
     cases += [("strip", rc) for rc in (((1, 10), (3, 50)) if a.quick else
                                        ((1, 10), (3, 50), (5, 80), (10, 200), (20, 500), (60, 1700)))]
+    cases += [("prism-law chain", n) for n in ((700,) if a.quick else (700, 10_000))]
     rows, plot_rows = [], []
     for kind, size in cases:
-        model, x, v = chain(size) if kind == "chain" else strip(*size)  # type: ignore[arg-type, misc]
-        label = f"{kind} {size if kind == 'chain' else '×'.join(map(str, size))}"  # type: ignore[arg-type]
+        model: Model
+        if kind == "chain":
+            model, x, v = chain(size)  # type: ignore[arg-type]
+        elif kind == "strip":
+            model, x, v = strip(*size)  # type: ignore[misc]
+        else:
+            model, x, v = law_chain(size)  # type: ignore[arg-type]
+        label = f"{kind} {'×'.join(map(str, size)) if isinstance(size, tuple) else size}"
         r_np, _ = rate(model, x, v, "numpy", min_time)
         r_nb = rate(model, x, v, "numba", min_time)[0] if fused_available() else float("nan")
-        r_par = rate(model, x, v, "numba-parallel", min_time)[0] if fused_available() else float("nan")
+        r_par = (rate(model, x, v, "numba-parallel", min_time)[0] if fused_available()
+                 and isinstance(model, TrussModel) else float("nan"))
         r_rk = rk45_rate(model, x, v) if model.structure.n_members <= 20_000 else float("nan")
         m = model.structure.n_members
         rows.append([label, m, r_np, r_nb, r_nb / r_np, r_par / r_nb, r_rk, r_rk / r_np, memory_per_member(model)])
@@ -123,6 +218,13 @@ def main() -> None:
                 plot_rows.append({"members": m, "rate": r, "path": f"{kind}: {name}"})
         print(rows[-1], flush=True)
     fac = factorization(30, 60) if a.quick else factorization(60, 220)
+    push_rows, push = static_push(*((5, 40) if a.quick else (40, 320)), push=1e-2, step=1e-3)
+    if push["curves"]:
+        plots.plot_xy([(1e3 * lam, force, "o-" if m == "superlu" else "x--", m)
+                       for m, (lam, force) in push["curves"].items()], HERE / "static_push.png",
+                      "push of the right base [mm]", "compressive reaction [N]",
+                      f"strip path-following, {push['dofs']} DOFs: same path with both solvers")
+    out_rows = output_share(0.01 if a.quick else 0.05)
     plots.plot_work_precision(plot_rows, HERE / "throughput.png", "members", "rate", "path", "members",
                               "member-updates per second", "explicit throughput (velocity Verlet)")
     md = ["# Benchmarks\n", "Generated by `python benchmarks/run.py" + (" --quick" if a.quick else "") + "`; "
@@ -137,7 +239,20 @@ def main() -> None:
           "\n![throughput](throughput.png)\n",
           "\n## Sparse factorization of a lattice tangent (left and right bases fixed, prestressed)\n",
           md_table(["method", "DOFs", "factorize [s]", "relative residual", "negative pivots"], fac, ".3g"),
-          "\nStatic path-following on this lattice is not benchmarked yet (issue 6 continues).\n", footer()]
+          "\n## Static path-following on a 2D lattice\n",
+          "The strip of PHYSICS.md §5 (prestrain 1e-5) with the W corners of its first column held and the E corners "
+          "of its last column pushed together along −x, 10 mm in steps of 1 mm (load control of the prescribed "
+          "group; Newton to the default tolerance). Same path with each solver; "
+          + (f"the reaction curves agree to {push['agreement']:.2g} relative." if push["agreement"] is not None
+             else "only one solver was available.") + "\n",
+          md_table(["solver", "DOFs", "members", "wall [s]", "steps", "Newton iterations", "factorizations",
+                    "wall / factorization [s]", "reached 10 mm"], push_rows, ".3g"),
+          "\n![static push](static_push.png)\n",
+          "\n## Output cost\n",
+          "The 3×50 strip scene (PEFRL, t_end shortened) with and without VTU frames (every field); `output_s` is "
+          "the time inside the loop spent recording and writing, `output_share` = output_s / loop wall time.\n",
+          md_table(["output", "steps", "VTU frames", "loop wall [s]", "output [s]", "output share", "MB written"],
+                   out_rows, ".3g"), "\n", footer()]
     write_text(HERE / "README.md", "\n".join(md))
     print("wrote", HERE / "README.md")
 

@@ -62,27 +62,25 @@ def accel(x, a, b0, b1, members, k, rest, is_cable, f_ext, inv_m, free):  # prag
 
 @numba.njit(cache=True, fastmath=False, inline="always")
 def chain_law(e, breaks, pc, prm):  # pragma: no cover - jitted
-    """F(ε) of :class:`~tensfem.laws.TabulatedLaw`, evaluated as scipy evaluates the PCHIP (interval by
-    ``searchsorted``, then c3 + c2 s + c1 s² + c0 s³ summed in that order): bit-identical to the numpy path."""
-    # prm: eps_cut, f_cut, slope, has_lock, lock_strain, lock_slope
-    if e <= 0.0:
-        return 0.0
-    if e > prm[0]:
-        f = prm[1] + prm[2] * (e - prm[0])
-        if prm[3] != 0.0:
-            f = f + prm[5] * max(e - prm[4], 0.0)
-        return f
-    i = np.searchsorted(breaks, e, side="right") - 1
-    if i > pc.shape[1] - 1:
-        i = pc.shape[1] - 1
-    s = e - breaks[i]
-    res = 0.0
-    z = 1.0
-    for q in range(pc.shape[0]):
-        res = res + pc[pc.shape[0] - q - 1, i] * z
-        if q < pc.shape[0] - 1:
-            z *= s
-    return res
+    """F(ε) of :class:`~tensfem.laws.TabulatedLaw`, evaluated as scipy evaluates the PCHIP (the interval
+    found exactly, then c3 + c2 s + c1 s² + c0 s³ summed in that order): bit-identical to the numpy path."""
+    # prm: eps_cut, f_cut, slope, lock_strain (0 without), lock_slope (0 without), intervals / breaks[-1].
+    # Both branches are evaluated and then selected: branch-free, it runs twice as fast as if/elif here.
+    ec = min(max(e, 0.0), prm[0])  # numpy's clip(e, 0, eps_cut)
+    # the interval with breaks[i] <= ec < breaks[i + 1] (the last one at the end): guessed as if the breaks
+    # were evenly spaced (the traced curve nearly is), then walked to the exact one
+    last = pc.shape[1] - 1
+    i = min(int(ec * prm[5]), last)
+    while i < last and breaks[i + 1] <= ec:
+        i += 1
+    while i > 0 and breaks[i] > ec:
+        i -= 1
+    s = ec - breaks[i]
+    s2 = s * s  # scipy's z = 1, s, s², s³ built by repeated multiplication, terms summed low order first
+    inside = ((0.0 + pc[3, i]) + pc[2, i] * s) + pc[1, i] * s2 + pc[0, i] * (s2 * s)
+    beyond = prm[1] + prm[2] * (e - prm[0]) + prm[4] * max(e - prm[3], 0.0)  # + 0.0 without a lock
+    f = beyond if e > prm[0] else inside
+    return f if e > 0.0 else 0.0
 
 @numba.njit(cache=True, fastmath=False)
 def accel_chain(x, a, b0, b1, members, rest, breaks, pc, prm, f_ext, inv_m, free):  # pragma: no cover

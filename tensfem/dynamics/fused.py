@@ -73,8 +73,11 @@ def make_fused_stepper(model: Any, scheme: Any, parallel: bool = False) -> Calla
             raise ValidationError("backend", "the chain has no threaded kernel; use backend='numba'")
         law = model.law
         p = law._pchip
-        prm = np.array([law.eps_cut, law.f_cut, law.slope, float(law.lock_strain is not None),
-                        law.lock_strain if law.lock_strain is not None else 0.0, law.lock_slope])
+        if p.c.shape[0] != 4:
+            raise ValidationError("ChainModel.law", "the fused kernel expects a cubic (PCHIP) table")
+        prm = np.array([law.eps_cut, law.f_cut, law.slope,
+                        law.lock_strain if law.lock_strain is not None else 0.0, law.lock_slope,
+                        (p.x.size - 1) / p.x[-1]])
         args = (b0, b1, members, np.ones(s.n_members), np.ascontiguousarray(s.rest_length),
                 np.zeros(s.n_members, dtype=bool), f_ext, inv_m, free, True, np.ascontiguousarray(p.x),
                 np.ascontiguousarray(p.c), prm)
