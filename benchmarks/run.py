@@ -120,8 +120,8 @@ def static_push(rows: int, cols: int, push: float, step: float) -> tuple[list[li
         if method == "cholmod" and not tf.have_cholmod():
             rows_out.append([method, problem.n_free, s.n_members, "not installed", "–", "–", "–", "–", "–"])
             continue
-        path = trace_path(problem, LoadControl(step=step), lam_max=push, stability=False, locate_events=False,
-                          solver=method)
+        path = trace_path(problem, LoadControl(step=step, max_step=step), lam_max=push, stability=False,
+                          locate_events=False, solver=method)
         force = np.array([-float(np.sum(r[pushed, 0])) for r in path.reactions])  # compressive reaction [N]
         curves[method] = (np.array(path.lam), force)
         n_it = int(np.sum(path.iterations))
@@ -218,7 +218,8 @@ def main() -> None:
                 plot_rows.append({"members": m, "rate": r, "path": f"{kind}: {name}"})
         print(rows[-1], flush=True)
     fac = factorization(30, 60) if a.quick else factorization(60, 220)
-    push_rows, push = static_push(*((5, 40) if a.quick else (40, 320)), push=1e-2, step=1e-3)
+    push_mm, step_mm = (10, 2) if a.quick else (50, 5)
+    push_rows, push = static_push(*((5, 40) if a.quick else (40, 320)), push=push_mm / 1e3, step=step_mm / 1e3)
     if push["curves"]:
         plots.plot_xy([(1e3 * lam, force, "o-" if m == "superlu" else "x--", m)
                        for m, (lam, force) in push["curves"].items()], HERE / "static_push.png",
@@ -241,12 +242,14 @@ def main() -> None:
           md_table(["method", "DOFs", "factorize [s]", "relative residual", "negative pivots"], fac, ".3g"),
           "\n## Static path-following on a 2D lattice\n",
           "The strip of PHYSICS.md §5 (prestrain 1e-5) with the W corners of its first column held and the E corners "
-          "of its last column pushed together along −x, 10 mm in steps of 1 mm (load control of the prescribed "
-          "group; Newton to the default tolerance). Same path with each solver; "
-          + (f"the reaction curves agree to {push['agreement']:.2g} relative." if push["agreement"] is not None
-             else "only one solver was available.") + "\n",
+          f"of its last column pushed together along −x, {push_mm} mm in steps of {step_mm} mm (load control of the "
+          "prescribed group; Newton to the default tolerance, whose round-off floor grows with k̃ |x| √n). Same "
+          "path with each solver; "
+          + (f"the reaction curves agree to {push['agreement']:.2g} relative (the soft modes of a lattice held by a "
+             "1e-5 prestrain turn the residual's round-off into visible differences)."
+             if push["agreement"] is not None else "only one solver was available.") + "\n",
           md_table(["solver", "DOFs", "members", "wall [s]", "steps", "Newton iterations", "factorizations",
-                    "wall / factorization [s]", "reached 10 mm"], push_rows, ".3g"),
+                    "wall / factorization [s]", f"reached {push_mm} mm"], push_rows, ".3g"),
           "\n![static push](static_push.png)\n",
           "\n## Output cost\n",
           "The 3×50 strip scene (PEFRL, t_end shortened) with and without VTU frames (every field); `output_s` is "

@@ -215,3 +215,44 @@ def test_prism_extreme_stiffness_ratios():
         forces.append(c.force[np.searchsorted(c.eps, 0.3)])
     d1, d2 = abs(forces[1] - forces[0]), abs(forces[2] - forces[1])
     assert d2 < 0.05 * d1  # 1/ratio convergence would give 0.01
+
+
+def _pushed_strip(rows, cols):
+    from tensfem.builders.strip2d import strip2d
+
+    st = strip2d(rows, cols)  # prestrain 1e-5: near-mechanisms held only by tiny cable forces
+    s = st.structure
+    fixed = np.zeros_like(s.fixed)
+    pushed = (st.node_col == cols - 1) & (st.corner == 3)
+    fixed[(st.node_col == 0) & (st.corner == 1)] = True
+    fixed[pushed, 1] = True
+    d = np.zeros_like(s.nodes)
+    d[pushed, 0] = -1.0
+    return StaticProblem(s.replace(fixed=fixed), prescribed=d), pushed
+
+
+@pytest.mark.parametrize("solver", ["superlu", "cholmod"])
+def test_lightly_prestressed_lattice_push_converges_with_either_solver(solver):
+    """Regression: Newton stalled at step 1 because the residual could not reach rtol × the 3e-4 N prestress forces
+    (round-off of stiff bars from absolute positions); the tolerance now has a round-off floor."""
+    if solver == "cholmod" and not tf.have_cholmod():
+        pytest.skip("scikit-sparse not installed")
+    problem, pushed = _pushed_strip(5, 20)
+    path = trace_path(problem, LoadControl(step=1e-3), lam_max=5e-3, stability=False, solver=solver)
+    assert path.status == 0, path.message
+    assert path.lam[-1] == pytest.approx(5e-3)
+    ref = trace_path(problem, LoadControl(step=1e-3), lam_max=5e-3, stability=False, solver="superlu")
+    force = [-float(np.sum(r[pushed, 0])) for r in path.reactions]
+    force_ref = [-float(np.sum(r[pushed, 0])) for r in ref.reactions]
+    assert force[-1] > 0 and np.all(np.diff(force) > 0)  # the pushed lattice resists, more with more push
+    assert np.allclose(force, force_ref, rtol=1e-5, atol=1e-9 * max(force_ref))
+    free = problem.assembler.free_dofs
+    s = problem.structure
+    floor = np.finfo(float).eps * np.max(s.axial_stiffness / s.rest_length) * np.abs(problem.x0).max() * np.sqrt(
+        s.n_members)  # round-off of forces from absolute positions
+    for x, lam in zip(path.x, path.lam, strict=True):  # every point is an equilibrium (independent re-check)
+        u = (np.asarray(x) - problem.x0 - lam * problem.prescribed).ravel()[free]
+        R, _, st = problem.residual(u, lam)
+        assert np.linalg.norm(R) <= max(1e-9 * np.linalg.norm(st.force), floor)
+    with pytest.raises(tf.ValidationError, match="solver: unknown solver 'lu'"):
+        trace_path(problem, LoadControl(step=1e-3), lam_max=1e-3, solver="lu")

@@ -1,4 +1,5 @@
-"""A fused explicit step for truss models (numba, optional ``fast`` extra) with a numpy fallback.
+"""A fused explicit step for truss models and the tabulated-law chain (numba, optional ``fast`` extra) with a
+numpy fallback.
 
 One pass over the members computes the axial forces and scatters them to the nodes, one pass over the DOFs
 applies a kick or a drift; no array is allocated per step. The operation order reproduces the numpy path

@@ -383,7 +383,7 @@ class _Tracer:
         # lattices (k̃ ~ 1e7 N/m, |x| ~ 1 m, 1e5 members) this floor lies above rtol × the tiny prestress forces.
         k_max = float(np.max(st.axial_stiffness / st.rest_length))
         x_max = float(np.abs(problem.x0).max())
-        noise = 10 * np.finfo(float).eps * k_max * x_max * math.sqrt(st.n_members)
+        noise = np.finfo(float).eps * k_max * x_max * math.sqrt(st.n_members)
         self.ea_max = max(float(st.axial_stiffness.max()), noise / 1e-15)  # floor = 1e-15 × ea_max
         # arc-length measures steps in displacement (ψ scales λ); the other controllers only need a direction
         self.psi2 = controller.psi**2 if isinstance(controller, ArcLength) else 1.0
