@@ -45,6 +45,7 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
     assert main(["run", str(scene), "--out", str(out), "--checkpoint-every", "1000", "--resume"]) == 0
     assert digest(out) == digest(ref)
     assert (out / "frames.pvd").read_text() == (ref / "frames.pvd").read_text()
+    assert not (out / "checkpoint.npz").exists() and not (ref / "checkpoint.npz").exists()  # done: removed
 
 
 def test_resume_without_checkpoint_is_refused(tmp_path, capsys):

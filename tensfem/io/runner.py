@@ -77,13 +77,20 @@ class _Checkpointing:
 def run_scene(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
               plots_enabled: bool = True, checkpoint_every: int | None = None, resume: bool = False
               ) -> dict[str, Any]:
-    """Run a scene into ``out``; ``checkpoint_every`` steps a checkpoint, ``resume`` continues from it."""
+    """Run a scene into ``out``; ``checkpoint_every`` steps a checkpoint, ``resume`` continues from it.
+
+    The checkpoint is removed once a run has reached its end and written everything; a stopped run keeps it.
+    """
     ck = _Checkpointing(scene, Path(out), checkpoint_every, resume)
     if scene.structure == "chain":
-        return run_chain(scene, out, progress, plots_enabled, ck)
-    if scene.structure in ("strip2d", "beam3d"):
-        return run_lattice(scene, out, progress, plots_enabled, ck)
-    raise ValidationError(f"{scene.source}: [scene] structure", f"no runner for {scene.structure!r}")
+        summary = run_chain(scene, out, progress, plots_enabled, ck)
+    elif scene.structure in ("strip2d", "beam3d"):
+        summary = run_lattice(scene, out, progress, plots_enabled, ck)
+    else:
+        raise ValidationError(f"{scene.source}: [scene] structure", f"no runner for {scene.structure!r}")
+    if summary.get("status") == 0:
+        ck.path.unlink(missing_ok=True)
+    return summary
 
 
 def _chain_once(scene: Scene, law_kw: Mapping[str, Any], progress: Callable[[float], None] | None,
