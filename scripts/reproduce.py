@@ -57,7 +57,8 @@ def main() -> None:
     wall = time.perf_counter() - t0
     lo, hi = CHAIN_WAVE_SUPPORT_UNITS
     rows.append(["chain: leading-wave support [units]", f"{lo:g}–{hi:g}", ch["wave_support_units"],
-                 f"{ch['wave_support_units'] - lo:+g} (vs {lo:g})", wall,
+                 "within" if lo <= ch["wave_support_units"] <= hi else
+                 f"{ch['wave_support_units'] - (lo if ch['wave_support_units'] < lo else hi):+g} units", wall,
                  "flat-topped wave of the traced curve; 1 % of the peak; see chain1d report"])
     rows.append(["chain: leading-wave speed [m/s] (a = h0)", "–", ch["wave_speed_m_per_s"], "–", wall,
                  "not reported by the paper"])
