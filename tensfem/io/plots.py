@@ -114,14 +114,25 @@ def plot_xy(series: Sequence[tuple[np.ndarray, np.ndarray, str, str]], path: str
 
 def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str], x: str, y: str,
                         group: str, xlabel: str, ylabel: str, title: str) -> Path:
-    """Log–log scatter of y against x, one line per value of ``group``."""
+    """Log–log scatter of y against x, one line per value of ``group``.
+
+    Groups named "family: variant" share a marker per family and a colour per variant, so that more than ten
+    lines stay distinguishable.
+    """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    for i, g in enumerate(dict.fromkeys(r[group] for r in rows)):
+    groups = list(dict.fromkeys(r[group] for r in rows))
+    families = list(dict.fromkeys(str(g).split(":")[0] for g in groups))
+    variants = list(dict.fromkeys(str(g).split(":")[-1] for g in groups))
+    markers = "os^vDP*X"
+    for i, g in enumerate(groups):
         pts = sorted((r[x], r[y]) for r in rows if r[group] == g and r[y] > 0 and r[x] > 0)
         if pts:
             xs, ys = zip(*pts, strict=True)
-            ax.loglog(xs, ys, "o-", color=f"C{i}", label=str(g), ms=4)
+            fam, var = str(g).split(":")[0], str(g).split(":")[-1]
+            style = ((markers[families.index(fam) % len(markers)], f"C{variants.index(var) % 10}")
+                     if len(families) > 1 else ("o", f"C{i % 10}"))
+            ax.loglog(xs, ys, marker=style[0], ls="-", color=style[1], label=str(g), ms=4)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
