@@ -203,7 +203,7 @@ def _cmd_run(a: argparse.Namespace) -> str:
     scene = load_scene(a.scene)
     s = run_scene(scene, a.out, plots_enabled=not a.no_plots, checkpoint_every=a.checkpoint_every,
                   resume=a.resume)
-    keys = ("n_members", "n_steps", "dt", "wall_s", "energy_drift",
+    keys: tuple[str, ...] = ("n_members", "n_steps", "dt", "wall_s", "energy_drift",
             *(("wave_speed_units_per_s", "wave_speed_m_per_s", "wave_support_units") if scene.structure == "chain"
               else ("ccw_speed_mean_m_per_s", "ccw_energy_fraction_t_b", "output_share")))
     keys = tuple(k for k in keys if k in s)

@@ -40,9 +40,10 @@ def test_two_string_horizontal_bilinear_with_slack_kink(prestrain):
     assert c.path.status == 0, c.path.message
     assert np.allclose(c.force, c.exact, rtol=1e-10, atol=1e-12 * ts.k * ts.l0)
     slack = [e for e in c.path.events if e.kind == "slack"]
-    assert len(slack) == 1 and slack[0].detail == "cables [1] went slack"
+    assert len(slack) == 1 and slack[0].detail == "cables [1] went slack (located by bisection)"
     kink = ts.l0 - ts.lbar  # the right string goes slack once the shift exceeds l0 − l̄
     assert c.displacement[slack[0].step - 1] <= kink + 1e-15 < c.displacement[slack[0].step] + 1e-15
+    assert slack[0].lam == pytest.approx(kink, abs=1e-10 * ts.l0)  # the kink itself, not the step's end
 
 
 @pytest.mark.parametrize("controller", [ArcLength(step=1e-4), ArcLength(step=1e-4, variant="riks"),
@@ -194,7 +195,7 @@ def test_prism_shape_of_curve(prism_curve):
     maxima = [e for e in c.path.events if e.kind == "load_maximum"]
     slack = [e for e in c.path.events if e.kind == "slack"]
     assert len(maxima) == 1 and abs(maxima[0].lam - c.eps[i_max]) < 1e-12
-    assert slack and slack[0].detail == "cables [3, 4, 5] went slack"  # the cross cables
+    assert slack and slack[0].detail == "cables [3, 4, 5] went slack (located by bisection)"  # the cross cables
     assert abs(c.force[0]) < 1e-12 and c.force[1] > 0
     e = c.eps[1:9]  # F ∝ ε³ at the very start (zero prestress)
     assert np.polyfit(np.log(e), np.log(c.force[1:9]), 1)[0] == pytest.approx(3.0, abs=0.15)

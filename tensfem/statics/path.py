@@ -224,7 +224,8 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
     rtol : Newton tolerance, relative to the size of the member forces and applied loads
     stability : record the lowest eigenvalue and inertia of K_ff at every converged point
     locate_events : bisect a step in which the inertia of K_ff changes so that the reported limit point or
-        bifurcation lies where det K_ff = 0 (to ~1e-10 of the step), not at the end of the step
+        bifurcation lies where det K_ff = 0 (to ~1e-10 of the step), not at the end of the step; likewise a step
+        in which cables go slack or taut, so that the event's λ is the kink of the path
     branch_switch : at the first bifurcation, perturb along the critical eigenvector and follow that branch
         (arc-length only)
     jump_factor : a converged step whose correction exceeds ``jump_factor`` × its predictor is rejected as a
@@ -305,7 +306,8 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
         new_lin = result.lin
         neg_after = _negative_count(new_lin)
         if stability and locate_events and neg_before is not None and neg_after != neg_before:
-            loc = tr.locate(state, lin, t_new, result.ds, neg_before)
+            loc = tr.locate(state, lin, t_new, result.ds,
+                            lambda r, nb=neg_before: _negative_count(r.lin) == nb)  # type: ignore[misc]
             at = loc if loc is not None else result
             t_end = tr.tangent_or_none(new_lin, t_new)
             is_limit = t_end is not None and t_end[-1] * t_new[-1] < 0
@@ -323,6 +325,7 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
                 result = at  # restart from the located bifurcation point
                 path.events.append(PathEvent("branch_switch", k, at.state.lam,
                                              "next predictor along the critical eigenvector"))
+        start, start_lin = state, lin  # the step's start, for locating slack/taut switches inside it
         inc = np.append(result.state.u - state.u, result.state.lam - state.lam)
         if np.linalg.norm(inc) > 0:
             tangent = inc / max(_norm(inc, tr.psi2), float(np.linalg.norm(inc)) * 1e-300, 1e-300)
@@ -337,10 +340,17 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
         slack = result.st.slack[cables]
         if np.any(slack != prev_slack):
             idx = np.flatnonzero(cables)
+            lam_at, where = state.lam, "at the end of the step"
+            if locate_events and perturb is None:  # bisect the step for the switch (a kink of the path)
+                loc = tr.locate(start, start_lin, t_new, result.ds,
+                                lambda r, b=prev_slack: bool(np.array_equal(r.st.slack[cables], b)))  # type: ignore[misc]
+                if loc is not None:
+                    lam_at, where = loc.state.lam, "located by bisection"
             for kind2, sel in (("slack", slack & ~prev_slack), ("taut", ~slack & prev_slack)):
                 if sel.any():
                     word = "went slack" if kind2 == "slack" else "became taut"
-                    path.events.append(PathEvent(kind2, k, state.lam, f"cables {idx[sel].tolist()} {word}"))  # type: ignore[arg-type]
+                    path.events.append(PathEvent(kind2, k, lam_at,  # type: ignore[arg-type]
+                                                 f"cables {idx[sel].tolist()} {word} ({where})"))
             prev_slack = slack.copy()
         factor = float(np.clip(math.sqrt(controller.target_iterations / max(result.iterations, 1)), 0.5, 2.0))
         ds = float(np.clip(abs(ds) * factor, ds_min, ds_max)) * (1 if ds > 0 else -1)
@@ -444,9 +454,10 @@ class _Tracer:
                 return "the corrector jumped to a distant branch"
         return _Step(new_state, iters, f_full, st, lin_new, ds)
 
-    def locate(self, state: _State, lin: _Linear, t_new: FloatArray, ds: float, neg_before: int,
+    def locate(self, state: _State, lin: _Linear, t_new: FloatArray, ds: float, same: Callable[[_Step], bool],
                n_bisect: int = 40) -> _Step | None:
-        """Bisect the step length for the first point where the inertia of K_ff differs from the start's."""
+        """Bisect the step length for the first point where ``same(point)`` turns false (the inertia of K_ff,
+        or the slack pattern of the cables, differs from the start's)."""
         lo, hi = 0.0, ds
         best: _Step | None = None
         for _ in range(n_bisect):
@@ -454,7 +465,7 @@ class _Tracer:
             r = self.step(state, lin, t_new, mid)
             if not isinstance(r, _Step):
                 return best
-            if _negative_count(r.lin) == neg_before:
+            if same(r):
                 lo = mid
             else:
                 hi, best = mid, r
