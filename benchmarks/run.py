@@ -243,10 +243,10 @@ def main() -> None:
           "\n## Static path-following on a 2D lattice\n",
           "The strip of PHYSICS.md §5 (prestrain 1e-5) with the W corners of its first column held and the E corners "
           f"of its last column pushed together along −x, {push_mm} mm in steps of {step_mm} mm (load control of the "
-          "prescribed group; Newton to the default tolerance, whose round-off floor grows with k̃ |x| √n). Same "
+          "prescribed group; Newton to the default tolerance, with a round-off floor ε k̃ (L + |U|) √n). Same "
           "path with each solver; "
           + (f"the reaction curves agree to {push['agreement']:.2g} relative (the soft modes of a lattice held by a "
-             "1e-5 prestrain turn the residual's round-off into visible differences)."
+             "1e-5 prestrain amplify the residual's round-off)."
              if push["agreement"] is not None else "only one solver was available.") + "\n",
           md_table(["solver", "DOFs", "members", "wall [s]", "steps", "Newton iterations", "factorizations",
                     "wall / factorization [s]", f"reached {push_mm} mm"], push_rows, ".3g"),

@@ -86,6 +86,10 @@ class Assembler:
         self._rest = s.rest_length
         self._is_cable = s.is_cable
         self._members = s.members
+        # reference member vectors and lengths, for stretches computed from displacements (member_state)
+        self._ref_vec = s.nodes[s.members[:, 1]] - s.nodes[s.members[:, 0]]
+        self._ref_len = np.sqrt(np.einsum("ij,ij->i", self._ref_vec, self._ref_vec))
+        self._ref_stretch = self._ref_len - s.rest_length  # L − l̄, once
         fixed = s.fixed.ravel()
         self.free_dofs: NDArray[np.int64] = np.flatnonzero(~fixed)
         self.fixed_dofs: NDArray[np.int64] = np.flatnonzero(fixed)
@@ -100,12 +104,26 @@ class Assembler:
             raise ValidationError("x", f"expected positions of shape {(self.n_nodes, self.dim)}, got {X.shape}")
         return X
 
-    def member_state(self, x: ArrayLike) -> MemberState:
-        """Lengths, directions, effective stiffness and axial forces at positions ``x``."""
+    def member_state(self, x: ArrayLike, displacement: ArrayLike | None = None) -> MemberState:
+        """Lengths, directions, effective stiffness and axial forces at positions ``x``.
+
+        With ``displacement`` (U = x − the structure's nodes, known without cancellation, as in the statics) the
+        stretch is computed as l − l̄ = (2 D·ΔU + ΔU·ΔU)/(l + L) + (L − l̄) from the reference member vector D and
+        length L instead of as the difference of two nearly equal lengths, so its round-off scales with the
+        displacement, not with the coordinates: very stiff bars (k̃ ~ 1e7 N/m at |x| ~ 1 m) and bar/cable
+        stiffness ratios of 1e10 and more keep their digits.
+        """
         X = self.positions(x)
         length, direction = mk.kinematics(X, self._members)
-        k_eff = mk.effective_stiffness(length, self._rest, self._k, self._is_cable)
-        return MemberState(length, direction, k_eff, mk.axial_force(length, self._rest, k_eff))
+        if displacement is None:
+            k_eff = mk.effective_stiffness(length, self._rest, self._k, self._is_cable)
+            return MemberState(length, direction, k_eff, mk.axial_force(length, self._rest, k_eff))
+        U = self.positions(displacement)
+        dU = U[self._members[:, 1]] - U[self._members[:, 0]]
+        stretch = ((2.0 * np.einsum("ij,ij->i", self._ref_vec, dU) + np.einsum("ij,ij->i", dU, dU))
+                   / (length + self._ref_len) + self._ref_stretch)
+        k_eff = np.where(self._is_cable & (stretch < 0), 0.0, self._k)
+        return MemberState(length, direction, k_eff, k_eff * stretch)
 
     # ------------------------------------------------------------------ forces and energies
     def internal_force(self, x: ArrayLike, state: MemberState | None = None) -> FloatArray:

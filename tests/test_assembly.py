@@ -171,3 +171,24 @@ def test_tangent_is_csr_and_reuses_pattern(rng):
     K2 = asm.tangent_stiffness(X + 0.01)
     assert sp.isspmatrix_csr(K1)
     assert np.array_equal(K1.indices, K2.indices) and np.array_equal(K1.indptr, K2.indptr)
+
+
+def test_stretch_from_displacements_keeps_digits_far_from_the_origin():
+    """A prestressed stiff bar and a cable at coordinates ~1e3 m, displaced by ~1e-7 m: the forces from
+    displacements match an extended-precision evaluation of the same (rounded) geometry to 1e-10, while the
+    difference of two lengths from coordinates loses ~6 digits."""
+    X0 = np.array([[0.0, 0.0], [0.02, 0.01], [0.04, -0.01]]) + 1e3
+    members = np.array([[0, 1], [1, 2]])
+    L = np.linalg.norm(X0[members[:, 1]] - X0[members[:, 0]], axis=1)
+    s = tf.Structure(X0, members, ["bar", "cable"], stiffness=[1e7, 2e3], rest_length=L / (1 + np.array(
+        [-1e-5, 1e-5])), node_mass=1.0)
+    U = np.array([[0.0, 0.0], [1e-7, -2e-7], [3e-7, -4e-7]])  # bar and cable both stay loaded
+    xl = s.nodes.astype(np.longdouble) + U.astype(np.longdouble)  # extended precision reference
+    d = xl[members[:, 1]] - xl[members[:, 0]]
+    exact = np.array([1e7, 2e3], dtype=np.longdouble) * (np.sqrt((d * d).sum(axis=1)) - s.rest_length)
+    asm = tf.Assembler(s)
+    good = asm.member_state(s.nodes + U, displacement=U).force
+    bad = asm.member_state(s.nodes + U).force
+    err_good = float(np.max(np.abs(good - exact) / np.abs(exact)))
+    err_bad = float(np.max(np.abs(bad - exact) / np.abs(exact)))
+    assert err_good < 1e-10 and err_bad > 1e3 * err_good, (err_good, err_bad)

@@ -249,11 +249,14 @@ def test_lightly_prestressed_lattice_push_converges_with_either_solver(solver):
     assert np.allclose(force, force_ref, rtol=1e-5, atol=1e-9 * max(force_ref))
     free = problem.assembler.free_dofs
     s = problem.structure
-    floor = np.finfo(float).eps * np.max(s.axial_stiffness / s.rest_length) * np.abs(problem.x0).max() * np.sqrt(
-        s.n_members)  # round-off of forces from absolute positions
     for x, lam in zip(path.x, path.lam, strict=True):  # every point is an equilibrium (independent re-check)
-        u = (np.asarray(x) - problem.x0 - lam * problem.prescribed).ravel()[free]
-        R, _, st = problem.residual(u, lam)
-        assert np.linalg.norm(R) <= max(1e-9 * np.linalg.norm(st.force), floor)
+        U = np.asarray(x) - s.nodes
+        floor = np.finfo(float).eps * np.max(s.axial_stiffness / s.rest_length) * (
+            s.rest_length.max() + np.abs(U).max()) * np.sqrt(s.n_members)  # round-off of the member forces
+        R, _, st = problem.residual(U.ravel()[free], lam)
+        assert np.linalg.norm(R) <= max(1e-9 * np.linalg.norm(st.force), 1.5 * floor)  # U re-derived from x
+    # the floor is 30× below the one of forces from absolute coordinates (ε k̃ |x| √n) that this test first had
+    assert floor < np.finfo(float).eps * np.max(s.axial_stiffness / s.rest_length) * np.abs(
+        s.nodes).max() * np.sqrt(s.n_members) / 10
     with pytest.raises(tf.ValidationError, match="solver: unknown solver 'lu'"):
         trace_path(problem, LoadControl(step=1e-3), lam_max=1e-3, solver="lu")

@@ -388,15 +388,24 @@ class _Tracer:
         self.lam_max = lam_max
         self.counter = _Solver(solver)
         st = problem.assembler.structure
-        # Round-off floor of the residual norm: member stretches l − l̄ come from absolute positions, so each
-        # member force carries an error ~ ε_mach k̃ |x|; summed over the members in quadrature. For large, stiff
-        # lattices (k̃ ~ 1e7 N/m, |x| ~ 1 m, 1e5 members) this floor lies above rtol × the tiny prestress forces.
-        k_max = float(np.max(st.axial_stiffness / st.rest_length))
-        x_max = float(np.abs(problem.x0).max())
-        noise = np.finfo(float).eps * k_max * x_max * math.sqrt(st.n_members)
-        self.ea_max = max(float(st.axial_stiffness.max()), noise / 1e-15)  # floor = 1e-15 × ea_max
+        self.ea_max = float(st.axial_stiffness.max())
+        self._k_max = float(np.max(st.axial_stiffness / st.rest_length))
+        self._l_max = float(st.rest_length.max())
+        self._sqrt_n = math.sqrt(st.n_members)
         # arc-length measures steps in displacement (ψ scales λ); the other controllers only need a direction
         self.psi2 = controller.psi**2 if isinstance(controller, ArcLength) else 1.0
+
+    def floor(self, u: FloatArray, lam: float) -> float:
+        """Round-off floor of the residual norm at (u, λ).
+
+        The stretches come from displacements (:meth:`Assembler.member_state`), so each member force carries an
+        error ~ ε_mach k̃ (L + |ΔU|); summed in quadrature over the members. On large, lightly prestressed
+        lattices (k̃ ~ 1e7 N/m, 1e5 members, forces ~ 3e-4 N) it lies above rtol × the forces, and without it
+        Newton would never stop. Never below the historical 1e-15 × max EA.
+        """
+        u_max = float(np.abs(self.problem.displacement(u, lam)).max(initial=0.0))
+        noise = np.finfo(float).eps * self._k_max * (self._l_max + u_max) * self._sqrt_n
+        return max(noise, 1e-15 * self.ea_max)
 
     def tangent(self, lin: _Linear, prev: FloatArray | None) -> FloatArray:
         """Path tangent oriented by the controller: the controlled DOF (displacement control), λ (load
@@ -443,7 +452,7 @@ class _Tracer:
         pred = self.predict(state, lin, t_new, ds)
         if isinstance(pred, str):
             return pred
-        res = _correct(self.problem, self.controller, state, pred, ds, self.psi2, self.rtol, self.ea_max,
+        res = _correct(self.problem, self.controller, state, pred, ds, self.psi2, self.rtol, self.floor,
                        self.counter)
         if res is None:
             return "Newton did not converge"
@@ -528,7 +537,7 @@ def _record(path: EquilibriumPath, problem: StaticProblem, state: _State, f_full
 
 
 def _correct(problem: StaticProblem, controller: Controller, start: _State, pred: FloatArray, ds: float,
-             psi2: float, rtol: float, ea_max: float, counter: _Solver
+             psi2: float, rtol: float, floor: Callable[[FloatArray, float], float], counter: _Solver
              ) -> tuple[_State, int, FloatArray, Any, _Linear] | None:
     """Newton corrector from the predicted point; None when it does not converge."""
     n = start.u.size
@@ -544,7 +553,7 @@ def _correct(problem: StaticProblem, controller: Controller, start: _State, pred
         lin = _Linear(K, q, counter)
         scale = _force_scale(st.force, lam, problem.f_ref)
         rn = float(np.linalg.norm(R))
-        if it > 1 and rn <= rtol * scale + 1e-15 * ea_max:
+        if it > 1 and rn <= rtol * scale + floor(u, lam):
             return _State(u, lam), it - 1, f_full, st, lin
         try:
             if fixed_lam:

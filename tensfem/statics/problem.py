@@ -89,6 +89,12 @@ class StaticProblem:
         x[self.assembler.free_dofs] += u
         return x.reshape(self.x0.shape)
 
+    def displacement(self, u: FloatArray, lam: float) -> FloatArray:
+        """U = x − the structure's nodes, summed from its parts (no cancellation against the coordinates)."""
+        d = (self.x0 - self.structure.nodes).ravel() + lam * self.prescribed.ravel()
+        d[self.assembler.free_dofs] += u
+        return d.reshape(self.x0.shape)
+
     @property
     def f_ref(self) -> FloatArray:
         return self.load.ravel()[self.assembler.free_dofs]
@@ -98,7 +104,7 @@ class StaticProblem:
         """R(u, λ), the full internal force vector, and the member state."""
         asm = self.assembler
         x = self.positions(u, lam)
-        st = asm.member_state(x)
+        st = asm.member_state(x, displacement=self.displacement(u, lam))
         f = asm.internal_force(x, st).ravel()
         return f[asm.free_dofs] - lam * self.f_ref, f, st
 
