@@ -215,7 +215,8 @@ def test_prism_extreme_stiffness_ratios():
         assert max(c.path.iterations) <= 10
         forces.append(c.force[np.searchsorted(c.eps, 0.3)])
     d1, d2 = abs(forces[1] - forces[0]), abs(forces[2] - forces[1])
-    assert d2 < 0.05 * d1  # 1/ratio convergence would give 0.01
+    assert d2 == pytest.approx(0.01 * d1, rel=0.05)  # 1/ratio convergence (2.3e-5 vs 2.7e-5 before the stretch
+    # was computed from displacements; at 1e10 and more the 53-bit stretch of ~1e-13 l̄ limits any formulation)
 
 
 def _pushed_strip(rows, cols):
