@@ -30,8 +30,8 @@ from tensfem.io.report import footer, md_table
 from tensfem.io.runner import run_scene
 from tensfem.io.scene import parse_scene
 from tensfem.laws import TabulatedLaw
+from tensfem.statics.cases import pushed_strip
 from tensfem.statics.path import LoadControl, trace_path
-from tensfem.statics.problem import StaticProblem
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -105,15 +105,8 @@ def static_push(rows: int, cols: int, push: float, step: float) -> tuple[list[li
     """Path-following on a strip (PHYSICS.md §5, prestrain 1e-5): the W corners of the first column held, the
     E corners of the last column pushed together along −x by λ (load control of the prescribed group), y of
     the pushed corners held. The same path with each sparse solver; the curves must agree."""
-    st = strip2d(rows, cols)
-    s = st.structure
-    fixed = np.zeros_like(s.fixed)
-    pushed = (st.node_col == cols - 1) & (st.corner == 3)
-    fixed[(st.node_col == 0) & (st.corner == 1)] = True
-    fixed[pushed, 1] = True
-    d = np.zeros_like(s.nodes)
-    d[pushed, 0] = -1.0
-    problem = StaticProblem(s.replace(fixed=fixed), prescribed=d)
+    problem, pushed = pushed_strip(rows, cols)
+    s = problem.structure
     rows_out: list[list[object]] = []
     curves: dict[str, Any] = {}
     for method in ("superlu", "cholmod"):

@@ -4,7 +4,7 @@ import pytest
 import tensfem as tf
 from tensfem.analysis import fit_windows
 from tensfem.statics import ArcLength, DisplacementControl, LoadControl, StaticProblem, trace_path
-from tensfem.statics.cases import trace_prism, trace_two_string, two_string_exact
+from tensfem.statics.cases import pushed_strip, trace_prism, trace_two_string, two_string_exact
 
 PAPER_FITS = [(0.00, 0.05, 2199, 2.70), (0.05, 0.10, 848, 2.37), (0.10, 0.20, 269, 1.85),
               (0.20, 0.30, 113, 1.31), (0.30, 0.40, 63, 0.83)]  # paper Sect. 2.1
@@ -219,27 +219,13 @@ def test_prism_extreme_stiffness_ratios():
     # was computed from displacements; at 1e10 and more the 53-bit stretch of ~1e-13 l̄ limits any formulation)
 
 
-def _pushed_strip(rows, cols):
-    from tensfem.builders.strip2d import strip2d
-
-    st = strip2d(rows, cols)  # prestrain 1e-5: near-mechanisms held only by tiny cable forces
-    s = st.structure
-    fixed = np.zeros_like(s.fixed)
-    pushed = (st.node_col == cols - 1) & (st.corner == 3)
-    fixed[(st.node_col == 0) & (st.corner == 1)] = True
-    fixed[pushed, 1] = True
-    d = np.zeros_like(s.nodes)
-    d[pushed, 0] = -1.0
-    return StaticProblem(s.replace(fixed=fixed), prescribed=d), pushed
-
-
 @pytest.mark.parametrize("solver", ["superlu", "cholmod"])
 def test_lightly_prestressed_lattice_push_converges_with_either_solver(solver):
     """Regression: Newton stalled at step 1 because the residual could not reach rtol × the 3e-4 N prestress forces
     (round-off of stiff bars from absolute positions); the tolerance now has a round-off floor."""
     if solver == "cholmod" and not tf.have_cholmod():
         pytest.skip("scikit-sparse not installed")
-    problem, pushed = _pushed_strip(5, 20)
+    problem, pushed = pushed_strip(5, 20)
     path = trace_path(problem, LoadControl(step=1e-3), lam_max=5e-3, stability=False, solver=solver)
     assert path.status == 0, path.message
     assert path.lam[-1] == pytest.approx(5e-3)

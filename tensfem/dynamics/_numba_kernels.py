@@ -23,6 +23,17 @@ def length_force(x, m, i, j, k, rest, is_cable):  # pragma: no cover - jitted
     return ll, ke * (ll - rest[m])
 
 
+@numba.njit(cache=True, fastmath=False, inline="always")
+def accelerations(a, b0, b1, f_ext, inv_m, free):  # pragma: no cover - jitted
+    """a = M⁻¹ (f_ext − (b1 − b0)) on free DOFs, 0 on fixed ones (the numpy path's order)."""
+    for n in range(a.shape[0]):
+        for d in range(a.shape[1]):
+            if free[n, d]:
+                a[n, d] = inv_m[n, d] * (f_ext[n, d] - (b1[n, d] - b0[n, d]))
+            else:
+                a[n, d] = 0.0
+
+
 @numba.njit(cache=True, fastmath=False)
 def accel(x, a, b0, b1, members, k, rest, is_cable, f_ext, inv_m, free):  # pragma: no cover - jitted
     n_nodes, dim = x.shape
@@ -52,12 +63,7 @@ def accel(x, a, b0, b1, members, k, rest, is_cable, f_ext, inv_m, free):  # prag
                 w = t * ((x[j, d] - x[i, d]) / ll)
                 b1[j, d] += w
                 b0[i, d] += w
-    for n in range(n_nodes):
-        for d in range(dim):
-            if free[n, d]:
-                a[n, d] = inv_m[n, d] * (f_ext[n, d] - (b1[n, d] - b0[n, d]))
-            else:
-                a[n, d] = 0.0
+    accelerations(a, b0, b1, f_ext, inv_m, free)
 
 
 @numba.njit(cache=True, fastmath=False, inline="always")
@@ -100,12 +106,7 @@ def accel_chain(x, a, b0, b1, members, rest, breaks, pc, prm, f_ext, inv_m, free
             w = t * ((x[j, d] - x[i, d]) / ll)
             b1[j, d] += w
             b0[i, d] += w
-    for n in range(n_nodes):
-        for d in range(dim):
-            if free[n, d]:
-                a[n, d] = inv_m[n, d] * (f_ext[n, d] - (b1[n, d] - b0[n, d]))
-            else:
-                a[n, d] = 0.0
+    accelerations(a, b0, b1, f_ext, inv_m, free)
 
 
 @numba.njit(cache=True, fastmath=False)

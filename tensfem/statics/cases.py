@@ -19,7 +19,7 @@ from ..errors import ValidationError
 from .path import EquilibriumPath, LoadControl, trace_path
 from .problem import StaticProblem
 
-__all__ = ["PrismCurve", "TwoStringCurve", "trace_prism", "trace_two_string", "two_string_exact"]
+__all__ = ["PrismCurve", "TwoStringCurve", "pushed_strip", "trace_prism", "trace_two_string", "two_string_exact"]
 
 FloatArray = NDArray[np.float64]
 
@@ -110,3 +110,23 @@ def trace_two_string(ts: TwoString, direction: Literal["transverse", "horizontal
     axis = 1 if direction == "transverse" else 0
     f = np.array([r[ts.centre, axis] for r in path.reactions])
     return TwoStringCurve(ts, path, direction, u, f, two_string_exact(u, ts, direction))
+
+
+def pushed_strip(rows: int, cols: int, prestrain: float = 1e-5) -> tuple[StaticProblem, NDArray[np.bool_]]:
+    """A strip of PHYSICS.md §5 compressed along its length: the W corners of the first column held, the E corners
+    of the last column pushed together along −x by λ [m] (a prescribed group), their y held.
+
+    Returns the problem and the mask of the pushed nodes; the compressive reaction at λ is
+    ``-path.reactions[i][pushed, 0].sum()``.
+    """
+    from ..builders.strip2d import strip2d
+
+    st = strip2d(rows, cols, prestrain=prestrain)
+    s = st.structure
+    fixed = np.zeros_like(s.fixed)
+    pushed = (st.node_col == cols - 1) & (st.corner == 3)
+    fixed[(st.node_col == 0) & (st.corner == 1)] = True
+    fixed[pushed, 1] = True
+    d = np.zeros_like(s.nodes)
+    d[pushed, 0] = -1.0
+    return StaticProblem(s.replace(fixed=fixed), prescribed=d), pushed
