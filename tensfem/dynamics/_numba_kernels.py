@@ -88,6 +88,7 @@ def chain_law(e, breaks, pc, prm):  # pragma: no cover - jitted
     f = beyond if e > prm[0] else inside
     return f if e > 0.0 else 0.0
 
+
 @numba.njit(cache=True, fastmath=False)
 def accel_chain(x, a, b0, b1, members, rest, breaks, pc, prm, f_ext, inv_m, free):  # pragma: no cover
     n_nodes, dim = x.shape
@@ -155,9 +156,10 @@ def accel_parallel(x, a, w, members, k, rest, is_cable, f_ext, inv_m, free, p1, 
                 s0 += w[i0[q], d]
             a[n, d] = inv_m[n, d] * (f_ext[n, d] - (s1 - s0)) if free[n, d] else 0.0
 
+
 @numba.njit(parallel=True, cache=True, fastmath=False)
 def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, w, members, k, rest, is_cable, f_ext, inv_m, free,
-        p1, i1, p0, i0):  # pragma: no cover - jitted
+                 p1, i1, p0, i0):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     for _ in range(n_steps):

@@ -93,6 +93,16 @@ def plot_prism(curve: PrismCurve, folder: str | os.PathLike[str]) -> dict[str, P
     return out
 
 
+def _finish(fig: Any, ax: Any, path: str | os.PathLike[str], xlabel: str, ylabel: str, title: str) -> Path:
+    """Labels, grid and legend of a line plot, then save."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
 def plot_xy(series: Sequence[tuple[np.ndarray, np.ndarray, str, str]], path: str | os.PathLike[str],
             xlabel: str, ylabel: str, title: str = "", logx: bool = False, logy: bool = False) -> Path:
     """Generic line plot: series of (x, y, style, label)."""
@@ -104,12 +114,7 @@ def plot_xy(series: Sequence[tuple[np.ndarray, np.ndarray, str, str]], path: str
         ax.set_xscale("log")
     if logy:
         ax.set_yscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    return _finish(fig, ax, path, xlabel, ylabel, title)
 
 
 def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str], x: str, y: str,
@@ -133,12 +138,7 @@ def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[
             style = ((markers[families.index(fam) % len(markers)], f"C{variants.index(var) % 10}")
                      if len(families) > 1 else ("o", f"C{i % 10}"))
             ax.loglog(xs, ys, marker=style[0], ls="-", color=style[1], label=str(g), ms=4)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    return _finish(fig, ax, path, xlabel, ylabel, title)
 
 
 def plot_waveplot(times: np.ndarray, eps: np.ndarray, path: str | os.PathLike[str], n_curves: int = 8,

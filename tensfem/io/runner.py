@@ -147,12 +147,12 @@ def _law_summary(law_kw: Mapping[str, Any], run: Mapping[str, Any], k_rayleigh: 
     """What the regularised branch looks like, and whether the run reached it (see :mod:`tensfem.laws`)."""
     law = run["law"]
     top = float(run["eps"].max())
+    lock = law.eps_cut if law.regularization == "lock" else law.lock_strain  # where the stiff lock starts
     return {**law_kwargs(law_kw), "branch_slope_N": law.slope,
             "lock_slope_N": law.slope + law.lock_slope if law.lock_strain is not None else None,
             "branch_below_rayleigh_line": bool(law.slope < k_rayleigh) if math.isfinite(k_rayleigh) else None,
             "max_strain": top, "entered_regularised_range": bool(top > law.eps_cut),
-            "reached_lock": bool(top > (law.lock_strain if law.lock_strain is not None else law.eps_cut))
-            if law.regularization == "lock" or law.lock_strain is not None else False}
+            "reached_lock": bool(top > lock) if lock is not None else False}
 
 
 def _nesterenko_summary(scene: Scene, law: Any, a: float, eps_m: float, speed_m_s: float) -> dict[str, Any]:
