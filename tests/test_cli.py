@@ -107,3 +107,26 @@ def test_a_users_own_prism_gets_no_paper_columns(tmp_path):
     paper = tmp_path / "paper"
     assert main(["prism", "--out", str(paper), "--no-plots", "--eps-max", "0.6", "--step", "0.005"]) == 0
     assert "paper_c_N" in read_csv(paper / "fits.csv")  # the paper's prism keeps them
+
+
+def test_output_modes_follow_the_umask(tmp_path):
+    """Every file a run writes gets the modes ``open()`` would give it under the user's umask (not mkstemp's 0600)."""
+    import os
+    import stat
+
+    from .scenes_helper import SMALL_STRIP, edited_scene
+
+    scene = edited_scene(tmp_path, "strip3x50_v5", {**SMALL_STRIP, "t_end = 0.35": "t_end = 0.01",
+                                                    "vtu_every = 2000": "vtu_every = 20",
+                                                    "plots = false": "snapshots = [0.005]"})
+    old = os.umask(0o022)
+    try:
+        assert main(["run", str(scene), "--out", str(tmp_path / "run")]) == 0
+        assert main(["prism", "--out", str(tmp_path / "prism")]) == 0
+    finally:
+        os.umask(old)
+    files = [p for p in tmp_path.rglob("*") if p.is_file() and p.suffix != ".toml"]
+    kinds = {p.suffix for p in files}
+    assert {".json", ".csv", ".md", ".png", ".vtu", ".pvd"} <= kinds, kinds
+    modes = {str(p.relative_to(tmp_path)): oct(stat.S_IMODE(p.stat().st_mode)) for p in files}
+    assert set(modes.values()) == {"0o644"}, modes

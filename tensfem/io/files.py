@@ -6,6 +6,8 @@ A killed run therefore never leaves a half-written file under the final name.
 from __future__ import annotations
 
 import contextlib
+import csv
+import io
 import json
 import math
 import os
@@ -19,6 +21,12 @@ import numpy as np
 __all__ = ["atomic_path", "write_csv", "write_json", "write_text"]
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)  # the only portable way to read it is to set it; put it straight back
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds."""
@@ -26,6 +34,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     final.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
     os.close(fd)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a file should get the modes open() would give it
     try:
         yield Path(tmp)
         os.replace(tmp, final)
@@ -65,22 +74,21 @@ def write_json(path: str | os.PathLike[str], data: Mapping[str, Any]) -> Path:
 
 def write_csv(path: str | os.PathLike[str], columns: Mapping[str, Sequence[float] | np.ndarray],
               comment: str | None = None) -> Path:
-    """Columns of equal length as CSV with a header row; ``comment`` lines start with '#'.
-
-    Floats are written with 17 significant digits so that values round-trip exactly.
-    """
+    """Columns of equal length as CSV (the stdlib ``csv`` module, so text cells are quoted as needed) with a header
+    row; ``comment`` lines start with '#'. Floats are written with 17 significant digits so that values round-trip
+    exactly."""
     names = list(columns)
     arrays = [np.asarray(columns[k]) for k in names]
     n = len(arrays[0]) if arrays else 0
     if any(len(a) != n for a in arrays):
         raise ValueError("write_csv: columns differ in length")
-    lines = []
+    buf = io.StringIO()
     if comment:
-        lines += [f"# {line}" for line in comment.splitlines()]
-    lines.append(",".join(names))
-    for i in range(n):
-        lines.append(",".join(_fmt(a[i]) for a in arrays))
-    return write_text(path, "\n".join(lines) + "\n")
+        buf.write("".join(f"# {line}\n" for line in comment.splitlines()))
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(names)
+    w.writerows([_fmt(a[i]) for a in arrays] for i in range(n))
+    return write_text(path, buf.getvalue())
 
 
 def _fmt(v: Any) -> str:
@@ -91,11 +99,12 @@ def _fmt(v: Any) -> str:
 
 def read_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """Read a CSV with one header row ('#' lines skipped): numeric columns as float arrays, others as str."""
-    rows = [ln for ln in Path(path).read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.startswith("#")]
+    lines = [ln for ln in Path(path).read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.startswith("#")]
+    rows = list(csv.reader(lines))
     if not rows:
         raise ValueError("empty file")
-    header = [h.strip() for h in rows[0].split(",")]
-    cells = [r.split(",") for r in rows[1:]]
+    header = [h.strip() for h in rows[0]]
+    cells = rows[1:]
     bad = next((i for i, c in enumerate(cells) if len(c) != len(header)), None)
     if bad is not None:
         raise ValueError(f"row {bad + 2} has {len(cells[bad])} fields, the header {len(header)}")

@@ -19,19 +19,38 @@ __all__ = ["plot_fits", "plot_mode", "plot_panels", "plot_prism", "plot_prism_se
            "plot_xy"]
 
 
-def _plt() -> Any:
-    import matplotlib
+class _Figures:
+    """pyplot's figure constructors without pyplot: Figure objects on their own Agg canvas, so that a plot neither
+    switches the user's backend nor registers figures in pyplot's global state."""
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    @property
+    def cm(self) -> Any:
+        import matplotlib.cm
 
-    return plt
+        return matplotlib.cm
+
+    @staticmethod
+    def figure(figsize: tuple[float, float] | None = None) -> Any:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        return fig
+
+    def subplots(self, nrows: int = 1, ncols: int = 1, figsize: tuple[float, float] | None = None,
+                 **kw: Any) -> tuple[Any, Any]:
+        fig = self.figure(figsize)
+        return fig, fig.subplots(nrows, ncols, **kw)
+
+
+def _plt() -> _Figures:
+    return _Figures()
 
 
 def _save(fig: Any, path: str | os.PathLike[str]) -> Path:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=130, bbox_inches="tight")
-    _plt().close(fig)
     return Path(path)
 
 
@@ -354,5 +373,4 @@ def animate_lattice(times: np.ndarray, xs: np.ndarray, fractions: np.ndarray, me
         gif = tmp.with_suffix(".gif")  # Pillow picks the format from the extension
         anim.save(str(gif), writer=PillowWriter(fps=fps))
         os.replace(gif, tmp)
-    _plt().close(fig)
     return Path(path)

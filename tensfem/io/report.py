@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import importlib
 import os
 import platform
 from collections.abc import Sequence
+from importlib import metadata
 from typing import Any
 
 __all__ = ["environment", "footer", "md_table"]
@@ -23,23 +23,19 @@ def md_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], floatfmt: st
 
 
 def environment() -> dict[str, str]:
-    """Machine and package versions (optional packages only if already importable)."""
+    """Machine and package versions, read from the installed distributions' metadata (nothing is imported);
+    a package that is not installed is left out, scikit-sparse is said to be missing."""
     from .. import __version__
 
     env = {"tensfem": __version__, "python": platform.python_version(), "machine": platform.machine(),
            "processor": platform.processor() or platform.machine(), "cpus": str(os.cpu_count()),
            "system": f"{platform.system()} {platform.release()}"}
-    for name in ("numpy", "scipy", "matplotlib", "numba", "meshio"):
+    for name in ("numpy", "scipy", "matplotlib", "numba", "meshio", "scikit-sparse"):
         try:
-            env[name] = str(importlib.import_module(name).__version__)
-        except Exception:  # not installed or broken: just leave it out
-            continue
-    try:
-        import sksparse
-
-        env["scikit-sparse"] = str(getattr(sksparse, "__version__", "installed"))
-    except Exception:
-        env["scikit-sparse"] = "not installed"
+            env[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            if name == "scikit-sparse":
+                env[name] = "not installed"
     return env
 
 
