@@ -11,7 +11,7 @@ OUT ?= out
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@$(PY) -m pip install -q --upgrade pip
-	@$(PY) -m pip install -q -e ".[io,plot,fast,dist,dev]"
+	@$(PY) -m pip install -q -e ".[all,dev]"
 	@$(MAKE) --no-print-directory cholmod-sys
 	@if $(PY) -c "import sksparse.cholmod" 2>/dev/null; then echo "CHOLMOD: available"; \
 	  elif [ -f /usr/include/suitesparse/cholmod.h ] && $(PY) -m pip install -q "scikit-sparse<0.5"; then \

@@ -45,7 +45,9 @@ def _finite(text: str) -> float:
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="tensfem", description="Nonlinear mechanics of tensegrity structures.")
-    ap.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    ap.add_argument("-v", "--verbose", action="count", default=0,
+                    help="log what the solvers do (steps chosen, backends, cut-backs, events); -vv: every step")
+    ap.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("prism", help="trace the t-prism force–strain curve and write the fitting report")
@@ -275,8 +277,7 @@ def _cmd_convergence(a: argparse.Namespace) -> str:
 
     if a.repeats < 1:
         raise ValidationError("--repeats", f"must be ≥ 1, got {a.repeats}")
-    s = write_convergence(a.out, a.repeats, plots_enabled=not a.no_plots, quick=a.quick,
-                          progress=lambda msg: log.info("convergence: %s", msg))
+    s = write_convergence(a.out, a.repeats, plots_enabled=not a.no_plots, quick=a.quick)
     return ("convergence: fixed-step orders on the smooth case " + ", ".join(f"{k} {v:.2f}" for k, v in
                                                                             s["orders"].items())
             + "; floors " + ", ".join(f"{k} {v:.1g}" for k, v in s["floors"].items()) + f"; wrote {a.out}")
@@ -292,11 +293,7 @@ def _cmd_stability(a: argparse.Namespace) -> str:
 def _cmd_sweep(a: argparse.Namespace) -> str:
     from .io.sweep import run_sweep
 
-    def report(i: int, n: int, name: str) -> None:
-        print(f"[{i}/{n}] {name}", flush=True)
-
-    rows = run_sweep(a.scene, a.settings, a.out, a.scheduler, a.workers, a.plot, progress=report,
-                     nesterenko_n=a.nesterenko_n)
+    rows = run_sweep(a.scene, a.settings, a.out, a.scheduler, a.workers, a.plot, nesterenko_n=a.nesterenko_n)
     return f"sweep: {len(rows)} runs; wrote {a.out}/results.csv"
 
 
@@ -306,15 +303,28 @@ COMMANDS = {"sweep": _cmd_sweep, "run": _cmd_run, "analyze": _cmd_analyze, "conv
             "statics-convergence": _cmd_statics_convergence, "demo": _cmd_demo}
 
 
+def _logging(verbose: int) -> None:
+    level = logging.DEBUG if verbose >= 2 else logging.INFO if verbose else logging.WARNING
+    logging.basicConfig(level=level, format="%(name)s: %(message)s", force=True)
+    for name in ("distributed", "bokeh", "tornado"):  # Dask's INFO lines (cluster start-up, workers) only with -v
+        logging.getLogger(name).setLevel(logging.INFO if verbose else logging.WARNING)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    from . import progress
+
     ap = _parser()
     args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(name)s: %(message)s")
+    _logging(args.verbose)
+    progress.configure("off" if args.quiet else "auto")
     try:
-        print(COMMANDS[args.command](args))
+        with progress.logging_to_bar():
+            print(COMMANDS[args.command](args))
     except TensfemError as exc:
         print(f"tensfem {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        progress.configure("off")
     return 0
 
 

@@ -121,7 +121,7 @@ def test_output_modes_follow_the_umask(tmp_path):
                                                     "plots = false": "snapshots = [0.005]"})
     old = os.umask(0o022)
     try:
-        assert main(["run", str(scene), "--out", str(tmp_path / "run")]) == 0
+        assert main(["--quiet", "run", str(scene), "--out", str(tmp_path / "run")]) == 0
         assert main(["prism", "--out", str(tmp_path / "prism")]) == 0
     finally:
         os.umask(old)

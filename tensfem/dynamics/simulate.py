@@ -18,6 +18,7 @@ without ``allow_unstable``) is refused with a :class:`~tensfem.errors.Validation
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -32,6 +33,8 @@ from .integrators import REFERENCE_METHODS, SplitScheme, State, get_integrator
 from .model import TrussModel
 from .steppers import make_stepper
 from .timestep import TimeStepEstimate, critical_time_step
+
+log = logging.getLogger(__name__)
 
 __all__ = ["FIELDS", "Checkpoint", "Checkpointer", "FrameWriter", "Observer", "Progress", "Recorder",
            "Trajectory", "simulate", "simulate_reference"]
@@ -441,10 +444,16 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *,
     else:
         s = _resume(run, resume)
         k = resume.k
+    log.info("simulate: %s, dt = %.4g s (%.3g × the critical %.4g s by %s), %d steps from step %d, backend %s, "
+             "%d members", scheme.name, h, h / est.critical, est.critical, est.method, n_steps, k, stepper.name,
+             model.structure.n_members)
     t0 = time.perf_counter()
     s, k, reason, output_s = _loop(run, stepper, s, k, t_end, all_obs)
     traj = _trajectory(run, s, k, reason, est, stepper.name)
     traj.wall_s, traj.output_s = time.perf_counter() - t0, output_s
+    log.info("simulate: %s; %.3g s, %.3g member force evaluations per second, output %.1f %%", traj.message,
+             traj.wall_s, traj.n_force * model.structure.n_members / max(traj.wall_s, 1e-300),
+             100 * output_s / max(traj.wall_s, 1e-300))
     return traj
 
 

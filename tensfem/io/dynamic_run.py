@@ -13,6 +13,7 @@ import numpy as np
 
 from ..dynamics import FrameWriter, Progress, Recorder, State, Trajectory, simulate
 from ..dynamics.simulate import Observer
+from ..progress import task
 from .checkpoint import Checkpoints
 from .compose import Composed, DynamicSetup, compose, dynamic_setup
 from .files import atomic_path, write_csv, write_json, write_text
@@ -62,19 +63,24 @@ def _vtu_observer(c: Composed, setup: DynamicSetup, out: Path, ck: Checkpoints |
 
 
 def solve(c: Composed, out: Path, progress: Callable[[float], None] | None = None, ck: Checkpoints | None = None,
-          stream: bool = True) -> tuple[DynamicSetup, Trajectory, PvdSeries | None]:
-    """Integrate the scene; ``stream=False`` leaves out VTU frames and checkpoints (the compare reruns)."""
+          stream: bool = True, label: str = "") -> tuple[DynamicSetup, Trajectory, PvdSeries | None]:
+    """Integrate the scene; ``stream=False`` leaves out VTU frames and checkpoints (the compare reruns).
+    ``progress`` gets the time every recorded frame; without it the run reports to :mod:`tensfem.progress`."""
     setup = dynamic_setup(c)
     ig, op = setup.integrator, c.scene.output
     vtu, series = _vtu_observer(c, setup, out, ck) if stream else ([], None)
-    obs: list[Observer] = [*vtu, *([Progress(op["every"], progress)] if progress is not None else [])]
-    if stream and ck is not None:
-        obs += ck.observers((lambda: list(series.entries)) if series is not None else None)
-    traj = simulate(setup.model, setup.x0, setup.v0, ig["t_end"], integrator=ig["method"],
-                    dt=None if ig["dt"] == "auto" else float(ig["dt"]), safety=ig["safety"],
-                    allow_unstable=ig["allow_unstable"], max_drift=ig["max_drift"], backend=ig["backend"],
-                    check_every=ig["check_every"], record=Recorder(op["every"], _fields(c, setup)), observers=obs,
-                    resume=ck.loaded if stream and ck is not None else None)
+    with task(f"run {c.scene.name}{label}", ig["t_end"], "s") as bar:
+        cb = progress if progress is not None else (lambda t: bar.update_to(t)) if bar.how != "off" else None
+        obs: list[Observer] = [*vtu, *([Progress(op["every"], cb)] if cb is not None else [])]
+        if stream and ck is not None:
+            obs += ck.observers((lambda: list(series.entries)) if series is not None else None)
+        traj = simulate(setup.model, setup.x0, setup.v0, ig["t_end"], integrator=ig["method"],
+                        dt=None if ig["dt"] == "auto" else float(ig["dt"]), safety=ig["safety"],
+                        allow_unstable=ig["allow_unstable"], max_drift=ig["max_drift"], backend=ig["backend"],
+                        check_every=ig["check_every"], record=Recorder(op["every"], _fields(c, setup)),
+                        observers=obs, resume=ck.loaded if stream and ck is not None else None)
+        t_end = traj.t_energy[-1] if traj.t_energy.size else 0.0
+        bar.update_to(t_end, f"{traj.n_steps} steps, dt = {traj.dt:.3g} s, {traj.backend}")
     return setup, traj, series
 
 
@@ -129,12 +135,12 @@ def _chain(c: Composed, traj: Trajectory, out: Path, plots_enabled: bool) -> tup
 
     ctx = chain_context(c)
     wave = chain_results(ctx, traj)
-    alts = []
+    alts: list[tuple[Mapping[str, Any], Any, Any, Trajectory]] = []
     name = ctx.law_name
     table: Mapping[str, Any] = c.scene.laws[name] if name else {"type": ctx.law.type_name}
     for alt in table.get("compare", ()):
         c2 = compose(c.scene, {name: alt} if name else None)
-        _, tr2, _ = solve(c2, out, stream=False)
+        _, tr2, _ = solve(c2, out, stream=False, label=f" (compare {len(alts) + 1})")
         ctx2 = chain_context(c2)
         alts.append((alt, ctx2.law, chain_results(ctx2, tr2), tr2))
     summary = chain_summary(ctx, wave, table, alts)

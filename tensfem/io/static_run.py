@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..progress import task
 from ..statics import EquilibriumPath, trace_path
 from .compose import Composed, StaticSetup, static_setup
 from .files import write_csv, write_json, write_text
@@ -21,12 +22,16 @@ __all__ = ["run_static"]
 
 
 def solve(c: Composed, progress: Callable[[int, float], None] | None = None) -> tuple[StaticSetup, EquilibriumPath]:
+    """Trace the scene's path; ``progress(step, λ)`` is called after every step (without it the run reports to
+    :mod:`tensfem.progress`)."""
     setup = static_setup(c)
     sv = setup.solver
-    path = trace_path(setup.problem, setup.controller, lam_max=setup.lam_max, max_steps=setup.max_steps,
-                      events=setup.events, rtol=sv["rtol"], stability=sv["stability"],
-                      locate_events=sv["locate_events"], branch_switch=sv["branch_switch"], progress=progress,
-                      solver=sv["linear"])
+    with task(f"run {c.scene.name}", setup.lam_max, "λ") as bar:
+        cb = progress if progress is not None else (lambda k, lam: bar.update_to(abs(lam), f"step {k}"))
+        path = trace_path(setup.problem, setup.controller, lam_max=setup.lam_max, max_steps=setup.max_steps,
+                          events=setup.events, rtol=sv["rtol"], stability=sv["stability"],
+                          locate_events=sv["locate_events"], branch_switch=sv["branch_switch"], progress=cb,
+                          solver=sv["linear"])
     return setup, path
 
 

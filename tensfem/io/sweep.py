@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ValidationError
+from ..progress import task
 from .files import write_csv, write_json
 from .scene import parse_scene
 
@@ -117,10 +118,12 @@ def _run_variants(p: Path, todo: list[Variant], scheduler: str | None, n_workers
         client = Client(cluster)
     try:
         futures = {client.submit(_run_one, d, str(p), str(f), pure=False): f for _, d, f in todo}
-        for i, fut in enumerate(as_completed(futures), 1):
-            fut.result()  # re-raises a worker's error here
-            if progress:
-                progress(i, len(todo), futures[fut].name)
+        with task(f"sweep {p.stem}", len(todo), "runs") as bar:
+            for i, fut in enumerate(as_completed(futures), 1):
+                fut.result()  # re-raises a worker's error here
+                bar.advance(1, futures[fut].name)
+                if progress:
+                    progress(i, len(todo), futures[fut].name)
     finally:
         client.close()
         if cluster is not None:

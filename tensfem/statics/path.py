@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import SolverError, ValidationError
-from ..linalg import lowest_eigenvalue
+from ..linalg import DENSE_LIMIT, lowest_eigenvalue
 from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, StepStart
 from .events import Event, PathEvent, PathPoint, check_event, crossed
 from .linear import Linear, SolverCounter, negative_count
@@ -217,6 +217,7 @@ class _Tracer:
             if isinstance(result, _Step) or result.startswith("fatal:"):
                 return result
             self.n_rejected += 1
+            log.info("step at λ = %.6g: %s; cut back to %.4g", start.lam, result, 0.5 * ds)
             ds *= 0.5
             if abs(ds) < ds_min:
                 return f"step size fell below its minimum {ds_min:.3g} at λ = {start.lam:.6g} ({result}); " + \
@@ -494,7 +495,11 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
     t0 = time.perf_counter()
     tr = _Tracer(problem, controller, rtol=rtol, jump_factor=jump_factor, lam_max=lam_max, solver=solver,
                  stability=stability, locate_events=locate_events, branch_switch=branch_switch, events=events)
+    log.info("trace_path: %s, step %.4g, %d free DOFs, linear solver %s (dense below %d unknowns), up to %d steps",
+             type(controller).__name__, controller.step, problem.n_free, solver, DENSE_LIMIT, max_steps)
     status, message = _run(tr, max_steps, stop, progress)
+    log.info("trace_path: %s; %d points, %d rejected steps, %.3g s", message, len(tr.points.lam), tr.n_rejected,
+             time.perf_counter() - t0)
     pts = tr.points
     return EquilibriumPath(
         np.array(pts.lam), np.array(pts.x), np.array(pts.reactions), np.array(pts.member_force),
@@ -544,7 +549,12 @@ def _run(tr: _Tracer, max_steps: int, stop: Callable[[FloatArray, float], bool] 
             return -1, f"step {k + 1}: " + (result[6:] if result.startswith("fatal:") else result)
         k += 1
         ds = result.ds  # the step that converged, after any cut-backs
+        n_events = len(tr.points.events)
         result, perturb, terminal = _detect(tr, k, cur, lin, t_new, result, before)
+        log.debug("step %d: λ = %.6g, %d Newton iterations, step length %.4g", k, result.start.lam,
+                 result.iterations, abs(ds))
+        for ev in tr.points.events[n_events:]:
+            log.info("step %d: %s at λ = %.6g: %s", k, ev.kind, ev.load_factor, ev.detail)
         inc = np.append(result.start.u - cur.u, result.start.lam - cur.lam)
         if np.linalg.norm(inc) > 0:
             tangent = inc / max(_norm(inc, tr.psi2), float(np.linalg.norm(inc)) * 1e-300, 1e-300)

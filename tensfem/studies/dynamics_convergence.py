@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from ..builders import chain
 from ..dynamics import INTEGRATORS, Recorder, Trajectory, TrussModel, critical_time_step, simulate, simulate_reference
+from ..progress import Task, task
 from ..structure import Structure
 from .cases import prism_law
 
@@ -188,28 +189,35 @@ def work_precision(case: WorkPrecisionCase,
                    progress: Callable[[str], None] | None = None) -> list[WorkPrecisionRow]:
     """Each fixed-step scheme at ``fractions`` of its own critical step, each adaptive one at ``rtols``."""
     rows: list[WorkPrecisionRow] = []
-    for name in FIXED_STEP:
-        crit = critical_time_step(case.model, case.x0, INTEGRATORS[name]).critical
-        for f in fractions:
-            def fixed(h: float = f * crit, name: str = name) -> Trajectory:
-                return _fixed(case, name, h)
+    adaptive_rtols = [r for r in rtols if r >= 10 * case.ref_rtol]
+    n_runs = len(FIXED_STEP) * len(fractions) + len(ADAPTIVE) * len(adaptive_rtols)
+    with task(f"convergence {case.tag}", n_runs, "runs") as bar:
+        for name in FIXED_STEP:
+            crit = critical_time_step(case.model, case.x0, INTEGRATORS[name]).critical
+            for f in fractions:
+                def fixed(h: float = f * crit, name: str = name) -> Trajectory:
+                    return _fixed(case, name, h)
 
-            tr, lo, hi = _timed(fixed, repeats)
-            rows.append(WorkPrecisionRow(case.tag, name, tr.dt, math.nan, case.error(tr.recorded("x")),
-                                         tr.energy_drift, lo, hi, tr.n_force, tr.status))
-            if progress:
-                progress(f"{case.tag}: {name} dt = {tr.dt:.3g} s")
-    for name in ADAPTIVE:
-        for r in (r for r in rtols if r >= 10 * case.ref_rtol):
-            def adaptive(rtol: float = r, name: str = name) -> Trajectory:
-                return _adaptive(case, name, rtol)
+                tr, lo, hi = _timed(fixed, repeats)
+                rows.append(WorkPrecisionRow(case.tag, name, tr.dt, math.nan, case.error(tr.recorded("x")),
+                                             tr.energy_drift, lo, hi, tr.n_force, tr.status))
+                _told(bar, progress, f"{case.tag}: {name} dt = {tr.dt:.3g} s")
+        for name in ADAPTIVE:
+            for r in adaptive_rtols:
+                def adaptive(rtol: float = r, name: str = name) -> Trajectory:
+                    return _adaptive(case, name, rtol)
 
-            tr, lo, hi = _timed(adaptive, repeats)
-            rows.append(WorkPrecisionRow(case.tag, name, math.nan, r, case.error(tr.recorded("x")),
-                                         tr.energy_drift, lo, hi, tr.n_force, tr.status))
-            if progress:
-                progress(f"{case.tag}: {name} rtol = {r:g}")
+                tr, lo, hi = _timed(adaptive, repeats)
+                rows.append(WorkPrecisionRow(case.tag, name, math.nan, r, case.error(tr.recorded("x")),
+                                             tr.energy_drift, lo, hi, tr.n_force, tr.status))
+                _told(bar, progress, f"{case.tag}: {name} rtol = {r:g}")
     return rows
+
+
+def _told(bar: Task, progress: Callable[[str], None] | None, what: str) -> None:
+    bar.advance(1, what)
+    if progress:
+        progress(what)
 
 
 def fitted_order(dt: FloatArray, err: FloatArray, floor: float) -> OrderFit | None:
