@@ -3,7 +3,8 @@ the tabulated-law chain of docs/physics.md §4, memory per member, the share of 
 static path-following on a 2D lattice of 1e5 DOFs (CHOLMOD vs SuperLU). All in one process; results are reported
 as ratios to a baseline run right beside them, and written to benchmarks/README.md (never typed by hand).
 
-Usage: python benchmarks/run.py [--quick]
+Usage: python benchmarks/run.py [--quick] [--out DIR] [--quiet]
+(``--quick`` writes to out/benchmarks_quick unless --out says otherwise; only the full run writes benchmarks/.)
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 
 import tensfem as tf
+from tensfem import progress
 from tensfem.builders.chain import chain as build_chain
 from tensfem.builders.strip2d import strip2d
 from tensfem.dynamics import TrussModel, fused_available, simulate, simulate_reference
@@ -92,7 +94,7 @@ def rk45_rate(model: TrussModel, x: np.ndarray, v: np.ndarray) -> float:
 
 def memory_per_member(model: TrussModel) -> float:
     s = model.structure
-    arrays = [s.nodes, s.members, s.kind, s.axial_stiffness, s.rest_length, s.node_mass, s.fixed, model.inv_mass,
+    arrays: list[np.ndarray] = [s.nodes, s.members, s.kind, s.axial_stiffness, s.rest_length, s.node_mass, s.fixed, model.inv_mass,
               model.f_ext]
     state = 3 * s.nodes.nbytes + 2 * s.nodes.nbytes  # x, v, a + two scatter buffers of the fused kernel
     return (sum(a.nbytes for a in arrays) + state) / s.n_members
@@ -178,46 +180,59 @@ def factorization(rows: int, cols: int) -> list[list[object]]:
     return out
 
 
+def throughput(cases: list[tuple[str, Any]], min_time: float) -> tuple[list[list[Any]], list[dict[str, Any]]]:
+    """Member-updates per second of each case on every path (numpy, fused numba, threads, RK45)."""
+    rows: list[list[Any]] = []
+    plot_rows: list[dict[str, Any]] = []
+    with progress.task("benchmarks: throughput", len(cases), "cases") as bar:
+        for kind, size in cases:
+            model: TrussModel
+            if kind == "chain":
+                model, x, v = chain(size)  # type: ignore[arg-type]
+            elif kind == "strip":
+                model, x, v = strip(*size)  # type: ignore[misc]
+            else:
+                model, x, v = law_chain(size)  # type: ignore[arg-type]
+            label = f"{kind} {'×'.join(map(str, size)) if isinstance(size, tuple) else size}"
+            r_np, _ = rate(model, x, v, "numpy", min_time)
+            r_nb = rate(model, x, v, "numba", min_time)[0] if fused_available() else float("nan")
+            r_par = (rate(model, x, v, "numba-parallel", min_time)[0] if fused_available()
+                     and isinstance(model, TrussModel) else float("nan"))
+            r_rk = rk45_rate(model, x, v) if model.structure.n_members <= 20_000 else float("nan")
+            m = model.structure.n_members
+            rows.append([label, m, r_np, r_nb, r_nb / r_np, r_par / r_nb, r_rk, r_rk / r_np, memory_per_member(model)])
+            for name, r in (("numpy", r_np), ("numba (fused)", r_nb), ("numba, threads", r_par), ("scipy RK45", r_rk)):
+                if np.isfinite(r):
+                    plot_rows.append({"members": m, "rate": r, "path": f"{kind}: {name}"})
+            bar.advance(1, label)
+    return rows, plot_rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="smaller cases; written to out/benchmarks_quick")
+    ap.add_argument("--out", type=Path, default=None, help="folder of the report (default: benchmarks/, or "
+                                                           "out/benchmarks_quick with --quick)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bars or lines")
     a = ap.parse_args()
+    progress.configure("off" if a.quiet else "auto")
+    out: Path = a.out or (ROOT / "out" / "benchmarks_quick" if a.quick else HERE)
     min_time = 0.2 if a.quick else 1.0
-    cases = [("chain", n) for n in ((100, 1000, 10_000) if a.quick else (100, 1000, 10_000, 100_000, 1_000_000))]
+    cases: list[tuple[str, Any]] = [("chain", n) for n in ((100, 1000, 10_000) if a.quick else (100, 1000, 10_000, 100_000, 1_000_000))]
     cases += [("strip", rc) for rc in (((1, 10), (3, 50)) if a.quick else
                                        ((1, 10), (3, 50), (5, 80), (10, 200), (20, 500), (60, 1700)))]
     cases += [("prism-law chain", n) for n in ((700,) if a.quick else (700, 10_000))]
-    rows, plot_rows = [], []
-    for kind, size in cases:
-        model: TrussModel
-        if kind == "chain":
-            model, x, v = chain(size)  # type: ignore[arg-type]
-        elif kind == "strip":
-            model, x, v = strip(*size)  # type: ignore[misc]
-        else:
-            model, x, v = law_chain(size)  # type: ignore[arg-type]
-        label = f"{kind} {'×'.join(map(str, size)) if isinstance(size, tuple) else size}"
-        r_np, _ = rate(model, x, v, "numpy", min_time)
-        r_nb = rate(model, x, v, "numba", min_time)[0] if fused_available() else float("nan")
-        r_par = (rate(model, x, v, "numba-parallel", min_time)[0] if fused_available()
-                 and isinstance(model, TrussModel) else float("nan"))
-        r_rk = rk45_rate(model, x, v) if model.structure.n_members <= 20_000 else float("nan")
-        m = model.structure.n_members
-        rows.append([label, m, r_np, r_nb, r_nb / r_np, r_par / r_nb, r_rk, r_rk / r_np, memory_per_member(model)])
-        for name, r in (("numpy", r_np), ("numba (fused)", r_nb), ("numba, threads", r_par), ("scipy RK45", r_rk)):
-            if np.isfinite(r):
-                plot_rows.append({"members": m, "rate": r, "path": f"{kind}: {name}"})
-        print(rows[-1], flush=True)
+    rows, plot_rows = throughput(cases, min_time)
     fac = factorization(30, 60) if a.quick else factorization(60, 220)
     push_mm, step_mm = (10, 2) if a.quick else (50, 5)
     push_rows, push = static_push(*((5, 40) if a.quick else (40, 320)), push=push_mm / 1e3, step=step_mm / 1e3)
     if push["curves"]:
         plots.plot_xy([(1e3 * lam, force, "o-" if m == "superlu" else "x--", m)
-                       for m, (lam, force) in push["curves"].items()], HERE / "static_push.png",
+                       for m, (lam, force) in push["curves"].items()], out / "static_push.png",
                       "push of the right base [mm]", "compressive reaction [N]",
                       f"strip path-following, {push['dofs']} DOFs: same path with both solvers")
     out_rows = output_share(0.01 if a.quick else 0.05)
-    plots.plot_work_precision(plot_rows, HERE / "throughput.png", "members", "rate", "path", "members",
+    plots.plot_work_precision(plot_rows, out / "throughput.png", "members", "rate", "path", "members",
                               "member-updates per second", "explicit throughput (velocity Verlet)")
     md = ["# Benchmarks\n", "Generated by `python benchmarks/run.py" + (" --quick" if a.quick else "") + "`; "
           "every number below comes from that run on this machine. Ratios are against the numpy path measured "
@@ -247,8 +262,8 @@ def main() -> None:
           "the time inside the loop spent recording and writing, `output_share` = output_s / loop wall time.\n",
           md_table(["output", "steps", "VTU frames", "loop wall [s]", "output [s]", "output share", "MB written"],
                    out_rows, ".3g"), "\n", footer()]
-    write_text(HERE / "README.md", "\n".join(md))
-    print("wrote", HERE / "README.md")
+    write_text(out / "README.md", "\n".join(md))
+    print("wrote", out / "README.md")
 
 
 if __name__ == "__main__":

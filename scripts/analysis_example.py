@@ -12,7 +12,7 @@ import json
 import shutil
 from pathlib import Path
 
-from tensfem import Assembler
+from tensfem import Assembler, progress
 from tensfem.builders import prism
 from tensfem.cli import main as cli
 from tensfem.io.files import write_text
@@ -37,8 +37,10 @@ def _row(label: str, twist: float, sign: float) -> list[object]:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
+    ap.add_argument("--quiet", action="store_true", help="no progress bars or lines")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs")
     a = ap.parse_args()
+    progress.configure("off" if a.quiet else "auto")
     out = ROOT / "out" / "analyze_prism"
     cli(["analyze", "prism", "--out", str(out)])
     s = json.loads((out / "analysis.json").read_text())

@@ -20,6 +20,7 @@ from typing import Any
 
 from ccw_sensitivity import write_report  # scripts/ccw_sensitivity.py, beside this file
 
+from tensfem import progress
 from tensfem.analysis.nesterenko import nesterenko
 from tensfem.builders import prism
 from tensfem.cli import main as cli
@@ -300,9 +301,11 @@ FIGURES = (("prism force fits", "prism_force_fits.png"), ("prism deformation", "
 
 def main() -> None:
     ap = argparse.ArgumentParser()
+    ap.add_argument("--quiet", action="store_true", help="no progress bars or lines")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "reproduction")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs")
     a = ap.parse_args()
+    progress.configure("off" if a.quiet else "auto")
     rep = Report(a.out, a.docs / "figures")
     rep.figs.mkdir(parents=True, exist_ok=True)
     sens = write_report(a.docs)

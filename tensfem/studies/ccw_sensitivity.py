@@ -36,6 +36,7 @@ from ..analysis.ccw import (
 from ..builders.strip2d import strip2d
 from ..dynamics import Recorder, TrussModel, simulate
 from ..errors import ValidationError
+from ..progress import task
 from .reference import STRIP_EHAT_DROPS, STRIP_TABLE2
 
 __all__ = ["MODEL_VARIANTS", "SPEEDS", "ModelVariant", "Sensitivity", "StripRun", "VariantRow", "analysis_rows",
@@ -263,11 +264,15 @@ def sensitivity(variants: Sequence[ModelVariant] = MODEL_VARIANTS, speeds: Seque
     the speeds are evaluated with the default readings only (their rows are the "model" group).
     """
     out = Sensitivity()
-    for i, var in enumerate(list(variants) + list(speeds)):
-        if progress:
-            progress(var.label)
-        run = run_strip(var, **run_kw)  # type: ignore[arg-type]
-        out.runs.append(run)
+    todo = list(variants) + list(speeds)
+    with task("ccw sensitivity", len(todo), "runs") as bar:
+        for var in todo:
+            if progress:
+                progress(var.label)
+            out.runs.append(run_strip(var, **run_kw))  # type: ignore[arg-type]
+            bar.advance(1, var.label)
+    for i, var in enumerate(todo):
+        run = out.runs[i]
         out.drops[var.label] = sampled_drops(run)
         if i == 0:
             out.rows += analysis_rows(run)
