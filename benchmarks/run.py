@@ -94,8 +94,8 @@ def rk45_rate(model: TrussModel, x: np.ndarray, v: np.ndarray) -> float:
 
 def memory_per_member(model: TrussModel) -> float:
     s = model.structure
-    arrays: list[np.ndarray] = [s.nodes, s.members, s.kind, s.axial_stiffness, s.rest_length, s.node_mass, s.fixed, model.inv_mass,
-              model.f_ext]
+    arrays: list[np.ndarray] = [s.nodes, s.members, s.kind, s.axial_stiffness, s.rest_length, s.node_mass, s.fixed,
+                                model.inv_mass, model.f_ext]
     state = 3 * s.nodes.nbytes + 2 * s.nodes.nbytes  # x, v, a + two scatter buffers of the fused kernel
     return (sum(a.nbytes for a in arrays) + state) / s.n_members
 
@@ -218,7 +218,8 @@ def main() -> None:
     progress.configure("off" if a.quiet else "auto")
     out: Path = a.out or (ROOT / "out" / "benchmarks_quick" if a.quick else HERE)
     min_time = 0.2 if a.quick else 1.0
-    cases: list[tuple[str, Any]] = [("chain", n) for n in ((100, 1000, 10_000) if a.quick else (100, 1000, 10_000, 100_000, 1_000_000))]
+    sizes = (100, 1000, 10_000) if a.quick else (100, 1000, 10_000, 100_000, 1_000_000)
+    cases: list[tuple[str, Any]] = [("chain", n) for n in sizes]
     cases += [("strip", rc) for rc in (((1, 10), (3, 50)) if a.quick else
                                        ((1, 10), (3, 50), (5, 80), (10, 200), (20, 500), (60, 1700)))]
     cases += [("prism-law chain", n) for n in ((700,) if a.quick else (700, 10_000))]

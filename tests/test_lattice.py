@@ -288,3 +288,25 @@ def test_peak_cable_strain_is_the_same_whatever_the_output_cadence(tmp_path):
     assert results[0]["max_cable_strain"] == results[1]["max_cable_strain"] > 0
     v = results[1]["max_cable_strain_variants"]
     assert v["cables not attached to the struck nodes, whole run"] <= v["all cables, whole run (every step)"]
+
+
+@pytest.mark.parametrize("points", ["deformed", "reference"])
+def test_vtu_series_ends_with_the_final_state_and_says_how_points_are_stored(tmp_path, points):
+    scene = edited_scene(tmp_path, "strip3x50_v5", {**SMALL_STRIP, "t_end = 0.35": "t_end = 0.003",
+                                                    "vtu_every = 2000": f"vtu_every = 300\nvtu_points = \"{points}\""})
+    out = tmp_path / points
+    assert main(["--quiet", "run", str(scene), "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["n_steps"] % 300 != 0  # the last frame is not on the cadence
+    sets = list(ET.parse(out / "frames.pvd").getroot().iter("DataSet"))
+    assert float(sets[-1].get("timestep")) == pytest.approx(0.003, rel=1e-12)
+    assert len(sets) == s["n_steps"] // 300 + 2
+    last = read_frame(out / sets[-1].get("file"))
+    first = read_frame(out / sets[0].get("file"))
+    assert int(last.field_data["points_are_deformed"][0]) == (points == "deformed")
+    u = last.point_data["displacement"]
+    assert np.abs(u).max() > 0
+    if points == "reference":  # reference + displacement: Warp By Vector gives the motion
+        assert np.array_equal(last.points, first.points)
+    else:  # deformed points: the displacement is already applied
+        assert np.allclose(last.points - first.points, u - first.point_data["displacement"], atol=1e-15)

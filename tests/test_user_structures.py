@@ -118,11 +118,12 @@ def test_star_dome_from_a_vtu_file_snaps_through_by_arc_length(tmp_path):
     assert np.allclose(path["base_rz_N"], path["load_factor"], rtol=1e-8, atol=1e-6)  # the base carries the load
     assert path["negative_pivots"].max() >= 1
     frames = list(ET.parse(out / "path.pvd").getroot().iter("DataSet"))
-    assert len(frames) == len(uz[::5])
+    written = sorted({*range(0, len(uz), 5), len(uz) - 1})  # every 5th point and the last
+    assert len(frames) == len(written)
     import meshio
 
     X = star_dome().nodes
-    for frame, lam in zip(frames, path["load_factor"][::5], strict=True):  # every written frame is an equilibrium
+    for frame, lam in zip(frames, path["load_factor"][written], strict=True):  # every written frame is an equilibrium
         x = X + meshio.read(out / frame.get("file")).point_data["displacement"]
         rho, zi = np.hypot(x[1:7, 0], x[1:7, 1]), x[1:7, 2]
         assert np.ptp(rho) < 1e-9 and np.ptp(zi) < 1e-9  # the path stays symmetric

@@ -122,7 +122,8 @@ class Recorder(_Periodic):
 
 @dataclass
 class FrameWriter(_Periodic):
-    """Call ``callback(state)`` at step 0 and every ``every`` steps (streamed output, e.g. VTU frames)."""
+    """Call ``callback(state)`` at step 0, every ``every`` steps and at the last step (streamed output, e.g. VTU
+    frames: the final state is always in the series)."""
 
     every: int
     callback: Callable[[State], None]
@@ -132,7 +133,7 @@ class FrameWriter(_Periodic):
         _check_every(self.every, "FrameWriter")
 
     def __call__(self, run: _Run, k: int, s: State, last: bool) -> str | None:
-        if k % self.every == 0:
+        if k % self.every == 0 or last:
             self.callback(s)
         return None
 

@@ -39,7 +39,7 @@ def _vtu_observer(c: Composed, setup: DynamicSetup, out: Path, ck: Checkpoints |
     if not op["vtu"]:
         return [], None
     model, s = setup.model, c.structure
-    series = PvdSeries(out, "frames")
+    series = PvdSeries(out, "frames", op["vtu_points"], s.nodes)
     if ck is not None and ck.loaded is not None:
         series.entries = list(ck.frames)
     wanted = set(op["vtu_fields"]) - (set() if model.has_law_state else {"law_state"})

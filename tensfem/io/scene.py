@@ -201,12 +201,12 @@ DYNAMIC_OUTPUT_SCHEMA: Spec = {
     "waveplot": ((bool,), True, None), "vtu": ((bool,), False, None), "vtu_every": ((int,), 0, int_at_least(0)),
     "vtu_fields": ((list,), list(VTU_FIELDS), strings(VTU_FIELDS)), "snapshots": ((list,), [], numbers(
         check=nonneg)), "plots": ((bool,), True, None), "animation": ((bool,), False, None),
-    "histories": ((list,), [], strings())}
+    "histories": ((list,), [], strings()), "vtu_points": ((str,), "deformed", one_of("deformed", "reference"))}
 STATIC_OUTPUT_SCHEMA: Spec = {
     "nodes": ((list,), [], strings()), "reactions": ((list,), [], strings()),
     "member_forces": ((list,), [], strings()), "vtu": ((bool,), False, None), "vtu_every": ((int,), 1,
                                                                                          int_at_least(1)),
-    "plots": ((bool,), True, None)}
+    "vtu_points": ((str,), "deformed", one_of("deformed", "reference")), "plots": ((bool,), True, None)}
 INLINE_SCHEMA: Spec = {
     "nodes": ((list,), None, None), "members": ((list,), None, None), "kind": ((str, list), None, None),
     "axial_stiffness": ((int, float, list), OPTIONAL, None), "youngs_modulus": ((int, float, list), OPTIONAL, None),

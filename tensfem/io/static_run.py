@@ -67,10 +67,11 @@ def _columns(c: Composed, setup: StaticSetup, path: EquilibriumPath) -> dict[str
 
 
 def _frames(c: Composed, path: EquilibriumPath, out: Path) -> PvdSeries:
-    """One VTU frame per ``vtu_every`` path points (the PVD 'time' is the point index; λ is a field)."""
+    """One VTU frame per ``vtu_every`` path points and the last point (the PVD 'time' is the point index; λ is a
+    field)."""
     s = c.structure
-    series = PvdSeries(out, "path")
-    for i in range(0, path.n_points, c.scene.output["vtu_every"]):
+    series = PvdSeries(out, "path", c.scene.output["vtu_points"], s.nodes)
+    for i in sorted({*range(0, path.n_points, c.scene.output["vtu_every"]), path.n_points - 1}):
         cell = {"kind": s.kind.astype(np.int32), "axial_force": path.member_force[i]}
         if path.law_state is not None:
             cell["law_state"] = path.law_state[i]

@@ -4,6 +4,11 @@ Each frame is a meshio ``Mesh`` of line cells (one per member) with point data (
 kinetic energy) and cell data (kind, axial force, strain, energy fraction, slack flag) — only the fields asked
 for. Frames and the ``.pvd`` index are written atomically, and the index is rewritten after every frame, so a
 killed run leaves a valid series of the frames it finished.
+
+A series stores either the **deformed** points (the default: the motion shows as it is; the ``displacement``
+array is for colouring, and ParaView's Warp By Vector must not be applied to it) or the **reference** points with
+the ``displacement`` array (Warp By Vector, scale 1, gives the deformed shape). Every frame says which in its
+field data: ``points_are_deformed`` = 1 or 0.
 """
 
 from __future__ import annotations
@@ -25,9 +30,13 @@ def _points3(x: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.column_stack([x, np.zeros((x.shape[0], 3 - x.shape[1]))]) if x.shape[1] < 3 else x
 
 
+POINTS = ("deformed", "reference")
+
+
 def write_frame(path: str | Path, x: NDArray[np.float64], members: NDArray[np.int64],
                 point_data: Mapping[str, NDArray[Any]] | None = None,
-                cell_data: Mapping[str, NDArray[Any]] | None = None) -> Path:
+                cell_data: Mapping[str, NDArray[Any]] | None = None,
+                field_data: Mapping[str, NDArray[Any]] | None = None) -> Path:
     """One VTU file (XML, binary) of the members as line cells."""
     import meshio
 
@@ -36,7 +45,20 @@ def write_frame(path: str | Path, x: NDArray[np.float64], members: NDArray[np.in
     mesh = meshio.Mesh(_points3(x), [("line", np.asarray(members, dtype=np.int64))], point_data=pd, cell_data=cd)
     with atomic_path(path) as tmp:
         meshio.write(str(tmp), mesh, file_format="vtu")
+        if field_data:
+            _add_field_data(tmp, field_data)
     return Path(path)
+
+
+def _add_field_data(path: Path, field_data: Mapping[str, NDArray[Any]]) -> None:
+    """meshio's VTU writer leaves out field data (its reader reads it): add integer arrays as ASCII ``FieldData``
+    at the head of the grid, where VTK and meshio look for it."""
+    arrays = "".join(f'<DataArray type="Int32" Name={quoteattr(k)} NumberOfTuples="{np.size(v)}" format="ascii">'
+                     f"{' '.join(str(int(a)) for a in np.ravel(v))}</DataArray>\n" for k, v in field_data.items())
+    text = path.read_bytes()
+    head = b"<UnstructuredGrid>\n"
+    i = text.index(head) + len(head)
+    path.write_bytes(text[:i] + f"<FieldData>\n{arrays}</FieldData>\n".encode() + text[i:])
 
 
 def read_frame(path: str | Path) -> Any:
@@ -46,11 +68,20 @@ def read_frame(path: str | Path) -> Any:
 
 
 class PvdSeries:
-    """A ``.pvd`` collection of VTU frames in one folder; ``add`` writes a frame and rewrites the index."""
+    """A ``.pvd`` collection of VTU frames in one folder; ``add`` writes a frame and rewrites the index.
 
-    def __init__(self, folder: str | Path, name: str = "frames") -> None:
+    ``points``: "deformed" (frames hold the current positions) or "reference" (frames hold ``reference`` and the
+    ``displacement`` array, which is then always written); see the module docstring."""
+
+    def __init__(self, folder: str | Path, name: str = "frames", points: str = "deformed",
+                 reference: NDArray[np.float64] | None = None) -> None:
+        if points not in POINTS:
+            raise ValueError(f"points must be one of {POINTS}, got {points!r}")
+        if points == "reference" and reference is None:
+            raise ValueError("points='reference' needs the reference positions")
         self.folder = Path(folder)
         self.name = name
+        self.points, self.reference = points, reference
         self.entries: list[tuple[float, str]] = []
 
     @property
@@ -61,7 +92,13 @@ class PvdSeries:
             point_data: Mapping[str, NDArray[Any]] | None = None,
             cell_data: Mapping[str, NDArray[Any]] | None = None) -> Path:
         fname = f"{self.name}_{len(self.entries):05d}.vtu"
-        write_frame(self.folder / fname, x, members, point_data, cell_data)
+        pd = dict(point_data or {})
+        if self.points == "reference":
+            assert self.reference is not None
+            pd["displacement"] = x - self.reference
+            x = self.reference
+        write_frame(self.folder / fname, x, members, pd, cell_data,
+                    {"points_are_deformed": np.array([int(self.points == "deformed")], dtype=np.int32)})
         self.entries.append((float(t), fname))
         body = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="0" file={quoteattr(f)}/>'
                          for t, f in self.entries)
