@@ -77,6 +77,9 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--x", required=True)
     f.add_argument("--y", required=True)
     f.add_argument("--windows", type=_floats, required=True)
+    f.add_argument("--x-unit", default=None, help="unit of the x column (default: read from its name, e.g. "
+                                                  "force_N → N, eps → none)")
+    f.add_argument("--y-unit", default=None, help="unit of the y column (default: read from its name)")
     f.add_argument("--out", required=True, type=Path)
     f.add_argument("--no-plots", action="store_true")
 
@@ -198,9 +201,11 @@ def _cmd_fit(a: argparse.Namespace) -> str:
         if data[col].dtype.kind != "f":
             raise ValidationError(opt, f"column {col!r} of {a.curve} is not numeric")
     x, y = np.asarray(data[a.x]), np.asarray(data[a.y])
-    s = write_fit_report(x, y, a.x, a.y, a.windows, a.out, str(a.curve), plots_enabled=not a.no_plots)
-    return "fit: " + ", ".join(f"[{f['eps_lo']:g},{f['eps_hi']:g}]: c={f['c']:.4g} n={f['n']:.3f}"
-                               for f in s["fits"]) + f"; wrote {a.out}/fits.csv, report.md"
+    s = write_fit_report(x, y, a.x, a.y, a.windows, a.out, str(a.curve), plots_enabled=not a.no_plots,
+                         x_unit=a.x_unit, y_unit=a.y_unit)
+    cu = f" {s['c_unit']}" if s["c_unit"] else ""
+    fits = ", ".join(f"[{f['eps_lo']:g},{f['eps_hi']:g}]: c={f['c']:.4g}{cu} n={f['n']:.3f}" for f in s["fits"])
+    return f"fit {a.y} = c·{a.x}^n: {fits}; wrote {a.out}/fits.csv, report.md"
 
 
 def _cmd_statics_convergence(a: argparse.Namespace) -> str:

@@ -130,3 +130,25 @@ def test_output_modes_follow_the_umask(tmp_path):
     assert {".json", ".csv", ".md", ".png", ".vtu", ".pvd"} <= kinds, kinds
     modes = {str(p.relative_to(tmp_path)): oct(stat.S_IMODE(p.stat().st_mode)) for p in files}
     assert set(modes.values()) == {"0o644"}, modes
+
+
+def test_fit_cli_names_columns_and_units_from_the_csv(tmp_path):
+    x = np.linspace(0, 5, 11)
+    (tmp_path / "c.csv").write_text("disp_mm,load_kN,eps\n" + "".join(f"{a},{2 * a**2},{a / 10}\n" for a in x))
+    out = tmp_path / "f"
+    assert main(["fit", str(tmp_path / "c.csv"), "--x", "disp_mm", "--y", "load_kN", "--windows", "0,2,5",
+                 "--out", str(out)]) == 0
+    fits = read_csv(out / "fits.csv")
+    assert {"disp_mm_lo", "disp_mm_hi", "c", "n"} <= set(fits) and "c_N" not in fits
+    assert np.allclose(fits["c"], 2.0, rtol=1e-6) and np.allclose(fits["n"], 2.0, rtol=1e-6)
+    s = json.loads((out / "summary.json").read_text())
+    assert (s["x_unit"], s["y_unit"], s["c_unit"]) == ("mm", "kN", "kN/mm^n")
+    report = (out / "report.md").read_text()
+    assert "load_kN = c · disp_mmⁿ" in report and "c [kN/mm^n]" in report and " N" not in report.split("##")[1]
+    out2 = tmp_path / "g"  # dimensionless x: c takes y's unit and its column y's suffix; --y-unit overrides
+    assert main(["fit", str(tmp_path / "c.csv"), "--x", "eps", "--y", "load_kN", "--windows", "0,0.2,0.5",
+                 "--out", str(out2), "--no-plots"]) == 0
+    assert "c_kN" in read_csv(out2 / "fits.csv")
+    assert main(["fit", str(tmp_path / "c.csv"), "--x", "eps", "--y", "load_kN", "--y-unit", "lbf", "--windows",
+                 "0,0.2,0.5", "--out", str(tmp_path / "h"), "--no-plots"]) == 0
+    assert json.loads((tmp_path / "h" / "summary.json").read_text())["c_unit"] == "lbf"

@@ -56,18 +56,18 @@ def _save(fig: Any, path: str | os.PathLike[str]) -> Path:
 
 def plot_fits(x: np.ndarray, y: np.ndarray, fits: Sequence[PowerLawFit], path: str | os.PathLike[str],
               xlabel: str = "strain ε", ylabel: str = "force F [N]", loglog: bool = False,
-              title: str = "") -> Path:
-    """Samples with each window's power law c xⁿ overlaid (window shaded)."""
+              title: str = "", c_unit: str = "N", sample_label: str = "tensfem") -> Path:
+    """Samples with each window's power law c xⁿ overlaid (window shaded); ``c_unit`` labels c."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     sel = x > 0 if loglog else np.ones_like(x, dtype=bool)
-    ax.plot(x[sel], y[sel], "k.", ms=2.5, label="tensfem")
+    ax.plot(x[sel], y[sel], "k.", ms=2.5, label=sample_label)
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(fits), 1)))
     for f, col in zip(fits, colors, strict=False):
         lo = max(f.eps_lo, float(x[x > 0].min())) if loglog else f.eps_lo
         xx = np.geomspace(lo, f.eps_hi, 100) if loglog else np.linspace(lo, f.eps_hi, 100)
         ax.plot(xx, f.c * xx**f.n, "-", color=col, lw=2,
-                label=f"[{f.eps_lo:g}, {f.eps_hi:g}]: c = {f.c:.4g} N, n = {f.n:.3f}")
+                label=f"[{f.eps_lo:g}, {f.eps_hi:g}]: c = {f.c:.4g}{' ' + c_unit if c_unit else ''}, n = {f.n:.3f}")
         ax.axvspan(f.eps_lo, f.eps_hi, color=col, alpha=0.07)
     if loglog:
         ax.set_xscale("log")

@@ -21,23 +21,25 @@ from ..studies.cases import PrismCurve, TwoStringCurve, trace_prism
 from ..studies.reference import CHAIN_DISC_MASS_KG, CHAIN_PRECOMPRESSION, PRISM_FITS
 from . import plots
 from .files import write_csv, write_json, write_text
-from .report import environment, footer, md_table
+from .report import axis_label, environment, footer, md_table, split_unit, unit_of
 
 __all__ = ["prism_report", "two_string_report", "write_fit_report", "write_prism_report",
            "write_statics_convergence"]
 
 
-def _fits_csv(path: Path, fits: Sequence[PowerLawFit], paper: Sequence[tuple[float, float, float, float]] | None
-              ) -> None:
+def _fits_csv(path: Path, fits: Sequence[PowerLawFit], paper: Sequence[tuple[float, float, float, float]] | None,
+              y_token: str = "N", law: str = "F = c eps^n; c in N", x: str = "eps") -> None:
+    """The fits; windows in columns ``{x}_lo``, ``{x}_hi``; ``y_token`` is the unit suffix of the c and residual
+    columns (``c_N``; "" gives ``c``)."""
+    suffix = f"_{y_token}" if y_token else ""
     cols: dict[str, Any] = {
-        "eps_lo": [f.eps_lo for f in fits], "eps_hi": [f.eps_hi for f in fits], "c_N": [f.c for f in fits],
+        f"{x}_lo": [f.eps_lo for f in fits], f"{x}_hi": [f.eps_hi for f in fits], f"c{suffix}": [f.c for f in fits],
         "n": [f.n for f in fits], "method": [f.method for f in fits], "n_samples": [f.n_samples for f in fits],
-        "rms_residual_N": [f.rms_residual for f in fits]}
+        f"rms_residual{suffix}": [f.rms_residual for f in fits]}
     if paper is not None:
         cols["paper_c_N"] = [p[2] for p in paper]
         cols["paper_n"] = [p[3] for p in paper]
-    write_csv(path, cols, comment="power-law fits F = c eps^n; c in N; least squares on F in linear space "
-                                  "unless method says loglog")
+    write_csv(path, cols, comment=f"power-law fits {law}; least squares in linear space unless method says loglog")
 
 
 def prism_analysis(curve: PrismCurve, windows: Sequence[float], chain_mass: float, eps0: float, step: float
@@ -217,32 +219,44 @@ def two_string_report(curve: TwoStringCurve, out: str | Path, prestrain: float, 
 
 
 def write_fit_report(x: np.ndarray, y: np.ndarray, xname: str, yname: str, windows: Sequence[float], out: str | Path,
-                     source: str, plots_enabled: bool = True) -> dict[str, Any]:
+                     source: str, plots_enabled: bool = True, x_unit: str | None = None, y_unit: str | None = None
+                     ) -> dict[str, Any]:
+    """Power-law fits y = c xⁿ of any curve; units are read from the column names (``force_N``: N) unless given."""
     out = Path(out)
+    xu = unit_of(xname) if x_unit is None else x_unit
+    yu = unit_of(yname) if y_unit is None else y_unit
+    c_unit = (f"{yu}/{xu}^n" if yu else f"1/{xu}^n") if xu else yu
+    # c carries y's unit when x is dimensionless: name its column as y's (force_N → c_N)
+    token = split_unit(yname)[1] if y_unit is None and not xu else ""
+    law = f"{yname} = c {xname}^n; c in {c_unit or 'the unit of ' + yname}"
     fits = fit_windows(x, y, windows, "linear")
     loglog = fit_windows(x, y, windows, "loglog")
-    _fits_csv(out / "fits.csv", fits, None)
-    write_csv(out / "fits_loglog.csv", {"eps_lo": [f.eps_lo for f in loglog], "eps_hi": [f.eps_hi for f in loglog],
-                                        "c_N": [f.c for f in loglog], "n": [f.n for f in loglog]},
-              comment="log-log regression alternative (not least squares on F)")
+    _fits_csv(out / "fits.csv", fits, None, token, law, xname)
+    _fits_csv(out / "fits_loglog.csv", loglog, None, token, law + " (log-log)", xname)
     dx = np.diff(np.sort(x))
     min_dx, max_dx = (float(dx.min()), float(dx.max())) if dx.size else (float("nan"), float("nan"))
-    summary: dict[str, Any] = {"source": source, "x": xname, "y": yname, "windows": list(windows),
-               "fits": [f.as_dict() for f in fits], "fits_loglog": [f.as_dict() for f in loglog],
-               "sampling": {"n": int(x.size), "min_dx": min_dx, "max_dx": max_dx}}
+    summary: dict[str, Any] = {"source": source, "x": xname, "y": yname, "x_unit": xu, "y_unit": yu,
+                               "c_unit": c_unit, "windows": list(windows),
+                               "fits": [f.as_dict() for f in fits], "fits_loglog": [f.as_dict() for f in loglog],
+                               "sampling": {"n": int(x.size), "min_dx": min_dx, "max_dx": max_dx}}
     write_json(out / "summary.json", summary)
-    md = [f"# Power-law fits of `{yname}` against `{xname}`\n", f"Source: `{source}`, {x.size} samples, spacing "
-          f"{min_dx:.3g} … {max_dx:.3g}.\n",
-          "## Least squares on y in linear space (FindFit)\n",
-          md_table(["window", "c", "n", "samples", "rms residual", "max rel. residual"],
+    c_head = f"c [{c_unit}]" if c_unit else "c"
+    md = [f"# Power-law fits {yname} = c · {xname}ⁿ\n", f"Source: `{source}`, {x.size} samples, spacing "
+          f"{min_dx:.3g} … {max_dx:.3g}{f' {xu}' if xu else ''}.\n",
+          f"## Least squares on {yname} in linear space (FindFit)\n",
+          md_table(["window", c_head, "n", "samples", "rms residual", "max rel. residual"],
                    [[f"[{f.eps_lo:g}, {f.eps_hi:g}]", f.c, f.n, f.n_samples, f.rms_residual, f.max_rel_residual]
                     for f in fits]),
           "\n## Log–log regression (alternative)\n",
-          md_table(["window", "c", "n", "samples", "rms residual"],
+          md_table(["window", c_head, "n", "samples", "rms residual"],
                    [[f"[{f.eps_lo:g}, {f.eps_hi:g}]", f.c, f.n, f.n_samples, f.rms_residual] for f in loglog])]
     if plots_enabled:
-        a = plots.plot_fits(x, y, fits, out / "fits.png", xlabel=xname, ylabel=yname)
-        b = plots.plot_fits(x, y, fits, out / "fits_loglog.png", xlabel=xname, ylabel=yname, loglog=True)
+        labels: dict[str, Any] = dict(xlabel=axis_label(xname, x_unit), ylabel=axis_label(yname, y_unit), c_unit=c_unit,
+                      sample_label=yname)
+        name = Path(source).name
+        a = plots.plot_fits(x, y, fits, out / "fits.png", title=f"{name}: power-law fits (least squares)", **labels)
+        b = plots.plot_fits(x, y, fits, out / "fits_loglog.png", loglog=True,
+                            title=f"{name}: power-law fits, log–log axes", **labels)
         md += [f"\n![fits]({a.name})\n", f"![log–log]({b.name})\n"]
     md.append(footer())
     write_text(out / "report.md", "\n".join(md))
