@@ -85,7 +85,7 @@ def _case_plots(case: WorkPrecisionCase, rows: Sequence[WorkPrecisionRow], out: 
     ylabel = f"error: {ERROR_LABEL}"
     a = plots.plot_work_precision(dicts, out / f"{case.tag}_error_vs_time.png", "wall_min_s", "error", "method",
                                   "wall time [s] (minimum of the repeats)", ylabel, f"{case.name}: error vs time",
-                                  floor=case.floor)
+                                  floor=case.floor, order="force_evaluations")
     b = plots.plot_work_precision(dicts, out / f"{case.tag}_error_vs_work.png", "force_evaluations", "error",
                                   "method", "force evaluations", ylabel, f"{case.name}: error vs work",
                                   floor=case.floor)

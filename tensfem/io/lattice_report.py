@@ -249,7 +249,7 @@ def _pictures(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dic
         x0 = s.nodes[ctx.line, 0]
         prof = [(x0, Vs[i][ctx.line, 0], "-", f"t = {T[i]:.3f} s") for i in frames]
         v_png = plots.plot_xy(prof, out / "velocity_profiles.png", "x [m]", "horizontal velocity [m/s]",
-                              "nodal velocity profiles along a longitudinal line of nodes")
+                              f"{name}: nodal velocity profiles along a longitudinal line of nodes")
         md.append(f"![velocity profiles]({v_png.name})\n")
     if op["animation"]:
         gif = plots.animate_lattice(T, Xs, en.fractions, s.members, out / "animation.gif", ctx.spacing)
@@ -258,8 +258,11 @@ def _pictures(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dic
         from .render import render_members
 
         i = frames[len(frames) // 2]
-        r_png = render_members(Xs[i], s.members, out / "render3d.png", scalars=np.maximum(en.fractions[i], 1e-8),
-                               log_scale=True)
+        pct = 100 * en.fractions[i]
+        top = float(pct.max())
+        r_png = render_members(Xs[i], s.members, out / "render3d.png", scalars=np.maximum(pct, top * 1e-4),
+                               log_scale=True, clim=(top * 1e-4, top),
+                               label=f"{c.scene.name}: member energy fraction at t = {T[i]:.3f} s")
         md.append(f"![3D]({r_png.name})\n")
     if (out / "correlation.csv").exists():
         from .files import read_csv

@@ -44,6 +44,14 @@ class _Figures:
         return fig, fig.subplots(nrows, ncols, **kw)
 
 
+def energy_cmap() -> Any:
+    """inferno without its palest end, so that the most energetic members stay visible on a light background."""
+    import matplotlib
+    from matplotlib.colors import ListedColormap
+
+    return ListedColormap(matplotlib.colormaps["inferno"](np.linspace(0.0, 0.85, 256)), name="inferno_dark")
+
+
 def _plt() -> _Figures:
     return _Figures()
 
@@ -218,8 +226,13 @@ def plot_xy(series: Sequence[tuple[np.ndarray, np.ndarray, str, str]], path: str
 
 
 def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str], x: str, y: str,
-                        group: str, xlabel: str, ylabel: str, title: str, floor: float | None = None) -> Path:
+                        group: str, xlabel: str, ylabel: str, title: str, floor: float | None = None,
+                        order: str | None = None) -> Path:
     """Log–log scatter of y against x, one line per value of ``group`` (and the reference's floor, dotted).
+
+    ``order``: the key the points of a line are joined in (the swept parameter, e.g. the step size), so that a
+    measured x such as wall time, which need not be monotone in it, does not make the line double back; by
+    default the points are joined in the order of x.
 
     Groups named "family: variant" share a marker per family and a colour per variant, so that more than ten
     lines stay distinguishable.
@@ -231,9 +244,10 @@ def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[
     variants = list(dict.fromkeys(str(g).split(":")[-1] for g in groups))
     markers = "os^vDP*X"
     for i, g in enumerate(groups):
-        pts = sorted((r[x], r[y]) for r in rows if r[group] == g and r[y] > 0 and r[x] > 0)
-        if pts:
-            xs, ys = zip(*pts, strict=True)
+        sel = [r for r in rows if r[group] == g and r[y] > 0 and r[x] > 0]
+        sel.sort(key=lambda r: r[order] if order else r[x])
+        if sel:
+            xs, ys = [r[x] for r in sel], [r[y] for r in sel]
             fam, var = str(g).split(":")[0], str(g).split(":")[-1]
             style = ((markers[families.index(fam) % len(markers)], f"C{variants.index(var) % 10}")
                      if len(families) > 1 else ("o", f"C{i % 10}"))
@@ -300,7 +314,9 @@ def plot_lattice_snapshots(snaps: Sequence[dict[str, Any]], members: np.ndarray,
     from matplotlib.colors import LogNorm
 
     n = len(snaps)
-    fig, axes = plt.subplots(n, 1, figsize=(11, 1.35 * n + 0.8), squeeze=False)
+    x0 = snaps[0]["x"]
+    aspect = (np.ptp(x0[:, 1]) + spacing) / (np.ptp(x0[:, 0]) + 2 * spacing)  # of each panel, equal axes
+    fig, axes = plt.subplots(n, 1, figsize=(11, n * (8.6 * aspect + 0.45) + 0.9), squeeze=False, sharex=True)
     vmax = max(float(np.max(s["fraction"])) * 100 for s in snaps)
     norm = LogNorm(vmin=max(vmax * 1e-4, 1e-6), vmax=vmax)
     lc = None
@@ -309,33 +325,40 @@ def plot_lattice_snapshots(snaps: Sequence[dict[str, Any]], members: np.ndarray,
         seg = np.stack([x[members[:, 0]], x[members[:, 1]]], axis=1)
         order = np.argsort(s["fraction"])
         lc = LineCollection(list(seg[order]), array=np.maximum(s["fraction"][order] * 100, float(norm.vmin or 0)),
-                            cmap="inferno",
-                            norm=norm, linewidths=0.8)
+                            cmap=energy_cmap(), norm=norm, linewidths=0.8)
         ax.add_collection(lc)
         ax.set_xlim(x[:, 0].min() - spacing, x[:, 0].max() + spacing)
         ax.set_ylim(x[:, 1].min() - spacing * 0.5, x[:, 1].max() + spacing * 0.5)
         ax.set_aspect("equal")
         ax.set_yticks([])
         ax.set_facecolor("#f4f4f4")
-        label = f"t = {s['t']:.3f} s"
-        boxes = s.get("boxes", [(s.get("centre"), s.get("ehat"))])
-        for centre, ehat in boxes:
-            if centre is None or not np.isfinite(centre):
-                continue
-            c = centre * spacing
-            ax.axvspan(c - 2.5 * spacing, c + 2.5 * spacing, fill=False, ls="--", ec="C0", lw=1)
-            ax.text(c, x[:, 1].max() + 0.45 * spacing, f"Ê {100 * ehat:.1f} %", color="C3", fontsize=8, ha="center",
-                    va="top", bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85))
-        ax.set_title(label, fontsize=8, loc="left")
+        ax.set_title(f"t = {s['t']:.3f} s", fontsize=8, loc="left", pad=2)
+        _wave_boxes(ax, s.get("boxes", [(s.get("centre"), s.get("ehat"))]), spacing)
         if line is not None and line.size and ax is axes[0, 0]:
             ax.plot(x[line, 0], x[line, 1], "o", color="C2", ms=1.8, label="nodes of the velocity profiles")
             ax.legend(fontsize=7, loc="lower right", framealpha=0.8)
     axes[-1, 0].set_xlabel("x [m]")
+    fig.subplots_adjust(hspace=0.35)
     if lc is not None:
-        fig.colorbar(lc, ax=axes[:, 0].tolist(), label="member energy fraction [%]", shrink=0.8)
+        fig.colorbar(lc, ax=axes[:, 0].tolist(), label="member energy fraction [%]", shrink=0.8, pad=0.015)
     if title:
         fig.suptitle(title, fontsize=10)
     return _save(fig, path)
+
+
+def _wave_boxes(ax: Any, boxes: Sequence[tuple[float | None, float | None]], spacing: float) -> None:
+    """Each tracked wave's window (dashed) and its Ê_ccw, written above the panel (clear of the members and
+    kept inside the panel's width)."""
+    lo, hi = ax.get_xlim()
+    for centre, ehat in boxes:
+        if centre is None or ehat is None or not np.isfinite(centre):
+            continue
+        c = centre * spacing
+        ax.axvspan(c - 2.5 * spacing, c + 2.5 * spacing, fill=False, ls="--", ec="C0", lw=1)
+        xt = float(np.clip(c, lo + 0.17 * (hi - lo), hi - 0.07 * (hi - lo)))  # clear of the time label
+        ax.annotate(f"Ê_ccw = {100 * ehat:.1f} %", (xt, 1.0), xycoords=("data", "axes fraction"), xytext=(0, 2),
+                    textcoords="offset points", ha="center", va="bottom", fontsize=8, color="#1f3f8f",
+                    fontweight="bold", annotation_clip=False)
 
 
 def animate_lattice(times: np.ndarray, xs: np.ndarray, fractions: np.ndarray, members: np.ndarray,
@@ -355,7 +378,7 @@ def animate_lattice(times: np.ndarray, xs: np.ndarray, fractions: np.ndarray, me
     ax.set_ylim(x0[:, 1].min() - 0.5 * spacing, x0[:, 1].max() + 0.5 * spacing)
     ax.set_aspect("equal")
     ax.set_yticks([])
-    lc = LineCollection([], cmap="inferno", norm=norm, linewidths=0.8)
+    lc = LineCollection([], cmap=energy_cmap(), norm=norm, linewidths=0.8)
     ax.add_collection(lc)
     title = ax.set_title("", fontsize=8, loc="left")
     fig.colorbar(lc, ax=ax, label="energy fraction [%]", shrink=0.8)

@@ -301,7 +301,8 @@ def write_statics_convergence(out: str | Path, repeats: int = 3, plots_enabled: 
                                       "step (m of displacement or arc length)", "relative curve error",
                                       "statics: curve error against step size")
         b = plots.plot_work_precision(sel, out / "error_vs_time.png", "wall_s", "curve_error", "label",
-                                      "wall time [s]", "relative curve error", "statics: error against run time")
+                                      "wall time [s]", "relative curve error", "statics: error against run time "
+                                      "(points joined in step size)", order="step")
         md += [f"![error vs step]({a.name})\n", f"![error vs time]({b.name})\n"]
     md.append(footer())
     write_text(out / "report.md", "\n".join(md))

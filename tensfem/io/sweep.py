@@ -23,6 +23,7 @@ import numpy as np
 from ..errors import ValidationError
 from ..progress import task
 from .files import write_csv, write_json
+from .report import axis_label
 from .scene import parse_scene
 
 __all__ = ["parse_settings", "run_sweep"]
@@ -109,12 +110,17 @@ def _run_variants(p: Path, todo: list[Variant], scheduler: str | None, n_workers
                   progress: Callable[[int, int, str], None] | None) -> None:
     from distributed import Client, LocalCluster, as_completed
 
+    # Dask configures its own loggers on import (INFO); keep them to warnings unless tensfem logs at INFO (-v)
+    verbose = logging.getLogger("tensfem").getEffectiveLevel() <= logging.INFO
+    for name in ("distributed", "distributed.scheduler", "distributed.nanny", "distributed.core",
+                 "distributed.http.proxy", "distributed.worker"):
+        logging.getLogger(name).setLevel(logging.INFO if verbose else logging.ERROR)
     cluster = None
     if scheduler:
         client = Client(scheduler)
     else:
         cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.WARNING)
+                               silence_logs=logging.INFO if verbose else logging.ERROR)
         client = Client(cluster)
     try:
         futures = {client.submit(_run_one, d, str(p), str(f), pure=False): f for _, d, f in todo}
@@ -128,6 +134,14 @@ def _run_variants(p: Path, todo: list[Variant], scheduler: str | None, n_workers
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+#: axis labels of the scene settings most often swept (others are shown by their key)
+SETTING_LABELS = {"impact.v0": "impact speed v0 [m/s]", "integrator.dt": "time step dt [s]",
+                  "integrator.safety": "time step / critical step", "integrator.t_end": "end time [s]",
+                  "structure.prestrain": "cable prestrain", "structure.precompression": "precompression ε0",
+                  "structure.disc_mass": "disc mass [kg]", "structure.cols": "columns", "structure.rows": "rows",
+                  "structure.nx": "cells along x"}
 
 
 def _rows(variants: list[Variant]) -> list[dict[str, Any]]:
@@ -150,14 +164,15 @@ def _plot(p: Path, base: dict[str, Any], variants: list[Variant], rows: list[dic
     x = np.array([r[xname] for r in rows], dtype=float)
     order = np.argsort(x)
     y = np.array([r.get(yk, float("nan")) for r in rows], dtype=float)
-    series = [(x[order], y[order], "o-", yk)]
+    series = [(x[order], y[order], "o-", f"tensfem ({yk})")]
     if xname == "impact.v0" and (yk.endswith("speed_mean_m_per_s") or yk == "wave_speed_m_per_s"):
         over, series_n = _nesterenko_overlay(base, variants, x, y, nesterenko_n)
         info["nesterenko"] = over
         series += series_n
     from . import plots
 
-    plots.plot_xy(series, out / "sweep.png", xname, yk, f"sweep of {p.name}")
+    plots.plot_xy(series, out / "sweep.png", SETTING_LABELS.get(xname, xname), axis_label(yk),
+                  f"{p.name} swept over {xname} ({len(rows)} runs)")
 
 
 def run_sweep(scene_path: str | Path, settings: Sequence[str], out: str | Path, scheduler: str | None = None,
