@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +45,10 @@ def _finite(text: str) -> float:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     ap = argparse.ArgumentParser(prog="tensfem", description="Nonlinear mechanics of tensegrity structures.")
+    ap.add_argument("--version", action="version", version=f"tensfem {__version__}")
     ap.add_argument("-v", "--verbose", action="count", default=0,
                     help="log what the solvers do (steps chosen, backends, cut-backs, events); -vv: every step")
     ap.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
@@ -122,6 +126,8 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--nesterenko-n", type=float, default=None,
                    help="contact exponent n of the Nesterenko scaling V ∝ v0^((n-1)/(n+1)) drawn on speed sweeps "
                         "(default: 3, the cubic two-string law, for lattices; chains use their own prediction)")
+
+    sub.add_parser("scenes", help="list the shipped scenes (run one by name: tensfem run NAME --out DIR)")
 
     d = sub.add_parser("demo", help="the main job: every static report into one folder")
     d.add_argument("--out", type=Path, default=Path("out"))
@@ -218,9 +224,10 @@ def _cmd_statics_convergence(a: argparse.Namespace) -> str:
     return f"statics-convergence: orders {orders}; wrote {a.out}/convergence.csv, convergence.json, report.md"
 
 
-def _cmd_demo(a: argparse.Namespace) -> str:
+def _cmd_demo(a: argparse.Namespace) -> tuple[str, int]:
     out: Path = a.out
     lines = []
+    code = EXIT_OK
     p = _parser()
     for argv in (["prism", "--out", str(out / "prism")],
                  ["two-string", "--out", str(out / "two_string")],
@@ -228,12 +235,15 @@ def _cmd_demo(a: argparse.Namespace) -> str:
                  ["two-string", "--out", str(out / "two_string_horizontal"), "--prestrain", "0.01",
                   "--direction", "horizontal"],
                  ["statics-convergence", "--out", str(out / "statics_convergence"), "--repeats", "2"],
-                 ["run", "scenes/chain1d.toml", "--out", str(out / "chain1d")],
-                 ["run", "scenes/strip3x50_v5.toml", "--out", str(out / "strip3x50_v5")],
+                 ["run", "chain1d", "--out", str(out / "chain1d")],
+                 ["run", "strip3x50_v5", "--out", str(out / "strip3x50_v5")],
                  ["stability", "--out", str(out / "stability"), "--quick"]):
         t0 = time.perf_counter()
-        lines.append(COMMANDS[argv[0]](p.parse_args(argv)) + f"  [{time.perf_counter() - t0:.1f} s]")
-    return "\n".join(lines)
+        result = COMMANDS[argv[0]](p.parse_args(argv))
+        text, c = result if isinstance(result, tuple) else (result, EXIT_OK)
+        code = max(code, c)
+        lines.append(text + f"  [{time.perf_counter() - t0:.1f} s]")
+    return "\n".join(lines), code
 
 
 def _scene_path(arg: Path) -> Path:
@@ -245,7 +255,7 @@ def _scene_path(arg: Path) -> Path:
     return shipped_scene(str(arg))
 
 
-def _cmd_run(a: argparse.Namespace) -> str:
+def _cmd_run(a: argparse.Namespace) -> tuple[str, int]:
     from .io.runner import run_scene
     from .io.scene import load_scene
 
@@ -262,8 +272,10 @@ def _cmd_run(a: argparse.Namespace) -> str:
                     s["wave_analysis"], ("dissipated_J", "output_share")))
         extra = ""
     keys = tuple(k for k in keys if k in s)
-    return f"run {scene.name}: {s['message']}{extra}\n  " + ", ".join(
+    text = f"run {scene.name}: {s['message']}{extra}\n  " + ", ".join(
         f"{k}={s[k]:.4g}" if isinstance(s.get(k), float) else f"{k}={s.get(k)}" for k in keys) + f"\n  wrote {a.out}"
+    complete = s.get("success", True) if scene.is_static else s.get("status") == 0
+    return text, EXIT_OK if complete else EXIT_INCOMPLETE
 
 
 def _cmd_analyze(a: argparse.Namespace) -> str:
@@ -302,10 +314,21 @@ def _cmd_sweep(a: argparse.Namespace) -> str:
     return f"sweep: {len(rows)} runs; wrote {a.out}/results.csv"
 
 
-COMMANDS = {"sweep": _cmd_sweep, "run": _cmd_run, "analyze": _cmd_analyze, "convergence": _cmd_convergence,
-            "stability": _cmd_stability,
-            "prism": _cmd_prism, "two-string": _cmd_two_string, "fit": _cmd_fit,
-            "statics-convergence": _cmd_statics_convergence, "demo": _cmd_demo}
+def _cmd_scenes(a: argparse.Namespace) -> str:
+    from .io.scene import SCENES_DIR, shipped_scenes
+
+    rows = shipped_scenes()
+    width = max(len(n) for n, _ in rows)
+    return "\n".join([f"shipped scenes ({SCENES_DIR}); run one with: tensfem run NAME --out DIR",
+                      *(f"  {n:<{width}}  {d}" for n, d in rows)])
+
+
+#: each command returns its report, or (report, exit code)
+COMMANDS: dict[str, Callable[[argparse.Namespace], str | tuple[str, int]]] = {
+    "sweep": _cmd_sweep, "scenes": _cmd_scenes, "run": _cmd_run, "analyze": _cmd_analyze,
+    "convergence": _cmd_convergence, "stability": _cmd_stability, "prism": _cmd_prism,
+    "two-string": _cmd_two_string, "fit": _cmd_fit, "statics-convergence": _cmd_statics_convergence,
+    "demo": _cmd_demo}
 
 
 def _logging(verbose: int) -> None:
@@ -313,6 +336,67 @@ def _logging(verbose: int) -> None:
     logging.basicConfig(level=level, format="%(name)s: %(message)s", force=True)
     for name in ("distributed", "bokeh", "tornado"):  # Dask's INFO lines (cluster start-up, workers) only with -v
         logging.getLogger(name).setLevel(logging.INFO if verbose else logging.WARNING)
+
+
+#: exit codes: 0 done, 1 a bug in tensfem, 2 bad input or an OS error, 3 a run that did not complete
+EXIT_OK, EXIT_BUG, EXIT_INPUT, EXIT_INCOMPLETE = 0, 1, 2, 3
+
+
+def _os_error(exc: OSError) -> str:
+    where = f": {exc.filename}" if exc.filename else ""
+    return f"{exc.strerror or exc}{where}"
+
+
+def _claim(out: Path) -> None:
+    """The output folder is a writable folder, or can be created, before any work starts (nothing is created
+    here: rejected input leaves no folder behind)."""
+    if out.exists() and not out.is_dir():
+        raise ValidationError("--out", f"{out} exists and is not a folder")
+    top = out.absolute()
+    while not top.exists():
+        top = top.parent
+    if not top.is_dir():
+        raise ValidationError("--out", f"cannot create {out}: {top} is not a folder")
+    if not os.access(top, os.W_OK | os.X_OK):
+        raise ValidationError("--out", f"{top} is not writable" if top == out.absolute() else
+                              f"cannot create {out}: {top} is not writable")
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    """Run one command inside the error boundary: one line on stderr and an exit code for every failure a user can
+    cause or meet (the traceback only with -v)."""
+    name = args.command
+    try:
+        if getattr(args, "out", None) is not None:
+            _claim(args.out)
+        result = COMMANDS[name](args)
+    except TensfemError as exc:
+        print(f"tensfem {name}: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print(f"tensfem {name}: interrupted; what was written so far is complete (atomic files)", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    except BrokenPipeError:  # the reader went away (e.g. `| head`): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
+    except OSError as exc:
+        if args.verbose:
+            raise
+        print(f"tensfem {name}: error: {_os_error(exc)}", file=sys.stderr)
+        return EXIT_INPUT
+    except MemoryError:
+        print(f"tensfem {name}: error: out of memory; try a smaller structure or fewer recorded fields",
+              file=sys.stderr)
+        return EXIT_INPUT
+    except Exception as exc:
+        if args.verbose:
+            raise
+        print(f"tensfem {name}: internal error ({type(exc).__name__}: {exc}); this is a bug in tensfem — rerun "
+              "with -v for the traceback and report it", file=sys.stderr)
+        return EXIT_BUG
+    text, code = result if isinstance(result, tuple) else (result, EXIT_OK)
+    print(text, flush=True)
+    return code
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -324,13 +408,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     progress.configure("off" if args.quiet else "auto")
     try:
         with progress.logging_to_bar():
-            print(COMMANDS[args.command](args))
-    except TensfemError as exc:
-        print(f"tensfem {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+            return _run_command(args)
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     finally:
         progress.configure("off")
-    return 0
 
 
 if __name__ == "__main__":

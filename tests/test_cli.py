@@ -152,3 +152,40 @@ def test_fit_cli_names_columns_and_units_from_the_csv(tmp_path):
     assert main(["fit", str(tmp_path / "c.csv"), "--x", "eps", "--y", "load_kN", "--y-unit", "lbf", "--windows",
                  "0,0.2,0.5", "--out", str(tmp_path / "h"), "--no-plots"]) == 0
     assert json.loads((tmp_path / "h" / "summary.json").read_text())["c_unit"] == "lbf"
+
+
+def test_error_boundary_exit_codes_and_one_line_messages(tmp_path, capsys, monkeypatch):
+    """2: bad input or an OS error, 3: a run that did not complete, 1: a bug; always one line, no traceback."""
+    from tensfem import cli
+
+    from .scenes_helper import small_chain_text
+
+    (tmp_path / "file").write_text("x")
+    for out in (tmp_path / "file", tmp_path / "file" / "sub"):  # --out a file, or below one: refused up front
+        assert main(["--quiet", "run", "prism", "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.startswith("tensfem run: error: --out:"), err
+    chain = tmp_path / "c.toml"  # a run that stops early: exit 3, and its report says why
+    chain.write_text(small_chain_text(60, 0.02).replace("v0 = 5.0 ", "v0 = 10.0 "))
+    assert main(["--quiet", "run", str(chain), "--out", str(tmp_path / "c")]) == 3
+    assert "stopped at t = " in (tmp_path / "c" / "report.md").read_text()
+    assert (tmp_path / "c" / "waveplot.png").exists() and capsys.readouterr().err == ""
+
+    def interrupted(a):
+        raise KeyboardInterrupt
+
+    def bug(a):
+        raise ZeroDivisionError("float division by zero")
+
+    def no_space(a):
+        raise OSError(28, "No space left on device", str(tmp_path / "x.csv"))
+
+    for fn, code, text in ((interrupted, 3, "interrupted"), (bug, 1, "internal error (ZeroDivisionError"),
+                           (no_space, 2, "No space left on device: ")):
+        monkeypatch.setitem(cli.COMMANDS, "scenes", fn)
+        assert main(["scenes"]) == code
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and text in err, err
+    monkeypatch.setitem(cli.COMMANDS, "scenes", bug)
+    with pytest.raises(ZeroDivisionError):  # -v shows the traceback
+        main(["-v", "scenes"])

@@ -263,18 +263,21 @@ def plot_waveplot(times: np.ndarray, eps: np.ndarray, path: str | os.PathLike[st
     """Strain profiles ε_i(t) at ``n_curves`` times, each offset vertically (the paper's waveplot).
 
     A prism that lost contact (ε < 0: the unilateral contact opened, e.g. the struck disc bouncing back) is drawn
-    at 0. The offset is 0.8 × the median of the per-frame maxima (the travelling wave), not the impact transient.
+    at 0; strains beyond 1 (a crushed prism of a run that stopped) and non-finite ones are drawn at 1. The offset is
+    0.8 × the median of the per-frame maxima (the travelling wave), not the impact transient.
     """
     plt = _plt()
     idx = np.unique(np.linspace(0, len(times) - 1, n_curves).round().astype(int))
     fig, (ax, az) = plt.subplots(1, 2, figsize=(10.5, 4.8), gridspec_kw={"width_ratios": [2.3, 1]})
-    shown = np.clip(eps, 0.0, None)
-    amp = float(np.nanmedian(shown.max(axis=1))) if eps.size else 1.0
+    shown = np.clip(np.nan_to_num(eps, nan=1.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+    amp = float(np.median(shown.max(axis=1))) if eps.size else 1.0
     off = 0.8 * amp if amp > 0 else 1.0
     for k, i in enumerate(idx):
         ax.plot(np.arange(eps.shape[1]), shown[i] + k * off, lw=1.0,
                 color=plt.cm.viridis(k / max(len(idx) - 1, 1)))
         ax.text(eps.shape[1] * 1.005, k * off, f"t = {times[i]:.3f} s", fontsize=7, va="bottom")
+    top = (len(idx) - 1) * off + max(float(shown.max()), off)
+    ax.set_ylim(-0.05 * top, 1.08 * top)  # fixed: near-constant data (a run stopped at once) must not autoscale
     ax.set_xlabel("prism index (chain units)")
     ax.set_ylabel("compressive strain ε (offset per time; contact lost → 0)")
     ax.set_title(title, fontsize=10)
@@ -296,7 +299,10 @@ def plot_waveplot(times: np.ndarray, eps: np.ndarray, path: str | os.PathLike[st
     az.set_ylabel("compressive strain ε")
     az.set_title("leading wave, centred", fontsize=10)
     az.grid(True, alpha=0.3)
-    az.legend(fontsize=6)
+    if az.get_legend_handles_labels()[0]:
+        az.legend(fontsize=6)
+    else:
+        az.text(0.5, 0.5, "no travelling pulse recorded", transform=az.transAxes, ha="center", fontsize=8)
     fig.tight_layout()
     return _save(fig, path)
 

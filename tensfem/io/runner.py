@@ -14,10 +14,20 @@ from pathlib import Path
 from typing import Any
 
 from .checkpoint import Checkpoints
-from .compose import compose
+from .compose import Composed, compose
+from .extras import require
 from .scene import Scene
 
 __all__ = ["run_scene"]
+
+
+def _check_extras(c: Composed, plots_enabled: bool) -> None:
+    """What the scene asks for that an optional extra provides, before any work starts."""
+    if not c.scene.is_static and c.scene.integrator.get("backend") in ("numba", "numba-parallel"):
+        require("numba", f"{c.scene.source}: [integrator] backend = {c.scene.integrator['backend']!r}")
+    if (plots_enabled and not c.scene.is_static and c.structure.dim == 3 and c.wave == "ccw"
+            and c.scene.output.get("plots", True)):
+        require("pyvista", f"{c.scene.source}: the 3D picture of [output] plots (or run with --no-plots)")
 
 
 def run_scene(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
@@ -32,6 +42,7 @@ def run_scene(scene: Scene, out: str | Path, progress: Callable[[float], None] |
     ck = Checkpoints(scene, out, checkpoint_every, resume) if not scene.is_static else None
     t0 = time.perf_counter()
     composed = compose(scene)
+    _check_extras(composed, plots_enabled)
     build_s = time.perf_counter() - t0
     if scene.is_static:
         from .static_run import run_static

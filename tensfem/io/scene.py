@@ -35,6 +35,7 @@ import math
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -43,7 +44,8 @@ from ..errors import ValidationError
 
 __all__ = ["Scene", "SceneError", "load_scene", "parse_scene", "shipped_scene"]
 
-SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
+#: the scenes shipped inside the package (package data; ``scenes/`` at the repository root links here)
+SCENES_DIR = Path(str(resources.files("tensfem") / "scenes"))
 
 
 class SceneError(ValidationError):
@@ -465,8 +467,17 @@ def load_scene(path: str | Path) -> Scene:
     return parse_scene(data, str(p))
 
 
+def shipped_scenes() -> list[tuple[str, str]]:
+    """(name, description) of every shipped scene."""
+    out = []
+    for p in sorted(SCENES_DIR.glob("*.toml")):
+        head = tomllib.loads(p.read_text(encoding="utf-8")).get("scene", {})
+        out.append((p.stem, str(head.get("description", ""))))
+    return out
+
+
 def shipped_scene(name: str) -> Path:
-    """The path of a scene shipped with tensfem (``scenes/NAME.toml``)."""
+    """The path of a scene shipped with tensfem (``tensfem/scenes/NAME.toml``, found from any folder)."""
     p = SCENES_DIR / f"{name}.toml"
     if not p.is_file():
         known = sorted(q.stem for q in SCENES_DIR.glob("*.toml"))

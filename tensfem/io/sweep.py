@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import ValidationError
 from ..progress import task
+from .extras import require
 from .files import write_csv, write_json
 from .report import axis_label
 from .scene import parse_scene
@@ -191,6 +192,7 @@ def run_sweep(scene_path: str | Path, settings: Sequence[str], out: str | Path, 
         raise ValidationError("--nesterenko-n", f"must be a number > 1, got {nesterenko_n!r}")
     p, base = _load_base(scene_path)
     sets = parse_settings(settings)
+    require("distributed", "tensfem sweep (Dask)")
     out = Path(out)
     variants = _variants(p, base, sets, out)
     todo = [v for v in variants if not (v[2] / "summary.json").exists()]
