@@ -10,9 +10,12 @@ Usage: python benchmarks/run.py [--quick] [--out DIR] [--quiet]
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
+import math
 import os
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -100,6 +103,24 @@ def memory_per_member(model: TrussModel) -> float:
     return (sum(a.nbytes for a in arrays) + state) / s.n_members
 
 
+@contextlib.contextmanager
+def _no_symbolic_cache() -> Iterator[None]:
+    """The statics as before the symbolic cache: every factorization analyses the pattern afresh (CHOLMOD's
+    simplicial LDLᵀ) — the baseline of the cached path, run in the same process."""
+    import tensfem.statics.linear as lin
+
+    real = lin.factorize
+    lin.factorize = lambda K, method="auto", cache=None: real(K, method)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        lin.factorize = real  # type: ignore[assignment]
+
+
+PUSH_SOLVERS = (("superlu", "superlu", False), ("cholmod, LDLᵀ analysed every step (before)", "cholmod", False),
+                ("cholmod, analysed once, L Lᵀ where definite", "cholmod", True))
+
+
 def static_push(rows: int, cols: int, push: float, step: float) -> tuple[list[list[object]], dict[str, Any]]:
     """Path-following on a strip (docs/physics.md §5, prestrain 1e-5): the W corners of the first column held, the
     E corners of the last column pushed together along −x by λ (load control of the prescribed group), y of
@@ -108,24 +129,33 @@ def static_push(rows: int, cols: int, push: float, step: float) -> tuple[list[li
     s = problem.structure
     rows_out: list[list[object]] = []
     curves: dict[str, Any] = {}
-    for method in ("superlu", "cholmod"):
+    walls: dict[str, float] = {}
+    for label, method, cached in PUSH_SOLVERS:
         if method == "cholmod" and not tf.have_cholmod():
-            rows_out.append([method, problem.n_free, s.n_members, "not installed", "–", "–", "–", "–", "–"])
+            rows_out.append([label, problem.n_free, s.n_members, "not installed", "–", "–", "–", "–", "–", "–"])
             continue
-        path = trace_path(problem, LoadControl(step=step, max_step=step), lam_max=push, stability=False,
-                          locate_events=False, solver=method)
+        with contextlib.nullcontext() if cached or method != "cholmod" else _no_symbolic_cache():
+            path = trace_path(problem, LoadControl(step=step, max_step=step), lam_max=push, stability=False,
+                              locate_events=False, solver=method)
         force = np.array([-float(np.sum(r[pushed, 0])) for r in path.reactions])  # compressive reaction [N]
-        curves[method] = (path.load_factor, force)
+        curves[label] = (path.load_factor, force)
+        walls[label] = path.wall_s
         n_it = int(np.sum(path.iterations))
-        rows_out.append([method, problem.n_free, s.n_members, path.wall_s, len(path.load_factor) - 1, n_it,
-                         path.n_factorizations, path.wall_s / max(path.n_factorizations, 1),
-                         path.status == 0])
-    agree = None
-    if len(curves) == 2:
-        (l1, f1), (l2, f2) = curves["superlu"], curves["cholmod"]
-        if l1.shape == l2.shape and np.allclose(l1, l2):
-            agree = float(np.max(np.abs(f1 - f2)) / max(np.abs(f1).max(), 1e-300))
-    return rows_out, {"curves": curves, "agreement": agree, "dofs": problem.n_free}
+        base = walls.get(PUSH_SOLVERS[1][0], math.nan)
+        rows_out.append([label, problem.n_free, s.n_members, path.wall_s, base / path.wall_s,
+                         len(path.load_factor) - 1, n_it, path.n_factorizations,
+                         path.wall_s / max(path.n_factorizations, 1), path.status == 0])
+    return rows_out, {"curves": curves, "agreement": _agreement(curves), "dofs": problem.n_free}
+
+
+def _agreement(curves: dict[str, Any]) -> float | None:
+    """Largest relative difference of the reaction curves from the SuperLU one (same load factors)."""
+    if "superlu" not in curves or len(curves) < 2:
+        return None
+    l1, f1 = curves["superlu"]
+    diffs = [float(np.max(np.abs(f1 - f2)) / max(np.abs(f1).max(), 1e-300)) for k, (l2, f2) in curves.items()
+             if k != "superlu" and l1.shape == l2.shape and np.allclose(l1, l2)]
+    return max(diffs) if diffs else None
 
 
 def output_share(t_end: float) -> list[list[object]]:
@@ -252,11 +282,17 @@ def main() -> None:
           f"corners of its last column pushed together along −x, {push_mm} mm in steps of {step_mm} mm (load control "
           "of the prescribed group; Newton to the default tolerance, with a round-off floor ε k̃ (L + |U|) √n). Same "
           "path with each solver; "
-          + (f"the reaction curves agree to {push['agreement']:.2g} relative (the soft modes of a lattice held by a "
-             "1e-5 prestrain amplify the residual's round-off)."
-             if push["agreement"] is not None else "only one solver was available.") + "\n",
-          md_table(["solver", "DOFs", "members", "wall [s]", "steps", "Newton iterations", "factorizations",
-                    "wall / factorization [s]", f"reached {push_mm} mm"], push_rows, ".3g"),
+          + (f"the reaction curves agree with SuperLU's to {push['agreement']:.2g} relative (the soft modes of a "
+             "lattice held by a 1e-5 prestrain amplify the residual's round-off)."
+             if push["agreement"] is not None else "only one solver was available.")
+          + " The cached CHOLMOD path analyses the tangent's pattern once per path (nested dissection) and factorizes "
+            "by supernodal L Lᵀ while the tangent is positive definite (LDLᵀ otherwise); its speed-up is against "
+            "CHOLMOD's simplicial LDLᵀ analysed afresh at every factorization, run just before it. The symbolic "
+            "analysis itself is cheap (about 0.03 s of a 0.7 s factorization at 1e5 DOFs): the gain comes from "
+            "the ordering and the supernodal numeric factorization.\n",
+          md_table(["solver", "DOFs", "members", "wall [s]", "speed-up vs the uncached CHOLMOD", "steps",
+                    "Newton iterations", "factorizations", "wall / factorization [s]", f"reached {push_mm} mm"],
+                   push_rows, ".3g"),
           "\n![static push](static_push.png)\n",
           "\n## Output cost\n",
           "The 3×50 strip scene (PEFRL, t_end shortened) with and without VTU frames (every field); `output_s` is "

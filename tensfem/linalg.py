@@ -1,9 +1,14 @@
 """Linear solves and inertia of symmetric tangents.
 
 ``factorize(K)`` picks, in order: a dense LAPACK factorization for small systems (where sparse overhead
-dominates), CHOLMOD's simplicial LDLᵀ when scikit-sparse is installed, and scipy's SuperLU with symmetric
-ordering otherwise. Every path reports the inertia (counts of negative, zero and positive pivots) by Sylvester's
-law of inertia: a congruence P K Pᵀ = L D Lᵀ keeps the signs of the eigenvalues.
+dominates), CHOLMOD when scikit-sparse is installed, and scipy's SuperLU with symmetric ordering otherwise. Every
+path reports the inertia (counts of negative, zero and positive pivots) by Sylvester's law of inertia: a
+congruence P K Pᵀ = L D Lᵀ keeps the signs of the eigenvalues.
+
+With CHOLMOD, a :class:`SymbolicCache` (one per equilibrium path: the tangent's pattern never changes) keeps the
+fill-reducing ordering and symbolic analysis, so each factorization is numeric only. It first tries CHOLMOD's
+supernodal Cholesky L Lᵀ: its success proves every eigenvalue positive (inertia (0, 0, n)). Where the matrix is
+not positive definite it falls back to the simplicial LDLᵀ, whose D gives the inertia.
 """
 
 from __future__ import annotations
@@ -22,13 +27,14 @@ from numpy.typing import NDArray
 
 from .errors import SolverError, ValidationError
 
-__all__ = ["Factorization", "Inertia", "factorize", "have_cholmod", "lowest_eigenvalue"]
+__all__ = ["Factorization", "Inertia", "SymbolicCache", "factorize", "have_cholmod", "lowest_eigenvalue"]
 
 log = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 Method = Literal["auto", "dense", "cholmod", "superlu"]
 DENSE_LIMIT = 400  # below this many unknowns a dense factorization is faster than any sparse one
+NESDIS_LIMIT = 20_000  # from this many unknowns up, the cached CHOLMOD analyses order by nested dissection
 
 
 @functools.cache
@@ -103,19 +109,56 @@ def _dense(K: FloatArray) -> Factorization:
     return Factorization("dense", n, solve, pv)
 
 
-def _cholmod(K: sp.spmatrix) -> Factorization:
-    from sksparse.cholmod import CholmodError, cholesky
+class SymbolicCache:
+    """CHOLMOD's symbolic analyses of one sparsity pattern (supernodal L Lᵀ and simplicial LDLᵀ), made on first
+    use and reused while the pattern stays the same; a different pattern replaces them."""
 
+    def __init__(self) -> None:
+        self.key: tuple[Any, ...] | None = None
+        self.analyses: dict[str, Any] = {}
+        self.n_analyses = 0
+
+    def analysis(self, K: sp.csc_matrix, mode: str) -> Any:
+        from sksparse.cholmod import analyze
+
+        key = (K.shape, K.nnz, hash(K.indptr.tobytes()), hash(K.indices.tobytes()))
+        if key != self.key:
+            self.key, self.analyses = key, {}
+        if mode not in self.analyses:
+            self.analyses[mode] = analyze(K, mode=mode, ordering_method=self.ordering(K.shape[0]))
+            self.n_analyses += 1
+        return self.analyses[mode]
+
+    @staticmethod
+    def ordering(n: int) -> str:
+        """Nested dissection for large systems (its analysis costs more, once per path; lattice tangents then
+        factorize about 1.3–1.9× faster than with AMD, benchmarks/README.md), CHOLMOD's default below."""
+        return "nesdis" if n >= NESDIS_LIMIT else "default"
+
+
+def _cholmod(K: sp.spmatrix, cache: SymbolicCache | None = None) -> Factorization:
+    from sksparse.cholmod import CholmodError, CholmodNotPositiveDefiniteError, cholesky
+
+    A = sp.csc_matrix(K)
+    A.sort_indices()
+    if cache is not None:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")
+                F = cache.analysis(A, "supernodal").cholesky(A)
+            return Factorization("cholmod-llt", A.shape[0], F, np.ones(A.shape[0]))  # L Lᵀ exists: K > 0
+        except (CholmodNotPositiveDefiniteError, CholmodError, Warning):
+            pass  # indefinite (or singular): LDLᵀ below gives the inertia
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")
-            F = cholesky(sp.csc_matrix(K), mode="simplicial")
+            F = cache.analysis(A, "simplicial").cholesky(A) if cache is not None else cholesky(A, mode="simplicial")
     except (CholmodError, Warning) as exc:  # CholmodNotPositiveDefiniteError is not raised in LDL' mode
         raise SolverError(f"CHOLMOD LDLᵀ failed: {exc}") from exc
     D = np.asarray(F.D(), dtype=np.float64)
     if np.any(D == 0.0) or not np.all(np.isfinite(D)):
         raise SolverError("matrix is exactly singular (zero pivot in CHOLMOD LDLᵀ)")
-    return Factorization("cholmod", K.shape[0], F, D)
+    return Factorization("cholmod", A.shape[0], F, D)
 
 
 def _superlu(K: sp.spmatrix) -> Factorization:
@@ -133,7 +176,7 @@ def _superlu(K: sp.spmatrix) -> Factorization:
     return Factorization("superlu", K.shape[0], lu.solve, pivots)
 
 
-def factorize(K: Any, method: Method = "auto") -> Factorization:
+def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = None) -> Factorization:
     """Factorize a symmetric (possibly indefinite) matrix.
 
     Parameters
@@ -141,6 +184,8 @@ def factorize(K: Any, method: Method = "auto") -> Factorization:
     K : (n, n) scipy sparse matrix or ndarray
     method : {"auto", "dense", "cholmod", "superlu"}
         "auto": dense below ``DENSE_LIMIT`` unknowns, else CHOLMOD when installed, else SuperLU.
+    cache : CHOLMOD's symbolic analysis of K's pattern, reused across calls (and the supernodal L Lᵀ tried
+        first); see :class:`SymbolicCache`
 
     Raises
     ------
@@ -158,7 +203,7 @@ def factorize(K: Any, method: Method = "auto") -> Factorization:
     if method == "cholmod":
         if not have_cholmod():
             raise ValidationError("method", "'cholmod' requested but scikit-sparse is not installed")
-        return _cholmod(sp.csc_matrix(K))
+        return _cholmod(sp.csc_matrix(K), cache)
     if method == "superlu":
         return _superlu(sp.csc_matrix(K))
     raise ValidationError("method", f"unknown method {method!r}; use auto, dense, cholmod or superlu")

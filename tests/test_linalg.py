@@ -65,3 +65,26 @@ def test_tangent_inertia_of_compressed_column():
         x[1, 1] = top
         K = asm.tangent_stiffness(x, reduced=True)
         assert factorize(K).inertia.negative == n_neg, top
+
+
+@pytest.mark.skipif(not have_cholmod(), reason="scikit-sparse not installed")
+@pytest.mark.parametrize("n_neg", [0, 1, 7])
+def test_cholmod_with_a_symbolic_cache_llt_where_definite_ldlt_elsewhere(n_neg, rng):
+    """One analysis per pattern and mode; L Lᵀ (supernodal) proves a positive definite matrix, LDLᵀ gives the
+    inertia of an indefinite one; both solve as the dense path does."""
+    from tensfem.linalg import SymbolicCache
+
+    cache = SymbolicCache()
+    A = random_symmetric(80, n_neg, rng)
+    for scale in (1.0, 2.0, 0.5):  # same pattern, new values: numeric factorization only
+        F = factorize(scale * A, "cholmod", cache=cache)
+        b = rng.normal(size=80)
+        assert np.allclose(F.solve(b), np.linalg.solve(scale * A.toarray(), b), rtol=1e-9, atol=1e-12)
+        assert (F.inertia.negative, F.inertia.positive) == (n_neg, 80 - n_neg)
+        assert F.method == ("cholmod-llt" if n_neg == 0 else "cholmod")
+    assert cache.n_analyses == (1 if n_neg == 0 else 2)
+    B = random_symmetric(80, n_neg, rng)  # another pattern: analysed afresh
+    factorize(B, "cholmod", cache=cache)
+    assert cache.n_analyses == (2 if n_neg == 0 else 4)
+    with pytest.raises(tf.SolverError):
+        factorize(sp.diags([1.0, 0.0, 2.0]).tocsc(), "cholmod", cache=SymbolicCache())

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
@@ -12,7 +12,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from ..errors import SolverError
-from ..linalg import Factorization, factorize, lowest_eigenvalue
+from ..linalg import Factorization, SymbolicCache, factorize, lowest_eigenvalue
 
 __all__ = ["Linear", "SolverCounter", "negative_count", "null_direction"]
 
@@ -21,10 +21,12 @@ FloatArray = NDArray[np.float64]
 
 @dataclass
 class SolverCounter:
-    """Which sparse factorization the tracer uses, and how many it made."""
+    """Which sparse factorization the tracer uses, how many it made, and CHOLMOD's symbolic analysis of the
+    tangent's pattern (made once per path)."""
 
     method: str = "auto"
     n: int = 0
+    cache: SymbolicCache = field(default_factory=SymbolicCache)
 
 
 class Linear:
@@ -35,7 +37,7 @@ class Linear:
         self.q = q
         self.fact: Factorization | None
         try:
-            self.fact = factorize(K, method=counter.method)  # type: ignore[arg-type]
+            self.fact = factorize(K, method=counter.method, cache=counter.cache)  # type: ignore[arg-type]
             counter.n += 1
         except SolverError:
             self.fact = None
