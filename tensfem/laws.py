@@ -40,13 +40,15 @@ from __future__ import annotations
 import abc
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import PchipInterpolator
 
 from .errors import ValidationError
+
+if TYPE_CHECKING:  # scipy.interpolate costs ~0.4 s to import: only tabulated laws load it
+    from scipy.interpolate import PchipInterpolator
 
 __all__ = ["LAW_TYPES", "Cable", "LawSet", "LinearElastic", "MemberLaw", "TabulatedLaw", "YieldingCable",
            "default_laws", "make_law"]
@@ -223,6 +225,8 @@ class TabulatedLaw(MemberLaw):
         f_t[0] = 0.0
         if np.any(np.diff(f_t) < -1e-12 * np.abs(f_t).max()):
             raise ValidationError("TabulatedLaw.force", f"must not decrease on [0, eps_cut = {self.eps_cut:g}]")
+        from scipy.interpolate import PchipInterpolator
+
         p = PchipInterpolator(e_t, f_t, extrapolate=False)
         slopes = p.derivative()(e_t)
         max_slope = float(np.nanmax(slopes))

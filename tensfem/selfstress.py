@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linprog
 
 from . import members as mk
 from .errors import ValidationError
@@ -182,6 +181,8 @@ def feasible_self_stress(structure: Structure, analysis: EquilibriumAnalysis | N
     b_ub = np.concatenate([np.zeros(b), np.ones(b), np.ones(b)])
     c = np.zeros(S.shape[1] + 1)
     c[-1] = -1.0
+    from scipy.optimize import linprog
+
     res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * S.shape[1] + [(None, 1.0)], method="highs")
     if not res.success:  # pragma: no cover - the programme is bounded and always has α = 0
         raise ValidationError("feasible_self_stress", f"linear programme failed: {res.message}")

@@ -15,7 +15,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import curve_fit
 
 from ..errors import ValidationError
 
@@ -66,6 +65,8 @@ def fit_power_law(x: ArrayLike, y: ArrayLike, lo: float, hi: float,
         used = pos
     elif method == "linear":
         used = m & (X >= 0)
+        from scipy.optimize import curve_fit
+
         popt, _ = curve_fit(lambda e, c, n: c * np.power(e, n), X[used], Y[used], p0=(math.exp(logc0), n0),
                             maxfev=20000)
         c, n = float(popt[0]), float(popt[1])
