@@ -119,9 +119,12 @@ def _parser() -> argparse.ArgumentParser:
     w = sub.add_parser("sweep", help="run the Cartesian product of scene settings as Dask tasks")
     w.add_argument("scene", type=Path)
     w.add_argument("--set", dest="settings", action="append", required=True, metavar="SECTION.KEY=V1,V2,…")
-    w.add_argument("--out", required=True, type=Path)
+    w.add_argument("--out", required=True, help="a folder, or an fsspec URL (file://, s3://, gs://, memory://)")
     w.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     w.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    w.add_argument("--threads-per-worker", type=int, default=1, help="LocalCluster threads per worker (default 1)")
+    w.add_argument("--memory-limit", default=None, help="LocalCluster memory per worker, e.g. 4GB (default: "
+                                                        "Dask's share of this machine)")
     w.add_argument("--plot", default=None, help="summary value to plot against the swept parameter")
     w.add_argument("--nesterenko-n", type=float, default=None,
                    help="contact exponent n of the Nesterenko scaling V ∝ v0^((n-1)/(n+1)) drawn on speed sweeps "
@@ -307,11 +310,15 @@ def _cmd_stability(a: argparse.Namespace) -> str:
     return "stability: " + "; ".join(f"{r['detail']}: {r['outcome']}" for r in s["rows"]) + f"; wrote {a.out}"
 
 
-def _cmd_sweep(a: argparse.Namespace) -> str:
+def _cmd_sweep(a: argparse.Namespace) -> tuple[str, int]:
     from .io.sweep import run_sweep
 
-    rows = run_sweep(a.scene, a.settings, a.out, a.scheduler, a.workers, a.plot, nesterenko_n=a.nesterenko_n)
-    return f"sweep: {len(rows)} runs; wrote {a.out}/results.csv"
+    rows = run_sweep(a.scene, a.settings, a.out, a.scheduler, a.workers, a.plot, nesterenko_n=a.nesterenko_n,
+                     threads_per_worker=a.threads_per_worker, memory_limit=a.memory_limit)
+    failed = [r["folder"] for r in rows if r["run_status"] == "failed"]
+    text = f"sweep: {len(rows)} runs" + (f", {len(failed)} failed ({', '.join(failed)})" if failed else "") + \
+        f"; wrote {a.out}/results.csv"
+    return text, EXIT_INCOMPLETE if failed else EXIT_OK
 
 
 def _cmd_scenes(a: argparse.Namespace) -> str:
@@ -367,8 +374,9 @@ def _run_command(args: argparse.Namespace) -> int:
     cause or meet (the traceback only with -v)."""
     name = args.command
     try:
-        if getattr(args, "out", None) is not None:
-            _claim(args.out)
+        out = getattr(args, "out", None)
+        if out is not None and "://" not in str(out):
+            _claim(Path(out))
         result = COMMANDS[name](args)
     except TensfemError as exc:
         print(f"tensfem {name}: error: {exc}", file=sys.stderr)

@@ -37,10 +37,12 @@ def test_sweep_on_local_cluster_and_skip_completed(tmp_path):
     assert list(res["impact.v0"]) == [0.5, 1.0] and "energy_drift" in res
     for r in rows:
         assert json.loads((out / r["folder"] / "summary.json").read_text())["status"] == 0
+        assert r["run_status"] == "ok" and r["folder"].startswith(f"run_v0-{str(r['impact.v0']).replace('.', 'p')}_")
     assert (out / "sweep.png").exists()
     seen.clear()
     run_sweep(scene, ["impact.v0=0.5,1.0"], out, progress=lambda i, n, name: seen.append(name))
     assert seen == []  # completed runs are skipped
+    assert json.loads((out / "sweep.json").read_text())["reused"] == sorted(r["folder"] for r in rows)
 
 
 def test_sweep_validates_every_variant_first(tmp_path):
@@ -66,3 +68,64 @@ def test_nesterenko_overlay_fits_the_exponent_and_draws_the_scaling(tmp_path):
     assert over["fit"]["implied_n"] == pytest.approx(1.5) and over["scaling"]["exponent"] == pytest.approx(0.2)
     with pytest.raises(ValidationError, match="--nesterenko-n: must be a number > 1"):
         run_sweep(small_chain(tmp_path), ["impact.v0=1"], tmp_path / "s", nesterenko_n=0.5)
+
+
+def test_folder_names_are_unambiguous_and_keyed_by_content(tmp_path):
+    from tensfem.io.sweep import _variants, content_key
+
+    scene = small_chain(tmp_path)
+    import tomllib
+
+    base = tomllib.loads(scene.read_text())
+    vs = _variants(scene, base, parse_settings(["scene.description=a.b,apb"]))
+    assert len({v.folder for v in vs}) == 2  # the lossy slugs agree, the content keys do not
+    same = _variants(scene, base, parse_settings(["impact.v0=1.5,1.50"]))
+    assert same[0].key == same[1].key == content_key(same[0].data)  # the same scene: the same run
+
+
+def _cluster_sweep(store: str, tmp_path: Path, processes: bool, values: str = "0.5,1.0,-1") -> list[dict]:
+    return run_sweep(small_chain(tmp_path), [f"impact.v0={values}"], store, n_workers=2, plot_key="energy0_J",
+                     processes=processes)
+
+
+def test_sweep_results_travel_through_dask_to_a_memory_store(tmp_path):
+    """Threads of one process share memory://; every result the client reports came back from its task. A
+    variant that fails on its worker (a time step above the critical one) is a failed row while the others
+    complete; a rerun reuses what is done; an edited scene makes the old runs stale."""
+    pytest.importorskip("distributed")
+    fsspec = pytest.importorskip("fsspec")
+    url = f"memory://sweep-{tmp_path.name}"
+    scene = small_chain(tmp_path)
+    sets = ["integrator.dt=auto,1.0", "impact.v0=0.5"]
+    rows = run_sweep(scene, sets, url, processes=False)
+    by = {"ok" if r["integrator.dt"] == "auto" else "bad": r for r in rows}
+    good, bad = by["ok"]["folder"], by["bad"]["folder"]
+    assert by["ok"]["run_status"] == "ok" and by["bad"]["run_status"] == "failed"
+    assert "exceeds the critical time step" in by["bad"]["error"]
+    fs = fsspec.filesystem("memory")
+    root = url.removeprefix("memory://")
+    assert fs.exists(f"{root}/results.csv") and fs.exists(f"{root}/{good}/summary.json")
+    assert fs.exists(f"{root}/{good}/done.json")
+    assert not fs.exists(f"{root}/{bad}/done.json")
+    info = json.loads(fs.cat_file(f"{root}/sweep.json"))
+    assert info["failed"] == [bad] and info["estimates"][good]["memory"] > 0
+    again = run_sweep(scene, sets, url, processes=False)
+    info = json.loads(fs.cat_file(f"{root}/sweep.json"))
+    assert info["reused"] == [good] and [r["run_status"] for r in again] == ["ok", "failed"]
+    scene.write_text(scene.read_text().replace("disc_mass = 0.02482", "disc_mass = 0.025"))  # the scene changed
+    run_sweep(scene, sets, url, processes=False)
+    info = json.loads(fs.cat_file(f"{root}/sweep.json"))
+    assert info["reused"] == [] and good in info["stale"]
+
+
+def test_sweep_without_a_shared_disk_matches_the_shared_disk_sweep(tmp_path, monkeypatch):
+    """Worker processes (their own scratch folders) write to a file:// store the client never lists; the client's
+    results come from the tasks, and equal those of a sweep into a local folder."""
+    pytest.importorskip("distributed")
+    shared = _cluster_sweep(str(tmp_path / "local"), tmp_path, True, "0.5,1.0")
+    remote = _cluster_sweep(f"file://{tmp_path / 'store'}", tmp_path, True, "0.5,1.0")
+    keep = ("impact.v0", "run_status", "energy0_J", "energy_drift", "n_steps", "folder")
+    assert [{k: r[k] for k in keep} for r in shared] == [{k: r[k] for k in keep} for r in remote]
+    a, b = read_csv(tmp_path / "local" / "results.csv"), read_csv(tmp_path / "store" / "results.csv")
+    for k in ("impact.v0", "energy0_J", "energy_drift", "n_steps"):
+        assert list(a[k]) == list(b[k])

@@ -1,20 +1,32 @@
 """``tensfem sweep``: the Cartesian product of scene settings as Dask tasks.
 
-Every variant is validated before any work starts; each run writes into its own folder and a run whose
-``summary.json`` exists is skipped, so re-running a sweep only does what is missing. A
-``distributed.LocalCluster`` on this machine is used by default, an existing cluster when its scheduler address
-is given.
+Every variant is validated before any work starts and keyed by its content (the sha256 of its scene and the
+tensfem version), which also names its folder, so two variants never share one. Each task runs its scene in a
+scratch folder of its worker, copies the run into the output store (a local folder or an fsspec URL: the workers
+need no disk in common with the client) and returns its summary — or its error — to the client, which builds
+``results.csv``, ``sweep.json`` and the plot from what came back. A variant whose folder in the store holds a
+``done.json`` with its key is reused; runs of an earlier version of the scene are reported as stale and run
+again under the new key; a failing variant is a failed row while the others complete.
+
+A ``distributed.LocalCluster`` on this machine is used by default (``n_workers``, ``threads_per_worker``,
+``memory_limit``), an existing cluster when its scheduler address is given. Each task carries its expected memory
+and time (estimated from the structure and the step count before the run) as Dask annotations, and on the local
+cluster its memory as a worker resource, so two large runs do not share a small worker.
 """
 
 from __future__ import annotations
 
 import copy
+import hashlib
 import itertools
+import json
 import logging
 import math
 import re
+import tempfile
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +38,11 @@ from .extras import require
 from .files import write_csv, write_json
 from .report import axis_label
 from .scene import parse_scene
+from .store import Store
 
-__all__ = ["parse_settings", "run_sweep"]
+__all__ = ["Cluster", "Variant", "content_key", "parse_settings", "run_sweep"]
+
+log = logging.getLogger(__name__)
 
 
 def _value(text: str) -> Any:
@@ -71,14 +86,24 @@ def _slug(v: Any) -> str:
     return re.sub(r"[^A-Za-z0-9.+-]", "_", str(v)).replace(".", "p")
 
 
-def _run_one(data: dict[str, Any], source: str, out: str) -> dict[str, Any]:
-    """One variant (a top-level function, so that Dask workers can import it)."""
-    from .runner import run_scene
+@dataclass
+class Variant:
+    """One combination of the swept values: its scene data, content key and folder in the store."""
 
-    return run_scene(parse_scene(data, source), out, plots_enabled=False)
+    params: dict[str, Any]
+    data: dict[str, Any]
+    key: str
+    folder: str
+    source: str
+    estimate: dict[str, float] = field(default_factory=dict)
 
 
-Variant = tuple[dict[str, Any], dict[str, Any], Path]  # swept values, scene data, run folder
+def content_key(data: Mapping[str, Any]) -> str:
+    """sha256 of the scene (canonical JSON) and the tensfem version: equal keys, equal runs."""
+    from .. import __version__
+
+    text = json.dumps({"scene": data, "tensfem": __version__}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _load_base(scene_path: str | Path) -> tuple[Path, dict[str, Any]]:
@@ -87,11 +112,11 @@ def _load_base(scene_path: str | Path) -> tuple[Path, dict[str, Any]]:
         raise ValidationError(str(p), "does not exist")
     try:
         return p, tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ValidationError(str(p), f"not valid TOML: {exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValidationError(str(p), f"not a valid TOML scene: {exc}") from None
 
 
-def _variants(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any]]], out: Path) -> list[Variant]:
+def _variants(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any]]]) -> list[Variant]:
     """Every combination of the swept values, each validated as a scene before any work starts."""
     variants = []
     for combo in itertools.product(*[vals for _, _, vals in sets]):
@@ -99,42 +124,153 @@ def _variants(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any
         name = []
         for (sec, key, _), val in zip(sets, combo, strict=True):
             _table(d, sec)[key] = val
-            name.append(f"{sec}.{key}={_slug(val)}")
-        parse_scene(d, f"{p} [{', '.join(name)}]")
-        folder = out / ("run_" + "_".join(f"{key}-{_slug(val)}" for (_, key, _), val in zip(sets, combo,
-                                                                                              strict=True)))
-        variants.append((dict(zip([f"{s}.{k}" for s, k, _ in sets], combo, strict=True)), d, folder))
+            name.append(f"{sec}.{key}={val!r}")
+        source = f"{p} [{', '.join(name)}]"
+        scene = parse_scene(d, source)
+        key = content_key(d)
+        folder = "run_" + "_".join(f"{k}-{_slug(v)}" for (_, k, _), v in zip(sets, combo, strict=True)) + \
+            f"_{key[:10]}"
+        variants.append(Variant(dict(zip([f"{s}.{k}" for s, k, _ in sets], combo, strict=True)), d, key, folder,
+                                source, _estimate(scene)))
     return variants
 
 
-def _run_variants(p: Path, todo: list[Variant], scheduler: str | None, n_workers: int,
-                  progress: Callable[[int, int, str], None] | None) -> None:
-    from distributed import Client, LocalCluster, as_completed
+def _estimate(scene: Any) -> dict[str, float]:
+    """Expected memory [bytes] and time [s] of a run, from its structure and step count (before the run)."""
+    from ..dynamics import INTEGRATORS, TrussModel, critical_time_step
+    from .compose import compose
 
-    # Dask configures its own loggers on import (INFO); keep them to warnings unless tensfem logs at INFO (-v)
+    c = compose(scene)
+    s = c.structure
+    if scene.is_static:
+        n_points = float(scene.stop.get("max_steps", 1000))
+        return {"memory": 2e3 * s.n_members + 8.0 * n_points * (s.n_nodes * s.dim * 2 + s.n_members),
+                "seconds": 1e-5 * n_points * s.n_members}
+    ig = scene.integrator
+    if ig["dt"] == "auto":
+        dt = ig["safety"] * critical_time_step(TrussModel(s), s.nodes, INTEGRATORS[ig["method"]]).critical
+    else:
+        dt = float(ig["dt"])
+    n_steps = ig["t_end"] / dt
+    frames = n_steps / scene.output["every"] + 1
+    return {"memory": 2e3 * s.n_members + 8.0 * frames * (3 * s.n_nodes * s.dim + s.n_members),
+            "seconds": 4 * n_steps * s.n_members / 5e7}
+
+
+def _run_variant(data: dict[str, Any], source: str, store_url: str, folder: str, key: str) -> dict[str, Any]:
+    """One variant on a worker (a top-level function, so that Dask workers can import it): run in a scratch
+    folder, copy the run into the store, mark it done with its key; returns the summary, or the error."""
+    from .runner import run_scene
+
+    with tempfile.TemporaryDirectory(prefix="tensfem-run-") as tmp:
+        try:
+            summary = run_scene(parse_scene(data, source), tmp, plots_enabled=False)
+        except Exception as exc:  # a failed variant is a result: it becomes a failed row
+            return {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "summary": {}}
+        store = Store(store_url)
+        store.put_folder(Path(tmp), folder)
+        store.write_bytes(f"{folder}/done.json", json.dumps({"key": key, "status": summary["status"]}).encode())
+    return {"status": "ok" if summary.get("status", 0) == 0 else "incomplete", "error": "", "summary": summary}
+
+
+def _quiet_dask() -> bool:
+    """Dask configures its own loggers on import (INFO); keep them to errors unless tensfem logs at INFO (-v)."""
     verbose = logging.getLogger("tensfem").getEffectiveLevel() <= logging.INFO
     for name in ("distributed", "distributed.scheduler", "distributed.nanny", "distributed.core",
                  "distributed.http.proxy", "distributed.worker"):
         logging.getLogger(name).setLevel(logging.INFO if verbose else logging.ERROR)
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.INFO if verbose else logging.ERROR)
-        client = Client(cluster)
+    return verbose
+
+
+@dataclass(frozen=True)
+class Cluster:
+    """Where the tasks run: an existing scheduler, or a LocalCluster of this size."""
+
+    scheduler: str | None = None
+    n_workers: int = 2
+    threads_per_worker: int = 1
+    memory_limit: str | float | None = None
+    processes: bool = True
+
+
+def _client(cl: Cluster) -> tuple[Any, Any, float | None]:
+    from dask.utils import parse_bytes
+    from distributed import Client, LocalCluster
+
+    verbose = _quiet_dask()
+    if cl.scheduler:
+        return Client(cl.scheduler), None, None
+    limit = (parse_bytes(cl.memory_limit) if isinstance(cl.memory_limit, str) else cl.memory_limit)
+    kw: dict[str, Any] = {"memory_limit": limit} if limit else {}
+    cluster = LocalCluster(n_workers=cl.n_workers, threads_per_worker=cl.threads_per_worker, processes=cl.processes,
+                           dashboard_address=None, silence_logs=logging.INFO if verbose else logging.ERROR,
+                           resources={"memory": float(limit)} if limit else None, **kw)
+    return Client(cluster), cluster, float(limit) if limit else None
+
+
+def _run_variants(p: Path, todo: list[Variant], store: Store, cl: Cluster,
+                  progress: Callable[[int, int, str], None] | None) -> dict[str, dict[str, Any]]:
+    """Submit every variant, collect what comes back (keyed by folder)."""
+    import dask
+    from distributed import as_completed
+
+    client, cluster, limit = _client(cl)
+    results: dict[str, dict[str, Any]] = {}
     try:
-        futures = {client.submit(_run_one, d, str(p), str(f), pure=False): f for _, d, f in todo}
+        futures = {}
+        for v in todo:
+            res = {"resources": {"memory": min(v.estimate["memory"], limit)}} if limit else {}
+            with dask.annotate(expected_memory=v.estimate["memory"], expected_seconds=v.estimate["seconds"]):
+                fut = client.submit(_run_variant, v.data, v.source, store.url, v.folder, v.key, pure=False,
+                                    key=f"tensfem-{v.folder}", **res)
+            futures[fut] = v
         with task(f"sweep {p.stem}", len(todo), "runs") as bar:
             for i, fut in enumerate(as_completed(futures), 1):
-                fut.result()  # re-raises a worker's error here
-                bar.advance(1, futures[fut].name)
+                v = futures[fut]
+                try:
+                    results[v.folder] = fut.result()
+                except Exception as exc:  # the worker itself failed (killed, lost): a failed row
+                    results[v.folder] = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "summary": {}}
+                bar.advance(1, f"{v.folder}: {results[v.folder]['status']}")
                 if progress:
-                    progress(i, len(todo), futures[fut].name)
+                    progress(i, len(todo), v.folder)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+    return results
+
+
+def _done(store: Store, variants: list[Variant]) -> tuple[dict[str, dict[str, Any]], list[str]]:
+    """Variants already complete in the store (their done.json carries their key), and stale folders: runs of the
+    same swept values under another key (an edited scene or another tensfem version)."""
+    done: dict[str, dict[str, Any]] = {}
+    mine = {v.folder for v in variants}
+    existing = store.folders()
+    stale = sorted(f for f in existing if f not in mine and any(f.rsplit("_", 1)[0] == v.folder.rsplit("_", 1)[0]
+                                                                 for v in variants))
+    for v in variants:
+        if v.folder in existing:
+            mark = store.read_json(f"{v.folder}/done.json")
+            summary = store.read_json(f"{v.folder}/summary.json")
+            if mark and mark.get("key") == v.key and summary is not None:
+                done[v.folder] = {"status": "ok" if summary.get("status", 0) == 0 else "incomplete",
+                                  "error": "", "summary": summary, "reused": True}
+    return done, stale
+
+
+def _rows(variants: list[Variant], results: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+    rows = []
+    for v in variants:
+        r = results[v.folder]
+        row: dict[str, Any] = dict(v.params)
+        row["run_status"] = r["status"]
+        row.update({k: val for k, val in r["summary"].items() if isinstance(val, (int, float))
+                    and not isinstance(val, bool)})
+        row["folder"] = v.folder
+        row["error"] = r["error"]
+        rows.append(row)
+    return rows
 
 
 #: axis labels of the scene settings most often swept (others are shown by their key)
@@ -145,21 +281,8 @@ SETTING_LABELS = {"impact.v0": "impact speed v0 [m/s]", "integrator.dt": "time s
                   "structure.nx": "cells along x"}
 
 
-def _rows(variants: list[Variant]) -> list[dict[str, Any]]:
-    import json
-
-    rows = []
-    for params, _, f in variants:
-        s = json.loads((f / "summary.json").read_text())
-        row = dict(params)
-        row.update({k: v for k, v in s.items() if isinstance(v, (int, float)) and not isinstance(v, bool)})
-        row["folder"] = f.name
-        rows.append(row)
-    return rows
-
-
-def _plot(p: Path, base: dict[str, Any], variants: list[Variant], rows: list[dict[str, Any]], xname: str, yk: str,
-          out: Path, nesterenko_n: float | None, info: dict[str, Any]) -> None:
+def _plot(p: Path, base: dict[str, Any], summaries: list[Mapping[str, Any]], rows: list[dict[str, Any]], xname: str,
+          yk: str, out: Path, nesterenko_n: float | None, info: dict[str, Any]) -> None:
     if not all(isinstance(r[xname], (int, float)) for r in rows):
         return
     x = np.array([r[xname] for r in rows], dtype=float)
@@ -167,7 +290,7 @@ def _plot(p: Path, base: dict[str, Any], variants: list[Variant], rows: list[dic
     y = np.array([r.get(yk, float("nan")) for r in rows], dtype=float)
     series = [(x[order], y[order], "o-", f"tensfem ({yk})")]
     if xname == "impact.v0" and (yk.endswith("speed_mean_m_per_s") or yk == "wave_speed_m_per_s"):
-        over, series_n = _nesterenko_overlay(base, variants, x, y, nesterenko_n)
+        over, series_n = _nesterenko_overlay(base, summaries, x, y, nesterenko_n)
         info["nesterenko"] = over
         series += series_n
     from . import plots
@@ -179,43 +302,66 @@ def _plot(p: Path, base: dict[str, Any], variants: list[Variant], rows: list[dic
 def run_sweep(scene_path: str | Path, settings: Sequence[str], out: str | Path, scheduler: str | None = None,
               n_workers: int = 2, plot_key: str | None = None,
               progress: Callable[[int, int, str], None] | None = None,
-              nesterenko_n: float | None = None) -> list[dict[str, Any]]:
-    """Run the Cartesian product of ``settings`` ("section.key=v1,v2,…") of a scene as Dask tasks.
+              nesterenko_n: float | None = None, threads_per_worker: int = 1,
+              memory_limit: str | float | None = None, processes: bool = True) -> list[dict[str, Any]]:
+    """Run the Cartesian product of ``settings`` ("section.key=v1,v2,…") of a scene as Dask tasks into ``out``
+    (a folder or an fsspec URL); see the module docstring.
 
-    Writes ``results.csv``, ``sweep.json`` and, for one numeric swept parameter, ``sweep.png``: the plotted
-    summary value against it. When that value is a wave speed and the parameter the impact speed, the plot adds
-    the Nesterenko scaling V ∝ v0^((n−1)/(n+1)) (``nesterenko_n``; default n = 3, the cubic law of the
-    two-string interlock, for lattices, and the chain's own per-run V_s prediction for chains) and a power-law
-    fit with the n it implies; both go to ``sweep.json`` under "nesterenko".
+    Writes ``results.csv`` (one row per variant: the swept values, ``run_status`` ok / incomplete / failed, the
+    numeric summary values, the folder and any error), ``sweep.json`` and, for one numeric swept parameter,
+    ``sweep.png``: the plotted summary value against it. When that value is a wave speed and the parameter the
+    impact speed, the plot adds the Nesterenko scaling V ∝ v0^((n−1)/(n+1)) (``nesterenko_n``; default n = 3, the
+    cubic law of the two-string interlock, for lattices, and the chain's own per-run V_s prediction for chains)
+    and a power-law fit with the n it implies; both go to ``sweep.json`` under "nesterenko".
     """
     if nesterenko_n is not None and not (math.isfinite(nesterenko_n) and nesterenko_n > 1):
         raise ValidationError("--nesterenko-n", f"must be a number > 1, got {nesterenko_n!r}")
+    for name, val in (("--workers", n_workers), ("--threads-per-worker", threads_per_worker)):
+        if not isinstance(val, int) or val < 1:
+            raise ValidationError(name, f"must be an integer ≥ 1, got {val!r}")
     p, base = _load_base(scene_path)
     sets = parse_settings(settings)
     require("distributed", "tensfem sweep (Dask)")
-    out = Path(out)
-    variants = _variants(p, base, sets, out)
-    todo = [v for v in variants if not (v[2] / "summary.json").exists()]
+    variants = _variants(p, base, sets)
+    store = Store(out)
+    results, stale = _done(store, variants)
+    for f in stale:
+        log.warning("sweep: %s is a run of an earlier scene or tensfem version; its values are run again", f)
+    todo = [v for v in variants if v.folder not in results]
     if todo:
-        _run_variants(p, todo, scheduler, n_workers, progress)
-    rows = _rows(variants)
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    write_csv(out / "results.csv", {k: [r.get(k, float("nan")) for r in rows] for k in keys},
-              comment=f"sweep of {p} over {', '.join(s + '.' + k for s, k, _ in sets)}; SI units")
-    yk = plot_key or next((k for k in ("ccw_speed_mean_m_per_s", "wave_speed_m_per_s") if k in keys), None)
-    info: dict[str, Any] = {"scene": str(p), "settings": list(settings), "runs": rows}
-    if yk and len(sets) == 1:
-        _plot(p, base, variants, rows, f"{sets[0][0]}.{sets[0][1]}", yk, out, nesterenko_n, info)
-    write_json(out / "sweep.json", info)
+        results.update(_run_variants(p, todo, store, Cluster(scheduler, n_workers, threads_per_worker, memory_limit,
+                                                             processes), progress))
+    rows = _rows(variants, results)
+    info: dict[str, Any] = {"scene": str(p), "settings": list(settings), "store": store.url, "runs": rows,
+                            "reused": sorted(f for f, r in results.items() if r.get("reused")), "stale": stale,
+                            "failed": [r["folder"] for r in rows if r["run_status"] == "failed"],
+                            "estimates": {v.folder: v.estimate for v in variants}}
+    _write_results(p, sets, rows, variants, results, base, store, info, plot_key, nesterenko_n)
     return rows
 
 
-def _nesterenko_overlay(base: Mapping[str, Any], variants: Sequence[tuple[Any, Any, Path]], x: np.ndarray,
+def _write_results(p: Path, sets: list[tuple[str, str, list[Any]]], rows: list[dict[str, Any]],
+                   variants: list[Variant], results: Mapping[str, Mapping[str, Any]], base: dict[str, Any],
+                   store: Store, info: dict[str, Any], plot_key: str | None, nesterenko_n: float | None) -> None:
+    """results.csv, the plot and sweep.json, made in a scratch folder and copied into the store."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with tempfile.TemporaryDirectory(prefix="tensfem-sweep-") as tmp:
+        out = Path(tmp)
+        write_csv(out / "results.csv", {k: [r.get(k, float("nan")) for r in rows] for k in keys},
+                  comment=f"sweep of {p} over {', '.join(s + '.' + k for s, k, _ in sets)}; SI units")
+        yk = plot_key or next((k for k in ("ccw_speed_mean_m_per_s", "wave_speed_m_per_s") if k in keys), None)
+        ok = [r for r in rows if r["run_status"] != "failed"]
+        if yk and len(sets) == 1 and len(ok) >= 1:
+            summaries = [results[v.folder]["summary"] for v in variants if results[v.folder]["status"] != "failed"]
+            _plot(p, base, summaries, ok, f"{sets[0][0]}.{sets[0][1]}", yk, out, nesterenko_n, info)
+        write_json(out / "sweep.json", info)
+        store.put_folder(out)
+
+
+def _nesterenko_overlay(base: Mapping[str, Any], summaries: Sequence[Mapping[str, Any]], x: np.ndarray,
                         y: np.ndarray, n_given: float | None
                         ) -> tuple[dict[str, Any], list[tuple[np.ndarray, np.ndarray, str, str]]]:
     """Power-law fit of the speeds and the Nesterenko scaling through the fastest run (see :func:`run_sweep`)."""
-    import json
-
     from ..analysis.nesterenko import exponent_from_speed_slope, speed_exponent
 
     ok = np.isfinite(y) & (y > 0) & (x > 0)
@@ -235,8 +381,8 @@ def _nesterenko_overlay(base: Mapping[str, Any], variants: Sequence[tuple[Any, A
     kind = st.get("builder") if isinstance(st, dict) else None
     if kind == "chain" and n_given is None:
         pred = []
-        for _, _, folder in variants:
-            ns = json.loads((folder / "summary.json").read_text()).get("nesterenko", {})
+        for summary in summaries:
+            ns = summary.get("nesterenko", {})
             wr = [w for w in ns.get("windows", []) if w.get("wave_range") and "V_s_m_per_s" in w]
             pred.append(wr[0]["V_s_m_per_s"] if wr else float("nan"))
         pr = np.array(pred)
