@@ -382,7 +382,8 @@ def _run_command(args: argparse.Namespace) -> int:
         print(f"tensfem {name}: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
-        print(f"tensfem {name}: interrupted; what was written so far is complete (atomic files)", file=sys.stderr)
+        print(f"tensfem {name}: interrupted; the files written so far are complete (written atomically), and a "
+              "run with --checkpoint-every continues with --resume", file=sys.stderr)
         return EXIT_INCOMPLETE
     except BrokenPipeError:  # the reader went away (e.g. `| head`): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -407,6 +408,18 @@ def _run_command(args: argparse.Namespace) -> int:
     return code
 
 
+def _terminate_as_interrupt() -> None:
+    """SIGTERM (a batch system's stop) ends a run as Ctrl-C does: one line, exit 3, the last checkpoint kept."""
+    import signal
+    import threading
+
+    def stop(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, stop)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from . import progress
 
@@ -414,6 +427,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     _logging(args.verbose)
     progress.configure("off" if args.quiet else "auto")
+    _terminate_as_interrupt()
     try:
         with progress.logging_to_bar():
             return _run_command(args)

@@ -58,3 +58,57 @@ def test_checkpoint_every_must_be_a_multiple_of_the_check(tmp_path, capsys):
     scene = small_strip(tmp_path)
     assert main(["run", str(scene), "--out", str(tmp_path / "o"), "--checkpoint-every", "150"]) == 2
     assert "checkpoint_every: must be a positive multiple" in capsys.readouterr().err
+
+
+def test_sigint_stops_cleanly_keeps_the_checkpoint_and_resume_is_bit_identical(tmp_path):
+    scene = small_strip(tmp_path)
+    ref = tmp_path / "ref"
+    assert main(["--quiet", "run", str(scene), "--out", str(ref), "--checkpoint-every", "1000"]) == 0
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "tensfem", "--quiet", "run", str(scene), "--out", str(out),
+                             "--checkpoint-every", "1000"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (out / "checkpoint.npz").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    running = proc.poll() is None
+    if running:
+        proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert running, "the run finished before it could be interrupted; make it longer"
+    assert proc.returncode == 3 and "Traceback" not in err
+    assert err.strip().startswith("tensfem run: interrupted;") and len(err.strip().splitlines()) == 1
+    assert (out / "checkpoint.npz").exists() and not (out / "summary.json").exists()
+    assert main(["--quiet", "run", str(scene), "--out", str(out), "--resume"]) == 0
+    assert digest(out) == digest(ref)
+
+
+def test_damaged_checkpoints_are_refused_in_one_line(tmp_path, capsys):
+    import numpy as np
+
+    scene = small_strip(tmp_path)
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "tensfem", "--quiet", "run", str(scene), "--out", str(out),
+                             "--checkpoint-every", "1000"], cwd=ROOT, stderr=subprocess.DEVNULL)
+    while not (out / "checkpoint.npz").exists() and proc.poll() is None:
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    good = (out / "checkpoint.npz").read_bytes()
+    with np.load(out / "checkpoint.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+
+    def tampered(**changes):
+        from io import BytesIO
+
+        buf = BytesIO()
+        np.savez(buf, **{k: v for k, v in {**arrays, **changes}.items() if v is not None})
+        return buf.getvalue()
+
+    cases = {"truncated": good[: len(good) // 2], "empty": b"", "random bytes": os.urandom(4096),
+             "missing key": tampered(x=None), "step past the end": tampered(k=np.array(10**9)),
+             "another version": tampered(tensfem=np.array("0.0.1")), "old format": tampered(format=None)}
+    for name, data in cases.items():
+        (out / "checkpoint.npz").write_bytes(data)
+        assert main(["--quiet", "run", str(scene), "--out", str(out), "--resume"]) == 2, name
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.startswith("tensfem run: error: --resume:"), (name, err)

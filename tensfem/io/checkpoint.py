@@ -8,6 +8,7 @@ it and gives the uninterrupted run's results bit for bit.
 from __future__ import annotations
 
 import hashlib
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,8 @@ from .files import atomic_path
 from .scene import Scene
 
 __all__ = ["Checkpoints"]
+
+FORMAT = 2  # of checkpoint.npz; 2: format and tensfem version stored
 
 
 def scene_hash(scene: Scene) -> str:
@@ -43,23 +46,47 @@ class Checkpoints:
             self.loaded, self.frames = self._load()
 
     def _load(self) -> tuple[Checkpoint, list[tuple[float, str]]]:
-        with np.load(self.path, allow_pickle=False) as z:
-            if str(z["scene_hash"]) != self.scene_hash:
-                raise ValidationError("--resume", f"{self.path} was written for another scene file")
-            fields = [str(f) for f in z["fields"]]
-            state = State(float(z["t"]), z["x"], z["v"], z["a"] if bool(z["has_a"]) else None, int(z["n_force"]),
-                          z["law_state"], z["peak"] if bool(z["has_peak"]) else None)
-            ck = Checkpoint(int(z["k"]), state, float(z["dt"]), str(z["scheme"]), int(z["n_steps_total"]),
-                            [float(t) for t in z["record_t"]], {f: list(z[f"data_{f}"]) for f in fields},
-                            [float(t) for t in z["energy_t"]], [tuple(e) for e in z["energy"]],
-                            float(z["energy0"]), float(z["energy_drift"]))
-            frames = [(float(t), str(f)) for t, f in zip(z["frame_t"], z["frame_file"], strict=True)]
+        """Read and validate the checkpoint (format version, scene, tensfem version, shapes, step in range)."""
+        try:
+            with np.load(self.path, allow_pickle=False) as z:
+                return self._validated(z)
+        except ValidationError:
+            raise
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            raise ValidationError("--resume", f"{self.path} is damaged and cannot be resumed from "
+                                              f"({type(exc).__name__}: {exc}); rerun without --resume") from None
+
+    def _validated(self, z: Any) -> tuple[Checkpoint, list[tuple[float, str]]]:
+        from .. import __version__
+
+        bad = ValidationError
+        version = int(z["format"]) if "format" in z.files else 0
+        if version != FORMAT:
+            raise bad("--resume", f"{self.path} has checkpoint format {version}, this tensfem writes {FORMAT}")
+        if str(z["scene_hash"]) != self.scene_hash:
+            raise bad("--resume", f"{self.path} was written for another scene file")
+        if str(z["tensfem"]) != __version__:
+            raise bad("--resume", f"{self.path} was written by tensfem {z['tensfem']}, this is {__version__}")
+        fields = [str(f) for f in z["fields"]]
+        state = State(float(z["t"]), z["x"], z["v"], z["a"] if bool(z["has_a"]) else None, int(z["n_force"]),
+                      z["law_state"], z["peak"] if bool(z["has_peak"]) else None)
+        ck = Checkpoint(int(z["k"]), state, float(z["dt"]), str(z["scheme"]), int(z["n_steps_total"]),
+                        [float(t) for t in z["record_t"]], {f: list(z[f"data_{f}"]) for f in fields},
+                        [float(t) for t in z["energy_t"]], [tuple(e) for e in z["energy"]],
+                        float(z["energy0"]), float(z["energy_drift"]))
+        if not 0 <= ck.k < ck.n_steps_total:
+            raise bad("--resume", f"{self.path}: step {ck.k} is outside the run's 0 … {ck.n_steps_total - 1}")
+        if state.v.shape != state.x.shape or not (np.all(np.isfinite(state.x)) and np.all(np.isfinite(state.v))):
+            raise bad("--resume", f"{self.path}: the saved state has inconsistent shapes or non-finite values")
+        frames = [(float(t), str(f)) for t, f in zip(z["frame_t"], z["frame_file"], strict=True)]
         return ck, frames
 
     def observers(self, frames: Callable[[], list[tuple[float, str]]] | None = None) -> list[Observer]:
         """The checkpoint writer (none without ``every``); ``frames()`` gives the VTU frames written so far."""
         if not self.every:
             return []
+
+        from .. import __version__
 
         def save(ck: Checkpoint) -> None:
             fr = frames() if frames is not None else []
@@ -69,7 +96,8 @@ class Checkpoints:
                 n_force=s.n_force, law_state=s.law_state, has_peak=s.peak is not None,
                 peak=s.peak if s.peak is not None else np.zeros(0), dt=ck.dt, scheme=ck.scheme,
                 n_steps_total=ck.n_steps_total,
-                energy0=ck.energy0, energy_drift=ck.energy_drift, scene_hash=self.scene_hash,
+                energy0=ck.energy0, energy_drift=ck.energy_drift, scene_hash=self.scene_hash, format=FORMAT,
+                tensfem=__version__,
                 fields=np.array(sorted(ck.records)), record_t=np.array(ck.record_t), energy_t=np.array(ck.energy_t),
                 energy=np.array(ck.energy).reshape(-1, 4),
                 frame_t=np.array([f[0] for f in fr], dtype=float), frame_file=np.array([f[1] for f in fr], dtype=str))

@@ -452,19 +452,64 @@ def _cross_checks(scene: Scene) -> None:
     cross_check(scene)
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Read and validate a scene file."""
+#: limits checked before a scene is parsed (a hostile file must not exhaust the parser)
+MAX_SCENE_BYTES = 16 * 2**20  # TENSFEM_MAX_SCENE_BYTES raises it
+MAX_NESTING = 64  # arrays/tables inside one another
+MAX_KEY_PARTS = 64  # parts of one dotted key or table header
+
+
+def check_scene_text(text: str, source: str) -> None:
+    """Refuse, before parsing, a scene nested deeper than ``MAX_NESTING`` or with a dotted key of more than
+    ``MAX_KEY_PARTS`` parts (tomllib's time and memory grow fast with both)."""
+    depth = deepest = 0
+    quote = ""
+    for ch in text:  # brackets outside strings (comments may count; the limit is generous)
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+            if deepest > MAX_NESTING:
+                raise SceneError(source, "file", f"nested more than {MAX_NESTING} levels deep")
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "\n":
+            quote = ""
+    for line in text.splitlines():
+        head = line.split("=", 1)[0] if "=" in line else line
+        if head.count(".") >= MAX_KEY_PARTS and not head.lstrip().startswith("#"):
+            raise SceneError(source, "file", f"a key with more than {MAX_KEY_PARTS} dotted parts")
+
+
+def read_scene_data(path: str | Path) -> dict[str, Any]:
+    """A scene file's TOML tables, after its size and structure limits (see :func:`check_scene_text`)."""
+    import os
+
     p = Path(path)
     if not p.is_file():
         raise SceneError(str(p), "file", "does not exist")
+    limit = int(os.environ.get("TENSFEM_MAX_SCENE_BYTES", MAX_SCENE_BYTES))
+    if p.stat().st_size > limit:
+        raise SceneError(str(p), "file", f"is {p.stat().st_size} bytes, more than the limit of {limit} (set "
+                                         "TENSFEM_MAX_SCENE_BYTES to raise it, or put large arrays in a "
+                                         "structure file)")
     try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
+        text = p.read_bytes().decode("utf-8")
+        check_scene_text(text, str(p))
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(str(p), "TOML", f"not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise SceneError(str(p), "file", "not UTF-8 text") from None
-    return parse_scene(data, str(p))
+    except RecursionError:
+        raise SceneError(str(p), "file", "nested too deeply to parse") from None
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a scene file."""
+    return parse_scene(read_scene_data(path), str(path))
 
 
 def shipped_scenes() -> list[tuple[str, str]]:

@@ -24,7 +24,6 @@ import logging
 import math
 import re
 import tempfile
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,7 +36,7 @@ from ..progress import task
 from .extras import require
 from .files import write_csv, write_json
 from .report import axis_label
-from .scene import parse_scene
+from .scene import parse_scene, read_scene_data
 from .store import Store
 
 __all__ = ["Cluster", "Variant", "content_key", "parse_settings", "run_sweep"]
@@ -107,13 +106,7 @@ def content_key(data: Mapping[str, Any]) -> str:
 
 
 def _load_base(scene_path: str | Path) -> tuple[Path, dict[str, Any]]:
-    p = Path(scene_path)
-    if not p.is_file():
-        raise ValidationError(str(p), "does not exist")
-    try:
-        return p, tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValidationError(str(p), f"not a valid TOML scene: {exc}") from None
+    return Path(scene_path), read_scene_data(scene_path)
 
 
 def _variants(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any]]]) -> list[Variant]:

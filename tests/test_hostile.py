@@ -1,0 +1,76 @@
+"""Hostile inputs and faults: every one ends in one line and an exit code, in bounded time, never a traceback."""
+
+import time
+
+import pytest
+
+from tensfem.cli import main
+
+from .scenes_helper import ROOT
+
+
+def _one_line(capsys, code, argv):
+    t0 = time.perf_counter()
+    assert main(argv) == code, argv
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert time.perf_counter() - t0 < 20, argv
+    return err
+
+
+@pytest.mark.parametrize("text,what", [
+    ("a = " + "[" * 3000 + "]" * 3000, "nested more than"),
+    ("x = {" + "a = {" * 200 + "}" * 201, "nested more than"),
+    ("." .join(["k"] * 20000) + " = 1", "dotted parts"),
+    ("[" + ".".join(["t"] * 5000) + "]", "dotted parts"),
+    ("\x00\xff\xfe binary", "not UTF-8 text"),
+    ("[scene\nname = 1", "not valid TOML"),
+])
+def test_hostile_scene_files(tmp_path, capsys, text, what):
+    p = tmp_path / "s.toml"
+    p.write_bytes(text.encode("utf-8", "surrogateescape") if "\x00" not in text else b"\x00\xff\xfe binary")
+    for argv in (["run", str(p), "--out", str(tmp_path / "o")], ["analyze", str(p), "--out", str(tmp_path / "a")],
+                 ["sweep", str(p), "--set", "impact.v0=1,2", "--out", str(tmp_path / "w")]):
+        err = _one_line(capsys, 2, argv)
+        assert what in err, err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "w").exists()
+
+
+def test_scene_size_limit(tmp_path, capsys, monkeypatch):
+    p = tmp_path / "big.toml"
+    p.write_text((ROOT / "scenes" / "prism.toml").read_text() + "\n# " + "x" * 5000 + "\n")
+    monkeypatch.setenv("TENSFEM_MAX_SCENE_BYTES", "4096")
+    err = _one_line(capsys, 2, ["run", str(p), "--out", str(tmp_path / "o")])
+    assert "more than the limit of 4096" in err and "TENSFEM_MAX_SCENE_BYTES" in err
+
+
+@pytest.mark.parametrize("argv,what", [
+    (["run", "no/such/scene.toml", "--out", "OUT"], "does not exist"),
+    (["run", "prism", "--out", "/dev/null"], "is not a folder"),
+    (["fit", "/dev/null", "--x", "a", "--y", "b", "--windows", "0,1", "--out", "OUT"], "CURVE"),
+    (["sweep", "prism", "--set", "impact.v0=1", "--out", "OUT", "--workers", "0"], "--workers"),
+])
+def test_bad_paths_and_values(tmp_path, capsys, argv, what):
+    argv = [a.replace("OUT", str(tmp_path / "o")) for a in argv]
+    if argv[0] == "sweep":
+        argv[1] = str(ROOT / "scenes" / "strip3x50_v5.toml")
+    err = _one_line(capsys, 2, argv)
+    assert what in err, err
+
+
+def test_library_errors_are_tensfem_errors():
+    import numpy as np
+
+    import tensfem as tf
+    from tensfem.builders.strip2d import strip2d
+    from tensfem.dynamics import TrussModel, simulate
+    from tensfem.linalg import factorize
+
+    s = strip2d(1, 3).structure
+    with pytest.raises(tf.ValidationError, match="check"):
+        simulate(TrussModel(s), s.nodes, np.zeros_like(s.nodes), 1e-3, check_every=0)
+    import scipy.sparse as sp
+
+    for method in ("superlu", "dense"):
+        with pytest.raises(tf.SolverError):
+            factorize(sp.csc_matrix(np.array([[1.0, 1.0, 0], [1.0, 1.0, 0], [0, 0, 2.0]])), method)
