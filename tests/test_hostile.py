@@ -74,3 +74,21 @@ def test_library_errors_are_tensfem_errors():
     for method in ("superlu", "dense"):
         with pytest.raises(tf.SolverError):
             factorize(sp.csc_matrix(np.array([[1.0, 1.0, 0], [1.0, 1.0, 0], [0, 0, 2.0]])), method)
+
+
+def test_a_run_owns_its_folder(tmp_path, capsys):
+    """A live run's lock refuses a second run (naming its PID); a dead run's lock, temporaries and frames of an
+    earlier run are cleared by a fresh run."""
+    import os
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / ".tensfem.lock").write_text(f"{os.getppid()}\n")  # a live process
+    err = _one_line(capsys, 2, ["--quiet", "run", "prism", "--out", str(out), "--no-plots"])
+    assert f"in use by another tensfem run (PID {os.getppid()})" in err
+    (out / ".tensfem.lock").write_text("999999999\n")  # a dead one
+    for junk in ("frames_00099.vtu", "frames.pvd", ".summary.json.abc.tmp"):
+        (out / junk).write_text("from an earlier run")
+    assert main(["--quiet", "run", "prism", "--out", str(out), "--no-plots"]) == 0
+    left = sorted(p.name for p in out.iterdir())
+    assert "summary.json" in left and not any(n.startswith((".", "frames")) for n in left), left

@@ -116,3 +116,55 @@ def read_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         except ValueError:
             out[h] = np.array(col, dtype=str)
     return out
+
+
+LOCK = ".tensfem.lock"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def claimed(folder: str | os.PathLike[str], fresh: bool = True) -> Iterator[Path]:
+    """Own ``folder`` for the life of a run: a lock file naming this process (a second run there is refused,
+    naming the first's PID; a lock left by a dead process is taken over), and, for a ``fresh`` run, the frames
+    and temporary files of an earlier run removed so that they cannot mix with this one's."""
+    from ..errors import ValidationError
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    lock = out / LOCK
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666 & ~_umask())
+            break
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().split()[0])
+            except (OSError, ValueError, IndexError):
+                pid = -1
+            if pid > 0 and pid != os.getpid() and _alive(pid):
+                raise ValidationError("--out", f"{out} is in use by another tensfem run (PID {pid}); wait for it "
+                                               "or choose another folder") from None
+            lock.unlink(missing_ok=True)  # a dead run's lock
+    else:  # pragma: no cover - lost a race twice
+        raise ValidationError("--out", f"{out}: could not take its lock {lock}")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(f"{os.getpid()}\n")
+    try:
+        for stale in out.glob(".*.tmp"):  # a killed run's temporaries (ours are not open yet)
+            stale.unlink(missing_ok=True)
+        if fresh:
+            for pattern in ("frames_*.vtu", "frames.pvd", "path_*.vtu", "path.pvd"):
+                for old in out.glob(pattern):
+                    old.unlink(missing_ok=True)
+        yield out
+    finally:
+        lock.unlink(missing_ok=True)

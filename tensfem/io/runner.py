@@ -16,6 +16,7 @@ from typing import Any
 from .checkpoint import Checkpoints
 from .compose import Composed, compose
 from .extras import require
+from .files import claimed
 from .scene import Scene
 
 __all__ = ["run_scene"]
@@ -33,7 +34,8 @@ def _check_extras(c: Composed, plots_enabled: bool) -> None:
 def run_scene(scene: Scene, out: str | Path, progress: Callable[[float], None] | None = None,
               plots_enabled: bool = True, checkpoint_every: int | None = None, resume: bool = False
               ) -> dict[str, Any]:
-    """Run a scene into ``out``; ``checkpoint_every`` steps a checkpoint, ``resume`` continues from it (dynamic
+    """Run a scene into ``out``, which the run owns while it lasts (:func:`.files.claimed`: a lock, and a fresh run
+    clears an earlier run's frames); ``checkpoint_every`` steps a checkpoint, ``resume`` continues from it (dynamic
     scenes). The checkpoint is removed once a run has reached its end and written everything; a stopped run keeps
     it. ``progress`` gets the time (dynamic) or the load factor (static) as the run advances."""
     out = Path(out)
@@ -44,15 +46,16 @@ def run_scene(scene: Scene, out: str | Path, progress: Callable[[float], None] |
     composed = compose(scene)
     _check_extras(composed, plots_enabled)
     build_s = time.perf_counter() - t0
-    if scene.is_static:
-        from .static_run import run_static
+    with claimed(out, fresh=not resume):
+        if scene.is_static:
+            from .static_run import run_static
 
-        step_cb = (lambda k, lam: progress(lam)) if progress is not None else None
-        return run_static(composed, out, step_cb, plots_enabled, build_s)
-    from .dynamic_run import run_dynamic
+            step_cb = (lambda k, lam: progress(lam)) if progress is not None else None
+            return run_static(composed, out, step_cb, plots_enabled, build_s)
+        from .dynamic_run import run_dynamic
 
-    assert ck is not None
-    summary = run_dynamic(composed, out, progress, plots_enabled, ck, build_s)
-    if summary.get("status") == 0:
-        ck.path.unlink(missing_ok=True)
-    return summary
+        assert ck is not None
+        summary = run_dynamic(composed, out, progress, plots_enabled, ck, build_s)
+        if summary.get("status") == 0:
+            ck.path.unlink(missing_ok=True)
+        return summary
