@@ -280,12 +280,15 @@ def test_fused_numba_matches_numpy_bit_for_bit():
     for backend in ("numpy", "numba", "numba-parallel"):
         for name in ("verlet", "pefrl"):
             runs[backend, name] = simulate(model, s.nodes, v0, 0.004, integrator=name, backend=backend,
-                                           record=Recorder(every=37, fields=("x", "v")))
+                                           record=Recorder(every=37, fields=("x", "v", "strain_peak")))
     for name in ("verlet", "pefrl"):
         for fast in ("numba", "numba-parallel"):
             a, b = runs["numpy", name], runs[fast, name]
             assert a.n_steps == b.n_steps and a.n_force == b.n_force and a.dt == b.dt
             assert np.array_equal(a.recorded("x"), b.recorded("x")) and np.array_equal(a.recorded("v"), b.recorded("v"))
+            # the peak filter of the fused kernel skips members that cannot raise their peak: same peaks
+            assert np.array_equal(a.recorded("strain_peak"), b.recorded("strain_peak"))
+            assert np.any(np.diff(a.recorded("strain_peak"), axis=0) > 0)
             assert np.array_equal(a.t, b.t)
 
 

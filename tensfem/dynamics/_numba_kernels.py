@@ -132,9 +132,23 @@ def accel(x, a, b0, b1, t, ll, members, code, k, rest, special, tab, yl, lid, pr
 
 @numba.njit(cache=True, fastmath=False)
 def track_peak(x, members, rest, peak):  # pragma: no cover - jitted
-    """peak = max(peak, (l − l̄)/l̄) for every member at the current positions (the numpy path's operations)."""
+    """peak = max(peak, (l − l̄)/l̄) for every member at the current positions (the numpy path's operations).
+
+    A member whose squared length stays clearly below (l̄ (1 + peak))² cannot raise its peak, so the square root
+    and the division are skipped for it; the 1e-12 margin is far above the rounding of that test, so every
+    member that might raise its peak is evaluated exactly as the numpy path does (bit-identical)."""
+    dim = x.shape[1]
     for m in range(members.shape[0]):
-        e = (member_length(x, members[m, 0], members[m, 1]) - rest[m]) / rest[m]
+        i = members[m, 0]
+        j = members[m, 1]
+        ll = 0.0
+        for d in range(dim):
+            dd = x[j, d] - x[i, d]
+            ll += dd * dd
+        thr = rest[m] * (1.0 + peak[m])
+        if peak[m] > -1.0 and ll < thr * thr * (1.0 - 1e-12):
+            continue
+        e = (np.sqrt(ll) - rest[m]) / rest[m]
         if e > peak[m]:
             peak[m] = e
 
