@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.tensfem-installed
 OUT ?= out
 
-.PHONY: demo test lint typecheck check cholmod-sys bench clean
+.PHONY: demo test docs lint typecheck check cholmod-sys bench clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -33,6 +33,14 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider
+
+# The documentation site (Sphinx, numpydoc API reference, the examples gallery run and pictured), offline, with
+# warnings as errors: out/docs/index.html
+docs: $(STAMP)
+	@$(PY) -c "import sphinx, numpydoc, sphinx_gallery, myst_parser" 2>/dev/null || \
+	  $(PY) -m pip install -q -e ".[all,docs]"
+	@rm -rf docs/site/generated docs/site/gallery $(OUT)/docs
+	TENSFEM_PROGRESS=off MPLBACKEND=Agg $(PY) -m sphinx -E -W --keep-going -q -b html docs/site $(OUT)/docs
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -126,7 +126,7 @@ class Assembler:
         With ``displacement`` (U = x − the structure's nodes, known without cancellation, as in the statics) the
         stretch is computed as l − l̄ = (2 D·ΔU + ΔU·ΔU)/(l + L) + (L − l̄) from the reference member vector D and
         length L instead of as the difference of two nearly equal lengths, so its round-off scales with the
-        displacement, not with the coordinates: very stiff bars (k̃ ~ 1e7 N/m at |x| ~ 1 m) and bar/cable
+        displacement, not with the coordinates: very stiff bars (k̃ ~ 1e7 N/m at ‖x‖ ~ 1 m) and bar/cable
         stiffness ratios of 1e10 and more keep their digits. ``law_state`` is the committed internal state of
         the laws (default: the unloaded state); the result carries the trial state.
         """

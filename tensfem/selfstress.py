@@ -156,7 +156,7 @@ def analyze_equilibrium(structure: Structure, x: ArrayLike | None = None, tol: f
 @dataclass(frozen=True)
 class FeasibleStress:
     """A self-stress t (n_members, tension positive) with every cable in tension and every bar in compression
-    when ``feasible``; ``margin`` is the smallest |t| over the members with the largest |t| = 1; ``unstressable``
+    when ``feasible``; ``margin`` is the smallest abs(t) over the members with the largest abs(t) = 1; ``unstressable``
     lists the members that carry no force in any self-stress state."""
 
     t: FloatArray
@@ -168,7 +168,7 @@ class FeasibleStress:
 def feasible_self_stress(structure: Structure, analysis: EquilibriumAnalysis | None = None,
                          x: ArrayLike | None = None) -> FeasibleStress:
     """The self-stress maximising the smallest member force magnitude, with cables in tension and bars in
-    compression (a linear programme over the self-stress states), normalised to max |t| = 1."""
+    compression (a linear programme over the self-stress states), normalised to max abs(t) = 1."""
     an = analyze_equilibrium(structure, x) if analysis is None else analysis
     S = an.self_stress
     b = structure.n_members

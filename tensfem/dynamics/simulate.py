@@ -403,7 +403,7 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *,
     allow_unstable : run a ``dt`` above the critical step instead of refusing it
     record : what to record and how often (:class:`Recorder`); default: nothing but the energy audit
     observers : more observers (:class:`FrameWriter`, :class:`Checkpointer`, :class:`Progress`, your own)
-    max_drift : stop when the relative energy error |E − E0| / |E0| exceeds this (energy blow-up); a
+    max_drift : stop when the relative energy error abs(E − E0) / abs(E0) exceeds this (energy blow-up); a
         symplectic run keeps it bounded, typically far below the default
     check_every : steps between the energy audit and the stability checks
     resume : a :class:`Checkpoint` of this very run (same model, x0, v0 and settings) to continue from; the

@@ -4,7 +4,7 @@
   is displacement control of a DOF group).
 * :class:`DisplacementControl` – one free DOF (a node and an axis) is stepped and λ becomes an unknown
   (Batoz–Dhatt).
-* :class:`ArcLength` – Crisfield's spherical (ψ > 0) / cylindrical (ψ = 0) constraint |Δu|² + ψ² Δλ² = Δs² with
+* :class:`ArcLength` – Crisfield's spherical (ψ > 0) / cylindrical (ψ = 0) constraint ‖Δu‖² + ψ² Δλ² = Δs² with
   root selection by the angle to the previous increment, or Riks' normal plane (``variant="riks"``).
 
 A new controller subclasses :class:`Controller` and implements :meth:`~Controller.tangent`,
@@ -213,7 +213,7 @@ class ArcLength(Controller):
 
 def _crisfield(lin: Linear, R: FloatArray, Du: FloatArray, Dl: float, ds: float, psi2: float
                ) -> tuple[FloatArray, float]:
-    """One Crisfield iteration: δu = δu_R + δλ δu_q on the sphere |Δu|² + ψ²Δλ² = Δs²."""
+    """One Crisfield iteration: δu = δu_R + δλ δu_q on the sphere ‖Δu‖² + ψ²Δλ² = Δs²."""
     duR = lin.solve(-R)
     duq = lin.Kq
     w = Du + duR
