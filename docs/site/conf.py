@@ -12,7 +12,7 @@ import tensfem  # noqa: E402
 
 project = "tensfem"
 author = "the tensfem developers"
-copyright = "2026, the tensfem developers"  # noqa: A001
+copyright = "2026, the tensfem developers"
 version = release = tensfem.__version__
 
 extensions = ["sphinx.ext.autodoc", "sphinx.ext.autosummary", "sphinx.ext.mathjax", "numpydoc", "myst_parser",
