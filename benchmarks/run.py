@@ -245,7 +245,7 @@ def main() -> None:
                                                            "out/benchmarks_quick with --quick)")
     ap.add_argument("--quiet", action="store_true", help="no progress bars or lines")
     a = ap.parse_args()
-    progress.configure("off" if a.quiet else "auto")
+    progress.configure("off" if a.quiet else "auto", quiet=a.quiet)
     out: Path = a.out or (ROOT / "out" / "benchmarks_quick" if a.quick else HERE)
     min_time = 0.2 if a.quick else 1.0
     sizes = (100, 1000, 10_000) if a.quick else (100, 1000, 10_000, 100_000, 1_000_000)

@@ -40,7 +40,7 @@ def main() -> None:
     ap.add_argument("--quiet", action="store_true", help="no progress bars or lines")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs")
     a = ap.parse_args()
-    progress.configure("off" if a.quiet else "auto")
+    progress.configure("off" if a.quiet else "auto", quiet=a.quiet)
     out = ROOT / "out" / "analyze_prism"
     cli(["analyze", "prism", "--out", str(out)])
     s = json.loads((out / "analysis.json").read_text())

@@ -182,7 +182,7 @@ def main() -> None:
     ap.add_argument("--quiet", action="store_true", help="no progress bars or lines")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs")
     a = ap.parse_args()
-    progress.configure("off" if a.quiet else "auto")
+    progress.configure("off" if a.quiet else "auto", quiet=a.quiet)
     write_report(a.docs)
 
 

@@ -305,7 +305,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "reproduction")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs")
     a = ap.parse_args()
-    progress.configure("off" if a.quiet else "auto")
+    progress.configure("off" if a.quiet else "auto", quiet=a.quiet)
     rep = Report(a.out, a.docs / "figures")
     rep.figs.mkdir(parents=True, exist_ok=True)
     sens = write_report(a.docs)

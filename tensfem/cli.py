@@ -426,7 +426,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = _parser()
     args = ap.parse_args(argv)
     _logging(args.verbose)
-    progress.configure("off" if args.quiet else "auto")
+    progress.configure("off" if args.quiet else "auto", quiet=args.quiet)
     _terminate_as_interrupt()
     try:
         with progress.logging_to_bar():

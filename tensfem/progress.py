@@ -25,18 +25,21 @@ from typing import Any, TextIO
 __all__ = ["Task", "configure", "mode", "task"]
 
 MODES = ("auto", "bar", "lines", "off")
-_state: dict[str, Any] = {"mode": "off", "interval": 10.0, "stream": None}
+_state: dict[str, Any] = {"mode": "off", "interval": 10.0, "stream": None, "quiet": False}
 
 
-def configure(mode: str = "auto", interval: float = 10.0, stream: TextIO | None = None) -> None:
-    """Choose how :func:`task` reports (see the module docstring); ``interval``: seconds between plain lines."""
+def configure(mode: str = "auto", interval: float = 10.0, stream: TextIO | None = None, quiet: bool = False) -> None:
+    """Choose how :func:`task` reports (see the module docstring); ``interval``: seconds between plain lines;
+    ``quiet`` (``--quiet``) silences it whatever ``TENSFEM_PROGRESS`` says."""
     if mode not in MODES:
         raise ValueError(f"progress mode must be one of {', '.join(MODES)}, got {mode!r}")
-    _state.update(mode=mode, interval=float(interval), stream=stream)
+    _state.update(mode=mode, interval=float(interval), stream=stream, quiet=quiet)
 
 
 def mode() -> str:
     """The mode in force: ``"bar"``, ``"lines"`` or ``"off"``."""
+    if _state["quiet"]:
+        return "off"
     m = os.environ.get("TENSFEM_PROGRESS", _state["mode"])
     m = m if m in MODES else _state["mode"]
     if m == "auto":

@@ -76,3 +76,11 @@ def test_cli_run_reports_progress_quiet_silences_it_and_v_logs_the_solver(tmp_pa
     assert main(["--quiet", "run", str(scene), "--out", str(tmp_path / "b"), "--no-plots"]) == 0
     captured = capsys.readouterr()
     assert captured.err == "" and "run strip3x50_v5: reached" in captured.out
+
+
+def test_quiet_wins_over_the_environment(monkeypatch):
+    monkeypatch.setenv("TENSFEM_PROGRESS", "lines")
+    progress.configure("off", quiet=True)
+    assert progress.mode() == "off"
+    progress.configure("off")
+    assert progress.mode() == "lines"  # the library's default yields to the environment

@@ -83,11 +83,6 @@ def test_folder_names_are_unambiguous_and_keyed_by_content(tmp_path):
     assert same[0].key == same[1].key == content_key(same[0].data)  # the same scene: the same run
 
 
-def _cluster_sweep(store: str, tmp_path: Path, processes: bool, values: str = "0.5,1.0,-1") -> list[dict]:
-    return run_sweep(small_chain(tmp_path), [f"impact.v0={values}"], store, n_workers=2, plot_key="energy0_J",
-                     processes=processes)
-
-
 def test_sweep_results_travel_through_dask_to_a_memory_store(tmp_path):
     """Threads of one process share memory://; every result the client reports came back from its task. A
     variant that fails on its worker (a time step above the critical one) is a failed row while the others
@@ -118,14 +113,37 @@ def test_sweep_results_travel_through_dask_to_a_memory_store(tmp_path):
     assert info["reused"] == [] and good in info["stale"]
 
 
-def test_sweep_without_a_shared_disk_matches_the_shared_disk_sweep(tmp_path, monkeypatch):
-    """Worker processes (their own scratch folders) write to a file:// store the client never lists; the client's
-    results come from the tasks, and equal those of a sweep into a local folder."""
+VOLATILE = {"wall_s", "build_wall_s", "analysis_wall_s", "output_s", "output_share"}
+
+
+def test_sweep_without_a_shared_disk_matches_the_shared_disk_sweep(tmp_path):
+    """Three impact speeds on the 3×50 strip (shortened): worker processes (their own scratch folders) write to a
+    file:// store the client never lists; the client's results.csv, built from what the tasks returned, equals
+    that of a sweep into a local folder (wall times aside)."""
     pytest.importorskip("distributed")
-    shared = _cluster_sweep(str(tmp_path / "local"), tmp_path, True, "0.5,1.0")
-    remote = _cluster_sweep(f"file://{tmp_path / 'store'}", tmp_path, True, "0.5,1.0")
-    keep = ("impact.v0", "run_status", "energy0_J", "energy_drift", "n_steps", "folder")
-    assert [{k: r[k] for k in keep} for r in shared] == [{k: r[k] for k in keep} for r in remote]
+    from .scenes_helper import edited_scene
+
+    scene = edited_scene(tmp_path, "strip3x50_v5", {"t_end = 0.35": "t_end = 0.004", "vtu = true": "vtu = false",
+                                                    "snapshots = [0.02, 0.073, 0.15, 0.22, 0.29]": "plots = false"})
+    sets = ["impact.v0=2.5,3.75,5"]
+    run_sweep(scene, sets, str(tmp_path / "local"), plot_key="energy0_J")
+    run_sweep(scene, sets, f"file://{tmp_path / 'store'}", plot_key="energy0_J")
     a, b = read_csv(tmp_path / "local" / "results.csv"), read_csv(tmp_path / "store" / "results.csv")
-    for k in ("impact.v0", "energy0_J", "energy_drift", "n_steps"):
-        assert list(a[k]) == list(b[k])
+    assert list(a) == list(b) and len(a["impact.v0"]) == 3
+    for k in a:
+        if k not in VOLATILE:
+            assert list(a[k]) == list(b[k]), k
+
+
+def test_a_half_finished_sweep_reruns_only_what_is_not_done(tmp_path):
+    """A task killed after copying its files but before done.json (or never run) is run again; the rest are
+    reused."""
+    pytest.importorskip("distributed")
+    out = tmp_path / "s"
+    rows = run_sweep(small_chain(tmp_path), ["impact.v0=0.5,1.0,1.5"], out, processes=False)
+    (out / rows[1]["folder"] / "done.json").unlink()  # as if killed before marking it done
+    seen: list[str] = []
+    again = run_sweep(small_chain(tmp_path), ["impact.v0=0.5,1.0,1.5"], out, processes=False,
+                      progress=lambda i, n, name: seen.append(name))
+    assert seen == [rows[1]["folder"]] and [r["run_status"] for r in again] == ["ok"] * 3
+    assert json.loads((out / "sweep.json").read_text())["reused"] == sorted([rows[0]["folder"], rows[2]["folder"]])

@@ -13,6 +13,7 @@ import numpy as np
 from ..builders import chain
 from ..dynamics import Recorder, TrussModel, critical_time_step, get_integrator, simulate
 from ..errors import ValidationError
+from ..progress import Task, task
 from ..structure import Structure
 from .cases import prism_law
 
@@ -99,8 +100,25 @@ def true_limit(model: TrussModel, x0: np.ndarray, v0: np.ndarray, t_end: float, 
 
 
 def stability_table(quick: bool = False) -> list[dict[str, Any]]:
-    rows: list[dict[str, Any]] = []
-    steps = 5000 if quick else 40000
+    with task("stability table", 16, "cases") as bar:
+        rows = _Rows(bar)
+        _table(rows, 5000 if quick else 40000)
+    return rows
+
+
+class _Rows(list[dict[str, Any]]):
+    """The table's rows; each one appended advances the progress bar."""
+
+    def __init__(self, bar: Task) -> None:
+        super().__init__()
+        self.bar = bar
+
+    def append(self, row: dict[str, Any]) -> None:
+        super().append(row)
+        self.bar.advance(1, str(row.get("detail", "")))
+
+
+def _table(rows: _Rows, steps: int) -> None:
     # 1. time step relative to the critical one (X-module, 5 m/s impact)
     s = x_module()
     x0, v0 = _impact(s)
@@ -128,19 +146,21 @@ def stability_table(quick: bool = False) -> list[dict[str, Any]]:
         vel[0, 0] = v
         rows.append(_row("chain impact", f"100 discs, lock ×20, v0 = {v:g} m/s, PEFRL", model, ch.x0, vel, 0.02,
                          0.1, integrator="pefrl", max_steps=steps))
-    return rows
 
 
 def stability_limits(quick: bool = False) -> list[dict[str, Any]]:
     """Where the stability limit really lies, against the estimate, for the X-module cases of the table: the largest
     dt / critical that stays bounded (energy error ≤ 0.5) and the largest that stays accurate (≤ 1e-3)."""
     steps = 5000 if quick else 40000
-    out = []
-    for detail, s in (("X-module, v0 = 5 m/s", x_module()), ("X-module, bar/cable k = 1e8", x_module(1e8)),
-                      ("X-module, cable rest lengths 1.1 l", x_module(slack=True))):
-        model = TrussModel(s)
-        x0, v0 = _impact(s)
-        out.append(dict(detail=detail, integrator="verlet",
-                        bounded=true_limit(model, x0, v0, 1.0, max_steps=steps, tolerance=0.5),
-                        accurate=true_limit(model, x0, v0, 1.0, max_steps=steps, tolerance=ENERGY_TOLERANCE)))
+    out: list[dict[str, Any]] = []
+    with task("stability limits", 3, "cases") as bar:
+        rows = _Rows(bar)
+        for detail, s in (("X-module, v0 = 5 m/s", x_module()), ("X-module, bar/cable k = 1e8", x_module(1e8)),
+                          ("X-module, cable rest lengths 1.1 l", x_module(slack=True))):
+            model = TrussModel(s)
+            x0, v0 = _impact(s)
+            rows.append(dict(detail=detail, integrator="verlet",
+                             bounded=true_limit(model, x0, v0, 1.0, max_steps=steps, tolerance=0.5),
+                             accurate=true_limit(model, x0, v0, 1.0, max_steps=steps, tolerance=ENERGY_TOLERANCE)))
+        out.extend(rows)
     return out
