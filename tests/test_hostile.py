@@ -92,3 +92,18 @@ def test_a_run_owns_its_folder(tmp_path, capsys):
     assert main(["--quiet", "run", "prism", "--out", str(out), "--no-plots"]) == 0
     left = sorted(p.name for p in out.iterdir())
     assert "summary.json" in left and not any(n.startswith((".", "frames")) for n in left), left
+
+
+@pytest.mark.parametrize("edit,what", [
+    ({"t_end = 0.35": "t_end = 1e300"}, "more than max_steps"),
+    ({"t_end = 0.35": "t_end = 1e4"}, "more than max_steps"),
+    ({"dt = \"auto\"": "dt = 1e-300"}, "more than max_steps"),
+    ({"t_end = 0.35": "t_end = 30.0", "every = 100 ": "every = 1 ", "fields = []": 'fields = ["x", "v"]'},
+     "recorded frames"),
+])
+def test_runs_that_could_not_finish_are_refused_before_they_start(tmp_path, capsys, edit, what):
+    from .scenes_helper import edited_scene
+
+    scene = edited_scene(tmp_path, "strip3x50_v5", edit)
+    err = _one_line(capsys, 2, ["--quiet", "run", str(scene), "--out", str(tmp_path / "o")])
+    assert what in err, err

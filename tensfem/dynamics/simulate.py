@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -330,6 +331,33 @@ def _validate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, saf
     return x, np.where(model.structure.fixed, 0.0, v)
 
 
+def _bounded_steps(t_end: float, h: float, max_steps: int) -> int:
+    """The step count, refused above ``max_steps`` before any work starts (a huge t_end or a tiny dt)."""
+    n = t_end / h
+    if not math.isfinite(n) or n > max_steps:
+        raise ValidationError("t_end", f"{t_end:.4g} s in steps of {h:.4g} s is {n:.3g} steps, more than "
+                                       f"max_steps = {max_steps:.3g}; shorten t_end, or raise max_steps")
+    return math.ceil(n - 1e-9)
+
+
+def _check_memory(model: TrussModel, record: Recorder | None, n_steps: int) -> None:
+    """Refuse, before it starts, a run whose recorded frames would not fit in this machine's memory."""
+    if record is None or not record.fields:
+        return
+    s = model.structure
+    per_node = {"x", "v"}
+    frame = sum(8 * (s.n_nodes * s.dim if f in per_node else s.n_members) for f in record.fields)
+    need = (n_steps // record.every + 2) * frame
+    try:
+        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return
+    if need > 0.8 * have:
+        raise ValidationError("record.every", f"{n_steps // record.every + 2} recorded frames of {frame} bytes "
+                                              f"need {need / 2**30:.3g} GiB, more than this machine's "
+                                              f"{have / 2**30:.3g} GiB allow; record less often or fewer fields")
+
+
 def _time_step(est: TimeStepEstimate, scheme: SplitScheme, dt: float | None, safety: float,
                allow_unstable: bool) -> float:
     if dt is None:
@@ -389,7 +417,7 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *,
              integrator: str | SplitScheme = "verlet", dt: float | None = None, safety: float = 0.5,
              allow_unstable: bool = False, record: Recorder | None = None, observers: Sequence[Observer] = (),
              max_drift: float = 0.5, check_every: int = 100, resume: Checkpoint | None = None,
-             backend: str = "numpy") -> Trajectory:
+             backend: str = "numpy", max_steps: int = 10**9) -> Trajectory:
     """Integrate M ẍ = f_ext − f_int(x) from (x0, v0) to ``t_end``.
 
     Parameters
@@ -410,6 +438,8 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *,
         continued run's results equal the uninterrupted run's bit for bit
     backend : "numpy" (reference), "numba" (fused kernel, the same bits), "numba-parallel" (threaded, the same
         bits) or "auto" (numba when installed)
+    max_steps : refuse a run of more steps than this before it starts (a huge ``t_end`` or a tiny ``dt``); a
+        run whose recorded frames would not fit in memory is refused too
 
     Returns
     -------
@@ -420,7 +450,8 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *,
     _check_every(check_every, "check")
     est = critical_time_step(model, x, scheme)
     h = _time_step(est, scheme, dt, safety, allow_unstable)
-    n_steps = math.ceil(t_end / h - 1e-9)
+    n_steps = _bounded_steps(t_end, h, max_steps)
+    _check_memory(model, record, n_steps)
     for o in observers:
         if isinstance(o, Checkpointer) and o.every % check_every:
             raise ValidationError("checkpoint_every", f"must be a positive multiple of check_every = {check_every}, "

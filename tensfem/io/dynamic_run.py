@@ -77,6 +77,7 @@ def solve(c: Composed, out: Path, progress: Callable[[float], None] | None = Non
         traj = simulate(setup.model, setup.x0, setup.v0, ig["t_end"], integrator=ig["method"],
                         dt=None if ig["dt"] == "auto" else float(ig["dt"]), safety=ig["safety"],
                         allow_unstable=ig["allow_unstable"], max_drift=ig["max_drift"], backend=ig["backend"],
+                        max_steps=ig["max_steps"],
                         check_every=ig["check_every"], record=Recorder(op["every"], _fields(c, setup)),
                         observers=obs, resume=ck.loaded if stream and ck is not None else None)
         t_end = traj.t_energy[-1] if traj.t_energy.size else 0.0

@@ -179,7 +179,7 @@ INTEGRATOR_SCHEMA: Spec = {
     "method": ((str,), "pefrl", one_of("verlet", "yoshida4", "pefrl")), "dt": ((str, int, float), "auto", _dt),
     "safety": (NUM, 0.1, fraction), "t_end": (NUM, None, positive), "allow_unstable": ((bool,), False, None),
     "max_drift": (NUM, 0.5, positive), "backend": ((str,), "auto", one_of("auto", "numpy", "numba")),
-    "check_every": ((int,), 100, int_at_least(1))}
+    "check_every": ((int,), 100, int_at_least(1)), "max_steps": ((int,), 10**9, int_at_least(1))}
 CONTROLLER_SCHEMA: Spec = {
     "type": ((str,), None, one_of("load", "displacement", "arc_length")), "step": (NUM, None, finite),
     "min_step": (NUM, OPTIONAL, positive), "max_step": (NUM, OPTIONAL, positive),
