@@ -44,6 +44,26 @@ def _finite(text: str) -> float:
     return v
 
 
+def _out(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a folder, got an empty string")
+    return Path(text)
+
+
+def _out_url(text: str) -> str:
+    return str(_out(text)) if "://" not in text else text
+
+
+def _steps(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of steps, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be ≥ 1, got {v}")
+    return v
+
+
 def _parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -55,7 +75,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("prism", help="trace the t-prism force–strain curve and write the fitting report")
-    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--out", required=True, type=_out)
     p.add_argument("--n", type=int, default=3, help="bars of the prism (3: t-prism)")
     p.add_argument("--radius", type=_positive, default=5.0e-3, help="base circumradius [m]")
     p.add_argument("--height", type=_positive, default=5.41e-3, help="initial height h0 [m]")
@@ -67,7 +87,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true")
 
     t = sub.add_parser("two-string", help="trace the two-string system against its exact law")
-    t.add_argument("--out", required=True, type=Path)
+    t.add_argument("--out", required=True, type=_out)
     t.add_argument("--prestrain", type=_finite, default=0.0, help="P = (l0 − l̄)/l̄")
     t.add_argument("--direction", choices=["transverse", "horizontal"], default="transverse")
     t.add_argument("--k", type=_positive, default=1000.0, help="string stiffness [N/m]")
@@ -84,42 +104,42 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--x-unit", default=None, help="unit of the x column (default: read from its name, e.g. "
                                                   "force_N → N, eps → none)")
     f.add_argument("--y-unit", default=None, help="unit of the y column (default: read from its name)")
-    f.add_argument("--out", required=True, type=Path)
+    f.add_argument("--out", required=True, type=_out)
     f.add_argument("--no-plots", action="store_true")
 
     c = sub.add_parser("statics-convergence", help="statics error against step size and run time")
-    c.add_argument("--out", required=True, type=Path)
+    c.add_argument("--out", required=True, type=_out)
     c.add_argument("--repeats", type=int, default=3)
     c.add_argument("--no-plots", action="store_true")
 
     r = sub.add_parser("run", help="run a scene file (TOML), or a shipped scene by name, and write what it requests")
     r.add_argument("scene", type=Path, help="a scene file, or the name of a shipped scene (e.g. prism, chain1d)")
-    r.add_argument("--out", required=True, type=Path)
+    r.add_argument("--out", required=True, type=_out)
     r.add_argument("--no-plots", action="store_true")
-    r.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
+    r.add_argument("--checkpoint-every", type=_steps, default=None, metavar="STEPS",
                    help="write DIR/checkpoint.npz every STEPS steps (a multiple of 100)")
     r.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz")
 
     an = sub.add_parser("analyze", help="self-stress states, mechanisms and prestress stability of a scene's "
                                        "structure")
     an.add_argument("scene", type=Path, help="a scene file, or the name of a shipped scene")
-    an.add_argument("--out", required=True, type=Path)
+    an.add_argument("--out", required=True, type=_out)
     an.add_argument("--no-plots", action="store_true")
 
     cv = sub.add_parser("convergence", help="work–precision of the explicit integrators against RK45/DOP853")
-    cv.add_argument("--out", required=True, type=Path)
+    cv.add_argument("--out", required=True, type=_out)
     cv.add_argument("--repeats", type=int, default=3, help="timed runs per point (minimum and maximum reported)")
     cv.add_argument("--no-plots", action="store_true")
     cv.add_argument("--quick", action="store_true", help="smaller chain and shorter sweeps")
 
     sb = sub.add_parser("stability", help="table of stiff and extreme dynamic cases")
-    sb.add_argument("--out", required=True, type=Path)
+    sb.add_argument("--out", required=True, type=_out)
     sb.add_argument("--quick", action="store_true", help="fewer steps per case")
 
     w = sub.add_parser("sweep", help="run the Cartesian product of scene settings as Dask tasks")
     w.add_argument("scene", type=Path)
     w.add_argument("--set", dest="settings", action="append", required=True, metavar="SECTION.KEY=V1,V2,…")
-    w.add_argument("--out", required=True, help="a folder, or an fsspec URL (file://, s3://, gs://, memory://)")
+    w.add_argument("--out", required=True, type=_out_url, help="a folder, or an fsspec URL (file://, s3://, gs://, memory://)")
     w.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     w.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     w.add_argument("--threads-per-worker", type=int, default=1, help="LocalCluster threads per worker (default 1)")
@@ -160,6 +180,10 @@ def _cmd_prism(a: argparse.Namespace) -> str:
         raise ValidationError("--eps-max", f"must lie in (0, 1), got {a.eps_max!r}")
     if not a.step <= a.eps_max:
         raise ValidationError("--step", f"must not exceed --eps-max = {a.eps_max!r}, got {a.step!r}")
+    w = a.windows
+    if len(w) < 2 or any(b <= c for c, b in zip(w, w[1:], strict=False)) or w[0] < 0 or w[-1] > a.eps_max:
+        raise ValidationError("--windows", f"must be ≥ 2 increasing strains within [0, --eps-max = {a.eps_max:g}], "
+                                           f"got {','.join(f'{v:g}' for v in w)}")
     data, source = _shipped_data("prism")
     st = data["structure"]
     mine = {"n": a.n, "radius": a.radius, "height": a.height, "twist_deg": a.twist}

@@ -107,3 +107,57 @@ def test_runs_that_could_not_finish_are_refused_before_they_start(tmp_path, caps
     scene = edited_scene(tmp_path, "strip3x50_v5", edit)
     err = _one_line(capsys, 2, ["--quiet", "run", str(scene), "--out", str(tmp_path / "o")])
     assert what in err, err
+
+
+def _cli_argvs():
+    from hypothesis import strategies as st
+
+    num = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32).map(lambda v: f"{v:g}"),
+                    st.sampled_from(["0", "-1", "1e308", "abc", "", "0.5", "2", "1e-300"]))
+    windows = st.lists(st.sampled_from(["0", "0.05", "0.1", "0.3", "0.5", "0.9", "1.5", "-0.1", "nan", "x"]),
+                       min_size=0, max_size=4).map(",".join)
+    prism = st.tuples(st.just("prism"), st.sampled_from(["--radius", "--height", "--twist", "--eps-max", "--step",
+                                                         "--chain-mass", "--windows", "--n"]),
+                      st.one_of(num, windows)).map(lambda t: [t[0], t[1], t[2], "--no-plots"])
+    two = st.tuples(st.just("two-string"), st.sampled_from(["--prestrain", "--k", "--l0", "--u-max", "--steps"]),
+                    num).map(lambda t: [t[0], t[1], t[2], "--no-plots", "--steps", "20"]
+                             if t[1] != "--steps" else [t[0], t[1], t[2], "--no-plots"])
+    fit = st.tuples(st.sampled_from(["eps", "force_N", "nope", ""]), st.sampled_from(["eps", "force_N", "x"]),
+                    windows).map(lambda t: ["fit", "CURVE", "--x", t[0], "--y", t[1], "--windows", t[2], "--no-plots"])
+    run = st.tuples(st.sampled_from(["run", "analyze"]),
+                    st.sampled_from(["nosuch", "prism.toml", "/dev/null", "CURVE", "two_string", "/"]),
+                    st.sampled_from(["--no-plots", "--resume", "--checkpoint-every=0", "--checkpoint-every=-5"])
+                    ).map(lambda t: [t[0], t[1], t[2]] if t[0] == "run" or t[2] == "--no-plots" else [t[0], t[1]])
+    return st.one_of(prism, two, fit, run)
+
+
+def test_hypothesis_over_the_command_line_never_a_traceback():
+    """Random arguments to the quick commands: an exit code of 0, 2 or 3 (or argparse's usage error), and no
+    traceback, in bounded time."""
+    import contextlib
+    import io
+    import tempfile
+
+    from hypothesis import HealthCheck, given, settings
+
+    with tempfile.TemporaryDirectory() as d:
+        curve = f"{d}/curve.csv"
+        with open(curve, "w") as fh:
+            fh.write("eps,force_N\n" + "".join(f"{e / 100},{(e / 100) ** 2}\n" for e in range(60)))
+
+        @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+        @given(_cli_argvs())
+        def check(argv):
+            argv = [a.replace("CURVE", curve) for a in argv] + ["--out", f"{d}/o"]
+            err = io.StringIO()
+            t0 = time.perf_counter()
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+                try:
+                    code = main(["--quiet", *argv])
+                except SystemExit as exc:  # argparse: usage and one error line
+                    code = exc.code
+            assert code in (0, 2, 3), (argv, code, err.getvalue())
+            assert "Traceback" not in err.getvalue(), (argv, err.getvalue())
+            assert time.perf_counter() - t0 < 30, argv
+
+        check()
