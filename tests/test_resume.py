@@ -61,7 +61,9 @@ def test_checkpoint_every_must_be_a_multiple_of_the_check(tmp_path, capsys):
 
 
 def test_sigint_stops_cleanly_keeps_the_checkpoint_and_resume_is_bit_identical(tmp_path):
-    scene = small_strip(tmp_path)
+    scene = edited_scene(tmp_path, "strip3x50_v5", {**SMALL_STRIP, "t_end = 0.35": "t_end = 0.3",
+                                                   "vtu_every = 2000": "vtu_every = 5000",
+                                                   "fields = []": 'fields = ["x"]'})  # seconds: time to interrupt
     ref = tmp_path / "ref"
     assert main(["--quiet", "run", str(scene), "--out", str(ref), "--checkpoint-every", "1000"]) == 0
     out = tmp_path / "interrupted"
@@ -69,7 +71,7 @@ def test_sigint_stops_cleanly_keeps_the_checkpoint_and_resume_is_bit_identical(t
                              "--checkpoint-every", "1000"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while not (out / "checkpoint.npz").exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
+        time.sleep(0.01)
     running = proc.poll() is None
     if running:
         proc.send_signal(signal.SIGINT)
