@@ -173,7 +173,13 @@ def _run_data(data: dict[str, Any], source: str, out: Path, plots: bool) -> dict
     return run_scene(parse_scene(data, source), out, plots_enabled=plots)
 
 
-def _cmd_prism(a: argparse.Namespace) -> str:
+def _completion(summary: dict[str, Any]) -> int:
+    """Exit 0 for a path that reached its end, 3 for one that did not (a failed trace)."""
+    ok = summary.get("success", summary.get("status", 0) == 0)
+    return EXIT_OK if ok else EXIT_INCOMPLETE
+
+
+def _cmd_prism(a: argparse.Namespace) -> tuple[str, int]:
     """A front end over scenes/prism.toml: the options replace its values (a prism that is not the paper's gets no
     paper columns)."""
     if not 0 < a.eps_max < 1:
@@ -197,10 +203,10 @@ def _cmd_prism(a: argparse.Namespace) -> str:
     fits = ", ".join(f"[{f['eps_lo']:g},{f['eps_hi']:g}]: c={f['c']:.4g} N n={f['n']:.3f}" for f in s["fits"])
     return (f"prism: {s['message']}; peak {s['peak_force_N']:.4g} N at eps={s['peak_eps']:.3g}; "
             f"path {s['wall_s']:.3f} s\n  fits {fits}\n  wrote {a.out}/curve.csv, fits.csv, path.csv, summary.json, "
-            "report.md")
+            "report.md"), _completion(s)
 
 
-def _cmd_two_string(a: argparse.Namespace) -> str:
+def _cmd_two_string(a: argparse.Namespace) -> tuple[str, int]:
     """A front end over scenes/two_string.toml."""
     if a.steps < 1:
         raise ValidationError("--steps", f"must be ≥ 1, got {a.steps}")
@@ -212,7 +218,8 @@ def _cmd_two_string(a: argparse.Namespace) -> str:
     data["stop"].update(load_factor=u_max, max_steps=2 * a.steps + 10)
     s = _run_data(data, f"{source} (tensfem two-string options)", a.out, not a.no_plots)
     return (f"two-string ({a.direction}, prestrain {a.prestrain:g}): {s['message']}; max relative error "
-            f"{s['max_relative_error']:.2e}; wrote {a.out}/curve.csv, path.csv, summary.json, report.md")
+            f"{s['max_relative_error']:.2e}; wrote {a.out}/curve.csv, path.csv, summary.json, report.md"), \
+        _completion(s)
 
 
 def _cmd_fit(a: argparse.Namespace) -> str:
@@ -301,8 +308,7 @@ def _cmd_run(a: argparse.Namespace) -> tuple[str, int]:
     keys = tuple(k for k in keys if k in s)
     text = f"run {scene.name}: {s['message']}{extra}\n  " + ", ".join(
         f"{k}={s[k]:.4g}" if isinstance(s.get(k), float) else f"{k}={s.get(k)}" for k in keys) + f"\n  wrote {a.out}"
-    complete = s.get("success", True) if scene.is_static else s.get("status") == 0
-    return text, EXIT_OK if complete else EXIT_INCOMPLETE
+    return text, _completion(s)
 
 
 def _cmd_analyze(a: argparse.Namespace) -> str:
