@@ -161,3 +161,28 @@ def test_hypothesis_over_the_command_line_never_a_traceback():
             assert time.perf_counter() - t0 < 30, argv
 
         check()
+
+
+@pytest.mark.parametrize("kind", ["strip", "beam", "heavy_disc"])
+def test_runs_that_blow_up_or_stop_still_write_their_report(tmp_path, capsys, kind):
+    """v0 = 1e308 (the state turns non-finite at once) and a 0.5 kg disc crushing the chain: the run stops,
+    exits 3, and still writes its summary and report, with whatever plots its data allow."""
+    from .scenes_helper import SMALL_STRIP, edited_scene, small_chain_text
+
+    if kind == "strip":
+        scene = edited_scene(tmp_path, "strip3x50_v5", {**SMALL_STRIP, "t_end = 0.35": "t_end = 0.01",
+                                                        "v0 = 5.0": "v0 = 1e308", "plots = false": "plots = true"})
+    elif kind == "beam":
+        scene = tmp_path / "b.toml"
+        scene.write_text('[scene]\nname = "b"\n[structure]\nbuilder = "beam3d"\nnx = 3\n[analysis]\npart2_start = 1\n'
+                         '[impact]\nv0 = 1e308\n[integrator]\nt_end = 0.004\n[output]\nevery = 100\n')
+    else:
+        scene = tmp_path / "c.toml"
+        scene.write_text(small_chain_text(60, 0.05).replace("disc_mass = 0.02482", "disc_mass = 0.5"))
+    out = tmp_path / "o"
+    code = main(["--quiet", "run", str(scene), "--out", str(out)])
+    s = __import__("json").loads((out / "summary.json").read_text())
+    assert code == (0 if s["status"] == 0 else 3) and capsys.readouterr().err == ""
+    assert (out / "report.md").exists() and s["message"] in (out / "report.md").read_text()
+    if kind != "heavy_disc":
+        assert code == 3 and "non-finite" in s["message"]

@@ -5,6 +5,7 @@ node-set histories, VTU frames, report, pictures)."""
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -176,6 +177,17 @@ def run_dynamic(c: Composed, out: Path, progress: Callable[[float], None] | None
                 ck: Checkpoints | None, build_s: float) -> dict[str, Any]:
     """Solve, analyse and write a dynamic scene; returns the summary it wrote."""
     setup, traj, series = solve(c, out, progress, ck)
+    if traj.status == 0:
+        return _analyse_and_write(c, setup, traj, series, out, plots_enabled, build_s)
+    # a run that stopped (it may have blown up): its report says why; overflow warnings of its last frames are
+    # expected and not repeated to the user
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _analyse_and_write(c, setup, traj, series, out, plots_enabled, build_s)
+
+
+def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, series: PvdSeries | None, out: Path,
+                       plots_enabled: bool, build_s: float) -> dict[str, Any]:
     t0 = time.perf_counter()
     summary = _common(c, traj, build_s)
     summary["files"] = _write_records(c, traj, out)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -307,6 +308,16 @@ def plot_waveplot(times: np.ndarray, eps: np.ndarray, path: str | os.PathLike[st
     return _save(fig, path)
 
 
+def _finite(a: np.ndarray) -> np.ndarray:
+    """Non-finite values (a run that blew up) drawn as 0."""
+    return np.nan_to_num(np.asarray(a, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
+
+
+def _top(v: float) -> float:
+    """The top of a colour scale: the data's, or 1 when the data hold nothing positive."""
+    return v if math.isfinite(v) and v > 0 else 1.0
+
+
 def plot_lattice_snapshots(snaps: Sequence[dict[str, Any]], members: np.ndarray, path: str | os.PathLike[str],
                            spacing: float, title: str = "", line: np.ndarray | None = None) -> Path:
     """Deformed 2D configurations coloured by member energy fraction (%), Ê_ccw annotated, window dashed.
@@ -323,7 +334,8 @@ def plot_lattice_snapshots(snaps: Sequence[dict[str, Any]], members: np.ndarray,
     x0 = snaps[0]["x"]
     aspect = (np.ptp(x0[:, 1]) + spacing) / (np.ptp(x0[:, 0]) + 2 * spacing)  # of each panel, equal axes
     fig, axes = plt.subplots(n, 1, figsize=(11, n * (8.6 * aspect + 0.45) + 0.9), squeeze=False, sharex=True)
-    vmax = max(float(np.max(s["fraction"])) * 100 for s in snaps)
+    snaps = [dict(s, fraction=_finite(s["fraction"])) for s in snaps]
+    vmax = _top(max(float(np.max(s["fraction"])) for s in snaps) * 100)
     norm = LogNorm(vmin=max(vmax * 1e-4, 1e-6), vmax=vmax)
     lc = None
     for ax, s in zip(axes[:, 0], snaps, strict=True):
@@ -376,7 +388,8 @@ def animate_lattice(times: np.ndarray, xs: np.ndarray, fractions: np.ndarray, me
     from matplotlib.colors import LogNorm
 
     idx = np.unique(np.linspace(0, len(times) - 1, min(max_frames, len(times))).round().astype(int))
-    vmax = float(fractions[idx].max()) * 100
+    fractions = _finite(fractions)
+    vmax = _top(float(fractions[idx].max()) * 100)
     norm = LogNorm(vmin=max(vmax * 1e-4, 1e-6), vmax=vmax)
     x0 = xs[0][:, :2]
     fig, ax = plt.subplots(figsize=(10, 2.2))
