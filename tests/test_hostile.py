@@ -186,3 +186,13 @@ def test_runs_that_blow_up_or_stop_still_write_their_report(tmp_path, capsys, ki
     assert (out / "report.md").exists() and s["message"] in (out / "report.md").read_text()
     if kind != "heavy_disc":
         assert code == 3 and "non-finite" in s["message"]
+
+
+@pytest.mark.parametrize("structure", ['builder = "beam3d"\nnx = 9223372036854775807',
+                                       'builder = "strip2d"\nrows = 3\ncols = 100000000',
+                                       'builder = "chain"\nn_discs = 1000000000\nlaw = "p"\n[laws.p]\ntype = "linear"'])
+def test_structures_too_large_are_refused_before_they_are_built(tmp_path, capsys, structure):
+    p = tmp_path / "big.toml"
+    p.write_text(f'[scene]\nname = "big"\n[structure]\n{structure}\n[impact]\nv0 = 1\n[integrator]\nt_end = 0.001\n')
+    err = _one_line(capsys, 2, ["--quiet", "run", str(p), "--out", str(tmp_path / "o")])
+    assert "more than the limit" in err and "TENSFEM_MAX_MEMBERS" in err, err

@@ -55,10 +55,31 @@ class BuilderSpec:
     wave: str = "none"
     report: str = "path"
     validate: Callable[[str, Mapping[str, Any]], None] | None = None
+    #: the number of members the parameters give (an estimate, checked against MAX_MEMBERS before building)
+    size: Callable[[Mapping[str, Any]], float] | None = None
 
     def check(self, source: str, params: Mapping[str, Any]) -> None:
         if self.validate is not None:
             self.validate(source, params)
+        if self.size is not None:
+            n = float(self.size(params))
+            limit = max_members()
+            if n > limit:
+                raise SceneError(source, "[structure]", f"these sizes give about {n:.3g} members, more than the limit "
+                                                        f"of {limit:.3g} (about {n * 400 / 2**30:.3g} GiB to build "
+                                                        "and run); set TENSFEM_MAX_MEMBERS to raise it")
+
+
+MAX_MEMBERS = 5e7  # about 20 GiB to build and run; TENSFEM_MAX_MEMBERS raises it
+
+
+def max_members() -> float:
+    import os
+
+    try:
+        return float(os.environ.get("TENSFEM_MAX_MEMBERS", MAX_MEMBERS))
+    except ValueError:
+        return MAX_MEMBERS
 
 
 # ---------------------------------------------------------------------------- builders
@@ -137,15 +158,17 @@ BUILDERS: dict[str, BuilderSpec] = {
                               "spring_k": (NUM, OPTIONAL, positive)}, _von_mises),
     "chain": BuilderSpec({"n_discs": ((int,), 700, int_at_least(3)), "disc_mass": (NUM, 24.82e-3, positive),
                           "spacing": (NUM, 5.41e-3, positive), "precompression": (NUM, 0.01, nonneg),
-                          "law": ((str,), None, None)}, _chain, wave="chain", validate=_chain_check),
+                          "law": ((str,), None, None)}, _chain, wave="chain", validate=_chain_check,
+                         size=lambda p: p["n_discs"]),
     "strip2d": BuilderSpec({"rows": ((int,), None, int_at_least(1)), "cols": ((int,), None, int_at_least(2)),
                             "prestrain": (NUM, 1e-5, nonneg), "handedness": ((int,), 1, one_of(1, -1)),
                             "overlap_cables": ((int,), 2, one_of(1, 2))},
-                           _strip2d, wave="ccw"),
+                           _strip2d, wave="ccw", size=lambda p: 10.0 * p["rows"] * p["cols"]),
     "beam3d": BuilderSpec({"nx": ((int,), None, int_at_least(2)), "ny": ((int,), 2, int_at_least(1)),
                            "nz": ((int,), 2, int_at_least(1)),
                            "interface": ((str,), "cross", one_of("cross", "diamond")),
-                           "prestrain": (NUM, 1e-5, nonneg)}, _beam3d, wave="ccw"),
+                           "prestrain": (NUM, 1e-5, nonneg)}, _beam3d, wave="ccw",
+                          size=lambda p: 40.0 * p["nx"] * p["ny"] * p["nz"]),
 }
 
 
