@@ -196,3 +196,13 @@ def test_structures_too_large_are_refused_before_they_are_built(tmp_path, capsys
     p.write_text(f'[scene]\nname = "big"\n[structure]\n{structure}\n[impact]\nv0 = 1\n[integrator]\nt_end = 0.001\n')
     err = _one_line(capsys, 2, ["--quiet", "run", str(p), "--out", str(tmp_path / "o")])
     assert "more than the limit" in err and "TENSFEM_MAX_MEMBERS" in err, err
+
+
+def test_a_bad_scheduler_and_a_name_too_long_are_one_line(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    scene = str(ROOT / "scenes" / "strip3x50_v5.toml")
+    err = _one_line(capsys, 2, ["--quiet", "sweep", scene, "--set", "impact.v0=1", "--out", str(tmp_path / "w"),
+                                "--scheduler", "nonsense"])
+    assert "--scheduler" in err
+    err = _one_line(capsys, 2, ["--quiet", "run", "prism", "--out", str(tmp_path / ("x" * 300)), "--no-plots"])
+    assert "File name too long" in err, err

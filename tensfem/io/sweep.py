@@ -192,7 +192,11 @@ def _client(cl: Cluster) -> tuple[Any, Any, float | None]:
 
     verbose = _quiet_dask()
     if cl.scheduler:
-        return Client(cl.scheduler), None, None
+        try:
+            return Client(cl.scheduler, timeout="10s"), None, None
+        except (ValueError, OSError, TimeoutError) as exc:
+            raise ValidationError("--scheduler", f"cannot reach a Dask scheduler at {cl.scheduler!r} within 10 s "
+                                                 f"({type(exc).__name__}: {exc})") from None
     limit = (parse_bytes(cl.memory_limit) if isinstance(cl.memory_limit, str) else cl.memory_limit)
     kw: dict[str, Any] = {"memory_limit": limit} if limit else {}
     cluster = LocalCluster(n_workers=cl.n_workers, threads_per_worker=cl.threads_per_worker, processes=cl.processes,
