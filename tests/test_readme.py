@@ -100,7 +100,7 @@ def test_every_readme_command_names_a_real_program_target_and_arguments():
 
 
 QUICK = ("prism", "two-string", "fit", "run prism", "analyze prism", "--quiet run prism", "run scenes/chain1d.toml",
-         "statics-convergence")
+         "statics-convergence", "scenes")
 
 
 def _in(out: Path, argv: list[str]) -> list[str]:
@@ -113,7 +113,7 @@ def test_readme_quick_commands_run_as_written(tmp_path):
     done = []
     for line in commands():
         argv = shlex.split(line)
-        if argv[0] != ".venv/bin/tensfem" or not any(" ".join(argv[1:]).startswith(q + " ") for q in QUICK):
+        if argv[0] != ".venv/bin/tensfem" or not any(f"{' '.join(argv[1:])} ".startswith(q + " ") for q in QUICK):
             continue
         assert main(_in(tmp_path, argv[1:])) == 0, line
         done.append(line)
