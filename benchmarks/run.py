@@ -118,7 +118,7 @@ def _no_symbolic_cache() -> Iterator[None]:
 
 
 PUSH_SOLVERS = (("superlu", "superlu", False), ("cholmod, LDLᵀ analysed every step (before)", "cholmod", False),
-                ("cholmod, analysed once, L Lᵀ where definite", "cholmod", True))
+                ("cholmod, LDLᵀ analysed once per path (nested dissection)", "cholmod", True))
 
 
 def static_push(rows: int, cols: int, push: float, step: float) -> tuple[list[list[object]], dict[str, Any]]:
@@ -285,11 +285,11 @@ def main() -> None:
           + (f"the reaction curves agree with SuperLU's to {push['agreement']:.2g} relative (the soft modes of a "
              "lattice held by a 1e-5 prestrain amplify the residual's round-off)."
              if push["agreement"] is not None else "only one solver was available.")
-          + " The cached CHOLMOD path analyses the tangent's pattern once per path (nested dissection) and factorizes "
-            "by supernodal L Lᵀ while the tangent is positive definite (LDLᵀ otherwise); its speed-up is against "
-            "CHOLMOD's simplicial LDLᵀ analysed afresh at every factorization, run just before it. The symbolic "
-            "analysis itself is cheap (about 0.03 s of a 0.7 s factorization at 1e5 DOFs): the gain comes from "
-            "the ordering and the supernodal numeric factorization.\n",
+          + " The cached CHOLMOD path analyses the tangent's pattern once per path (nested dissection); its "
+            "speed-up is against CHOLMOD's simplicial LDLᵀ analysed afresh (AMD) at every factorization, run just "
+            "before it. The symbolic analysis itself is cheap (about 0.03 s of a 0.5 s factorization at 1e5 "
+            "DOFs): the gain comes from the ordering. CHOLMOD's supernodal L Lᵀ was slower than the simplicial "
+            "LDLᵀ on these tangents here (0.75–0.98 s against 0.36–0.46 s), so it is not used.\n",
           md_table(["solver", "DOFs", "members", "wall [s]", "speed-up vs the uncached CHOLMOD", "steps",
                     "Newton iterations", "factorizations", "wall / factorization [s]", f"reached {push_mm} mm"],
                    push_rows, ".3g"),

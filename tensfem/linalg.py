@@ -6,9 +6,10 @@ path reports the inertia (counts of negative, zero and positive pivots) by Sylve
 congruence P K Pᵀ = L D Lᵀ keeps the signs of the eigenvalues.
 
 With CHOLMOD, a :class:`SymbolicCache` (one per equilibrium path: the tangent's pattern never changes) keeps the
-fill-reducing ordering and symbolic analysis, so each factorization is numeric only. It first tries CHOLMOD's
-supernodal Cholesky L Lᵀ: its success proves every eigenvalue positive (inertia (0, 0, n)). Where the matrix is
-not positive definite it falls back to the simplicial LDLᵀ, whose D gives the inertia.
+fill-reducing ordering and symbolic analysis of the simplicial LDLᵀ, so each factorization is numeric only; large
+systems are ordered by nested dissection, which on 2D lattice tangents factorizes about 1.3–1.4× faster than
+AMD (benchmarks/README.md). CHOLMOD's supernodal L Lᵀ was measured slower than the simplicial LDLᵀ on these
+tangents on this 2-core machine (0.75–0.98 s against 0.36–0.46 s at 1e5 DOFs), so it is not used.
 """
 
 from __future__ import annotations
@@ -110,8 +111,8 @@ def _dense(K: FloatArray) -> Factorization:
 
 
 class SymbolicCache:
-    """CHOLMOD's symbolic analyses of one sparsity pattern (supernodal L Lᵀ and simplicial LDLᵀ), made on first
-    use and reused while the pattern stays the same; a different pattern replaces them."""
+    """CHOLMOD's symbolic analysis of one sparsity pattern, made on first use and reused while the pattern stays
+    the same; a different pattern replaces it."""
 
     def __init__(self) -> None:
         self.key: tuple[Any, ...] | None = None
@@ -132,23 +133,15 @@ class SymbolicCache:
     @staticmethod
     def ordering(n: int) -> str:
         """Nested dissection for large systems (its analysis costs more, once per path; lattice tangents then
-        factorize about 1.3–1.9× faster than with AMD, benchmarks/README.md), CHOLMOD's default below."""
+        factorize about 1.3–1.4× faster than with AMD, benchmarks/README.md), CHOLMOD's default below."""
         return "nesdis" if n >= NESDIS_LIMIT else "default"
 
 
 def _cholmod(K: sp.spmatrix, cache: SymbolicCache | None = None) -> Factorization:
-    from sksparse.cholmod import CholmodError, CholmodNotPositiveDefiniteError, cholesky
+    from sksparse.cholmod import CholmodError, cholesky
 
     A = sp.csc_matrix(K)
     A.sort_indices()
-    if cache is not None:
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("error")
-                F = cache.analysis(A, "supernodal").cholesky(A)
-            return Factorization("cholmod-llt", A.shape[0], F, np.ones(A.shape[0]))  # L Lᵀ exists: K > 0
-        except (CholmodNotPositiveDefiniteError, CholmodError, Warning):
-            pass  # indefinite (or singular): LDLᵀ below gives the inertia
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")
@@ -184,8 +177,7 @@ def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = Non
     K : (n, n) scipy sparse matrix or ndarray
     method : {"auto", "dense", "cholmod", "superlu"}
         "auto": dense below ``DENSE_LIMIT`` unknowns, else CHOLMOD when installed, else SuperLU.
-    cache : CHOLMOD's symbolic analysis of K's pattern, reused across calls (and the supernodal L Lᵀ tried
-        first); see :class:`SymbolicCache`
+    cache : CHOLMOD's symbolic analysis of K's pattern, reused across calls; see :class:`SymbolicCache`
 
     Raises
     ------

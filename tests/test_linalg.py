@@ -69,9 +69,8 @@ def test_tangent_inertia_of_compressed_column():
 
 @pytest.mark.skipif(not have_cholmod(), reason="scikit-sparse not installed")
 @pytest.mark.parametrize("n_neg", [0, 1, 7])
-def test_cholmod_with_a_symbolic_cache_llt_where_definite_ldlt_elsewhere(n_neg, rng):
-    """One analysis per pattern and mode; L Lᵀ (supernodal) proves a positive definite matrix, LDLᵀ gives the
-    inertia of an indefinite one; both solve as the dense path does."""
+def test_cholmod_with_a_symbolic_cache(n_neg, rng):
+    """One analysis per pattern: new values are factorized numerically only, and solve and inertia stay right."""
     from tensfem.linalg import SymbolicCache
 
     cache = SymbolicCache()
@@ -81,10 +80,8 @@ def test_cholmod_with_a_symbolic_cache_llt_where_definite_ldlt_elsewhere(n_neg, 
         b = rng.normal(size=80)
         assert np.allclose(F.solve(b), np.linalg.solve(scale * A.toarray(), b), rtol=1e-9, atol=1e-12)
         assert (F.inertia.negative, F.inertia.positive) == (n_neg, 80 - n_neg)
-        assert F.method == ("cholmod-llt" if n_neg == 0 else "cholmod")
-    assert cache.n_analyses == (1 if n_neg == 0 else 2)
-    B = random_symmetric(80, n_neg, rng)  # another pattern: analysed afresh
-    factorize(B, "cholmod", cache=cache)
-    assert cache.n_analyses == (2 if n_neg == 0 else 4)
+    assert cache.n_analyses == 1
+    factorize(random_symmetric(80, n_neg, rng), "cholmod", cache=cache)  # another pattern: analysed afresh
+    assert cache.n_analyses == 2
     with pytest.raises(tf.SolverError):
         factorize(sp.diags([1.0, 0.0, 2.0]).tocsc(), "cholmod", cache=SymbolicCache())
