@@ -139,7 +139,8 @@ def _parser() -> argparse.ArgumentParser:
     w = sub.add_parser("sweep", help="run the Cartesian product of scene settings as Dask tasks")
     w.add_argument("scene", type=Path)
     w.add_argument("--set", dest="settings", action="append", required=True, metavar="SECTION.KEY=V1,V2,…")
-    w.add_argument("--out", required=True, type=_out_url, help="a folder, or an fsspec URL (file://, s3://, gs://, memory://)")
+    w.add_argument("--out", required=True, type=_out_url,
+                   help="a folder, or an fsspec URL (file://, s3://, gs://, memory://)")
     w.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     w.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     w.add_argument("--threads-per-worker", type=int, default=1, help="LocalCluster threads per worker (default 1)")
