@@ -261,7 +261,7 @@ def main() -> None:
         plots.plot_xy([(1e3 * lam, force, "o-" if m == "superlu" else "x--", m)
                        for m, (lam, force) in push["curves"].items()], out / "static_push.png",
                       "push of the right base [mm]", "compressive reaction [N]",
-                      f"strip path-following, {push['dofs']} DOFs: same path with both solvers")
+                      f"strip path-following, {push['dofs']} DOFs: the same path with every solver")
     out_rows = output_share(0.01 if a.quick else 0.05)
     plots.plot_work_precision(plot_rows, out / "throughput.png", "members", "rate", "path", "members",
                               "member-updates per second", "explicit throughput (velocity Verlet)")
