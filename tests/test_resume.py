@@ -67,8 +67,11 @@ def test_sigint_stops_cleanly_keeps_the_checkpoint_and_resume_is_bit_identical(t
     ref = tmp_path / "ref"
     assert main(["--quiet", "run", str(scene), "--out", str(ref), "--checkpoint-every", "1000"]) == 0
     out = tmp_path / "interrupted"
+    # a test run in the background (CI behind `&`) inherits SIGINT ignored; the child gets its default back, as
+    # in a terminal, so that Python installs its KeyboardInterrupt handler
     proc = subprocess.Popen([sys.executable, "-m", "tensfem", "--quiet", "run", str(scene), "--out", str(out),
-                             "--checkpoint-every", "1000"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+                             "--checkpoint-every", "1000"], cwd=ROOT, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while not (out / "checkpoint.npz").exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.01)
