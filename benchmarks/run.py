@@ -186,6 +186,9 @@ def output_share(t_end: float) -> list[list[object]]:
 
 
 def factorization(rows: int, cols: int) -> list[list[object]]:
+    """One factorization of a prestressed lattice tangent by each solver, and CHOLMOD's numeric factorization
+    alone after one symbolic analysis (AMD or nested dissection; simplicial LDLᵀ or supernodal L Lᵀ): the
+    numbers behind the choice in tensfem.linalg (simplicial LDLᵀ, nested dissection, analysed once per path)."""
     st = strip2d(rows, cols)
     s = st.structure
     fixed = np.zeros_like(s.fixed)
@@ -193,7 +196,7 @@ def factorization(rows: int, cols: int) -> list[list[object]]:
     fixed[st.node_col == cols - 1] = True
     s = s.replace(fixed=fixed)
     K = tf.Assembler(s).tangent_stiffness(s.nodes, reduced=True)
-    out = []
+    out: list[list[object]] = []
     for method in ("superlu", "cholmod"):
         if method == "cholmod" and not tf.have_cholmod():
             out.append([method, K.shape[0], "not installed", "–", "–"])
@@ -204,10 +207,36 @@ def factorization(rows: int, cols: int) -> list[list[object]]:
             wall = time.perf_counter() - t0
             b = np.ones(K.shape[0])
             res = float(np.linalg.norm(K @ F.solve(b) - b) / np.linalg.norm(b))
-            out.append([method, K.shape[0], wall, res, F.inertia.negative])
+            out.append([method + " (analysed afresh)", K.shape[0], wall, res, F.inertia.negative])
         except tf.SolverError as exc:
             out.append([method, K.shape[0], f"failed: {exc}", "–", "–"])
-    return out
+    return out + (_cholmod_numeric(K) if tf.have_cholmod() else [])
+
+
+def _cholmod_numeric(K: Any) -> list[list[object]]:
+    """CHOLMOD's numeric factorization after one analysis, per ordering and mode (best of three)."""
+    import scipy.sparse as sp
+    from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
+
+    A = sp.csc_matrix(K)
+    A.sort_indices()
+    rows: list[list[object]] = []
+    for mode in ("simplicial", "supernodal"):
+        for order in ("amd", "nesdis"):
+            an = analyze(A, mode=mode, ordering_method=order)
+            walls = []
+            try:
+                for _ in range(3):
+                    t0 = time.perf_counter()
+                    an.cholesky(A)
+                    walls.append(time.perf_counter() - t0)
+            except CholmodNotPositiveDefiniteError:
+                rows.append([f"cholmod {mode}, {order}, numeric only", A.shape[0], "not positive definite", "–",
+                             "–"])
+                continue
+            rows.append([f"cholmod {mode} ({'LDLᵀ' if mode == 'simplicial' else 'L Lᵀ'}), {order}, numeric only",
+                         A.shape[0], min(walls), "–", "–"])
+    return rows
 
 
 def throughput(cases: list[tuple[str, Any]], min_time: float) -> tuple[list[list[Any]], list[dict[str, Any]]]:
@@ -288,8 +317,8 @@ def main() -> None:
           + " The cached CHOLMOD path analyses the tangent's pattern once per path (nested dissection); its "
             "speed-up is against CHOLMOD's simplicial LDLᵀ analysed afresh (AMD) at every factorization, run just "
             "before it. The symbolic analysis itself is cheap (about 0.03 s of a 0.5 s factorization at 1e5 "
-            "DOFs): the gain comes from the ordering. CHOLMOD's supernodal L Lᵀ was slower than the simplicial "
-            "LDLᵀ on these tangents here (0.75–0.98 s against 0.36–0.46 s), so it is not used.\n",
+            "DOFs): the gain comes from the ordering. The factorization table above times each ordering and mode "
+            "on its own: tensfem uses the fastest that also gives the inertia.\n",
           md_table(["solver", "DOFs", "members", "wall [s]", "speed-up vs the uncached CHOLMOD", "steps",
                     "Newton iterations", "factorizations", "wall / factorization [s]", f"reached {push_mm} mm"],
                    push_rows, ".3g"),

@@ -7,9 +7,9 @@ congruence P K Pᵀ = L D Lᵀ keeps the signs of the eigenvalues.
 
 With CHOLMOD, a :class:`SymbolicCache` (one per equilibrium path: the tangent's pattern never changes) keeps the
 fill-reducing ordering and symbolic analysis of the simplicial LDLᵀ, so each factorization is numeric only; large
-systems are ordered by nested dissection, which on 2D lattice tangents factorizes about 1.3–1.4× faster than
-AMD (benchmarks/README.md). CHOLMOD's supernodal L Lᵀ was measured slower than the simplicial LDLᵀ on these
-tangents on this 2-core machine (0.75–0.98 s against 0.36–0.46 s at 1e5 DOFs), so it is not used.
+systems are ordered by nested dissection, which factorizes 2D lattice tangents faster than AMD. CHOLMOD's
+supernodal L Lᵀ was slower than the simplicial LDLᵀ on these tangents on a 2-core machine, so it is not used;
+``benchmarks/run.py`` times every ordering and mode ("Sparse factorization of a lattice tangent").
 """
 
 from __future__ import annotations
@@ -133,7 +133,7 @@ class SymbolicCache:
     @staticmethod
     def ordering(n: int) -> str:
         """Nested dissection for large systems (its analysis costs more, once per path; lattice tangents then
-        factorize about 1.3–1.4× faster than with AMD, benchmarks/README.md), CHOLMOD's default below."""
+        factorize faster than with AMD, benchmarks/README.md), CHOLMOD's default below."""
         return "nesdis" if n >= NESDIS_LIMIT else "default"
 
 
