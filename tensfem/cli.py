@@ -372,8 +372,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], str | tuple[str, int]]] = {
 def _logging(verbose: int) -> None:
     level = logging.DEBUG if verbose >= 2 else logging.INFO if verbose else logging.WARNING
     logging.basicConfig(level=level, format="%(name)s: %(message)s", force=True)
-    for name in ("distributed", "bokeh", "tornado"):  # Dask's INFO lines (cluster start-up, workers) only with -v
-        logging.getLogger(name).setLevel(logging.INFO if verbose else logging.WARNING)
+    # Dask's own loggers are levelled where Dask is imported (io/sweep.py): its import resets them
 
 
 #: exit codes: 0 done, 1 a bug in tensfem, 2 bad input or an OS error, 3 a run that did not complete
@@ -409,6 +408,9 @@ def _run_command(args: argparse.Namespace) -> int:
         if out is not None and "://" not in str(out):
             _claim(Path(out))
         result = COMMANDS[name](args)
+        text, code = result if isinstance(result, tuple) else (result, EXIT_OK)
+        print(text, flush=True)
+        return code
     except TensfemError as exc:
         print(f"tensfem {name}: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
@@ -434,9 +436,6 @@ def _run_command(args: argparse.Namespace) -> int:
         print(f"tensfem {name}: internal error ({type(exc).__name__}: {exc}); this is a bug in tensfem — rerun "
               "with -v for the traceback and report it", file=sys.stderr)
         return EXIT_BUG
-    text, code = result if isinstance(result, tuple) else (result, EXIT_OK)
-    print(text, flush=True)
-    return code
 
 
 def _terminate_as_interrupt() -> None:
@@ -462,9 +461,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with progress.logging_to_bar():
             return _run_command(args)
-    except BrokenPipeError:
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK
     finally:
         progress.configure("off")
 
