@@ -68,9 +68,15 @@ def tangent_matvec(blocks: FloatArray, v: FloatArray, members: NDArray[np.int64]
 
 
 def nodal_force_from_vectors(w: FloatArray, members: NDArray[np.int64], n_nodes: int) -> FloatArray:
-    """Scatter per-member vectors w (n_members, dim): +w to end 1, −w to end 0."""
+    """Scatter per-member vectors w (n_members, dim): +w to end 1, −w to end 0.
+
+    Each node's sum runs over its members in index order, end 1's +w before end 0's −w within a member (one
+    ``bincount`` over the interleaved ends), the order in which the fused kernels of :mod:`tensfem.dynamics`
+    accumulate into one array: both paths give the same bits.
+    """
     dim = w.shape[1]
-    f = np.zeros((n_nodes, dim))
+    ends = members[:, ::-1].ravel()  # j0, i0, j1, i1, …
+    f = np.empty((n_nodes, dim))
     for a in range(dim):  # loop over ≤ 3 axes, not members
-        f[:, a] = np.bincount(members[:, 1], w[:, a], n_nodes) - np.bincount(members[:, 0], w[:, a], n_nodes)
+        f[:, a] = np.bincount(ends, np.column_stack([w[:, a], -w[:, a]]).ravel(), n_nodes)
     return f

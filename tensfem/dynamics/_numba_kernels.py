@@ -77,21 +77,20 @@ def law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, l
 
 
 @numba.njit(cache=True, fastmath=False, inline="always")
-def accelerations(a, b0, b1, f_ext, inv_m, free):  # pragma: no cover - jitted
-    """a = M⁻¹ (f_ext − (b1 − b0)) on free DOFs, 0 on fixed ones (the numpy path's order)."""
+def accelerations(a, f, f_ext, inv_m, free):  # pragma: no cover - jitted
+    """a = M⁻¹ (f_ext − f) on free DOFs, 0 on fixed ones (the numpy path's order)."""
     for n in range(a.shape[0]):
         for d in range(a.shape[1]):
             if free[n, d]:
-                a[n, d] = inv_m[n, d] * (f_ext[n, d] - (b1[n, d] - b0[n, d]))
+                a[n, d] = inv_m[n, d] * (f_ext[n, d] - f[n, d])
             else:
                 a[n, d] = 0.0
 
 
 @numba.njit(cache=True, fastmath=False)
-def accel(x, a, b0, b1, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic, f_ext,
+def accel(x, a, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic, f_ext,
           inv_m, free):  # pragma: no cover - jitted
-    b0[:] = 0.0
-    b1[:] = 0.0
+    f[:] = 0.0
     if special:
         law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     dim = x.shape[1]
@@ -109,10 +108,32 @@ def accel(x, a, b0, b1, t, ll, members, code, k, rest, special, tab, yl, lid, pr
                 lm, tm = ll[m], t[m]
             w0 = tm * (d0 / lm)
             w1 = tm * (d1 / lm)
-            b1[j, 0] += w0
-            b0[i, 0] += w0
-            b1[j, 1] += w1
-            b0[i, 1] += w1
+            f[j, 0] += w0
+            f[i, 0] -= w0
+            f[j, 1] += w1
+            f[i, 1] -= w1
+    elif dim == 3:  # the beams, written out likewise (the general loop below runs at two thirds of this speed)
+        for m in range(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            d0 = x[j, 0] - x[i, 0]
+            d1 = x[j, 1] - x[i, 1]
+            d2 = x[j, 2] - x[i, 2]
+            if code[m] <= 1:
+                lm = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                s = lm - rest[m]
+                tm = 0.0 if (code[m] == 1 and s < 0.0) else k[m] * s
+            else:
+                lm, tm = ll[m], t[m]
+            w0 = tm * (d0 / lm)
+            w1 = tm * (d1 / lm)
+            w2 = tm * (d2 / lm)
+            f[j, 0] += w0
+            f[i, 0] -= w0
+            f[j, 1] += w1
+            f[i, 1] -= w1
+            f[j, 2] += w2
+            f[i, 2] -= w2
     else:
         for m in range(members.shape[0]):
             i = members[m, 0]
@@ -125,9 +146,9 @@ def accel(x, a, b0, b1, t, ll, members, code, k, rest, special, tab, yl, lid, pr
                 lm, tm = ll[m], t[m]
             for d in range(dim):
                 w = tm * ((x[j, d] - x[i, d]) / lm)
-                b1[j, d] += w
-                b0[i, d] += w
-    accelerations(a, b0, b1, f_ext, inv_m, free)
+                f[j, d] += w
+                f[i, d] -= w
+    accelerations(a, f, f_ext, inv_m, free)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -154,7 +175,7 @@ def track_peak(x, members, rest, peak):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False)
-def run(x, v, a, a_valid, n_steps, h, kinds, coefs, b0, b1, t, ll, members, code, k, rest, special, tab, yl, lid,
+def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
         prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
@@ -168,7 +189,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, b0, b1, t, ll, members, code
                 valid = False
             else:  # kick
                 if not valid:
-                    accel(x, a, b0, b1, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
+                    accel(x, a, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
                           plastic, f_ext, inv_m, free)
                     n_eval += 1
                     valid = True
@@ -182,7 +203,9 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, b0, b1, t, ll, members, code
 
 @numba.njit(parallel=True, cache=True, fastmath=False)
 def accel_parallel(x, a, w, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic, f_ext,
-                   inv_m, free, p1, i1, p0, i0):  # pragma: no cover - jitted
+                   inv_m, free, ptr, inc):  # pragma: no cover - jitted
+    """The member loop in parallel, then per node an ordered gather over ``inc[ptr[n]:ptr[n+1]]``: its members
+    in index order, 2 m + 1 for end 1 (+w) and 2 m for end 0 (−w), the serial kernel's order of sums."""
     n_nodes, dim = x.shape
     if special:
         law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
@@ -199,19 +222,19 @@ def accel_parallel(x, a, w, t, ll, members, code, k, rest, special, tab, yl, lid
             w[m, d] = tm * ((x[j, d] - x[i, d]) / lm)
     for n in numba.prange(n_nodes):
         for d in range(dim):
-            s1 = 0.0
-            for q in range(p1[n], p1[n + 1]):
-                s1 += w[i1[q], d]
-            s0 = 0.0
-            for q in range(p0[n], p0[n + 1]):
-                s0 += w[i0[q], d]
-            a[n, d] = inv_m[n, d] * (f_ext[n, d] - (s1 - s0)) if free[n, d] else 0.0
+            f = 0.0
+            for q in range(ptr[n], ptr[n + 1]):
+                e = inc[q]
+                if e & 1:
+                    f += w[e >> 1, d]
+                else:
+                    f -= w[e >> 1, d]
+            a[n, d] = inv_m[n, d] * (f_ext[n, d] - f) if free[n, d] else 0.0
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False)
 def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, w, t, ll, members, code, k, rest, special, tab, yl,
-                 lid, prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, p1, i1, p0,
-                 i0):  # pragma: no cover - jitted
+                 lid, prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, ptr, inc):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     for _ in range(n_steps):
@@ -225,7 +248,7 @@ def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, w, t, ll, members, 
             else:
                 if not valid:
                     accel_parallel(x, a, w, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
-                                   plastic, f_ext, inv_m, free, p1, i1, p0, i0)
+                                   plastic, f_ext, inv_m, free, ptr, inc)
                     n_eval += 1
                     valid = True
                 for n in numba.prange(x.shape[0]):

@@ -210,7 +210,7 @@ class _Guard(_Periodic):
 
     def __call__(self, run: _Run, k: int, s: State, last: bool) -> str | None:
         bound0 = self.estimate.omega_bound  # Gershgorin bound at the state the estimate used
-        wb = run.model.omega_bound(s.x, run.model.member_state(s.x, s.law_state))
+        wb = run.model.omega_bound(s.x, run.member_state(k, s))
         omega_now = self.estimate.omega_max * wb / bound0 if bound0 > 0 else wb
         if wb > bound0 and self.dt * omega_now > self.scheme.stability_limit * 1.05 and not self.allow_unstable:
             return (f"member forces grew and dt = {self.dt:.4g} s now exceeds the estimated stable limit "
@@ -231,8 +231,8 @@ class _EnergyAudit(_Periodic):
     energy0: float = math.nan
     drift: float = 0.0
 
-    def measure(self, model: TrussModel, s: State) -> float:
-        st = model.member_state(s.x, s.law_state)
+    def measure(self, model: TrussModel, s: State, st: Any = None) -> float:
+        st = model.member_state(s.x, s.law_state) if st is None else st
         kin = model.kinetic_energy(s.v)
         dis = model.dissipated_energy(st)
         pot = model.potential_energy(s.x, self.x_ref, st=st)
@@ -241,7 +241,7 @@ class _EnergyAudit(_Periodic):
         return kin + pot
 
     def __call__(self, run: _Run, k: int, s: State, last: bool) -> str | None:
-        e = self.measure(run.model, s)
+        e = self.measure(run.model, s, run.member_state(k, s))
         drift = abs(e - self.energy0) / max(abs(self.energy0), 1e-300)
         self.drift = max(self.drift, drift)
         if not math.isfinite(e) or drift > self.max_drift:
@@ -306,6 +306,13 @@ class _Run:
     n_steps: int
     recorder: Recorder
     audit: _EnergyAudit
+    _state_at: tuple[int, Any] = (-1, None)
+
+    def member_state(self, k: int, s: State) -> Any:
+        """The member state at step k, computed once for all the observers due at k."""
+        if self._state_at[0] != k:
+            self._state_at = (k, self.model.member_state(s.x, s.law_state))
+        return self._state_at[1]
 
     def checkpoint(self, k: int, s: State) -> Checkpoint:
         rec = self.recorder

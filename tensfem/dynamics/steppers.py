@@ -6,7 +6,8 @@ with numpy and numba behind the one interface.
 * :class:`NumbaStepper` – a fused kernel (:mod:`._numba_kernels`, optional ``fast`` extra): one pass over the
   members computes the axial forces through their laws and scatters them to the nodes, one pass over the DOFs
   applies a kick or a drift; no array is allocated per step. The operation order reproduces the numpy path
-  (kinematics → law → nodal forces as two ordered sums → f_ext − f_int → kick/drift), so both give the same bits.
+  (kinematics → law → nodal forces as one ordered sum per node → f_ext − f_int → kick/drift), so both give the
+  same bits.
   ``parallel=True`` uses numba threads (member loop, then an ordered gather per node: also the same bits).
 
 Energies are not computed here: ``simulate``'s observers evaluate them only when they are due.
@@ -75,11 +76,15 @@ class NumpyStepper:
         return s
 
 
-def _incidence(end: NDArray[np.int64], n_nodes: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    order = np.argsort(end, kind="stable")  # members of each node in increasing index order
+def _incidence(members: NDArray[np.int64], n_nodes: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Each node's member ends in the serial kernel's order of sums (members in increasing index order; a member
+    has its two ends on different nodes), ``ptr`` delimiting each node's run; entry e is member e >> 1, at its
+    end 1 when e is odd."""
+    ends = members[:, ::-1].ravel()  # j0, i0, j1, i1, …: entry 2 m is end 1, entry 2 m + 1 end 0
+    order = np.argsort(ends, kind="stable")
     ptr = np.zeros(n_nodes + 1, dtype=np.int64)
-    np.cumsum(np.bincount(end, minlength=n_nodes), out=ptr[1:])
-    return ptr, order.astype(np.int64)
+    np.cumsum(np.bincount(ends, minlength=n_nodes), out=ptr[1:])
+    return ptr, (order ^ 1).astype(np.int64)  # 2 m ↔ 2 m + 1: odd now means end 1
 
 
 class NumbaStepper:
@@ -107,13 +112,11 @@ class NumbaStepper:
         self._run: Any
         if parallel:
             self._run = _numba_kernels.run_parallel
-            p1, i1 = _incidence(members[:, 1], s.n_nodes)
-            p0, i0 = _incidence(members[:, 0], s.n_nodes)
             self._scratch: tuple[Any, ...] = (np.zeros((s.n_members, s.dim)),)
-            self._gather: tuple[Any, ...] = (p1, i1, p0, i0)
+            self._gather: tuple[Any, ...] = _incidence(members, s.n_nodes)
         else:
             self._run = _numba_kernels.run
-            self._scratch = (np.zeros(model.shape), np.zeros(model.shape))
+            self._scratch = (np.zeros(model.shape),)
             self._gather = ()
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:

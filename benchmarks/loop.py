@@ -1,0 +1,161 @@
+"""How close the explicit loop runs to this machine's limit (issue 14, item 1); a section of benchmarks/run.py.
+
+Four rates on the 2D bar/cable network of the 5×80 strip scene (scenes/strip5x80_double.toml), all in member force
+evaluations per second, measured one after the other in this process:
+
+* **arithmetic bound**: the member arithmetic (length, law, force vector) over contiguous, pre-gathered
+  differences, with no gather and no scatter: what the floating-point units allow;
+* **memory bound**: the gather of both end nodes and the scatter of the force to them, with no square root and no
+  division: what the loads and stores allow;
+* **fused reference**: a hand-fused velocity-Verlet loop (one pass over the members into one force array; no
+  energy audit, no output, no law dispatch), the best a plain numba loop does on this network;
+* **tensfem**: ``simulate`` as the scene calls it (PEFRL at the scene's step, energy audit every 100 steps), and the
+  scene itself through ``run_scene`` (its audit, observers and VTU frames; output time excluded).
+
+Each member update reads two node indices and a law code (24 B), its stiffness and rest length (16 B), both end
+positions (32 B) and updates both ends' forces (64 B read and written): about 136 B, all from the caches (the
+network's arrays fit in L2), and takes 16 floating-point operations of which one square root and two divisions.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+
+from tensfem.dynamics import INTEGRATORS, critical_time_step, simulate
+from tensfem.io.compose import compose, dynamic_setup
+from tensfem.io.runner import run_scene
+from tensfem.io.scene import parse_scene
+from tensfem.laws import CABLE
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = ROOT / "tensfem" / "scenes" / "strip5x80_double.toml"
+
+
+@numba.njit(cache=True)
+def fused_verlet(x, v, f, members, k, rest, cable, inv_m, free, n_steps, h):  # pragma: no cover - jitted
+    """Velocity Verlet, written by hand for a 2D network of bars and unilateral cables."""
+    nn = x.shape[0]
+    for _ in range(n_steps):
+        for i in range(nn):
+            for d in range(2):
+                v[i, d] += 0.5 * h * inv_m[i, d] * f[i, d]
+                x[i, d] += h * v[i, d]
+        f[:] = 0.0
+        for m in range(members.shape[0]):
+            a = members[m, 0]
+            b = members[m, 1]
+            d0 = x[b, 0] - x[a, 0]
+            d1 = x[b, 1] - x[a, 1]
+            ln = np.sqrt(d0 * d0 + d1 * d1)
+            s = ln - rest[m]
+            t = 0.0 if (cable[m] and s < 0.0) else k[m] * s
+            q = t / ln
+            f[a, 0] += q * d0
+            f[a, 1] += q * d1
+            f[b, 0] -= q * d0
+            f[b, 1] -= q * d1
+        for i in range(nn):
+            for d in range(2):
+                if free[i, d]:
+                    v[i, d] += 0.5 * h * inv_m[i, d] * f[i, d]
+
+
+@numba.njit(cache=True)
+def arithmetic_only(d0, d1, k, rest, cable, w0, w1, n_passes):  # pragma: no cover - jitted
+    """The member arithmetic of the kernel on contiguous arrays: no gather, no scatter."""
+    for _ in range(n_passes):
+        for m in range(d0.shape[0]):
+            ln = np.sqrt(d0[m] * d0[m] + d1[m] * d1[m])
+            s = ln - rest[m]
+            t = 0.0 if (cable[m] and s < 0.0) else k[m] * s
+            w0[m] = t * (d0[m] / ln)
+            w1[m] = t * (d1[m] / ln)
+        d0[0] += 1e-300 * w0[-1]  # a dependence between passes, so that none is optimised away
+
+
+@numba.njit(cache=True)
+def memory_only(x, f, members, k, rest, n_passes):  # pragma: no cover - jitted
+    """The gather of both ends and the scatter to them, with a multiply-add in place of the member law."""
+    for _ in range(n_passes):
+        f[:] = 0.0
+        for m in range(members.shape[0]):
+            a = members[m, 0]
+            b = members[m, 1]
+            w0 = k[m] * (x[b, 0] - x[a, 0]) - rest[m]
+            w1 = k[m] * (x[b, 1] - x[a, 1]) - rest[m]
+            f[a, 0] += w0
+            f[a, 1] += w1
+            f[b, 0] -= w0
+            f[b, 1] -= w1
+        x[0, 0] += 1e-300 * f[-1, 0]
+
+
+def _best_rate(fn: Any, n_members: int, reps: int, min_time: float) -> float:
+    """Member updates per second of ``fn(reps)`` (reps grown until one call lasts ``min_time``), best of three."""
+    fn(1)
+    while True:
+        t0 = time.perf_counter()
+        fn(reps)
+        w = time.perf_counter() - t0
+        if w >= min_time:
+            break
+        reps *= 2
+    best = n_members * reps / w
+    for _ in range(2):
+        t0 = time.perf_counter()
+        fn(reps)
+        best = max(best, n_members * reps / (time.perf_counter() - t0))
+    return best
+
+
+def _scene(t_end: float) -> Any:
+    """The scene with ``t_end`` shortened and no plots."""
+    d = tomllib.loads(SCENE.read_text())
+    d["integrator"]["t_end"] = t_end
+    d["output"].update(snapshots=[], plots=False)
+    return parse_scene(d, f"{SCENE.stem} (benchmark)")
+
+
+def loop_rates(min_time: float, t_end: float) -> list[list[Any]]:
+    """Rows: (path, member updates per second, ratio to the fused reference, what it includes)."""
+    scene = _scene(t_end)
+    setup = dynamic_setup(compose(scene))
+    model, x0, v0, integ = setup.model, setup.x0, setup.v0, setup.integrator
+    s = model.structure
+    members = np.ascontiguousarray(s.members)
+    k, rest = np.ascontiguousarray(s.stiffness), np.ascontiguousarray(s.rest_length)
+    cable = s.law_set.kernel_arrays()[0] == CABLE
+    m = s.n_members
+    d = x0[members[:, 1]] - x0[members[:, 0]]
+    d0, d1 = np.ascontiguousarray(d[:, 0]), np.ascontiguousarray(d[:, 1])
+    w0, w1 = np.zeros(m), np.zeros(m)
+    arith = _best_rate(lambda n: arithmetic_only(d0, d1, k, rest, cable, w0, w1, n), m, 100, min_time)
+    xm, fm = x0.copy(), np.zeros_like(x0)
+    mem = _best_rate(lambda n: memory_only(xm, fm, members, k, rest, n), m, 100, min_time)
+    h = 0.5 * critical_time_step(model, x0, INTEGRATORS["verlet"]).critical
+    x, v, f = x0.copy(), v0.copy(), np.zeros_like(x0)
+    inv_m, free = model.inv_mass, ~s.fixed
+    ref = _best_rate(lambda n: fused_verlet(x, v, f, members, k, rest, cable, inv_m, free, n, h), m, 100, min_time)
+    best_sim = 0.0
+    for _ in range(3):
+        tr = simulate(model, x0, v0, t_end, integrator=integ["method"], safety=integ["safety"], backend="numba")
+        best_sim = max(best_sim, m * tr.n_force / tr.wall_s)
+    best_scene = 0.0
+    with tempfile.TemporaryDirectory(prefix="tensfem-bench-") as tmp:
+        for _ in range(3):
+            summ = run_scene(scene, tmp)
+            best_scene = max(best_scene, m * summ["n_force_evaluations"] / (summ["wall_s"] - summ["output_s"]))
+    return [["arithmetic bound (no gather, no scatter)", arith, arith / ref, "sqrt, 2 divisions, the law"],
+            ["memory bound (gather and scatter only)", mem, mem / ref, "the loads and stores, from the caches"],
+            ["fused reference (velocity Verlet by hand)", ref, 1.0, "no law dispatch, no audit, no output"],
+            [f"simulate ({integ['method']}, {integ['safety']} × critical step)", best_sim, best_sim / ref,
+             "energy audit every 100 steps"],
+            [f"the scene {SCENE.stem} (t_end {t_end} s)", best_scene, best_scene / ref,
+             "audit, guards, VTU frames as the scene asks; output time excluded"]]
