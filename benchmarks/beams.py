@@ -76,8 +76,8 @@ def junction_rows(t_end: float) -> list[list[Any]]:
         s, v = small_beam(jm)
         model = TrussModel(s)
         crit = critical_time_step(model, s.nodes, INTEGRATORS["pefrl"]).critical
-        errs = [simulate(model, s.nodes, v, t_end, integrator="pefrl", safety=sf, backend="auto").energy_drift
-                if jm < 1e-2 else float("nan") for sf in (BEFORE, 0.25)]
+        errs: list[Any] = [simulate(model, s.nodes, v, t_end, integrator="pefrl", safety=sf,
+                                    backend="auto").energy_drift if jm < 1e-2 else "not run" for sf in (BEFORE, 0.25)]
         rows.append([jm * 1e6, crit, *errs])
     return rows
 
@@ -95,6 +95,9 @@ def _run(name: str, safety: float, t_end: float | None, perturb: bool) -> dict[s
         t0 = time.perf_counter()
         summary = run_scene(parse_scene(d, f"{name} (benchmark, safety {safety})"), tmp)
         summary["process_s"] = time.perf_counter() - t0
+        e = np.loadtxt(Path(tmp) / "energy.csv", delimiter=",", skiprows=2)
+    err = np.abs(e[:, 3] - e[0, 3]) / abs(e[0, 3])
+    summary["early_error"] = float(err[: max(len(err) // 10, 1)].max())  # the first tenth of the run
     return summary
 
 
@@ -106,7 +109,7 @@ def scene_rows(name: str, safeties: tuple[float, ...], t_end: float | None) -> l
     base = dict(runs)[f"{BEFORE:g}"]
     rows = []
     for label, r in runs:
-        row: list[Any] = [label, r["wall_s"], base["wall_s"] / r["wall_s"], r["energy_drift"]]
+        row: list[Any] = [label, r["wall_s"], base["wall_s"] / r["wall_s"], r["energy_drift"], r["early_error"]]
         for key, _ in STATS[name]:
             try:
                 value, ref = _get(r, key), _get(base, key)
@@ -119,7 +122,8 @@ def scene_rows(name: str, safeties: tuple[float, ...], t_end: float | None) -> l
 
 
 def scene_header(name: str) -> list[str]:
-    cols = ["dt / critical", "wall [s]", f"speed-up vs {BEFORE}", "largest relative energy error"]
+    cols = ["dt / critical", "wall [s]", f"speed-up vs {BEFORE}", "largest relative energy error",
+            "… in the first tenth of the run"]
     for _, label in STATS[name]:
         cols += [label, "change"]
     return cols

@@ -1,6 +1,6 @@
 """How close the explicit loop runs to this machine's limit (issue 14, item 1); a section of benchmarks/run.py.
 
-Four rates on the 2D bar/cable network of the 5×80 strip scene (scenes/strip5x80_double.toml), all in member force
+Five rates on the 2D bar/cable network of the 5×80 strip scene (scenes/strip5x80_double.toml), all in member force
 evaluations per second, measured one after the other in this process:
 
 * **arithmetic bound**: the member arithmetic (length, law, force vector) over contiguous, pre-gathered
@@ -14,11 +14,14 @@ evaluations per second, measured one after the other in this process:
 
 Each member update reads two node indices and a law code (24 B), its stiffness and rest length (16 B), both end
 positions (32 B) and updates both ends' forces (64 B read and written): about 136 B, all from the caches (the
-network's arrays fit in L2), and takes 16 floating-point operations of which one square root and two divisions.
+network's arrays fit in L2), and takes about 17 floating-point operations, one square root and two divisions among
+them. The fused reference is slower than either bound alone (the divisions and the scattered loads and stores
+overlap only in part): it is the practical limit of a serial loop on this machine.
 """
 
 from __future__ import annotations
 
+import shutil
 import tempfile
 import time
 import tomllib
@@ -97,22 +100,25 @@ def memory_only(x, f, members, k, rest, n_passes):  # pragma: no cover - jitted
         x[0, 0] += 1e-300 * f[-1, 0]
 
 
-def _best_rate(fn: Any, n_members: int, reps: int, min_time: float) -> float:
-    """Member updates per second of ``fn(reps)`` (reps grown until one call lasts ``min_time``), best of three."""
-    fn(1)
-    while True:
+def _timed(fn: Any, updates: int) -> Any:
+    """A callable giving the member updates per second of one call of ``fn``."""
+    def run() -> float:
         t0 = time.perf_counter()
-        fn(reps)
-        w = time.perf_counter() - t0
-        if w >= min_time:
-            break
-        reps *= 2
-    best = n_members * reps / w
-    for _ in range(2):
-        t0 = time.perf_counter()
-        fn(reps)
-        best = max(best, n_members * reps / (time.perf_counter() - t0))
-    return best
+        fn()
+        return updates / (time.perf_counter() - t0)
+    return run
+
+
+def _interleaved(paths: dict[str, Any], rounds: int) -> dict[str, np.ndarray]:
+    """Each path's rate over ``rounds`` rounds, the paths run in turn within a round (this machine's speed
+    drifts by ±30 % over seconds; a ratio taken within a round cancels most of that)."""
+    for fn in paths.values():  # compile and warm up
+        fn()
+    rates: dict[str, list[float]] = {name: [] for name in paths}
+    for _ in range(rounds):
+        for name, fn in paths.items():
+            rates[name].append(fn())
+    return {name: np.array(r) for name, r in rates.items()}
 
 
 def _scene(t_end: float) -> Any:
@@ -123,8 +129,9 @@ def _scene(t_end: float) -> Any:
     return parse_scene(d, f"{SCENE.stem} (benchmark)")
 
 
-def loop_rates(min_time: float, t_end: float) -> list[list[Any]]:
-    """Rows: (path, member updates per second, ratio to the fused reference, what it includes)."""
+def loop_rates(t_end: float, rounds: int) -> list[list[Any]]:
+    """Rows: (path, median member updates per second, median ratio to the fused reference within a round, what
+    it includes)."""
     scene = _scene(t_end)
     setup = dynamic_setup(compose(scene))
     model, x0, v0, integ = setup.model, setup.x0, setup.v0, setup.integrator
@@ -136,26 +143,44 @@ def loop_rates(min_time: float, t_end: float) -> list[list[Any]]:
     d = x0[members[:, 1]] - x0[members[:, 0]]
     d0, d1 = np.ascontiguousarray(d[:, 0]), np.ascontiguousarray(d[:, 1])
     w0, w1 = np.zeros(m), np.zeros(m)
-    arith = _best_rate(lambda n: arithmetic_only(d0, d1, k, rest, cable, w0, w1, n), m, 100, min_time)
     xm, fm = x0.copy(), np.zeros_like(x0)
-    mem = _best_rate(lambda n: memory_only(xm, fm, members, k, rest, n), m, 100, min_time)
-    h = 0.5 * critical_time_step(model, x0, INTEGRATORS["verlet"]).critical
-    x, v, f = x0.copy(), v0.copy(), np.zeros_like(x0)
+    # the same span of the same motion as the scene, in the scene's step (0.3 × velocity Verlet's critical one)
+    h = integ["safety"] * critical_time_step(model, x0, INTEGRATORS[integ["method"]]).critical
+    n_ref = int(t_end / h)
     inv_m, free = model.inv_mass, ~s.fixed
-    ref = _best_rate(lambda n: fused_verlet(x, v, f, members, k, rest, cable, inv_m, free, n, h), m, 100, min_time)
-    best_sim = 0.0
-    for _ in range(3):
+    passes = 4 * n_ref
+
+    def sim() -> float:
         tr = simulate(model, x0, v0, t_end, integrator=integ["method"], safety=integ["safety"], backend="numba")
-        best_sim = max(best_sim, m * tr.n_force / tr.wall_s)
-    best_scene = 0.0
-    with tempfile.TemporaryDirectory(prefix="tensfem-bench-") as tmp:
-        for _ in range(3):
-            summ = run_scene(scene, tmp)
-            best_scene = max(best_scene, m * summ["n_force_evaluations"] / (summ["wall_s"] - summ["output_s"]))
-    return [["arithmetic bound (no gather, no scatter)", arith, arith / ref, "sqrt, 2 divisions, the law"],
-            ["memory bound (gather and scatter only)", mem, mem / ref, "the loads and stores, from the caches"],
-            ["fused reference (velocity Verlet by hand)", ref, 1.0, "no law dispatch, no audit, no output"],
-            [f"simulate ({integ['method']}, {integ['safety']} × critical step)", best_sim, best_sim / ref,
+        return m * tr.n_force / tr.wall_s
+
+    tmp = tempfile.mkdtemp(prefix="tensfem-bench-")
+
+    def scene_loop() -> float:
+        summ = run_scene(scene, tmp)
+        return m * summ["n_force_evaluations"] / (summ["wall_s"] - summ["output_s"])
+
+    paths = {
+        "arithmetic": _timed(lambda: arithmetic_only(d0, d1, k, rest, cable, w0, w1, passes), m * passes),
+        "memory": _timed(lambda: memory_only(xm, fm, members, k, rest, passes), m * passes),
+        "reference": _timed(lambda: fused_verlet(x0.copy(), v0.copy(), np.zeros_like(x0), members, k, rest, cable,
+                                                 inv_m, free, n_ref, h), m * n_ref),
+        "simulate": sim,
+        "scene": scene_loop,
+    }
+    try:
+        r = _interleaved(paths, rounds)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    ratio = {name: float(np.median(v / r["reference"])) for name, v in r.items()}
+    med = {name: float(np.median(v)) for name, v in r.items()}
+    return [["arithmetic bound (no gather, no scatter)", med["arithmetic"], ratio["arithmetic"],
+             "sqrt, 2 divisions, the law"],
+            ["memory bound (gather and scatter only)", med["memory"], ratio["memory"],
+             "the loads and stores, from the caches"],
+            ["fused reference (velocity Verlet by hand)", med["reference"], 1.0,
+             "no law dispatch, no audit, no output"],
+            [f"simulate ({integ['method']}, {integ['safety']} × critical step)", med["simulate"], ratio["simulate"],
              "energy audit every 100 steps"],
-            [f"the scene {SCENE.stem} (t_end {t_end} s)", best_scene, best_scene / ref,
+            [f"the scene {SCENE.stem} (t_end {t_end} s)", med["scene"], ratio["scene"],
              "audit, guards, VTU frames as the scene asks; output time excluded"]]

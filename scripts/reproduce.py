@@ -46,6 +46,8 @@ from tensfem.studies.reference import (
 
 ROOT = Path(__file__).resolve().parents[1]
 LARGE = 0.10  # a relative difference above this gets a line on what was tried
+BEAM_DRIFT_WHY = ("PEFRL at 0.25 × critical: the bounded (h ω)⁴ oscillation of the stiff bar modes, not a drift; "
+                  "benchmarks/README.md, 3D beams")
 
 
 def rel(ours: float | None, paper: float) -> str:
@@ -267,7 +269,7 @@ def beam_rows(rep: Report) -> None:
                     "Sect. 6; the wave followed from the struck end", note, 100)
     rep.own.append(["2×2×30 beam: V_ccw [m/s]", r.get("ccw_speed_mean_m_per_s", "–"), "not reported by the paper",
                     wall])
-    rep.drift("beam2x2x30_single", r, 1e-5, wall)
+    rep.drift("beam2x2x30_single", r, 1e-3, wall, BEAM_DRIFT_WHY)
     rep.figure("beam2x2x30_single", "render3d.png")
     rep.figure("beam2x2x30_single", "ccw_energy.png")
     d, wall = rep.run("beam2x2x30_double")
@@ -284,7 +286,7 @@ def beam_rows(rep: Report) -> None:
         drop = d.get("ccw_energy_drop_in_collision" + sfx)
         rep.own.append([f"2×2×30 double impact: drop of Ê_ccw in the collision, {wave} wave",
                         drop if drop is not None else "–", "not reported by the paper", wall])
-    rep.drift("beam2x2x30_double", d, 1e-5, wall)
+    rep.drift("beam2x2x30_double", d, 1e-3, wall, BEAM_DRIFT_WHY)
     rep.figure("beam2x2x30_double", "snapshots.png")
 
 

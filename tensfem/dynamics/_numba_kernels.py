@@ -76,21 +76,25 @@ def law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, l
             t[m] = 0.0 if se < 0.0 else k[m] * se
 
 
-@numba.njit(cache=True, fastmath=False, inline="always")
-def accelerations(a, f, f_ext, inv_m, free):  # pragma: no cover - jitted
-    """a = M⁻¹ (f_ext − f) on free DOFs, 0 on fixed ones (the numpy path's order)."""
-    for n in range(a.shape[0]):
-        for d in range(a.shape[1]):
-            if free[n, d]:
-                a[n, d] = inv_m[n, d] * (f_ext[n, d] - f[n, d])
-            else:
-                a[n, d] = 0.0
+@numba.njit(cache=True, fastmath=False)
+def kick(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no cover - jitted
+    """One pass over the DOFs: with ``fresh``, a = M⁻¹ (f_ext − f) on free DOFs (0 on fixed ones) and f cleared;
+    then v += ck a; then, with ``drift``, the next drift x += cd v. Each DOF sees the numpy path's operations in
+    its order; fusing the passes saves reading and writing the node arrays up to three more times."""
+    for n in range(x.shape[0]):
+        for d in range(x.shape[1]):
+            if fresh:
+                a[n, d] = inv_m[n, d] * (f_ext[n, d] - f[n, d]) if free[n, d] else 0.0
+                f[n, d] = 0.0
+            v[n, d] += ck * a[n, d]
+            if drift:
+                x[n, d] += cd * v[n, d]
 
 
 @numba.njit(cache=True, fastmath=False)
-def accel(x, a, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic, f_ext,
-          inv_m, free):  # pragma: no cover - jitted
-    f[:] = 0.0
+def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
+                  plastic):  # pragma: no cover - jitted
+    """f += the internal nodal forces (f is zero on entry: the pass that consumes it clears it)."""
     if special:
         law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     dim = x.shape[1]
@@ -148,7 +152,6 @@ def accel(x, a, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, br
                 w = tm * ((x[j, d] - x[i, d]) / lm)
                 f[j, d] += w
                 f[i, d] -= w
-    accelerations(a, f, f_ext, inv_m, free)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -179,23 +182,30 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
         prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
+    n_ops = kinds.shape[0]
     for _ in range(n_steps):
-        for o in range(kinds.shape[0]):
+        o = 0
+        while o < n_ops:
             c = coefs[o] * h
             if kinds[o] == 0:  # drift
                 for n in range(x.shape[0]):
                     for d in range(x.shape[1]):
                         x[n, d] += c * v[n, d]
                 valid = False
-            else:  # kick
-                if not valid:
-                    accel(x, a, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
-                          plastic, f_ext, inv_m, free)
-                    n_eval += 1
-                    valid = True
-                for n in range(x.shape[0]):
-                    for d in range(x.shape[1]):
-                        v[n, d] += c * a[n, d]
+                o += 1
+                continue
+            fresh = not valid  # kick, with the drift after it (within the step) in the same pass
+            if fresh:
+                member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic)
+                n_eval += 1
+                valid = True
+            drift = o + 1 < n_ops and kinds[o + 1] == 0
+            kick(x, v, a, f, f_ext, inv_m, free, c, fresh, coefs[o + 1] * h if drift else 0.0, drift)
+            if drift:
+                valid = False
+                o += 2
+            else:
+                o += 1
         if track:
             track_peak(x, members, rest, peak)
     return n_eval, valid
