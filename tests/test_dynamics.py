@@ -319,6 +319,20 @@ def test_backend_errors():
         simulate(model, X, np.zeros_like(X), 0.01, backend="gpu")
 
 
+def test_auto_backend_threads_only_large_structures(monkeypatch):
+    numba = pytest.importorskip("numba")
+    from tensfem.dynamics import steppers
+
+    small, _, _, _, _ = linear_chain()
+    scheme = get_integrator("verlet")
+    assert steppers.make_stepper(small, scheme, "auto").name == "numba"
+    monkeypatch.setattr(steppers, "AUTO_THREADS_MIN_MEMBERS", small.structure.n_members)
+    monkeypatch.setattr(numba, "get_num_threads", lambda: 2)
+    assert steppers.make_stepper(small, scheme, "auto").name == "numba-parallel"
+    monkeypatch.setattr(numba, "get_num_threads", lambda: 1)  # one thread: never the threaded kernel
+    assert steppers.make_stepper(small, scheme, "auto").name == "numba"
+
+
 def test_fused_numba_matches_numpy_bit_for_bit_in_3d_and_with_yielding_cables():
     """The 3D beam (lengths summed axis by axis in both paths) and a strip whose cables yield, through the serial
     and the threaded kernels: whole trajectories and the laws' internal state agree bit for bit."""

@@ -444,7 +444,7 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *,
     resume : a :class:`Checkpoint` of this very run (same model, x0, v0 and settings) to continue from; the
         continued run's results equal the uninterrupted run's bit for bit
     backend : "numpy" (reference), "numba" (fused kernel, the same bits), "numba-parallel" (threaded, the same
-        bits) or "auto" (numba when installed)
+        bits) or "auto" (numba when installed, threaded on large structures; see ``make_stepper``)
     max_steps : refuse a run of more steps than this before it starts (a huge ``t_end`` or a tiny ``dt``); a
         run whose recorded frames would not fit in memory is refused too
 

@@ -133,8 +133,21 @@ class NumbaStepper:
                      s.peak)
 
 
+# "auto" runs the threaded kernel from this many members on (when numba has more than one thread): below it the
+# ordered per-node gather, which doubles the memory traffic for the sake of identical bits, eats the second core's
+# gain (benchmarks/README.md: threads ≈ serial at 1e5 members, ×1.5 and more at 1e6 on 2 cores)
+AUTO_THREADS_MIN_MEMBERS = 500_000
+
+
+def _threads_pay(model: TrussModel) -> bool:
+    import numba
+
+    return model.structure.n_members >= AUTO_THREADS_MIN_MEMBERS and numba.get_num_threads() > 1
+
+
 def make_stepper(model: TrussModel, scheme: SplitScheme, backend: str = "numpy") -> NumpyStepper | NumbaStepper:
-    """The stepper for ``backend``: "numpy", "numba", "numba-parallel" or "auto" (numba when installed)."""
+    """The stepper for ``backend``: "numpy", "numba", "numba-parallel" or "auto" (numba when installed, threaded
+    from ``AUTO_THREADS_MIN_MEMBERS`` members on; all give the same bits)."""
     if backend not in BACKENDS:
         raise ValidationError("backend", f"unknown backend {backend!r}; use {', '.join(BACKENDS)}")
     custom = type(model).accelerate is not TrussModel.accelerate  # a model with its own forces: numpy only
@@ -144,4 +157,5 @@ def make_stepper(model: TrussModel, scheme: SplitScheme, backend: str = "numpy")
         raise ValidationError("backend", f"backend {backend!r} needs numba (pip install 'tensfem[fast]')")
     if custom:
         raise ValidationError("backend", f"backend {backend!r} runs TrussModel's own member laws only")
-    return NumbaStepper(model, scheme, parallel=backend == "numba-parallel")
+    parallel = backend == "numba-parallel" or (backend == "auto" and _threads_pay(model))
+    return NumbaStepper(model, scheme, parallel=parallel)
