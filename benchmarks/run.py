@@ -26,7 +26,7 @@ import tensfem as tf
 from tensfem import progress
 from tensfem.builders.chain import chain as build_chain
 from tensfem.builders.strip2d import strip2d
-from tensfem.dynamics import TrussModel, fused_available, simulate, simulate_reference
+from tensfem.dynamics import TrussModel, fused_available, get_integrator, make_stepper, simulate, simulate_reference
 from tensfem.io import plots
 from tensfem.io.files import write_text
 from tensfem.io.report import footer, md_table
@@ -265,7 +265,9 @@ def throughput(cases: list[tuple[str, Any]], min_time: float) -> tuple[list[list
                      and isinstance(model, TrussModel) else float("nan"))
             r_rk = rk45_rate(model, x, v) if model.structure.n_members <= 20_000 else float("nan")
             m = model.structure.n_members
-            rows.append([label, m, r_np, r_nb, r_nb / r_np, r_par / r_nb, r_rk, r_rk / r_np, memory_per_member(model)])
+            auto = make_stepper(model, get_integrator("verlet"), "auto").name if fused_available() else "numpy"
+            rows.append([label, m, r_np, r_nb, r_nb / r_np, r_par / r_nb, auto, r_rk, r_rk / r_np,
+                         memory_per_member(model)])
             for name, r in (("numpy", r_np), ("numba (fused)", r_nb), ("numba, threads", r_par), ("scipy RK45", r_rk)):
                 if np.isfinite(r):
                     plot_rows.append({"members": m, "rate": r, "path": f"{kind}: {name}"})
@@ -326,9 +328,14 @@ def main() -> None:
           "per second = members × force evaluations / wall time of the integration loop (velocity Verlet, "
           "0.5 × critical step, energy audit every 100 steps).\n",
           md_table(["case", "members", "numpy [upd/s]", "numba [upd/s]", "numba / numpy",
-                    f"threads ({os.cpu_count()} cores) / numba", "RK45 [upd/s]", "RK45 / numpy", "bytes / member"],
+                    f"threads ({os.cpu_count()} cores) / numba", "backend auto runs", "RK45 [upd/s]", "RK45 / numpy",
+                    "bytes / member"],
                    rows, ".3g"),
-          "\nThe threaded kernel (`backend=\"numba-parallel\"`) pays where the ratio in its column exceeds 1.\n",
+          "\nThe threaded kernel (`backend=\"numba-parallel\"`) pays where the ratio in its column exceeds 1; "
+          "`backend=\"auto\"` runs it from `AUTO_THREADS_MIN_MEMBERS` members on (tensfem/dynamics/steppers.py). "
+          "Each thread owns a contiguous range of nodes and adds the forces of the members touching them, in "
+          "index order (the same bits as the serial kernel). The largest strip gains least; its arrays outgrow the "
+          "two cores' L2 caches, a likely reason not measured here.\n",
           "\n![throughput](throughput.png)\n",
           "\n## Sparse factorization of a lattice tangent (left and right bases fixed, prestressed)\n",
           md_table(["method", "DOFs", "factorize [s]", "relative residual", "negative pivots"], fac, ".3g"),

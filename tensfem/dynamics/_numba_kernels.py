@@ -5,12 +5,20 @@ laws are dispatched on their code (:mod:`tensfem.laws`: 0 linear, 1 cable, 2 tab
 their parameters passed as arrays; every law is evaluated with the operations, in the order, of its numpy
 implementation, so the fused path reproduces the numpy path bit for bit.
 
+A force evaluation is one pass over the members into one nodal-force array (each node's sum over its members in
+index order, end 1's +w before end 0's −w: the order of numpy's ``bincount`` over the interleaved ends), then one
+pass over the DOFs that forms the acceleration, clears the force, applies the kick and the drift that follows it.
+The threaded kernel splits the nodes into contiguous ranges, one per thread; each thread goes through the members
+touching its nodes in index order and adds to its own nodes only (owner computes), so its sums are the serial
+kernel's, bit for bit.
+
 Linear members and cables are evaluated and scattered in one pass. Tabulated springs and yielding cables get loops
 of their own (``groups``: their member indices) that store their lengths and forces, and the scatter then runs over
 all members in index order: a store or a call in a rarely taken branch of the elastic loop makes LLVM give up on
-it (measured ×5–10 slower), and the scatter order is what makes the sums bit-identical to numpy's. For the same
-reason the few lines that pick a member's length and force are written out in ``accel`` and ``accel_parallel``:
-an inlined helper returning from two branches made the 3D and 1D loops five times slower.
+it (measured ×5–10 slower). For the same reason the few lines that pick a member's length and force are written
+out for 2D and 3D (in ``member_forces``, and for 2D in ``part_forces``): an inlined helper returning from two
+branches made the 3D and 1D loops five times slower, and the general loop runs at about two thirds of the
+written-out one.
 """
 
 import numba
@@ -211,59 +219,106 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     return n_eval, valid
 
 
-@numba.njit(parallel=True, cache=True, fastmath=False)
-def accel_parallel(x, a, w, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic, f_ext,
-                   inv_m, free, ptr, inc):  # pragma: no cover - jitted
-    """The member loop in parallel, then per node an ordered gather over ``inc[ptr[n]:ptr[n+1]]``: its members
-    in index order, 2 m + 1 for end 1 (+w) and 2 m for end 0 (−w), the serial kernel's order of sums."""
-    n_nodes, dim = x.shape
-    if special:
-        law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
-    for m in numba.prange(members.shape[0]):
+@numba.njit(cache=True, fastmath=False)
+def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi):  # pragma: no cover - jitted
+    """The members ``mlist`` (in index order) add their forces to the ends in [lo, hi): ``member_forces``' loop
+    with an owner test, written out for 2D and 3D in the same way."""
+    dim = x.shape[1]
+    for q in range(mlist.shape[0]):
+        m = mlist[q]
         i = members[m, 0]
         j = members[m, 1]
-        if code[m] <= 1:
-            lm = member_length(x, i, j)
-            s = lm - rest[m]
-            tm = 0.0 if (code[m] == 1 and s < 0.0) else k[m] * s
+        own_j = lo <= j < hi
+        own_i = lo <= i < hi
+        if dim == 2:
+            d0 = x[j, 0] - x[i, 0]
+            d1 = x[j, 1] - x[i, 1]
+            if code[m] <= 1:
+                lm = np.sqrt(d0 * d0 + d1 * d1)
+                s = lm - rest[m]
+                tm = 0.0 if (code[m] == 1 and s < 0.0) else k[m] * s
+            else:
+                lm, tm = ll[m], t[m]
+            w0 = tm * (d0 / lm)
+            w1 = tm * (d1 / lm)
+            if own_j:
+                f[j, 0] += w0
+                f[j, 1] += w1
+            if own_i:
+                f[i, 0] -= w0
+                f[i, 1] -= w1
         else:
-            lm, tm = ll[m], t[m]
-        for d in range(dim):
-            w[m, d] = tm * ((x[j, d] - x[i, d]) / lm)
-    for n in numba.prange(n_nodes):
-        for d in range(dim):
-            f = 0.0
-            for q in range(ptr[n], ptr[n + 1]):
-                e = inc[q]
-                if e & 1:
-                    f += w[e >> 1, d]
-                else:
-                    f -= w[e >> 1, d]
-            a[n, d] = inv_m[n, d] * (f_ext[n, d] - f) if free[n, d] else 0.0
+            if code[m] <= 1:
+                lm = member_length(x, i, j)
+                s = lm - rest[m]
+                tm = 0.0 if (code[m] == 1 and s < 0.0) else k[m] * s
+            else:
+                lm, tm = ll[m], t[m]
+            for d in range(dim):
+                w = tm * ((x[j, d] - x[i, d]) / lm)
+                if own_j:
+                    f[j, d] += w
+                if own_i:
+                    f[i, d] -= w
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False)
-def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, w, t, ll, members, code, k, rest, special, tab, yl,
-                 lid, prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, ptr, inc):  # pragma: no cover - jitted
+def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic,
+                        bounds, mptr, mlist):  # pragma: no cover - jitted
+    """``member_forces`` in parallel, owner computes: part p owns the nodes [bounds[p], bounds[p+1]) and goes
+    through the members touching them (``mlist[mptr[p]:mptr[p+1]]``, in index order), adding each member's force
+    to the ends it owns only. Every node's sum thus runs over its members in index order, as in the serial
+    kernel (the same bits); a member across two parts is evaluated by both."""
+    if special:
+        law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
+    for p in numba.prange(bounds.shape[0] - 1):
+        part_forces(x, f, t, ll, members, code, k, rest, mlist[mptr[p]:mptr[p + 1]], bounds[p], bounds[p + 1])
+
+
+@numba.njit(parallel=True, cache=True, fastmath=False)
+def kick_parallel(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no cover - jitted
+    """``kick`` over the nodes in parallel (each DOF's operations as in the serial kernel)."""
+    for n in numba.prange(x.shape[0]):
+        for d in range(x.shape[1]):
+            if fresh:
+                a[n, d] = inv_m[n, d] * (f_ext[n, d] - f[n, d]) if free[n, d] else 0.0
+                f[n, d] = 0.0
+            v[n, d] += ck * a[n, d]
+            if drift:
+                x[n, d] += cd * v[n, d]
+
+
+@numba.njit(parallel=True, cache=True, fastmath=False)
+def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl,
+                 lid, prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, bounds, mptr,
+                 mlist):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
+    n_ops = kinds.shape[0]
     for _ in range(n_steps):
-        for o in range(kinds.shape[0]):
+        o = 0
+        while o < n_ops:
             c = coefs[o] * h
             if kinds[o] == 0:
                 for n in numba.prange(x.shape[0]):
                     for d in range(x.shape[1]):
                         x[n, d] += c * v[n, d]
                 valid = False
+                o += 1
+                continue
+            fresh = not valid
+            if fresh:
+                member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
+                                    plastic, bounds, mptr, mlist)
+                n_eval += 1
+                valid = True
+            drift = o + 1 < n_ops and kinds[o + 1] == 0
+            kick_parallel(x, v, a, f, f_ext, inv_m, free, c, fresh, coefs[o + 1] * h if drift else 0.0, drift)
+            if drift:
+                valid = False
+                o += 2
             else:
-                if not valid:
-                    accel_parallel(x, a, w, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
-                                   plastic, f_ext, inv_m, free, ptr, inc)
-                    n_eval += 1
-                    valid = True
-                for n in numba.prange(x.shape[0]):
-                    for d in range(x.shape[1]):
-                        v[n, d] += c * a[n, d]
+                o += 1
         if track:
             track_peak(x, members, rest, peak)
     return n_eval, valid

@@ -8,7 +8,8 @@ with numpy and numba behind the one interface.
   applies a kick or a drift; no array is allocated per step. The operation order reproduces the numpy path
   (kinematics → law → nodal forces as one ordered sum per node → f_ext − f_int → kick/drift), so both give the
   same bits.
-  ``parallel=True`` uses numba threads (member loop, then an ordered gather per node: also the same bits).
+  ``parallel=True`` uses numba threads (owner computes: each thread adds the forces of the nodes it owns, its
+  members in index order: also the same bits).
 
 Energies are not computed here: ``simulate``'s observers evaluate them only when they are due.
 """
@@ -76,15 +77,17 @@ class NumpyStepper:
         return s
 
 
-def _incidence(members: NDArray[np.int64], n_nodes: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Each node's member ends in the serial kernel's order of sums (members in increasing index order; a member
-    has its two ends on different nodes), ``ptr`` delimiting each node's run; entry e is member e >> 1, at its
-    end 1 when e is odd."""
-    ends = members[:, ::-1].ravel()  # j0, i0, j1, i1, …: entry 2 m is end 1, entry 2 m + 1 end 0
-    order = np.argsort(ends, kind="stable")
-    ptr = np.zeros(n_nodes + 1, dtype=np.int64)
-    np.cumsum(np.bincount(ends, minlength=n_nodes), out=ptr[1:])
-    return ptr, (order ^ 1).astype(np.int64)  # 2 m ↔ 2 m + 1: odd now means end 1
+def _parts(members: NDArray[np.int64], n_nodes: int, n_parts: int
+           ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Owner-computes parts for the threaded kernel: ``n_parts`` contiguous node ranges of equal size (bounds) and,
+    for each, the members with an end in it in increasing index order (CSR: mptr, mlist)."""
+    bounds = np.linspace(0, n_nodes, n_parts + 1).round().astype(np.int64)
+    part = np.searchsorted(bounds, np.arange(n_nodes), side="right") - 1
+    p0, p1 = part[members[:, 0]], part[members[:, 1]]
+    lists = [np.flatnonzero((p0 == p) | (p1 == p)) for p in range(n_parts)]
+    mptr = np.zeros(n_parts + 1, dtype=np.int64)
+    np.cumsum([len(x) for x in lists], out=mptr[1:])
+    return bounds, mptr, np.concatenate(lists).astype(np.int64)
 
 
 class NumbaStepper:
@@ -112,12 +115,13 @@ class NumbaStepper:
         self._run: Any
         if parallel:
             self._run = _numba_kernels.run_parallel
-            self._scratch: tuple[Any, ...] = (np.zeros((s.n_members, s.dim)),)
-            self._gather: tuple[Any, ...] = _incidence(members, s.n_nodes)
+            import numba
+
+            self._gather: tuple[Any, ...] = _parts(members, s.n_nodes, max(numba.get_num_threads(), 1))
         else:
             self._run = _numba_kernels.run
-            self._scratch = (np.zeros(model.shape),)
             self._gather = ()
+        self._scratch = (np.zeros(model.shape),)  # the nodal forces, cleared by the pass that consumes them
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
         return self.scheme.init(0.0, x, v, law_state)
@@ -133,10 +137,10 @@ class NumbaStepper:
                      s.peak)
 
 
-# "auto" runs the threaded kernel from this many members on (when numba has more than one thread): below it the
-# ordered per-node gather, which doubles the memory traffic for the sake of identical bits, eats the second core's
-# gain (benchmarks/README.md: threads ≈ serial at 1e5 members, ×1.5 and more at 1e6 on 2 cores)
-AUTO_THREADS_MIN_MEMBERS = 500_000
+# "auto" runs the threaded kernel from this many members on (when numba has more than one thread); below it the
+# second thread's share is too small to pay for the parallel regions (benchmarks/README.md, throughput table: its
+# "auto" column says which kernel auto runs for each case, beside the measured ratio)
+AUTO_THREADS_MIN_MEMBERS = 100_000
 
 
 def _threads_pay(model: TrussModel) -> bool:
