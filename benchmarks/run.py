@@ -105,7 +105,7 @@ def memory_per_member(model: TrussModel) -> float:
     s = model.structure
     arrays: list[np.ndarray] = [s.nodes, s.members, s.kind, s.axial_stiffness, s.rest_length, s.node_mass, s.fixed,
                                 model.inv_mass, model.f_ext]
-    state = 3 * s.nodes.nbytes + 2 * s.nodes.nbytes  # x, v, a + two scatter buffers of the fused kernel
+    state = 3 * s.nodes.nbytes + s.nodes.nbytes  # x, v, a + the fused kernel's nodal-force array
     return (sum(a.nbytes for a in arrays) + state) / s.n_members
 
 

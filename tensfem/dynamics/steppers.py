@@ -138,8 +138,8 @@ class NumbaStepper:
 
 
 # "auto" runs the threaded kernel from this many members on (when numba has more than one thread); below it the
-# second thread's share is too small to pay for the parallel regions (benchmarks/README.md, throughput table: its
-# "auto" column says which kernel auto runs for each case, beside the measured ratio)
+# measured gain is small or negative (benchmarks/README.md, throughput table: its "auto" column says which kernel
+# auto runs for each case, beside the measured ratio)
 AUTO_THREADS_MIN_MEMBERS = 100_000
 
 

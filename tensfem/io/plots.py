@@ -197,13 +197,17 @@ def plot_panels(panels: Sequence[dict[str, Any]], path: str | os.PathLike[str], 
     return _save(fig, path)
 
 
-def _finish(fig: Any, ax: Any, path: str | os.PathLike[str], xlabel: str, ylabel: str, title: str) -> Path:
-    """Labels, grid and legend of a line plot, then save."""
+def _finish(fig: Any, ax: Any, path: str | os.PathLike[str], xlabel: str, ylabel: str, title: str,
+            legend_outside: bool = False) -> Path:
+    """Labels, grid and legend of a line plot (beside the axes with ``legend_outside``), then save."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    if legend_outside:
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    else:
+        ax.legend(fontsize=8)
     return _save(fig, path)
 
 
@@ -256,7 +260,7 @@ def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[
     if floor is not None and floor > 0:
         ax.axhline(floor, color="0.4", ls=":", lw=1, label=f"reference floor {floor:.1g}")
     ax.yaxis.label.set_size(8)
-    return _finish(fig, ax, path, xlabel, ylabel, title)
+    return _finish(fig, ax, path, xlabel, ylabel, title, legend_outside=len(groups) > 6)  # many lines: clear of them
 
 
 def plot_waveplot(times: np.ndarray, eps: np.ndarray, path: str | os.PathLike[str], n_curves: int = 8,
