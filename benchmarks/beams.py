@@ -14,7 +14,6 @@
 
 from __future__ import annotations
 
-import copy
 import tempfile
 import time
 import tomllib
@@ -84,7 +83,6 @@ def junction_rows(t_end: float) -> list[list[Any]]:
 
 def _run(name: str, safety: float, t_end: float | None, perturb: bool) -> dict[str, Any]:
     d = tomllib.loads((ROOT / "tensfem" / "scenes" / f"{name}.toml").read_text())
-    d = copy.deepcopy(d)
     d["integrator"]["safety"] = safety
     if t_end is not None:
         d["integrator"]["t_end"] = t_end

@@ -90,14 +90,15 @@ class TrussModel:
         s = self.member_state(x) if st is None else st
         return s.stretch / self._rest
 
-    def check_state(self, x: FloatArray) -> str | None:
+    def check_state(self, x: FloatArray, st: MemberState | None = None) -> str | None:
         """A reason to stop the run at state x (None: carry on): a member crushed to zero length or, in 1D,
-        its two nodes crossed."""
-        d = x[self._members[:, 1]] - x[self._members[:, 0]]
+        its two nodes crossed. ``st``: the member state at x when the caller has it (its lengths are used)."""
         if x.shape[1] == 1:
+            d = x[self._members[:, 1]] - x[self._members[:, 0]]
             bad = np.flatnonzero(d[:, 0] * self._ref_sign <= 0)
         else:
-            bad = np.flatnonzero(np.einsum("ij,ij->i", d, d) <= (1e-9 * self._rest) ** 2)
+            length = self.member_state(x).length if st is None else st.length
+            bad = np.flatnonzero(length <= 1e-9 * self._rest)
         if bad.size:
             i = int(bad[0])
             a, b = (int(v) for v in self._members[i])

@@ -194,7 +194,7 @@ class _Crushed(_Periodic):
     output: bool = False
 
     def __call__(self, run: _Run, k: int, s: State, last: bool) -> str | None:
-        return run.model.check_state(s.x)
+        return run.model.check_state(s.x, run.member_state(k, s))
 
 
 @dataclass
