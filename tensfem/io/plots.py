@@ -372,15 +372,22 @@ def _wave_boxes(ax: Any, boxes: Sequence[tuple[float | None, float | None]], spa
     """Each tracked wave's window (dashed) and its Ê_ccw, written above the panel (clear of the members and
     kept inside the panel's width)."""
     lo, hi = ax.get_xlim()
+    labels: list[list[Any]] = []
     for centre, ehat in boxes:
         if centre is None or ehat is None or not np.isfinite(centre):
             continue
         c = centre * spacing
         ax.axvspan(c - 2.5 * spacing, c + 2.5 * spacing, fill=False, ls="--", ec="C0", lw=1)
         xt = float(np.clip(c, lo + 0.17 * (hi - lo), hi - 0.07 * (hi - lo)))  # clear of the time label
-        ax.annotate(f"Ê_ccw = {100 * ehat:.1f} %", (xt, 1.0), xycoords=("data", "axes fraction"), xytext=(0, 2),
-                    textcoords="offset points", ha="center", va="bottom", fontsize=8, color="#1f3f8f",
-                    fontweight="bold", annotation_clip=False)
+        labels.append([xt, "center", f"Ê_ccw = {100 * ehat:.1f} %"])
+    labels.sort()
+    for a, b in zip(labels, labels[1:], strict=False):  # two waves meeting: their labels side by side, not on top
+        if b[0] - a[0] < 0.15 * (hi - lo):
+            mid = 0.5 * (a[0] + b[0])
+            a[:2], b[:2] = [mid - 0.005 * (hi - lo), "right"], [mid + 0.005 * (hi - lo), "left"]
+    for xt, ha, text in labels:
+        ax.annotate(text, (xt, 1.0), xycoords=("data", "axes fraction"), xytext=(0, 2), textcoords="offset points",
+                    ha=ha, va="bottom", fontsize=8, color="#1f3f8f", fontweight="bold", annotation_clip=False)
 
 
 def animate_lattice(times: np.ndarray, xs: np.ndarray, fractions: np.ndarray, members: np.ndarray,
