@@ -65,16 +65,52 @@ def fit_power_law(x: ArrayLike, y: ArrayLike, lo: float, hi: float,
         used = pos
     elif method == "linear":
         used = m & (X >= 0)
-        from scipy.optimize import curve_fit
-
-        popt, _ = curve_fit(lambda e, c, n: c * np.power(e, n), X[used], Y[used], p0=(math.exp(logc0), n0),
-                            maxfev=20000)
-        c, n = float(popt[0]), float(popt[1])
+        c, n = _least_squares(X[used], Y[used], float(n0))
     else:
         raise ValidationError("fit.method", f"unknown method {method!r}; use 'linear' or 'loglog'")
     r = Y[used] - c * np.power(X[used], n)
     return PowerLawFit(float(lo), float(hi), c, n, method, int(used.sum()), float(np.sqrt(np.mean(r * r))),
                        float(np.abs(r).max() / max(np.abs(Y[used]).max(), 1e-300)))
+
+
+def _least_squares(x: np.ndarray, y: np.ndarray, n0: float, max_iter: int = 60) -> tuple[float, float]:
+    """min over (c, n) of Σ (y − c xⁿ)², by variable projection (Golub & Pereyra): for a given n the best c is
+    c(n) = (y·p)/(p·p) with p = xⁿ, so only n is searched, by Newton's method on φ(n) = log((y·p)² / (p·p)), whose
+    maximum is the least-squares n. A Newton step that does not raise φ is halved; where φ is not concave the step
+    is a gradient step. Samples at x = 0 contribute p = 0 (n > 0). Needs no scipy.optimize import (a fifth of the
+    whole ``tensfem prism`` process); tests/test_powerlaw.py checks it against scipy's ``curve_fit``."""
+    lx = np.log(np.where(x > 0, x, 1.0))
+    l2 = lx * lx
+
+    def phi(n: float) -> tuple[float, float, float, np.ndarray]:
+        p = np.where(x > 0, np.exp(n * lx), 0.0)
+        a, b = float(y @ p), float(p @ p)
+        if not (a > 0 and b > 0):
+            return -math.inf, 0.0, 0.0, p
+        yp, pp = y * p, p * p
+        a1, b1 = float(yp @ lx), 2.0 * float(pp @ lx)
+        a2, b2 = float(yp @ l2), 4.0 * float(pp @ l2)
+        d1 = 2.0 * a1 / a - b1 / b
+        d2 = 2.0 * (a2 / a - (a1 / a) ** 2) - (b2 / b - (b1 / b) ** 2)
+        return 2.0 * math.log(a) - math.log(b), d1, d2, p
+
+    n = n0
+    f, d1, d2, p = phi(n)
+    if not math.isfinite(f):
+        raise ValidationError("fit.windows", "the samples give no positive least-squares amplitude c")
+    for _ in range(max_iter):
+        step = -d1 / d2 if d2 < 0 else d1 * 0.1 / max(abs(d1), 1.0)
+        for _ in range(60):
+            f_new, d1_new, d2_new, p_new = phi(n + step)
+            if f_new >= f:
+                break
+            step *= 0.5
+        else:
+            break
+        n, f, d1, d2, p = n + step, f_new, d1_new, d2_new, p_new
+        if abs(step) <= 1e-14 * (1.0 + abs(n)):
+            break
+    return float(y @ p) / float(p @ p), n
 
 
 def fit_windows(x: ArrayLike, y: ArrayLike, edges: Sequence[float],

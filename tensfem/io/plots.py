@@ -63,6 +63,16 @@ def _save(fig: Any, path: str | os.PathLike[str]) -> Path:
     return Path(path)
 
 
+def _plain_log_labels(*axes: Any) -> None:
+    """Decade labels of a log axis as plain numbers (0.01, 1e+04) instead of mathtext 10⁻²: the first mathtext
+    label costs a tenth of a second of parser set-up, a third of a small figure's drawing time."""
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    for axis in axes:
+        axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+        axis.set_minor_formatter(NullFormatter())
+
+
 def plot_fits(x: np.ndarray, y: np.ndarray, fits: Sequence[PowerLawFit], path: str | os.PathLike[str],
               xlabel: str = "strain ε", ylabel: str = "force F [N]", loglog: bool = False,
               title: str = "", c_unit: str = "N", sample_label: str = "tensfem") -> Path:
@@ -81,6 +91,7 @@ def plot_fits(x: np.ndarray, y: np.ndarray, fits: Sequence[PowerLawFit], path: s
     if loglog:
         ax.set_xscale("log")
         ax.set_yscale("log")
+        _plain_log_labels(ax.xaxis, ax.yaxis)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title or ("power-law fits, log–log axes" if loglog else "power-law fits (least squares on F)"))
@@ -115,6 +126,7 @@ def plot_prism(curve: PrismCurve, folder: str | os.PathLike[str]) -> dict[str, P
     ax.grid(True, alpha=0.3)
     ax.set_title("member-group forces (mean per group)")
     axb.semilogy(curve.eps, np.maximum(curve.lowest_eigenvalue, 1e-300), "C3-")
+    _plain_log_labels(axb.yaxis)
     axb.set_xlabel("strain ε")
     axb.set_ylabel("lowest eigenvalue of K_ff [N/m]")
     axb.grid(True, which="both", alpha=0.3)
@@ -123,32 +135,47 @@ def plot_prism(curve: PrismCurve, folder: str | os.PathLike[str]) -> dict[str, P
     return out
 
 
+def view_projection(elev_deg: float = 12.0, azim_deg: float = -60.0) -> np.ndarray:
+    """The 3×2 orthographic projection of matplotlib's 3D view (elevation, azimuth): screen x, screen y."""
+    el, az = math.radians(elev_deg), math.radians(azim_deg)
+    return np.array([[-math.sin(az), -math.cos(az) * math.sin(el)],
+                     [math.cos(az), -math.sin(az) * math.sin(el)],
+                     [0.0, math.cos(el)]])
+
+
 def plot_prism_sequence(curve: PrismCurve, path: str | os.PathLike[str],
                         strains: Sequence[float] = (0.0, 0.2, 0.4, 0.6, 0.8)) -> Path:
     """The prism's deformed shapes along its traced path (paper Fig. Prism_deformation): bars thick, cables thin
-    (dashed: carrying no tension), at the traced points nearest to ``strains`` that the path reached."""
+    (dashed: carrying no tension), at the traced points nearest to ``strains`` that the path reached.
+
+    Drawn as orthographic projections (``view_projection``: elevation 12°, azimuth −60°) side by side on one 2D
+    axes, with a 1 mm scale bar: the same picture as five 3D axes, at a fifth of their drawing time."""
+    from matplotlib.collections import LineCollection
+
     plt = _plt()
     pr = curve.prism
     s = pr.structure
     picks = sorted({int(np.argmin(np.abs(curve.eps - e))) for e in strains if e <= curve.eps.max() + 1e-9})
-    fig = plt.figure(figsize=(2.6 * len(picks), 3.4))
-    x_all = curve.path.x[picks]
-    span = float(np.ptp(x_all.reshape(-1, 3), axis=0).max()) / 2
-    mid = 0.5 * (x_all.reshape(-1, 3).max(axis=0) + x_all.reshape(-1, 3).min(axis=0))
-    for k, i in enumerate(picks):
-        ax = fig.add_subplot(1, len(picks), k + 1, projection="3d")
-        X = curve.path.x[i] * 1e3
-        for m, (a, b) in enumerate(s.members):
-            bar = bool(s.is_bar[m])
-            slack = not bar and curve.path.member_force[i, m] <= 0
-            ax.plot(*X[[a, b]].T, color="k" if bar else "C3", lw=2.4 if bar else 1.0, ls="--" if slack else "-")
-        for j, lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
-            lim((mid[j] - span) * 1e3, (mid[j] + span) * 1e3)
-        ax.set_box_aspect((1, 1, 1))
-        ax.view_init(elev=12, azim=-60)
-        ax.set_title(f"ε = {curve.eps[i]:.2f}", fontsize=9)
-        ax.tick_params(labelsize=6)
-    fig.suptitle("t-prism under uniform compression [mm]: bars black, cables red (dashed: no tension)", fontsize=9)
+    P = view_projection()
+    shapes = [curve.path.x[i] @ P * 1e3 for i in picks]  # mm, screen coordinates
+    width = max(float(np.ptp(xy[:, 0])) for xy in shapes)
+    fig, ax = plt.subplots(figsize=(2.2 * len(picks), 3.0))
+    members = np.asarray(s.members)
+    for k, (i, xy) in enumerate(zip(picks, shapes, strict=True)):
+        xy = xy - [xy[:, 0].mean() - 1.4 * width * k, 0.0]
+        slack = ~s.is_bar & (curve.path.member_force[i] <= 0)
+        for sel, color, lw, ls in ((s.is_bar, "k", 2.4, "-"), (~s.is_bar & ~slack, "C3", 1.0, "-"),
+                                   (slack, "C3", 1.0, "--")):
+            ax.add_collection(LineCollection(xy[members[sel]], colors=color, linewidths=lw, linestyles=ls))
+        ax.text(1.4 * width * k, float(min(xy[:, 1].min() for xy in shapes)) - 0.9, f"ε = {curve.eps[i]:.2f}",
+                ha="center", va="top", fontsize=9)
+    y0 = float(min(xy[:, 1].min() for xy in shapes)) - 2.4
+    ax.plot([-0.5 * width, -0.5 * width + 1.0], [y0, y0], "k-", lw=1.5)
+    ax.text(-0.5 * width + 0.5, y0 - 0.4, "1 mm", ha="center", va="top", fontsize=8)
+    ax.autoscale_view()
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    ax.set_title("t-prism under uniform compression: bars black, cables red (dashed: no tension)", fontsize=9)
     return _save(fig, path)
 
 
