@@ -1,6 +1,6 @@
 """How close the explicit loop runs to this machine's limit (issue 14, item 1); a section of benchmarks/run.py.
 
-Five rates on the 2D bar/cable network of the 5×80 strip scene (scenes/strip5x80_double.toml), all in member force
+Six rates on the 2D bar/cable network of the 5×80 strip scene (scenes/strip5x80_double.toml), all in member force
 evaluations per second, measured one after the other in this process:
 
 * **arithmetic bound**: the member arithmetic (length, law, force vector) over contiguous, pre-gathered
@@ -8,7 +8,9 @@ evaluations per second, measured one after the other in this process:
 * **memory bound**: the gather of both end nodes and the scatter of the force to them, with no square root and no
   division: what the loads and stores allow;
 * **fused reference**: a hand-fused velocity-Verlet loop (one pass over the members into one force array; no
-  energy audit, no output, no law dispatch), the best a plain numba loop does on this network;
+  energy audit, no output, no law dispatch; a slack cable's zero force as k s times the 0/1 of "taut", without a
+  branch), the best a plain numba loop does on this network; and the same loop with the slack test as a branch,
+  which the passing wave makes unpredictable (what tensfem's kernel did before this row existed);
 * **tensfem**: ``simulate`` as the scene calls it (PEFRL at the scene's step, energy audit every 100 steps), and the
   scene itself through ``run_scene`` (its audit, observers and VTU frames; output time excluded).
 
@@ -42,8 +44,9 @@ SCENE = ROOT / "tensfem" / "scenes" / "strip5x80_double.toml"
 
 
 @numba.njit(cache=True)
-def fused_verlet(x, v, f, members, k, rest, cable, inv_m, free, n_steps, h):  # pragma: no cover - jitted
-    """Velocity Verlet, written by hand for a 2D network of bars and unilateral cables."""
+def fused_verlet(x, v, f, members, k, rest, cable, inv_m, free, n_steps, h, branch):  # pragma: no cover - jitted
+    """Velocity Verlet, written by hand for a 2D network of bars and unilateral cables. ``branch``: the slack test
+    as a branch (``0 if slack else k s``) instead of a product with its 0/1 (the tensfem kernel's form)."""
     nn = x.shape[0]
     for _ in range(n_steps):
         for i in range(nn):
@@ -58,7 +61,10 @@ def fused_verlet(x, v, f, members, k, rest, cable, inv_m, free, n_steps, h):  # 
             d1 = x[b, 1] - x[a, 1]
             ln = np.sqrt(d0 * d0 + d1 * d1)
             s = ln - rest[m]
-            t = 0.0 if (cable[m] and s < 0.0) else k[m] * s
+            if branch:
+                t = 0.0 if (cable[m] and s < 0.0) else k[m] * s
+            else:
+                t = (k[m] * s) * ((not cable[m]) | (s >= 0.0))
             q = t / ln
             f[a, 0] += q * d0
             f[a, 1] += q * d1
@@ -77,7 +83,7 @@ def arithmetic_only(d0, d1, k, rest, cable, w0, w1, n_passes):  # pragma: no cov
         for m in range(d0.shape[0]):
             ln = np.sqrt(d0[m] * d0[m] + d1[m] * d1[m])
             s = ln - rest[m]
-            t = 0.0 if (cable[m] and s < 0.0) else k[m] * s
+            t = (k[m] * s) * ((not cable[m]) | (s >= 0.0))
             w0[m] = t * (d0[m] / ln)
             w1[m] = t * (d1[m] / ln)
         d0[0] += 1e-300 * w0[-1]  # a dependence between passes, so that none is optimised away
@@ -164,7 +170,9 @@ def loop_rates(t_end: float, rounds: int) -> list[list[Any]]:
         "arithmetic": _timed(lambda: arithmetic_only(d0, d1, k, rest, cable, w0, w1, passes), m * passes),
         "memory": _timed(lambda: memory_only(xm, fm, members, k, rest, passes), m * passes),
         "reference": _timed(lambda: fused_verlet(x0.copy(), v0.copy(), np.zeros_like(x0), members, k, rest, cable,
-                                                 inv_m, free, n_ref, h), m * n_ref),
+                                                 inv_m, free, n_ref, h, False), m * n_ref),
+        "branch": _timed(lambda: fused_verlet(x0.copy(), v0.copy(), np.zeros_like(x0), members, k, rest, cable,
+                                              inv_m, free, n_ref, h, True), m * n_ref),
         "simulate": sim,
         "scene": scene_loop,
     }
@@ -180,6 +188,8 @@ def loop_rates(t_end: float, rounds: int) -> list[list[Any]]:
              "the loads and stores, from the caches"],
             ["fused reference (velocity Verlet by hand)", med["reference"], 1.0,
              "no law dispatch, no audit, no output"],
+            ["the reference with a branch for the slack test", med["branch"], ratio["branch"],
+             "branch-free slack test: what a mispredicted branch costs"],
             [f"simulate ({integ['method']}, {integ['safety']} × critical step)", med["simulate"], ratio["simulate"],
              "energy audit every 100 steps"],
             [f"the scene {SCENE.stem} (t_end {t_end} s)", med["scene"], ratio["scene"],

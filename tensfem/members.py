@@ -33,11 +33,20 @@ def kinematics(x: FloatArray, members: NDArray[np.int64]) -> tuple[FloatArray, F
     direction : (n_members, dim) unit vectors from end 0 to end 1
     """
     d = x[members[:, 1]] - x[members[:, 0]]
+    length = np.sqrt(_squared(d))
+    return length, d / length[:, None]
+
+
+def _squared(d: FloatArray) -> FloatArray:
     sq = d[:, 0] * d[:, 0]
     for a in range(1, d.shape[1]):  # ≤ 3 axes
         sq = sq + d[:, a] * d[:, a]
-    length = np.sqrt(sq)
-    return length, d / length[:, None]
+    return sq
+
+
+def squared_lengths(x: FloatArray, members: NDArray[np.int64]) -> FloatArray:
+    """Squared member lengths, summed axis by axis as in :func:`kinematics` (whose lengths are their roots)."""
+    return _squared(x[members[:, 1]] - x[members[:, 0]])
 
 
 def nodal_force(t: FloatArray, direction: FloatArray, members: NDArray[np.int64], n_nodes: int) -> FloatArray:

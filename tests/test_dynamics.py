@@ -286,10 +286,35 @@ def test_fused_numba_matches_numpy_bit_for_bit():
             a, b = runs["numpy", name], runs[fast, name]
             assert a.n_steps == b.n_steps and a.n_force == b.n_force and a.dt == b.dt
             assert np.array_equal(a.recorded("x"), b.recorded("x")) and np.array_equal(a.recorded("v"), b.recorded("v"))
-            # the peak filter of the fused kernel skips members that cannot raise their peak: same peaks
             assert np.array_equal(a.recorded("strain_peak"), b.recorded("strain_peak"))
             assert np.any(np.diff(a.recorded("strain_peak"), axis=0) > 0)
             assert np.array_equal(a.t, b.t)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_strain_peak_is_the_largest_strain_of_every_step(backend):
+    """strain_peak (kept as the largest squared length, turned into a strain at each frame) equals the largest of
+    the strains recorded at every single step since the previous frame, bit for bit."""
+    if backend == "numba":
+        pytest.importorskip("numba")
+    from tensfem.builders.strip2d import strip2d
+
+    st = strip2d(2, 8)
+    s = st.structure
+    model = TrussModel(s)
+    v0 = np.zeros_like(s.nodes)
+    v0[st.cell_nodes(0, 0), 0] = 5.0
+    every = 23
+    peaks = simulate(model, s.nodes, v0, 0.002, integrator="pefrl", backend=backend,
+                     record=Recorder(every=every, fields=("strain_peak",)))
+    steps = simulate(model, s.nodes, v0, 0.002, integrator="pefrl", backend=backend,
+                     record=Recorder(every=1, fields=("strain",)))
+    P, E = peaks.recorded("strain_peak"), steps.recorded("strain")
+    assert np.array_equal(P[0], E[0])  # the first frame: the initial strain
+    for f in range(1, P.shape[0]):
+        lo, hi = (f - 1) * every + 1, min(f * every, E.shape[0] - 1)
+        assert np.array_equal(P[f], E[lo:hi + 1].max(axis=0)), f
+    assert np.any(P[1:] > P[:1])  # the wave did raise strains
 
 
 def test_fused_chain_matches_numpy_bit_for_bit(laws):

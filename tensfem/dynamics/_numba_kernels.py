@@ -102,7 +102,12 @@ def kick(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no co
 @numba.njit(cache=True, fastmath=False)
 def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
                   plastic):  # pragma: no cover - jitted
-    """f += the internal nodal forces (f is zero on entry: the pass that consumes it clears it)."""
+    """f += the internal nodal forces (f is zero on entry: the pass that consumes it clears it).
+
+    A cable's force is k s times the 0/1 of "a bar, or not slack" rather than a branch: as a wave passes, cables go
+    slack and taut in no predictable order, and the mispredicted branch cost 15–20 % of the loop (benchmarks/loop.py,
+    "branch-free slack test"). The value is the numpy path's (k s where taut; a zero, possibly −0.0, where slack:
+    the same forces), and a NaN stretch still gives a NaN force."""
     if special:
         law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     dim = x.shape[1]
@@ -115,7 +120,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
             if code[m] <= 1:
                 lm = np.sqrt(d0 * d0 + d1 * d1)
                 s = lm - rest[m]
-                tm = 0.0 if (code[m] == 1 and s < 0.0) else k[m] * s
+                tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             else:
                 lm, tm = ll[m], t[m]
             w0 = tm * (d0 / lm)
@@ -134,7 +139,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
             if code[m] <= 1:
                 lm = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
                 s = lm - rest[m]
-                tm = 0.0 if (code[m] == 1 and s < 0.0) else k[m] * s
+                tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             else:
                 lm, tm = ll[m], t[m]
             w0 = tm * (d0 / lm)
@@ -153,7 +158,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
             if code[m] <= 1:
                 lm = member_length(x, i, j)
                 s = lm - rest[m]
-                tm = 0.0 if (code[m] == 1 and s < 0.0) else k[m] * s
+                tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             else:
                 lm, tm = ll[m], t[m]
             for d in range(dim):
@@ -164,11 +169,10 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
 
 @numba.njit(cache=True, fastmath=False)
 def track_peak(x, members, rest, peak):  # pragma: no cover - jitted
-    """peak = max(peak, (l − l̄)/l̄) for every member at the current positions (the numpy path's operations).
-
-    A member whose squared length stays clearly below (l̄ (1 + peak))² cannot raise its peak, so the square root
-    and the division are skipped for it; the 1e-12 margin is far above the rounding of that test, so every
-    member that might raise its peak is evaluated exactly as the numpy path does (bit-identical)."""
+    """peak = max(peak, l²) for every member at the current positions, l² summed axis by axis (the numpy path's
+    operations). The largest squared length gives the largest strain (√ and the strain's subtraction and division
+    round monotonically, so the strain of the largest l² is the largest strain, bit for bit), without a square
+    root or a division per member and step; the select compiles without a branch."""
     dim = x.shape[1]
     for m in range(members.shape[0]):
         i = members[m, 0]
@@ -177,12 +181,8 @@ def track_peak(x, members, rest, peak):  # pragma: no cover - jitted
         for d in range(dim):
             dd = x[j, d] - x[i, d]
             ll += dd * dd
-        thr = rest[m] * (1.0 + peak[m])
-        if peak[m] > -1.0 and ll < thr * thr * (1.0 - 1e-12):
-            continue
-        e = (np.sqrt(ll) - rest[m]) / rest[m]
-        if e > peak[m]:
-            peak[m] = e
+        p = peak[m]
+        peak[m] = ll if ll > p else p
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -236,7 +236,7 @@ def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi):  # pragma: 
             if code[m] <= 1:
                 lm = np.sqrt(d0 * d0 + d1 * d1)
                 s = lm - rest[m]
-                tm = 0.0 if (code[m] == 1 and s < 0.0) else k[m] * s
+                tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             else:
                 lm, tm = ll[m], t[m]
             w0 = tm * (d0 / lm)
@@ -251,7 +251,7 @@ def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi):  # pragma: 
             if code[m] <= 1:
                 lm = member_length(x, i, j)
                 s = lm - rest[m]
-                tm = 0.0 if (code[m] == 1 and s < 0.0) else k[m] * s
+                tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             else:
                 lm, tm = ll[m], t[m]
             for d in range(dim):

@@ -29,7 +29,8 @@ Op = tuple[Literal["drift", "kick"], float]
 class State:
     """Time, positions, velocities, the acceleration at x (or None), force evaluations so far, the member
     laws' internal state (committed at every force evaluation; zeros for elastic laws), and — when a run tracks
-    them — each member's largest strain (l − l̄)/l̄ at the end of any step since the recorder last read it."""
+    them — each member's largest squared length l² at the end of any step since the recorder last read it (the
+    recorder turns it into the largest strain (l − l̄)/l̄: the same bits, the map being monotone)."""
 
     t: float
     x: FloatArray

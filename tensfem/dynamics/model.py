@@ -90,6 +90,14 @@ class TrussModel:
         s = self.member_state(x) if st is None else st
         return s.stretch / self._rest
 
+    def squared_lengths(self, x: FloatArray) -> FloatArray:
+        """Squared member lengths l² [m²] (the strain peak's running maximum is kept in these)."""
+        return mk.squared_lengths(x, self._members)
+
+    def strain_of_squared(self, sq: FloatArray) -> FloatArray:
+        """The strain (l − l̄)/l̄ of members of squared length ``sq``: the operations of :meth:`strain`."""
+        return (np.sqrt(sq) - self._rest) / self._rest
+
     def check_state(self, x: FloatArray, st: MemberState | None = None) -> str | None:
         """A reason to stop the run at state x (None: carry on): a member crushed to zero length or, in 1D,
         its two nodes crossed. ``st``: the member state at x when the caller has it (its lengths are used)."""
@@ -147,13 +155,20 @@ class TrussModel:
         """Upper bound of the highest natural frequency [rad/s] by block Gershgorin on M^-1/2 K M^-1/2."""
         st = self.member_state(x) if st is None else st
         norm = np.maximum(np.abs(st.k_eff), np.abs(st.force) / st.length)  # spectral norm of k_m
+        ca, cb = self._gershgorin_weights
+        a, b = self._members[:, 0], self._members[:, 1]
+        n = self.shape[0]
+        row = np.bincount(a, norm * ca, n) + np.bincount(b, norm * cb, n)
+        return float(np.sqrt(max(row.max(initial=0.0), 0.0)))
+
+    @cached_property
+    def _gershgorin_weights(self) -> tuple[FloatArray, FloatArray]:
+        """Each member's weights in the Gershgorin rows of its two ends (the masses and supports do not change
+        during a run; computed once): (1/m_a + 1/√(m_a m_b)) at end a, zero where an end is held."""
         m = np.maximum(self.structure.node_mass, 1e-300)
         a, b = self._members[:, 0], self._members[:, 1]
         fa, fb = ~self.structure.fixed[a].all(axis=1), ~self.structure.fixed[b].all(axis=1)
-        n = self.shape[0]
-        row = (np.bincount(a, norm * (1 / m[a] + fb / np.sqrt(m[a] * m[b])) * fa, n)
-               + np.bincount(b, norm * (1 / m[b] + fa / np.sqrt(m[a] * m[b])) * fb, n))
-        return float(np.sqrt(max(row.max(initial=0.0), 0.0)))
+        return (1 / m[a] + fb / np.sqrt(m[a] * m[b])) * fa, (1 / m[b] + fa / np.sqrt(m[a] * m[b])) * fb
 
     def tangent(self, x: FloatArray, st: MemberState | None = None) -> sp.csr_matrix:
         """Reduced tangent (free DOFs) at x, for the time-step estimate only."""

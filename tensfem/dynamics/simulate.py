@@ -108,8 +108,9 @@ class Recorder(_Periodic):
                 value = model.strain(s.x, st)
             elif f == "law_state":
                 value = s.law_state.copy()
-            elif f == "strain_peak":
-                value = s.peak.copy() if s.peak is not None else model.strain(s.x, st)
+            elif f == "strain_peak":  # s.peak holds each member's largest squared length since the last frame
+                value = model.strain(s.x, st) if s.peak is None else np.where(
+                    np.isneginf(s.peak), model.strain(s.x, st), model.strain_of_squared(np.maximum(s.peak, 0.0)))
                 if s.peak is not None:
                     s.peak.fill(-np.inf)  # from here on: the steps up to the next frame
             else:
@@ -473,7 +474,7 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *,
     if resume is None:
         s = stepper.init(x, v, model.initial_law_state())
         if "strain_peak" in recorder.fields:  # track each member's largest strain at every step
-            s = replace(s, peak=model.strain(x, model.member_state(x)))
+            s = replace(s, peak=model.squared_lengths(x))
         run.audit.energy0 = run.audit.measure(model, s)
         recorder.record(model, s)
         for o in observers:

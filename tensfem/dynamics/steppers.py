@@ -72,8 +72,8 @@ class NumpyStepper:
         accel = self.model.accelerate
         for _ in range(n_steps):
             s = self.scheme.step(s, h, accel)
-            if s.peak is not None:  # every step's end: the largest strain so far (the kernel's operations)
-                np.maximum(s.peak, self.model.strain(s.x, self.model.member_state(s.x, s.law_state)), out=s.peak)
+            if s.peak is not None:  # every step's end: the largest squared length so far (the kernel's operations)
+                np.maximum(s.peak, self.model.squared_lengths(s.x), out=s.peak)
         return s
 
 

@@ -23,7 +23,7 @@ from .scene import Scene
 
 __all__ = ["Checkpoints"]
 
-FORMAT = 2  # of checkpoint.npz; 2: format and tensfem version stored
+FORMAT = 3  # of checkpoint.npz; 2: format and tensfem version stored; 3: the strain peak as squared lengths
 
 
 def scene_hash(scene: Scene) -> str:
