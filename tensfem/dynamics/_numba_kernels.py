@@ -105,9 +105,9 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
     """f += the internal nodal forces (f is zero on entry: the pass that consumes it clears it).
 
     A cable's force is k s times the 0/1 of "a bar, or not slack" rather than a branch: as a wave passes, cables go
-    slack and taut in no predictable order, and the mispredicted branch cost 15–20 % of the loop (benchmarks/loop.py,
-    "branch-free slack test"). The value is the numpy path's (k s where taut; a zero, possibly −0.0, where slack:
-    the same forces), and a NaN stretch still gives a NaN force."""
+    slack and taut in no predictable order; without the branch the strip and beam loops ran 1.15–1.2 × faster
+    mid-run (benchmarks/loop.py times its reference loop both ways). The value is the numpy path's (k s where
+    taut; a zero, possibly −0.0, where slack: the same forces), and a NaN stretch still gives a NaN force."""
     if special:
         law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     dim = x.shape[1]

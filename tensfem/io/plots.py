@@ -149,7 +149,7 @@ def plot_prism_sequence(curve: PrismCurve, path: str | os.PathLike[str],
     (dashed: carrying no tension), at the traced points nearest to ``strains`` that the path reached.
 
     Drawn as orthographic projections (``view_projection``: elevation 12°, azimuth −60°) side by side on one 2D
-    axes, with a 1 mm scale bar: the same picture as five 3D axes, at a fifth of their drawing time."""
+    axes, with a 1 mm scale bar: the same picture as five 3D axes, in about a tenth of their drawing time."""
     from matplotlib.collections import LineCollection
 
     plt = _plt()
