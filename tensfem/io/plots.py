@@ -159,17 +159,18 @@ def plot_prism_sequence(curve: PrismCurve, path: str | os.PathLike[str],
     P = view_projection()
     shapes = [curve.path.x[i] @ P * 1e3 for i in picks]  # mm, screen coordinates
     width = max(float(np.ptp(xy[:, 0])) for xy in shapes)
+    bottom = min(float(xy[:, 1].min()) for xy in shapes)
     fig, ax = plt.subplots(figsize=(2.2 * len(picks), 3.0))
     members = np.asarray(s.members)
     for k, (i, xy) in enumerate(zip(picks, shapes, strict=True)):
-        xy = xy - [xy[:, 0].mean() - 1.4 * width * k, 0.0]
+        centre = 1.4 * width * k  # shapes side by side, each centred on its own slot
+        placed = xy - [xy[:, 0].mean() - centre, 0.0]
         slack = ~s.is_bar & (curve.path.member_force[i] <= 0)
         for sel, color, lw, ls in ((s.is_bar, "k", 2.4, "-"), (~s.is_bar & ~slack, "C3", 1.0, "-"),
                                    (slack, "C3", 1.0, "--")):
-            ax.add_collection(LineCollection(xy[members[sel]], colors=color, linewidths=lw, linestyles=ls))
-        ax.text(1.4 * width * k, float(min(xy[:, 1].min() for xy in shapes)) - 0.9, f"ε = {curve.eps[i]:.2f}",
-                ha="center", va="top", fontsize=9)
-    y0 = float(min(xy[:, 1].min() for xy in shapes)) - 2.4
+            ax.add_collection(LineCollection(placed[members[sel]], colors=color, linewidths=lw, linestyles=ls))
+        ax.text(centre, bottom - 0.9, f"ε = {curve.eps[i]:.2f}", ha="center", va="top", fontsize=9)
+    y0 = bottom - 2.4
     ax.plot([-0.5 * width, -0.5 * width + 1.0], [y0, y0], "k-", lw=1.5)
     ax.text(-0.5 * width + 0.5, y0 - 0.4, "1 mm", ha="center", va="top", fontsize=8)
     ax.autoscale_view()
