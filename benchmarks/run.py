@@ -275,6 +275,20 @@ def throughput(cases: list[tuple[str, Any]], min_time: float) -> tuple[list[list
     return rows, plot_rows
 
 
+def _thread_summary(rows: list[list[Any]]) -> str:
+    """The best threads / serial ratio of each family of cases with at least 1e5 members (from the table)."""
+    best: dict[str, float] = {}
+    for r in rows:
+        if isinstance(r[5], float) and math.isfinite(r[5]) and r[1] >= 100_000:
+            family = str(r[0]).rsplit(" ", 1)[0]
+            best[family] = max(best.get(family, 0.0), r[5])
+    if not best:
+        return ""
+    return ("From 1e5 members on, the best threads / serial ratio is " + ", ".join(
+        f"{v:.3g} for the {k}" for k, v in best.items()) + f" ({os.cpu_count()} cores); what keeps a family "
+            "below another was not measured here.")
+
+
 def sections(quick: bool) -> list[str]:
     """The sections of issue 14: the loop against this machine's limit, the beams' step, whole-process times."""
     md = ["\n## The explicit loop against this machine's limit\n",
@@ -334,8 +348,7 @@ def main() -> None:
           "\nThe threaded kernel (`backend=\"numba-parallel\"`) pays where the ratio in its column exceeds 1; "
           "`backend=\"auto\"` runs it from `AUTO_THREADS_MIN_MEMBERS` members on (tensfem/dynamics/steppers.py). "
           "Each thread owns a contiguous range of nodes and adds the forces of the members touching them, in "
-          "index order (the same bits as the serial kernel). The largest strip gains least; its arrays outgrow the "
-          "two cores' L2 caches, a likely reason not measured here.\n",
+          "index order (the same bits as the serial kernel). " + _thread_summary(rows) + "\n",
           "\n![throughput](throughput.png)\n",
           "\n## Sparse factorization of a lattice tangent (left and right bases fixed, prestressed)\n",
           md_table(["method", "DOFs", "factorize [s]", "relative residual", "negative pivots"], fac, ".3g"),
