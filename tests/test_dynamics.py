@@ -1,4 +1,5 @@
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -266,16 +267,20 @@ def test_5ms_leading_wave_is_the_flat_topped_wave_of_the_traced_curve(laws):
     assert speed > 1.3 * c and support < 6
 
 
-def test_fused_numba_matches_numpy_bit_for_bit():
-    pytest.importorskip("numba")
+def _struck_strip(rows: int, cols: int, struck: dict[tuple[int, int], float]) -> tuple[Any, TrussModel, np.ndarray]:
+    """A strip2d structure, its model, and v0 with the cells ``struck`` {(column, row): vx} moving."""
     from tensfem.builders.strip2d import strip2d
 
-    st = strip2d(3, 20)
-    s = st.structure
-    model = TrussModel(s)
-    v0 = np.zeros_like(s.nodes)
-    v0[st.cell_nodes(0, 1), 0] = 5.0
-    v0[st.cell_nodes(19, 1), 0] = -5.0
+    s = strip2d(rows, cols)
+    v0 = np.zeros_like(s.structure.nodes)
+    for (col, row), vx in struck.items():
+        v0[s.cell_nodes(col, row), 0] = vx
+    return s.structure, TrussModel(s.structure), v0
+
+
+def test_fused_numba_matches_numpy_bit_for_bit():
+    pytest.importorskip("numba")
+    s, model, v0 = _struck_strip(3, 20, {(0, 1): 5.0, (19, 1): -5.0})
     runs = {}
     for backend in ("numpy", "numba", "numba-parallel"):
         for name in ("verlet", "pefrl"):
@@ -297,13 +302,7 @@ def test_strain_peak_is_the_largest_strain_of_every_step(backend):
     the strains recorded at every single step since the previous frame, bit for bit."""
     if backend == "numba":
         pytest.importorskip("numba")
-    from tensfem.builders.strip2d import strip2d
-
-    st = strip2d(2, 8)
-    s = st.structure
-    model = TrussModel(s)
-    v0 = np.zeros_like(s.nodes)
-    v0[st.cell_nodes(0, 0), 0] = 5.0
+    s, model, v0 = _struck_strip(2, 8, {(0, 0): 5.0})
     every = 23
     peaks = simulate(model, s.nodes, v0, 0.002, integrator="pefrl", backend=backend,
                      record=Recorder(every=every, fields=("strain_peak",)))
