@@ -487,6 +487,7 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *,
     log.info("simulate: %s, dt = %.4g s (%.3g × the critical %.4g s by %s), %d steps from step %d, backend %s, "
              "%d members", scheme.name, h, h / est.critical, est.critical, est.method, n_steps, k, stepper.name,
              model.structure.n_members)
+    stepper.load()  # outside the timed loop: a one-off cost, not the loop's
     t0 = time.perf_counter()
     s, k, reason, output_s = _loop(run, stepper, s, k, t_end, all_obs)
     traj = _trajectory(run, s, k, reason, est, stepper.name)

@@ -47,6 +47,8 @@ class Stepper(Protocol):
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State: ...
 
+    def load(self) -> None: ...
+
     def advance(self, s: State, n_steps: int, h: float) -> State: ...
 
 
@@ -67,6 +69,9 @@ class NumpyStepper:
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
         return self.scheme.init(0.0, x, v, law_state)
+
+    def load(self) -> None:
+        """Nothing to load (the numpy path)."""
 
     def advance(self, s: State, n_steps: int, h: float) -> State:
         accel = self.model.accelerate
@@ -122,9 +127,15 @@ class NumbaStepper:
             self._run = _numba_kernels.run
             self._gather = ()
         self._scratch = (np.zeros(model.shape),)  # the nodal forces, cleared by the pass that consumes them
+        self._blank = State(0.0, s.nodes, np.zeros(model.shape), None, 0, model.initial_law_state())
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
         return self.scheme.init(0.0, x, v, law_state)
+
+    def load(self) -> None:
+        """Load (or compile) the kernel now, by a call of zero steps, so that the first timed ``advance``
+        measures the loop only (loading numba's cached machine code took ~0.5 s here)."""
+        self.advance(self._blank, 0, 0.0)
 
     def advance(self, s: State, n_steps: int, h: float) -> State:
         x, v = s.x.copy(), s.v.copy()
