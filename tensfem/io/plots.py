@@ -57,20 +57,25 @@ def _plt() -> _Figures:
     return _Figures()
 
 
-def _save(fig: Any, path: str | os.PathLike[str]) -> Path:
+def _save(fig: Any, path: str | os.PathLike[str], margins: dict[str, float] | None = None) -> Path:
+    """Write the PNG atomically. Without ``margins`` the picture is cropped to its content (the tight bounding
+    box, which costs a second layout pass); figures whose layout is fixed give their margins instead (a third to
+    a half of a small figure's saving time; measured on the prism's figures)."""
+    if margins is not None:
+        fig.subplots_adjust(**margins)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=130, bbox_inches="tight")
+        fig.savefig(tmp, format="png", dpi=130, bbox_inches=None if margins is not None else "tight")
     return Path(path)
 
 
 def _plain_log_labels(*axes: Any) -> None:
     """Decade labels of a log axis as plain numbers (0.01, 1e+04) instead of mathtext 10⁻²: the first mathtext
     label costs a tenth of a second of parser set-up, a third of a small figure's drawing time."""
-    from matplotlib.ticker import FuncFormatter, NullFormatter
+    from matplotlib.ticker import FuncFormatter, LogFormatter
 
-    for axis in axes:
+    for axis in axes:  # minor ticks labelled (plainly) only where an axis spans less than about a decade
         axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
-        axis.set_minor_formatter(NullFormatter())
+        axis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
 
 
 def plot_fits(x: np.ndarray, y: np.ndarray, fits: Sequence[PowerLawFit], path: str | os.PathLike[str],
@@ -97,7 +102,7 @@ def plot_fits(x: np.ndarray, y: np.ndarray, fits: Sequence[PowerLawFit], path: s
     ax.set_title(title or ("power-law fits, log–log axes" if loglog else "power-law fits (least squares on F)"))
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7.5, loc="upper left")
-    return _save(fig, path)
+    return _save(fig, path, dict(left=0.12, right=0.97, bottom=0.11, top=0.93))
 
 
 def plot_prism(curve: PrismCurve, folder: str | os.PathLike[str]) -> dict[str, Path]:
@@ -115,7 +120,7 @@ def plot_prism(curve: PrismCurve, folder: str | os.PathLike[str]) -> dict[str, P
     ax2.set_ylabel("base circumradius [mm]", color="C1")
     ax.set_title("t-prism: twist and base expansion under uniform compression")
     ax.grid(True, alpha=0.3)
-    out["twist"] = _save(fig, folder / "twist.png")
+    out["twist"] = _save(fig, folder / "twist.png", dict(left=0.1, right=0.89, bottom=0.12, top=0.92))
     fig, (ax, axb) = plt.subplots(2, 1, figsize=(6.4, 6.0), sharex=True)
     ax.plot(curve.eps, curve.bar_force, label="bars")
     ax.plot(curve.eps, curve.cross_cable_force, label="cross cables")
@@ -130,7 +135,8 @@ def plot_prism(curve: PrismCurve, folder: str | os.PathLike[str]) -> dict[str, P
     axb.set_xlabel("strain ε")
     axb.set_ylabel("lowest eigenvalue of K_ff [N/m]")
     axb.grid(True, which="both", alpha=0.3)
-    out["member_forces"] = _save(fig, folder / "member_forces.png")
+    out["member_forces"] = _save(fig, folder / "member_forces.png",
+                                 dict(left=0.12, right=0.97, bottom=0.08, top=0.95, hspace=0.12))
     out["deformation"] = plot_prism_sequence(curve, folder / "deformation.png")
     return out
 
@@ -177,7 +183,7 @@ def plot_prism_sequence(curve: PrismCurve, path: str | os.PathLike[str],
     ax.set_aspect("equal")
     ax.set_axis_off()
     ax.set_title("t-prism under uniform compression: bars black, cables red (dashed: no tension)", fontsize=9)
-    return _save(fig, path)
+    return _save(fig, path)  # cropped: the equal aspect leaves a margin that depends on the shapes
 
 
 def plot_mode(x: np.ndarray, members: np.ndarray, is_bar: np.ndarray, u: np.ndarray, path: str | os.PathLike[str],
