@@ -103,3 +103,13 @@ def test_run_rejects_bad_scene_without_writing(tmp_path, capsys):
     assert main(["run", str(scene), "--out", str(out)]) == 2
     assert "[integrator] t_end: must be positive" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_static_scene_refuses_a_zero_step():
+    """A zero controller step would never advance (found by tests/test_fuzz.py): refused at load, naming the key."""
+    d = tomllib.loads((ROOT / "scenes" / "prism.toml").read_text())
+    d["controller"]["step"] = 0
+    with pytest.raises(SceneError, match=r"^prism\.toml: \[controller\] step: must be non-zero and finite"):
+        parse_scene(d, "prism.toml")
+    d["controller"]["step"] = -0.0025  # a negative step is a direction, not an error
+    assert parse_scene(d, "prism.toml").controller["step"] == -0.0025

@@ -85,6 +85,10 @@ def finite(v: Any) -> str | None:
     return None if math.isfinite(v) else f"must be finite, got {v!r}"
 
 
+def nonzero(v: Any) -> str | None:
+    return None if v != 0 and math.isfinite(v) else f"must be non-zero and finite (its sign: the direction), got {v!r}"
+
+
 def one_of(*options: Any) -> Check:
     def check(v: Any) -> str | None:
         return None if v in options else f"must be one of {', '.join(map(repr, options))}, got {v!r}"
@@ -181,7 +185,7 @@ INTEGRATOR_SCHEMA: Spec = {
     "max_drift": (NUM, 0.5, positive), "backend": ((str,), "auto", one_of("auto", "numpy", "numba")),
     "check_every": ((int,), 100, int_at_least(1)), "max_steps": ((int,), 10**9, int_at_least(1))}
 CONTROLLER_SCHEMA: Spec = {
-    "type": ((str,), None, one_of("load", "displacement", "arc_length")), "step": (NUM, None, finite),
+    "type": ((str,), None, one_of("load", "displacement", "arc_length")), "step": (NUM, None, nonzero),
     "min_step": (NUM, OPTIONAL, positive), "max_step": (NUM, OPTIONAL, positive),
     "target_iterations": ((int,), 4, int_at_least(1)), "max_iterations": ((int,), 25, int_at_least(2)),
     "node": ((str, int), OPTIONAL, node_ref), "axis": ((str,), OPTIONAL, one_of(*AXES)),
