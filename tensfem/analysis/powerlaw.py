@@ -77,8 +77,8 @@ def _least_squares(x: np.ndarray, y: np.ndarray, n0: float, max_iter: int = 60) 
     """min over (c, n) of Σ (y − c xⁿ)², by variable projection (Golub & Pereyra): for a given n the best c is
     c(n) = (y·p)/(p·p) with p = xⁿ, so only n is searched, by Newton's method on φ(n) = log((y·p)² / (p·p)), whose
     maximum is the least-squares n. A Newton step that does not raise φ is halved; where φ is not concave the step
-    is a gradient step. Samples at x = 0 contribute p = 0 (n > 0). Needs no scipy.optimize import (a fifth of the
-    whole ``tensfem prism`` process); tests/test_powerlaw.py checks it against scipy's ``curve_fit``."""
+    is a gradient step. Samples at x = 0 contribute p = 0 (n > 0). Needs no scipy.optimize import (a fifth of
+    ``tensfem prism --no-plots`` as a process); tests/test_powerlaw.py checks it against scipy's ``curve_fit``."""
     lx = np.log(np.where(x > 0, x, 1.0))
     l2 = lx * lx
 
