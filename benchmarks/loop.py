@@ -189,7 +189,7 @@ def loop_rates(t_end: float, rounds: int) -> list[list[Any]]:
             ["fused reference (velocity Verlet by hand)", med["reference"], 1.0,
              "no law dispatch, no audit, no output"],
             ["the reference with a branch for the slack test", med["branch"], ratio["branch"],
-             "branch-free slack test: what a mispredicted branch costs"],
+             "the slack test as a branch: what its misprediction costs"],
             [f"simulate ({integ['method']}, {integ['safety']} × critical step)", med["simulate"], ratio["simulate"],
              "energy audit every 100 steps"],
             [f"the scene {SCENE.stem} (t_end {t_end} s)", med["scene"], ratio["scene"],

@@ -97,8 +97,7 @@ class Recorder(_Periodic):
 
     def record(self, model: TrussModel, s: State) -> None:
         self.t.append(s.t)
-        st = model.member_state(s.x, s.law_state) if {"strain", "member_energy", "strain_peak"} & set(
-            self.fields) else None
+        st = model.member_state(s.x, s.law_state) if {"strain", "member_energy"} & set(self.fields) else None
         for f in self.fields:
             if f == "x":
                 value = s.x.copy()
@@ -109,8 +108,9 @@ class Recorder(_Periodic):
             elif f == "law_state":
                 value = s.law_state.copy()
             elif f == "strain_peak":  # s.peak holds each member's largest squared length since the last frame
-                value = model.strain(s.x, st) if s.peak is None else np.where(
-                    np.isneginf(s.peak), model.strain(s.x, st), model.strain_of_squared(np.maximum(s.peak, 0.0)))
+                peak = s.peak  # None, or all −inf when no step was taken since the last frame
+                value = model.strain(s.x, st) if peak is None or np.isneginf(peak).any() else \
+                    model.strain_of_squared(peak)
                 if s.peak is not None:
                     s.peak.fill(-np.inf)  # from here on: the steps up to the next frame
             else:
