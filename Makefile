@@ -17,6 +17,8 @@ $(STAMP): pyproject.toml
 	  elif [ -f /usr/include/suitesparse/cholmod.h ] && $(PY) -m pip install -q "scikit-sparse<0.5"; then \
 	    echo "CHOLMOD: installed"; \
 	  else echo "CHOLMOD: not available; tensfem uses scipy's SuperLU instead"; fi
+	@if $(PY) -c "import sys, tensfem.linalg as l; sys.exit(not l.have_pardiso())"; then echo "PARDISO: available"; \
+	  else echo "PARDISO: not available (MKL's wheel is x86-64 only); tensfem uses CHOLMOD or SuperLU"; fi
 	@touch $(STAMP)
 
 # System SuiteSparse for scikit-sparse: installed only when running as root with apt available.

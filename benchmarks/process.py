@@ -1,11 +1,14 @@
 """Whole-process times of the commands users run most (issue 14, item 6); a section of benchmarks/run.py.
 
 Each command runs as its own process, as a user types it (``python -m tensfem …``), the median of ``reps`` runs,
-beside the bare interpreter and ``import tensfem.cli`` measured in the same way.
+beside the bare interpreter and ``import tensfem.cli`` measured in the same way. tensfem's bytecode is compiled
+first, as installing a wheel does (this project's machines set PYTHONDONTWRITEBYTECODE, under which an editable
+checkout would compile every module on every start).
 """
 
 from __future__ import annotations
 
+import compileall
 import subprocess
 import sys
 import tempfile
@@ -36,6 +39,9 @@ def _once(args: list[str]) -> float:
 
 def process_rows(reps: int) -> list[list[Any]]:
     """(command, median wall [s], ratio to the interpreter's start)."""
+    import tensfem
+
+    compileall.compile_dir(Path(tensfem.__file__).parent, quiet=1)
     times = {label: float(np.median([_once(args) for _ in range(reps if "strip" not in label else 1)]))
              for label, args in COMMANDS}
     base = times[COMMANDS[0][0]]

@@ -33,6 +33,7 @@ from tensfem.io.report import footer, md_table
 from tensfem.io.runner import run_scene
 from tensfem.io.scene import parse_scene
 from tensfem.laws import TabulatedLaw
+from tensfem.linalg import SymbolicCache, have_pardiso
 from tensfem.statics.path import LoadControl, trace_path
 from tensfem.studies.cases import prism_law, pushed_strip
 
@@ -124,7 +125,23 @@ def _no_symbolic_cache() -> Iterator[None]:
 
 
 PUSH_SOLVERS = (("superlu", "superlu", False), ("cholmod, LDLᵀ analysed every step (before)", "cholmod", False),
-                ("cholmod, LDLᵀ analysed once per path (nested dissection)", "cholmod", True))
+                ("cholmod, LDLᵀ analysed once per path (nested dissection)", "cholmod", True),
+                ("pardiso, Cholesky analysed once per path (MKL, 1 thread)", "pardiso", True),
+                ("pardiso, the same with 2 threads", "pardiso-2", True))
+AVAILABLE = {"cholmod": tf.have_cholmod, "pardiso": have_pardiso}
+
+
+@contextlib.contextmanager
+def _pardiso_threads(n: int) -> Iterator[None]:
+    """PARDISO on n threads inside the block (tensfem's default is one)."""
+    from tensfem import _pardiso
+
+    before = _pardiso.threads()
+    _pardiso.set_threads(n)
+    try:
+        yield
+    finally:
+        _pardiso.set_threads(before)
 
 
 def static_push(rows: int, cols: int, push: float, step: float) -> tuple[list[list[object]], dict[str, Any]]:
@@ -136,11 +153,13 @@ def static_push(rows: int, cols: int, push: float, step: float) -> tuple[list[li
     rows_out: list[list[object]] = []
     curves: dict[str, Any] = {}
     walls: dict[str, float] = {}
-    for label, method, cached in PUSH_SOLVERS:
-        if method == "cholmod" and not tf.have_cholmod():
-            rows_out.append([label, problem.n_free, s.n_members, "not installed", "–", "–", "–", "–", "–", "–"])
+    for label, solver, cached in PUSH_SOLVERS:
+        method, _, n_threads = solver.partition("-")
+        if method in AVAILABLE and not AVAILABLE[method]():
+            rows_out.append([label, problem.n_free, s.n_members, "not installed", *["–"] * 6])
             continue
-        with contextlib.nullcontext() if cached or method != "cholmod" else _no_symbolic_cache():
+        with (_pardiso_threads(int(n_threads)) if n_threads else contextlib.nullcontext(),
+              contextlib.nullcontext() if cached else _no_symbolic_cache()):
             path = trace_path(problem, LoadControl(step=step, max_step=step), lam_max=push, stability=False,
                               locate_events=False, solver=method)
         force = np.array([-float(np.sum(r[pushed, 0])) for r in path.reactions])  # compressive reaction [N]
@@ -151,7 +170,17 @@ def static_push(rows: int, cols: int, push: float, step: float) -> tuple[list[li
         rows_out.append([label, problem.n_free, s.n_members, path.wall_s, base / path.wall_s,
                          len(path.load_factor) - 1, n_it, path.n_factorizations,
                          path.wall_s / max(path.n_factorizations, 1), path.status == 0])
+    before = curves.get(PUSH_SOLVERS[1][0])
+    for row in rows_out:  # each path's reactions against the uncached CHOLMOD path's
+        row.append(_difference(curves[row[0]], before) if row[0] in curves and before is not None else "–")
     return rows_out, {"curves": curves, "agreement": _agreement(curves), "dofs": problem.n_free}
+
+
+def _difference(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> float | str:
+    """Largest difference of two reaction curves relative to the largest reaction; "–" off the same load factors."""
+    if a[0].shape != b[0].shape or not np.allclose(a[0], b[0]):
+        return "–"
+    return float(np.max(np.abs(a[1] - b[1])) / max(np.abs(b[1]).max(), 1e-300))
 
 
 def _agreement(curves: dict[str, Any]) -> float | None:
@@ -203,8 +232,8 @@ def factorization(rows: int, cols: int) -> list[list[object]]:
     s = s.replace(fixed=fixed)
     K = tf.Assembler(s).tangent_stiffness(s.nodes, reduced=True)
     out: list[list[object]] = []
-    for method in ("superlu", "cholmod"):
-        if method == "cholmod" and not tf.have_cholmod():
+    for method in ("superlu", "cholmod", "pardiso"):
+        if method in AVAILABLE and not AVAILABLE[method]():
             out.append([method, K.shape[0], "not installed", "–", "–"])
             continue
         t0 = time.perf_counter()
@@ -216,7 +245,29 @@ def factorization(rows: int, cols: int) -> list[list[object]]:
             out.append([method + " (analysed afresh)", K.shape[0], wall, res, F.inertia.negative])
         except tf.SolverError as exc:
             out.append([method, K.shape[0], f"failed: {exc}", "–", "–"])
-    return out + (_cholmod_numeric(K) if tf.have_cholmod() else [])
+    return out + (_cholmod_numeric(K) if tf.have_cholmod() else []) + (_pardiso_numeric(K) if have_pardiso() else [])
+
+
+def _pardiso_numeric(K: Any) -> list[list[object]]:
+    """PARDISO's numeric Cholesky after one analysis, on 1 and 2 threads (best of three, the pattern's gather
+    included): what tensfem.linalg does inside a path."""
+    rows: list[list[object]] = []
+    for n_threads in (1, 2):
+        with _pardiso_threads(n_threads):
+            cache = SymbolicCache()
+            F = tf.factorize(K, "pardiso", cache=cache)
+            walls = []
+            for _ in range(3):
+                del F
+                t0 = time.perf_counter()
+                F = tf.factorize(K, "pardiso", cache=cache)
+                walls.append(time.perf_counter() - t0)
+            b = np.ones(K.shape[0])
+            res = float(np.linalg.norm(K @ F.solve(b) - b) / np.linalg.norm(b))
+            rows.append([f"pardiso Cholesky (L Lᵀ), nested dissection, numeric only, {n_threads} thread"
+                         + ("s" if n_threads > 1 else ""), K.shape[0], min(walls), res, F.inertia.negative])
+            del F
+    return rows
 
 
 def _cholmod_numeric(K: Any) -> list[list[object]]:
@@ -360,13 +411,15 @@ def main() -> None:
           + (f"the reaction curves agree with SuperLU's to {push['agreement']:.2g} relative (the soft modes of a "
              "lattice held by a 1e-5 prestrain amplify the residual's round-off)."
              if push["agreement"] is not None else "only one solver was available.")
-          + " The cached CHOLMOD path analyses the tangent's pattern once per path (nested dissection); its "
-            "speed-up is against CHOLMOD's simplicial LDLᵀ analysed afresh (AMD) at every factorization, run just "
-            "before it. The symbolic analysis itself is cheap (about 0.03 s of a 0.5 s factorization at 1e5 "
-            "DOFs): the gain comes from the ordering. The factorization table above times each ordering and mode "
-            "on its own: tensfem uses the fastest that also gives the inertia.\n",
+          + " The speed-ups are against CHOLMOD's simplicial LDLᵀ analysed afresh (AMD) at every factorization, "
+            "run just before (the statics before issue 14). The cached CHOLMOD path analyses the tangent's pattern "
+            "once per path (nested dissection); PARDISO's Cholesky (MKL, `tensfem[pardiso]`, what `solver=\"auto\"` "
+            "picks at this size when installed) analyses it once per handle and keeps a handle per live "
+            "factorization, and hands the tangent to CHOLMOD's LDLᵀ where it is not positive definite. The "
+            "factorization table above times each method, ordering and mode on its own.\n",
           md_table(["solver", "DOFs", "members", "wall [s]", "speed-up vs the uncached CHOLMOD", "steps",
-                    "Newton iterations", "factorizations", "wall / factorization [s]", f"reached {push_mm} mm"],
+                    "Newton iterations", "factorizations", "wall / factorization [s]", f"reached {push_mm} mm",
+                    "reactions vs the uncached CHOLMOD (max, relative)"],
                    push_rows, ".3g"),
           "\n![static push](static_push.png)\n",
           "\n## Output cost\n",

@@ -46,28 +46,43 @@ class MemberState:
 
 @dataclass(frozen=True)
 class _Pattern:
+    """The CSR pattern of an assembled tangent and the map from the member blocks to its values.
+
+    ``gather`` is a sparse (nnz × n_members·dim²) matrix of ±1: K's data = gather @ blocks.ravel(), the blocks
+    k_m of :func:`tensfem.members.tangent_blocks`. Entry (a, a) and (b, b) of member m get +k_m, (a, b) and (b, a)
+    get −k_m; where several members share an entry, their terms are summed in member order, as a scatter-add
+    would. One sparse product replaces forming the 2·dim × 2·dim member matrices and scattering them.
+    """
+
     indptr: NDArray[np.int32]
     indices: NDArray[np.int32]
-    scatter: NDArray[np.int64]  # COO entry -> position in data
-    nnz: int
+    gather: sp.csr_matrix
     shape: tuple[int, int]
-    keep: NDArray[np.bool_] | None  # COO entries kept (reduced pattern) or None for all
 
-    def build(self, values: FloatArray) -> sp.csr_matrix:
-        v = values if self.keep is None else values[self.keep]
-        data = np.bincount(self.scatter, weights=v, minlength=self.nnz)
+    def build(self, blocks: FloatArray) -> sp.csr_matrix:
+        data = self.gather @ blocks.ravel()
         return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
-def _pattern(rows: NDArray[np.int64], cols: NDArray[np.int64], n: int,
+def _pattern(rows: NDArray[np.int64], cols: NDArray[np.int64], n: int, dim: int,
              keep: NDArray[np.bool_] | None) -> _Pattern:
-    key = rows * n + cols
+    """rows, cols: the COO entries of every member's 2·dim × 2·dim matrix, member-major (Assembler._coo), with
+    ``keep`` those that stay (the reduced pattern) or None for all."""
+    e = np.arange(rows.size) if keep is None else np.flatnonzero(keep)
+    r_e, c_e = rows[e], cols[e]
+    key = r_e * n + c_e
     uniq, scatter = np.unique(key, return_inverse=True)
     r = uniq // n
-    c = uniq % n
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(r, minlength=n), out=indptr[1:])
-    return _Pattern(indptr.astype(np.int32), c.astype(np.int32), scatter.ravel(), int(uniq.size), (n, n), keep)
+    side = 2 * dim
+    member, local = np.divmod(e, side * side)
+    p, q = np.divmod(local, side)  # row and column within the member's matrix
+    sign = np.where(p // dim == q // dim, 1.0, -1.0)
+    column = member * dim * dim + (p % dim) * dim + q % dim  # the entry of k_m it takes
+    n_blocks = int(rows.size // (side * side)) * dim * dim
+    gather = sp.csr_matrix((sign, (scatter.ravel(), column)), shape=(int(uniq.size), n_blocks))
+    return _Pattern(indptr.astype(np.int32), (uniq % n).astype(np.int32), gather, (n, n))
 
 
 class Assembler:
@@ -182,7 +197,7 @@ class Assembler:
     @cached_property
     def _full_pattern(self) -> _Pattern:
         rows, cols = self._coo
-        return _pattern(rows, cols, self.n_dofs, None)
+        return _pattern(rows, cols, self.n_dofs, self.dim, None)
 
     @cached_property
     def _reduced_pattern(self) -> _Pattern:
@@ -190,15 +205,17 @@ class Assembler:
         red = np.full(self.n_dofs, -1, dtype=np.int64)
         red[self.free_dofs] = np.arange(self.free_dofs.size)
         keep = (red[rows] >= 0) & (red[cols] >= 0)
-        return _pattern(red[rows[keep]], red[cols[keep]], int(self.free_dofs.size), keep)
+        return _pattern(red[rows], red[cols], int(self.free_dofs.size), self.dim, keep)
 
-    def _block_values(self, st: MemberState, geometric: bool) -> FloatArray:
-        kb = mk.tangent_blocks(st.length, st.direction, st.force, st.k_eff, geometric)
-        full = np.concatenate([np.concatenate([kb, -kb], axis=2), np.concatenate([-kb, kb], axis=2)], axis=1)
-        return full.ravel()
+    def tangent_blocks(self, state: MemberState, geometric: bool = True) -> FloatArray:
+        """The member blocks k_m of the tangent at a member state, shape (n_members, dim, dim)
+        (:func:`tensfem.members.tangent_blocks`); computed once, they serve both ``tangent_stiffness`` and
+        ``tangent_matvec``."""
+        st = state
+        return mk.tangent_blocks(st.length, st.direction, st.force, st.k_eff, geometric)
 
     def tangent_stiffness(self, x: ArrayLike, *, reduced: bool = False, geometric: bool = True,
-                          state: MemberState | None = None) -> sp.csr_matrix:
+                          state: MemberState | None = None, blocks: FloatArray | None = None) -> sp.csr_matrix:
         """Tangent stiffness K = K_material + K_geometric [N/m], scipy CSR.
 
         Parameters
@@ -208,10 +225,14 @@ class Assembler:
             If True, only the free DOFs (rows and columns of ``free_dofs``), shape (n_free, n_free).
         geometric : bool
             Include the geometric (stress) stiffness; False only for diagnostics.
+        state : the member state at x, when it is at hand
+        blocks : the member blocks of :meth:`tangent_blocks`, when they are at hand (then x, state and geometric
+            are not used)
         """
-        st = self.member_state(x) if state is None else state
         pattern = self._reduced_pattern if reduced else self._full_pattern
-        return pattern.build(self._block_values(st, geometric))
+        if blocks is None:
+            blocks = self.tangent_blocks(self.member_state(x) if state is None else state, geometric)
+        return pattern.build(blocks)
 
     def material_stiffness(self, x: ArrayLike) -> sp.csr_matrix:
         return self.tangent_stiffness(x, geometric=False)
@@ -220,8 +241,9 @@ class Assembler:
         st = self.member_state(x)
         return self.tangent_stiffness(x, state=st) - self.tangent_stiffness(x, geometric=False, state=st)
 
-    def tangent_matvec(self, x: ArrayLike, v: ArrayLike, state: MemberState | None = None) -> FloatArray:
+    def tangent_matvec(self, x: ArrayLike, v: ArrayLike, state: MemberState | None = None,
+                       blocks: FloatArray | None = None) -> FloatArray:
         """K(x) v for v of shape (n_nodes, dim), without assembling K."""
-        st = self.member_state(x) if state is None else state
-        kb = mk.tangent_blocks(st.length, st.direction, st.force, st.k_eff)
-        return mk.tangent_matvec(kb, self.positions(v), self._members, self.n_nodes)
+        if blocks is None:
+            blocks = self.tangent_blocks(self.member_state(x) if state is None else state)
+        return mk.tangent_matvec(blocks, self.positions(v), self._members, self.n_nodes)

@@ -1,15 +1,19 @@
 """Linear solves and inertia of symmetric tangents.
 
 ``factorize(K)`` picks, in order: a dense LAPACK factorization for small systems (where sparse overhead
-dominates), CHOLMOD when scikit-sparse is installed, and scipy's SuperLU with symmetric ordering otherwise. Every
-path reports the inertia (counts of negative, zero and positive pivots) by Sylvester's law of inertia: a
-congruence P K Pᵀ = L D Lᵀ keeps the signs of the eigenvalues.
+dominates); MKL PARDISO's Cholesky L Lᵀ when pypardiso is installed (``tensfem[pardiso]``), whose success proves
+every eigenvalue positive, and an L D Lᵀ where the matrix is not positive definite; CHOLMOD's simplicial L D Lᵀ
+when scikit-sparse is installed; scipy's SuperLU with symmetric ordering otherwise. Every path reports the
+inertia (counts of negative, zero and positive pivots) by Sylvester's law of inertia: a congruence
+P K Pᵀ = L D Lᵀ keeps the signs of the eigenvalues.
 
-With CHOLMOD, a :class:`SymbolicCache` (one per equilibrium path: the tangent's pattern never changes) keeps the
-fill-reducing ordering and symbolic analysis of the simplicial LDLᵀ, so each factorization is numeric only; large
-systems are ordered by nested dissection, which factorizes 2D lattice tangents faster than AMD. CHOLMOD's
-supernodal L Lᵀ was slower than the simplicial LDLᵀ on these tangents on a 2-core machine, so it is not used;
-``benchmarks/run.py`` times every ordering and mode ("Sparse factorization of a lattice tangent").
+A :class:`SymbolicCache` (one per equilibrium path: the tangent's pattern never changes) keeps the symbolic
+analyses of the pattern, so that each factorization is numeric only: PARDISO's analysed handles
+(:mod:`tensfem._pardiso`) and CHOLMOD's fill-reducing ordering; large systems are ordered by nested dissection,
+which factorizes 2D lattice tangents faster than AMD. CHOLMOD's supernodal L Lᵀ was slower than its simplicial
+L D Lᵀ on these tangents on a 2-core machine (with the reference BLAS, and with OpenBLAS too), so it is not used;
+PARDISO's supernodal Cholesky runs on MKL's own BLAS and threads. ``benchmarks/run.py`` times every method,
+ordering and mode ("Sparse factorization of a lattice tangent").
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from __future__ import annotations
 import functools
 import logging
 import warnings
+import weakref
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -28,13 +33,16 @@ from numpy.typing import NDArray
 
 from .errors import SolverError, ValidationError
 
-__all__ = ["Factorization", "Inertia", "SymbolicCache", "factorize", "have_cholmod", "lowest_eigenvalue"]
+__all__ = ["Factorization", "Inertia", "SymbolicCache", "factorize", "have_cholmod", "have_pardiso",
+           "lowest_eigenvalue"]
 
 log = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
-Method = Literal["auto", "dense", "cholmod", "superlu"]
+Method = Literal["auto", "dense", "pardiso", "cholmod", "superlu"]
+METHODS: tuple[str, ...] = ("auto", "dense", "pardiso", "cholmod", "superlu")
 DENSE_LIMIT = 400  # below this many unknowns a dense factorization is faster than any sparse one
+PARDISO_LIMIT = 10_000  # from this many unknowns up, "auto" prefers PARDISO's Cholesky to CHOLMOD's L D Lᵀ
 NESDIS_LIMIT = 20_000  # from this many unknowns up, the cached CHOLMOD analyses order by nested dissection
 
 
@@ -46,6 +54,14 @@ def have_cholmod() -> bool:
     except Exception:  # ImportError, or a broken build against the system SuiteSparse
         return False
     return True
+
+
+@functools.cache
+def have_pardiso() -> bool:
+    """True when MKL PARDISO loads (pypardiso and the mkl wheel installed)."""
+    from . import _pardiso
+
+    return _pardiso.available()
 
 
 @dataclass(frozen=True)
@@ -111,24 +127,43 @@ def _dense(K: FloatArray) -> Factorization:
 
 
 class SymbolicCache:
-    """CHOLMOD's symbolic analysis of one sparsity pattern, made on first use and reused while the pattern stays
-    the same; a different pattern replaces it."""
+    """The symbolic analyses of one sparsity pattern, made on first use and reused while the pattern stays the
+    same; a different pattern replaces them. ``n_analyses`` counts them (CHOLMOD's per mode, PARDISO's per
+    handle). ``indefinite``: the last factorization of this pattern found the matrix not positive definite, so the
+    next goes to L D Lᵀ directly instead of trying the Cholesky first; an L D Lᵀ without negative or zero pivots
+    clears it."""
 
     def __init__(self) -> None:
         self.key: tuple[Any, ...] | None = None
         self.analyses: dict[str, Any] = {}
         self.n_analyses = 0
+        self.indefinite = False
 
-    def analysis(self, K: sp.csc_matrix, mode: str) -> Any:
-        from sksparse.cholmod import analyze
-
+    def _check(self, K: sp.spmatrix) -> None:
+        """A new pattern drops the analyses. K: CSC or CSR with sorted indices; for a symmetric pattern the two
+        have the same index arrays, so one key serves CHOLMOD (CSC) and PARDISO (CSR)."""
         key = (K.shape, K.nnz, hash(K.indptr.tobytes()), hash(K.indices.tobytes()))
         if key != self.key:
-            self.key, self.analyses = key, {}
+            self.key, self.analyses, self.indefinite = key, {}, False
+
+    def analysis(self, K: sp.csc_matrix, mode: str) -> Any:
+        """CHOLMOD's analysis of K's pattern in ``mode`` ("simplicial")."""
+        from sksparse.cholmod import analyze
+
+        self._check(K)
         if mode not in self.analyses:
             self.analyses[mode] = analyze(K, mode=mode, ordering_method=self.ordering(K.shape[0]))
             self.n_analyses += 1
         return self.analyses[mode]
+
+    def pardiso(self, K: sp.csr_matrix) -> Any:
+        """PARDISO's analysed handles of K's pattern (CSR, sorted indices)."""
+        from . import _pardiso
+
+        self._check(K)
+        if "pardiso" not in self.analyses:
+            self.analyses["pardiso"] = _pardiso.Pattern(K)
+        return self.analyses["pardiso"]
 
     @staticmethod
     def ordering(n: int) -> str:
@@ -154,6 +189,42 @@ def _cholmod(K: sp.spmatrix, cache: SymbolicCache | None = None) -> Factorizatio
     return Factorization("cholmod", A.shape[0], F, D)
 
 
+def _pardiso_cholesky(A: sp.csr_matrix, cache: SymbolicCache | None) -> Factorization:
+    """PARDISO's L Lᵀ of A (CSR, sorted indices); raises _pardiso.NotPositiveDefinite where A is not positive
+    definite."""
+    from . import _pardiso
+
+    pattern = cache.pardiso(A) if cache is not None else _pardiso.Pattern(A)
+    n_before = pattern.n_analyses
+    solve, pivots, handle = pattern.factorize(A)
+    if cache is not None:
+        cache.n_analyses += pattern.n_analyses - n_before
+    F = Factorization("pardiso", A.shape[0], solve, pivots)
+    weakref.finalize(F, pattern.give_back, handle)  # the handle serves the next factorization once F is gone
+    return F
+
+
+def _pardiso_or_ldl(K: Any, cache: SymbolicCache | None) -> Factorization:
+    """Cholesky where K is positive definite (PARDISO), else CHOLMOD's (or SuperLU's) L D Lᵀ."""
+    from ._pardiso import NotPositiveDefinite
+
+    A = sp.csr_matrix(K)
+    if not A.has_sorted_indices:
+        A = A.sorted_indices()
+    if cache is not None:
+        cache._check(A)
+    if cache is None or not cache.indefinite:
+        try:
+            return _pardiso_cholesky(A, cache)
+        except NotPositiveDefinite:
+            if cache is not None:
+                cache.indefinite = True
+    F = _cholmod(A, cache) if have_cholmod() else _superlu(A)
+    if cache is not None and F.inertia.negative == 0 and F.inertia.zero == 0:
+        cache.indefinite = False
+    return F
+
+
 def _superlu(K: sp.spmatrix) -> Factorization:
     try:
         lu = spla.splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
@@ -169,15 +240,30 @@ def _superlu(K: sp.spmatrix) -> Factorization:
     return Factorization("superlu", K.shape[0], lu.solve, pivots)
 
 
+def _auto(n: int) -> Method:
+    """Dense up to DENSE_LIMIT unknowns; PARDISO from PARDISO_LIMIT on; CHOLMOD, then PARDISO, then SuperLU between
+    (on the pushed strip of benchmarks/README.md PARDISO and CHOLMOD were even at a few thousand unknowns, and
+    PARDISO ahead from about ten thousand)."""
+    if n <= DENSE_LIMIT:
+        return "dense"
+    if n >= PARDISO_LIMIT and have_pardiso():
+        return "pardiso"
+    return "cholmod" if have_cholmod() else "pardiso" if have_pardiso() else "superlu"
+
+
 def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = None) -> Factorization:
     """Factorize a symmetric (possibly indefinite) matrix.
 
     Parameters
     ----------
     K : (n, n) scipy sparse matrix or ndarray
-    method : {"auto", "dense", "cholmod", "superlu"}
-        "auto": dense below ``DENSE_LIMIT`` unknowns, else CHOLMOD when installed, else SuperLU.
-    cache : CHOLMOD's symbolic analysis of K's pattern, reused across calls; see :class:`SymbolicCache`
+    method : {"auto", "dense", "pardiso", "cholmod", "superlu"}
+        "auto": dense up to ``DENSE_LIMIT`` unknowns; "pardiso" from ``PARDISO_LIMIT`` on when installed;
+        otherwise CHOLMOD, PARDISO or SuperLU, the first installed. "pardiso": PARDISO's Cholesky, and where K is
+        not positive definite CHOLMOD's L D Lᵀ (SuperLU's without CHOLMOD); the Factorization's ``method`` says
+        which one factorized it.
+    cache : the symbolic analyses of K's pattern (CHOLMOD's, PARDISO's), reused across calls; see
+        :class:`SymbolicCache`
 
     Raises
     ------
@@ -188,17 +274,21 @@ def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = Non
         raise ValidationError("K", f"must be square, got shape {K.shape}")
     n = K.shape[0]
     if method == "auto":
-        method = "dense" if n <= DENSE_LIMIT else ("cholmod" if have_cholmod() else "superlu")
+        method = _auto(n)
     if method == "dense":
         A = K.toarray() if sp.issparse(K) else np.asarray(K, dtype=np.float64)
         return _dense(np.array(A, dtype=np.float64))
+    if method == "pardiso":
+        if not have_pardiso():
+            raise ValidationError("method", "'pardiso' requested but pypardiso (MKL) is not installed")
+        return _pardiso_or_ldl(K, cache) if n else _dense(np.zeros((0, 0)))
     if method == "cholmod":
         if not have_cholmod():
             raise ValidationError("method", "'cholmod' requested but scikit-sparse is not installed")
         return _cholmod(sp.csc_matrix(K), cache)
     if method == "superlu":
         return _superlu(sp.csc_matrix(K))
-    raise ValidationError("method", f"unknown method {method!r}; use auto, dense, cholmod or superlu")
+    raise ValidationError("method", f"unknown method {method!r}; use {', '.join(METHODS)}")
 
 
 def lowest_eigenvalue(K: Any) -> tuple[float, FloatArray]:

@@ -1,3 +1,4 @@
+import os
 import subprocess
 import sys
 
@@ -13,7 +14,7 @@ for name in {BLOCKED!r}:
 import numpy as np, scipy.sparse as sp
 import tensfem as tf
 import tensfem.statics, tensfem.builders
-assert not tf.have_cholmod()
+assert not tf.have_cholmod() and not tf.linalg.have_pardiso()
 F = tf.factorize(sp.identity(1000, format="csc"))
 assert F.method == "superlu", F.method
 p = tf.builders.prism()
@@ -22,6 +23,7 @@ loaded = [m for m in {BLOCKED!r} if sys.modules.get(m) is not None]
 assert not loaded, loaded
 print("ok")
 """
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    env = {**os.environ, "TENSFEM_MKL_RT": ""}  # MKL is a shared library, not a module: blocked by its variable
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"

@@ -218,12 +218,14 @@ def test_prism_extreme_stiffness_ratios():
     # was computed from displacements; at 1e10 and more the 53-bit stretch of ~1e-13 l̄ limits any formulation)
 
 
-@pytest.mark.parametrize("solver", ["superlu", "cholmod"])
+@pytest.mark.parametrize("solver", ["superlu", "cholmod", "pardiso"])
 def test_lightly_prestressed_lattice_push_converges_with_either_solver(solver):
     """Regression: Newton stalled at step 1 because the residual could not reach rtol × the 3e-4 N prestress forces
     (round-off of stiff bars from absolute positions); the tolerance now has a round-off floor."""
     if solver == "cholmod" and not tf.have_cholmod():
         pytest.skip("scikit-sparse not installed")
+    if solver == "pardiso" and not tf.linalg.have_pardiso():
+        pytest.skip("MKL (tensfem[pardiso]) not installed")
     problem, pushed = pushed_strip(5, 20)
     path = trace_path(problem, LoadControl(step=1e-3), lam_max=5e-3, stability=False, solver=solver)
     assert path.status == 0, path.message

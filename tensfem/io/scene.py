@@ -41,6 +41,7 @@ from types import MappingProxyType
 from typing import Any
 
 from ..errors import ValidationError
+from ..linalg import METHODS
 
 __all__ = ["Scene", "SceneError", "load_scene", "parse_scene", "shipped_scene"]
 
@@ -199,7 +200,7 @@ EVENT_SCHEMA: Spec = {
     "member": ((int, str), OPTIONAL, None), "nodes": ((str, int, list), OPTIONAL, node_ref),
     "axis": ((str,), OPTIONAL, one_of(*AXES)), "value": (NUM, OPTIONAL, finite),
     "terminal": ((bool,), False, None), "direction": ((int,), 0, one_of(-1, 0, 1)), "name": ((str,), "", None)}
-SOLVER_SCHEMA: Spec = {"linear": ((str,), "auto", one_of("auto", "superlu", "cholmod", "dense")),
+SOLVER_SCHEMA: Spec = {"linear": ((str,), "auto", one_of(*METHODS)),
                        "rtol": (NUM, 1e-11, positive), "stability": ((bool,), True, None),
                        "branch_switch": ((bool,), False, None), "locate_events": ((bool,), True, None)}
 DYNAMIC_OUTPUT_SCHEMA: Spec = {

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import SolverError, ValidationError
-from ..linalg import DENSE_LIMIT, lowest_eigenvalue
+from ..linalg import DENSE_LIMIT, METHODS, lowest_eigenvalue
 from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, StepStart
 from .events import Event, PathEvent, PathPoint, check_event, crossed
 from .linear import Linear, SolverCounter, negative_count
@@ -37,7 +37,7 @@ __all__ = ["ArcLength", "DisplacementControl", "EquilibriumPath", "LoadControl",
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
-SOLVERS = ("auto", "dense", "cholmod", "superlu")
+SOLVERS = METHODS
 
 
 @dataclass(frozen=True)

@@ -128,10 +128,11 @@ class StaticProblem:
         """K_ff and q = f_ref − K_fp d_ref (so that dR = K_ff du − q dλ)."""
         asm = self.assembler
         x = self.positions(u, lam)
-        K = asm.tangent_stiffness(x, reduced=True, state=st)
+        blocks = asm.tangent_blocks(st)
+        K = asm.tangent_stiffness(x, reduced=True, blocks=blocks)
         q = self.f_ref.copy()
         if np.any(self.prescribed):
-            q -= asm.tangent_matvec(x, self.prescribed, st).ravel()[asm.free_dofs]
+            q -= asm.tangent_matvec(x, self.prescribed, blocks=blocks).ravel()[asm.free_dofs]
         return K, q
 
     def reactions(self, f_full: FloatArray) -> FloatArray:
