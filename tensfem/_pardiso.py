@@ -93,8 +93,9 @@ _THREADS = [_threads_from_environment()]
 
 def threads() -> int:
     """PARDISO's thread count: $TENSFEM_PARDISO_THREADS, else 1, or what :func:`set_threads` set. On this project's
-    2-core machines a second thread gained little on one factorization of a 1e5-DOF tangent and lost on the
-    static push, where the Newton loop's own numpy work competes with it (benchmarks/README.md)."""
+    2-core machines a second thread shortened one factorization of a 1e5-DOF tangent but not the static push
+    around it, where the Newton loop's own numpy work takes the time between factorizations (both rows in
+    benchmarks/README.md); one thread leaves the second core to the rest of the process."""
     return _THREADS[0]
 
 
