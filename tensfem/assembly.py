@@ -211,8 +211,7 @@ class Assembler:
         """The member blocks k_m of the tangent at a member state, shape (n_members, dim, dim)
         (:func:`tensfem.members.tangent_blocks`); computed once, they serve both ``tangent_stiffness`` and
         ``tangent_matvec``."""
-        st = state
-        return mk.tangent_blocks(st.length, st.direction, st.force, st.k_eff, geometric)
+        return mk.tangent_blocks(state.length, state.direction, state.force, state.k_eff, geometric)
 
     def tangent_stiffness(self, x: ArrayLike, *, reduced: bool = False, geometric: bool = True,
                           state: MemberState | None = None, blocks: FloatArray | None = None) -> sp.csr_matrix:

@@ -1,7 +1,7 @@
 """Linear solves and inertia of symmetric tangents.
 
 ``factorize(K)`` picks, in order: a dense LAPACK factorization for small systems (where sparse overhead
-dominates); MKL PARDISO's Cholesky L Lᵀ when pypardiso is installed (``tensfem[pardiso]``), whose success proves
+dominates); MKL PARDISO's Cholesky L Lᵀ when MKL is installed (``tensfem[pardiso]``), whose success proves
 every eigenvalue positive, and an L D Lᵀ where the matrix is not positive definite; CHOLMOD's simplicial L D Lᵀ
 when scikit-sparse is installed; scipy's SuperLU with symmetric ordering otherwise. Every path reports the
 inertia (counts of negative, zero and positive pivots) by Sylvester's law of inertia: a congruence
@@ -11,8 +11,8 @@ A :class:`SymbolicCache` (one per equilibrium path: the tangent's pattern never 
 analyses of the pattern, so that each factorization is numeric only: PARDISO's analysed handles
 (:mod:`tensfem._pardiso`) and CHOLMOD's fill-reducing ordering; large systems are ordered by nested dissection,
 which factorizes 2D lattice tangents faster than AMD. CHOLMOD's supernodal L Lᵀ was slower than its simplicial
-L D Lᵀ on these tangents on a 2-core machine (with the reference BLAS, and with OpenBLAS too), so it is not used;
-PARDISO's supernodal Cholesky runs on MKL's own BLAS and threads. ``benchmarks/run.py`` times every method,
+L D Lᵀ on these tangents on a 2-core machine (with the reference BLAS; a trial with OpenBLAS did no better), so
+it is not used; PARDISO's supernodal Cholesky runs on MKL's own BLAS. ``benchmarks/run.py`` times every method,
 ordering and mode ("Sparse factorization of a lattice tangent").
 """
 
@@ -58,7 +58,7 @@ def have_cholmod() -> bool:
 
 @functools.cache
 def have_pardiso() -> bool:
-    """True when MKL PARDISO loads (pypardiso and the mkl wheel installed)."""
+    """True when MKL PARDISO loads (the mkl wheel of ``tensfem[pardiso]``, or $TENSFEM_MKL_RT)."""
     from . import _pardiso
 
     return _pardiso.available()
@@ -280,7 +280,8 @@ def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = Non
         return _dense(np.array(A, dtype=np.float64))
     if method == "pardiso":
         if not have_pardiso():
-            raise ValidationError("method", "'pardiso' requested but pypardiso (MKL) is not installed")
+            raise ValidationError("method", "'pardiso' requested but MKL is not installed "
+                                            "(pip install tensfem[pardiso])")
         return _pardiso_or_ldl(K, cache) if n else _dense(np.zeros((0, 0)))
     if method == "cholmod":
         if not have_cholmod():
