@@ -163,10 +163,12 @@ def test_hypothesis_over_the_command_line_never_a_traceback():
         check()
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @pytest.mark.parametrize("kind", ["strip", "beam", "heavy_disc"])
 def test_runs_that_blow_up_or_stop_still_write_their_report(tmp_path, capsys, kind):
     """v0 = 1e308 (the state turns non-finite at once) and a 0.5 kg disc crushing the chain: the run stops,
-    exits 3, and still writes its summary and report, with whatever plots its data allow."""
+    exits 3, and still writes its summary and report, with whatever plots its data allow, and no numpy warning
+    (a user would see it on stderr beside the one-line message)."""
     from .scenes_helper import SMALL_STRIP, edited_scene, small_chain_text
 
     if kind == "strip":

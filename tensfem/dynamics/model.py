@@ -131,7 +131,8 @@ class TrussModel:
         return self.inv_mass * self.force(x)
 
     def kinetic_energy(self, v: FloatArray) -> float:
-        return float(0.5 * np.sum(self.structure.node_mass[:, None] * v * v))
+        with np.errstate(over="ignore"):  # a run that blew up: inf, which the energy audit reports by name
+            return float(0.5 * np.sum(self.structure.node_mass[:, None] * v * v))
 
     def potential_energy(self, x: FloatArray, x_ref: FloatArray, member_energy: FloatArray | None = None,
                          st: MemberState | None = None) -> float:

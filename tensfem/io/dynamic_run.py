@@ -47,6 +47,10 @@ def _vtu_observer(c: Composed, setup: DynamicSetup, out: Path, ck: Checkpoints |
     X0 = s.nodes
 
     def frame(st: State) -> None:
+        with np.errstate(over="ignore", invalid="ignore"):  # the last frame of a run that blew up holds inf/nan:
+            _frame(st)  # it is written as it is, and the summary says when and why the run stopped
+
+    def _frame(st: State) -> None:
         from ..analysis.ccw import member_energies
 
         mst = model.member_state(st.x, st.law_state)
