@@ -229,6 +229,7 @@ def test_lightly_prestressed_lattice_push_converges_with_either_solver(solver):
     problem, pushed = pushed_strip(5, 20)
     path = trace_path(problem, LoadControl(step=1e-3), lam_max=5e-3, stability=False, solver=solver)
     assert path.status == 0, path.message
+    assert path.factorizations_by_method == {solver: path.n_factorizations}  # stable: "pardiso" never hands over
     assert path.load_factor[-1] == pytest.approx(5e-3)
     ref = trace_path(problem, LoadControl(step=1e-3), lam_max=5e-3, stability=False, solver="superlu")
     force = [-float(np.sum(r[pushed, 0])) for r in path.reactions]
@@ -251,22 +252,29 @@ def test_lightly_prestressed_lattice_push_converges_with_either_solver(solver):
 
 
 # ---------------------------------------------------------------------------- the star dome with coarse steps
-@pytest.mark.parametrize("step", [0.1, 0.25, 0.5, 1.0])
-def test_star_dome_coarse_arc_length_finds_every_critical_point(step):
+@pytest.mark.parametrize(("step", "solver"), [(0.1, "auto"), (0.25, "auto"), (0.5, "auto"), (1.0, "auto"),
+                                              (0.25, "pardiso")])
+def test_star_dome_coarse_arc_length_finds_every_critical_point(step, solver):
     """Coarse arc-length steps (0.1–1 in) reach full inversion of the dome without turning back, and report every
     limit point and bifurcation of an independent reference (tests/dome_reference.py), each to 1e-6 and with
-    its label and multiplicity."""
+    its label and multiplicity. With "pardiso" the tangents beyond the first limit point are indefinite: the
+    Cholesky hands them to an L D Lᵀ, whose inertia locates the same points."""
     from tensfem.statics import DisplacementReaches
 
     from . import dome_reference as ref
 
+    if solver == "pardiso" and not tf.linalg.have_pardiso():
+        pytest.skip("MKL (tensfem[pardiso]) not installed")
     s = tf.Structure(ref.NODES, ref.MEMBERS, "bar", axial_stiffness=ref.EA,
                      fixed=np.r_[np.zeros((7, 3)), np.ones((6, 3))].astype(bool))
     f = np.zeros((13, 3))
     f[0, 2] = -1.0
     stop = DisplacementReaches(0, 2, -2.2 * ref.H_APEX - ref.H_APEX, terminal=True)
-    path = trace_path(StaticProblem(s, load=f), ArcLength(step=step, max_step=1.0), events=[stop], max_steps=2000)
+    path = trace_path(StaticProblem(s, load=f), ArcLength(step=step, max_step=1.0), events=[stop], max_steps=2000,
+                      solver=solver)
     assert path.success and "terminal event" in path.message, path.message
+    if solver == "pardiso":
+        assert set(path.factorizations_by_method) == {"pardiso", "cholmod" if tf.have_cholmod() else "superlu"}
     X = path.x.reshape(path.n_points, -1)
     secants = np.diff(np.column_stack([X, path.load_factor * 1e-4]), axis=0)
     assert np.all(np.sum(secants[1:] * secants[:-1], axis=1) > 0)  # never turns back

@@ -24,17 +24,18 @@ def md_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], floatfmt: st
 
 def environment() -> dict[str, str]:
     """Machine and package versions, read from the installed distributions' metadata (nothing is imported);
-    a package that is not installed is left out, scikit-sparse is said to be missing."""
+    a package that is not installed is left out, the optional factorizations' (scikit-sparse, mkl) are said to be
+    missing."""
     from .. import __version__
 
     env = {"tensfem": __version__, "python": platform.python_version(), "machine": platform.machine(),
            "processor": platform.processor() or platform.machine(), "cpus": str(os.cpu_count()),
            "system": f"{platform.system()} {platform.release()}"}
-    for name in ("numpy", "scipy", "matplotlib", "numba", "meshio", "scikit-sparse"):
+    for name in ("numpy", "scipy", "matplotlib", "numba", "meshio", "scikit-sparse", "mkl"):
         try:
             env[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
-            if name == "scikit-sparse":
+            if name in ("scikit-sparse", "mkl"):  # the optional sparse factorizations
                 env[name] = "not installed"
     return env
 

@@ -95,14 +95,16 @@ def _summary(c: Composed, setup: StaticSetup, path: EquilibriumPath, build_s: fl
         if path.lowest_eigenvalue.size else None,
         "events": [dict(kind=e.kind, step=e.step, load_factor=e.load_factor, detail=e.detail, name=e.name)
                    for e in path.events],
-        "n_factorizations": path.n_factorizations, "n_rejected": path.n_rejected, "wall_s": path.wall_s,
+        "n_factorizations": path.n_factorizations, "factorizations_by_method": path.factorizations_by_method,
+        "n_rejected": path.n_rejected, "wall_s": path.wall_s,
         "build_wall_s": build_s, "units": "SI (m, N, kg, s)", "environment": environment()}
 
 
 def _path_markdown(c: Composed, path: EquilibriumPath, cols: dict[str, Any], out: Path, plots_enabled: bool,
                    events: bool = True) -> list[str]:
     md = [f"# Scene `{c.scene.name}`: {c.scene.description or 'static path'}\n",
-          f"**{path.message}** — {path.n_points} converged points, {path.n_factorizations} factorizations, "
+          f"**{path.message}** — {path.n_points} converged points, {path.n_factorizations} factorizations "
+          f"({', '.join(f'{k} {v}' for k, v in path.factorizations_by_method.items()) or 'none'}), "
           f"{path.n_rejected} rejected steps, {path.wall_s:.3g} s; `path.csv` holds every point.\n"]
     if events:
         md += ["## Events\n", md_table(["kind", "step", "λ", "detail"], [[e.kind, e.step, e.load_factor, e.detail]

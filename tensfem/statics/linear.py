@@ -21,12 +21,13 @@ FloatArray = NDArray[np.float64]
 
 @dataclass
 class SolverCounter:
-    """Which sparse factorization the tracer uses, how many it made, and CHOLMOD's symbolic analysis of the
-    tangent's pattern (made once per path)."""
+    """Which sparse factorization the tracer uses, how many it made (in all and per method: "pardiso" hands an
+    indefinite tangent to an L D Lᵀ), and the symbolic analyses of the tangent's pattern (made once per path)."""
 
     method: str = "auto"
     n: int = 0
     cache: SymbolicCache = field(default_factory=SymbolicCache)
+    by_method: dict[str, int] = field(default_factory=dict)  # factorizations per method that made them
 
 
 class Linear:
@@ -39,6 +40,7 @@ class Linear:
         try:
             self.fact = factorize(K, method=counter.method, cache=counter.cache)  # type: ignore[arg-type]
             counter.n += 1
+            counter.by_method[self.fact.method] = counter.by_method.get(self.fact.method, 0) + 1
         except SolverError:
             self.fact = None
         self._Kq: FloatArray | None = None

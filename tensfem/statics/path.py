@@ -47,6 +47,8 @@ class EquilibriumPath:
     Arrays have one row per converged point: ``load_factor`` (n,), ``x`` and ``reactions`` (n, n_nodes, dim)
     [m, N], ``member_force`` (n, n_members) [N], ``iterations``, ``lowest_eigenvalue`` [N/m] and
     ``negative_pivots`` of K_ff (n,), ``law_state`` (n, n_members) or None for elastic laws.
+    ``factorizations_by_method``: how many factorizations each method made ("dense", "pardiso", "cholmod",
+    "superlu"; "pardiso" hands an indefinite tangent to an L D Lᵀ).
     ``status``: 0 reached its stop rule (``lam_max``, a terminal event, the ``stop`` condition, or ``max_steps`` when
     there is no other), 1 stopped at ``max_steps`` short of its stop rule, −1 failed (see ``message``).
     """
@@ -65,6 +67,7 @@ class EquilibriumPath:
     n_factorizations: int = 0
     n_rejected: int = 0
     wall_s: float = 0.0
+    factorizations_by_method: dict[str, int] = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -505,7 +508,8 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
         np.array(pts.lam), np.array(pts.x), np.array(pts.reactions), np.array(pts.member_force),
         np.array(pts.iterations, dtype=np.int64), np.array(pts.lowest_eigenvalue),
         np.array(pts.negative_pivots, dtype=np.int64), np.array(pts.law_state) if tr.has_state else None,
-        tuple(pts.events), status, message, tr.counter.n, tr.n_rejected, time.perf_counter() - t0)
+        tuple(pts.events), status, message, tr.counter.n, tr.n_rejected, time.perf_counter() - t0,
+        dict(tr.counter.by_method))
 
 
 def _start(tr: _Tracer) -> _Step | str:
