@@ -187,9 +187,8 @@ def _agreement(curves: dict[str, Any]) -> float | None:
     """Largest relative difference of the reaction curves from the SuperLU one (same load factors)."""
     if "superlu" not in curves or len(curves) < 2:
         return None
-    l1, f1 = curves["superlu"]
-    diffs = [float(np.max(np.abs(f1 - f2)) / max(np.abs(f1).max(), 1e-300)) for k, (l2, f2) in curves.items()
-             if k != "superlu" and l1.shape == l2.shape and np.allclose(l1, l2)]
+    diffs = [d for k, c in curves.items() if k != "superlu"
+             if isinstance(d := _difference(c, curves["superlu"]), float)]
     return max(diffs) if diffs else None
 
 

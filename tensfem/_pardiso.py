@@ -113,7 +113,7 @@ def available() -> bool:
     return True
 
 
-def _release(pt: NDArray[np.int64], n: int) -> None:
+def _release(pt: NDArray[np.int64], n: int, ia: NDArray[np.int32], ja: NDArray[np.int32]) -> None:
     """Free MKL's memory of one handle (phase −1); a finalizer, so it never raises."""
     if not np.any(pt):
         return
@@ -123,8 +123,7 @@ def _release(pt: NDArray[np.int64], n: int) -> None:
     try:
         library().pardiso(pt.ctypes.data_as(_P(ctypes.c_int64)), ctypes.byref(one), ctypes.byref(one),
                           ctypes.byref(_I32(_SPD)), ctypes.byref(_I32(-1)), ctypes.byref(_I32(n)), zero.ctypes.data,
-                          np.ones(n + 1, dtype=np.int32).ctypes.data_as(_P(_I32)),
-                          np.ones(1, dtype=np.int32).ctypes.data_as(_P(_I32)), None, ctypes.byref(one),
+                          ia.ctypes.data_as(_P(_I32)), ja.ctypes.data_as(_P(_I32)), None, ctypes.byref(one),
                           iparm.ctypes.data_as(_P(_I32)), ctypes.byref(_I32(0)), zero.ctypes.data, zero.ctypes.data,
                           ctypes.byref(err))
     except Exception:  # interpreter shutdown
@@ -138,10 +137,9 @@ class Handle:
         self.n, self.ia, self.ja = n, ia, ja
         self.pt = np.zeros(64, dtype=np.int64)
         self.iparm = np.zeros(64, dtype=np.int32)
-        library()  # loaded and typed (OSError where it is not there)
         for i, v in ((1, 1), (2, 2), (8, 0), (10, 13), (11, 0), (13, 0), (34, threads()), (56, 1)):
             self.iparm[i - 1] = v
-        weakref.finalize(self, _release, self.pt, n)
+        weakref.finalize(self, _release, self.pt, n, ia, ja)
         self.values = values
         self._call(11, values)
 

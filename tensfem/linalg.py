@@ -139,7 +139,7 @@ class SymbolicCache:
         self.n_analyses = 0
         self.indefinite = False
 
-    def _check(self, K: sp.spmatrix) -> None:
+    def check(self, K: sp.spmatrix) -> None:
         """A new pattern drops the analyses. K: CSC or CSR with sorted indices; for a symmetric pattern the two
         have the same index arrays, so one key serves CHOLMOD (CSC) and PARDISO (CSR)."""
         key = (K.shape, K.nnz, hash(K.indptr.tobytes()), hash(K.indices.tobytes()))
@@ -150,17 +150,17 @@ class SymbolicCache:
         """CHOLMOD's analysis of K's pattern in ``mode`` ("simplicial")."""
         from sksparse.cholmod import analyze
 
-        self._check(K)
+        self.check(K)
         if mode not in self.analyses:
             self.analyses[mode] = analyze(K, mode=mode, ordering_method=self.ordering(K.shape[0]))
             self.n_analyses += 1
         return self.analyses[mode]
 
     def pardiso(self, K: sp.csr_matrix) -> Any:
-        """PARDISO's analysed handles of K's pattern (CSR, sorted indices)."""
+        """PARDISO's analysed handles of K's pattern (CSR, sorted indices), once :meth:`check` has seen K (the
+        caller checks first: the ``indefinite`` flag it reads belongs to the pattern)."""
         from . import _pardiso
 
-        self._check(K)
         if "pardiso" not in self.analyses:
             self.analyses["pardiso"] = _pardiso.Pattern(K)
         return self.analyses["pardiso"]
@@ -212,7 +212,7 @@ def _pardiso_or_ldl(K: Any, cache: SymbolicCache | None) -> Factorization:
     if not A.has_sorted_indices:
         A = A.sorted_indices()
     if cache is not None:
-        cache._check(A)
+        cache.check(A)
     if cache is None or not cache.indefinite:
         try:
             return _pardiso_cholesky(A, cache)
