@@ -1,7 +1,8 @@
 """Whole-process times of the commands users run most (issue 14, item 6); a section of benchmarks/run.py.
 
-Each command runs as its own process, as a user types it (``python -m tensfem …``), the median of ``reps`` runs,
-beside the bare interpreter and ``import tensfem.cli`` measured in the same way. tensfem's bytecode is compiled
+Each command runs as its own process, as a user types it (``python -m tensfem …``), the median of ``reps`` runs
+taken round-robin over the commands, beside the bare interpreter and ``import tensfem.cli`` measured in the same
+way. tensfem's bytecode is compiled
 first, as installing a wheel does (this project's machines set PYTHONDONTWRITEBYTECODE, under which an editable
 checkout would compile every module on every start).
 """
@@ -21,8 +22,8 @@ import numpy as np
 COMMANDS: list[tuple[str, list[str]]] = [
     ("python (interpreter only)", ["-c", "pass"]),
     ("import tensfem.cli", ["-c", "import tensfem.cli"]),
-    ("tensfem prism --no-plots", ["-m", "tensfem", "--quiet", "prism", "--no-plots", "--out", "{out}"]),
     ("tensfem prism", ["-m", "tensfem", "--quiet", "prism", "--out", "{out}"]),
+    ("tensfem prism --plots", ["-m", "tensfem", "--quiet", "prism", "--plots", "--out", "{out}"]),
     ("tensfem run strip3x50_v5 --no-plots", ["-m", "tensfem", "--quiet", "run", "strip3x50_v5", "--no-plots",
                                              "--out", "{out}"]),
     ("tensfem run strip3x50_v5", ["-m", "tensfem", "--quiet", "run", "strip3x50_v5", "--out", "{out}"]),
@@ -42,7 +43,11 @@ def process_rows(reps: int) -> list[list[Any]]:
     import tensfem
 
     compileall.compile_dir(Path(tensfem.__file__).parent, quiet=1)
-    times = {label: float(np.median([_once(args) for _ in range(reps if "strip" not in label else 1)]))
-             for label, args in COMMANDS}
+    runs: dict[str, list[float]] = {label: [] for label, _ in COMMANDS}
+    for rep in range(reps):  # round-robin, so that a slow phase of the machine hits every command alike
+        for label, args in COMMANDS:
+            if rep == 0 or "strip" not in label:  # the strip runs take seconds: once
+                runs[label].append(_once(args))
+    times = {label: float(np.median(t)) for label, t in runs.items()}
     base = times[COMMANDS[0][0]]
     return [[label, t, t / base] for label, t in times.items()]

@@ -354,7 +354,7 @@ def sections(quick: bool) -> list[str]:
         md += [f"\n{name}" + (" (t_end 0.05 s)" if quick else "") + ":\n",
                md_table(beams.scene_header(name), beams.scene_rows(name, safeties, 0.05 if quick else None), ".4g")]
     md += ["\n## Whole-process times\n", process.__doc__.split("\n\n", 1)[1].strip() + "\n",
-           md_table(["command", "wall [s] (median)", "/ interpreter start"], process.process_rows(3), ".3g")]
+           md_table(["command", "wall [s] (median)", "/ interpreter start"], process.process_rows(5), ".3g")]
     return md
 
 

@@ -84,7 +84,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=_positive, default=0.0025, help="strain step of the traced curve")
     p.add_argument("--windows", type=_floats, default=[0, 0.05, 0.10, 0.20, 0.30, 0.40])
     p.add_argument("--chain-mass", type=_positive, default=24.82e-3, help="disc mass for the Nesterenko table [kg]")
-    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
+                   help="draw the five figures too (about a second more); the default writes the curve, the fits "
+                        "and the report only (`tensfem run prism` draws them as the scene asks)")
 
     t = sub.add_parser("two-string", help="trace the two-string system against its exact law")
     t.add_argument("--out", required=True, type=_out)
@@ -200,11 +202,12 @@ def _cmd_prism(a: argparse.Namespace) -> tuple[str, int]:
     data["analysis"].update(windows=a.windows, chain_mass=a.chain_mass)
     data["controller"].update(step=a.step, max_step=a.step)
     data["stop"].update(load_factor=a.eps_max, max_steps=int(math.ceil(a.eps_max / a.step * 2)) + 10)
-    s = _run_data(data, f"{source} (tensfem prism options)", a.out, not a.no_plots)
+    s = _run_data(data, f"{source} (tensfem prism options)", a.out, a.plots)
     fits = ", ".join(f"[{f['eps_lo']:g},{f['eps_hi']:g}]: c={f['c']:.4g} N n={f['n']:.3f}" for f in s["fits"])
+    pictures = " and five figures" if a.plots else "; no figures (--plots draws them)"
     return (f"prism: {s['message']}; peak {s['peak_force_N']:.4g} N at eps={s['peak_eps']:.3g}; "
             f"path {s['wall_s']:.3f} s\n  fits {fits}\n  wrote {a.out}/curve.csv, fits.csv, path.csv, summary.json, "
-            "report.md"), _completion(s)
+            f"report.md{pictures}"), _completion(s)
 
 
 def _cmd_two_string(a: argparse.Namespace) -> tuple[str, int]:
@@ -264,7 +267,7 @@ def _cmd_demo(a: argparse.Namespace) -> tuple[str, int]:
     lines = []
     code = EXIT_OK
     p = _parser()
-    for argv in (["prism", "--out", str(out / "prism")],
+    for argv in (["prism", "--out", str(out / "prism"), "--plots"],
                  ["two-string", "--out", str(out / "two_string")],
                  ["two-string", "--out", str(out / "two_string_prestressed"), "--prestrain", "0.01"],
                  ["two-string", "--out", str(out / "two_string_horizontal"), "--prestrain", "0.01",

@@ -9,7 +9,7 @@ from tensfem.io.files import read_csv
 
 def test_prism_cli_writes_everything(tmp_path, capsys):
     out = tmp_path / "prism"
-    assert main(["prism", "--out", str(out)]) == 0
+    assert main(["prism", "--out", str(out), "--plots"]) == 0
     assert "fits" in capsys.readouterr().out
     curve = read_csv(out / "curve.csv")
     for col in ("eps", "force_N", "twist_deg", "lowest_eigenvalue", "bar_force_N", "cross_cable_force_N",
@@ -27,6 +27,15 @@ def test_prism_cli_writes_everything(tmp_path, capsys):
         assert (out / png).stat().st_size > 10_000 and png in report
     assert "Nesterenko" in report and "Sampling sensitivity" in report
     assert not list(out.glob(".*.tmp"))  # no temporary files left behind
+
+
+def test_prism_cli_draws_figures_only_when_asked(tmp_path, capsys):
+    """`tensfem prism` is the quick command (its figures cost more than the rest of it): no PNG unless --plots,
+    and a message that says how to get them; --no-plots is still accepted."""
+    for argv in (["prism", "--out", str(tmp_path / "a")], ["prism", "--out", str(tmp_path / "b"), "--no-plots"]):
+        assert main(argv + ["--eps-max", "0.2", "--windows", "0,0.05,0.1"]) == 0
+        assert "no figures (--plots draws them)" in capsys.readouterr().out
+    assert not list(tmp_path.rglob("*.png")) and "![" not in (tmp_path / "a" / "report.md").read_text()
 
 
 def test_fit_cli_on_prism_curve_matches_prism_fits(tmp_path):

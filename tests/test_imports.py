@@ -27,3 +27,18 @@ print("ok")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_prism_command_imports_no_plotting_or_output_package(tmp_path):
+    """`tensfem prism` without --plots runs with matplotlib, pyvista, meshio, numba and dask blocked: a run
+    imports only what it writes."""
+    code = f"""
+import sys
+for name in {BLOCKED!r}:
+    sys.modules[name] = None
+from tensfem.cli import main
+sys.exit(main(["--quiet", "prism", "--out", {str(tmp_path / "p")!r}, "--eps-max", "0.2", "--windows", "0,0.05,0.1"]))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "no figures" in out.stdout and (tmp_path / "p" / "fits.csv").is_file()

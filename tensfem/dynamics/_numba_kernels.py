@@ -88,15 +88,44 @@ def law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, l
 def kick(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no cover - jitted
     """One pass over the DOFs: with ``fresh``, a = M⁻¹ (f_ext − f) on free DOFs (0 on fixed ones) and f cleared;
     then v += ck a; then, with ``drift``, the next drift x += cd v. Each DOF sees the numpy path's operations in
-    its order; fusing the passes saves reading and writing the node arrays up to three more times."""
-    for n in range(x.shape[0]):
-        for d in range(x.shape[1]):
-            if fresh:
-                a[n, d] = inv_m[n, d] * (f_ext[n, d] - f[n, d]) if free[n, d] else 0.0
-                f[n, d] = 0.0
-            v[n, d] += ck * a[n, d]
-            if drift:
-                x[n, d] += cd * v[n, d]
+    its order; fusing the passes saves reading and writing the node arrays up to three more times.
+
+    The arrays are C-contiguous (the stepper's copies) and run through flat, one loop per combination of the flags:
+    a flat loop with no flag test inside ran 2.4–3 × faster than the (node, axis) double loop with the tests
+    inside, on the beam's 5028 DOFs. (A helper function for the loop body, called per DOF, ran 80 × slower:
+    numba counts the references of its array arguments at every call.)"""
+    X, V, A, F = x.reshape(-1), v.reshape(-1), a.reshape(-1), f.reshape(-1)
+    FE, IM, FR = f_ext.reshape(-1), inv_m.reshape(-1), free.reshape(-1)
+    if fresh and drift:
+        for q in range(X.shape[0]):
+            aq = IM[q] * (FE[q] - F[q]) if FR[q] else 0.0
+            A[q] = aq
+            F[q] = 0.0
+            vq = V[q] + ck * aq
+            V[q] = vq
+            X[q] += cd * vq
+    elif fresh:
+        for q in range(X.shape[0]):
+            aq = IM[q] * (FE[q] - F[q]) if FR[q] else 0.0
+            A[q] = aq
+            F[q] = 0.0
+            V[q] += ck * aq
+    elif drift:
+        for q in range(X.shape[0]):
+            vq = V[q] + ck * A[q]
+            V[q] = vq
+            X[q] += cd * vq
+    else:
+        for q in range(X.shape[0]):
+            V[q] += ck * A[q]
+
+
+@numba.njit(cache=True, fastmath=False)
+def drift_flat(x, v, c):  # pragma: no cover - jitted
+    """x += c v over the flat (C-contiguous) arrays."""
+    X, V = x.reshape(-1), v.reshape(-1)
+    for q in range(X.shape[0]):
+        X[q] += c * V[q]
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -196,9 +225,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
         while o < n_ops:
             c = coefs[o] * h
             if kinds[o] == 0:  # drift
-                for n in range(x.shape[0]):
-                    for d in range(x.shape[1]):
-                        x[n, d] += c * v[n, d]
+                drift_flat(x, v, c)
                 valid = False
                 o += 1
                 continue
@@ -277,7 +304,9 @@ def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, l
 
 @numba.njit(parallel=True, cache=True, fastmath=False)
 def kick_parallel(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no cover - jitted
-    """``kick`` over the nodes in parallel (each DOF's operations as in the serial kernel)."""
+    """``kick`` over the nodes in parallel (each DOF's operations as in the serial kernel). Not flat as there: in a
+    parallel function, numba 0.68's ``reshape(-1)`` of these arrays gave copies, so the updates were lost
+    (numba/numba#8772, reshape in parallel mode; test_fused_numba_matches_numpy_bit_for_bit caught it)."""
     for n in numba.prange(x.shape[0]):
         for d in range(x.shape[1]):
             if fresh:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 from collections.abc import Sequence
@@ -25,7 +26,12 @@ def md_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], floatfmt: st
 def environment() -> dict[str, str]:
     """Machine and package versions, read from the installed distributions' metadata (nothing is imported);
     a package that is not installed is left out, the optional factorizations' (scikit-sparse, mkl) are said to be
-    missing."""
+    missing. Read once per process (a report calls it two or three times; each reading took ~20 ms)."""
+    return dict(_environment())
+
+
+@functools.cache
+def _environment() -> dict[str, str]:
     from .. import __version__
 
     env = {"tensfem": __version__, "python": platform.python_version(), "machine": platform.machine(),
