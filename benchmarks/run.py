@@ -41,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # the section modules 
 import beams
 import loop
 import process
+import threads
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -93,6 +94,23 @@ def rate(model: TrussModel, x: np.ndarray, v: np.ndarray, backend: str, min_time
             steps *= 4
         best = max(best, model.structure.n_members * tr.n_force / tr.wall_s)
     return best, steps
+
+
+def thread_ratio(model: TrussModel, x: np.ndarray, v: np.ndarray, min_time: float, rounds: int = 5
+                 ) -> tuple[float, float, float]:
+    """threads / serial of the fused kernel from ``rounds`` pairs of runs of the same steps, serial then threaded
+    back to back: the median of the pairs' ratios, and their smallest and largest. A pair sees the same phase of
+    a noisy machine; two best-of rates taken a minute apart need not (their ratio swung by ±0.25 here)."""
+    _, steps = rate(model, x, v, "numba", min_time)
+    rate(model, x, v, "numba-parallel", 0.0)  # compile and warm the threads
+    est = simulate(model, x, v, 1e-12, dt=1e-12, backend="numba")
+    dt = 0.5 * est.timestep.critical if est.timestep else 1e-6
+    ratios = []
+    for _ in range(rounds):
+        pair = [simulate(model, x, v, steps * dt, dt=dt, backend=b, check_every=10**9 // 100 * 100)
+                for b in ("numba", "numba-parallel")]
+        ratios.append((pair[1].n_force / pair[1].wall_s) / (pair[0].n_force / pair[0].wall_s))
+    return float(np.median(ratios)), min(ratios), max(ratios)
 
 
 def rk45_rate(model: TrussModel, x: np.ndarray, v: np.ndarray) -> float:
@@ -311,14 +329,15 @@ def throughput(cases: list[tuple[str, Any]], min_time: float) -> tuple[list[list
             label = f"{kind} {'×'.join(map(str, size)) if isinstance(size, tuple) else size}"
             r_np, _ = rate(model, x, v, "numpy", min_time)
             r_nb = rate(model, x, v, "numba", min_time)[0] if fused_available() else float("nan")
-            r_par = (rate(model, x, v, "numba-parallel", min_time)[0] if fused_available()
-                     and isinstance(model, TrussModel) else float("nan"))
+            par = (thread_ratio(model, x, v, min_time, 3 if min_time < 1 else 5) if fused_available()
+                   and isinstance(model, TrussModel) else (float("nan"),) * 3)
             r_rk = rk45_rate(model, x, v) if model.structure.n_members <= 20_000 else float("nan")
             m = model.structure.n_members
             auto = make_stepper(model, get_integrator("verlet"), "auto").name if fused_available() else "numpy"
-            rows.append([label, m, r_np, r_nb, r_nb / r_np, r_par / r_nb, auto, r_rk, r_rk / r_np,
-                         memory_per_member(model)])
-            for name, r in (("numpy", r_np), ("numba (fused)", r_nb), ("numba, threads", r_par), ("scipy RK45", r_rk)):
+            rows.append([label, m, r_np, r_nb, r_nb / r_np, par[0], f"{par[1]:.3g}–{par[2]:.3g}", auto, r_rk,
+                         r_rk / r_np, memory_per_member(model)])
+            for name, r in (("numpy", r_np), ("numba (fused)", r_nb), ("numba, threads", par[0] * r_nb),
+                            ("scipy RK45", r_rk)):
                 if np.isfinite(r):
                     plot_rows.append({"members": m, "rate": r, "path": f"{kind}: {name}"})
             bar.advance(1, label)
@@ -326,7 +345,8 @@ def throughput(cases: list[tuple[str, Any]], min_time: float) -> tuple[list[list
 
 
 def _thread_summary(rows: list[list[Any]]) -> str:
-    """The best threads / serial ratio of each family of cases with at least 1e5 members (from the table)."""
+    """The best threads / serial ratio (median of the pairs) of each family of cases with at least 1e5 members
+    (from the table)."""
     best: dict[str, float] = {}
     for r in rows:
         if isinstance(r[5], float) and math.isfinite(r[5]) and r[1] >= 100_000:
@@ -334,9 +354,10 @@ def _thread_summary(rows: list[list[Any]]) -> str:
             best[family] = max(best.get(family, 0.0), r[5])
     if not best:
         return ""
-    return ("From 1e5 members on, the best threads / serial ratio is " + ", ".join(
-        f"{v:.3g} for the {k}" for k, v in best.items()) + f" ({os.cpu_count()} cores); what keeps a family "
-            "below another was not measured here.")
+    return ("From 1e5 members on, the best threads / serial ratio (median of the pairs) is " + ", ".join(
+        f"{v:.3g} for the {k}" for k, v in best.items()) + f" ({os.cpu_count()} cores). The table below "
+            "measures what two threads give this machine's arithmetic and its memory system: the member kernel "
+            "needs both, and from 1e5 members on its arrays outgrow a core's L2.")
 
 
 def sections(quick: bool) -> list[str]:
@@ -392,14 +413,20 @@ def main() -> None:
           "per second = members × force evaluations / wall time of the integration loop (velocity Verlet, "
           "0.5 × critical step, energy audit every 100 steps).\n",
           md_table(["case", "members", "numpy [upd/s]", "numba [upd/s]", "numba / numpy",
-                    f"threads ({os.cpu_count()} cores) / numba", "backend auto runs", "RK45 [upd/s]", "RK45 / numpy",
-                    "bytes / member"],
+                    f"threads ({os.cpu_count()} cores) / numba, median of the pairs", "range of the pairs",
+                    "backend auto runs", "RK45 [upd/s]", "RK45 / numpy", "bytes / member"],
                    rows, ".3g"),
           "\nThe threaded kernel (`backend=\"numba-parallel\"`) pays where the ratio in its column exceeds 1; "
           "`backend=\"auto\"` runs it from `AUTO_THREADS_MIN_MEMBERS` members on (tensfem/dynamics/steppers.py). "
           "Each thread owns a contiguous range of nodes and adds the forces of the members touching them, in "
-          "index order (the same bits as the serial kernel). " + _thread_summary(rows) + "\n",
+          "index order (the same bits as the serial kernel). The ratio is measured in pairs of runs of the same "
+          "steps, serial then threaded back to back (five pairs; three with --quick): the median of the pairs and "
+          "their range. " + _thread_summary(rows) + "\n",
           "\n![throughput](throughput.png)\n",
+          "\n### What two threads can give here\n",
+          threads.__doc__.split("\n\n", 1)[1].strip() + "\n",
+          md_table(["kernel", "working set [MB]", "one thread [/s]", "two threads / one (median of the pairs)"],
+                   threads.scaling_rows(3 if a.quick else 5, a.quick), ".3g"),
           "\n## Sparse factorization of a lattice tangent (left and right bases fixed, prestressed)\n",
           md_table(["method", "DOFs", "factorize [s]", "relative residual", "negative pivots"], fac, ".3g"),
           "\n## Static path-following on a 2D lattice\n",

@@ -58,10 +58,18 @@ class _Pattern:
     indices: NDArray[np.int32]
     gather: sp.csr_matrix
     shape: tuple[int, int]
+    flat: NDArray[np.int64]  # row · n + column of each stored entry, in CSR order
 
     def build(self, blocks: FloatArray) -> sp.csr_matrix:
         data = self.gather @ blocks.ravel()
         return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+    def build_dense(self, blocks: FloatArray) -> FloatArray:
+        """The same matrix as a dense array (the same values, bit for bit): for small systems, whose dense
+        factorization would convert the CSR matrix anyway, this skips building it."""
+        K = np.zeros(self.shape[0] * self.shape[1])
+        K[self.flat] = self.gather @ blocks.ravel()
+        return K.reshape(self.shape)
 
 
 def _pattern(rows: NDArray[np.int64], cols: NDArray[np.int64], n: int, dim: int,
@@ -82,7 +90,7 @@ def _pattern(rows: NDArray[np.int64], cols: NDArray[np.int64], n: int, dim: int,
     column = member * dim * dim + (p % dim) * dim + q % dim  # the entry of k_m it takes
     n_blocks = int(rows.size // (side * side)) * dim * dim
     gather = sp.csr_matrix((sign, (scatter.ravel(), column)), shape=(int(uniq.size), n_blocks))
-    return _Pattern(indptr.astype(np.int32), (uniq % n).astype(np.int32), gather, (n, n))
+    return _Pattern(indptr.astype(np.int32), (uniq % n).astype(np.int32), gather, (n, n), uniq)
 
 
 class Assembler:
@@ -232,6 +240,14 @@ class Assembler:
         if blocks is None:
             blocks = self.tangent_blocks(self.member_state(x) if state is None else state, geometric)
         return pattern.build(blocks)
+
+    def tangent_stiffness_dense(self, x: ArrayLike, *, reduced: bool = False, geometric: bool = True,
+                                state: MemberState | None = None, blocks: FloatArray | None = None) -> FloatArray:
+        """:meth:`tangent_stiffness` as a dense array (the same values, bit for bit), for small systems."""
+        pattern = self._reduced_pattern if reduced else self._full_pattern
+        if blocks is None:
+            blocks = self.tangent_blocks(self.member_state(x) if state is None else state, geometric)
+        return pattern.build_dense(blocks)
 
     def material_stiffness(self, x: ArrayLike) -> sp.csr_matrix:
         return self.tangent_stiffness(x, geometric=False)

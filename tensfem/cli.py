@@ -402,6 +402,17 @@ def _claim(out: Path) -> None:
                               f"cannot create {out}: {top} is not writable")
 
 
+def _quiet_numerics(verbose: int) -> Any:
+    """numpy's overflow, invalid-value and division warnings off (unless -v): every solver checks its values for
+    finiteness and stops with a message saying where and why; the warning printed beside that message would be a
+    second, less clear report of the same fault (e.g. ``two-string --u-max 1e308``)."""
+    import contextlib
+
+    import numpy as np
+
+    return contextlib.nullcontext() if verbose else np.errstate(over="ignore", invalid="ignore", divide="ignore")
+
+
 def _run_command(args: argparse.Namespace) -> int:
     """Run one command inside the error boundary: one line on stderr and an exit code for every failure a user can
     cause or meet (the traceback only with -v)."""
@@ -410,7 +421,8 @@ def _run_command(args: argparse.Namespace) -> int:
         out = getattr(args, "out", None)
         if out is not None and "://" not in str(out):
             _claim(Path(out))
-        result = COMMANDS[name](args)
+        with _quiet_numerics(args.verbose):
+            result = COMMANDS[name](args)
         text, code = result if isinstance(result, tuple) else (result, EXIT_OK)
         print(text, flush=True)
         return code

@@ -86,6 +86,9 @@ def nodal_force_from_vectors(w: FloatArray, members: NDArray[np.int64], n_nodes:
     dim = w.shape[1]
     ends = members[:, ::-1].ravel()  # j0, i0, j1, i1, …
     f = np.empty((n_nodes, dim))
+    pm = np.empty((w.shape[0], 2))  # +w, −w of each member, interleaved as the ends
     for a in range(dim):  # loop over ≤ 3 axes, not members
-        f[:, a] = np.bincount(ends, np.column_stack([w[:, a], -w[:, a]]).ravel(), n_nodes)
+        pm[:, 0] = w[:, a]
+        np.negative(w[:, a], out=pm[:, 1])
+        f[:, a] = np.bincount(ends, pm.ravel(), n_nodes)
     return f

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 from collections.abc import Mapping, Sequence
 from functools import cached_property
 from types import MappingProxyType
@@ -116,8 +117,15 @@ def _parse_members(members: ArrayLike, X: FloatArray, allow_duplicates: bool) ->
     same = np.flatnonzero(C[:, 0] == C[:, 1])
     if same.size:
         raise ValidationError("Structure.members", f"both ends are node {C[same[0], 0]}", int(same[0]))
-    lengths = np.linalg.norm(X[C[:, 1]] - X[C[:, 0]], axis=1)
-    scale = max(float(np.ptp(X, axis=0).max()) if n_nodes > 1 else 0.0, 1e-300)
+    with np.errstate(over="ignore", invalid="ignore"):  # coordinates near the float64 limit: said below
+        lengths = np.linalg.norm(X[C[:, 1]] - X[C[:, 0]], axis=1)
+        scale = max(float(np.ptp(X, axis=0).max()) if n_nodes > 1 else 0.0, 1e-300)
+    huge = np.flatnonzero(~np.isfinite(lengths))
+    if huge.size or not math.isfinite(scale):
+        i = int(huge[0]) if huge.size else 0
+        raise ValidationError("Structure.members", f"the length between nodes {C[i, 0]} and {C[i, 1]} overflows "
+                                                   f"float64 (coordinates up to {float(np.abs(X).max()):.3g}): "
+                                                   "express the structure in other units", i)
     zero = np.flatnonzero(lengths <= 1e-12 * scale)
     if zero.size:
         i = int(zero[0])

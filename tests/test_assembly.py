@@ -59,6 +59,9 @@ def test_tangent_symmetric(data):
     assert abs(K - K.T).max() <= 1e-12 * max(abs(K).max(), 1e-300)
     Kr = asm.tangent_stiffness(x, reduced=True)
     assert Kr.shape == (asm.free_dofs.size,) * 2
+    # the dense build (small systems' statics) holds the same values, bit for bit, full and reduced
+    assert np.array_equal(asm.tangent_stiffness_dense(x), K.toarray())
+    assert np.array_equal(asm.tangent_stiffness_dense(x, reduced=True), Kr.toarray())
 
 
 def test_tangent_matches_dense_assembly(rng):

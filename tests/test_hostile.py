@@ -1,6 +1,7 @@
 """Hostile inputs and faults: every one ends in one line and an exit code, in bounded time, never a traceback."""
 
 import time
+import warnings
 
 import pytest
 
@@ -56,6 +57,28 @@ def test_bad_paths_and_values(tmp_path, capsys, argv, what):
         argv[1] = str(ROOT / "scenes" / "strip3x50_v5.toml")
     err = _one_line(capsys, 2, argv)
     assert what in err, err
+
+
+@pytest.mark.parametrize("argv,code,what", [
+    (["prism", "--radius", "1e308"], 2, "overflows float64"),
+    (["prism", "--height", "1e308"], 2, "overflows float64"),
+    (["two-string", "--l0", "1e308"], 2, "overflows float64"),
+    (["two-string", "--u-max", "1e308", "--steps", "20"], 0, ""),  # ends with a status on stdout, not an error
+    (["two-string", "--k", "1e308", "--steps", "20"], 0, ""),
+])
+def test_values_near_the_float64_limit_get_one_line_and_no_numpy_warning(tmp_path, capsys, argv, code, what):
+    """Coordinates or stiffnesses near 1e308 overflow inside numpy; the user sees one line naming the problem (or
+    the run's own status), never numpy's RuntimeWarnings beside it (warnings.simplefilter("always"): pytest would
+    otherwise collect them out of sight)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc = main(["--quiet", *argv, "--no-plots", "--out", str(tmp_path / "o")])
+    out, err = capsys.readouterr()
+    assert rc in ((code,) if code else (0, 3)), (rc, out, err)
+    assert not [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    assert (len(err.strip().splitlines()) == 1 and what in err) if what else not err.strip(), err
 
 
 def test_library_errors_are_tensfem_errors():
@@ -119,9 +142,12 @@ def _cli_argvs():
     prism = st.tuples(st.just("prism"), st.sampled_from(["--radius", "--height", "--twist", "--eps-max", "--step",
                                                          "--chain-mass", "--windows", "--n"]),
                       st.one_of(num, windows)).map(lambda t: [t[0], t[1], t[2], "--no-plots"])
-    two = st.tuples(st.just("two-string"), st.sampled_from(["--prestrain", "--k", "--l0", "--u-max", "--steps"]),
-                    num).map(lambda t: [t[0], t[1], t[2], "--no-plots", "--steps", "20"]
-                             if t[1] != "--steps" else [t[0], t[1], t[2], "--no-plots"])
+    steps = st.one_of(st.sampled_from(["0", "-1", "1e308", "abc", "", "0.5", "nan", "-5"]),
+                      st.integers(1, 400).map(str))  # (a large whole number is a long run, not bad input)
+    two = st.one_of(
+        st.tuples(st.just("two-string"), st.sampled_from(["--prestrain", "--k", "--l0", "--u-max"]), num
+                  ).map(lambda t: [t[0], t[1], t[2], "--no-plots", "--steps", "20"]),
+        steps.map(lambda v: ["two-string", "--steps", v, "--no-plots"]))
     fit = st.tuples(st.sampled_from(["eps", "force_N", "nope", ""]), st.sampled_from(["eps", "force_N", "x"]),
                     windows).map(lambda t: ["fit", "CURVE", "--x", t[0], "--y", t[1], "--windows", t[2], "--no-plots"])
     run = st.tuples(st.sampled_from(["run", "analyze"]),
@@ -151,13 +177,17 @@ def test_hypothesis_over_the_command_line_never_a_traceback():
             argv = [a.replace("CURVE", curve) for a in argv] + ["--out", f"{d}/o"]
             err = io.StringIO()
             t0 = time.perf_counter()
-            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()), \
+                    warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
                 try:
                     code = main(["--quiet", *argv])
                 except SystemExit as exc:  # argparse: usage and one error line
                     code = exc.code
             assert code in (0, 2, 3), (argv, code, err.getvalue())
             assert "Traceback" not in err.getvalue(), (argv, err.getvalue())
+            numeric = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+            assert not numeric, (argv, numeric)  # a user would see them on stderr beside the one line
             assert time.perf_counter() - t0 < 30, argv
 
         check()

@@ -88,7 +88,8 @@ def prism(n: int = 3, radius: float = 5.0e-3, height: float = 5.41e-3, twist_deg
     A_bar = np.pi * bar_diameter**2 / 4
     A_cab = np.pi * cable_diameter**2 / 4
     EA = np.array([bar_E * A_bar] * n + [cable_E * A_cab] * (3 * n))
-    lengths = np.linalg.norm(nodes[members[:, 1]] - nodes[members[:, 0]], axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # a radius or height near the float64 limit: Structure says
+        lengths = np.linalg.norm(nodes[members[:, 1]] - nodes[members[:, 0]], axis=1)
     bar_mass = bar_rho * A_bar * lengths[:n]
     cable_mass = float(cable_rho * A_cab * lengths[n:].sum())
     node_mass = np.zeros(2 * n)

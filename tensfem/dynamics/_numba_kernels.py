@@ -94,8 +94,13 @@ def kick(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no co
     a flat loop with no flag test inside ran 2.4–3 × faster than the (node, axis) double loop with the tests
     inside, on the beam's 5028 DOFs. (A helper function for the loop body, called per DOF, ran 80 × slower:
     numba counts the references of its array arguments at every call.)"""
-    X, V, A, F = x.reshape(-1), v.reshape(-1), a.reshape(-1), f.reshape(-1)
-    FE, IM, FR = f_ext.reshape(-1), inv_m.reshape(-1), free.reshape(-1)
+    X = x.reshape(-1)  # one view per statement: see kick_parallel
+    V = v.reshape(-1)
+    A = a.reshape(-1)
+    F = f.reshape(-1)
+    FE = f_ext.reshape(-1)
+    IM = inv_m.reshape(-1)
+    FR = free.reshape(-1)
     if fresh and drift:
         for q in range(X.shape[0]):
             aq = IM[q] * (FE[q] - F[q]) if FR[q] else 0.0
@@ -123,7 +128,8 @@ def kick(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no co
 @numba.njit(cache=True, fastmath=False)
 def drift_flat(x, v, c):  # pragma: no cover - jitted
     """x += c v over the flat (C-contiguous) arrays."""
-    X, V = x.reshape(-1), v.reshape(-1)
+    X = x.reshape(-1)
+    V = v.reshape(-1)
     for q in range(X.shape[0]):
         X[q] += c * V[q]
 
@@ -304,20 +310,52 @@ def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, l
 
 @numba.njit(parallel=True, cache=True, fastmath=False)
 def kick_parallel(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no cover - jitted
-    """``kick`` over the nodes in parallel (each DOF's operations as in the serial kernel). Not flat as there: in a
-    parallel function, numba 0.68's ``reshape(-1)`` of these arrays gave copies, so the updates were lost
-    (numba/numba#8772, reshape in parallel mode; test_fused_numba_matches_numpy_bit_for_bit caught it)."""
-    for n in numba.prange(x.shape[0]):
-        for d in range(x.shape[1]):
-            if fresh:
-                a[n, d] = inv_m[n, d] * (f_ext[n, d] - f[n, d]) if free[n, d] else 0.0
-                f[n, d] = 0.0
-            v[n, d] += ck * a[n, d]
-            if drift:
-                x[n, d] += cd * v[n, d]
+    """``kick`` over the DOFs in parallel (each DOF's operations as in the serial kernel, flat as there).
+
+    One flat view per statement: with the views made in one tuple assignment (``X, V = x.reshape(-1), …``),
+    numba 0.68's parallel mode wrote to copies and the updates were lost (compare numba/numba#8772, reshape in
+    parallel mode; test_fused_numba_matches_numpy_bit_for_bit caught it)."""
+    X = x.reshape(-1)
+    V = v.reshape(-1)
+    A = a.reshape(-1)
+    F = f.reshape(-1)
+    FE = f_ext.reshape(-1)
+    IM = inv_m.reshape(-1)
+    FR = free.reshape(-1)
+    if fresh and drift:
+        for q in numba.prange(X.shape[0]):
+            aq = IM[q] * (FE[q] - F[q]) if FR[q] else 0.0
+            A[q] = aq
+            F[q] = 0.0
+            vq = V[q] + ck * aq
+            V[q] = vq
+            X[q] += cd * vq
+    elif fresh:
+        for q in numba.prange(X.shape[0]):
+            aq = IM[q] * (FE[q] - F[q]) if FR[q] else 0.0
+            A[q] = aq
+            F[q] = 0.0
+            V[q] += ck * aq
+    elif drift:
+        for q in numba.prange(X.shape[0]):
+            vq = V[q] + ck * A[q]
+            V[q] = vq
+            X[q] += cd * vq
+    else:
+        for q in numba.prange(X.shape[0]):
+            V[q] += ck * A[q]
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False)
+def drift_parallel(x, v, c):  # pragma: no cover - jitted
+    """``drift_flat`` in parallel."""
+    X = x.reshape(-1)
+    V = v.reshape(-1)
+    for q in numba.prange(X.shape[0]):
+        X[q] += c * V[q]
+
+
+@numba.njit(cache=True, fastmath=False)  # serial itself: its force, kick and drift passes are the parallel ones
 def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl,
                  lid, prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, bounds, mptr,
                  mlist):  # pragma: no cover - jitted
@@ -329,9 +367,7 @@ def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, 
         while o < n_ops:
             c = coefs[o] * h
             if kinds[o] == 0:
-                for n in numba.prange(x.shape[0]):
-                    for d in range(x.shape[1]):
-                        x[n, d] += c * v[n, d]
+                drift_parallel(x, v, c)
                 valid = False
                 o += 1
                 continue

@@ -33,7 +33,7 @@ class SolverCounter:
 class Linear:
     """K_ff (and the load-derivative vector q) at one point, factorized once."""
 
-    def __init__(self, K: sp.csr_matrix, q: FloatArray, counter: SolverCounter) -> None:
+    def __init__(self, K: sp.csr_matrix | FloatArray, q: FloatArray, counter: SolverCounter) -> None:
         self.K = K
         self.q = q
         self.fact: Factorization | None
@@ -64,7 +64,7 @@ class Linear:
         n = self.K.shape[0]
         if n <= 400:
             A = np.zeros((n + 1, n + 1))
-            A[:n, :n] = self.K.toarray()
+            A[:n, :n] = as_dense(self.K)
             A[:n, n] = -self.q
             A[n, :n] = a
             A[n, n] = b
@@ -85,7 +85,14 @@ class Linear:
         return self.fact.solve(r)
 
 
-def null_direction(K: sp.csr_matrix, q: FloatArray) -> FloatArray:
+def as_dense(K: sp.csr_matrix | FloatArray) -> FloatArray:
+    """K as a dense array (a sparse K converted; a small system's tangent is dense already)."""
+    if isinstance(K, np.ndarray):
+        return np.asarray(K, dtype=np.float64)
+    return np.asarray(K.toarray(), dtype=np.float64)
+
+
+def null_direction(K: sp.csr_matrix | FloatArray, q: FloatArray) -> FloatArray:
     """Unit null vector of a singular K, oriented so that the load pattern q does positive work."""
     _, phi = lowest_eigenvalue(K)
     if float(phi @ q) < 0:
@@ -97,5 +104,5 @@ def negative_count(lin: Linear) -> int:
     """Number of negative eigenvalues of K_ff (from the pivots, or from eigenvalues when K is singular)."""
     if lin.fact is not None:
         return lin.fact.inertia.negative
-    ev = np.linalg.eigvalsh(lin.K.toarray()) if lin.K.shape[0] <= 2000 else np.array([lowest_eigenvalue(lin.K)[0]])
+    ev = np.linalg.eigvalsh(as_dense(lin.K)) if lin.K.shape[0] <= 2000 else np.array([lowest_eigenvalue(lin.K)[0]])
     return int(np.sum(ev < -1e-12 * max(float(np.abs(ev).max()), 1e-300)))

@@ -133,6 +133,8 @@ class _Tracer:
         self.jump_factor = jump_factor
         self.lam_max = lam_max
         self.counter = SolverCounter(solver)
+        n_free = problem.assembler.free_dofs.size  # a tangent that will be factorized densely is built dense
+        self.dense = solver == "dense" or (solver == "auto" and n_free <= DENSE_LIMIT)
         self.stability = stability
         self.locate_events = locate_events
         self.branch_switch = branch_switch
@@ -167,7 +169,7 @@ class _Tracer:
     def evaluate(self, u: FloatArray, lam: float, law_state: FloatArray) -> tuple[FloatArray, FloatArray, Any,
                                                                                    Linear]:
         R, f_full, st = self.problem.residual(u, lam, law_state)
-        K, q = self.problem.tangent(u, lam, st)
+        K, q = self.problem.tangent(u, lam, st, dense=self.dense)
         return R, f_full, st, Linear(K, q, self.counter)
 
     def correct(self, start: StepStart, pred: FloatArray, ds: float) -> _Step | None:

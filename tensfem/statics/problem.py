@@ -124,12 +124,14 @@ class StaticProblem:
         f = asm.internal_force(x, st).ravel()
         return f[asm.free_dofs] - lam * self.f_ref, f, st
 
-    def tangent(self, u: FloatArray, lam: float, st: MemberState) -> tuple[sp.csr_matrix, FloatArray]:
-        """K_ff and q = f_ref − K_fp d_ref (so that dR = K_ff du − q dλ)."""
+    def tangent(self, u: FloatArray, lam: float, st: MemberState, dense: bool = False
+                ) -> tuple[sp.csr_matrix | FloatArray, FloatArray]:
+        """K_ff and q = f_ref − K_fp d_ref (so that dR = K_ff du − q dλ); K_ff as a dense array with ``dense``
+        (for a system small enough to be factorized densely)."""
         asm = self.assembler
         x = self.positions(u, lam)
         blocks = asm.tangent_blocks(st)
-        K = asm.tangent_stiffness(x, reduced=True, blocks=blocks)
+        K = (asm.tangent_stiffness_dense if dense else asm.tangent_stiffness)(x, reduced=True, blocks=blocks)
         q = self.f_ref.copy()
         if np.any(self.prescribed):
             q -= asm.tangent_matvec(x, self.prescribed, blocks=blocks).ravel()[asm.free_dofs]
