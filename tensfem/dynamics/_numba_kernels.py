@@ -314,7 +314,9 @@ def kick_parallel(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # prag
 
     One flat view per statement: with the views made in one tuple assignment (``X, V = x.reshape(-1), …``),
     numba 0.68's parallel mode wrote to copies and the updates were lost (compare numba/numba#8772, reshape in
-    parallel mode; test_fused_numba_matches_numpy_bit_for_bit caught it)."""
+    parallel mode; test_fused_numba_matches_numpy_bit_for_bit caught it). Written out beside ``kick`` rather than
+    compiled from one Python function twice, with and without parallel=True: both would share one entry of numba's
+    cache, which keys on the function, not on its target options (numba/numba#6845)."""
     X = x.reshape(-1)
     V = v.reshape(-1)
     A = a.reshape(-1)
