@@ -2,9 +2,8 @@
 
 Each command runs as its own process, as a user types it (``python -m tensfem …``), the median of ``reps`` runs
 taken round-robin over the commands, beside the bare interpreter and ``import tensfem.cli`` measured in the same
-way. tensfem's bytecode is compiled
-first, as installing a wheel does (this project's machines set PYTHONDONTWRITEBYTECODE, under which an editable
-checkout would compile every module on every start).
+way. tensfem's bytecode is compiled first, as installing a wheel does (this project's machines set
+PYTHONDONTWRITEBYTECODE, under which an editable checkout would compile every module on every start).
 """
 
 from __future__ import annotations

@@ -9,7 +9,8 @@ Two kernels, each run with one and with two numba threads, in pairs back to back
 
 The threaded member kernel does some of each: its force pass gathers and scatters the member ends (memory) and
 takes a square root and divisions per member (arithmetic); its kick and drift passes stream the node arrays.
-Its ratio to the serial kernel cannot exceed what the memory system gives once the arrays outgrow L2.
+Its ratio to the serial kernel lies between the two kernels' ratios at its working set: the streaming one's
+where its passes wait on memory, the arithmetic one's where they wait on the divisions.
 """
 
 from __future__ import annotations

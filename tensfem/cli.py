@@ -85,8 +85,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--windows", type=_floats, default=[0, 0.05, 0.10, 0.20, 0.30, 0.40])
     p.add_argument("--chain-mass", type=_positive, default=24.82e-3, help="disc mass for the Nesterenko table [kg]")
     p.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
-                   help="draw the five figures too (about a second more); the default writes the curve, the fits "
-                        "and the report only (`tensfem run prism` draws them as the scene asks)")
+                   help="draw the five figures too (they take longer than the rest of the command); the default "
+                        "writes the curve, the fits and the report only (`tensfem run prism` draws them as the "
+                        "scene asks)")
 
     t = sub.add_parser("two-string", help="trace the two-string system against its exact law")
     t.add_argument("--out", required=True, type=_out)
