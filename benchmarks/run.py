@@ -96,14 +96,13 @@ def rate(model: TrussModel, x: np.ndarray, v: np.ndarray, backend: str, min_time
     return best, steps
 
 
-def thread_ratio(model: TrussModel, x: np.ndarray, v: np.ndarray, min_time: float, rounds: int = 5
+def thread_ratio(model: TrussModel, x: np.ndarray, v: np.ndarray, steps: int, rounds: int = 5
                  ) -> tuple[float, float, float]:
-    """threads / serial of the fused kernel from ``rounds`` pairs of runs of the same steps, serial then threaded
-    back to back: the median of the pairs' ratios, and their smallest and largest. A pair sees the same phase of
-    a noisy machine; two best-of rates taken a minute apart need not (their ratio swung by ±0.25 here)."""
-    _, steps = rate(model, x, v, "numba", min_time)
-    rate(model, x, v, "numba-parallel", 0.0)  # compile and warm the threads
-    est = simulate(model, x, v, 1e-12, dt=1e-12, backend="numba")
+    """threads / serial of the fused kernel from ``rounds`` pairs of runs of ``steps`` steps (the count ``rate``
+    found for the serial kernel), serial then threaded back to back: the median of the pairs' ratios, and their
+    smallest and largest. A pair sees the same phase of a noisy machine; two best-of rates taken a minute apart
+    need not (their ratio swung by ±0.25 here)."""
+    est = simulate(model, x, v, 1e-12, dt=1e-12, backend="numba-parallel")  # compile and start the threads
     dt = 0.5 * est.timestep.critical if est.timestep else 1e-6
     ratios = []
     for _ in range(rounds):
@@ -328,8 +327,8 @@ def throughput(cases: list[tuple[str, Any]], min_time: float) -> tuple[list[list
                 model, x, v = law_chain(size)  # type: ignore[arg-type]
             label = f"{kind} {'×'.join(map(str, size)) if isinstance(size, tuple) else size}"
             r_np, _ = rate(model, x, v, "numpy", min_time)
-            r_nb = rate(model, x, v, "numba", min_time)[0] if fused_available() else float("nan")
-            par = (thread_ratio(model, x, v, min_time, 3 if min_time < 1 else 5) if fused_available()
+            r_nb, steps = rate(model, x, v, "numba", min_time) if fused_available() else (float("nan"), 0)
+            par = (thread_ratio(model, x, v, steps, 3 if min_time < 1 else 5) if fused_available()
                    and isinstance(model, TrussModel) else (float("nan"),) * 3)
             r_rk = rk45_rate(model, x, v) if model.structure.n_members <= 20_000 else float("nan")
             m = model.structure.n_members
