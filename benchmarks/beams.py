@@ -2,14 +2,17 @@
 
 1. The critical step of a 12-cell beam for junction masses from 2 mg to 10 g: the light junction nodes do not set
    it, the bars do, so neither massless junctions nor mass scaling can raise it.
-2. The energy error of that beam at 0.05 and 0.25 × critical for three junction masses: at 0.25 it does not
-   depend on the junction mass either (it is the bounded oscillation of the modified energy of the stiff bar
-   modes, of order (h ω)⁴, not a drift).
+2. The energy error of that beam at 0.05 × critical and at the scenes' safety for three junction masses: at the
+   latter it does not depend on the junction mass either (it is the bounded oscillation of the modified energy
+   of the stiff bar modes, of order (h ω)⁴, not a drift).
 3. The two beam scenes at fractions of the critical step: wall time, speed-up against 0.05 × critical (the safety
-   the scenes used before), the largest relative energy error, and the wave statistics the reports use, with
-   their change against the 0.05 run. A second run at 0.25 with v0 changed by one part in 1e12 shows how much
-   of that change is the dynamics' own sensitivity to round-off (the slack/taut switching of the cables makes
-   the beams' trajectories chaotic): a change below that floor is no change at all.
+   the scenes used before), the largest relative energy error (against the 1e-3 that tensfem's stability study
+   calls accurate), and the wave statistics the reports use, with their change against the 0.05 reference. The
+   reference is three runs at 0.05, with v0 as given and changed by ± one part in 1e12: their spread is how much
+   the statistics move under round-off alone (the slack/taut switching of the cables makes the beams'
+   trajectories chaotic), and the changes are taken against their mean. Two more runs at the scenes' own
+   safety, with v0 perturbed the same way, show that spread at the step the scenes use: a change below it is
+   no change at all.
 """
 
 from __future__ import annotations
@@ -27,10 +30,17 @@ from tensfem.dynamics import INTEGRATORS, TrussModel, critical_time_step, simula
 from tensfem.io.runner import run_scene
 from tensfem.io.scene import parse_scene
 from tensfem.structure import Structure
+from tensfem.studies.stability import ENERGY_TOLERANCE
 
 ROOT = Path(__file__).resolve().parents[1]
 BEFORE = 0.05  # the scenes' safety before issue 14
-PERTURBATION = 1e-12
+PERTURBATIONS = (1e-12, -1e-12)  # relative changes of v0 that show the statistics' round-off spread
+SAFETIES = (0.25, 0.3, 0.35, 0.4, 0.5)  # the fractions of the critical step compared with the reference
+
+
+def scene_safety(name: str) -> float:
+    """The safety the shipped scene runs at (read from its file, so that the tables follow the scene)."""
+    return float(tomllib.loads((ROOT / "tensfem" / "scenes" / f"{name}.toml").read_text())["integrator"]["safety"])
 
 # the statistics each report prints (summary key, label)
 STATS = {
@@ -69,25 +79,25 @@ def small_beam(junction_mass: float) -> tuple[Structure, np.ndarray]:
 
 
 def junction_rows(t_end: float) -> list[list[Any]]:
-    """(junction mass, critical step, energy error at 0.05 and at 0.25 × critical) on the 12-cell beam."""
+    """(junction mass, critical step, energy error at 0.05 and at the scenes' safety) on the 12-cell beam."""
     rows = []
+    used = scene_safety("beam2x2x30_single")
     for jm in (2e-6, 2e-5, 2e-4, 1e-2):
         s, v = small_beam(jm)
         model = TrussModel(s)
         crit = critical_time_step(model, s.nodes, INTEGRATORS["pefrl"]).critical
         errs: list[Any] = [simulate(model, s.nodes, v, t_end, integrator="pefrl", safety=sf,
-                                    backend="auto").energy_drift if jm < 1e-2 else "not run" for sf in (BEFORE, 0.25)]
+                                    backend="auto").energy_drift if jm < 1e-2 else "not run" for sf in (BEFORE, used)]
         rows.append([jm * 1e6, crit, *errs])
     return rows
 
 
-def _run(name: str, safety: float, t_end: float | None, perturb: bool) -> dict[str, Any]:
+def _run(name: str, safety: float, t_end: float | None, perturb: float = 0.0) -> dict[str, Any]:
     d = tomllib.loads((ROOT / "tensfem" / "scenes" / f"{name}.toml").read_text())
     d["integrator"]["safety"] = safety
     if t_end is not None:
         d["integrator"]["t_end"] = t_end
-    if perturb:
-        d["impact"]["v0"] *= 1 + PERTURBATION
+    d["impact"]["v0"] *= 1 + perturb
     d["output"].update(vtu=False, snapshots=[], plots=False)
     with tempfile.TemporaryDirectory(prefix="tensfem-bench-") as tmp:
         t0 = time.perf_counter()
@@ -99,29 +109,63 @@ def _run(name: str, safety: float, t_end: float | None, perturb: bool) -> dict[s
     return summary
 
 
-def scene_rows(name: str, safeties: tuple[float, ...], t_end: float | None) -> list[list[Any]]:
-    """Per safety (and the perturbed rerun): wall, speed-up, energy error, then each statistic and its change."""
-    runs = [(f"{sf:g}", _run(name, sf, t_end, False)) for sf in safeties]
-    runs.insert(safeties.index(0.25) + 1 if 0.25 in safeties else len(runs),
-                (f"0.25, v0 × (1 + {PERTURBATION:g})", _run(name, 0.25, t_end, True)))
-    base = dict(runs)[f"{BEFORE:g}"]
-    rows = []
-    for label, r in runs:
-        row: list[Any] = [label, r["wall_s"], base["wall_s"] / r["wall_s"], r["energy_drift"], r["early_error"]]
+def _label(safety: float, perturb: float) -> str:
+    return f"{safety:g}" + (f", v0 × (1 {'+' if perturb > 0 else '−'} {abs(perturb):g})" if perturb else "")
+
+
+def _stat(r: dict[str, Any], key: str) -> float | None:
+    try:
+        return _get(r, key)
+    except (KeyError, TypeError):
+        return None
+
+
+def scene_rows(name: str, safeties: tuple[float, ...], t_end: float | None,
+               perturbations: tuple[float, ...] = PERTURBATIONS) -> list[list[Any]]:
+    """Per run: wall, speed-up, energy error and whether it is below the tolerance, then each statistic and its
+    change against the mean of the reference runs (0.05 × critical, v0 as given and perturbed); a first row
+    gives the reference runs' spread, (max − min) / mean of each statistic."""
+    used = scene_safety(name)
+    plan = [(BEFORE, p) for p in (0.0, *perturbations)]
+    for sf in safeties:
+        plan += [(sf, 0.0)] + ([(sf, p) for p in perturbations] if sf == used else [])
+    runs = [(sf, p, _run(name, sf, t_end, p)) for sf, p in plan]
+    refs = [r for sf, _, r in runs if sf == BEFORE]
+    spread: list[Any] = [f"reference: spread of the {len(refs)} runs at {BEFORE:g}", "", "", "", "", ""]
+    means = {}
+    for key, _ in STATS[name]:
+        vals = [v for v in (_stat(r, key) for r in refs) if v is not None]
+        means[key] = float(np.mean(vals)) if vals else None
+        spread += ["", f"{100 * (max(vals) - min(vals)) / abs(means[key]):.2f} %" if vals else "–"]
+    rows = [spread]
+    base_wall = refs[0]["wall_s"]
+    for sf, p, r in runs:
+        row: list[Any] = [_label(sf, p) + (" (the scenes)" if sf == used and not p else ""), r["wall_s"],
+                          base_wall / r["wall_s"], r["energy_drift"], "yes" if r["energy_drift"] < ENERGY_TOLERANCE
+                          else "no", r["early_error"]]
         for key, _ in STATS[name]:
-            try:
-                value, ref = _get(r, key), _get(base, key)
-            except (KeyError, TypeError):
-                row += ["–", "–"]
-                continue
-            row += [value, f"{100 * (value / ref - 1):+.2f} %"]
+            value, ref = _stat(r, key), means[key]
+            row += ["–", "–"] if value is None or ref is None else [value, f"{100 * (value / ref - 1):+.2f} %"]
         rows.append(row)
     return rows
 
 
+def verdict(name: str, rows: list[list[Any]]) -> str:
+    """Which fractions of the critical step kept the energy error below the tolerance in every run (from the
+    table's rows), and the one the scene uses."""
+    worst: dict[str, float] = {}
+    for r in rows[1:]:
+        sf = str(r[0]).split(",")[0].split(" ")[0]
+        worst[sf] = max(worst.get(sf, 0.0), float(r[3]))
+    ok = [sf for sf, e in worst.items() if e < ENERGY_TOLERANCE]
+    bad = [sf for sf, e in worst.items() if e >= ENERGY_TOLERANCE]
+    return (f"Energy error below {ENERGY_TOLERANCE:g} in every run at {', '.join(ok) or 'none'} × critical"
+            + (f", not at {', '.join(bad)}" if bad else "") + f"; the scene runs at {scene_safety(name):g}.")
+
+
 def scene_header(name: str) -> list[str]:
     cols = ["dt / critical", "wall [s]", f"speed-up vs {BEFORE}", "largest relative energy error",
-            "… in the first tenth of the run"]
+            f"below {ENERGY_TOLERANCE:g}", "… in the first tenth of the run"]
     for _, label in STATS[name]:
         cols += [label, "change"]
     return cols

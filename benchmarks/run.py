@@ -368,11 +368,13 @@ def sections(quick: bool) -> list[str]:
     md += ["\n## 3D beams: what sets the step, and what it costs and buys\n",
            beams.__doc__.split("\n\n", 1)[1].strip() + "\n",
            md_table(["junction mass [mg]", "critical step [s]", f"energy error at {beams.BEFORE} × critical",
-                     "energy error at 0.25 × critical"], beams.junction_rows(0.02 if quick else 0.06), ".3g")]
-    safeties = (0.05, 0.25) if quick else (0.05, 0.1, 0.25, 0.5)
+                     f"energy error at {beams.scene_safety('beam2x2x30_single'):g} × critical (the scenes)"],
+                    beams.junction_rows(0.02 if quick else 0.06), ".3g")]
+    safeties = (beams.scene_safety("beam2x2x30_single"),) if quick else beams.SAFETIES
     for name in beams.STATS:
+        rows = beams.scene_rows(name, safeties, 0.05 if quick else None)
         md += [f"\n{name}" + (" (t_end 0.05 s)" if quick else "") + ":\n",
-               md_table(beams.scene_header(name), beams.scene_rows(name, safeties, 0.05 if quick else None), ".4g")]
+               md_table(beams.scene_header(name), rows, ".4g"), "\n" + beams.verdict(name, rows) + "\n"]
     md += ["\n## Whole-process times\n", process.__doc__.split("\n\n", 1)[1].strip() + "\n",
            md_table(["command", "wall [s] (median)", "/ interpreter start"], process.process_rows(5), ".3g")]
     return md

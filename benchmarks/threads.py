@@ -11,6 +11,10 @@ The threaded member kernel does some of each: its force pass gathers and scatter
 takes a square root and divisions per member (arithmetic); its kick and drift passes stream the node arrays.
 Its ratio to the serial kernel lies between the two kernels' ratios at its working set: the streaming one's
 where its passes wait on memory, the arithmetic one's where they wait on the divisions.
+
+A last row runs two whole simulations of the 3D beam (serial kernel) one after the other and then at once in two
+Python threads of the same process: the kernel releases the GIL, so the two runs integrate side by side (as in a
+Dask worker with more than one thread). Its ratio is the time of the two runs in turn over the time at once.
 """
 
 from __future__ import annotations
@@ -55,6 +59,37 @@ def _paired(run: Any, rounds: int) -> tuple[float, float]:
     return float(np.median(ones)), float(np.median(ratios))
 
 
+def _two_runs_row(rounds: int, quick: bool) -> list[Any]:
+    """(label, working set [MB], one run's member updates / s, two runs in turn / two runs at once), median of
+    ``rounds`` pairs."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from tensfem.builders.beam3d import beam3d
+    from tensfem.dynamics import TrussModel, simulate
+
+    s = beam3d(30, 2, 2).structure
+    v = np.zeros_like(s.nodes)
+    v[s.node_sets["impact"], 0] = 1.25
+    model = TrussModel(s)
+    t_end = 0.005 if quick else 0.02
+
+    def one(_: object = None) -> float:
+        tr = simulate(model, s.nodes, v, t_end, integrator="pefrl", safety=0.25, backend="numba")
+        return float(tr.n_force * s.n_members / tr.wall_s)
+
+    one()
+    rates, ratios = [], []
+    with ThreadPoolExecutor(2) as pool:
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            rates += [one(), one()]
+            t1 = time.perf_counter()
+            list(pool.map(one, range(2)))
+            ratios.append((t1 - t0) / (time.perf_counter() - t1))
+    mb = (s.n_nodes * s.dim * 8 * 6 + s.n_members * 8 * 6) / 1e6  # node arrays and member data, roughly
+    return ["two beam runs in two Python threads [upd/s]", mb, float(np.median(rates)), float(np.median(ratios))]
+
+
 def scaling_rows(rounds: int = 5, quick: bool = False) -> list[list[Any]]:
     """(kernel, working set [MB], one thread's rate, two threads / one) for the arithmetic and streaming
     kernels; empty where numba has fewer than two threads."""
@@ -81,4 +116,5 @@ def scaling_rows(rounds: int = 5, quick: bool = False) -> list[list[Any]]:
             return 24 * x.size * reps / (time.perf_counter() - t0)
 
         rows.append(["streaming x += c v [B/s]", 16 * n / 1e6, *_paired(stream, rounds)])
+    rows.append(_two_runs_row(rounds, quick))
     return rows

@@ -384,3 +384,63 @@ def test_fused_numba_matches_numpy_bit_for_bit_in_3d_and_with_yielding_cables():
             assert np.array_equal(r.energy, runs[0].energy)
     assert runs[0].law_state is not None and np.count_nonzero(runs[0].law_state) > 5  # cables did yield
     assert runs[0].energy[-1, 3] > 0  # and dissipated work
+
+
+def test_members_whose_ends_meet_stop_every_backend_alike():
+    """Two nodes driven exactly onto each other (0/0 in the member's direction): the numpy path and the fused
+    kernels give NaN forces and stop with the same message at the same step (the kernels divide as numpy does;
+    they used to raise ZeroDivisionError out of the kernel)."""
+    pytest.importorskip("numba")
+    X = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, 5.0]])
+    s = tf.Structure(X, np.array([[0, 1], [0, 2], [1, 2]]), "cable", stiffness=1.0, node_mass=1.0)
+    v = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 0.0]])
+    model = TrussModel(s)
+    runs = []
+    for b in ("numpy", "numba", "numba-parallel"):
+        with np.errstate(invalid="ignore"):
+            runs.append(simulate(model, X, v, 3.0, integrator="verlet", dt=0.25, allow_unstable=True, backend=b,
+                                 check_every=1))
+    for r in runs:
+        assert r.status == -1 and r.message == "stopped at t = 1 s (step 4): non-finite state (NaN/inf)"
+
+
+def test_fused_kernel_releases_the_gil():
+    """A Python thread keeps counting while one long call of the fused kernel runs (it holds no Python object
+    and releases the GIL), so that runs in several threads of one process integrate side by side."""
+    pytest.importorskip("numba")
+    import threading
+    import time
+
+    from tensfem.builders.beam3d import beam3d
+    from tensfem.dynamics.steppers import make_stepper
+
+    s = beam3d(8, 2, 2).structure
+    model = TrussModel(s)
+    stepper = make_stepper(model, get_integrator("pefrl"), "numba")
+    stepper.load()
+    state = stepper.init(s.nodes, np.zeros_like(s.nodes), model.initial_law_state())
+    count, stop = [0], threading.Event()
+
+    def counter() -> None:
+        while not stop.is_set():
+            count[0] += 1
+
+    th = threading.Thread(target=counter, daemon=True)
+    th.start()
+    try:
+        c0, t0 = count[0], time.perf_counter()
+        time.sleep(0.1)  # the counter's rate while this thread holds no GIL
+        rate = (count[0] - c0) / (time.perf_counter() - t0)
+        steps = 200
+        while True:  # a call long enough (≥ 0.3 s) to dwarf the interpreter's 5 ms switch interval
+            c0, t0 = count[0], time.perf_counter()
+            stepper.advance(state, steps, 1e-7)
+            wall, counted = time.perf_counter() - t0, count[0] - c0
+            if wall >= 0.3:
+                break
+            steps *= 4
+    finally:
+        stop.set()
+        th.join()
+    assert counted > 0.2 * rate * wall, (counted, rate, wall)
+

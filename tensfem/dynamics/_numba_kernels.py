@@ -19,6 +19,14 @@ it (measured ×5–10 slower). For the same reason the few lines that pick a mem
 out for 2D and 3D (in ``member_forces``, and for 2D in ``part_forces``): an inlined helper returning from two
 branches made the 3D and 1D loops five times slower, and the general loop runs at about two thirds of the
 written-out one.
+
+Every kernel divides as numpy does (``error_model="numpy"``): a division by zero gives inf or NaN, which the
+loop's finiteness check then reports, instead of raising ZeroDivisionError from the kernel; without the zero test
+before each division the 3D member pass ran 7 % faster (medians of nine interleaved rounds on the beam).
+
+``run`` and ``run_parallel`` release the GIL while they integrate (they touch no Python object), so that runs in
+several threads of one process (a Dask worker with more than one thread, a user's thread pool) integrate side by
+side.
 """
 
 import numba
@@ -27,7 +35,7 @@ import numpy as np
 __all__ = ["run", "run_parallel"]
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def tabulated(e, prm, r, breaks, pc):  # pragma: no cover - jitted
     """F(ε) of :class:`~tensfem.laws.TabulatedLaw`, evaluated as scipy evaluates the PCHIP (the interval
     found exactly, then c3 + c2 s + c1 s² + c0 s³ summed in that order): bit-identical to the numpy path."""
@@ -53,7 +61,7 @@ def tabulated(e, prm, r, breaks, pc):  # pragma: no cover - jitted
     return f if e > 0.0 else 0.0
 
 
-@numba.njit(cache=True, fastmath=False, inline="always")
+@numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def member_length(x, i, j):  # pragma: no cover - jitted
     """|x_j − x_i|, the squared components summed axis by axis (the numpy path's order)."""
     ll = 0.0
@@ -63,7 +71,7 @@ def member_length(x, i, j):  # pragma: no cover - jitted
     return np.sqrt(ll)
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll):  # pragma: no cover - jitted
     """Lengths and axial forces of the tabulated springs (``tab``) and of the yielding cables (``yl``); a
     yielding cable's permanent elongation is updated in place (committed at every force evaluation)."""
@@ -84,7 +92,7 @@ def law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, l
             t[m] = 0.0 if se < 0.0 else k[m] * se
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def kick(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no cover - jitted
     """One pass over the DOFs: with ``fresh``, a = M⁻¹ (f_ext − f) on free DOFs (0 on fixed ones) and f cleared;
     then v += ck a; then, with ``drift``, the next drift x += cd v. Each DOF sees the numpy path's operations in
@@ -125,7 +133,7 @@ def kick(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no co
             V[q] += ck * A[q]
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def drift_flat(x, v, c):  # pragma: no cover - jitted
     """x += c v over the flat (C-contiguous) arrays."""
     X = x.reshape(-1)
@@ -134,7 +142,7 @@ def drift_flat(x, v, c):  # pragma: no cover - jitted
         X[q] += c * V[q]
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
                   plastic):  # pragma: no cover - jitted
     """f += the internal nodal forces (f is zero on entry: the pass that consumes it clears it).
@@ -202,7 +210,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
                 f[i, d] -= w
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def track_peak(x, members, rest, peak):  # pragma: no cover - jitted
     """peak = max(peak, l²) for every member at the current positions, l² summed axis by axis (the numpy path's
     operations). The largest squared length gives the largest strain (√ and the strain's subtraction and division
@@ -220,7 +228,7 @@ def track_peak(x, members, rest, peak):  # pragma: no cover - jitted
         peak[m] = ll if ll > p else p
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
 def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
         prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free):  # pragma: no cover - jitted
     n_eval = 0
@@ -252,7 +260,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     return n_eval, valid
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi):  # pragma: no cover - jitted
     """The members ``mlist`` (in index order) add their forces to the ends in [lo, hi): ``member_forces``' loop
     with an owner test, written out for 2D and 3D in the same way."""
@@ -295,7 +303,7 @@ def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi):  # pragma: 
                     f[i, d] -= w
 
 
-@numba.njit(parallel=True, cache=True, fastmath=False)
+@numba.njit(parallel=True, cache=True, fastmath=False, error_model="numpy")
 def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic,
                         bounds, mptr, mlist):  # pragma: no cover - jitted
     """``member_forces`` in parallel, owner computes: part p owns the nodes [bounds[p], bounds[p+1]) and goes
@@ -308,7 +316,7 @@ def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, l
         part_forces(x, f, t, ll, members, code, k, rest, mlist[mptr[p]:mptr[p + 1]], bounds[p], bounds[p + 1])
 
 
-@numba.njit(parallel=True, cache=True, fastmath=False)
+@numba.njit(parallel=True, cache=True, fastmath=False, error_model="numpy")
 def kick_parallel(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no cover - jitted
     """``kick`` over the DOFs in parallel (each DOF's operations as in the serial kernel, flat as there).
 
@@ -348,7 +356,7 @@ def kick_parallel(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # prag
             V[q] += ck * A[q]
 
 
-@numba.njit(parallel=True, cache=True, fastmath=False)
+@numba.njit(parallel=True, cache=True, fastmath=False, error_model="numpy")
 def drift_parallel(x, v, c):  # pragma: no cover - jitted
     """``drift_flat`` in parallel."""
     X = x.reshape(-1)
@@ -357,7 +365,7 @@ def drift_parallel(x, v, c):  # pragma: no cover - jitted
         X[q] += c * V[q]
 
 
-@numba.njit(cache=True, fastmath=False)  # serial itself: its force, kick and drift passes are the parallel ones
+@numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # serial: its passes are the parallel ones
 def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl,
                  lid, prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, bounds, mptr,
                  mlist):  # pragma: no cover - jitted
