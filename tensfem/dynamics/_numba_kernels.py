@@ -261,16 +261,19 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi):  # pragma: no cover - jitted
-    """The members ``mlist`` (in index order) add their forces to the ends in [lo, hi): ``member_forces``' loop
-    with an owner test, written out for 2D and 3D in the same way."""
+def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi, spare):  # pragma: no cover - jitted
+    """The members ``mlist`` (in index order) add their forces to the ends in [lo, hi): ``member_forces``' loop,
+    written out for 2D and 3D in the same way, with the end it does not own sent to this part's ``spare`` row of f
+    (never read). Picking the row is a select, not a branch around the stores: with the branches, the threaded 2D
+    force pass ran slower on two threads than the serial one (12.2 against 9.0 ms on the 60×1700 strip; 7.4 ms with
+    the spare rows, medians of five rounds)."""
     dim = x.shape[1]
     for q in range(mlist.shape[0]):
         m = mlist[q]
         i = members[m, 0]
         j = members[m, 1]
-        own_j = lo <= j < hi
-        own_i = lo <= i < hi
+        jj = j if (j >= lo) & (j < hi) else spare
+        ii = i if (i >= lo) & (i < hi) else spare
         if dim == 2:
             d0 = x[j, 0] - x[i, 0]
             d1 = x[j, 1] - x[i, 1]
@@ -282,12 +285,10 @@ def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi):  # pragma: 
                 lm, tm = ll[m], t[m]
             w0 = tm * (d0 / lm)
             w1 = tm * (d1 / lm)
-            if own_j:
-                f[j, 0] += w0
-                f[j, 1] += w1
-            if own_i:
-                f[i, 0] -= w0
-                f[i, 1] -= w1
+            f[jj, 0] += w0
+            f[ii, 0] -= w0
+            f[jj, 1] += w1
+            f[ii, 1] -= w1
         else:
             if code[m] <= 1:
                 lm = member_length(x, i, j)
@@ -297,10 +298,8 @@ def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi):  # pragma: 
                 lm, tm = ll[m], t[m]
             for d in range(dim):
                 w = tm * ((x[j, d] - x[i, d]) / lm)
-                if own_j:
-                    f[j, d] += w
-                if own_i:
-                    f[i, d] -= w
+                f[jj, d] += w
+                f[ii, d] -= w
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False, error_model="numpy")
@@ -309,11 +308,14 @@ def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, l
     """``member_forces`` in parallel, owner computes: part p owns the nodes [bounds[p], bounds[p+1]) and goes
     through the members touching them (``mlist[mptr[p]:mptr[p+1]]``, in index order), adding each member's force
     to the ends it owns only. Every node's sum thus runs over its members in index order, as in the serial
-    kernel (the same bits); a member across two parts is evaluated by both."""
+    kernel (the same bits); a member across two parts is evaluated by both. f has one spare row per part after
+    the nodes' rows (see ``part_forces``), cleared here."""
     if special:
         law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
+    n = x.shape[0]
+    f[n:] = 0.0
     for p in numba.prange(bounds.shape[0] - 1):
-        part_forces(x, f, t, ll, members, code, k, rest, mlist[mptr[p]:mptr[p + 1]], bounds[p], bounds[p + 1])
+        part_forces(x, f, t, ll, members, code, k, rest, mlist[mptr[p]:mptr[p + 1]], bounds[p], bounds[p + 1], n + p)
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False, error_model="numpy")

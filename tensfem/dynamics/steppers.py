@@ -122,11 +122,14 @@ class NumbaStepper:
             self._run = _numba_kernels.run_parallel
             import numba
 
-            self._gather: tuple[Any, ...] = _parts(members, s.n_nodes, max(numba.get_num_threads(), 1))
+            n_parts = max(numba.get_num_threads(), 1)
+            self._gather: tuple[Any, ...] = _parts(members, s.n_nodes, n_parts)
         else:
             self._run = _numba_kernels.run
             self._gather = ()
-        self._scratch = (np.zeros(model.shape),)  # the nodal forces, cleared by the pass that consumes them
+        # the nodal forces, cleared by the pass that consumes them; the threaded kernel adds a spare row per part
+        spare = n_parts if parallel else 0
+        self._scratch = (np.zeros((s.n_nodes + spare, s.dim)),)
         self._blank = State(0.0, s.nodes, np.zeros(model.shape), None, 0, model.initial_law_state())
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
