@@ -265,8 +265,8 @@ def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi, spare):  # p
     """The members ``mlist`` (in index order) add their forces to the ends in [lo, hi): ``member_forces``' loop,
     written out for 2D and 3D in the same way, with the end it does not own sent to this part's ``spare`` row of f
     (never read). Picking the row is a select, not a branch around the stores: with the branches, the threaded 2D
-    force pass ran slower on two threads than the serial one (12.2 against 9.0 ms on the 60×1700 strip; 7.4 ms with
-    the spare rows, medians of five rounds)."""
+    force pass ran slower on two threads than the serial one (12.2 against 9.0 ms on the 60×1700 strip); with the
+    spare rows it runs 1.5 × faster (7.3 against 11.0 ms; medians of five rounds each)."""
     dim = x.shape[1]
     for q in range(mlist.shape[0]):
         m = mlist[q]
