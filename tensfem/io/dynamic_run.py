@@ -7,6 +7,7 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable, Mapping
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ from ..progress import task
 from .checkpoint import Checkpoints
 from .compose import Composed, DynamicSetup, compose, dynamic_setup
 from .files import atomic_path, write_csv, write_json, write_text
+from .painter import Painter, picture_libraries
 from .report import environment, footer
 from .vtu import PvdSeries
 
@@ -135,7 +137,7 @@ def _write_records(c: Composed, traj: Trajectory, out: Path) -> list[str]:
     return files
 
 
-def _chain(c: Composed, traj: Trajectory, out: Path, plots_enabled: bool) -> tuple[dict[str, Any], list[str]]:
+def _chain(c: Composed, traj: Trajectory, out: Path, painter: Painter | None) -> tuple[dict[str, Any], list[str]]:
     from . import plots
     from .chain_report import chain_context, chain_markdown, chain_results, chain_summary
 
@@ -151,21 +153,21 @@ def _chain(c: Composed, traj: Trajectory, out: Path, plots_enabled: bool) -> tup
         alts.append((alt, ctx2.law, chain_results(ctx2, tr2), tr2))
     summary = chain_summary(ctx, wave, table, alts)
     md = chain_markdown(summary, wave)
-    if plots_enabled and c.scene.output["waveplot"]:
-        png = plots.plot_waveplot(wave.times, -traj.recorded("strain"), out / "waveplot.png",
-                                  title=f"{c.scene.name}: compressive strain of each spring (offset per time)")
-        md.append(f"\n![waveplot]({png.name})\n")
+    if painter is not None and c.scene.output["waveplot"]:
+        painter.draw(plots.plot_waveplot, wave.times, -traj.recorded("strain"), out / "waveplot.png",
+                     title=f"{c.scene.name}: compressive strain of each spring (offset per time)")
+        md.append("\n![waveplot](waveplot.png)\n")
     return summary, md
 
 
-def _lattice(c: Composed, model: Any, traj: Trajectory, out: Path, plots_enabled: bool
+def _lattice(c: Composed, model: Any, traj: Trajectory, out: Path, painter: Painter | None
              ) -> tuple[dict[str, Any], list[str]]:
     from .lattice_report import lattice_results
 
-    return lattice_results(c, model, traj, out, plots_enabled)
+    return lattice_results(c, model, traj, out, painter)
 
 
-def _energy_plot(traj: Trajectory, out: Path, name: str) -> list[str]:
+def _energy_plot(traj: Trajectory, out: Path, name: str, painter: Painter) -> list[str]:
     from . import plots
 
     e = traj.energy
@@ -173,25 +175,28 @@ def _energy_plot(traj: Trajectory, out: Path, name: str) -> list[str]:
               (traj.t_energy, e[:, 2], "k--", "total")]
     if np.any(e[:, 3]):
         series.append((traj.t_energy, e[:, 3], "C3:", "dissipated"))
-    png = plots.plot_xy(series, out / "energy.png", "t [s]", "energy [J]", f"{name}: energy audit")
-    return [f"![energy]({png.name})\n"]
+    painter.draw(plots.plot_xy, series, out / "energy.png", "t [s]", "energy [J]", f"{name}: energy audit")
+    return ["![energy](energy.png)\n"]
 
 
 def run_dynamic(c: Composed, out: Path, progress: Callable[[float], None] | None, plots_enabled: bool,
                 ck: Checkpoints | None, build_s: float) -> dict[str, Any]:
-    """Solve, analyse and write a dynamic scene; returns the summary it wrote."""
-    setup, traj, series = solve(c, out, progress, ck)
-    if traj.status == 0:
-        return _analyse_and_write(c, setup, traj, series, out, plots_enabled, build_s)
-    # a run that stopped (it may have blown up): its report says why; overflow warnings of its last frames are
-    # expected and not repeated to the user
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return _analyse_and_write(c, setup, traj, series, out, plots_enabled, build_s)
+    """Solve, analyse and write a dynamic scene; returns the summary it wrote. The pictures' helper processes
+    (:class:`.painter.Painter`) get ready while the scene integrates."""
+    libraries = picture_libraries(c, plots_enabled)
+    with Painter(libraries) if libraries else nullcontext() as painter:
+        setup, traj, series = solve(c, out, progress, ck)
+        if traj.status == 0:
+            return _analyse_and_write(c, setup, traj, series, out, painter, build_s)
+        # a run that stopped (it may have blown up): its report says why; overflow warnings of its last frames are
+        # expected and not repeated to the user
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return _analyse_and_write(c, setup, traj, series, out, painter, build_s)
 
 
 def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, series: PvdSeries | None, out: Path,
-                       plots_enabled: bool, build_s: float) -> dict[str, Any]:
+                       painter: Painter | None, build_s: float) -> dict[str, Any]:
     t0 = time.perf_counter()
     summary = _common(c, traj, build_s)
     summary["files"] = _write_records(c, traj, out)
@@ -203,15 +208,17 @@ def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, serie
         head.append("Topology reconstructed (docs/physics.md §5–6): differences from the paper may come from it.\n")
     body: list[str] = []
     if c.wave == "chain":
-        part, body = _chain(c, traj, out, plots_enabled)
+        part, body = _chain(c, traj, out, painter)
         summary.update(part)
     elif c.wave == "ccw":
-        part, body = _lattice(c, setup.model, traj, out, plots_enabled)
+        part, body = _lattice(c, setup.model, traj, out, painter)
         summary.update(part)
-    if plots_enabled and c.scene.output["plots"]:
-        body += _energy_plot(traj, out, c.scene.name)
+    if painter is not None and c.scene.output["plots"]:
+        body += _energy_plot(traj, out, c.scene.name, painter)
     if series is not None:
         body.append(f"\nVTU series: `{series.index.name}` ({len(series.entries)} frames) — open in ParaView.\n")
+    if painter is not None:
+        painter.finish()  # every picture drawn before the report that shows them
     summary["analysis_wall_s"] = time.perf_counter() - t0
     write_json(out / "summary.json", summary)
     write_text(out / "report.md", "\n".join([*head, *body, footer()]))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +30,9 @@ from . import plots
 from .compose import Composed
 from .files import write_csv
 from .report import md_table
+
+if TYPE_CHECKING:
+    from .painter import Painter
 
 __all__ = ["LatticeContext", "lattice_results"]
 
@@ -168,9 +171,10 @@ def _collision_table(summary: dict[str, Any]) -> str:
                      "collision at [s]"], rows)
 
 
-def lattice_results(c: Composed, model: TrussModel, traj: Trajectory, out: Path, plots_enabled: bool
+def lattice_results(c: Composed, model: TrussModel, traj: Trajectory, out: Path, painter: Painter | None
                     ) -> tuple[dict[str, Any], list[str]]:
-    """Summary keys and report lines of the ccw analysis; writes its CSV files and pictures."""
+    """Summary keys and report lines of the ccw analysis; writes its CSV files, and hands its pictures to
+    ``painter`` (none without one)."""
     ctx = lattice_context(c)
     en = trajectory_energies(model, traj)
     summary: dict[str, Any] = {"max_cable_strain": en.max_cable_strain, "lattice_spacing_m": ctx.spacing}
@@ -202,8 +206,8 @@ def lattice_results(c: Composed, model: TrussModel, traj: Trajectory, out: Path,
                              100 * summary["ccw_energy_change"], summary["ccw_t_a"], summary["ccw_t_b"]]]))
     if ctx.double:
         md.append(_collision_table(summary))
-    if plots_enabled and c.scene.output["plots"]:
-        md += _pictures(c, ctx, en, tracks, traj, out, summary)
+    if painter is not None and c.scene.output["plots"]:
+        md += _pictures(c, ctx, en, tracks, traj, out, summary, painter)
     return summary, md
 
 
@@ -215,7 +219,7 @@ def _marks(summary: dict[str, Any], labels: tuple[str, ...]) -> list[tuple[float
 
 
 def _pictures(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dict[str, CcwTrack], traj: Trajectory,
-              out: Path, summary: dict[str, Any]) -> list[str]:
+              out: Path, summary: dict[str, Any], painter: Painter) -> list[str]:
     s, op, name = c.structure, c.scene.output, c.scene.name
     T, Xs, Vs = en.t, traj.recorded("x"), traj.recorded("v")
     times = op["snapshots"] or list(np.linspace(0, T[-1], 5)[1:])
@@ -223,8 +227,8 @@ def _pictures(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dic
     snaps = [dict(t=float(T[i]), x=Xs[i], fraction=en.fractions[i],
                   boxes=[(float(tr.centre[i]), float(tr.energy_fraction[i])) for tr in tracks.values()])
              for i in frames]
-    png = plots.plot_lattice_snapshots(snaps, s.members, out / "snapshots.png", ctx.spacing,
-                                       title=f"{name}: member energy fractions", line=ctx.line)
+    painter.draw(plots.plot_lattice_snapshots, snaps, s.members, out / "snapshots.png", ctx.spacing,
+                 title=f"{name}: member energy fractions", line=ctx.line)
     series = []
     for k, (wave, tr) in enumerate(tracks.items()):
         # from its impacted end: the left end for the single impact and the right-going wave, else the right end
@@ -241,36 +245,36 @@ def _pictures(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dic
             keep = (T >= summary["ccw_t_b"]) & (T <= summary.get("ccw_t_c", T[-1])) & np.isfinite(ft.centre)
             series.append((T, np.where(keep, 100 * ft.energy_fraction, np.nan), "C3--",
                            "after t_b: followed through the reflection, until it leaves Part 2"))
-    e_png = plots.plot_xy(series, out / "ccw_energy.png", "t [s]", "Ê_ccw [%]",
-                          f"{name}: energy fraction carried by the compact wave" + ("s" if len(tracks) > 1 else ""),
-                          marks=_marks(summary, ("t_a", "t_b")))
-    md = [f"\n![snapshots]({png.name})\n", f"![Ê_ccw]({e_png.name})\n"]
+    painter.draw(plots.plot_xy, series, out / "ccw_energy.png", "t [s]", "Ê_ccw [%]",
+                 f"{name}: energy fraction carried by the compact wave" + ("s" if len(tracks) > 1 else ""),
+                 marks=_marks(summary, ("t_a", "t_b")))
+    md = ["\n![snapshots](snapshots.png)\n", "![Ê_ccw](ccw_energy.png)\n"]
     if ctx.line.size:
         x0 = s.nodes[ctx.line, 0]
         prof = [(x0, Vs[i][ctx.line, 0], "-", f"t = {T[i]:.3f} s") for i in frames]
-        v_png = plots.plot_xy(prof, out / "velocity_profiles.png", "x [m]", "horizontal velocity [m/s]",
-                              f"{name}: nodal velocity profiles along a longitudinal line of nodes")
-        md.append(f"![velocity profiles]({v_png.name})\n")
+        painter.draw(plots.plot_xy, prof, out / "velocity_profiles.png", "x [m]", "horizontal velocity [m/s]",
+                     f"{name}: nodal velocity profiles along a longitudinal line of nodes")
+        md.append("![velocity profiles](velocity_profiles.png)\n")
     if op["animation"]:
-        gif = plots.animate_lattice(T, Xs, en.fractions, s.members, out / "animation.gif", ctx.spacing)
-        md.append(f"![animation]({gif.name})\n")
+        painter.draw(plots.animate_lattice, T, Xs, en.fractions, s.members, out / "animation.gif", ctx.spacing)
+        md.append("![animation](animation.gif)\n")
     if s.dim == 3:
         from .render import render_members
 
         i = frames[len(frames) // 2]
         pct = 100 * en.fractions[i]
         top = float(pct.max())
-        r_png = render_members(Xs[i], s.members, out / "render3d.png", scalars=np.maximum(pct, top * 1e-4),
-                               log_scale=True, clim=(top * 1e-4, top),
-                               label=f"{c.scene.name}: member energy fraction at t = {T[i]:.3f} s")
-        md.append(f"![3D]({r_png.name})\n")
+        painter.draw(render_members, Xs[i], s.members, out / "render3d.png", scalars=np.maximum(pct, top * 1e-4),
+                     log_scale=True, clim=(top * 1e-4, top),
+                     label=f"{c.scene.name}: member energy fraction at t = {T[i]:.3f} s")
+        md.append("![3D](render3d.png)\n")
     if (out / "correlation.csv").exists():
         from .files import read_csv
 
         cc = read_csv(out / "correlation.csv")
-        c_png = plots.plot_xy([(cc["t_s"], cc["C_part1"], "C0--", "Part 1 (t0 = 0)"),
-                               (cc["t_s"], cc["C_part2"], "C3-", "Part 2 (t0 = t_a)")], out / "correlation.png",
-                              "t [s]", "C(t, t0)", "energy correlation",
-                              marks=_marks(summary, ("A", "B", "C")))
-        md.append(f"![correlation]({c_png.name})\n")
+        painter.draw(plots.plot_xy, [(cc["t_s"], cc["C_part1"], "C0--", "Part 1 (t0 = 0)"),
+                                     (cc["t_s"], cc["C_part2"], "C3-", "Part 2 (t0 = t_a)")],
+                     out / "correlation.png", "t [s]", "C(t, t0)", "energy correlation",
+                     marks=_marks(summary, ("A", "B", "C")))
+        md.append("![correlation](correlation.png)\n")
     return md

@@ -17,6 +17,7 @@ from .checkpoint import Checkpoints
 from .compose import Composed, compose
 from .extras import require
 from .files import claimed
+from .painter import picture_libraries
 from .scene import Scene
 
 __all__ = ["run_scene"]
@@ -26,8 +27,7 @@ def _check_extras(c: Composed, plots_enabled: bool) -> None:
     """What the scene asks for that an optional extra provides, before any work starts."""
     if not c.scene.is_static and c.scene.integrator.get("backend") in ("numba", "numba-parallel"):
         require("numba", f"{c.scene.source}: [integrator] backend = {c.scene.integrator['backend']!r}")
-    if (plots_enabled and not c.scene.is_static and c.structure.dim == 3 and c.wave == "ccw"
-            and c.scene.output.get("plots", True)):
+    if not c.scene.is_static and "pyvista" in picture_libraries(c, plots_enabled):
         require("pyvista", f"{c.scene.source}: the 3D picture of [output] plots (or run with --no-plots)")
 
 

@@ -1,0 +1,192 @@
+"""A run's pictures, drawn in helper processes that get ready while the run integrates.
+
+Most of what a run's pictures cost is not drawing but getting ready to draw: importing matplotlib (and pyvista),
+loading fonts, VTK's first off-screen render. On the 3D beam scene the six pictures take 2.8 s in a fresh process
+and 1.3 s once that process has drawn them once (``benchmarks/pictures.py``). The explicit loop runs on one core.
+A :class:`Painter` made before it starts ``processes`` helper processes (two by default) on the cores the loop
+leaves idle; each imports the picture libraries the scene needs and draws a small picture of each kind, so that
+when the run's pictures come, they are drawn warm, side by side, while the run itself writes its files.
+
+:meth:`Painter.draw` takes a drawing function of :mod:`.plots` or :mod:`.render` and its arguments (it must be
+importable by name, its arguments picklable); :meth:`Painter.finish` waits for every picture and raises a helper's
+error as the same call would have raised it in the run's own process. Where no helper can start, or one dies, the
+pictures are drawn in the run's own process instead, as they were before helpers. ``processes=0`` (or the
+environment variable ``TENSFEM_PICTURE_PROCESSES=0``) draws every picture in the run's own process.
+
+The helpers are started with ``spawn``: they share nothing with the run (no numba threads, no open files), import
+only what the pictures need, and ignore Ctrl-C, which the run handles.
+"""
+
+from __future__ import annotations
+
+import atexit
+import multiprocessing
+import os
+import signal
+import sys
+import tempfile
+import types
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import ValidationError
+
+if TYPE_CHECKING:
+    from .compose import Composed
+
+__all__ = ["PROCESSES_VARIABLE", "Painter", "picture_libraries"]
+
+PROCESSES_VARIABLE = "TENSFEM_PICTURE_PROCESSES"
+LIBRARIES = ("matplotlib", "pyvista")
+
+
+def picture_libraries(c: Composed, plots_enabled: bool) -> tuple[str, ...]:
+    """The libraries a dynamic scene's pictures are drawn with; none where it draws none."""
+    op = c.scene.output
+    if not plots_enabled or not (op["plots"] or (c.wave == "chain" and op["waveplot"])):
+        return ()
+    return ("matplotlib", "pyvista") if op["plots"] and c.wave == "ccw" and c.structure.dim == 3 else ("matplotlib",)
+
+
+def _processes(processes: int | None) -> int:
+    if processes is not None:
+        return max(int(processes), 0)
+    raw = os.environ.get(PROCESSES_VARIABLE, "").strip()
+    if not raw:
+        return 2
+    if not raw.isdigit():
+        raise ValidationError(PROCESSES_VARIABLE, f"expected a whole number of helper processes ≥ 0, got {raw!r}")
+    return int(raw)
+
+
+def _warm(libraries: tuple[str, ...]) -> None:
+    """A helper's start: ignore Ctrl-C (the run stops the helpers), then draw a small picture of each kind the run
+    will ask for, so that imports, fonts and the first render are paid while the run integrates."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(os, "nice"):
+        os.nice(19)  # the run's own work first: a helper draws on a core the run leaves idle
+    try:
+        with tempfile.TemporaryDirectory(prefix="tensfem-warm-") as tmp:
+            _draw_small(Path(tmp), libraries)
+    except Exception:  # warming is best effort: a picture that cannot be drawn fails when the run asks for it
+        pass
+    atexit.register(_exit_now)
+
+
+def _exit_now() -> None:
+    """A helper's exit without the interpreter's teardown of matplotlib and VTK, which took 0.15 s and 0.4 s that
+    the run waited for (its pictures are written and closed by then)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
+
+
+def _draw_small(folder: Path, libraries: tuple[str, ...]) -> None:
+    """One small picture of each kind the run's pictures are drawn with."""
+    x = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.5]])
+    members = np.array([[0, 1], [1, 2]])
+    if "matplotlib" in libraries:
+        from . import plots
+
+        plots.plot_xy([(x[:, 0], x[:, 1], "C0-", "warm")], folder / "xy.png", "x", "y", "warm", marks=[(0.5, "a")])
+        snap = dict(t=0.0, x=x[:, :2], fraction=np.array([0.4, 0.6]), boxes=[(0.5, 0.5)])
+        plots.plot_lattice_snapshots([snap, snap], members, folder / "snap.png", 1.0, title="warm",
+                                     line=np.array([0, 1]))
+    if "pyvista" in libraries:
+        from .render import render_members
+
+        render_members(x, members, folder / "render.png", scalars=np.array([0.1, 1.0]), log_scale=True,
+                       clim=(0.1, 1.0), label="warm", width=200)
+
+
+@contextmanager
+def _main_module_hidden() -> Iterator[None]:
+    """Start processes without the caller's main script: ``spawn`` runs the script that started the run again in
+    each new process (as ``__mp_main__``), and a user's script without an ``if __name__ == "__main__":`` guard would
+    integrate its whole run there once more. The helpers need nothing of it: they draw with tensfem's functions."""
+    main = sys.modules["__main__"]
+    sys.modules["__main__"] = types.ModuleType("__main__")
+    try:
+        yield
+    finally:
+        sys.modules["__main__"] = main
+
+
+def _nothing() -> None:
+    """A task whose only purpose is to start a helper now rather than at the first picture."""
+
+
+class Painter:
+    """Draws pictures in warm helper processes (see the module's docstring); a context manager that stops them."""
+
+    def __init__(self, libraries: Sequence[str] = ("matplotlib",), processes: int | None = None) -> None:
+        unknown = set(libraries) - set(LIBRARIES)
+        if unknown:
+            raise ValueError(f"Painter: unknown picture libraries {sorted(unknown)}; known: {list(LIBRARIES)}")
+        self.libraries = tuple(dict.fromkeys(libraries))
+        self._jobs: list[tuple[Future[Any], Callable[..., Any], tuple[Any, ...], dict[str, Any]]] = []
+        self._pool: ProcessPoolExecutor | None = None
+        self._n = n = _processes(processes)
+        if n == 0:
+            return
+        try:
+            with _main_module_hidden():
+                self._pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
+                                                 initializer=_warm, initargs=(self.libraries,))
+                for _ in range(n):  # one task each: every helper starts (and warms) now, and none later
+                    self._pool.submit(_nothing)
+        except (OSError, RuntimeError):  # no processes here (a sandbox, a closing interpreter): draw in-process
+            self._shutdown()
+
+    @property
+    def processes(self) -> int:
+        """How many helpers draw (0: the run's own process draws)."""
+        return self._n if self._pool is not None else 0
+
+    def draw(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> None:
+        """Draw ``fn(*args, **kwargs)`` in a helper (in this process where there is none); its errors come from
+        :meth:`finish`."""
+        if self._pool is not None:
+            try:
+                self._jobs.append((self._pool.submit(fn, *args, **kwargs), fn, args, kwargs))
+                return
+            except (BrokenProcessPool, RuntimeError):  # a helper died: this picture and the next ones in-process
+                self._shutdown()
+        fn(*args, **kwargs)
+
+    def finish(self) -> None:
+        """Wait for every picture drawn so far; raise the first error of a drawing function; draw here what a
+        helper that died did not. The helpers are stopped."""
+        jobs, self._jobs = self._jobs, []
+        try:
+            for fut, fn, args, kwargs in jobs:
+                try:
+                    fut.result()
+                except BrokenProcessPool:
+                    fn(*args, **kwargs)
+        finally:
+            self._shutdown()
+
+    def _shutdown(self) -> None:
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> Painter:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, err: BaseException | None, tb: types.TracebackType | None
+                 ) -> None:
+        """:meth:`finish`; on an error, the pictures not yet begun are left out and the helpers stopped (a
+        picture a helper is drawing is finished, so that no helper writes after the run has ended)."""
+        if kind is None:
+            self.finish()
+        else:
+            self._jobs = []
+            self._shutdown()

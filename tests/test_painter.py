@@ -1,0 +1,111 @@
+"""The pictures' helper processes (tensfem/io/painter.py): same pictures, errors raised in the run, no second run of
+the user's script, and the run's own process as the fallback."""
+
+import hashlib
+import json
+import multiprocessing
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tensfem.errors import ValidationError
+from tensfem.io import plots
+from tensfem.io.painter import PROCESSES_VARIABLE, Painter
+
+from .scenes_helper import ROOT, edited_scene
+
+
+def _drawn_here_unless_helper(path: Path) -> None:
+    """A drawing function that dies in a helper process and writes its file in the run's own process."""
+    if multiprocessing.parent_process() is not None:
+        os._exit(3)
+    path.write_text("drawn in the run's own process")
+
+
+def _pid_to(path: Path) -> None:
+    path.write_text(str(os.getpid()))
+
+
+def test_helpers_draw_the_pictures_and_raise_their_errors_in_the_run(tmp_path):
+    with Painter(("matplotlib",), processes=2) as painter:
+        assert painter.processes == 2
+        painter.draw(_pid_to, tmp_path / "pid.txt")
+        painter.draw(plots.plot_xy, [(np.arange(3.0), np.arange(3.0) ** 2, "C0-", "y")], tmp_path / "xy.png",
+                     "x", "y", "t")
+    assert int((tmp_path / "pid.txt").read_text()) != os.getpid()
+    assert (tmp_path / "xy.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    painter = Painter(("matplotlib",), processes=1)
+    painter.draw(plots.plot_xy, [(np.arange(3.0), np.arange(4.0), "C0-", "y")], tmp_path / "bad.png", "x", "y", "t")
+    with pytest.raises(ValueError, match="same first dimension"):  # the helper's error, raised in the run
+        painter.finish()
+    assert not (tmp_path / "bad.png").exists()
+
+
+def test_a_helper_that_dies_leaves_its_picture_to_the_run(tmp_path):
+    with Painter(("matplotlib",), processes=1) as painter:
+        painter.draw(_drawn_here_unless_helper, tmp_path / "a.txt")
+    assert (tmp_path / "a.txt").read_text() == "drawn in the run's own process"
+    with Painter(("matplotlib",), processes=0) as painter:  # no helpers: drawn at once, in this process
+        assert painter.processes == 0
+        painter.draw(_pid_to, tmp_path / "pid.txt")
+        assert int((tmp_path / "pid.txt").read_text()) == os.getpid()
+
+
+def test_processes_variable_is_checked(monkeypatch):
+    monkeypatch.setenv(PROCESSES_VARIABLE, "two")
+    with pytest.raises(ValidationError, match=PROCESSES_VARIABLE):
+        Painter(("matplotlib",))
+    monkeypatch.setenv(PROCESSES_VARIABLE, "0")
+    assert Painter(("matplotlib",)).processes == 0
+    with pytest.raises(ValueError, match="unknown picture libraries"):
+        Painter(("gnuplot",), processes=0)
+
+
+def test_a_script_without_a_main_guard_runs_once(tmp_path):
+    """spawn would run the caller's script again in every helper: a user's script without
+    ``if __name__ == "__main__":`` must not integrate its run a second and third time."""
+    log = tmp_path / "ran.log"
+    script = tmp_path / "user_script.py"
+    script.write_text(textwrap.dedent(f"""
+        from pathlib import Path
+        import numpy as np
+        from tensfem.io import plots
+        from tensfem.io.painter import Painter
+
+        with Path({str(log)!r}).open("a") as fh:
+            fh.write("ran\\n")
+        with Painter(("matplotlib",), processes=2) as painter:
+            painter.draw(plots.plot_xy, [(np.arange(3.0), np.arange(3.0), "C0-", "y")], {str(tmp_path / "p.png")!r},
+                         "x", "y", "t")
+    """))
+    subprocess.run([sys.executable, str(script)], check=True, cwd=tmp_path, timeout=120)
+    assert log.read_text() == "ran\n"
+    assert (tmp_path / "p.png").exists()
+
+
+def _digests(folder: Path) -> dict[str, str]:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.glob("*.png"))}
+
+
+def test_scene_pictures_are_the_same_drawn_by_helpers_or_by_the_run(tmp_path):
+    """A short 3×10 strip with every picture: the helpers' PNGs are the run's own, byte for byte, and the report
+    names the same pictures."""
+    scene = edited_scene(tmp_path, "strip3x50_v5", {"cols = 50": "cols = 10", "part2_start = 18 ": "part2_start = 4 "})
+    out = {}
+    for n in ("0", "2"):
+        out[n] = tmp_path / f"out{n}"
+        env = {**os.environ, PROCESSES_VARIABLE: n}
+        subprocess.run([sys.executable, "-m", "tensfem", "--quiet", "run", str(scene), "--out", str(out[n])],
+                       check=True, cwd=ROOT, env=env, timeout=300)
+    assert len(_digests(out["0"])) >= 4
+    assert _digests(out["0"]) == _digests(out["2"])
+    pictures = [ln for ln in (out["0"] / "report.md").read_text().splitlines() if ln.startswith("![")]
+    assert pictures == [ln for ln in (out["2"] / "report.md").read_text().splitlines() if ln.startswith("![")]
+    for ln in pictures:
+        assert (out["2"] / ln.split("(")[1].rstrip(")")).exists()
+    assert json.loads((out["2"] / "summary.json").read_text())["status"] == 0
