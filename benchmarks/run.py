@@ -40,6 +40,7 @@ from tensfem.studies.cases import prism_law, pushed_strip
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the section modules beside this file
 import beams
 import loop
+import pictures
 import process
 import threads
 
@@ -375,6 +376,15 @@ def sections(quick: bool) -> list[str]:
         rows = beams.scene_rows(name, safeties, 0.05 if quick else None)
         md += [f"\n{name}" + (" (t_end 0.05 s)" if quick else "") + ":\n",
                md_table(beams.scene_header(name), rows, ".4g"), "\n" + beams.verdict(name, rows) + "\n"]
+    md += ["\n## Pictures: drawn by the run, or by helper processes\n",
+           pictures.__doc__.split("\n\n", 1)[1].strip() + "\n",
+           md_table(["scene", "loop, in-process [s]", "loop, helpers [s]", "analysis, in-process [s]",
+                     "analysis, helpers [s]", "whole, in-process [s]", "whole, helpers [s]",
+                     "whole in-process / helpers (median of the pairs)"],
+                    pictures.helper_rows(1 if quick else 3, 0.05 if quick else None), ".3g"),
+           "\nThe single beam's pictures" + (" (t_end 0.05 s)" if quick else "") + ":\n",
+           md_table(["picture", "first, fresh process [s]", "again, same process [s]"],
+                    pictures.picture_rows(0.05 if quick else None), ".3g")]
     md += ["\n## Whole-process times\n", process.__doc__.split("\n\n", 1)[1].strip() + "\n",
            md_table(["command", "wall [s] (median)", "/ interpreter start"], process.process_rows(5), ".3g")]
     return md

@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -109,3 +110,38 @@ def test_scene_pictures_are_the_same_drawn_by_helpers_or_by_the_run(tmp_path):
     for ln in pictures:
         assert (out["2"] / ln.split("(")[1].rstrip(")")).exists()
     assert json.loads((out["2"] / "summary.json").read_text())["status"] == 0
+
+
+def _gone(pid: int) -> bool:
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return True
+    return "\nState:\tZ" in status  # a zombie: exited, not yet reaped by whoever inherited it
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
+def test_helpers_leave_when_their_run_is_killed(tmp_path):
+    """A run killed outright (SIGKILL: no shutdown, no atexit) leaves no helper waiting for work."""
+    pid_file = tmp_path / "helper.pid"
+    script = textwrap.dedent(f"""
+        import os, signal, time
+        from pathlib import Path
+        from tensfem.io.painter import Painter
+        from tests.test_painter import _pid_to
+
+        painter = Painter(("matplotlib",), processes=1)
+        painter.draw(_pid_to, Path({str(pid_file)!r}))
+        while not Path({str(pid_file)!r}).exists():
+            time.sleep(0.05)
+        os.kill(os.getpid(), signal.SIGKILL)
+    """)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env, timeout=120)
+    assert done.returncode == -9
+    helper = int(pid_file.read_text())
+    for _ in range(100):
+        if _gone(helper):
+            break
+        time.sleep(0.1)
+    assert _gone(helper)

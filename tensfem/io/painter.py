@@ -14,7 +14,8 @@ pictures are drawn in the run's own process instead, as they were before helpers
 environment variable ``TENSFEM_PICTURE_PROCESSES=0``) draws every picture in the run's own process.
 
 The helpers are started with ``spawn``: they share nothing with the run (no numba threads, no open files), import
-only what the pictures need, and ignore Ctrl-C, which the run handles.
+only what the pictures need, run at the lowest priority (the run's own work first), ignore Ctrl-C (the run handles
+it and stops them), and leave when the run's process ends, even when it is killed outright.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import os
 import signal
 import sys
 import tempfile
+import threading
 import types
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -69,6 +71,7 @@ def _warm(libraries: tuple[str, ...]) -> None:
     """A helper's start: ignore Ctrl-C (the run stops the helpers), then draw a small picture of each kind the run
     will ask for, so that imports, fonts and the first render are paid while the run integrates."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_leave_with_the_run, name="tensfem-painter-watch", daemon=True).start()
     if hasattr(os, "nice"):
         os.nice(19)  # the run's own work first: a helper draws on a core the run leaves idle
     try:
@@ -77,6 +80,14 @@ def _warm(libraries: tuple[str, ...]) -> None:
     except Exception:  # warming is best effort: a picture that cannot be drawn fails when the run asks for it
         pass
     atexit.register(_exit_now)
+
+
+def _leave_with_the_run() -> None:
+    """A helper whose run was killed (SIGKILL, no shutdown) leaves too, instead of waiting for work forever."""
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        parent.join()
+        os._exit(0)
 
 
 def _exit_now() -> None:
