@@ -159,7 +159,7 @@ class Assembler:
             stretch = length - self._rest
         else:
             U = self.positions(displacement)
-            dU = U[self._members[:, 1]] - U[self._members[:, 0]]
+            dU = mk.member_vectors(U, self._members)
             stretch = ((2.0 * np.einsum("ij,ij->i", self._ref_vec, dU) + np.einsum("ij,ij->i", dU, dU))
                        / (length + self._ref_len) + self._ref_stretch)
         state = self._zero_state if law_state is None else np.asarray(law_state, dtype=np.float64)

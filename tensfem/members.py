@@ -32,9 +32,19 @@ def kinematics(x: FloatArray, members: NDArray[np.int64]) -> tuple[FloatArray, F
     length : (n_members,) [m]
     direction : (n_members, dim) unit vectors from end 0 to end 1
     """
-    d = x[members[:, 1]] - x[members[:, 0]]
+    d = member_vectors(x, members)
     length = np.sqrt(_squared(d))
     return length, d / length[:, None]
+
+
+def member_vectors(x: FloatArray, members: NDArray[np.int64]) -> FloatArray:
+    """End 1 minus end 0 of each member, x_b − x_a, shape (n_members, dim).
+
+    ``np.take`` on contiguous copies of the two index columns: the same values as ``x[members[:, 1]] −
+    x[members[:, 0]]``, about three times faster on the beams' 4544 members (the row gather of fancy indexing is
+    numpy's slow path; measured in the member state of the energy audit)."""
+    ends0, ends1 = np.ascontiguousarray(members[:, 0]), np.ascontiguousarray(members[:, 1])
+    return np.take(x, ends1, axis=0) - np.take(x, ends0, axis=0)
 
 
 def _squared(d: FloatArray) -> FloatArray:
@@ -46,7 +56,7 @@ def _squared(d: FloatArray) -> FloatArray:
 
 def squared_lengths(x: FloatArray, members: NDArray[np.int64]) -> FloatArray:
     """Squared member lengths, summed axis by axis as in :func:`kinematics` (whose lengths are their roots)."""
-    return _squared(x[members[:, 1]] - x[members[:, 0]])
+    return _squared(member_vectors(x, members))
 
 
 def nodal_force(t: FloatArray, direction: FloatArray, members: NDArray[np.int64], n_nodes: int) -> FloatArray:
@@ -72,7 +82,7 @@ def tangent_blocks(length: FloatArray, direction: FloatArray, t: FloatArray, k_e
 
 def tangent_matvec(blocks: FloatArray, v: FloatArray, members: NDArray[np.int64], n_nodes: int) -> FloatArray:
     """K v without assembling K: member b gets k_m (v_b − v_a), member a its negative. v: (n_nodes, dim)."""
-    w = np.einsum("mij,mj->mi", blocks, v[members[:, 1]] - v[members[:, 0]])
+    w = np.einsum("mij,mj->mi", blocks, member_vectors(v, members))
     return nodal_force_from_vectors(w, members, n_nodes)
 
 

@@ -102,7 +102,7 @@ class TrussModel:
         """A reason to stop the run at state x (None: carry on): a member crushed to zero length or, in 1D,
         its two nodes crossed. ``st``: the member state at x when the caller has it (its lengths are used)."""
         if x.shape[1] == 1:
-            d = x[self._members[:, 1]] - x[self._members[:, 0]]
+            d = mk.member_vectors(x, self._members)
             bad = np.flatnonzero(d[:, 0] * self._ref_sign <= 0)
         else:
             length = self.member_state(x).length if st is None else st.length

@@ -207,14 +207,15 @@ def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, serie
     if c.scene.reference == "paper" and c.wave == "ccw":
         head.append("Topology reconstructed (docs/physics.md §5–6): differences from the paper may come from it.\n")
     body: list[str] = []
+    energy_md = (_energy_plot(traj, out, c.scene.name, painter)  # first: a helper draws it during the analysis
+                 if painter is not None and c.scene.output["plots"] else [])
     if c.wave == "chain":
         part, body = _chain(c, traj, out, painter)
         summary.update(part)
     elif c.wave == "ccw":
         part, body = _lattice(c, setup.model, traj, out, painter)
         summary.update(part)
-    if painter is not None and c.scene.output["plots"]:
-        body += _energy_plot(traj, out, c.scene.name, painter)
+    body += energy_md
     if series is not None:
         body.append(f"\nVTU series: `{series.index.name}` ({len(series.entries)} frames) — open in ParaView.\n")
     if painter is not None:
