@@ -145,3 +145,17 @@ def test_helpers_leave_when_their_run_is_killed(tmp_path):
             break
         time.sleep(0.1)
     assert _gone(helper)
+
+
+def test_a_stopped_runs_pictures_print_no_numpy_warning_from_the_helpers(tmp_path):
+    """A run that blows up draws its non-finite last frames quietly in its own process; the helpers take the run's
+    numpy error state and warning filters along, so that nothing but the run's status reaches the terminal."""
+    scene = tmp_path / "b.toml"
+    scene.write_text('[scene]\nname = "b"\n[structure]\nbuilder = "beam3d"\nnx = 3\n[analysis]\npart2_start = 1\n'
+                     '[impact]\nv0 = 1e308\n[integrator]\nt_end = 0.004\n[output]\nevery = 100\n')
+    env = {**os.environ, PROCESSES_VARIABLE: "2"}
+    done = subprocess.run([sys.executable, "-m", "tensfem", "--quiet", "run", str(scene), "--out", str(tmp_path / "o")],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 3, done.stderr
+    assert "Warning" not in done.stderr + done.stdout, done.stderr
+    assert (tmp_path / "o" / "render3d.png").exists() and (tmp_path / "o" / "report.md").exists()

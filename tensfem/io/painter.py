@@ -1,15 +1,16 @@
 """A run's pictures, drawn in helper processes that get ready while the run integrates.
 
 Most of what a run's pictures cost is not drawing but getting ready to draw: importing matplotlib (and pyvista),
-loading fonts, VTK's first off-screen render. On the 3D beam scene the six pictures take 2.8 s in a fresh process
-and 1.3 s once that process has drawn them once (``benchmarks/pictures.py``). The explicit loop runs on one core.
+loading fonts, VTK's first off-screen render: on the 3D beam scene, about half of what its pictures take in a
+fresh process (benchmarks/README.md, "Pictures", from ``benchmarks/pictures.py``). The explicit loop runs on one core.
 A :class:`Painter` made before it starts ``processes`` helper processes (two by default) on the cores the loop
 leaves idle; each imports the picture libraries the scene needs and draws a small picture of each kind, so that
 when the run's pictures come, they are drawn warm, side by side, while the run itself writes its files.
 
 :meth:`Painter.draw` takes a drawing function of :mod:`.plots` or :mod:`.render` and its arguments (it must be
 importable by name, its arguments picklable); :meth:`Painter.finish` waits for every picture and raises a helper's
-error as the same call would have raised it in the run's own process. Where no helper can start, or one dies, the
+error as the same call would have raised it in the run's own process. A helper draws under the run's numpy error
+state and warning filters (a stopped run draws its non-finite frames without numpy's warnings). Where no helper can start, or one dies, the
 pictures are drawn in the run's own process instead, as they were before helpers. ``processes=0`` (or the
 environment variable ``TENSFEM_PICTURE_PROCESSES=0``) draws every picture in the run's own process.
 
@@ -28,6 +29,7 @@ import sys
 import tempfile
 import threading
 import types
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -91,8 +93,8 @@ def _leave_with_the_run() -> None:
 
 
 def _exit_now() -> None:
-    """A helper's exit without the interpreter's teardown of matplotlib and VTK, which took 0.15 s and 0.4 s that
-    the run waited for (its pictures are written and closed by then)."""
+    """A helper's exit without the interpreter's teardown of matplotlib and VTK, a few tenths of a second the run
+    would wait for (its pictures are written and closed by then)."""
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(0)
@@ -114,6 +116,31 @@ def _draw_small(folder: Path, libraries: tuple[str, ...]) -> None:
 
         render_members(x, members, folder / "render.png", scalars=np.array([0.1, 1.0]), log_scale=True,
                        clim=(0.1, 1.0), label="warm", width=200)
+
+
+Filters = list[tuple[str, str, Any, str, int]]
+
+
+def _warning_filters() -> Filters:
+    """The run's warning filters on built-in categories, as plain values a helper can take (a stopped run ignores
+    the RuntimeWarnings of its non-finite last frames: so do the helpers drawing them)."""
+    return [(action, _pattern(msg), cat, _pattern(mod), lineno)
+            for action, msg, cat, mod, lineno in warnings.filters if getattr(cat, "__module__", "") == "builtins"]
+
+
+def _pattern(p: Any) -> str:
+    """A filter's message or module regex as its source text ("" for none)."""
+    return str(getattr(p, "pattern", p) or "")
+
+
+def _drawn(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any], errstate: Any,
+           filters: Filters) -> Any:
+    """``fn(*args, **kwargs)`` in a helper, under the run's numpy error state and warning filters."""
+    with np.errstate(**errstate), warnings.catch_warnings():  # type: ignore[arg-type]
+        warnings.resetwarnings()
+        for action, msg, cat, mod, lineno in reversed(filters):
+            warnings.filterwarnings(action, msg, cat, mod, lineno)  # type: ignore[arg-type]
+        return fn(*args, **kwargs)
 
 
 @contextmanager
@@ -165,7 +192,8 @@ class Painter:
         :meth:`finish`."""
         if self._pool is not None:
             try:
-                self._jobs.append((self._pool.submit(fn, *args, **kwargs), fn, args, kwargs))
+                fut = self._pool.submit(_drawn, fn, args, kwargs, np.geterr(), _warning_filters())
+                self._jobs.append((fut, fn, args, kwargs))
                 return
             except (BrokenProcessPool, RuntimeError):  # a helper died: this picture and the next ones in-process
                 self._shutdown()
