@@ -1,18 +1,19 @@
 """A run's pictures, drawn in helper processes that get ready while the run integrates.
 
 Most of what a run's pictures cost is not drawing but getting ready to draw: importing matplotlib (and pyvista),
-loading fonts, VTK's first off-screen render: on the 3D beam scene, about half of what its pictures take in a
-fresh process (benchmarks/README.md, "Pictures", from ``benchmarks/pictures.py``). The explicit loop runs on one core.
-A :class:`Painter` made before it starts ``processes`` helper processes (two by default) on the cores the loop
-leaves idle; each imports the picture libraries the scene needs and draws a small picture of each kind, so that
-when the run's pictures come, they are drawn warm, side by side, while the run itself writes its files.
+loading fonts, VTK's first off-screen render: on the 3D beam scene, about half of what its pictures take in a fresh
+process (benchmarks/README.md, "Pictures", from ``benchmarks/pictures.py``). The explicit loop runs on one core. A
+:class:`Painter` made before it starts ``processes`` helper processes (two by default) on the cores the loop leaves
+idle; each imports the picture libraries the scene needs and draws a small picture of each kind, so that when the
+run's pictures come, they are drawn warm, side by side, while the run itself writes its files.
 
 :meth:`Painter.draw` takes a drawing function of :mod:`.plots` or :mod:`.render` and its arguments (it must be
 importable by name, its arguments picklable); :meth:`Painter.finish` waits for every picture and raises a helper's
 error as the same call would have raised it in the run's own process. A helper draws under the run's numpy error
-state and warning filters (a stopped run draws its non-finite frames without numpy's warnings). Where no helper can start, or one dies, the
-pictures are drawn in the run's own process instead, as they were before helpers. ``processes=0`` (or the
-environment variable ``TENSFEM_PICTURE_PROCESSES=0``) draws every picture in the run's own process.
+state and warning filters (a stopped run draws its non-finite frames without numpy's warnings). Where no helper can
+start, or one dies, the pictures are drawn in the run's own process instead, as they were before helpers.
+``processes=0`` (or the environment variable ``TENSFEM_PICTURE_PROCESSES=0``) draws every picture in the run's own
+process.
 
 The helpers are started with ``spawn``: they share nothing with the run (no numba threads, no open files), import
 only what the pictures need, run at the lowest priority (the run's own work first), ignore Ctrl-C (the run handles
