@@ -159,3 +159,19 @@ def test_a_stopped_runs_pictures_print_no_numpy_warning_from_the_helpers(tmp_pat
     assert done.returncode == 3, done.stderr
     assert "Warning" not in done.stderr + done.stdout, done.stderr
     assert (tmp_path / "o" / "render3d.png").exists() and (tmp_path / "o" / "report.md").exists()
+
+
+def _draw_in_a_daemon(path: Path) -> None:
+    with Painter(("matplotlib",), processes=2) as painter:
+        assert painter.processes == 0
+        painter.draw(plots.plot_xy, [(np.arange(3.0), np.arange(3.0), "C0-", "y")], path, "x", "y", "t")
+
+
+def test_a_daemonic_process_draws_its_own_pictures(tmp_path):
+    """A run inside a daemonic process (a multiprocessing pool's worker) may not start helpers: it draws itself."""
+    ctx = multiprocessing.get_context("spawn")
+    p = ctx.Process(target=_draw_in_a_daemon, args=(tmp_path / "d.png",), daemon=True)
+    p.start()
+    p.join(120)
+    assert p.exitcode == 0
+    assert (tmp_path / "d.png").exists()

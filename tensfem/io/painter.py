@@ -172,7 +172,7 @@ class Painter:
         self._jobs: list[tuple[Future[Any], Callable[..., Any], tuple[Any, ...], dict[str, Any]]] = []
         self._pool: ProcessPoolExecutor | None = None
         self._n = n = _processes(processes)
-        if n == 0:
+        if n == 0 or multiprocessing.current_process().daemon:  # a daemonic process may not start processes
             return
         try:
             with _main_module_hidden():
