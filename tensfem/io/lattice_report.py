@@ -182,6 +182,10 @@ def lattice_results(c: Composed, model: TrussModel, traj: Trajectory, out: Path,
         part, tracks = _collision(ctx, en)
     else:
         tracks = {"ccw": track_ccw(en.t, en.fractions, ctx.member_position)}
+    pictures = painter if c.scene.output["plots"] else None
+    if pictures is not None:  # the slowest picture first: a helper draws the snapshots while the statistics are taken
+        frames, snapshots_md = _snapshots(c, ctx, en, tracks, traj, out, pictures)
+    if not ctx.double:
         part = _statistics(ctx, en, tracks["ccw"], out)
     summary.update(part)
     if traj.strain_peak is not None:  # ε_m at every step, whatever the cadence of the frames
@@ -206,8 +210,8 @@ def lattice_results(c: Composed, model: TrussModel, traj: Trajectory, out: Path,
                              100 * summary["ccw_energy_change"], summary["ccw_t_a"], summary["ccw_t_b"]]]))
     if ctx.double:
         md.append(_collision_table(summary))
-    if painter is not None and c.scene.output["plots"]:
-        md += _pictures(c, ctx, en, tracks, traj, out, summary, painter)
+    if pictures is not None:
+        md += snapshots_md + _pictures(c, ctx, en, tracks, traj, out, summary, pictures, frames)
     return summary, md
 
 
@@ -218,17 +222,25 @@ def _marks(summary: dict[str, Any], labels: tuple[str, ...]) -> list[tuple[float
     return [(summary[k], lab) for k, lab in zip(keys, labels, strict=False) if k in summary]
 
 
-def _pictures(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dict[str, CcwTrack], traj: Trajectory,
-              out: Path, summary: dict[str, Any], painter: Painter) -> list[str]:
-    s, op, name = c.structure, c.scene.output, c.scene.name
-    T, Xs, Vs = en.t, traj.recorded("x"), traj.recorded("v")
-    times = op["snapshots"] or list(np.linspace(0, T[-1], 5)[1:])
+def _snapshots(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dict[str, CcwTrack], traj: Trajectory,
+               out: Path, painter: Painter) -> tuple[list[int], list[str]]:
+    """The snapshots' frames (the scene's times, or four evenly spaced) and their picture."""
+    T, Xs = en.t, traj.recorded("x")
+    times = c.scene.output["snapshots"] or list(np.linspace(0, T[-1], 5)[1:])
     frames = [int(np.argmin(np.abs(T - tp))) for tp in times]
     snaps = [dict(t=float(T[i]), x=Xs[i], fraction=en.fractions[i],
                   boxes=[(float(tr.centre[i]), float(tr.energy_fraction[i])) for tr in tracks.values()])
              for i in frames]
-    painter.draw(plots.plot_lattice_snapshots, snaps, s.members, out / "snapshots.png", ctx.spacing,
-                 title=f"{name}: member energy fractions", line=ctx.line)
+    painter.draw(plots.plot_lattice_snapshots, snaps, c.structure.members, out / "snapshots.png", ctx.spacing,
+                 title=f"{c.scene.name}: member energy fractions", line=ctx.line)
+    return frames, ["\n![snapshots](snapshots.png)\n"]
+
+
+def _pictures(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dict[str, CcwTrack], traj: Trajectory,
+              out: Path, summary: dict[str, Any], painter: Painter, frames: list[int]) -> list[str]:
+    """The pictures after the snapshots: Ê_ccw, velocity profiles, animation, 3D render, correlation."""
+    s, op, name = c.structure, c.scene.output, c.scene.name
+    T, Xs, Vs = en.t, traj.recorded("x"), traj.recorded("v")
     series = []
     for k, (wave, tr) in enumerate(tracks.items()):
         # from its impacted end: the left end for the single impact and the right-going wave, else the right end
@@ -248,7 +260,7 @@ def _pictures(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dic
     painter.draw(plots.plot_xy, series, out / "ccw_energy.png", "t [s]", "Ê_ccw [%]",
                  f"{name}: energy fraction carried by the compact wave" + ("s" if len(tracks) > 1 else ""),
                  marks=_marks(summary, ("t_a", "t_b")))
-    md = ["\n![snapshots](snapshots.png)\n", "![Ê_ccw](ccw_energy.png)\n"]
+    md = ["![Ê_ccw](ccw_energy.png)\n"]
     if ctx.line.size:
         x0 = s.nodes[ctx.line, 0]
         prof = [(x0, Vs[i][ctx.line, 0], "-", f"t = {T[i]:.3f} s") for i in frames]
