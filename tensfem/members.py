@@ -41,8 +41,8 @@ def member_vectors(x: FloatArray, members: NDArray[np.int64]) -> FloatArray:
     """End 1 minus end 0 of each member, x_b − x_a, shape (n_members, dim).
 
     ``np.take`` on contiguous copies of the two index columns: the same values as ``x[members[:, 1]] −
-    x[members[:, 0]]``, about three times faster on the beams' 4544 members (the row gather of fancy indexing is
-    numpy's slow path; measured in the member state of the energy audit)."""
+    x[members[:, 0]]``, without the slow path numpy takes for a row gather by fancy indexing (the member state of
+    the energy audit and the step guard, called every check of a run, gathers this way)."""
     ends0, ends1 = np.ascontiguousarray(members[:, 0]), np.ascontiguousarray(members[:, 1])
     return np.take(x, ends1, axis=0) - np.take(x, ends0, axis=0)
 
