@@ -1,10 +1,15 @@
 """tensfem: nonlinear statics and impact dynamics of tensegrity structures.
 
-Only numpy and scipy are imported here; meshio, matplotlib, pyvista, numba and scikit-sparse are imported
-lazily by the modules that need them.
+``import tensfem as tf`` imports only numpy and the core (structure, laws, assembly, factorizations); the solvers,
+the scene runner and their names are loaded on first use (PEP 562 ``__getattr__``), so ``tf.trace_path``,
+``tf.simulate`` or ``tf.run_scene`` work without a separate import and ``import tensfem`` stays fast. meshio,
+matplotlib, pyvista, numba and scikit-sparse are imported only by the modules that need them.
 """
 
 from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 from . import builders
 from .assembly import Assembler, MemberState
@@ -12,20 +17,69 @@ from .errors import SolverError, TensfemError, ValidationError
 from .linalg import Factorization, Inertia, factorize, have_cholmod, lowest_eigenvalue
 from .structure import MemberKind, Structure
 
+if TYPE_CHECKING:
+    from . import dynamics, laws, statics
+    from .dynamics import Recorder, TrussModel
+    from .dynamics.simulate import simulate
+    from .io.runner import run_scene
+    from .io.scene import load_scene
+    from .io.structure_file import read_structure, write_structure
+    from .statics import ArcLength, DisplacementControl, LoadControl, StaticProblem, trace_path
+
 __version__ = "0.1.0"
 
+#: name → module it is loaded from on first use (a module itself when the name is a subpackage)
+_LAZY: dict[str, str] = {
+    "statics": "tensfem.statics", "dynamics": "tensfem.dynamics", "laws": "tensfem.laws",
+    "StaticProblem": "tensfem.statics", "trace_path": "tensfem.statics", "ArcLength": "tensfem.statics",
+    "LoadControl": "tensfem.statics", "DisplacementControl": "tensfem.statics",
+    "simulate": "tensfem.dynamics", "Recorder": "tensfem.dynamics", "TrussModel": "tensfem.dynamics",
+    "read_structure": "tensfem.io.structure_file", "write_structure": "tensfem.io.structure_file",
+    "load_scene": "tensfem.io.scene", "run_scene": "tensfem.io.runner",
+}
+
 __all__ = [
+    "ArcLength",
     "Assembler",
+    "DisplacementControl",
     "Factorization",
     "Inertia",
+    "LoadControl",
     "MemberKind",
     "MemberState",
+    "Recorder",
     "SolverError",
+    "StaticProblem",
     "Structure",
     "TensfemError",
+    "TrussModel",
     "ValidationError",
     "builders",
+    "dynamics",
     "factorize",
     "have_cholmod",
+    "laws",
+    "load_scene",
     "lowest_eigenvalue",
+    "read_structure",
+    "run_scene",
+    "simulate",
+    "statics",
+    "trace_path",
+    "write_structure",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Load a lazy name (see ``_LAZY``) on first use and keep it in the module's namespace."""
+    where = _LAZY.get(name)
+    if where is None:
+        raise AttributeError(f"module 'tensfem' has no attribute {name!r}")
+    module = importlib.import_module(where)
+    value = module if where == f"tensfem.{name}" else getattr(module, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -8,11 +8,15 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .errors import TensfemError, ValidationError
+
+if TYPE_CHECKING:
+    from .io.kinds import AnalysisKind
+    from .io.scene import Scene
 
 log = logging.getLogger("tensfem")
 
@@ -155,6 +159,7 @@ def _parser() -> argparse.ArgumentParser:
                         "(default: 3, the cubic two-string law, for lattices; chains use their own prediction)")
 
     sub.add_parser("scenes", help="list the shipped scenes (run one by name: tensfem run NAME --out DIR)")
+    sub.add_parser("kinds", help="list the kinds of analysis a scene's [analysis] type may name (plug-ins too)")
 
     d = sub.add_parser("demo", help="the main job: every static report into one folder")
     d.add_argument("--out", type=Path, default=Path("out"))
@@ -301,30 +306,24 @@ def _cmd_run(a: argparse.Namespace) -> tuple[str, int]:
     scene = load_scene(_scene_path(a.scene))
     s = run_scene(scene, a.out, plots_enabled=not a.no_plots, checkpoint_every=a.checkpoint_every,
                   resume=a.resume)
-    if scene.is_static:
-        keys: tuple[str, ...] = ("n_members", "n_points", "load_factor_final", "max_displacement_m", "wall_s")
-        extra = "; events: " + ", ".join(sorted({e["kind"] for e in s["events"]})) if s["events"] else ""
-    else:
-        keys = ("n_members", "n_steps", "dt", "wall_s", "energy_drift",
-                *{"chain": ("wave_speed_units_per_s", "wave_speed_m_per_s", "wave_support_units"),
-                  "ccw": ("ccw_speed_mean_m_per_s", "ccw_energy_fraction_t_b", "output_share")}.get(
-                    s["wave_analysis"], ("dissipated_J", "output_share")))
-        extra = ""
-    keys = tuple(k for k in keys if k in s)
-    text = f"run {scene.name}: {s['message']}{extra}\n  " + ", ".join(
-        f"{k}={s[k]:.4g}" if isinstance(s.get(k), float) else f"{k}={s.get(k)}" for k in keys) + f"\n  wrote {a.out}"
-    return text, _completion(s)
+    return _described(scene, scene.kind, s, a.out), _completion(s)
+
+
+def _described(scene: Scene, kind: AnalysisKind, s: Mapping[str, Any], out: Path) -> str:
+    """The kind's own lines about a finished run (its message when it has none), and where it wrote."""
+    describe = kind.resolve("describe") if kind.describe is not None else None
+    text = describe(scene, s) if describe is not None else str(s.get("message", "done"))
+    return f"{'analyze' if kind.name == 'self_stress' else 'run'} {scene.name}: {text}\n  wrote {out}"
 
 
 def _cmd_analyze(a: argparse.Namespace) -> str:
     from .io.analyze import analyze_scene
+    from .io.kinds import analysis_kind
     from .io.scene import load_scene
 
-    s = analyze_scene(load_scene(_scene_path(a.scene)), a.out, plots_enabled=not a.no_plots)
-    stab = ("no feasible prestress" if s["prestress_stable"] is None else
-            f"prestress {'stable' if s['prestress_stable'] else 'UNSTABLE'} ({s['prestress_tested']})")
-    return (f"analyze {s['scene']}: {s['n_members']} members, {s['n_free_dofs']} free DOFs, rank {s['rank']}: "
-            f"{s['n_self_stress']} self-stress states, {s['n_mechanisms']} mechanisms; {stab}; wrote {a.out}")
+    scene = load_scene(_scene_path(a.scene))
+    s = analyze_scene(scene, a.out, plots_enabled=not a.no_plots)
+    return _described(scene, analysis_kind("self_stress"), s, a.out)
 
 
 def _cmd_convergence(a: argparse.Namespace) -> str:
@@ -365,9 +364,19 @@ def _cmd_scenes(a: argparse.Namespace) -> str:
                       *(f"  {n:<{width}}  {d}" for n, d in rows)])
 
 
+def _cmd_kinds(a: argparse.Namespace) -> str:
+    from .io.kinds import analysis_kinds
+
+    kinds = analysis_kinds()
+    width = max(len(n) for n in kinds)
+    return "\n".join(["kinds of analysis ([analysis] type = NAME):",
+                      *(f"  {n:<{width}}  {k.description}" + (f" [{', '.join(k.sections)}]" if k.sections else "")
+                        for n, k in kinds.items())])
+
+
 #: each command returns its report, or (report, exit code)
 COMMANDS: dict[str, Callable[[argparse.Namespace], str | tuple[str, int]]] = {
-    "sweep": _cmd_sweep, "scenes": _cmd_scenes, "run": _cmd_run, "analyze": _cmd_analyze,
+    "sweep": _cmd_sweep, "scenes": _cmd_scenes, "kinds": _cmd_kinds, "run": _cmd_run, "analyze": _cmd_analyze,
     "convergence": _cmd_convergence, "stability": _cmd_stability, "prism": _cmd_prism,
     "two-string": _cmd_two_string, "fit": _cmd_fit, "statics-convergence": _cmd_statics_convergence,
     "demo": _cmd_demo}

@@ -444,10 +444,19 @@ class LawSet:
     def max_tangent(self, rest: FloatArray, k: FloatArray) -> FloatArray:
         return self._per_group("max_tangent", rest.size, rest, k)
 
+    def foreign_laws(self) -> list[MemberLaw]:
+        """The laws (used by some member) whose exact type the fused kernel does not implement: a subclass of a
+        kernel law, or any user law, is foreign even when it inherits a ``code``, since the kernel would run the
+        parent's physics (issue 29)."""
+        return [law for law, _ in self.groups if type(law) not in KERNEL_LAWS]
+
     def kernel_arrays(self) -> tuple[NDArray[np.int64], NDArray[np.int64], FloatArray, FloatArray, FloatArray]:
         """Per member: law code and law row; the parameter table (n_laws, 8) with each tabulated law's offset and
         number of pieces in columns 6 and 7; the concatenated breakpoints and cubic coefficients."""
-        codes = np.array([law.code for law in self.laws], dtype=np.int64)
+        foreign = self.foreign_laws()
+        if foreign:
+            raise ValidationError("backend", f"the fused kernel does not implement law {describe_type(foreign[0])}")
+        codes = np.array([KERNEL_LAWS.get(type(law), -1) for law in self.laws], dtype=np.int64)
         prm = np.zeros((max(len(self.laws), 1), N_KERNEL_PARAMS))
         breaks: list[FloatArray] = []
         coefs: list[FloatArray] = []
@@ -467,6 +476,17 @@ class LawSet:
         member_code = codes[self.index] if codes.size else np.zeros(self.index.size, dtype=np.int64)
         return (np.ascontiguousarray(member_code), np.ascontiguousarray(self.index.astype(np.int64)),
                 np.ascontiguousarray(prm), np.ascontiguousarray(all_b), np.ascontiguousarray(all_c))
+
+
+# The laws the fused kernel implements, by exact type: the kernel dispatches on these and nothing else
+KERNEL_LAWS: dict[type[MemberLaw], int] = {LinearElastic: LINEAR, Cable: CABLE, YieldingCable: YIELDING,
+                                            TabulatedLaw: TABULATED}
+
+
+def describe_type(law: MemberLaw) -> str:
+    """``module.Class`` of a law, for messages."""
+    t = type(law)
+    return f"{t.__module__}.{t.__qualname__}"
 
 
 def law_index_for(laws: Sequence[MemberLaw], law: ArrayLike | None, kind: NDArray[np.int8]) -> IntArray:

@@ -32,11 +32,16 @@ def test_layers_import_downwards_only():
 
 def test_scene_reference_names_every_key():
     from tensfem.io import scene as S
+    from tensfem.io.kinds import analysis_kinds
     from tensfem.io.registry import BUILDERS, LAW_SPECS
 
     doc = (ROOT / "docs" / "scenes.md").read_text(encoding="utf-8")
     specs = [v for k, v in vars(S).items() if k.endswith("_SCHEMA")]
     specs += [b.params for b in BUILDERS.values()] + [law.params for law in LAW_SPECS.values()]
+    kinds = analysis_kinds()
+    specs += [k.output for k in kinds.values()] + [sec.spec for k in kinds.values() for sec in k.sections.values()]
+    assert all(f'"{name}"' in doc for name in kinds), "every kind of analysis is in docs/scenes.md"
+    assert all(f"`[{n}]`" in doc or f"`[[{n}]]`" in doc for k in kinds.values() for n in k.sections)
     missing = sorted({key for spec in specs for key in spec if f"`{key}`" not in doc})
     assert not missing, missing
     assert all(f"`{name}`" in doc for name in [*BUILDERS, *LAW_SPECS])

@@ -1,14 +1,17 @@
 """Member laws: tangents and energies, and the statics and dynamics of structures whose members carry them, checked
 against hand-derived answers."""
 
+import logging
 import math
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pytest
 
 import tensfem as tf
-from tensfem.dynamics import Recorder, TrussModel, simulate
-from tensfem.laws import Cable, LinearElastic, TabulatedLaw, YieldingCable, make_law
+from tensfem.dynamics import Recorder, TrussModel, simulate, simulate_reference
+from tensfem.laws import Cable, LinearElastic, MemberLaw, TabulatedLaw, YieldingCable, make_law
 from tensfem.statics import LoadControl, StaticProblem, trace_path
 
 
@@ -146,3 +149,62 @@ def test_statics_of_one_yielding_cable_pulled_by_its_end():
     assert np.allclose(path.reactions[:, 1, 0], ea * np.minimum(eps, eps_y), rtol=1e-12, atol=1e-12)
     assert path.law_state is not None
     assert np.allclose(path.law_state[:, 0], rest * np.maximum(eps - eps_y, 0), rtol=1e-12, atol=1e-15)
+
+
+@dataclass(frozen=True)
+class StiffeningBar(LinearElastic):
+    """t = k s + k3 s³: a user's law written as a subclass of a kernel law (issue 29)."""
+
+    k3: float = 4e9
+    type_name: ClassVar[str] = "stiffening_bar"
+
+    def force(self, stretch, rest, k, state):
+        return k * stretch + self.k3 * stretch**3, k + 3 * self.k3 * stretch**2, state
+
+    def energy(self, stretch, rest, k, state):
+        return 0.5 * k * stretch**2 + 0.25 * self.k3 * stretch**4
+
+    def max_tangent(self, rest, k):
+        return k + 3 * self.k3 * (0.02 * rest) ** 2
+
+
+class OwnLaw(MemberLaw):
+    """The same law subclassing MemberLaw directly, with no kernel code of its own."""
+
+    type_name: ClassVar[str] = "own"
+    force = StiffeningBar.force
+    energy = StiffeningBar.energy
+    max_tangent = StiffeningBar.max_tangent
+    k3 = 4e9
+
+
+def _stiffening_run(law, backend):
+    s = tf.Structure([[0.0], [0.1]], [[0, 1]], "bar", stiffness=2e3, laws=[law], fixed=[[True], [False]],
+                     node_mass=[0.0, 0.01])
+    v0 = np.array([[0.0], [0.5]])
+    return simulate(TrussModel(s), s.nodes, v0, 0.01, integrator="pefrl", dt=2e-5, backend=backend,
+                    record=Recorder(every=500, fields=("x",)))
+
+
+@pytest.mark.parametrize("law", [StiffeningBar(), OwnLaw()], ids=["subclass", "own"])
+def test_a_user_law_runs_its_own_physics_on_every_backend(law, caplog):
+    """A law the fused kernel does not implement by exact type runs on the numpy stepper under ``auto`` (saying
+    why) and is refused under ``numba``; never the parent's linear law. The numpy run agrees with DOP853 on the same
+    force routine, and differs from the linear bar by far more than that agreement."""
+    pytest.importorskip("numba")
+    reference = _stiffening_run(law, "numpy")
+    with caplog.at_level(logging.INFO, logger="tensfem.dynamics.steppers"):
+        auto = _stiffening_run(law, "auto")
+    assert auto.backend == "numpy" and "does not implement law" in caplog.text
+    assert np.array_equal(auto.x, reference.x)
+    for backend in ("numba", "numba-parallel"):
+        with pytest.raises(tf.ValidationError, match="does not implement law") as err:
+            _stiffening_run(law, backend)
+        assert "\n" not in str(err.value)
+    s = tf.Structure([[0.0], [0.1]], [[0, 1]], "bar", stiffness=2e3, laws=[law], fixed=[[True], [False]],
+                     node_mass=[0.0, 0.01])
+    dop = simulate_reference(TrussModel(s), s.nodes, np.array([[0.0], [0.5]]), 0.01, method="DOP853", rtol=1e-11,
+                             atol=1e-14, t_eval=reference.t)
+    assert np.allclose(reference.x[:, 1, 0], dop.x[:, 1, 0], rtol=0, atol=1e-9)
+    linear = _stiffening_run(LinearElastic(), "auto")
+    assert abs(linear.x[-1, 1, 0] - reference.x[-1, 1, 0]) > 1e-5

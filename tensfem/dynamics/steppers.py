@@ -17,18 +17,20 @@ Energies are not computed here: ``simulate``'s observers evaluate them only when
 from __future__ import annotations
 
 import functools
+import logging
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ValidationError
-from ..laws import TABULATED, YIELDING
+from ..laws import KERNEL_LAWS, TABULATED, YIELDING, describe_type
 from .integrators import SplitScheme, State
 from .model import TrussModel
 
 __all__ = ["BACKENDS", "NumbaStepper", "NumpyStepper", "Stepper", "fused_available", "make_stepper"]
 
+log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
 BACKENDS = ("numpy", "numba", "numba-parallel", "auto")
 
@@ -163,17 +165,32 @@ def _threads_pay(model: TrussModel) -> bool:
     return model.structure.n_members >= AUTO_THREADS_MIN_MEMBERS and numba.get_num_threads() > 1
 
 
+def _why_not_fused(model: TrussModel) -> str | None:
+    """Why the fused kernel cannot run ``model`` (None when it can): numba missing, a model with its own forces,
+    or a member law whose exact type the kernel does not implement (it would run another law's physics)."""
+    if not fused_available():
+        return "numba is not installed (pip install 'tensfem[fast]')"
+    if type(model).accelerate is not TrussModel.accelerate:
+        return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
+    foreign = model.structure.law_set.foreign_laws()
+    if foreign:
+        return (f"the fused kernel does not implement law {describe_type(foreign[0])} (it implements "
+                f"{', '.join(t.__qualname__ for t in KERNEL_LAWS)} by exact type)")
+    return None
+
+
 def make_stepper(model: TrussModel, scheme: SplitScheme, backend: str = "numpy") -> NumpyStepper | NumbaStepper:
     """The stepper for ``backend``: "numpy", "numba", "numba-parallel" or "auto" (numba when installed, threaded
     from ``AUTO_THREADS_MIN_MEMBERS`` members on; all give the same bits)."""
     if backend not in BACKENDS:
         raise ValidationError("backend", f"unknown backend {backend!r}; use {', '.join(BACKENDS)}")
-    custom = type(model).accelerate is not TrussModel.accelerate  # a model with its own forces: numpy only
-    if backend == "numpy" or (backend == "auto" and (custom or not fused_available())):
+    if backend == "numpy":
         return NumpyStepper(model, scheme)
-    if not fused_available():
-        raise ValidationError("backend", f"backend {backend!r} needs numba (pip install 'tensfem[fast]')")
-    if custom:
-        raise ValidationError("backend", f"backend {backend!r} runs TrussModel's own member laws only")
+    why_not = _why_not_fused(model)
+    if why_not is not None:
+        if backend == "auto":
+            log.info("backend auto: the numpy stepper, since %s", why_not)
+            return NumpyStepper(model, scheme)
+        raise ValidationError("backend", f"backend {backend!r} cannot run this model: {why_not}")
     parallel = backend == "numba-parallel" or (backend == "auto" and _threads_pay(model))
     return NumbaStepper(model, scheme, parallel=parallel)

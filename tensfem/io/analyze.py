@@ -4,6 +4,7 @@ member data) and a picture of the first mechanism."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -20,13 +21,14 @@ from ..selfstress import (
     prestressed,
 )
 from ..structure import Structure
-from .compose import compose
 from .files import write_json, write_text
+from .kinds import RunRequest, analysis_kind
 from .report import environment, footer, md_table
+from .runner import run_kind
 from .scene import Scene
 from .vtu import write_frame
 
-__all__ = ["analyze_scene"]
+__all__ = ["analyze_scene", "describe", "run"]
 
 MAX_MODES = 10  # modes written to the VTU
 NOMINAL_PRESTRAIN = 1e-4  # cable prestrain of the feasible self-stress tried on an unstressed structure
@@ -59,7 +61,8 @@ def _summary(scene: Scene, s: Structure, an: EquilibriumAnalysis, source: str, s
     lhs, rhs = an.maxwell_calladine()
     sv = np.sort(an.singular_values)
     return {
-        "scene": scene.name, "n_members": s.n_members, "n_nodes": s.n_nodes, "dim": s.dim,
+        "scene": scene.name, "status": 0, "message": "analysed",
+        "n_members": s.n_members, "n_nodes": s.n_nodes, "dim": s.dim,
         "n_free_dofs": int(an.A.shape[0]), "rank": an.rank, "rank_tolerance": an.tol,
         "n_self_stress": an.n_self_stress, "n_mechanisms": an.n_mechanisms, "n_rigid_body_modes": an.n_rigid,
         "maxwell_calladine": {"b - n_free + r": lhs, "s - m": rhs},
@@ -104,9 +107,25 @@ def _report(summary: dict[str, Any], pictures: list[str]) -> str:
 
 
 def analyze_scene(scene: Scene, out: str | Path, plots_enabled: bool = True) -> dict[str, Any]:
-    """Analyse the structure of ``scene`` (its supports and prestress applied) and write into ``out``."""
-    out = Path(out)
-    s = compose(scene).structure
+    """Analyse the structure of a scene of any kind (its supports and prestress applied) into ``out``, which the
+    analysis owns while it lasts (``tensfem analyze``: the ``self_stress`` kind run on any scene)."""
+    return run_kind(scene, analysis_kind("self_stress"), out, plots_enabled=plots_enabled, fresh=False)
+
+
+def run(req: RunRequest) -> dict[str, Any]:
+    """The ``self_stress`` kind's run (:mod:`.kinds`)."""
+    return _analyse(req.scene, req.composed.structure, req.out, req.plots_enabled)
+
+
+def describe(scene: Scene, s: Mapping[str, Any]) -> str:
+    """The CLI's line about a finished analysis."""
+    stab = ("no feasible prestress" if s["prestress_stable"] is None else
+            f"prestress {'stable' if s['prestress_stable'] else 'UNSTABLE'} ({s['prestress_tested']})")
+    return (f"{s['n_members']} members, {s['n_free_dofs']} free DOFs, rank {s['rank']}: {s['n_self_stress']} "
+            f"self-stress states, {s['n_mechanisms']} mechanisms; {stab}")
+
+
+def _analyse(scene: Scene, s: Structure, out: Path, plots_enabled: bool) -> dict[str, Any]:
     an = analyze_equilibrium(s)
     feasible = feasible_self_stress(s, an)
     ps, source, st = _stability(s, an)

@@ -18,12 +18,15 @@ from ..dynamics.simulate import Observer
 from ..progress import task
 from .checkpoint import Checkpoints
 from .compose import Composed, DynamicSetup, compose, dynamic_setup
+from .extras import require
 from .files import atomic_path, write_csv, write_json, write_text
+from .kinds import RunRequest
 from .painter import Painter, picture_libraries
-from .report import environment, footer
+from .report import environment, footer, format_keys
+from .scene import Scene
 from .vtu import PvdSeries
 
-__all__ = ["run_dynamic"]
+__all__ = ["check_extras", "describe", "estimate", "run", "run_dynamic"]
 
 RECORDED_BY_WAVE = {"chain": ("strain",), "ccw": ("x", "v", "strain_peak"), "none": ()}
 
@@ -224,3 +227,41 @@ def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, serie
     write_json(out / "summary.json", summary)
     write_text(out / "report.md", "\n".join([*head, *body, footer()]))
     return summary
+
+
+def run(req: RunRequest) -> dict[str, Any]:
+    """The ``dynamic`` kind's run (:mod:`.kinds`): the progress callback gets the time [s]."""
+    return run_dynamic(req.composed, req.out, req.progress, req.plots_enabled, req.checkpoints, req.build_s)
+
+
+def describe(scene: Scene, s: Mapping[str, Any]) -> str:
+    """The CLI's line about a finished dynamic run."""
+    keys = ("n_members", "n_steps", "dt", "wall_s", "energy_drift",
+            *{"chain": ("wave_speed_units_per_s", "wave_speed_m_per_s", "wave_support_units"),
+              "ccw": ("ccw_speed_mean_m_per_s", "ccw_energy_fraction_t_b", "output_share")}.get(
+                s.get("wave_analysis", ""), ("dissipated_J", "output_share")))
+    return f"{s['message']}\n  " + format_keys(s, keys)
+
+
+def estimate(c: Composed) -> dict[str, float]:
+    """Expected memory [bytes] and time [s] of the run, from its structure and step count (for sweeps)."""
+    from ..dynamics import INTEGRATORS, TrussModel, critical_time_step
+
+    s = c.structure
+    ig = c.scene.integrator
+    if ig["dt"] == "auto":
+        dt = ig["safety"] * critical_time_step(TrussModel(s), s.nodes, INTEGRATORS[ig["method"]]).critical
+    else:
+        dt = float(ig["dt"])
+    n_steps = ig["t_end"] / dt
+    frames = n_steps / c.scene.output["every"] + 1
+    return {"memory": 2e3 * s.n_members + 8.0 * frames * (3 * s.n_nodes * s.dim + s.n_members),
+            "seconds": 4 * n_steps * s.n_members / 5e7}
+
+
+def check_extras(c: Composed, plots_enabled: bool) -> None:
+    """What the scene asks for that an optional extra provides, before any work starts."""
+    if c.scene.integrator.get("backend") in ("numba", "numba-parallel"):
+        require("numba", f"{c.scene.source}: [integrator] backend = {c.scene.integrator['backend']!r}")
+    if "pyvista" in picture_libraries(c, plots_enabled):
+        require("pyvista", f"{c.scene.source}: the 3D picture of [output] plots (or run with --no-plots)")

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from ..laws import MemberLaw, TabulatedLaw, make_law
 from ..structure import Structure
-from .scene import NUM, OPTIONAL, SceneError, Spec, int_at_least, nonneg, numbers, one_of, positive
+from .schema import NUM, OPTIONAL, SceneError, Spec, int_at_least, nonneg, numbers, one_of, positive
 
 if TYPE_CHECKING:
     from .scene import Scene

@@ -5,11 +5,17 @@ from __future__ import annotations
 import functools
 import os
 import platform
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from importlib import metadata
 from typing import Any
 
 __all__ = ["environment", "footer", "md_table"]
+
+
+def format_keys(summary: Mapping[str, Any], keys: Sequence[str]) -> str:
+    """``key=value`` for each of ``keys`` that the summary has (floats to 4 significant digits), for the CLI."""
+    return ", ".join(f"{k}={summary[k]:.4g}" if isinstance(summary[k], float) else f"{k}={summary[k]}"
+                     for k in keys if k in summary)
 
 
 def md_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], floatfmt: str = ".4g") -> str:

@@ -31,10 +31,9 @@ Layout::
 from __future__ import annotations
 
 import difflib
-import math
 import tomllib
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
@@ -42,116 +41,32 @@ from typing import Any
 
 from ..errors import ValidationError
 from ..linalg import METHODS
+from .kinds import COMMON_SECTIONS, AnalysisKind, Section, analysis_kind, analysis_kinds, register
+from .registry import BUILDERS, LAW_SPECS, cross_check
+from .schema import (
+    NUM,
+    OPTIONAL,
+    SceneError,
+    Spec,
+    finite,
+    fraction,
+    int_at_least,
+    node_ref,
+    nonneg,
+    nonzero,
+    numbers,
+    one_of,
+    positive,
+    section,
+    strings,
+    tables,
+    time_step,
+)
 
 __all__ = ["Scene", "SceneError", "load_scene", "parse_scene", "shipped_scene"]
 
 #: the scenes shipped inside the package (package data; ``scenes/`` at the repository root links here)
 SCENES_DIR = Path(str(resources.files("tensfem") / "scenes"))
-
-
-class SceneError(ValidationError):
-    """A scene file that cannot be used; the message names file, key and reason."""
-
-    def __init__(self, source: str, key: str, problem: str) -> None:
-        self.source = source
-        super().__init__(f"{source}: {key}", problem)
-
-
-Check = Callable[[Any], str | None]
-# key -> (types, default (None: required; REQUIRED_NONE: optional without a value), check)
-Spec = dict[str, tuple[tuple[type, ...], Any, Check | None]]
-NUM = (int, float)
-
-
-class _Optional:
-    """Default of an optional key that has no value (left out of the parsed table)."""
-
-    def __repr__(self) -> str:
-        return "OPTIONAL"
-
-
-OPTIONAL = _Optional()
-
-
-# ---------------------------------------------------------------------------- checks
-def positive(v: Any) -> str | None:
-    return None if v > 0 and math.isfinite(v) else f"must be positive and finite, got {v!r}"
-
-
-def nonneg(v: Any) -> str | None:
-    return None if v >= 0 and math.isfinite(v) else f"must be ≥ 0 and finite, got {v!r}"
-
-
-def finite(v: Any) -> str | None:
-    return None if math.isfinite(v) else f"must be finite, got {v!r}"
-
-
-def nonzero(v: Any) -> str | None:
-    return None if v != 0 and math.isfinite(v) else f"must be non-zero and finite (its sign: the direction), got {v!r}"
-
-
-def one_of(*options: Any) -> Check:
-    def check(v: Any) -> str | None:
-        return None if v in options else f"must be one of {', '.join(map(repr, options))}, got {v!r}"
-
-    return check
-
-
-def int_at_least(n: int) -> Check:
-    def check(v: Any) -> str | None:
-        return None if v >= n else f"must be an integer ≥ {n}, got {v!r}"
-
-    return check
-
-
-def fraction(v: Any) -> str | None:
-    return None if 0 < v <= 1 else f"must lie in (0, 1], got {v!r}"
-
-
-def _dt(v: Any) -> str | None:
-    if v == "auto":
-        return None
-    if isinstance(v, str):
-        return f"must be \"auto\" or a time step in seconds, got {v!r}"
-    return positive(v)
-
-
-def numbers(n: int | None = None, check: Check | None = None) -> Check:
-    """A list of numbers (of length n), each passing ``check``."""
-
-    def c(v: Any) -> str | None:
-        if not all(isinstance(i, NUM) and not isinstance(i, bool) for i in v):
-            return "expected a list of numbers"
-        if n is not None and len(v) != n:
-            return f"expected {n} numbers, got {len(v)}"
-        for i in v:
-            problem = (check or finite)(i)
-            if problem:
-                return problem
-        return None
-
-    return c
-
-
-def strings(allowed: Sequence[str] | None = None) -> Check:
-    def c(v: Any) -> str | None:
-        if not all(isinstance(i, str) for i in v):
-            return "expected a list of strings"
-        bad = [i for i in v if allowed is not None and i not in allowed]
-        return None if not bad else f"unknown entry {bad[0]!r}; use {', '.join(allowed or ())}"
-
-    return c
-
-
-def node_ref(v: Any) -> str | None:
-    """A set name, one node index, or a list of node indices."""
-    if isinstance(v, str):
-        return None if v.strip() else "must be a set name or node indices"
-    if isinstance(v, int) and not isinstance(v, bool):
-        return None if v >= 0 else f"node indices must be ≥ 0, got {v}"
-    if isinstance(v, list) and all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in v):
-        return None
-    return "must be a set name, a node index or a list of node indices"
 
 
 AXES = ("x", "y", "z")
@@ -164,7 +79,7 @@ VTU_FIELDS = ("displacement", "velocity", "kinetic_energy", "kind", "axial_force
 HEAD_SCHEMA: Spec = {"name": ((str,), None, None), "description": ((str,), "", None),
                      "reference": ((str,), "none", one_of("none", "paper"))}
 ANALYSIS_SCHEMA: Spec = {
-    "type": ((str,), "dynamic", one_of("dynamic", "static")),
+    "type": ((str,), "dynamic", lambda v: _known_kind(v)),
     "wave": ((str,), "auto", one_of("auto", "chain", "ccw", "none")),
     "part2_start": (NUM, OPTIONAL, nonneg), "spacing": (NUM, OPTIONAL, positive),
     "sample_times": ((list,), [], numbers(check=nonneg)),
@@ -181,7 +96,7 @@ IMPACT_SCHEMA: Spec = {"v0": (NUM, None, finite), "nodes": ((str, int, list), "i
                        "mode": ((str,), "single", one_of("single", "double")),
                        "opposite": ((str, int, list), "impact_opposite", node_ref)}
 INTEGRATOR_SCHEMA: Spec = {
-    "method": ((str,), "pefrl", one_of("verlet", "yoshida4", "pefrl")), "dt": ((str, int, float), "auto", _dt),
+    "method": ((str,), "pefrl", one_of("verlet", "yoshida4", "pefrl")), "dt": ((str, int, float), "auto", time_step),
     "safety": (NUM, 0.1, fraction), "t_end": (NUM, None, positive), "allow_unstable": ((bool,), False, None),
     "max_drift": (NUM, 0.5, positive), "backend": ((str,), "auto", one_of("auto", "numpy", "numba")),
     "check_every": ((int,), 100, int_at_least(1)), "max_steps": ((int,), 10**9, int_at_least(1))}
@@ -223,9 +138,12 @@ INLINE_SCHEMA: Spec = {
     "member_sets": ((dict,), {}, None), "allow_duplicate_members": ((bool,), False, None)}
 FILE_SCHEMA: Spec = {"file": ((str,), None, None), "dim": ((int,), OPTIONAL, one_of(1, 2, 3))}
 
-SECTIONS = ("scene", "structure", "laws", "analysis", "support", "load", "prescribed", "impact", "integrator",
-            "controller", "stop", "event", "solver", "output")
-TABLE_ARRAYS = ("support", "load", "prescribed", "event")
+SELF_STRESS_OUTPUT_SCHEMA: Spec = {"plots": ((bool,), True, None)}
+
+
+def _known_kind(v: Any) -> str | None:
+    kinds = analysis_kinds()
+    return None if v in kinds else f"must be one of {', '.join(map(repr, kinds))}, got {v!r}"
 
 
 # ---------------------------------------------------------------------------- the scene
@@ -254,6 +172,13 @@ class Scene:
     events: tuple[Mapping[str, Any], ...]
     solver: Mapping[str, Any]
     output: Mapping[str, Any]
+    #: every table of the kind's own (``AnalysisKind.sections``), parsed: a mapping, or a tuple for ``[[name]]``
+    sections: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def kind(self) -> AnalysisKind:
+        """The scene's kind of analysis, from the registry (:mod:`.kinds`)."""
+        return analysis_kind(self.analysis["type"])
 
     @property
     def is_static(self) -> bool:
@@ -267,56 +192,6 @@ class Scene:
 
     def error(self, key: str, problem: str) -> SceneError:
         return SceneError(self.source, key, problem)
-
-
-def section(source: str, name: str, table: Any, spec: Spec) -> dict[str, Any]:
-    """Validate one table against its spec: unknown keys (with a did-you-mean), types, checks, defaults."""
-    if not isinstance(table, dict):
-        raise SceneError(source, f"[{name}]", f"must be a table, got {type(table).__name__}")
-    for key in table:
-        if key not in spec:
-            close = difflib.get_close_matches(key, list(spec), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; known keys: {', '.join(spec)}"
-            raise SceneError(source, f"[{name}] {key}", "unknown key" + hint)
-    out: dict[str, Any] = {}
-    for key, (types, default, check) in spec.items():
-        if key not in table:
-            if default is None:
-                raise SceneError(source, f"[{name}] {key}", "required key is missing")
-            if default is not OPTIONAL:
-                out[key] = default
-            continue
-        out[key] = _value(source, name, key, table[key], types, check)
-    return out
-
-
-def _value(source: str, name: str, key: str, v: Any, types: tuple[type, ...], check: Check | None) -> Any:
-    if isinstance(v, bool) and bool not in types:
-        raise SceneError(source, f"[{name}] {key}", f"expected {_names(types)}, got a boolean")
-    if not isinstance(v, types):
-        raise SceneError(source, f"[{name}] {key}", f"expected {_names(types)}, got {type(v).__name__} {v!r}")
-    if check is not None:
-        problem = check(v)
-        if problem:
-            raise SceneError(source, f"[{name}] {key}", problem)
-    return v
-
-
-def _names(types: tuple[type, ...]) -> str:
-    return " or ".join(dict.fromkeys({"int": "integer", "float": "number", "str": "string", "bool": "boolean",
-                                      "list": "list", "dict": "table"}[t.__name__] for t in types))
-
-
-def _tables(source: str, name: str, value: Any, spec: Spec, allow_single: bool = False) -> tuple[Mapping[str,
-                                                                                                        Any], ...]:
-    if value is None:
-        return ()
-    if isinstance(value, dict) and allow_single:
-        return (MappingProxyType(section(source, name, value, spec)),)
-    if not isinstance(value, list):
-        raise SceneError(source, f"[[{name}]]", f"must be an array of tables ([[{name}]]), got a "
-                                                f"{type(value).__name__}")
-    return tuple(MappingProxyType(section(source, f"{name} #{i + 1}", t, spec)) for i, t in enumerate(value))
 
 
 PRESTRESS_SCHEMA: Spec = {
@@ -344,8 +219,6 @@ def _structure(source: str, table: Any) -> dict[str, Any]:
 
 
 def _structure_source(source: str, table: dict[str, Any]) -> dict[str, Any]:
-    from .registry import BUILDERS
-
     if "file" in table:
         return {"source": "file", **section(source, "structure", table, FILE_SCHEMA)}
     if "nodes" in table or "members" in table:
@@ -365,8 +238,6 @@ def _structure_source(source: str, table: dict[str, Any]) -> dict[str, Any]:
 
 
 def _laws(source: str, table: Any) -> dict[str, Mapping[str, Any]]:
-    from .registry import LAW_SPECS
-
     if table is None:
         return {}
     if not isinstance(table, dict):
@@ -395,55 +266,59 @@ def _laws(source: str, table: Any) -> dict[str, Mapping[str, Any]]:
     return out
 
 
-def _check_sections(source: str, data: Mapping[str, Any], static: bool) -> None:
+def _check_sections(source: str, data: Mapping[str, Any], kind: AnalysisKind) -> None:
+    """Unknown tables (with a did-you-mean), the kind's required tables, and tables of another kind."""
+    kinds = analysis_kinds()
+    known = list(dict.fromkeys([*COMMON_SECTIONS, *(n for k in kinds.values() for n in k.sections)]))
     for key in data:
-        if key not in SECTIONS:
-            close = difflib.get_close_matches(key, SECTIONS, n=1)
-            hint = f"; did you mean [{close[0]}]?" if close else f"; known sections: {', '.join(SECTIONS)}"
+        if key not in known:
+            close = difflib.get_close_matches(key, known, n=1)
+            hint = f"; did you mean [{close[0]}]?" if close else f"; known sections: {', '.join(known)}"
             raise SceneError(source, f"[{key}]", "unknown section" + hint)
-    need = ("scene", "structure", "controller") if static else ("scene", "structure", "impact", "integrator")
-    for key in need:
+    for key in ("scene", "structure", *(n for n, sec in kind.sections.items() if sec.required)):
         if key not in data:
             raise SceneError(source, f"[{key}]", "required section is missing" + (
-                f" (a {'static' if static else 'dynamic'} scene needs it)" if key not in ("scene", "structure")
-                else ""))
-    other = ("impact", "integrator") if static else ("controller", "stop", "event", "prescribed", "solver")
-    for key in other:
-        if key in data:
-            raise SceneError(source, f"[{key}]", f"belongs to {'dynamic' if static else 'static'} scenes; this one "
-                                                 f"is {'static' if static else 'dynamic'} ([analysis] type)")
+                f" (a {kind.name} scene needs it)" if key not in ("scene", "structure") else ""))
+    for key in data:
+        if key not in COMMON_SECTIONS and key not in kind.sections:
+            owners = [k.name for k in kinds.values() if key in k.sections]
+            raise SceneError(source, f"[{key}]", f"belongs to {' and '.join(owners)} scenes; this one is "
+                                                 f"{kind.name} ([analysis] type)")
+
+
+def _kind_sections(source: str, data: Mapping[str, Any], kind: AnalysisKind) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name, sec in kind.sections.items():
+        if sec.array:
+            out[name] = tables(source, name, data.get(name), sec.spec, allow_single=sec.single)
+        else:
+            out[name] = MappingProxyType(section(source, name, data.get(name, {}), sec.spec))
+    return out
 
 
 def parse_scene(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
     """Validate a parsed TOML mapping into a :class:`Scene`."""
     analysis = section(source, "analysis", data.get("analysis", {}), ANALYSIS_SCHEMA)
-    static = analysis["type"] == "static"
-    _check_sections(source, data, static)
+    kind = analysis_kind(analysis["type"])
+    _check_sections(source, data, kind)
     head = section(source, "scene", data["scene"], HEAD_SCHEMA)
     structure = _structure(source, data["structure"])
     laws = _laws(source, data.get("laws"))
-    out_spec = STATIC_OUTPUT_SCHEMA if static else DYNAMIC_OUTPUT_SCHEMA
+    own = _kind_sections(source, data, kind)
+    empty: Mapping[str, Any] = MappingProxyType({})
     scene = Scene(
         source, head["name"], head["description"], head["reference"], MappingProxyType(structure), laws,
-        MappingProxyType(analysis), _tables(source, "support", data.get("support"), SUPPORT_SCHEMA),
-        _tables(source, "load", data.get("load"), LOAD_SCHEMA),
-        _tables(source, "prescribed", data.get("prescribed"), PRESCRIBED_SCHEMA),
-        _tables(source, "impact", data.get("impact"), IMPACT_SCHEMA, allow_single=True),
-        MappingProxyType(section(source, "integrator", data["integrator"], INTEGRATOR_SCHEMA) if not static
-                         else {}),
-        MappingProxyType(section(source, "controller", data["controller"], CONTROLLER_SCHEMA) if static else {}),
-        MappingProxyType(section(source, "stop", data.get("stop", {}), STOP_SCHEMA) if static else {}),
-        _tables(source, "event", data.get("event"), EVENT_SCHEMA),
-        MappingProxyType(section(source, "solver", data.get("solver", {}), SOLVER_SCHEMA) if static else {}),
-        MappingProxyType(section(source, "output", data.get("output", {}), out_spec)))
+        MappingProxyType(analysis), tables(source, "support", data.get("support"), SUPPORT_SCHEMA),
+        tables(source, "load", data.get("load"), LOAD_SCHEMA), own.get("prescribed", ()), own.get("impact", ()),
+        own.get("integrator", empty), own.get("controller", empty), own.get("stop", empty), own.get("event", ()),
+        own.get("solver", empty), MappingProxyType(section(source, "output", data.get("output", {}), kind.output)),
+        MappingProxyType(own))
     _cross_checks(scene)
     return scene
 
 
 def _cross_checks(scene: Scene) -> None:
     """Checks that involve several tables."""
-    from .registry import cross_check
-
     for i, p in enumerate(scene.prescribed):
         if ("pattern" in p) == ("displacement" in p):
             raise scene.error(f"[prescribed #{i + 1}]", "give either pattern = \"NAME\" or nodes + displacement")
@@ -452,9 +327,36 @@ def _cross_checks(scene: Scene) -> None:
     c = scene.controller
     if c and c["type"] == "displacement" and not ("node" in c and "axis" in c):
         raise scene.error("[controller]", "type = \"displacement\" needs node and axis")
-    if scene.is_static and not (scene.loads or scene.prescribed):
-        raise scene.error("[[load]]", "a static scene needs a [[load]] or a [[prescribed]] pattern")
+    if scene.kind.check is not None:
+        scene.kind.check(scene)
     cross_check(scene)
+
+
+def _static_check(scene: Scene) -> None:
+    if not (scene.loads or scene.prescribed):
+        raise scene.error("[[load]]", "a static scene needs a [[load]] or a [[prescribed]] pattern")
+
+
+# ---------------------------------------------------------------------------- tensfem's own kinds of analysis
+register(AnalysisKind(
+    "static", "path-following by load, displacement or arc-length control, with events and stability",
+    run="tensfem.io.static_run:run", describe="tensfem.io.static_run:describe",
+    estimate="tensfem.io.static_run:estimate", progress="load factor", check=_static_check,
+    sections={"controller": Section(CONTROLLER_SCHEMA, required=True), "stop": Section(STOP_SCHEMA),
+              "prescribed": Section(PRESCRIBED_SCHEMA, array=True), "event": Section(EVENT_SCHEMA, array=True),
+              "solver": Section(SOLVER_SCHEMA)},
+    output=STATIC_OUTPUT_SCHEMA))
+register(AnalysisKind(
+    "dynamic", "explicit impact dynamics, with the energy audit and the wave analysis",
+    run="tensfem.io.dynamic_run:run", describe="tensfem.io.dynamic_run:describe",
+    estimate="tensfem.io.dynamic_run:estimate", extras="tensfem.io.dynamic_run:check_extras",
+    checkpoints=True, progress="time [s]",
+    sections={"impact": Section(IMPACT_SCHEMA, required=True, array=True, single=True),
+              "integrator": Section(INTEGRATOR_SCHEMA, required=True)},
+    output=DYNAMIC_OUTPUT_SCHEMA))
+register(AnalysisKind(
+    "self_stress", "self-stress states, mechanisms and prestress stability (tensfem analyze)",
+    run="tensfem.io.analyze:run", describe="tensfem.io.analyze:describe", output=SELF_STRESS_OUTPUT_SCHEMA))
 
 
 #: limits checked before a scene is parsed (a hostile file must not exhaust the parser)

@@ -5,7 +5,7 @@ cases (the prism's force–strain fits, the two-string system against its exact 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -15,10 +15,12 @@ from ..progress import task
 from ..statics import EquilibriumPath, trace_path
 from .compose import Composed, StaticSetup, static_setup
 from .files import write_csv, write_json, write_text
-from .report import environment, footer, md_table
+from .kinds import RunRequest
+from .report import environment, footer, format_keys, md_table
+from .scene import Scene
 from .vtu import PvdSeries
 
-__all__ = ["run_static"]
+__all__ = ["describe", "estimate", "run", "run_static"]
 
 
 def solve(c: Composed, progress: Callable[[int, float], None] | None = None) -> tuple[StaticSetup, EquilibriumPath]:
@@ -158,3 +160,25 @@ def run_static(c: Composed, out: Path, progress: Callable[[int, float], None] | 
     write_json(out / "summary.json", summary)
     write_text(out / "report.md", "\n".join([*extra_md, *(["\n---\n"] if extra_md else []), *md, footer()]))
     return summary
+
+
+def run(req: RunRequest) -> dict[str, Any]:
+    """The ``static`` kind's run (:mod:`.kinds`): the progress callback gets the load factor."""
+    cb = req.progress
+    step_cb = (lambda k, lam: cb(lam)) if cb is not None else None
+    return run_static(req.composed, req.out, step_cb, req.plots_enabled, req.build_s)
+
+
+def describe(scene: Scene, s: Mapping[str, Any]) -> str:
+    """The CLI's line about a finished static run."""
+    extra = "; events: " + ", ".join(sorted({e["kind"] for e in s["events"]})) if s.get("events") else ""
+    keys = ("n_members", "n_points", "load_factor_final", "max_displacement_m", "wall_s")
+    return f"{s['message']}{extra}\n  " + format_keys(s, keys)
+
+
+def estimate(c: Composed) -> dict[str, float]:
+    """Expected memory [bytes] and time [s] of the run, from its structure and step limit (for sweeps)."""
+    s = c.structure
+    n_points = float(c.scene.stop.get("max_steps", 1000))
+    return {"memory": 2e3 * s.n_members + 8.0 * n_points * (s.n_nodes * s.dim * 2 + s.n_members),
+            "seconds": 1e-5 * n_points * s.n_members}

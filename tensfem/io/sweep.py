@@ -36,7 +36,7 @@ from ..progress import task
 from .extras import require
 from .files import write_csv, write_json
 from .report import axis_label
-from .scene import parse_scene, read_scene_data
+from .scene import Scene, parse_scene, read_scene_data
 from .store import Store
 
 __all__ = ["Cluster", "Variant", "content_key", "parse_settings", "run_sweep"]
@@ -128,26 +128,14 @@ def _variants(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any
     return variants
 
 
-def _estimate(scene: Any) -> dict[str, float]:
-    """Expected memory [bytes] and time [s] of a run, from its structure and step count (before the run)."""
-    from ..dynamics import INTEGRATORS, TrussModel, critical_time_step
+def _estimate(scene: Scene) -> dict[str, float]:
+    """Expected memory [bytes] and time [s] of a run, from its kind's estimate (before the run); 0 (no constraint
+    on the scheduler) when the kind gives none."""
     from .compose import compose
 
-    c = compose(scene)
-    s = c.structure
-    if scene.is_static:
-        n_points = float(scene.stop.get("max_steps", 1000))
-        return {"memory": 2e3 * s.n_members + 8.0 * n_points * (s.n_nodes * s.dim * 2 + s.n_members),
-                "seconds": 1e-5 * n_points * s.n_members}
-    ig = scene.integrator
-    if ig["dt"] == "auto":
-        dt = ig["safety"] * critical_time_step(TrussModel(s), s.nodes, INTEGRATORS[ig["method"]]).critical
-    else:
-        dt = float(ig["dt"])
-    n_steps = ig["t_end"] / dt
-    frames = n_steps / scene.output["every"] + 1
-    return {"memory": 2e3 * s.n_members + 8.0 * frames * (3 * s.n_nodes * s.dim + s.n_members),
-            "seconds": 4 * n_steps * s.n_members / 5e7}
+    if scene.kind.estimate is None:
+        return {"memory": 0.0, "seconds": 0.0}
+    return dict(scene.kind.resolve("estimate")(compose(scene)))
 
 
 def _run_variant(data: dict[str, Any], source: str, store_url: str, folder: str, key: str) -> dict[str, Any]:
