@@ -101,7 +101,7 @@ def _run(name: str, safety: float, t_end: float | None, perturb: float = 0.0) ->
     d["output"].update(vtu=False, snapshots=[], plots=False)
     with tempfile.TemporaryDirectory(prefix="tensfem-bench-") as tmp:
         t0 = time.perf_counter()
-        summary = run_scene(parse_scene(d, f"{name} (benchmark, safety {safety})"), tmp)
+        summary = dict(run_scene(parse_scene(d, f"{name} (benchmark, safety {safety})"), tmp).summary)
         summary["process_s"] = time.perf_counter() - t0
         e = np.loadtxt(Path(tmp) / "energy.csv", delimiter=",", skiprows=2)
     err = np.abs(e[:, 3] - e[0, 3]) / abs(e[0, 3])

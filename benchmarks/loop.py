@@ -163,7 +163,7 @@ def loop_rates(t_end: float, rounds: int) -> list[list[Any]]:
     tmp = tempfile.mkdtemp(prefix="tensfem-bench-")
 
     def scene_loop() -> float:
-        summ = run_scene(scene, tmp)
+        summ = run_scene(scene, tmp).summary
         return m * summ["n_force_evaluations"] / (summ["wall_s"] - summ["output_s"])
 
     paths = {

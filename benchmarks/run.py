@@ -83,13 +83,14 @@ def _chain_law() -> TabulatedLaw:
 
 def rate(model: TrussModel, x: np.ndarray, v: np.ndarray, backend: str, min_time: float) -> tuple[float, int]:
     """Member-updates per second of velocity Verlet (best of two runs of about ``min_time``)."""
-    est = simulate(model, x, v, 1e-12, dt=1e-12, backend=backend)  # warm up (and compile)
+    est = simulate(model, x, v, 1e-12, dt=1e-12, integrator="verlet", backend=backend)  # warm up (and compile)
     dt = 0.5 * est.timestep.critical if est.timestep else 1e-6
     steps = 50
     best = 0.0
     for _ in range(2):
         while True:
-            tr = simulate(model, x, v, steps * dt, dt=dt, backend=backend, check_every=10**9 // 100 * 100)
+            tr = simulate(model, x, v, steps * dt, dt=dt, integrator="verlet", backend=backend,
+                          check_every=10**9 // 100 * 100)
             if tr.wall_s >= min_time or steps > 10**7:
                 break
             steps *= 4
@@ -103,18 +104,20 @@ def thread_ratio(model: TrussModel, x: np.ndarray, v: np.ndarray, steps: int, ro
     found for the serial kernel), serial then threaded back to back: the median of the pairs' ratios, and their
     smallest and largest. A pair sees the same phase of a noisy machine; two best-of rates taken a minute apart
     need not (their ratio swung by ±0.25 here)."""
-    est = simulate(model, x, v, 1e-12, dt=1e-12, backend="numba-parallel")  # compile and start the threads
+    # compile and start the threads
+    est = simulate(model, x, v, 1e-12, dt=1e-12, integrator="verlet", backend="numba-parallel")
     dt = 0.5 * est.timestep.critical if est.timestep else 1e-6
     ratios = []
     for _ in range(rounds):
-        pair = [simulate(model, x, v, steps * dt, dt=dt, backend=b, check_every=10**9 // 100 * 100)
+        pair = [simulate(model, x, v, steps * dt, dt=dt, integrator="verlet", backend=b,
+                         check_every=10**9 // 100 * 100)
                 for b in ("numba", "numba-parallel")]
         ratios.append((pair[1].n_force / pair[1].wall_s) / (pair[0].n_force / pair[0].wall_s))
     return float(np.median(ratios)), min(ratios), max(ratios)
 
 
 def rk45_rate(model: TrussModel, x: np.ndarray, v: np.ndarray) -> float:
-    est = simulate(model, x, v, 1e-12, dt=1e-12)
+    est = simulate(model, x, v, 1e-12, dt=1e-12, integrator="verlet")
     t_end = 200 * est.timestep.critical if est.timestep else 1e-3
     tr = simulate_reference(model, x, v, t_end, method="RK45", rtol=1e-6, fields=())
     return model.structure.n_members * tr.n_force / tr.wall_s
@@ -228,7 +231,7 @@ def output_share(t_end: float) -> list[list[object]]:
         d["output"].update(vtu=vtu, vtu_every=every)
         tmp = Path(tempfile.mkdtemp(prefix="tensfem-bench-"))
         try:
-            r = run_scene(parse_scene(d, "strip3x50_v5 (benchmark)"), tmp)
+            r = dict(run_scene(parse_scene(d, "strip3x50_v5 (benchmark)"), tmp).summary)
             size = sum(f.stat().st_size for f in tmp.rglob("*") if f.is_file())
             n_vtu = len(list(tmp.rglob("*.vtu")))
         finally:

@@ -23,8 +23,8 @@ def strip():
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
 def test_strip_5x80_1000_steps(benchmark, strip, backend):
     model, x, v = strip
-    simulate(model, x, v, 1e-9, dt=1e-9, backend=backend)  # compile outside the timing
-    tr = benchmark(lambda: simulate(model, x, v, 1000 * 6e-6, dt=6e-6, backend=backend))
+    simulate(model, x, v, 1e-9, dt=1e-9, integrator="verlet", backend=backend)  # compile outside the timing
+    tr = benchmark(lambda: simulate(model, x, v, 1000 * 6e-6, dt=6e-6, integrator="verlet", backend=backend))
     assert tr.status == 0
 
 

@@ -85,7 +85,7 @@ class Report:
 
     def run(self, name: str) -> tuple[dict[str, Any], float]:
         t0 = time.perf_counter()
-        r = run_scene(load_scene(ROOT / "scenes" / f"{name}.toml"), self.out / name)
+        r = dict(run_scene(load_scene(ROOT / "scenes" / f"{name}.toml"), self.out / name).summary)
         self.times[name] = time.perf_counter() - t0
         return r, self.times[name]
 

@@ -12,6 +12,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .builders.chain import PAPER_DISC_MASS_KG
 from .errors import TensfemError, ValidationError
 
 if TYPE_CHECKING:
@@ -87,7 +88,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--eps-max", type=_positive, default=0.95)
     p.add_argument("--step", type=_positive, default=0.0025, help="strain step of the traced curve")
     p.add_argument("--windows", type=_floats, default=[0, 0.05, 0.10, 0.20, 0.30, 0.40])
-    p.add_argument("--chain-mass", type=_positive, default=24.82e-3, help="disc mass for the Nesterenko table [kg]")
+    p.add_argument("--chain-mass", type=_positive, default=PAPER_DISC_MASS_KG,
+                   help="disc mass for the Nesterenko table [kg]")
     p.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
                    help="draw the five figures too (they take longer than the rest of the command); the default "
                         "writes the curve, the fits and the report only (`tensfem run prism` draws them as the "
@@ -179,7 +181,7 @@ def _run_data(data: dict[str, Any], source: str, out: Path, plots: bool) -> dict
     from .io.runner import run_scene
     from .io.scene import parse_scene
 
-    return run_scene(parse_scene(data, source), out, plots_enabled=plots)
+    return dict(run_scene(parse_scene(data, source), out, plots_enabled=plots).summary)
 
 
 def _completion(summary: dict[str, Any]) -> int:
@@ -305,8 +307,8 @@ def _cmd_run(a: argparse.Namespace) -> tuple[str, int]:
 
     scene = load_scene(_scene_path(a.scene))
     s = run_scene(scene, a.out, plots_enabled=not a.no_plots, checkpoint_every=a.checkpoint_every,
-                  resume=a.resume)
-    return _described(scene, scene.kind, s, a.out), _completion(s)
+                  resume=a.resume).summary
+    return _described(scene, scene.kind, s, a.out), _completion(dict(s))
 
 
 def _described(scene: Scene, kind: AnalysisKind, s: Mapping[str, Any], out: Path) -> str:
@@ -322,7 +324,7 @@ def _cmd_analyze(a: argparse.Namespace) -> str:
     from .io.scene import load_scene
 
     scene = load_scene(_scene_path(a.scene))
-    s = analyze_scene(scene, a.out, plots_enabled=not a.no_plots)
+    s = analyze_scene(scene, a.out, plots_enabled=not a.no_plots).summary
     return _described(scene, analysis_kind("self_stress"), s, a.out)
 
 

@@ -192,7 +192,8 @@ class TabulatedLaw(MemberLaw):
     strain, force : samples of the static curve, strain increasing from 0, force(0) = 0
     eps_cut : where the tabulated curve stops and the regularisation starts (default 0.45, before the t-prism's
         force maximum near 0.5)
-    regularization : "lock" or "linear" (see module docstring)
+    regularization : "linear" (default: the chain's steady waves stay on the traced curve) or "lock" (see the
+        module docstring)
     lock_factor : k_lock / max slope for "lock"
     min_slope_factor : lower bound of the continuation slope for "linear", relative to the max slope
     lock_strain : for "linear" only, where the stiff lock starts (None: never); must exceed eps_cut
@@ -201,9 +202,9 @@ class TabulatedLaw(MemberLaw):
     strain: FloatArray
     force_samples: FloatArray
     eps_cut: float = 0.45
-    regularization: Regularization = "lock"
+    regularization: Regularization = "linear"
     lock_factor: float = 20.0
-    min_slope_factor: float = 0.1
+    min_slope_factor: float = 0.5
     lock_strain: float | None = None
     _pchip: PchipInterpolator = field(init=False, repr=False, compare=False)
     _energy: PchipInterpolator = field(init=False, repr=False, compare=False)

@@ -3,11 +3,11 @@ a scene and the Python call mean the same (issue 29). The pairs are listed here,
 schemas are written; a schema default typed by hand that drifts from the library fails."""
 
 import dataclasses
+import importlib
 import inspect
 
 import pytest
 
-from tensfem.builders import beam3d, chain, prism, strip2d, two_string, von_mises
 from tensfem.dynamics import Recorder, simulate
 from tensfem.io import scene as S
 from tensfem.io.registry import BUILDERS, REGULARISATION
@@ -15,6 +15,11 @@ from tensfem.laws import TabulatedLaw
 from tensfem.statics import ArcLength, Controller, trace_path
 from tensfem.studies.cases import prism_law
 from tensfem.studies.reference import CHAIN_DISC_MASS_KG
+
+# the builder modules (tensfem.builders re-exports functions under the same names)
+beam3d, chain, prism, strip2d, two_string, von_mises = (
+    importlib.import_module(f"tensfem.builders.{m}") for m in ("beam3d", "chain", "prism", "strip2d", "two_string",
+                                                               "von_mises"))
 
 
 def library_default(obj, name):
@@ -70,12 +75,15 @@ def test_tabulated_law_defaults_reach_the_prism_law_and_the_regularisation_spec(
 
 
 def test_every_builder_parameter_default_is_the_builders():
-    """A builder's scene parameters with a default have the builder function's default."""
+    """A builder's scene parameters with a default have the builder function's default (an optional key left out
+    of a scene is the builder's None)."""
+    assert set(BUILDERS) == set(BUILDER_FUNCTIONS)
     for bname, spec in BUILDERS.items():
         params = inspect.signature(BUILDER_FUNCTIONS[bname]).parameters
         for key, (_, default, _) in spec.params.items():
             if key in params and params[key].default is not inspect.Parameter.empty and default is not None:
-                assert default == params[key].default, f"{bname}.{key}"
+                expected = params[key].default
+                assert (default is S.OPTIONAL and expected is None) or default == expected, f"{bname}.{key}"
 
 
 def test_the_papers_disc_mass_is_typed_once():

@@ -71,9 +71,11 @@ def test_stability_limit_is_sharp():
     model, X, _, _, _ = linear_chain(n=6)
     x0 = X + 1e-5 * np.random.default_rng(1).normal(size=X.shape) * (~model.structure.fixed)
     est = critical_time_step(model, X, get_integrator("verlet"))
-    ok = simulate(model, x0, np.zeros_like(X), 2000 * est.critical, dt=0.98 * est.critical, max_drift=100.0)
+    ok = simulate(model, x0, np.zeros_like(X), 2000 * est.critical, integrator="verlet",
+                  dt=0.98 * est.critical, max_drift=100.0)
     assert ok.status == 0 and ok.energy_drift < 100.0  # bounded (large: the highest mode near its limit)
-    bad = simulate(model, x0, np.zeros_like(X), 2000 * est.critical, dt=1.05 * est.critical, allow_unstable=True,
+    bad = simulate(model, x0, np.zeros_like(X), 2000 * est.critical, integrator="verlet",
+                   dt=1.05 * est.critical, allow_unstable=True,
                    max_drift=100.0)
     assert bad.status == -1 and "energy blow-up" in bad.message
     assert len(bad.t_energy) >= 2  # what was recorded before the stop is kept
@@ -83,7 +85,7 @@ def test_dt_above_critical_is_refused():
     model, X, _, _, _ = linear_chain()
     est = critical_time_step(model, X, get_integrator("verlet"))
     with pytest.raises(tf.ValidationError, match=r"dt: .* exceeds the critical time step"):
-        simulate(model, X, np.zeros_like(X), 1.0, dt=1.1 * est.critical)
+        simulate(model, X, np.zeros_like(X), 1.0, integrator="verlet", dt=1.1 * est.critical)
 
 
 def test_nan_state_stops_cleanly():
@@ -97,7 +99,7 @@ def test_nan_state_stops_cleanly():
         return (a * np.nan if calls["n"] > 250 else a), law_state
 
     model.accelerate = poisoned  # type: ignore[method-assign]
-    tr = simulate(model, X + 1e-4 * shape, np.zeros_like(X), 1.0, check_every=50)
+    tr = simulate(model, X + 1e-4 * shape, np.zeros_like(X), 1.0, integrator="verlet", check_every=50)
     assert tr.status == -1 and "non-finite state" in tr.message and "t = " in tr.message
     assert tr.n_steps <= 300 and len(tr.t_energy) >= 2
 
@@ -141,11 +143,11 @@ def test_free_body_conserves_momentum_and_fixed_dofs_stay():
                      node_mass=rng.uniform(0.5, 1.0, 6))
     model = TrussModel(s)
     v0 = rng.normal(size=X.shape)
-    tr = simulate(model, X, v0, 0.5, record=Recorder(every=10, fields=("v",)))
+    tr = simulate(model, X, v0, 0.5, integrator="verlet", record=Recorder(every=10, fields=("v",)))
     p = np.einsum("n,tnd->td", s.node_mass, tr.recorded("v"))
     assert np.allclose(p, p[0], atol=1e-10)
     held = s.replace(fixed=np.array([[True, True]] + [[False, False]] * 5))
-    tr2 = simulate(TrussModel(held), X, v0, 0.2, record=Recorder(every=10, fields=("x", "v")))
+    tr2 = simulate(TrussModel(held), X, v0, 0.2, integrator="verlet", record=Recorder(every=10, fields=("x", "v")))
     assert np.all(tr2.recorded("x")[:, 0] == X[0]) and np.all(tr2.recorded("v")[:, 0] == 0)
 
 
@@ -158,7 +160,7 @@ def test_massless_free_node_is_rejected():
 # ---------------------------------------------------------------------------- tabulated law and chain
 @pytest.fixture(scope="module")
 def laws():
-    return {f: prism_law(lock_factor=f)[0] for f in (20.0, 5.0)}, prism_law()[1]
+    return {f: prism_law(regularization="lock", lock_factor=f)[0] for f in (20.0, 5.0)}, prism_law()[1]
 
 
 def test_tabulated_law_properties(laws):
@@ -182,7 +184,8 @@ def test_precompressed_chain_rests_in_equilibrium(laws):
     model = TrussModel(ch.structure, ch.external_force)
     f = model.force(ch.x0)
     assert np.max(np.abs(f)) < 1e-9 * ch.precompression_force + 1e-15
-    tr = simulate(model, ch.x0, np.zeros_like(ch.x0), 0.01, record=Recorder(every=50, fields=("v",)))
+    tr = simulate(model, ch.x0, np.zeros_like(ch.x0), 0.01, integrator="verlet",
+                  record=Recorder(every=50, fields=("v",)))
     assert np.max(np.abs(tr.recorded("v"))) < 1e-9
 
 

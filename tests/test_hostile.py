@@ -1,6 +1,7 @@
-"""Hostile inputs and faults: every one ends in one line and an exit code, in bounded time, never a traceback."""
+"""Hostile inputs and faults: every one ends in one line and an exit code, never a traceback. Bounded work is
+shown by the limits that refuse before any work starts (nesting, dotted keys, sizes, max_steps: their messages are
+asserted), never by a wall-clock time, which a loaded machine stretches 2–5×."""
 
-import time
 import warnings
 
 import pytest
@@ -11,11 +12,9 @@ from .scenes_helper import ROOT
 
 
 def _one_line(capsys, code, argv):
-    t0 = time.perf_counter()
     assert main(argv) == code, argv
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
-    assert time.perf_counter() - t0 < 20, argv
     return err
 
 
@@ -159,7 +158,7 @@ def _cli_argvs():
 
 def test_hypothesis_over_the_command_line_never_a_traceback():
     """Random arguments to the quick commands: an exit code of 0, 2 or 3 (or argparse's usage error), and no
-    traceback, in bounded time."""
+    traceback."""
     import contextlib
     import io
     import tempfile
@@ -176,7 +175,6 @@ def test_hypothesis_over_the_command_line_never_a_traceback():
         def check(argv):
             argv = [a.replace("CURVE", curve) for a in argv] + ["--out", f"{d}/o"]
             err = io.StringIO()
-            t0 = time.perf_counter()
             with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()), \
                     warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
@@ -188,7 +186,6 @@ def test_hypothesis_over_the_command_line_never_a_traceback():
             assert "Traceback" not in err.getvalue(), (argv, err.getvalue())
             numeric = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
             assert not numeric, (argv, numeric)  # a user would see them on stderr beside the one line
-            assert time.perf_counter() - t0 < 30, argv
 
         check()
 

@@ -107,7 +107,7 @@ def test_run_scene_takes_a_path_and_the_flat_namespace_reaches_it(tmp_path):
     """tf.run_scene accepts a scene file's path; the flat namespace loads the solvers on first use."""
     scene = tmp_path / "m.toml"
     scene.write_text(MODULE + '[analysis]\ntype = "self_stress"\n[output]\nplots = false\n')
-    s = tf.run_scene(scene, tmp_path / "o")
+    s = tf.run_scene(scene, tmp_path / "o").summary
     assert s["status"] == 0 and s["n_self_stress"] == 1
     assert tf.load_scene(scene).kind.name == "self_stress"
     for name in ("StaticProblem", "trace_path", "ArcLength", "LoadControl", "DisplacementControl", "simulate",

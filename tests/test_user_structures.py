@@ -285,7 +285,7 @@ terminal = true
 
 def test_static_events_locate_a_reaction_and_stop_when_a_cable_goes_slack(tmp_path):
     (tmp_path / "e.toml").write_text(TWO_STRING_EVENTS)
-    s = run_scene(load_scene(tmp_path / "e.toml"), tmp_path / "o", plots_enabled=False)
+    s = run_scene(load_scene(tmp_path / "e.toml"), tmp_path / "o", plots_enabled=False).summary
     ts = tf.builders.two_string(prestrain=0.01)
     kink = ts.l0 - ts.lbar  # the right string goes slack here
     ev = {e["name"]: e for e in s["events"] if e["kind"] == "event"}
@@ -325,7 +325,7 @@ max_steps = 30
 nodes = ["apex"]
 """
     (tmp_path / "vm.toml").write_text(text)
-    s = run_scene(load_scene(tmp_path / "vm.toml"), tmp_path / "o", plots_enabled=False)
+    s = run_scene(load_scene(tmp_path / "vm.toml"), tmp_path / "o", plots_enabled=False).summary
     assert s["success"] and s["laws"][-1] == {"type": "yielding_cable", "yield_strain": 0.01, "members": 2}
     assert any(e["kind"] == "yield" for e in s["events"])
     path = read_csv(tmp_path / "o" / "path.csv")

@@ -42,7 +42,7 @@ vtu_every = 1000
 """
 
 with tempfile.TemporaryDirectory() as out:
-    summary = run_scene(parse_scene(tomllib.loads(SCENE), "my_module.toml"), out, plots_enabled=False)
+    summary = run_scene(parse_scene(tomllib.loads(SCENE), "my_module.toml"), out, plots_enabled=False).summary
     e = read_csv(f"{out}/energy.csv")
     h = read_csv(f"{out}/histories.csv")
 

@@ -20,7 +20,7 @@ from ..errors import ValidationError
 from ..laws import MemberLaw
 from ..structure import Structure
 
-__all__ = ["Chain", "chain"]
+__all__ = ["PAPER_DISC_MASS_KG", "Chain", "chain"]
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,11 @@ class Chain:
     disc_mass: float
 
 
-def chain(law: MemberLaw, n_discs: int = 700, disc_mass: float = 24.82e-3, spacing: float = 5.41e-3,
+#: the paper's lead disc (Sect. 4): the default disc mass of the chain, of its scenes and of the Nesterenko table
+PAPER_DISC_MASS_KG = 24.82e-3
+
+
+def chain(law: MemberLaw, n_discs: int = 700, disc_mass: float = PAPER_DISC_MASS_KG, spacing: float = 5.41e-3,
           precompression: float = 0.01) -> Chain:
     """Build the chain: discs 0 … n−1, springs with ``law`` between neighbours, the last disc fixed (wall)."""
     if not isinstance(n_discs, (int, np.integer)) or n_discs < 3:

@@ -22,7 +22,7 @@ import logging
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ValidationError
+from ..loading import NodeRef, node_vectors
 from .integrators import REFERENCE_METHODS, SplitScheme, State, get_integrator
 from .model import TrussModel
 from .steppers import make_stepper
@@ -324,10 +325,12 @@ class _Run:
                           self.audit.energy0, self.audit.drift)
 
 
-def _validate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, safety: float
-              ) -> tuple[FloatArray, FloatArray]:
+def _validate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: float, safety: float,
+              impacts: Mapping[NodeRef, ArrayLike] | None = None) -> tuple[FloatArray, FloatArray]:
     x = np.array(x0, dtype=np.float64)
-    v = np.array(v0, dtype=np.float64)
+    v = np.zeros(model.shape) if v0 is None else np.array(v0, dtype=np.float64)
+    if impacts is not None and v.shape == model.shape:
+        v = v + node_vectors(model.structure, impacts, "impacts")
     if x.shape != model.shape or v.shape != model.shape:
         raise ValidationError("x0/v0", f"expected shape {model.shape}, got {x.shape} and {v.shape}")
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
@@ -421,21 +424,25 @@ def _loop(run: _Run, stepper: Any, s: State, k: int, t_end: float, observers: Se
     return s, k, "", output_s
 
 
-def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *,
-             integrator: str | SplitScheme = "verlet", dt: float | None = None, safety: float = 0.5,
+def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: float, *,
+             integrator: str | SplitScheme = "pefrl", dt: float | None = None, safety: float = 0.2,
              allow_unstable: bool = False, record: Recorder | None = None, observers: Sequence[Observer] = (),
              max_drift: float = 0.5, check_every: int = 100, resume: Checkpoint | None = None,
-             backend: str = "numpy", max_steps: int = 10**9) -> Trajectory:
+             backend: str = "auto", max_steps: int = 10**9,
+             impacts: Mapping[NodeRef, ArrayLike] | None = None) -> Trajectory:
     """Integrate M ẍ = f_ext − f_int(x) from (x0, v0) to ``t_end``.
 
     Parameters
     ----------
     model : TrussModel
-    x0, v0 : (n_nodes, dim) initial positions [m] and velocities [m/s]
+    x0, v0 : (n_nodes, dim) initial positions [m] and velocities [m/s] (v0 None: at rest, but for ``impacts``)
     t_end : end time [s]
-    integrator : "verlet", "yoshida4", "pefrl" or a SplitScheme
+    integrator : "verlet", "yoshida4", "pefrl" (default: fourth order, the accurate scheme; docs/physics.md) or a
+        SplitScheme
     dt : time step [s]; default ``safety`` × the critical step
-    safety : fraction of the critical step used when ``dt`` is None
+    safety : fraction of the scheme's own critical step used when ``dt`` is None (default 0.2, the lattices'
+        value; the beams' step study in benchmarks/ shows how the energy error grows with it). A scene's
+        ``[integrator]`` has the same defaults (tests/test_defaults.py)
     allow_unstable : run a ``dt`` above the critical step instead of refusing it
     record : what to record and how often (:class:`Recorder`); default: nothing but the energy audit
     observers : more observers (:class:`FrameWriter`, :class:`Checkpointer`, :class:`Progress`, your own)
@@ -445,16 +452,19 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *,
     resume : a :class:`Checkpoint` of this very run (same model, x0, v0 and settings) to continue from; the
         continued run's results equal the uninterrupted run's bit for bit
     backend : "numpy" (reference), "numba" (fused kernel, the same bits), "numba-parallel" (threaded, the same
-        bits) or "auto" (numba when installed, threaded on large structures; see ``make_stepper``)
+        bits) or "auto" (the default: numba when installed and the model's laws are the kernel's own, threaded on
+        large structures, numpy otherwise; see ``make_stepper``)
     max_steps : refuse a run of more steps than this before it starts (a huge ``t_end`` or a tiny ``dt``); a
         run whose recorded frames would not fit in memory is refused too
+    impacts : {node set name or indices: velocity per node [m/s]} added to ``v0``, e.g. ``{"impact": [5.0, 0.0]}``
+        (:mod:`tensfem.loading`: the nodes a scene's ``[impact]`` strikes)
 
     Returns
     -------
     Trajectory
     """
     scheme = get_integrator(integrator)
-    x, v = _validate(model, x0, v0, t_end, safety)
+    x, v = _validate(model, x0, v0, t_end, safety, impacts)
     _check_every(check_every, "check")
     est = critical_time_step(model, x, scheme)
     h = _time_step(est, scheme, dt, safety, allow_unstable)

@@ -170,7 +170,7 @@ def _why_not_fused(model: TrussModel) -> str | None:
     or a member law whose exact type the kernel does not implement (it would run another law's physics)."""
     if not fused_available():
         return "numba is not installed (pip install 'tensfem[fast]')"
-    if type(model).accelerate is not TrussModel.accelerate:
+    if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
     foreign = model.structure.law_set.foreign_laws()
     if foreign:

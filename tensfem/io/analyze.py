@@ -22,7 +22,7 @@ from ..selfstress import (
 )
 from ..structure import Structure
 from .files import write_json, write_text
-from .kinds import RunRequest, analysis_kind
+from .kinds import RunRequest, SceneResult, analysis_kind
 from .report import environment, footer, md_table
 from .runner import run_kind
 from .scene import Scene
@@ -106,7 +106,7 @@ def _report(summary: dict[str, Any], pictures: list[str]) -> str:
         *[f"![{p}]({p})\n" for p in pictures], footer()])
 
 
-def analyze_scene(scene: Scene, out: str | Path, plots_enabled: bool = True) -> dict[str, Any]:
+def analyze_scene(scene: Scene, out: str | Path, plots_enabled: bool = True) -> SceneResult:
     """Analyse the structure of a scene of any kind (its supports and prestress applied) into ``out``, which the
     analysis owns while it lasts (``tensfem analyze``: the ``self_stress`` kind run on any scene)."""
     return run_kind(scene, analysis_kind("self_stress"), out, plots_enabled=plots_enabled, fresh=False)
@@ -114,6 +114,7 @@ def analyze_scene(scene: Scene, out: str | Path, plots_enabled: bool = True) -> 
 
 def run(req: RunRequest) -> dict[str, Any]:
     """The ``self_stress`` kind's run (:mod:`.kinds`)."""
+    assert req.out is not None
     return _analyse(req.scene, req.composed.structure, req.out, req.plots_enabled)
 
 

@@ -8,7 +8,7 @@ Set names are resolved here, against the structure that was built; an unknown na
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from ..dynamics import TrussModel
 from ..errors import ValidationError
 from ..laws import MemberLaw
+from ..loading import axes_of, node_indices, vector
 from ..selfstress import prestressed
 from ..statics import (
     ArcLength,
@@ -80,38 +81,34 @@ class Composed:
 
 
 def _resolve(scene: Scene, s: Structure, ref: Any, key: str, what: str) -> IntArray:
-    n = s.n_nodes if what == "node" else s.n_members
+    if what == "node":
+        return _scene_error(scene, node_indices, s, ref, key)
     if isinstance(ref, str):
         try:
-            return s.node_set(ref) if what == "node" else s.member_set(ref)
+            return s.member_set(ref)
         except ValidationError as exc:
             raise scene.error(key, exc.problem) from None
     idx = np.atleast_1d(np.asarray(ref, dtype=np.int64))
-    bad = idx[(idx < 0) | (idx >= n)]
+    bad = idx[(idx < 0) | (idx >= s.n_members)]
     if bad.size:
-        raise scene.error(key, f"{what} index {int(bad[0])} out of range 0..{n - 1}")
+        raise scene.error(key, f"member index {int(bad[0])} out of range 0..{s.n_members - 1}")
     return idx
 
 
-def _axes(scene: Scene, names: Any, dim: int, key: str) -> list[int]:
-    out = []
-    for a in names:
-        i = AXES.index(a)
-        if i >= dim:
-            raise scene.error(key, f"axis {a!r} does not exist in a {dim}D structure")
-        out.append(i)
-    return out
+def _scene_error(scene: Scene, fn: Callable[..., Any], *args: Any, **kw: Any) -> Any:
+    """``fn(*args, field=key)`` of :mod:`tensfem.loading`, its error as the scene's (file, table and key)."""
+    try:
+        return fn(*args, **kw)
+    except ValidationError as exc:
+        raise scene.error(exc.field, exc.problem) from None
+
+
+def _axes(scene: Scene, names: Any, dim: int, key: str) -> IntArray:
+    return _scene_error(scene, axes_of, names, dim, key)  # type: ignore[no-any-return]
 
 
 def _vector(scene: Scene, v: Any, dim: int, key: str, pad: bool = False) -> FloatArray:
-    arr = np.asarray(v, dtype=np.float64)
-    if pad and arr.size > dim:  # a default 3D direction on a 2D/1D structure
-        if np.any(arr[dim:] != 0):
-            raise scene.error(key, f"has components beyond the structure's {dim} dimensions: {list(v)}")
-        arr = arr[:dim]
-    if arr.size != dim:
-        raise scene.error(key, f"expected {dim} components (the structure is {dim}D), got {arr.size}")
-    return arr
+    return _scene_error(scene, vector, v, dim, key, pad=pad)  # type: ignore[no-any-return]
 
 
 # ---------------------------------------------------------------------------- structure
@@ -175,7 +172,7 @@ def compose(scene: Scene, override: Mapping[str, Mapping[str, Any]] | None = Non
     for i, sup in enumerate(scene.supports):
         key = f"[[support]] #{i + 1}"
         idx = _resolve(scene, s, sup["nodes"], f"{key} nodes", "node")
-        axes = np.array(_axes(scene, sup.get("fix", AXES[:s.dim]), s.dim, f"{key} fix"), dtype=np.int64)
+        axes = _axes(scene, sup.get("fix", AXES[:s.dim]), s.dim, f"{key} fix")
         fixed[np.ix_(idx, axes)] = True
     if scene.supports:
         s = s.replace(fixed=fixed)

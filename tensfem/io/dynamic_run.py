@@ -20,13 +20,13 @@ from .checkpoint import Checkpoints
 from .compose import Composed, DynamicSetup, compose, dynamic_setup
 from .extras import require
 from .files import atomic_path, write_csv, write_json, write_text
-from .kinds import RunRequest
+from .kinds import RunRequest, SceneResult
 from .painter import Painter, picture_libraries
 from .report import environment, footer, format_keys
 from .scene import Scene
 from .vtu import PvdSeries
 
-__all__ = ["check_extras", "describe", "estimate", "run", "run_dynamic"]
+__all__ = ["check_extras", "describe", "estimate", "run", "run_dynamic", "solve_scene"]
 
 RECORDED_BY_WAVE = {"chain": ("strain",), "ccw": ("x", "v", "strain_peak"), "none": ()}
 
@@ -72,13 +72,13 @@ def _vtu_observer(c: Composed, setup: DynamicSetup, out: Path, ck: Checkpoints |
     return [FrameWriter(op["vtu_every"] or op["every"], frame)], series
 
 
-def solve(c: Composed, out: Path, progress: Callable[[float], None] | None = None, ck: Checkpoints | None = None,
+def solve(c: Composed, out: Path | None, progress: Callable[[float], None] | None = None, ck: Checkpoints | None = None,
           stream: bool = True, label: str = "") -> tuple[DynamicSetup, Trajectory, PvdSeries | None]:
     """Integrate the scene; ``stream=False`` leaves out VTU frames and checkpoints (the compare reruns).
     ``progress`` gets the time every recorded frame; without it the run reports to :mod:`tensfem.progress`."""
     setup = dynamic_setup(c)
     ig, op = setup.integrator, c.scene.output
-    vtu, series = _vtu_observer(c, setup, out, ck) if stream else ([], None)
+    vtu, series = _vtu_observer(c, setup, out, ck) if stream and out is not None else ([], None)
     with task(f"run {c.scene.name}{label}", ig["t_end"], "s") as bar:
         cb = progress if progress is not None else (lambda t: bar.update_to(t)) if bar.how != "off" else None
         obs: list[Observer] = [*vtu, *([Progress(op["every"], cb)] if cb is not None else [])]
@@ -183,19 +183,19 @@ def _energy_plot(traj: Trajectory, out: Path, name: str, painter: Painter) -> li
 
 
 def run_dynamic(c: Composed, out: Path, progress: Callable[[float], None] | None, plots_enabled: bool,
-                ck: Checkpoints | None, build_s: float) -> dict[str, Any]:
-    """Solve, analyse and write a dynamic scene; returns the summary it wrote. The pictures' helper processes
-    (:class:`.painter.Painter`) get ready while the scene integrates."""
+                ck: Checkpoints | None, build_s: float) -> tuple[dict[str, Any], Trajectory]:
+    """Solve, analyse and write a dynamic scene; returns the summary it wrote and the trajectory. The pictures'
+    helper processes (:class:`.painter.Painter`) get ready while the scene integrates."""
     libraries = picture_libraries(c, plots_enabled)
     with Painter(libraries) if libraries else nullcontext() as painter:
         setup, traj, series = solve(c, out, progress, ck)
         if traj.status == 0:
-            return _analyse_and_write(c, setup, traj, series, out, painter, build_s)
+            return _analyse_and_write(c, setup, traj, series, out, painter, build_s), traj
         # a run that stopped (it may have blown up): its report says why; overflow warnings of its last frames are
         # expected and not repeated to the user
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            return _analyse_and_write(c, setup, traj, series, out, painter, build_s)
+            return _analyse_and_write(c, setup, traj, series, out, painter, build_s), traj
 
 
 def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, series: PvdSeries | None, out: Path,
@@ -229,9 +229,19 @@ def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, serie
     return summary
 
 
-def run(req: RunRequest) -> dict[str, Any]:
+def run(req: RunRequest) -> SceneResult:
     """The ``dynamic`` kind's run (:mod:`.kinds`): the progress callback gets the time [s]."""
-    return run_dynamic(req.composed, req.out, req.progress, req.plots_enabled, req.checkpoints, req.build_s)
+    assert req.out is not None
+    summary, traj = run_dynamic(req.composed, req.out, req.progress, req.plots_enabled, req.checkpoints,
+                                req.build_s)
+    return SceneResult(req.scene, "dynamic", summary, trajectory=traj, out=req.out)
+
+
+def solve_scene(req: RunRequest) -> SceneResult:
+    """The ``dynamic`` kind without files: the trajectory (the frames its analyses record) and the summary of the
+    run (less the wave analyses, which write their reports)."""
+    _, traj, _ = solve(req.composed, None, req.progress, None, stream=False)
+    return SceneResult(req.scene, "dynamic", _common(req.composed, traj, req.build_s), trajectory=traj)
 
 
 def describe(scene: Scene, s: Mapping[str, Any]) -> str:

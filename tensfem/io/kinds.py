@@ -25,7 +25,9 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..dynamics import Trajectory
 from ..errors import ValidationError
+from ..statics import EquilibriumPath
 from .schema import Spec
 
 if TYPE_CHECKING:
@@ -33,8 +35,8 @@ if TYPE_CHECKING:
     from .compose import Composed
     from .scene import Scene
 
-__all__ = ["COMMON_SECTIONS", "ENTRY_POINT_GROUP", "AnalysisKind", "RunRequest", "Section", "analysis_kind",
-           "analysis_kinds", "register"]
+__all__ = ["COMMON_SECTIONS", "ENTRY_POINT_GROUP", "AnalysisKind", "RunRequest", "SceneResult", "Section",
+           "analysis_kind", "analysis_kinds", "register"]
 
 log = logging.getLogger(__name__)
 
@@ -57,19 +59,47 @@ class Section:
 @dataclass(frozen=True)
 class RunRequest:
     """What a kind's run gets: the scene, its built structure, the folder it owns (claimed by the runner), and
-    the run's options. The run writes only into ``out`` and returns its summary (JSON-able; ``status`` 0 when it
-    reached its end, ``message`` saying how it ended)."""
+    the run's options. The run writes only into ``out`` (None: a kind's ``solve``, which writes nothing) and
+    returns a :class:`SceneResult`, or just its summary (JSON-able; ``status`` 0 when it reached its end,
+    ``message`` saying how it ended)."""
 
     scene: Scene
     composed: Composed
-    out: Path
+    out: Path | None
     progress: Callable[[float], None] | None = None
     plots_enabled: bool = True
     checkpoints: Checkpoints | None = None
     build_s: float = 0.0
 
 
-Runner = Callable[[RunRequest], dict[str, Any]]
+@dataclass(frozen=True)
+class SceneResult:
+    """What a scene's run gives back (``tf.run_scene``): its summary — the very ``summary.json`` a run into a
+    folder writes — and the solver's own typed result, the path of a static scene or the trajectory of a dynamic
+    one (the recorded frames, the energy history); ``out`` is where it wrote (None: nothing written)."""
+
+    scene: Scene
+    kind: str
+    summary: Mapping[str, Any]
+    path: EquilibriumPath | None = None
+    trajectory: Trajectory | None = None
+    out: Path | None = None
+
+    @property
+    def status(self) -> int:
+        return int(self.summary.get("status", 0))
+
+    @property
+    def message(self) -> str:
+        return str(self.summary.get("message", ""))
+
+    @property
+    def success(self) -> bool:
+        """Whether the run reached its end (a static path may also end at a terminal event)."""
+        return bool(self.summary.get("success", self.status == 0))
+
+
+Runner = Callable[[RunRequest], "SceneResult | dict[str, Any]"]
 
 
 @dataclass(frozen=True)
@@ -81,6 +111,7 @@ class AnalysisKind:
     name : the ``[analysis] type`` value
     description : one line, for ``tensfem kinds`` and docs/scenes.md
     run : the run, or ``"module:attribute"`` naming it
+    solve : the run without any file (``tf.run_scene(scene, out=None)``); None when the kind has none
     sections : tables beside :data:`COMMON_SECTIONS`, by name
     output : the keys of its ``[output]`` table
     check : checks across tables, given the parsed scene (raise ``scene.error(key, problem)``)
@@ -94,6 +125,7 @@ class AnalysisKind:
     name: str
     description: str
     run: Runner | str
+    solve: Runner | str | None = None
     sections: Mapping[str, Section] = field(default_factory=dict)
     output: Spec = field(default_factory=dict)
     check: Callable[[Scene], None] | None = None
@@ -104,7 +136,8 @@ class AnalysisKind:
     progress: str = ""
 
     def resolve(self, what: str) -> Any:
-        """The callable behind ``run``, ``describe``, ``estimate`` or ``extras`` (importing its module)."""
+        """The callable behind ``run``, ``solve``, ``describe``, ``estimate`` or ``extras`` (importing its
+        module)."""
         ref = getattr(self, what)
         if not isinstance(ref, str):
             return ref

@@ -14,9 +14,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..builders.beam3d import beam3d
+from ..builders.chain import chain
+from ..builders.prism import prism
+from ..builders.strip2d import strip2d
+from ..builders.two_string import two_string
+from ..builders.von_mises import von_mises
 from ..laws import MemberLaw, TabulatedLaw, make_law
 from ..structure import Structure
-from .schema import NUM, OPTIONAL, SceneError, Spec, int_at_least, nonneg, numbers, one_of, positive
+from .schema import NUM, OPTIONAL, SceneError, Spec, default_of, int_at_least, nonneg, numbers, one_of, positive
 
 if TYPE_CHECKING:
     from .scene import Scene
@@ -84,8 +90,6 @@ def max_members() -> float:
 
 # ---------------------------------------------------------------------------- builders
 def _prism(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
-    from ..builders import prism
-
     pr = prism(n=p["n"], radius=p["radius"], height=p["height"], twist_deg=p["twist_deg"],
                bar_diameter=p["bar_diameter"], cable_diameter=p["cable_diameter"], bar_E=p["bar_E"],
                cable_E=p["cable_E"], prestrain=p["prestrain"])
@@ -95,8 +99,6 @@ def _prism(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
 
 
 def _two_string(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
-    from ..builders import two_string
-
     ts = two_string(k=p["k"], l0=p["l0"], prestrain=p["prestrain"], kind=p["kind"], node_mass=p["node_mass"])
     patterns = {}
     for name, axis in (("transverse", 1), ("horizontal", 0)):
@@ -107,8 +109,6 @@ def _two_string(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
 
 
 def _von_mises(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
-    from ..builders import von_mises
-
     vm = von_mises(a=p["a"], h=p["h"], EA=p["EA"], spring_k=p.get("spring_k"))
     f = np.zeros((vm.structure.n_nodes, 2))
     f[vm.top if vm.top is not None else vm.apex, 1] = -1.0
@@ -116,8 +116,6 @@ def _von_mises(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
 
 
 def _chain(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
-    from ..builders import chain
-
     ch = chain(laws[p["law"]], n_discs=p["n_discs"], disc_mass=p["disc_mass"], spacing=p["spacing"],
                precompression=p["precompression"])
     s = ch.structure.with_sets({"impact": ch.structure.node_set("first")})
@@ -125,16 +123,12 @@ def _chain(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
 
 
 def _strip2d(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
-    from ..builders.strip2d import strip2d
-
     st = strip2d(p["rows"], p["cols"], prestrain=p["prestrain"], handedness=p["handedness"],
                  overlap_cables=p["overlap_cables"])
     return Built(st.structure, spacing=st.spacing, node_col=st.node_col, n_cols=st.cols, payload=st)
 
 
 def _beam3d(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
-    from ..builders.beam3d import beam3d
-
     bm = beam3d(p["nx"], p["ny"], p["nz"], interface=p["interface"], prestrain=p["prestrain"])
     return Built(bm.structure, spacing=bm.spacing, node_col=bm.node_col, n_cols=bm.shape[0], payload=bm)
 
@@ -145,30 +139,40 @@ def _chain_check(source: str, p: Mapping[str, Any]) -> None:
                                                     "[laws.NAME] table")
 
 
+OWN = object()  # in a builder's spec: the builder function's own default for that key
+
+
+def _own(fn: Callable[..., Any], spec: Spec) -> Spec:
+    """``spec`` with each ``OWN`` default replaced by the default of ``fn``'s parameter of that name."""
+    return {k: (t, default_of(fn, k) if d is OWN else d, c) for k, (t, d, c) in spec.items()}
+
+
 BUILDERS: dict[str, BuilderSpec] = {
-    "prism": BuilderSpec({"n": ((int,), 3, int_at_least(3)), "radius": (NUM, 5.0e-3, positive),
-                          "height": (NUM, 5.41e-3, positive), "twist_deg": (NUM, 150.0, None),
-                          "bar_diameter": (NUM, 0.8e-3, positive), "cable_diameter": (NUM, 0.28e-3, positive),
-                          "bar_E": (NUM, 120e9, positive), "cable_E": (NUM, 5.48e9, positive),
-                          "prestrain": (NUM, 0.0, nonneg)}, _prism, report="prism"),
-    "two_string": BuilderSpec({"k": (NUM, 1000.0, positive), "l0": (NUM, 0.01, positive),
-                               "prestrain": (NUM, 0.0, None), "kind": ((str,), "cable", one_of("cable", "bar")),
-                               "node_mass": (NUM, 1e-3, positive)}, _two_string, report="two_string"),
-    "von_mises": BuilderSpec({"a": (NUM, 1.0, positive), "h": (NUM, 0.2, positive), "EA": (NUM, 1e4, positive),
-                              "spring_k": (NUM, OPTIONAL, positive)}, _von_mises),
-    "chain": BuilderSpec({"n_discs": ((int,), 700, int_at_least(3)), "disc_mass": (NUM, 24.82e-3, positive),
-                          "spacing": (NUM, 5.41e-3, positive), "precompression": (NUM, 0.01, nonneg),
-                          "law": ((str,), None, None)}, _chain, wave="chain", validate=_chain_check,
-                         size=lambda p: p["n_discs"]),
-    "strip2d": BuilderSpec({"rows": ((int,), None, int_at_least(1)), "cols": ((int,), None, int_at_least(2)),
-                            "prestrain": (NUM, 1e-5, nonneg), "handedness": ((int,), 1, one_of(1, -1)),
-                            "overlap_cables": ((int,), 2, one_of(1, 2))},
-                           _strip2d, wave="ccw", size=lambda p: 10.0 * p["rows"] * p["cols"]),
-    "beam3d": BuilderSpec({"nx": ((int,), None, int_at_least(2)), "ny": ((int,), 2, int_at_least(1)),
-                           "nz": ((int,), 2, int_at_least(1)),
-                           "interface": ((str,), "cross", one_of("cross", "diamond")),
-                           "prestrain": (NUM, 1e-5, nonneg)}, _beam3d, wave="ccw",
-                          size=lambda p: 40.0 * p["nx"] * p["ny"] * p["nz"]),
+    "prism": BuilderSpec(_own(prism, {
+        "n": ((int,), OWN, int_at_least(3)), "radius": (NUM, OWN, positive), "height": (NUM, OWN, positive),
+        "twist_deg": (NUM, OWN, None), "bar_diameter": (NUM, OWN, positive), "cable_diameter": (NUM, OWN, positive),
+        "bar_E": (NUM, OWN, positive), "cable_E": (NUM, OWN, positive), "prestrain": (NUM, OWN, nonneg)}),
+        _prism, report="prism"),
+    "two_string": BuilderSpec(_own(two_string, {
+        "k": (NUM, OWN, positive), "l0": (NUM, OWN, positive), "prestrain": (NUM, OWN, None),
+        "kind": ((str,), OWN, one_of("cable", "bar")), "node_mass": (NUM, OWN, positive)}),
+        _two_string, report="two_string"),
+    "von_mises": BuilderSpec(_own(von_mises, {
+        "a": (NUM, OWN, positive), "h": (NUM, OWN, positive), "EA": (NUM, OWN, positive),
+        "spring_k": (NUM, OPTIONAL, positive)}), _von_mises),
+    "chain": BuilderSpec(_own(chain, {
+        "n_discs": ((int,), OWN, int_at_least(3)), "disc_mass": (NUM, OWN, positive), "spacing": (NUM, OWN, positive),
+        "precompression": (NUM, OWN, nonneg), "law": ((str,), None, None)}),
+        _chain, wave="chain", validate=_chain_check, size=lambda p: p["n_discs"]),
+    "strip2d": BuilderSpec(_own(strip2d, {
+        "rows": ((int,), None, int_at_least(1)), "cols": ((int,), None, int_at_least(2)),
+        "prestrain": (NUM, OWN, nonneg), "handedness": ((int,), OWN, one_of(1, -1)),
+        "overlap_cables": ((int,), OWN, one_of(1, 2))}),
+        _strip2d, wave="ccw", size=lambda p: 10.0 * p["rows"] * p["cols"]),
+    "beam3d": BuilderSpec(_own(beam3d, {  # nx, ny, nz have no default in Python; a scene's beam is 2 × 2 across
+        "nx": ((int,), None, int_at_least(2)), "ny": ((int,), 2, int_at_least(1)), "nz": ((int,), 2, int_at_least(1)),
+        "interface": ((str,), OWN, one_of("cross", "diamond")), "prestrain": (NUM, OWN, nonneg)}),
+        _beam3d, wave="ccw", size=lambda p: 40.0 * p["nx"] * p["ny"] * p["nz"]),
 }
 
 
@@ -181,10 +185,12 @@ def _lock_strain(v: Any) -> str | None:
     return None if 0 < v < 1 else f"must lie in (eps_cut, 1), got {v!r}"
 
 
-REGULARISATION: Spec = {
-    "eps_cut": (NUM, 0.45, positive), "regularization": ((str,), "linear", one_of("lock", "linear")),
-    "min_slope_factor": (NUM, 0.5, positive), "lock_strain": ((str, int, float), "none", _lock_strain),
-    "lock_factor": (NUM, 20.0, positive)}
+REGULARISATION: Spec = {  # TabulatedLaw's parameters and defaults; lock_strain None is "none" in a scene
+    "eps_cut": (NUM, default_of(TabulatedLaw, "eps_cut"), positive),
+    "regularization": ((str,), default_of(TabulatedLaw, "regularization"), one_of("lock", "linear")),
+    "min_slope_factor": (NUM, default_of(TabulatedLaw, "min_slope_factor"), positive),
+    "lock_strain": ((str, int, float), "none", _lock_strain),
+    "lock_factor": (NUM, default_of(TabulatedLaw, "lock_factor"), positive)}
 
 
 def _check_regularisation(source: str, where: str, law: Mapping[str, Any]) -> None:

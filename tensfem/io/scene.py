@@ -39,8 +39,11 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from ..builders.chain import chain
+from ..dynamics import INTEGRATORS, Recorder, simulate
 from ..errors import ValidationError
 from ..linalg import METHODS
+from ..statics import ArcLength, Controller, trace_path
 from .kinds import COMMON_SECTIONS, AnalysisKind, Section, analysis_kind, analysis_kinds, register
 from .registry import BUILDERS, LAW_SPECS, cross_check
 from .schema import (
@@ -48,6 +51,7 @@ from .schema import (
     OPTIONAL,
     SceneError,
     Spec,
+    default_of,
     finite,
     fraction,
     int_at_least,
@@ -85,7 +89,7 @@ ANALYSIS_SCHEMA: Spec = {
     "sample_times": ((list,), [], numbers(check=nonneg)),
     "report": ((str,), "auto", one_of("auto", "path", "prism", "two_string")),
     "windows": ((list,), [0, 0.05, 0.10, 0.20, 0.30, 0.40], numbers(check=nonneg)),
-    "chain_mass": (NUM, 24.82e-3, positive), "eps0": (NUM, 0.01, nonneg),
+    "chain_mass": (NUM, default_of(chain, "disc_mass"), positive), "eps0": (NUM, 0.01, nonneg),
 }
 SUPPORT_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "fix": ((list,), OPTIONAL, strings(AXES))}
 LOAD_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "force": ((list,), None, numbers())}
@@ -96,30 +100,38 @@ IMPACT_SCHEMA: Spec = {"v0": (NUM, None, finite), "nodes": ((str, int, list), "i
                        "mode": ((str,), "single", one_of("single", "double")),
                        "opposite": ((str, int, list), "impact_opposite", node_ref)}
 INTEGRATOR_SCHEMA: Spec = {
-    "method": ((str,), "pefrl", one_of("verlet", "yoshida4", "pefrl")), "dt": ((str, int, float), "auto", time_step),
-    "safety": (NUM, 0.1, fraction), "t_end": (NUM, None, positive), "allow_unstable": ((bool,), False, None),
-    "max_drift": (NUM, 0.5, positive), "backend": ((str,), "auto", one_of("auto", "numpy", "numba")),
-    "check_every": ((int,), 100, int_at_least(1)), "max_steps": ((int,), 10**9, int_at_least(1))}
+    "method": ((str,), default_of(simulate, "integrator"), one_of(*INTEGRATORS)),
+    "dt": ((str, int, float), "auto", time_step), "safety": (NUM, default_of(simulate, "safety"), fraction),
+    "t_end": (NUM, None, positive), "allow_unstable": ((bool,), default_of(simulate, "allow_unstable"), None),
+    "max_drift": (NUM, default_of(simulate, "max_drift"), positive),
+    "backend": ((str,), default_of(simulate, "backend"), one_of("auto", "numpy", "numba")),
+    "check_every": ((int,), default_of(simulate, "check_every"), int_at_least(1)),
+    "max_steps": ((int,), default_of(simulate, "max_steps"), int_at_least(1))}
 CONTROLLER_SCHEMA: Spec = {
     "type": ((str,), None, one_of("load", "displacement", "arc_length")), "step": (NUM, None, nonzero),
     "min_step": (NUM, OPTIONAL, positive), "max_step": (NUM, OPTIONAL, positive),
-    "target_iterations": ((int,), 4, int_at_least(1)), "max_iterations": ((int,), 25, int_at_least(2)),
+    "target_iterations": ((int,), default_of(Controller, "target_iterations"), int_at_least(1)),
+    "max_iterations": ((int,), default_of(Controller, "max_iterations"), int_at_least(2)),
     "node": ((str, int), OPTIONAL, node_ref), "axis": ((str,), OPTIONAL, one_of(*AXES)),
-    "variant": ((str,), "crisfield", one_of("crisfield", "riks")), "psi": (NUM, 0.0, nonneg)}
+    "variant": ((str,), default_of(ArcLength, "variant"), one_of("crisfield", "riks")),
+    "psi": (NUM, default_of(ArcLength, "psi"), nonneg)}
 TARGET_SCHEMA: Spec = {"node": ((str, int), None, node_ref), "axis": ((str,), None, one_of(*AXES)),
                        "value": (NUM, None, finite)}
-STOP_SCHEMA: Spec = {"load_factor": (NUM, OPTIONAL, finite), "max_steps": ((int,), 1000, int_at_least(1)),
+STOP_SCHEMA: Spec = {"load_factor": (NUM, OPTIONAL, finite),
+                     "max_steps": ((int,), default_of(trace_path, "max_steps"), int_at_least(1)),
                      "displacement": ((dict,), OPTIONAL, None)}
 EVENT_SCHEMA: Spec = {
     "type": ((str,), None, one_of("cable_slack", "member_force", "reaction", "displacement", "load_factor")),
     "member": ((int, str), OPTIONAL, None), "nodes": ((str, int, list), OPTIONAL, node_ref),
     "axis": ((str,), OPTIONAL, one_of(*AXES)), "value": (NUM, OPTIONAL, finite),
     "terminal": ((bool,), False, None), "direction": ((int,), 0, one_of(-1, 0, 1)), "name": ((str,), "", None)}
-SOLVER_SCHEMA: Spec = {"linear": ((str,), "auto", one_of(*METHODS)),
-                       "rtol": (NUM, 1e-11, positive), "stability": ((bool,), True, None),
-                       "branch_switch": ((bool,), False, None), "locate_events": ((bool,), True, None)}
+SOLVER_SCHEMA: Spec = {"linear": ((str,), default_of(trace_path, "solver"), one_of(*METHODS)),
+                       "rtol": (NUM, default_of(trace_path, "rtol"), positive),
+                       "stability": ((bool,), default_of(trace_path, "stability"), None),
+                       "branch_switch": ((bool,), default_of(trace_path, "branch_switch"), None),
+                       "locate_events": ((bool,), default_of(trace_path, "locate_events"), None)}
 DYNAMIC_OUTPUT_SCHEMA: Spec = {
-    "every": ((int,), 100, int_at_least(1)), "fields": ((list,), [], strings(DYNAMIC_FIELDS)),
+    "every": ((int,), default_of(Recorder, "every"), int_at_least(1)), "fields": ((list,), [], strings(DYNAMIC_FIELDS)),
     "waveplot": ((bool,), True, None), "vtu": ((bool,), False, None), "vtu_every": ((int,), 0, int_at_least(0)),
     "vtu_fields": ((list,), list(VTU_FIELDS), strings(VTU_FIELDS)), "snapshots": ((list,), [], numbers(
         check=nonneg)), "plots": ((bool,), True, None), "animation": ((bool,), False, None),
@@ -340,7 +352,8 @@ def _static_check(scene: Scene) -> None:
 # ---------------------------------------------------------------------------- tensfem's own kinds of analysis
 register(AnalysisKind(
     "static", "path-following by load, displacement or arc-length control, with events and stability",
-    run="tensfem.io.static_run:run", describe="tensfem.io.static_run:describe",
+    run="tensfem.io.static_run:run", solve="tensfem.io.static_run:solve_scene",
+    describe="tensfem.io.static_run:describe",
     estimate="tensfem.io.static_run:estimate", progress="load factor", check=_static_check,
     sections={"controller": Section(CONTROLLER_SCHEMA, required=True), "stop": Section(STOP_SCHEMA),
               "prescribed": Section(PRESCRIBED_SCHEMA, array=True), "event": Section(EVENT_SCHEMA, array=True),
@@ -348,7 +361,8 @@ register(AnalysisKind(
     output=STATIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "dynamic", "explicit impact dynamics, with the energy audit and the wave analysis",
-    run="tensfem.io.dynamic_run:run", describe="tensfem.io.dynamic_run:describe",
+    run="tensfem.io.dynamic_run:run", solve="tensfem.io.dynamic_run:solve_scene",
+    describe="tensfem.io.dynamic_run:describe",
     estimate="tensfem.io.dynamic_run:estimate", extras="tensfem.io.dynamic_run:check_extras",
     checkpoints=True, progress="time [s]",
     sections={"impact": Section(IMPACT_SCHEMA, required=True, array=True, single=True),

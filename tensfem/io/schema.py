@@ -5,7 +5,9 @@ checks, and the validation of one table or array of tables with errors that name
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
+import inspect
 import math
 from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
@@ -13,8 +15,9 @@ from typing import Any
 
 from ..errors import ValidationError
 
-__all__ = ["NUM", "OPTIONAL", "Check", "SceneError", "Spec", "finite", "fraction", "int_at_least", "node_ref",
-           "nonneg", "nonzero", "numbers", "one_of", "positive", "section", "strings", "tables"]
+__all__ = ["NUM", "OPTIONAL", "Check", "SceneError", "Spec", "default_of", "finite", "fraction", "int_at_least",
+           "node_ref", "nonneg", "nonzero", "numbers", "one_of", "positive", "section", "strings", "tables",
+           "time_step"]
 
 
 class SceneError(ValidationError):
@@ -39,6 +42,21 @@ class _Optional:
 
 
 OPTIONAL = _Optional()
+
+
+def default_of(obj: Any, name: str) -> Any:
+    """The default of parameter ``name`` of a function, or of field ``name`` of a dataclass: a scene key that
+    stands for a library parameter takes its default from there, so that a scene and the Python call mean the
+    same (tests/test_defaults.py)."""
+    if dataclasses.is_dataclass(obj):
+        f = {f.name: f for f in dataclasses.fields(obj)}[name]
+        if f.default is dataclasses.MISSING:
+            raise TypeError(f"{obj!r}.{name} has no default")
+        return f.default
+    p = inspect.signature(obj).parameters[name]
+    if p.default is inspect.Parameter.empty:
+        raise TypeError(f"{obj!r}({name}) has no default")
+    return p.default
 
 
 # ---------------------------------------------------------------------------- checks

@@ -15,12 +15,12 @@ from ..progress import task
 from ..statics import EquilibriumPath, trace_path
 from .compose import Composed, StaticSetup, static_setup
 from .files import write_csv, write_json, write_text
-from .kinds import RunRequest
+from .kinds import RunRequest, SceneResult
 from .report import environment, footer, format_keys, md_table
 from .scene import Scene
 from .vtu import PvdSeries
 
-__all__ = ["describe", "estimate", "run", "run_static"]
+__all__ = ["describe", "estimate", "run", "run_static", "solve_scene"]
 
 
 def solve(c: Composed, progress: Callable[[int, float], None] | None = None) -> tuple[StaticSetup, EquilibriumPath]:
@@ -143,8 +143,8 @@ def _report(c: Composed, path: EquilibriumPath, out: Path, plots_enabled: bool) 
 
 
 def run_static(c: Composed, out: Path, progress: Callable[[int, float], None] | None, plots_enabled: bool,
-               build_s: float) -> dict[str, Any]:
-    """Solve and write a static scene; returns the summary it wrote."""
+               build_s: float) -> tuple[dict[str, Any], EquilibriumPath]:
+    """Solve and write a static scene; returns the summary it wrote and the path."""
     setup, path = solve(c, progress)
     cols = _columns(c, setup, path)
     write_csv(out / "path.csv", cols, comment=f"static path of {c.scene.name}: load factor, mean node-set "
@@ -159,14 +159,26 @@ def run_static(c: Composed, out: Path, progress: Callable[[int, float], None] | 
     summary.update({k: v for k, v in extra.items() if k not in ("status", "message", "events")})
     write_json(out / "summary.json", summary)
     write_text(out / "report.md", "\n".join([*extra_md, *(["\n---\n"] if extra_md else []), *md, footer()]))
-    return summary
+    return summary, path
 
 
-def run(req: RunRequest) -> dict[str, Any]:
-    """The ``static`` kind's run (:mod:`.kinds`): the progress callback gets the load factor."""
+def _step_progress(req: RunRequest) -> Callable[[int, float], None] | None:
     cb = req.progress
-    step_cb = (lambda k, lam: cb(lam)) if cb is not None else None
-    return run_static(req.composed, req.out, step_cb, req.plots_enabled, req.build_s)
+    return (lambda k, lam: cb(lam)) if cb is not None else None
+
+
+def run(req: RunRequest) -> SceneResult:
+    """The ``static`` kind's run (:mod:`.kinds`): the progress callback gets the load factor."""
+    assert req.out is not None
+    summary, path = run_static(req.composed, req.out, _step_progress(req), req.plots_enabled, req.build_s)
+    return SceneResult(req.scene, "static", summary, path=path, out=req.out)
+
+
+def solve_scene(req: RunRequest) -> SceneResult:
+    """The ``static`` kind without files: the path and the summary (less what the prism and two-string reports,
+    which write, add to it)."""
+    setup, path = solve(req.composed, _step_progress(req))
+    return SceneResult(req.scene, "static", _summary(req.composed, setup, path, req.build_s), path=path)
 
 
 def describe(scene: Scene, s: Mapping[str, Any]) -> str:

@@ -145,7 +145,7 @@ def _run_variant(data: dict[str, Any], source: str, store_url: str, folder: str,
 
     with tempfile.TemporaryDirectory(prefix="tensfem-run-") as tmp:
         try:
-            summary = run_scene(parse_scene(data, source), tmp, plots_enabled=False)
+            summary = dict(run_scene(parse_scene(data, source), tmp, plots_enabled=False).summary)
         except Exception as exc:  # a failed variant is a result: it becomes a failed row
             return {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "summary": {}}
         store = Store(store_url)

@@ -11,7 +11,9 @@ and their combination are the same equations.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -19,6 +21,7 @@ from numpy.typing import NDArray
 
 from ..assembly import Assembler, MemberState
 from ..errors import ValidationError
+from ..loading import NodeRef, node_vectors, supported
 from ..structure import Structure
 
 __all__ = ["StaticProblem"]
@@ -34,21 +37,33 @@ class StaticProblem:
     ----------
     structure : Structure
         Its ``fixed`` DOFs stay at their reference position.
-    load : (n_nodes, dim) array, optional
+    load : (n_nodes, dim) array, or a mapping {node set name or indices: force per node}, optional
         Reference external load f_ref [N]; the applied load is λ f_ref.
-    prescribed : (n_nodes, dim) array, optional
+    prescribed : (n_nodes, dim) array, or a mapping {node set name or indices: displacement per node}, optional
         Reference displacement d_ref [m] of prescribed DOFs; every DOF where it is non-zero is removed from the
         unknowns and moved by λ d_ref. A group of DOFs with equal entries moves together.
     x0 : (n_nodes, dim) array, optional
         Starting positions (the reference nodes when omitted).
+    supports : node references fixed along every axis, or {set name: axes}, optional
+        Added to the structure's own fixed DOFs (:func:`tensfem.loading.supported`); ``structure`` is then the
+        supported structure.
+    loads : mapping {node set name or indices: force per node [N]}, optional
+        The same as a mapping ``load`` (the name scenes use: ``[[load]]``); give one of the two.
+
+    Examples
+    --------
+    >>> StaticProblem(dome, supports=["base"], loads={"apex": [0.0, 0.0, -1.0]})  # doctest: +SKIP
     """
 
     structure: Structure
     load: FloatArray = None  # type: ignore[assignment]
     prescribed: FloatArray = None  # type: ignore[assignment]
     x0: FloatArray = None  # type: ignore[assignment]
+    supports: Iterable[NodeRef] | Mapping[str, Any] = ()
+    loads: Mapping[NodeRef, Any] | None = None
 
     def __post_init__(self) -> None:
+        self._by_name()
         s = self.structure
         shape = (s.n_nodes, s.dim)
         for name in ("load", "prescribed", "x0"):
@@ -73,6 +88,21 @@ class StaticProblem:
             raise ValidationError("StaticProblem", "give a non-zero load or prescribed displacement pattern")
         held = s.replace(fixed=s.fixed | pres)
         object.__setattr__(self, "_asm", Assembler(held))
+
+    def _by_name(self) -> None:
+        """Supports, loads and prescribed motions given by set name (tensfem.loading) into arrays."""
+        if self.supports:
+            object.__setattr__(self, "structure", supported(self.structure, self.supports, "StaticProblem.supports"))
+        if self.loads is not None and self.load is not None:
+            raise ValidationError("StaticProblem.loads", "give load or loads, not both")
+        for name, given in (("load", "loads" if self.loads is not None else "load"), ("prescribed", "prescribed")):
+            v = getattr(self, given)
+            if isinstance(v, Mapping):
+                v = node_vectors(self.structure, v, f"StaticProblem.{given}")
+            object.__setattr__(self, name, v)
+        # applied: the fields now hold arrays and the supported structure (so dataclasses.replace works)
+        object.__setattr__(self, "supports", ())
+        object.__setattr__(self, "loads", None)
 
     # ------------------------------------------------------------------ maps
     @property

@@ -7,8 +7,9 @@ planar rigid motions removed), the two-string's centre node moves transversally 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -74,9 +75,15 @@ def prism_curve(p: Prism, path: EquilibriumPath) -> PrismCurve:
         t[:, np.r_[p.bottom_cables, p.top_cables]].mean(axis=1), path.lowest_eigenvalue)
 
 
-def prism_law(eps_max: float = 0.95, step: float = 0.0025, eps_cut: float = 0.45,
-              regularization: str = "lock", lock_factor: float = 20.0, min_slope_factor: float = 0.1,
-              lock_strain: float | None = None) -> tuple[TabulatedLaw, float]:
+#: TabulatedLaw's regularisation defaults, which prism_law forwards
+_TAB: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(TabulatedLaw)
+                        if f.name in ("eps_cut", "regularization", "lock_factor", "min_slope_factor", "lock_strain")}
+
+
+def prism_law(eps_max: float = 0.95, step: float = 0.0025, eps_cut: float = _TAB["eps_cut"],
+              regularization: str = _TAB["regularization"], lock_factor: float = _TAB["lock_factor"],
+              min_slope_factor: float = _TAB["min_slope_factor"], lock_strain: float | None = _TAB["lock_strain"]
+              ) -> tuple[TabulatedLaw, float]:
     """The paper's t-prism F(ε), traced by the statics, as a tabulated chain law; returns (law, h0).
 
     The regularisation keywords are those of :class:`~tensfem.laws.TabulatedLaw`.

@@ -148,7 +148,7 @@ def smooth_case(n: int = 12, k: float = 1000.0, m: float = 0.01, a: float = 0.01
 def chain_wave_case(n_discs: int = 150, v0: float = 1.0, t_end: float = 0.08, ref_rtol: float = 1e-12
                     ) -> WorkPrecisionCase:
     """A tensegrity chain struck at v0: the leading wave through the tabulated t-prism law."""
-    law, _ = prism_law()
+    law, _ = prism_law(regularization="lock")  # the kinked lock at eps_cut, as this study always used
     ch = chain(law, n_discs=n_discs)
     model = TrussModel(ch.structure, ch.external_force)
     v = np.zeros_like(ch.x0)

@@ -5,6 +5,8 @@ These are the paper's values, quoted with their section; tensfem's own results a
 
 from __future__ import annotations
 
+from ..builders.chain import PAPER_DISC_MASS_KG
+
 # Sect. 2.1: Mathematica FindFit of the t-prism F(ε) on five strain windows: (eps_lo, eps_hi, c [N], n)
 PRISM_FITS: tuple[tuple[float, float, float, float], ...] = (
     (0.00, 0.05, 2199.0, 2.70),
@@ -16,7 +18,7 @@ PRISM_FITS: tuple[tuple[float, float, float, float], ...] = (
 PRISM_WINDOWS: tuple[float, ...] = (0.0, 0.05, 0.10, 0.20, 0.30, 0.40)
 
 # Sect. 4: the 1D chain
-CHAIN_DISC_MASS_KG = 24.82e-3
+CHAIN_DISC_MASS_KG = PAPER_DISC_MASS_KG  # typed once, as the chain builder's default
 CHAIN_N_DISCS = 700
 CHAIN_PRECOMPRESSION = 0.01
 CHAIN_IMPACT_VELOCITY = 5.0

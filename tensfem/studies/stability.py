@@ -138,7 +138,7 @@ def _table(rows: _Rows, steps: int) -> None:
     for case, detail, s in cases:
         rows.append(_row(case, detail, TrussModel(s), *_impact(s), 1.0, 0.2, integrator="pefrl", max_steps=steps))
     # 5. crushing chain impacts
-    law, _ = prism_law()
+    law, _ = prism_law(regularization="lock")  # the stiff lock at eps_cut: the extreme case
     ch = chain(law, n_discs=100)
     model = TrussModel(ch.structure, ch.external_force)
     for v in (5.0, 10.0, 20.0, 50.0):
