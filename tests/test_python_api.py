@@ -48,9 +48,9 @@ def test_loads_and_supports_by_name_are_the_arrays_they_stand_for():
     only_x = tf.StaticProblem(s, supports={"left": ["x"]}, loads={"right": [1.0, 0.0]}, prescribed={3: [0, 1e-3]})
     assert only_x.structure.fixed[:, 0].tolist() == [True, False, False, True]
     assert not only_x.structure.fixed[:, 1].any() and only_x.prescribed[3, 1] == 1e-3
-    with pytest.raises(tf.ValidationError, match=r"StaticProblem.loads 'roof'.*no node set named 'roof'; known: left, right"):
+    with pytest.raises(tf.ValidationError, match=r"loads 'roof'.*no node set named 'roof'; known: left, right"):
         tf.StaticProblem(s, supports=["left"], loads={"roof": [0.0, 1.0]})
-    with pytest.raises(tf.ValidationError, match="StaticProblem.supports 'left' axes: axis 'z' does not exist"):
+    with pytest.raises(tf.ValidationError, match=r"StaticProblem\.supports 'left' axes: axis 'z' does not exist"):
         tf.StaticProblem(s, supports={"left": "z"}, loads={"right": [0.0, 1.0]})
     with pytest.raises(tf.ValidationError, match="give load or loads, not both"):
         tf.StaticProblem(s, load=f, loads={"right": [0.0, 1.0]})
