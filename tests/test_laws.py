@@ -101,7 +101,7 @@ def test_statics_traces_a_yielding_cable_in_series_with_an_elastic_bar():
     assert np.allclose(path.law_state[:, 0], np.maximum(delta - t_y / k2 - t_y / k1, 0.0), atol=1e-12)
     assert [e.kind for e in path.events] == ["yield"]
     assert path.events[0].load_factor == pytest.approx(t_y * (1 / k1 + 1 / k2), rel=1e-8)  # located
-    assert path.events[0].detail == "members [0] began to yield (located by bisection)"
+    assert path.events[0].members == (0,) and path.events[0].located
 
 
 def test_dynamics_of_a_mass_on_a_yielding_cable_matches_the_energy_balance():

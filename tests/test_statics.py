@@ -3,7 +3,7 @@ import pytest
 
 import tensfem as tf
 from tensfem.analysis import fit_windows
-from tensfem.statics import ArcLength, DisplacementControl, LoadControl, StaticProblem, trace_path
+from tensfem.statics import ArcLength, DisplacementControl, LoadControl, LoadFactorReaches, StaticProblem, trace_path
 from tensfem.studies.cases import pushed_strip, trace_prism, trace_two_string, two_string_exact
 
 PAPER_FITS = [(0.00, 0.05, 2199, 2.70), (0.05, 0.10, 848, 2.37), (0.10, 0.20, 269, 1.85),
@@ -40,7 +40,8 @@ def test_two_string_horizontal_bilinear_with_slack_kink(prestrain):
     assert c.path.status == 0, c.path.message
     assert np.allclose(c.force, c.exact, rtol=1e-10, atol=1e-12 * ts.k * ts.l0)
     slack = [e for e in c.path.events if e.kind == "slack"]
-    assert len(slack) == 1 and slack[0].detail == "cables [1] went slack (located by bisection)"
+    assert len(slack) == 1 and slack[0].members == (1,) and slack[0].located
+    assert slack[0].x is not None and slack[0].x.shape == ts.structure.nodes.shape
     kink = ts.l0 - ts.lbar  # the right string goes slack once the shift exceeds l0 − l̄
     assert c.displacement[slack[0].step - 1] <= kink + 1e-15 < c.displacement[slack[0].step] + 1e-15
     assert slack[0].load_factor == pytest.approx(kink, abs=1e-10 * ts.l0)  # the kink itself, not the step's end
@@ -194,7 +195,7 @@ def test_prism_shape_of_curve(prism_curve):
     maxima = [e for e in c.path.events if e.kind == "load_maximum"]
     slack = [e for e in c.path.events if e.kind == "slack"]
     assert len(maxima) == 1 and abs(maxima[0].load_factor - c.eps[i_max]) < 1e-12
-    assert slack and slack[0].detail == "cables [3, 4, 5] went slack (located by bisection)"  # the cross cables
+    assert slack and slack[0].members == (3, 4, 5) and slack[0].located  # the cross cables
     assert abs(c.force[0]) < 1e-12 and c.force[1] > 0
     e = c.eps[1:9]  # F ∝ ε³ at the very start (zero prestress)
     assert np.polyfit(np.log(e), np.log(c.force[1:9]), 1)[0] == pytest.approx(3.0, abs=0.15)
@@ -278,8 +279,7 @@ def test_star_dome_coarse_arc_length_finds_every_critical_point(step, solver):
     X = path.x.reshape(path.n_points, -1)
     secants = np.diff(np.column_stack([X, path.load_factor * 1e-4]), axis=0)
     assert np.all(np.sum(secants[1:] * secants[:-1], axis=1) > 0)  # never turns back
-    crit = [(e.load_factor, e.kind, abs(int(e.detail.split("→")[1].split(")")[0]) -
-                                         int(e.detail.split("eigenvalues ")[1].split(" ")[0])))
+    crit = [(e.load_factor, e.kind, abs(e.negative_eigenvalues[1] - e.negative_eigenvalues[0]))
             for e in path.events if e.kind in ("limit_point", "bifurcation")]
     expected = ref.critical_points()
     assert len(expected) == 14
@@ -288,9 +288,17 @@ def test_star_dome_coarse_arc_length_finds_every_critical_point(step, solver):
         assert lam == pytest.approx(lam_ref, rel=1e-6)
 
 
-def test_a_path_short_of_its_stop_rule_is_not_a_success():
+def test_path_status_follows_solve_ivp():
+    """0 reached the end, 1 a terminal event, −1 failed — short of its stop rule at max_steps is a failure;
+    success is status ≥ 0."""
     vm, pb = von_mises_load()
     short = trace_path(pb, ArcLength(step=0.005), lam_max=1e9, max_steps=5)
-    assert short.status == 1 and not short.success and "before the stop rule" in short.message
+    assert short.status == -1 and not short.success and "before the stop rule" in short.message
     only = trace_path(pb, ArcLength(step=0.005), max_steps=5)  # max_steps is its only stop rule
     assert only.status == 0 and only.success and only.n_points == 6
+    target = 0.5 * (only.load_factor[2] + only.load_factor[3])  # inside step 3
+    stop = LoadFactorReaches(target, terminal=True)
+    hit = trace_path(pb, ArcLength(step=0.005), max_steps=50, events=[stop])
+    assert hit.status == 1 and hit.success and "terminal event" in hit.message
+    assert hit.events[-1].kind == "event" and hit.events[-1].located
+    assert hit.load_factor[-1] == pytest.approx(target, rel=1e-8) and hit.n_points == 4

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ValidationError
 from ..loading import NodeRef, node_vectors
+from .events import DynamicEvent, EventWatch, TrajectoryEvent
 from .integrators import REFERENCE_METHODS, SplitScheme, State, get_integrator
 from .model import TrussModel
 from .steppers import make_stepper
@@ -253,13 +254,15 @@ class _EnergyAudit(_Periodic):
 
 
 # ---------------------------------------------------------------------------- result
-@dataclass
+@dataclass(frozen=True)
 class Trajectory:
     """Recorded frames, the energy audit and the counters of one run.
 
     ``t`` are the record times of ``x``, ``v``, ``strain`` and ``member_energy`` (None when not recorded), shape
     (n_frames, ...); ``energy`` (n_audits, 4) holds kinetic, potential (stored + dissipated − external work),
-    total and dissipated energy [J] at ``t_energy``. ``status``: 0 finished, −1 stopped early (see ``message``).
+    total and dissipated energy [J] at ``t_energy``. ``status`` as scipy's ``solve_ivp``: 0 reached ``t_end``, 1
+    a terminal event (the last frame and audit are the located state), −1 stopped early (see ``message``);
+    ``success`` is ``status >= 0``. ``events``: every event that happened, located (:mod:`.events`).
     """
 
     t: FloatArray = field(default_factory=lambda: np.zeros(0))
@@ -284,10 +287,11 @@ class Trajectory:
     backend: str = ""
     output_s: float = 0.0  # part of wall_s spent in output observers
     law_state: FloatArray | None = None
+    events: tuple[TrajectoryEvent, ...] = ()
 
     @property
     def success(self) -> bool:
-        return self.status == 0
+        return self.status >= 0
 
     def recorded(self, name: str) -> FloatArray:
         """A recorded field by name (a clear error when the run did not record it)."""
@@ -429,7 +433,7 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: floa
              allow_unstable: bool = False, record: Recorder | None = None, observers: Sequence[Observer] = (),
              max_drift: float = 0.5, check_every: int = 100, resume: Checkpoint | None = None,
              backend: str = "auto", max_steps: int = 10**9,
-             impacts: Mapping[NodeRef, ArrayLike] | None = None) -> Trajectory:
+             impacts: Mapping[NodeRef, ArrayLike] | None = None, events: Sequence[DynamicEvent] = ()) -> Trajectory:
     """Integrate M ẍ = f_ext − f_int(x) from (x0, v0) to ``t_end``.
 
     Parameters
@@ -444,7 +448,9 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: floa
         value; the beams' step study in benchmarks/ shows how the energy error grows with it). A scene's
         ``[integrator]`` has the same defaults (tests/test_defaults.py)
     allow_unstable : run a ``dt`` above the critical step instead of refusing it
-    record : what to record and how often (:class:`Recorder`); default: nothing but the energy audit
+    record : what to record and how often (:class:`Recorder`); default: nothing but the energy audit. The run
+        records into a recorder of its own (two runs given one Recorder never mix their frames) and, at the end,
+        leaves its frames in ``record`` too (``record.t``, ``record.frames``), as in the Trajectory
     observers : more observers (:class:`FrameWriter`, :class:`Checkpointer`, :class:`Progress`, your own)
     max_drift : stop when the relative energy error abs(E − E0) / abs(E0) exceeds this (energy blow-up); a
         symplectic run keeps it bounded, typically far below the default
@@ -458,6 +464,8 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: floa
         run whose recorded frames would not fit in memory is refused too
     impacts : {node set name or indices: velocity per node [m/s]} added to ``v0``, e.g. ``{"impact": [5.0, 0.0]}``
         (:mod:`tensfem.loading`: the nodes a scene's ``[impact]`` strikes)
+    events : event functions of the state (:mod:`.events`), evaluated after every step and located inside it; a
+        terminal one ends the run at the located state (status 1)
 
     Returns
     -------
@@ -470,42 +478,69 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: floa
     h = _time_step(est, scheme, dt, safety, allow_unstable)
     n_steps = _bounded_steps(t_end, h, max_steps)
     _check_memory(model, record, n_steps)
-    for o in observers:
-        if isinstance(o, Checkpointer) and o.every % check_every:
-            raise ValidationError("checkpoint_every", f"must be a positive multiple of check_every = {check_every}, "
-                                                      f"got {o.every}")
+    _check_checkpointers(observers, check_every)
     # a fresh recorder of the given cadence and fields (a Recorder passed to two runs must not mix them)
     recorder = Recorder(record.every, record.fields) if record is not None else Recorder(every=max(n_steps, 1))
     run = _Run(model, scheme, h, n_steps, recorder, _EnergyAudit(check_every, max_drift, x.copy()))
     stepper = make_stepper(model, scheme, backend)
-    all_obs: list[Observer] = [_Guard(check_every, est, scheme, h, allow_unstable), *[
+    s, k = _first_state(run, stepper, x, v, observers, resume)
+    watch = EventWatch(events, model, lambda st, dt_: stepper.advance(st, 1, dt_), s) if events else None
+    all_obs: list[Observer] = [_Guard(check_every, est, scheme, h, allow_unstable), *([watch] if watch else []), *[
         o for o in observers if isinstance(o, FrameWriter)], recorder, run.audit, _Crushed(check_every),
         *[o for o in observers if not isinstance(o, FrameWriter)]]
-    if resume is None:
-        s = stepper.init(x, v, model.initial_law_state())
-        if "strain_peak" in recorder.fields:  # track each member's largest strain at every step
-            s = replace(s, peak=model.squared_lengths(x))
-        run.audit.energy0 = run.audit.measure(model, s)
-        recorder.record(model, s)
-        for o in observers:
-            if isinstance(o, FrameWriter):
-                o.callback(s)
-        k = 0
-    else:
-        s = _resume(run, resume)
-        k = resume.k
     log.info("simulate: %s, dt = %.4g s (%.3g × the critical %.4g s by %s), %d steps from step %d, backend %s, "
              "%d members", scheme.name, h, h / est.critical, est.critical, est.method, n_steps, k, stepper.name,
              model.structure.n_members)
     stepper.load()  # outside the timed loop: a one-off cost, not the loop's
     t0 = time.perf_counter()
     s, k, reason, output_s = _loop(run, stepper, s, k, t_end, all_obs)
-    traj = _trajectory(run, s, k, reason, est, stepper.name)
-    traj.wall_s, traj.output_s = time.perf_counter() - t0, output_s
+    wall_s = time.perf_counter() - t0
+    if watch is not None and watch.stopped_at is not None:  # the run ends at the located terminal event
+        s = _final_state(run, watch.stopped_at, observers)
+    if record is not None:  # the caller's recorder ends holding this run's frames (an earlier run's replaced)
+        record.t, record.frames = recorder.t, recorder.frames
+    traj = _trajectory(run, s, k, reason, est, stepper.name, wall_s, output_s,
+                       tuple(watch.found) if watch is not None else (), watch is not None and watch.stopped_at
+                       is not None)
     log.info("simulate: %s; %.3g s, %.3g member force evaluations per second, output %.1f %%", traj.message,
              traj.wall_s, traj.n_force * model.structure.n_members / max(traj.wall_s, 1e-300),
              100 * output_s / max(traj.wall_s, 1e-300))
     return traj
+
+
+def _check_checkpointers(observers: Sequence[Observer], check_every: int) -> None:
+    for o in observers:
+        if isinstance(o, Checkpointer) and o.every % check_every:
+            raise ValidationError("checkpoint_every", f"must be a positive multiple of check_every = {check_every}, "
+                                                      f"got {o.every}")
+
+
+def _first_state(run: _Run, stepper: Any, x: FloatArray, v: FloatArray, observers: Sequence[Observer],
+                 resume: Checkpoint | None) -> tuple[State, int]:
+    """The state and step the loop starts from: the initial state, recorded, audited and framed, or the
+    checkpoint's."""
+    if resume is not None:
+        return _resume(run, resume), resume.k
+    model = run.model
+    s = stepper.init(x, v, model.initial_law_state())
+    if "strain_peak" in run.recorder.fields:  # track each member's largest strain at every step
+        s = replace(s, peak=model.squared_lengths(x))
+    run.audit.energy0 = run.audit.measure(model, s)
+    run.recorder.record(model, s)
+    for o in observers:
+        if isinstance(o, FrameWriter):
+            o.callback(s)
+    return s, 0
+
+
+def _final_state(run: _Run, s: State, observers: Sequence[Observer]) -> State:
+    """A located terminal event's state becomes the run's last frame, audit and VTU frame."""
+    run.recorder.record(run.model, s)
+    run.audit.measure(run.model, s)
+    for o in observers:
+        if isinstance(o, FrameWriter):
+            o.callback(s)
+    return s
 
 
 def _arrays(rec: Recorder) -> dict[str, Any]:
@@ -513,17 +548,20 @@ def _arrays(rec: Recorder) -> dict[str, Any]:
             if rec.frames.get(f)}
 
 
-def _trajectory(run: _Run, s: State, k: int, reason: str, est: TimeStepEstimate, backend: str) -> Trajectory:
+def _trajectory(run: _Run, s: State, k: int, reason: str, est: TimeStepEstimate, backend: str, wall_s: float,
+                output_s: float, events: tuple[TrajectoryEvent, ...], terminal: bool) -> Trajectory:
     rec = run.recorder
-    traj = Trajectory(t=np.array(rec.t), **_arrays(rec), t_energy=np.array(run.audit.t),
-                      energy=np.array(run.audit.values).reshape(-1, 4), n_steps=k, n_force=s.n_force, dt=run.dt,
-                      energy0=run.audit.energy0, energy_drift=run.audit.drift, timestep=est, method=run.scheme.name,
-                      backend=backend, law_state=s.law_state)
-    if reason:
-        traj.status, traj.message = -1, f"stopped at t = {s.t:.6g} s (step {k}): {reason}"
+    if terminal:
+        status, message = 1, f"{reason} (step {k})"
+    elif reason:
+        status, message = -1, f"stopped at t = {s.t:.6g} s (step {k}): {reason}"
     else:
-        traj.message = f"reached t = {s.t:.6g} s in {k} steps of {run.dt:.4g} s ({run.scheme.name})"
-    return traj
+        status, message = 0, f"reached t = {s.t:.6g} s in {k} steps of {run.dt:.4g} s ({run.scheme.name})"
+    return Trajectory(t=np.array(rec.t), **_arrays(rec), t_energy=np.array(run.audit.t),
+                      energy=np.array(run.audit.values).reshape(-1, 4), status=status, message=message, n_steps=k,
+                      n_force=s.n_force, dt=run.dt, wall_s=wall_s, energy0=run.audit.energy0,
+                      energy_drift=run.audit.drift, timestep=est, method=run.scheme.name, backend=backend,
+                      output_s=output_s, law_state=s.law_state, events=events)
 
 
 def simulate_reference(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *, method: str = "RK45",

@@ -17,6 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..dynamics import TrussModel
+from ..dynamics.events import CableSlack as DynCableSlack
+from ..dynamics.events import (
+    DynamicEvent,
+    KineticEnergyBelow,
+    NodeDisplacementReaches,
+)
+from ..dynamics.events import MemberForceReaches as DynMemberForceReaches
 from ..errors import ValidationError
 from ..laws import MemberLaw
 from ..loading import axes_of, node_indices, vector
@@ -192,6 +199,32 @@ class DynamicSetup:
     x0: FloatArray
     v0: FloatArray
     integrator: Mapping[str, Any]
+    events: tuple[DynamicEvent, ...] = ()
+
+
+def _dynamic_event(c: Composed, i: int, e: Mapping[str, Any]) -> list[DynamicEvent]:
+    """One [[event]] table of a dynamic scene: its events (one per member of a member set)."""
+    key = f"[[event]] #{i + 1}"
+    kind = e["type"]
+    need = {"cable_slack": ("member",), "cable_taut": ("member",), "member_force": ("member", "value"),
+            "displacement": ("nodes", "axis", "value"), "kinetic_energy": ("value",)}[kind]
+    for n in need:
+        if n not in e:
+            raise c.scene.error(f"{key} {n}", f"required for type = {kind!r}")
+    common = {"terminal": e["terminal"], "name": e["name"]}
+    if kind == "kinetic_energy":
+        if not e["value"] > 0:
+            raise c.scene.error(f"{key} value", f"must be a positive energy [J], got {e['value']!r}")
+        return [KineticEnergyBelow(e["value"], **common)]
+    if kind == "displacement":
+        axis = int(_axes(c.scene, [e["axis"]], c.structure.dim, f"{key} axis")[0])
+        return [NodeDisplacementReaches(_one_node(c, e["nodes"], f"{key} nodes"), axis, e["value"],
+                                        direction=e["direction"], **common)]
+    ms = c.members(e["member"], f"{key} member")
+    one = {**common, "name": e["name"] if ms.size == 1 else ""}
+    if kind == "member_force":
+        return [DynMemberForceReaches(int(m), e["value"], direction=e["direction"], **one) for m in ms]
+    return [DynCableSlack(int(m), direction=-1 if kind == "cable_slack" else 1, **one) for m in ms]
 
 
 def _loads(c: Composed) -> FloatArray:
@@ -224,7 +257,8 @@ def dynamic_setup(c: Composed) -> DynamicSetup:
         model = TrussModel(s, f)
     except ValidationError as exc:
         raise c.scene.error("[structure]", str(exc)) from None
-    return DynamicSetup(model, x0, v0, c.scene.integrator)
+    events = tuple(ev for i, e in enumerate(c.scene.sections.get("event", ())) for ev in _dynamic_event(c, i, e))
+    return DynamicSetup(model, x0, v0, c.scene.integrator, events)
 
 
 # ---------------------------------------------------------------------------- statics

@@ -89,7 +89,8 @@ def solve(c: Composed, out: Path | None, progress: Callable[[float], None] | Non
                         allow_unstable=ig["allow_unstable"], max_drift=ig["max_drift"], backend=ig["backend"],
                         max_steps=ig["max_steps"],
                         check_every=ig["check_every"], record=Recorder(op["every"], _fields(c, setup)),
-                        observers=obs, resume=ck.loaded if stream and ck is not None else None)
+                        observers=obs, resume=ck.loaded if stream and ck is not None else None,
+                        events=setup.events)
         t_end = traj.t_energy[-1] if traj.t_energy.size else 0.0
         bar.update_to(t_end, f"{traj.n_steps} steps, dt = {traj.dt:.3g} s, {traj.backend}")
     return setup, traj, series
@@ -99,7 +100,9 @@ def _common(c: Composed, traj: Trajectory, build_s: float) -> dict[str, Any]:
     s = c.structure
     return {
         "scene": c.scene.name, "source": c.scene.source, "analysis": "dynamic", "wave_analysis": c.wave,
-        "status": traj.status, "message": traj.message, "n_members": s.n_members, "n_nodes": s.n_nodes,
+        "status": traj.status, "success": traj.success, "message": traj.message,
+        "events": [{"name": e.name, "t": e.t, "step": e.step, "terminal": e.terminal} for e in traj.events],
+        "n_members": s.n_members, "n_nodes": s.n_nodes,
         "laws": [dict(law.describe(), members=int(np.sum(s.law == i))) for i, law in enumerate(s.laws)],
         "n_steps": traj.n_steps, "dt": traj.dt, "integrator": traj.method, "backend": traj.backend,
         "critical_dt": traj.timestep.critical if traj.timestep else None,

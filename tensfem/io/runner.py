@@ -61,7 +61,7 @@ def run_kind(scene: Scene, kind: AnalysisKind, out: str | Path | None = None,
     with claimed(out, fresh=fresh and not resume):
         result = _result(scene, kind, run(RunRequest(scene, composed, out, progress, plots_enabled, ck, build_s)),
                          out)
-        if ck is not None and result.status == 0:
+        if ck is not None and result.success:
             ck.path.unlink(missing_ok=True)
         return result
 

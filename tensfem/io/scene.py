@@ -125,6 +125,11 @@ EVENT_SCHEMA: Spec = {
     "member": ((int, str), OPTIONAL, None), "nodes": ((str, int, list), OPTIONAL, node_ref),
     "axis": ((str,), OPTIONAL, one_of(*AXES)), "value": (NUM, OPTIONAL, finite),
     "terminal": ((bool,), False, None), "direction": ((int,), 0, one_of(-1, 0, 1)), "name": ((str,), "", None)}
+DYNAMIC_EVENT_SCHEMA: Spec = {
+    "type": ((str,), None, one_of("cable_slack", "cable_taut", "member_force", "displacement", "kinetic_energy")),
+    "member": ((int, str), OPTIONAL, None), "nodes": ((str, int, list), OPTIONAL, node_ref),
+    "axis": ((str,), OPTIONAL, one_of(*AXES)), "value": (NUM, OPTIONAL, finite),
+    "terminal": ((bool,), False, None), "direction": ((int,), 0, one_of(-1, 0, 1)), "name": ((str,), "", None)}
 SOLVER_SCHEMA: Spec = {"linear": ((str,), default_of(trace_path, "solver"), one_of(*METHODS)),
                        "rtol": (NUM, default_of(trace_path, "rtol"), positive),
                        "stability": ((bool,), default_of(trace_path, "stability"), None),
@@ -366,7 +371,8 @@ register(AnalysisKind(
     estimate="tensfem.io.dynamic_run:estimate", extras="tensfem.io.dynamic_run:check_extras",
     checkpoints=True, progress="time [s]",
     sections={"impact": Section(IMPACT_SCHEMA, required=True, array=True, single=True),
-              "integrator": Section(INTEGRATOR_SCHEMA, required=True)},
+              "integrator": Section(INTEGRATOR_SCHEMA, required=True),
+              "event": Section(DYNAMIC_EVENT_SCHEMA, array=True)},
     output=DYNAMIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "self_stress", "self-stress states, mechanisms and prestress stability (tensfem analyze)",

@@ -26,7 +26,7 @@ from ..errors import SolverError, ValidationError
 from .linear import Linear, null_direction
 from .problem import StaticProblem
 
-__all__ = ["ArcLength", "Controller", "DisplacementControl", "LoadControl", "StepStart"]
+__all__ = ["ArcLength", "Controller", "DisplacementControl", "LoadControl", "Refused", "StepStart"]
 
 FloatArray = NDArray[np.float64]
 
@@ -76,13 +76,22 @@ class Controller(abc.ABC):
 
     @abc.abstractmethod
     def predict(self, problem: StaticProblem, start: StepStart, lin: Linear, t: FloatArray, ds: float,
-                lam_max: float | None) -> FloatArray | str:
-        """Predicted increment (du, dλ), or a reason (``"fatal:..."`` stops the trace)."""
+                lam_max: float | None) -> FloatArray | Refused:
+        """Predicted increment (du, dλ), or why there is none (a fatal :class:`Refused` stops the trace)."""
 
     @abc.abstractmethod
     def correction(self, problem: StaticProblem, lin: Linear, R: FloatArray, u: FloatArray, lam: float,
                    start: StepStart, pred: FloatArray, ds: float) -> tuple[FloatArray, float]:
         """Newton correction (δu, δλ) of the residual R with the controller's constraint."""
+
+
+@dataclass(frozen=True)
+class Refused:
+    """A predictor or a step that gave no point: why, and whether the trace must stop (``fatal``: a smaller step
+    cannot help) or may cut the step back and retry."""
+
+    reason: str
+    fatal: bool = False
 
 
 def _unit(t: FloatArray, psi2: float) -> FloatArray:
@@ -103,7 +112,7 @@ class LoadControl(Controller):
         return t / float(np.linalg.norm(t))
 
     def predict(self, problem: StaticProblem, start: StepStart, lin: Linear, t: FloatArray, ds: float,
-                lam_max: float | None) -> FloatArray | str:
+                lam_max: float | None) -> FloatArray | Refused:
         dlam = ds if lam_max is None else min(ds, lam_max - start.lam)
         if lin.fact is not None:
             return np.append(lin.Kq * dlam, dlam)
@@ -111,7 +120,8 @@ class LoadControl(Controller):
             # singular K_ff (e.g. a zero-prestress start): move only the prescribed DOFs and let the corrector
             # work on the tangent at the new λ, which the prescribed motion stiffens
             return np.append(np.zeros(start.u.size), dlam)
-        return f"fatal:K_ff is singular at λ = {start.lam:.6g}; load control cannot start here (use ArcLength)"
+        return Refused(f"K_ff is singular at λ = {start.lam:.6g}; load control cannot start here (use ArcLength)",
+                       fatal=True)
 
     def correction(self, problem: StaticProblem, lin: Linear, R: FloatArray, u: FloatArray, lam: float,
                    start: StepStart, pred: FloatArray, ds: float) -> tuple[FloatArray, float]:
@@ -142,10 +152,10 @@ class DisplacementControl(Controller):
         return t / float(np.linalg.norm(t))
 
     def predict(self, problem: StaticProblem, start: StepStart, lin: Linear, t: FloatArray, ds: float,
-                lam_max: float | None) -> FloatArray | str:
+                lam_max: float | None) -> FloatArray | Refused:
         tu = t[self._dof(problem)]
         if abs(tu) < 1e-14 * np.linalg.norm(t):
-            return "fatal:the controlled DOF does not move along the path"
+            return Refused("the controlled DOF does not move along the path", fatal=True)
         return t * (ds / tu)
 
     def correction(self, problem: StaticProblem, lin: Linear, R: FloatArray, u: FloatArray, lam: float,
@@ -192,7 +202,7 @@ class ArcLength(Controller):
         return _unit(np.append(du, dl), psi2)
 
     def predict(self, problem: StaticProblem, start: StepStart, lin: Linear, t: FloatArray, ds: float,
-                lam_max: float | None) -> FloatArray | str:
+                lam_max: float | None) -> FloatArray | Refused:
         return t * ds
 
     def correction(self, problem: StaticProblem, lin: Linear, R: FloatArray, u: FloatArray, lam: float,

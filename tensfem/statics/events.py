@@ -12,12 +12,13 @@ The tracer also reports what it detects on its own as :class:`PathEvent`\\ s: li
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import crossing
 from ..structure import Structure
 
 __all__ = ["CableSlack", "DisplacementReaches", "Event", "LoadFactorReaches", "MemberForceReaches", "PathEvent",
@@ -69,13 +70,23 @@ class Event(Protocol):
 @dataclass(frozen=True)
 class PathEvent:
     """Something that happened between two converged points ``step − 1`` and ``step``, at load factor
-    ``load_factor`` (located by bisection where the detail says so)."""
+    ``load_factor``: a typed record (``detail`` is the same in words, for reports).
+
+    ``located``: found by bisection inside the step (else at its end); ``members``: the cables that went slack or
+    taut, the members that began to yield; ``negative_eigenvalues``: the inertia of K_ff before and after a
+    limit point or bifurcation; ``x``: the positions (n_nodes, dim) [m] at the event (None where the event has no
+    single state, a load maximum between points).
+    """
 
     kind: EventKind
     step: int
     load_factor: float
     detail: str
     name: str = ""
+    located: bool = False
+    members: tuple[int, ...] = ()
+    negative_eigenvalues: tuple[int, int] | None = None
+    x: NDArray[np.float64] | None = field(default=None, repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -171,11 +182,7 @@ class LoadFactorReaches:
 
 def crossed(event: Event, before: float, after: float) -> bool:
     """True when the event's value changes sign from ``before`` to ``after`` in its direction."""
-    if not (np.isfinite(before) and np.isfinite(after)):
-        return False
-    if event.direction >= 0 and before < 0 <= after:
-        return True
-    return event.direction <= 0 and before > 0 >= after
+    return crossing.crossed(event.direction, before, after)
 
 
 def check_event(event: Event, structure: Structure) -> None:

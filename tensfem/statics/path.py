@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from ..errors import SolverError, ValidationError
 from ..linalg import DENSE_LIMIT, METHODS, lowest_eigenvalue
-from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, StepStart
+from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, Refused, StepStart
 from .events import Event, PathEvent, PathPoint, check_event, crossed
 from .linear import Linear, SolverCounter, negative_count
 from .problem import StaticProblem
@@ -49,8 +49,9 @@ class EquilibriumPath:
     ``negative_pivots`` of K_ff (n,), ``law_state`` (n, n_members) or None for elastic laws.
     ``factorizations_by_method``: how many factorizations each method made ("dense", "pardiso", "cholmod",
     "superlu"; "pardiso" hands an indefinite tangent to an L D Lᵀ).
-    ``status``: 0 reached its stop rule (``lam_max``, a terminal event, the ``stop`` condition, or ``max_steps`` when
-    there is no other), 1 stopped at ``max_steps`` short of its stop rule, −1 failed (see ``message``).
+    ``status`` as scipy's ``solve_ivp``: 0 reached its end (``lam_max``, the ``stop`` condition, or ``max_steps``
+    when there is no other stop rule), 1 a terminal event, −1 failed (no convergence, or ``max_steps`` reached
+    short of its stop rule; see ``message``); ``success`` is ``status >= 0``.
     """
 
     load_factor: FloatArray
@@ -71,8 +72,8 @@ class EquilibriumPath:
 
     @property
     def success(self) -> bool:
-        """True when the path reached its stop rule (``status`` 0)."""
-        return self.status == 0
+        """True when the path reached its end or a terminal event (``status`` ≥ 0)."""
+        return self.status >= 0
 
     @property
     def n_points(self) -> int:
@@ -197,36 +198,35 @@ class _Tracer:
                 return _Step(StepStart(u, lam, st.law_state), it, f_full, st, lin, ds)
         return None
 
-    def step(self, start: StepStart, lin: Linear, t_new: FloatArray, ds: float) -> _Step | str:
-        """One predictor–corrector step, or the reason it failed."""
+    def step(self, start: StepStart, lin: Linear, t_new: FloatArray, ds: float) -> _Step | Refused:
+        """One predictor–corrector step, or why it failed."""
         pred = self.controller.predict(self.problem, start, lin, t_new, ds, self.lam_max)
-        if isinstance(pred, str):
+        if isinstance(pred, Refused):
             return pred
         res = self.correct(start, pred, ds)
         if res is None:
-            return "Newton did not converge"
+            return Refused("Newton did not converge")
         if lin.fact is not None and self.controller.rejects_jumps:
             corr = np.linalg.norm(res.start.u - start.u - pred[:-1])
             if corr > self.jump_factor * np.linalg.norm(pred[:-1]) and corr > 1e-12:
-                return "the corrector jumped to a distant branch"
+                return Refused("the corrector jumped to a distant branch")
         inc = np.append(res.start.u - start.u, res.start.lam - start.lam)
         if float(inc[:-1] @ t_new[:-1]) + self.psi2 * float(inc[-1] * t_new[-1]) < 0:
-            return "the corrector turned back along the path"  # e.g. landed on an earlier point: retried smaller
+            return Refused("the corrector turned back along the path")  # e.g. on an earlier point: retried smaller
         return res
 
     def step_with_cutbacks(self, start: StepStart, lin: Linear, t_new: FloatArray, ds: float, ds_min: float
-                           ) -> _Step | str:
-        result: _Step | str = "no step"
+                           ) -> _Step | Refused:
         while True:
             result = self.step(start, lin, t_new, ds)
-            if isinstance(result, _Step) or result.startswith("fatal:"):
+            if isinstance(result, _Step) or result.fatal:
                 return result
             self.n_rejected += 1
-            log.info("step at λ = %.6g: %s; cut back to %.4g", start.lam, result, 0.5 * ds)
+            log.info("step at λ = %.6g: %s; cut back to %.4g", start.lam, result.reason, 0.5 * ds)
             ds *= 0.5
             if abs(ds) < ds_min:
-                return f"step size fell below its minimum {ds_min:.3g} at λ = {start.lam:.6g} ({result}); " + \
-                    self.controller.failure_hint
+                return Refused(f"step size fell below its minimum {ds_min:.3g} at λ = {start.lam:.6g} "
+                               f"({result.reason}); {self.controller.failure_hint}", fatal=True)
 
     def bracket(self, start: StepStart, lin: Linear, t_new: FloatArray, lo: float, hi: float,
                 same: Callable[[_Step], bool], scale: float, n_bisect: int = 60) -> tuple[_Step | None, _Step | None]:
@@ -254,6 +254,10 @@ class _Tracer:
         return self.bracket(start, lin, t_new, 0.0, ds, same, ds)[1]
 
     # ------------------------------------------------------------------ recording and events
+    def positions(self, r: _Step) -> FloatArray:
+        """The node positions (n_nodes, dim) [m] of a converged point."""
+        return self.problem.positions(r.start.u, r.start.lam)
+
     def point(self, r: _Step) -> PathPoint:
         p = self.problem
         u, lam = r.start.u, r.start.lam
@@ -370,13 +374,16 @@ class _Tracer:
                       + ("dλ/ds changes sign: load-factor extremum" if is_limit
                          else "no load-factor extremum: bifurcation"))
             self.points.events.append(PathEvent("limit_point" if is_limit else "bifurcation", k, at.start.lam,
-                                                detail))
+                                                detail, located=True, negative_eigenvalues=(before, after),
+                                                x=self.positions(at)))
             if not is_limit and switch is None and self.branch_switch and isinstance(self.controller, ArcLength):
                 switch = (at, self._switch_direction(k, at, t_new))
         if not found:
             self.points.events.append(PathEvent("limit_point" if flip else "bifurcation", k, result.start.lam,
                                                 f"det K_ff = 0 (negative eigenvalues {neg_before} → {neg_after}) "
-                                                "somewhere in the step (not located)"))
+                                                "somewhere in the step (not located)",
+                                                negative_eigenvalues=(neg_before, neg_after),
+                                                x=self.positions(result)))
         return switch if switch is not None else (result, None)
 
     def _switch_direction(self, k: int, at: _Step, t_new: FloatArray) -> FloatArray:
@@ -386,7 +393,8 @@ class _Tracer:
         tu = t_new[:-1]
         phi = phi - (phi @ tu) * tu / max(float(tu @ tu), 1e-300)
         self.points.events.append(PathEvent("branch_switch", k, at.start.lam,
-                                            "next predictor along the critical eigenvector"))
+                                            "next predictor along the critical eigenvector", located=True,
+                                            x=self.positions(at)))
         return np.append(phi / np.linalg.norm(phi), 0.0)
 
     def switch_events(self, k: int, start: StepStart, lin: Linear, t_new: FloatArray, result: _Step,
@@ -396,17 +404,17 @@ class _Tracer:
         if not np.any(slack != prev_slack):
             return prev_slack
         idx = np.flatnonzero(self.cables)
-        lam_at, where = result.start.lam, "at the end of the step"
-        if self.locate_events and bisect:
-            loc = self.locate(start, lin, t_new, result.ds,
-                              lambda r: bool(np.array_equal(r.st.slack[self.cables], prev_slack)))
-            if loc is not None:
-                lam_at, where = loc.start.lam, "located by bisection"
+        loc = (self.locate(start, lin, t_new, result.ds,
+                           lambda r: bool(np.array_equal(r.st.slack[self.cables], prev_slack)))
+               if self.locate_events and bisect else None)
+        at, where = (loc, "located by bisection") if loc is not None else (result, "at the end of the step")
         for kind, word, sel in (("slack", "went slack", slack & ~prev_slack), ("taut", "became taut",
                                                                         ~slack & prev_slack)):
             if sel.any():
-                self.points.events.append(PathEvent(kind, k, lam_at,  # type: ignore[arg-type]
-                                                    f"cables {idx[sel].tolist()} {word} ({where})"))
+                self.points.events.append(PathEvent(kind, k, at.start.lam,  # type: ignore[arg-type]
+                                                    f"cables {idx[sel].tolist()} {word} ({where})",
+                                                    located=loc is not None, members=tuple(idx[sel].tolist()),
+                                                    x=self.positions(at)))
         return slack.copy()
 
     def yield_events(self, k: int, start: StepStart, lin: Linear, t_new: FloatArray, result: _Step) -> None:
@@ -418,14 +426,13 @@ class _Tracer:
         began = (result.start.law_state > start.law_state) & fresh
         if not began.any():
             return
-        lam_at, where = result.start.lam, "at the end of the step"
-        if self.locate_events:
-            loc = self.locate(start, lin, t_new, result.ds,
-                              lambda r: not np.any((r.start.law_state > start.law_state) & fresh))
-            if loc is not None:
-                lam_at, where = loc.start.lam, "located by bisection"
-        self.points.events.append(PathEvent("yield", k, lam_at, f"members {np.flatnonzero(began).tolist()} began "
-                                                                f"to yield ({where})"))
+        loc = (self.locate(start, lin, t_new, result.ds,
+                           lambda r: not np.any((r.start.law_state > start.law_state) & fresh))
+               if self.locate_events else None)
+        at, where = (loc, "located by bisection") if loc is not None else (result, "at the end of the step")
+        members = np.flatnonzero(began).tolist()
+        self.points.events.append(PathEvent("yield", k, at.start.lam, f"members {members} began to yield ({where})",
+                                            located=loc is not None, members=tuple(members), x=self.positions(at)))
 
     def user_events(self, k: int, start: StepStart, lin: Linear, t_new: FloatArray, before: PathPoint,
                     result: _Step) -> _Step | None:
@@ -442,7 +449,7 @@ class _Tracer:
             at = loc if loc is not None else result
             self.points.events.append(PathEvent("event", k, at.start.lam, f"{ev.name} ("
                                                 + ("located by bisection" if loc else "at the end of the step")
-                                                + ")", ev.name))
+                                                + ")", ev.name, located=loc is not None, x=self.positions(at)))
             if ev.terminal:
                 self.terminal_name = ev.name
                 return at
@@ -543,7 +550,7 @@ def _run(tr: _Tracer, max_steps: int, stop: Callable[[FloatArray, float], bool] 
             return 0, f"reached λ = {cur.lam:.6g} in {k} steps"
         if k >= max_steps:
             if tr.has_target or stop is not None:
-                return 1, f"reached max_steps = {max_steps} before the stop rule"
+                return -1, f"reached max_steps = {max_steps} before the stop rule"
             return 0, f"reached max_steps = {max_steps} (the only stop rule)"
         try:
             t_new = perturb if perturb is not None else tr.controller.tangent(tr.problem, lin, tangent)
@@ -551,8 +558,8 @@ def _run(tr: _Tracer, max_steps: int, stop: Callable[[FloatArray, float], bool] 
             return -1, f"step {k + 1}: no path tangent ({exc})"
         perturb = None
         result = tr.step_with_cutbacks(cur, lin, t_new, ds, ds_min)
-        if isinstance(result, str):
-            return -1, f"step {k + 1}: " + (result[6:] if result.startswith("fatal:") else result)
+        if isinstance(result, Refused):
+            return -1, f"step {k + 1}: {result.reason}"
         k += 1
         ds = result.ds  # the step that converged, after any cut-backs
         n_events = len(tr.points.events)
@@ -567,7 +574,7 @@ def _run(tr: _Tracer, max_steps: int, stop: Callable[[FloatArray, float], bool] 
         tr.record(terminal if terminal is not None else result)
         _load_maximum(tr, k)
         if terminal is not None:
-            return 0, f"terminal event {tr.terminal_name!r} at step {k}"
+            return 1, f"terminal event {tr.terminal_name!r} at step {k}"
         cur, lin, before = result.start, result.lin, tr.point(result)
         ds = _next_step(tr, ds, result.iterations, ds_min, ds_max)
         if progress is not None:
