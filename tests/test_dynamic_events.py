@@ -69,17 +69,19 @@ def test_non_terminal_events_are_recorded_in_order_and_the_run_goes_on():
 
 
 def test_rest_and_displacement_events():
-    s, t_star = _mass_on_a_cable()
+    """On a bar, s(t) = δ cos ωt and KE = ½ m (δω)² sin² ωt: the displacement reaches −δ/2 at ωt = π/3 and the
+    kinetic energy falls below a quarter of its peak at ωt = 5π/6 (after the peak at π/2)."""
     w = math.sqrt(K / M)
-    ke0 = 0.5 * M * (DELTA * w) ** 2  # the largest kinetic energy, reached at t*
-    tr = tf.simulate(tf.TrussModel(s), s.nodes, None, 2 * t_star, dt=t_star / 100, backend="numpy",
-                     events=[NodeDisplacementReaches(1, 0, -DELTA / 2, terminal=True)])
-    assert tr.events[0].t == pytest.approx(math.acos(0.5) / w, rel=1e-8)
-    with pytest.raises(tf.ValidationError, match="KineticEnergyBelow.level"):
-        tf.simulate(tf.TrussModel(s), s.nodes, None, t_star, events=[KineticEnergyBelow(0.0)])
-    with pytest.raises(tf.ValidationError, match="CableSlack.member"):
-        tf.simulate(tf.TrussModel(s), s.nodes, None, t_star, events=[CableSlack(3)])
-    assert ke0 > 0
+    s = tf.Structure([[0.0], [LBAR + DELTA]], [[0, 1]], "bar", stiffness=K, rest_length=LBAR,
+                     fixed=[[True], [False]], node_mass=[0.0, M])
+    ke_peak = 0.5 * M * (DELTA * w) ** 2
+    tr = tf.simulate(tf.TrussModel(s), s.nodes, None, math.pi / w, dt=math.pi / w / 200, backend="numpy",
+                     events=[NodeDisplacementReaches(1, 0, -DELTA / 2), KineticEnergyBelow(ke_peak / 4)])
+    assert [e.t for e in tr.events] == pytest.approx([math.pi / 3 / w, 5 * math.pi / 6 / w], rel=1e-8)
+    with pytest.raises(tf.ValidationError, match=r"KineticEnergyBelow\.level"):
+        tf.simulate(tf.TrussModel(s), s.nodes, None, 0.01, events=[KineticEnergyBelow(0.0)])
+    with pytest.raises(tf.ValidationError, match=r"CableSlack\.member"):
+        tf.simulate(tf.TrussModel(s), s.nodes, None, 0.01, events=[CableSlack(3)])
 
 
 def test_a_dynamic_scene_stopped_by_a_terminal_event(tmp_path, capsys):
