@@ -27,8 +27,8 @@ import numpy as np
 
 from tensfem.builders.beam3d import beam3d
 from tensfem.dynamics import INTEGRATORS, TrussModel, critical_time_step, simulate
-from tensfem.io.runner import run_scene
-from tensfem.io.scene import parse_scene
+from tensfem.runs.runner import run_scene
+from tensfem.scene.model import parse_scene
 from tensfem.structure import Structure
 from tensfem.studies.stability import ENERGY_TOLERANCE
 

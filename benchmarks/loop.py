@@ -34,10 +34,10 @@ import numba
 import numpy as np
 
 from tensfem.dynamics import INTEGRATORS, critical_time_step, simulate
-from tensfem.io.compose import compose, dynamic_setup
-from tensfem.io.runner import run_scene
-from tensfem.io.scene import parse_scene
 from tensfem.laws import CABLE
+from tensfem.runs.runner import run_scene
+from tensfem.scene.compose import compose, dynamic_setup
+from tensfem.scene.model import parse_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "tensfem" / "scenes" / "strip5x80_double.toml"

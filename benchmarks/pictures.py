@@ -3,7 +3,7 @@ section of benchmarks/run.py.
 
 Each scene runs as a user types it (``python -m tensfem --quiet run SCENE``), as its own process, with the
 pictures drawn in the run's own process (``TENSFEM_PICTURE_PROCESSES=0``, as before helpers) and by the two helper
-processes of :class:`tensfem.io.painter.Painter` (the default), in back-to-back pairs so that a slow phase of the
+processes of :class:`tensfem.reports.painter.Painter` (the default), in back-to-back pairs so that a slow phase of the
 machine hits both alike. "analysis" is the summary's ``analysis_wall_s``: everything after the integration loop,
 pictures included. The first table gives medians over the pairs; the second the cost of each of the single
 beam's pictures in a fresh process and again once that process has drawn them (the part helpers take off the
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from tensfem.io.painter import PROCESSES_VARIABLE
+from tensfem.reports.painter import PROCESSES_VARIABLE
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ("strip3x50_v5", "beam2x2x30_single", "beam2x2x30_double")
@@ -73,7 +73,7 @@ def helper_rows(pairs: int, t_end: float | None = None) -> list[list[Any]]:
 _CAPTURE = """
 import pickle, sys
 from pathlib import Path
-import tensfem.io.plots as plots, tensfem.io.render as render
+import tensfem.reports.plots as plots, tensfem.reports.render as render
 calls = []
 def wrap(mod, name):
     f = getattr(mod, name)
@@ -85,8 +85,8 @@ for n in ("plot_lattice_snapshots", "plot_xy"):
     wrap(plots, n)
 wrap(render, "render_members")
 from tensfem.cli import _scene_path
-from tensfem.io.runner import run_scene
-from tensfem.io.scene import load_scene
+from tensfem.runs.runner import run_scene
+from tensfem.scene.model import load_scene
 run_scene(load_scene(_scene_path(Path(sys.argv[1]))), sys.argv[2], plots_enabled=True)
 pickle.dump(calls, open(sys.argv[3], "wb"))
 """

@@ -27,13 +27,13 @@ from tensfem import progress
 from tensfem.builders.chain import chain as build_chain
 from tensfem.builders.strip2d import strip2d
 from tensfem.dynamics import TrussModel, fused_available, get_integrator, make_stepper, simulate, simulate_reference
-from tensfem.io import plots
-from tensfem.io.files import write_text
-from tensfem.io.report import footer, md_table
-from tensfem.io.runner import run_scene
-from tensfem.io.scene import parse_scene
+from tensfem.formats.files import write_text
 from tensfem.laws import TabulatedLaw
 from tensfem.linalg import SymbolicCache, have_pardiso
+from tensfem.reports import plots
+from tensfem.reports.markdown import footer, md_table
+from tensfem.runs.runner import run_scene
+from tensfem.scene.model import parse_scene
 from tensfem.statics.path import LoadControl, trace_path
 from tensfem.studies.cases import prism_law, pushed_strip
 

@@ -15,8 +15,8 @@ from pathlib import Path
 from tensfem import Assembler, progress
 from tensfem.builders import prism
 from tensfem.cli import main as cli
-from tensfem.io.files import write_text
-from tensfem.io.report import footer, md_table
+from tensfem.formats.files import write_text
+from tensfem.reports.markdown import footer, md_table
 from tensfem.selfstress import analyze_equilibrium, prestress_stability, prestressed
 
 ROOT = Path(__file__).resolve().parents[1]

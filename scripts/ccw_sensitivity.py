@@ -17,9 +17,9 @@ import numpy as np
 
 from tensfem import progress
 from tensfem.analysis.ccw import ccw_statistics, track_ccw
-from tensfem.io import plots
-from tensfem.io.files import write_text
-from tensfem.io.report import footer, md_table
+from tensfem.formats.files import write_text
+from tensfem.reports import plots
+from tensfem.reports.markdown import footer, md_table
 from tensfem.studies.ccw_sensitivity import Sensitivity, StripRun, VariantRow, closest, sensitivity
 from tensfem.studies.reference import STRIP_EHAT_DROPS, STRIP_TABLE2
 

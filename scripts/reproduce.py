@@ -24,12 +24,12 @@ from tensfem import progress
 from tensfem.analysis.nesterenko import nesterenko
 from tensfem.builders import prism
 from tensfem.cli import main as cli
-from tensfem.io import plots
-from tensfem.io.files import read_csv, write_text
-from tensfem.io.report import footer, md_table
-from tensfem.io.runner import run_scene
-from tensfem.io.scene import load_scene
-from tensfem.io.static_reports import write_prism_report
+from tensfem.formats.files import read_csv, write_text
+from tensfem.reports import plots
+from tensfem.reports.markdown import footer, md_table
+from tensfem.reports.static import write_prism_report
+from tensfem.runs.runner import run_scene
+from tensfem.scene.model import load_scene
 from tensfem.studies.cases import trace_prism
 from tensfem.studies.ccw_sensitivity import Sensitivity
 from tensfem.studies.reference import (

@@ -21,9 +21,9 @@ if TYPE_CHECKING:
     from . import dynamics, laws, statics
     from .dynamics import Recorder, TrussModel
     from .dynamics.simulate import simulate
-    from .io.runner import run_scene
-    from .io.scene import load_scene
-    from .io.structure_file import read_structure, write_structure
+    from .formats.structure_file import read_structure, write_structure
+    from .runs.runner import run_scene
+    from .scene.model import load_scene
     from .statics import ArcLength, DisplacementControl, LoadControl, StaticProblem, trace_path
 
 __version__ = "0.1.0"
@@ -34,8 +34,8 @@ _LAZY: dict[str, str] = {
     "StaticProblem": "tensfem.statics", "trace_path": "tensfem.statics", "ArcLength": "tensfem.statics",
     "LoadControl": "tensfem.statics", "DisplacementControl": "tensfem.statics",
     "simulate": "tensfem.dynamics", "Recorder": "tensfem.dynamics", "TrussModel": "tensfem.dynamics",
-    "read_structure": "tensfem.io.structure_file", "write_structure": "tensfem.io.structure_file",
-    "load_scene": "tensfem.io.scene", "run_scene": "tensfem.io.runner",
+    "read_structure": "tensfem.formats.structure_file", "write_structure": "tensfem.formats.structure_file",
+    "load_scene": "tensfem.scene.model", "run_scene": "tensfem.runs.runner",
 }
 
 __all__ = [

@@ -16,8 +16,8 @@ from .builders.chain import PAPER_DISC_MASS_KG
 from .errors import TensfemError, ValidationError
 
 if TYPE_CHECKING:
-    from .io.kinds import AnalysisKind
-    from .io.scene import Scene
+    from .scene.kinds import AnalysisKind
+    from .scene.model import Scene
 
 log = logging.getLogger("tensfem")
 
@@ -171,15 +171,15 @@ def _parser() -> argparse.ArgumentParser:
 def _shipped_data(name: str) -> tuple[dict[str, Any], str]:
     import tomllib
 
-    from .io.scene import shipped_scene
+    from .scene.model import shipped_scene
 
     path = shipped_scene(name)
     return tomllib.loads(path.read_text(encoding="utf-8")), str(path)
 
 
 def _run_data(data: dict[str, Any], source: str, out: Path, plots: bool) -> dict[str, Any]:
-    from .io.runner import run_scene
-    from .io.scene import parse_scene
+    from .runs.runner import run_scene
+    from .scene.model import parse_scene
 
     return dict(run_scene(parse_scene(data, source), out, plots_enabled=plots).summary)
 
@@ -237,8 +237,8 @@ def _cmd_two_string(a: argparse.Namespace) -> tuple[str, int]:
 def _cmd_fit(a: argparse.Namespace) -> str:
     import numpy as np
 
-    from .io.files import read_csv
-    from .io.static_reports import write_fit_report
+    from .formats.files import read_csv
+    from .reports.static import write_fit_report
 
     if not a.curve.is_file():
         raise ValidationError("CURVE", f"no such file: {a.curve}")
@@ -261,7 +261,7 @@ def _cmd_fit(a: argparse.Namespace) -> str:
 
 
 def _cmd_statics_convergence(a: argparse.Namespace) -> str:
-    from .io.static_reports import write_statics_convergence
+    from .reports.static import write_statics_convergence
 
     if a.repeats < 1:
         raise ValidationError("--repeats", f"must be ≥ 1, got {a.repeats}")
@@ -294,7 +294,7 @@ def _cmd_demo(a: argparse.Namespace) -> tuple[str, int]:
 
 def _scene_path(arg: Path) -> Path:
     """A scene file, or the name of a shipped scene (``tensfem run prism``)."""
-    from .io.scene import SCENES_DIR, shipped_scene
+    from .scene.model import SCENES_DIR, shipped_scene
 
     if arg.is_file() or arg.suffix or not (SCENES_DIR / f"{arg}.toml").is_file():
         return arg
@@ -302,8 +302,8 @@ def _scene_path(arg: Path) -> Path:
 
 
 def _cmd_run(a: argparse.Namespace) -> tuple[str, int]:
-    from .io.runner import run_scene
-    from .io.scene import load_scene
+    from .runs.runner import run_scene
+    from .scene.model import load_scene
 
     scene = load_scene(_scene_path(a.scene))
     s = run_scene(scene, a.out, plots_enabled=not a.no_plots, checkpoint_every=a.checkpoint_every,
@@ -319,9 +319,9 @@ def _described(scene: Scene, kind: AnalysisKind, s: Mapping[str, Any], out: Path
 
 
 def _cmd_analyze(a: argparse.Namespace) -> str:
-    from .io.analyze import analyze_scene
-    from .io.kinds import analysis_kind
-    from .io.scene import load_scene
+    from .runs.self_stress import analyze_scene
+    from .scene.kinds import analysis_kind
+    from .scene.model import load_scene
 
     scene = load_scene(_scene_path(a.scene))
     s = analyze_scene(scene, a.out, plots_enabled=not a.no_plots).summary
@@ -329,7 +329,7 @@ def _cmd_analyze(a: argparse.Namespace) -> str:
 
 
 def _cmd_convergence(a: argparse.Namespace) -> str:
-    from .io.dynamics_reports import write_convergence
+    from .reports.dynamics import write_convergence
 
     if a.repeats < 1:
         raise ValidationError("--repeats", f"must be ≥ 1, got {a.repeats}")
@@ -340,14 +340,14 @@ def _cmd_convergence(a: argparse.Namespace) -> str:
 
 
 def _cmd_stability(a: argparse.Namespace) -> str:
-    from .io.dynamics_reports import write_stability
+    from .reports.dynamics import write_stability
 
     s = write_stability(a.out, quick=a.quick)
     return "stability: " + "; ".join(f"{r['detail']}: {r['outcome']}" for r in s["rows"]) + f"; wrote {a.out}"
 
 
 def _cmd_sweep(a: argparse.Namespace) -> tuple[str, int]:
-    from .io.sweep import run_sweep
+    from .campaigns.sweep import run_sweep
 
     rows = run_sweep(a.scene, a.settings, a.out, a.scheduler, a.workers, a.plot, nesterenko_n=a.nesterenko_n,
                      threads_per_worker=a.threads_per_worker, memory_limit=a.memory_limit)
@@ -358,7 +358,7 @@ def _cmd_sweep(a: argparse.Namespace) -> tuple[str, int]:
 
 
 def _cmd_scenes(a: argparse.Namespace) -> str:
-    from .io.scene import SCENES_DIR, shipped_scenes
+    from .scene.model import SCENES_DIR, shipped_scenes
 
     rows = shipped_scenes()
     width = max(len(n) for n, _ in rows)
@@ -367,7 +367,7 @@ def _cmd_scenes(a: argparse.Namespace) -> str:
 
 
 def _cmd_kinds(a: argparse.Namespace) -> str:
-    from .io.kinds import analysis_kinds
+    from .scene.kinds import analysis_kinds
 
     kinds = analysis_kinds()
     width = max(len(n) for n in kinds)

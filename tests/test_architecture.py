@@ -21,6 +21,48 @@ def test_no_function_above_complexity_20():
     assert not worst, worst
 
 
+def test_no_import_cycle_anywhere_in_tensfem():
+    """No module imports one that imports it back, directly or through others (annotation-only imports under
+    TYPE_CHECKING never run and are left out): Tarjan's strongly connected components of grimp's import graph,
+    each a single module. A package's __init__ re-exporting its own modules is the one allowed back edge."""
+    grimp = pytest.importorskip("grimp")
+    graph = grimp.build_graph("tensfem", exclude_type_checking_imports=True, cache_dir=None)
+    mods = sorted(graph.modules)
+
+    def edges(m):
+        for n in graph.find_modules_directly_imported_by(m):
+            if not (m.startswith(n + ".") or n.startswith(m + ".")):  # package <-> its own submodule
+                yield n
+
+    index, low, stack, on, cycles = {}, {}, [], set(), []
+
+    def visit(v):  # recursive Tarjan: the graph has < 200 modules
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in edges(v):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for m in mods:
+        if m not in index:
+            visit(m)
+    assert not cycles, cycles
+
+
 def test_layers_import_downwards_only():
     exe = shutil.which("lint-imports") or str(Path(sys.executable).parent / "lint-imports")
     if not Path(exe).exists():
@@ -31,9 +73,9 @@ def test_layers_import_downwards_only():
 
 
 def test_scene_reference_names_every_key():
-    from tensfem.io import scene as S
-    from tensfem.io.kinds import analysis_kinds
-    from tensfem.io.registry import BUILDERS, LAW_SPECS
+    from tensfem.scene import model as S
+    from tensfem.scene.kinds import analysis_kinds
+    from tensfem.scene.registry import BUILDERS, LAW_SPECS
 
     doc = (ROOT / "docs" / "scenes.md").read_text(encoding="utf-8")
     specs = [v for k, v in vars(S).items() if k.endswith("_SCHEMA")]

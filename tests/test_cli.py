@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tensfem.cli import main
-from tensfem.io.files import read_csv
+from tensfem.formats.files import read_csv
 
 
 def test_prism_cli_writes_everything(tmp_path, capsys):

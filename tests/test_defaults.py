@@ -9,9 +9,9 @@ import inspect
 import pytest
 
 from tensfem.dynamics import Recorder, simulate
-from tensfem.io import scene as S
-from tensfem.io.registry import BUILDERS, REGULARISATION
 from tensfem.laws import TabulatedLaw
+from tensfem.scene import model as S
+from tensfem.scene.registry import BUILDERS, REGULARISATION
 from tensfem.statics import ArcLength, Controller, trace_path
 from tensfem.studies.cases import prism_law
 from tensfem.studies.reference import CHAIN_DISC_MASS_KG

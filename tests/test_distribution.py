@@ -34,7 +34,7 @@ def test_python_m_tensfem_and_version():
 
 
 def test_shipped_scenes_are_package_data_listed_and_run_by_name_from_anywhere(tmp_path, monkeypatch, capsys):
-    from tensfem.io.scene import SCENES_DIR
+    from tensfem.scene.model import SCENES_DIR
 
     assert SCENES_DIR.is_relative_to(Path(tensfem.__file__).parent)
     monkeypatch.chdir(tmp_path)  # no scenes/ here

@@ -10,7 +10,7 @@ def test_convergence_report_quick(tmp_path):
     falling with its step until it reaches the reference's floor; adaptive schemes get no order."""
     import numpy as np
 
-    from tensfem.io.files import read_csv
+    from tensfem.formats.files import read_csv
 
     out = tmp_path / "conv"
     assert main(["convergence", "--out", str(out), "--quick", "--repeats", "1"]) == 0

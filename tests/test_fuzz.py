@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 import tensfem as tf
 from tensfem.cli import main
-from tensfem.io.scene import parse_scene
+from tensfem.scene.model import parse_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 BASES = [tomllib.loads(p.read_text()) for p in sorted((ROOT / "scenes").glob("*.toml"))]

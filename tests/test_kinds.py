@@ -1,4 +1,4 @@
-"""Kinds of analysis from one registry (tensfem.io.kinds): tensfem's own, and a plug-in seen through its entry
+"""Kinds of analysis from one registry (tensfem.scene.kinds): tensfem's own, and a plug-in seen through its entry
 point only (tests/toy_plugin, a package installed by putting it on PYTHONPATH, as pip would on site-packages)."""
 
 import csv
@@ -13,8 +13,8 @@ import pytest
 
 import tensfem as tf
 from tensfem.cli import main
-from tensfem.io.kinds import analysis_kinds
-from tensfem.io.scene import SceneError, parse_scene
+from tensfem.scene.kinds import analysis_kinds
+from tensfem.scene.model import SceneError, parse_scene
 
 PLUGIN = Path(__file__).resolve().parent / "toy_plugin"
 

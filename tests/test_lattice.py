@@ -10,8 +10,8 @@ import tensfem as tf
 from tensfem.analysis.ccw import ccw_statistics, energy_correlation, member_energies, track_ccw
 from tensfem.builders.strip2d import strip2d
 from tensfem.cli import main
-from tensfem.io.files import read_csv
-from tensfem.io.vtu import PvdSeries, read_frame
+from tensfem.formats.files import read_csv
+from tensfem.formats.vtu import PvdSeries, read_frame
 
 from .scenes_helper import SMALL_STRIP, edited_scene
 
@@ -177,7 +177,7 @@ def test_energy_correlation():
 
 def test_render_png_offscreen(tmp_path):
     pytest.importorskip("pyvista")
-    from tensfem.io.render import render_members
+    from tensfem.reports.render import render_members
 
     st = strip2d(2, 3)
     p = render_members(st.structure.nodes, st.structure.members, tmp_path / "r.png",

@@ -1,5 +1,5 @@
-"""The pictures' helper processes (tensfem/io/painter.py): same pictures, errors raised in the run, no second run of
-the user's script, and the run's own process as the fallback."""
+"""The pictures' helper processes (tensfem/reports/painter.py): same pictures, errors raised in the run, no second
+run of the user's script, and the run's own process as the fallback."""
 
 import hashlib
 import json
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from tensfem.errors import ValidationError
-from tensfem.io import plots
-from tensfem.io.painter import PROCESSES_VARIABLE, Painter
+from tensfem.reports import plots
+from tensfem.reports.painter import PROCESSES_VARIABLE, Painter
 
 from .scenes_helper import ROOT, edited_scene
 
@@ -75,8 +75,8 @@ def test_a_script_without_a_main_guard_runs_once(tmp_path):
     script.write_text(textwrap.dedent(f"""
         from pathlib import Path
         import numpy as np
-        from tensfem.io import plots
-        from tensfem.io.painter import Painter
+        from tensfem.reports import plots
+        from tensfem.reports.painter import Painter
 
         with Path({str(log)!r}).open("a") as fh:
             fh.write("ran\\n")
@@ -127,7 +127,7 @@ def test_helpers_leave_when_their_run_is_killed(tmp_path):
     script = textwrap.dedent(f"""
         import os, signal, time
         from pathlib import Path
-        from tensfem.io.painter import Painter
+        from tensfem.reports.painter import Painter
         from tests.test_painter import _pid_to
 
         painter = Painter(("matplotlib",), processes=1)

@@ -72,7 +72,7 @@ def _scene_arg(argv: list[str]) -> str | None:
 
 def test_every_readme_command_names_a_real_program_target_and_arguments():
     from tensfem.cli import _parser
-    from tensfem.io.scene import SCENES_DIR
+    from tensfem.scene.model import SCENES_DIR
 
     makefile = (ROOT / "Makefile").read_text()
     bindir = Path(sys.executable).parent

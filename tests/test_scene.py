@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tensfem.cli import main
-from tensfem.io.scene import SceneError, load_scene, parse_scene
+from tensfem.scene.model import SceneError, load_scene, parse_scene
 
 from .scenes_helper import small_chain_text
 

@@ -223,7 +223,7 @@ def test_force_density_refuses_an_unheld_node():
 
 def test_analyze_command_on_a_shipped_scene(tmp_path):
     from tensfem.cli import main
-    from tensfem.io.vtu import read_frame
+    from tensfem.formats.vtu import read_frame
 
     out = tmp_path / "a"
     assert main(["analyze", "prism", "--out", str(out)]) == 0

@@ -3,9 +3,9 @@ from pathlib import Path
 
 import pytest
 
+from tensfem.campaigns.sweep import parse_settings, run_sweep
 from tensfem.errors import ValidationError
-from tensfem.io.files import read_csv
-from tensfem.io.sweep import parse_settings, run_sweep
+from tensfem.formats.files import read_csv
 
 from .scenes_helper import small_chain_text
 
@@ -55,7 +55,7 @@ def test_sweep_validates_every_variant_first(tmp_path):
 def test_nesterenko_overlay_fits_the_exponent_and_draws_the_scaling(tmp_path):
     import numpy as np
 
-    from tensfem.io.sweep import _nesterenko_overlay
+    from tensfem.campaigns.sweep import _nesterenko_overlay
 
     x = np.array([2.5, 3.75, 5.0])
     y = 1.7 * x ** 0.5  # what n = 3 predicts
@@ -71,7 +71,7 @@ def test_nesterenko_overlay_fits_the_exponent_and_draws_the_scaling(tmp_path):
 
 
 def test_folder_names_are_unambiguous_and_keyed_by_content(tmp_path):
-    from tensfem.io.sweep import _variants, content_key
+    from tensfem.campaigns.sweep import _variants, content_key
 
     scene = small_chain(tmp_path)
     import tomllib

@@ -10,11 +10,11 @@ from scipy.optimize import fsolve, minimize_scalar
 
 import tensfem as tf
 from tensfem.cli import main
-from tensfem.io import read_structure, write_structure
-from tensfem.io.files import read_csv
-from tensfem.io.runner import run_scene
-from tensfem.io.scene import SceneError, load_scene, parse_scene
+from tensfem.formats import read_structure, write_structure
+from tensfem.formats.files import read_csv
 from tensfem.laws import YieldingCable
+from tensfem.runs.runner import run_scene
+from tensfem.scene.model import SceneError, load_scene, parse_scene
 
 pytest.importorskip("meshio")
 

@@ -12,9 +12,9 @@ import tomllib
 
 import matplotlib.pyplot as plt
 
-from tensfem.io.files import read_csv
-from tensfem.io.runner import run_scene
-from tensfem.io.scene import parse_scene
+from tensfem.formats.files import read_csv
+from tensfem.runs.runner import run_scene
+from tensfem.scene.model import parse_scene
 
 SCENE = """
 # my_module.toml: one square X-module (two bars, four cables), written inline, struck at a corner

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 import tensfem as tf
-from tensfem.io import write_structure
+from tensfem.formats import write_structure
 
 out = np.deg2rad(np.arange(6) * 60.0)  # the base ring, pinned in the scene
 ring = out + np.pi / 6  # the upper ring, rotated by 30°

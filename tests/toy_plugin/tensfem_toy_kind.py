@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from tensfem.io.files import write_csv, write_json
-from tensfem.io.kinds import AnalysisKind, RunRequest, Section
-from tensfem.io.schema import NUM, positive
+from tensfem.formats.files import write_csv, write_json
+from tensfem.scene.kinds import AnalysisKind, RunRequest, Section
+from tensfem.scene.schema import NUM, positive
 
 
 def run(req: RunRequest) -> dict[str, Any]:

@@ -18,8 +18,8 @@ import numpy as np
 from ..dynamics import Checkpoint, Checkpointer, State
 from ..dynamics.simulate import Observer
 from ..errors import ValidationError
-from .files import atomic_path
-from .scene import Scene
+from ..formats.files import atomic_path
+from ..scene.model import Scene
 
 __all__ = ["Checkpoints"]
 

@@ -12,6 +12,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..assembly import Assembler
+from ..formats.files import write_json, write_text
+from ..formats.vtu import write_frame
+from ..reports.markdown import environment, footer, md_table
+from ..scene.kinds import RunRequest, SceneResult, analysis_kind
+from ..scene.model import Scene
 from ..selfstress import (
     EquilibriumAnalysis,
     PrestressStability,
@@ -21,12 +26,7 @@ from ..selfstress import (
     prestressed,
 )
 from ..structure import Structure
-from .files import write_json, write_text
-from .kinds import RunRequest, SceneResult, analysis_kind
-from .report import environment, footer, md_table
 from .runner import run_kind
-from .scene import Scene
-from .vtu import write_frame
 
 __all__ = ["analyze_scene", "describe", "run"]
 
@@ -134,7 +134,7 @@ def _analyse(scene: Scene, s: Structure, out: Path, plots_enabled: bool) -> dict
     _vtu(out, ps, an, feasible, st)
     pictures = []
     if plots_enabled and (an.n_mechanisms or st is not None):
-        from .plots import plot_mode
+        from ..reports.plots import plot_mode
 
         mode = an.mechanisms[:, 0] if an.n_mechanisms else st.tangent_mode  # type: ignore[union-attr]
         what = "first mechanism" if an.n_mechanisms else "softest mode of the tangent"

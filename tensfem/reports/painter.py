@@ -43,7 +43,7 @@ import numpy as np
 from ..errors import ValidationError
 
 if TYPE_CHECKING:
-    from .compose import Composed
+    from ..scene.compose import Composed
 
 __all__ = ["PROCESSES_VARIABLE", "Painter", "picture_libraries"]
 

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .files import atomic_path
+from ..formats.files import atomic_path
 
 if TYPE_CHECKING:
     from ..analysis.powerlaw import PowerLawFit

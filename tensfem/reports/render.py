@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .files import atomic_path
+from ..formats.files import atomic_path
 
 __all__ = ["render_members"]
 

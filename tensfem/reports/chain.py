@@ -15,9 +15,9 @@ from ..analysis import ChainWaveAnalysis, analyse_chain_wave
 from ..analysis.nesterenko import law_predictions, rayleigh_check
 from ..dynamics import Trajectory
 from ..laws import MemberLaw, TabulatedLaw
+from ..scene.compose import Composed
 from ..studies.reference import PRISM_WINDOWS
-from .compose import Composed
-from .report import md_table
+from .markdown import md_table
 
 __all__ = ["ChainContext", "chain_context", "chain_results", "chain_summary"]
 

@@ -14,11 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ValidationError
+from ..formats.files import claimed
+from ..scene.compose import compose
+from ..scene.kinds import AnalysisKind, RunRequest, SceneResult
+from ..scene.model import Scene, load_scene
 from .checkpoint import Checkpoints
-from .compose import compose
-from .files import claimed
-from .kinds import AnalysisKind, RunRequest, SceneResult
-from .scene import Scene, load_scene
 
 __all__ = ["SceneResult", "run_kind", "run_scene"]
 

@@ -11,14 +11,14 @@ from typing import Any
 
 import numpy as np
 
+from ..formats.files import write_csv, write_json, write_text
+from ..formats.vtu import PvdSeries
 from ..progress import task
+from ..reports.markdown import environment, footer, format_keys, md_table
+from ..scene.compose import Composed, StaticSetup, static_setup
+from ..scene.kinds import RunRequest, SceneResult
+from ..scene.model import Scene
 from ..statics import EquilibriumPath, trace_path
-from .compose import Composed, StaticSetup, static_setup
-from .files import write_csv, write_json, write_text
-from .kinds import RunRequest, SceneResult
-from .report import environment, footer, format_keys, md_table
-from .scene import Scene
-from .vtu import PvdSeries
 
 __all__ = ["describe", "estimate", "run", "run_static", "solve_scene"]
 
@@ -114,7 +114,7 @@ def _path_markdown(c: Composed, path: EquilibriumPath, cols: dict[str, Any], out
                if path.events else "none\n"]
     disp = [k for k in cols if k.endswith("_m") and "_u" in k]
     if plots_enabled and c.scene.output["plots"] and disp and path.n_points > 1:
-        from . import plots
+        from ..reports import plots
 
         key = max(disp, key=lambda k: float(np.abs(cols[k]).max()))
         png = plots.plot_xy([(cols[key], path.load_factor, "k.-", "equilibrium path")], out / "path.png",
@@ -126,8 +126,8 @@ def _path_markdown(c: Composed, path: EquilibriumPath, cols: dict[str, Any], out
 
 def _report(c: Composed, path: EquilibriumPath, out: Path, plots_enabled: bool) -> tuple[dict[str, Any], list[str]]:
     """The study report of the scene's builder (prism, two-string) on top of the path's, if it has one."""
+    from ..reports.static import prism_report, two_string_report
     from ..studies.cases import prism_curve, two_string_curve
-    from .static_reports import prism_report, two_string_report
 
     kind, an = c.report, c.scene.analysis
     if kind == "prism":

@@ -26,10 +26,10 @@ from ..analysis.ccw import (
 )
 from ..dynamics import Trajectory, TrussModel
 from ..errors import ValidationError
+from ..formats.files import write_csv
+from ..scene.compose import Composed
 from . import plots
-from .compose import Composed
-from .files import write_csv
-from .report import md_table
+from .markdown import md_table
 
 if TYPE_CHECKING:
     from .painter import Painter
@@ -281,7 +281,7 @@ def _pictures(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dic
                      label=f"{c.scene.name}: member energy fraction at t = {T[i]:.3f} s")
         md.append("![3D](render3d.png)\n")
     if (out / "correlation.csv").exists():
-        from .files import read_csv
+        from ..formats.files import read_csv
 
         cc = read_csv(out / "correlation.csv")
         painter.draw(plots.plot_xy, [(cc["t_s"], cc["C_part1"], "C0--", "Part 1 (t0 = 0)"),

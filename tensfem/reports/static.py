@@ -17,11 +17,11 @@ import numpy as np
 from ..analysis import NesterenkoChain, fit_windows, nesterenko
 from ..analysis.powerlaw import PowerLawFit
 from ..builders.prism import Prism
+from ..formats.files import write_csv, write_json, write_text
 from ..studies.cases import PrismCurve, TwoStringCurve, trace_prism
 from ..studies.reference import CHAIN_DISC_MASS_KG, CHAIN_PRECOMPRESSION, PRISM_FITS
 from . import plots
-from .files import write_csv, write_json, write_text
-from .report import axis_label, environment, footer, md_table, split_unit, unit_of
+from .markdown import axis_label, environment, footer, md_table, split_unit, unit_of
 
 __all__ = ["prism_report", "two_string_report", "write_fit_report", "write_prism_report",
            "write_statics_convergence"]

@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from ..formats.files import write_csv, write_json, write_text
 from ..studies.dynamics_convergence import ERROR_LABEL, OrderFit, WorkPrecisionCase, WorkPrecisionRow
 from . import plots
-from .files import write_csv, write_json, write_text
-from .report import environment, footer, md_table
+from .markdown import environment, footer, md_table
 
 __all__ = ["write_convergence", "write_stability"]
 

@@ -15,16 +15,16 @@ import numpy as np
 
 from ..dynamics import FrameWriter, Progress, Recorder, State, Trajectory, simulate
 from ..dynamics.simulate import Observer
+from ..formats.files import atomic_path, write_csv, write_json, write_text
+from ..formats.vtu import PvdSeries
 from ..progress import task
+from ..reports.markdown import environment, footer, format_keys
+from ..reports.painter import Painter, picture_libraries
+from ..scene.compose import Composed, DynamicSetup, compose, dynamic_setup
+from ..scene.kinds import RunRequest, SceneResult
+from ..scene.model import Scene
 from .checkpoint import Checkpoints
-from .compose import Composed, DynamicSetup, compose, dynamic_setup
 from .extras import require
-from .files import atomic_path, write_csv, write_json, write_text
-from .kinds import RunRequest, SceneResult
-from .painter import Painter, picture_libraries
-from .report import environment, footer, format_keys
-from .scene import Scene
-from .vtu import PvdSeries
 
 __all__ = ["check_extras", "describe", "estimate", "run", "run_dynamic", "solve_scene"]
 
@@ -144,8 +144,8 @@ def _write_records(c: Composed, traj: Trajectory, out: Path) -> list[str]:
 
 
 def _chain(c: Composed, traj: Trajectory, out: Path, painter: Painter | None) -> tuple[dict[str, Any], list[str]]:
-    from . import plots
-    from .chain_report import chain_context, chain_markdown, chain_results, chain_summary
+    from ..reports import plots
+    from ..reports.chain import chain_context, chain_markdown, chain_results, chain_summary
 
     ctx = chain_context(c)
     wave = chain_results(ctx, traj)
@@ -168,13 +168,13 @@ def _chain(c: Composed, traj: Trajectory, out: Path, painter: Painter | None) ->
 
 def _lattice(c: Composed, model: Any, traj: Trajectory, out: Path, painter: Painter | None
              ) -> tuple[dict[str, Any], list[str]]:
-    from .lattice_report import lattice_results
+    from ..reports.lattice import lattice_results
 
     return lattice_results(c, model, traj, out, painter)
 
 
 def _energy_plot(traj: Trajectory, out: Path, name: str, painter: Painter) -> list[str]:
-    from . import plots
+    from ..reports import plots
 
     e = traj.energy
     series = [(traj.t_energy, e[:, 0], "C0-", "kinetic"), (traj.t_energy, e[:, 1], "C1-", "potential"),

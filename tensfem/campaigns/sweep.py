@@ -32,12 +32,12 @@ from typing import Any
 import numpy as np
 
 from ..errors import ValidationError
+from ..formats.files import write_csv, write_json
+from ..formats.store import Store
 from ..progress import task
-from .extras import require
-from .files import write_csv, write_json
-from .report import axis_label
-from .scene import Scene, parse_scene, read_scene_data
-from .store import Store
+from ..reports.markdown import axis_label
+from ..runs.extras import require
+from ..scene.model import Scene, parse_scene, read_scene_data
 
 __all__ = ["Cluster", "Variant", "content_key", "parse_settings", "run_sweep"]
 
@@ -131,7 +131,7 @@ def _variants(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any
 def _estimate(scene: Scene) -> dict[str, float]:
     """Expected memory [bytes] and time [s] of a run, from its kind's estimate (before the run); 0 (no constraint
     on the scheduler) when the kind gives none."""
-    from .compose import compose
+    from ..scene.compose import compose
 
     if scene.kind.estimate is None:
         return {"memory": 0.0, "seconds": 0.0}
@@ -141,7 +141,7 @@ def _estimate(scene: Scene) -> dict[str, float]:
 def _run_variant(data: dict[str, Any], source: str, store_url: str, folder: str, key: str) -> dict[str, Any]:
     """One variant on a worker (a top-level function, so that Dask workers can import it): run in a scratch
     folder, copy the run into the store, mark it done with its key; returns the summary, or the error."""
-    from .runner import run_scene
+    from ..runs.runner import run_scene
 
     with tempfile.TemporaryDirectory(prefix="tensfem-run-") as tmp:
         try:
@@ -278,7 +278,7 @@ def _plot(p: Path, base: dict[str, Any], summaries: list[Mapping[str, Any]], row
         over, series_n = _nesterenko_overlay(base, summaries, x, y, nesterenko_n)
         info["nesterenko"] = over
         series += series_n
-    from . import plots
+    from ..reports import plots
 
     plots.plot_xy(series, out / "sweep.png", SETTING_LABELS.get(xname, xname), axis_label(yk),
                   f"{p.name} swept over {xname} ({len(rows)} runs)")

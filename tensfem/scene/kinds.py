@@ -31,9 +31,9 @@ from ..statics import EquilibriumPath
 from .schema import Spec
 
 if TYPE_CHECKING:
-    from .checkpoint import Checkpoints
+    from ..runs.checkpoint import Checkpoints
     from .compose import Composed
-    from .scene import Scene
+    from .model import Scene
 
 __all__ = ["COMMON_SECTIONS", "ENTRY_POINT_GROUP", "AnalysisKind", "RunRequest", "SceneResult", "Section",
            "analysis_kind", "analysis_kinds", "register"]
@@ -177,7 +177,7 @@ def _plugged() -> dict[str, AnalysisKind]:
 
 
 #: the module that registers tensfem's own kinds, beside the schemas of the tables they read
-BUILT_IN_MODULE = "tensfem.io.scene"
+BUILT_IN_MODULE = "tensfem.scene.model"
 
 
 def analysis_kinds() -> dict[str, AnalysisKind]:

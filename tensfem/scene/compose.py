@@ -1,9 +1,9 @@
-"""Build: a validated :class:`~tensfem.io.scene.Scene` → the structure (laws assigned, supports applied) and the
+"""Build: a validated :class:`~tensfem.scene.model.Scene` → the structure (laws assigned, supports applied) and the
 problem its analysis solves — a :class:`DynamicSetup` (model, initial state, integrator settings) or a
 :class:`StaticSetup` (static problem, controller, events, stop rules).
 
 Set names are resolved here, against the structure that was built; an unknown name is a
-:class:`~tensfem.io.scene.SceneError` naming the table, the key and the sets that exist.
+:class:`~tensfem.scene.model.SceneError` naming the table, the key and the sets that exist.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from ..dynamics.events import (
 )
 from ..dynamics.events import MemberForceReaches as DynMemberForceReaches
 from ..errors import ValidationError
+from ..formats.structure_file import read_structure, structure_from_arrays
 from ..laws import MemberLaw
 from ..loading import axes_of, node_indices, vector
 from ..selfstress import prestressed
@@ -42,9 +43,8 @@ from ..statics import (
     StaticProblem,
 )
 from ..structure import Structure
+from .model import AXES, Scene
 from .registry import BUILDERS, Built, build_law
-from .scene import AXES, Scene
-from .structure_file import read_structure, structure_from_arrays
 
 __all__ = ["Composed", "DynamicSetup", "StaticSetup", "compose", "dynamic_setup", "static_setup"]
 
@@ -344,7 +344,7 @@ def static_setup(c: Composed) -> StaticSetup:
     events: list[Event] = [ev for i, e in enumerate(scene.events) for ev in _event(c, i, e)]
     stop = scene.stop
     if "displacement" in stop:
-        from .scene import TARGET_SCHEMA, section
+        from .model import TARGET_SCHEMA, section
 
         t = section(scene.source, "stop.displacement", stop["displacement"], TARGET_SCHEMA)
         axis = _axes(scene, [t["axis"]], c.structure.dim, "[stop.displacement] axis")[0]

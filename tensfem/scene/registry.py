@@ -25,7 +25,7 @@ from ..structure import Structure
 from .schema import NUM, OPTIONAL, SceneError, Spec, default_of, int_at_least, nonneg, numbers, one_of, positive
 
 if TYPE_CHECKING:
-    from .scene import Scene
+    from .model import Scene
 
 __all__ = ["BUILDERS", "LAW_SPECS", "BuilderSpec", "Built", "LawSpec", "build_law"]
 

@@ -357,18 +357,18 @@ def _static_check(scene: Scene) -> None:
 # ---------------------------------------------------------------------------- tensfem's own kinds of analysis
 register(AnalysisKind(
     "static", "path-following by load, displacement or arc-length control, with events and stability",
-    run="tensfem.io.static_run:run", solve="tensfem.io.static_run:solve_scene",
-    describe="tensfem.io.static_run:describe",
-    estimate="tensfem.io.static_run:estimate", progress="load factor", check=_static_check,
+    run="tensfem.runs.static:run", solve="tensfem.runs.static:solve_scene",
+    describe="tensfem.runs.static:describe",
+    estimate="tensfem.runs.static:estimate", progress="load factor", check=_static_check,
     sections={"controller": Section(CONTROLLER_SCHEMA, required=True), "stop": Section(STOP_SCHEMA),
               "prescribed": Section(PRESCRIBED_SCHEMA, array=True), "event": Section(EVENT_SCHEMA, array=True),
               "solver": Section(SOLVER_SCHEMA)},
     output=STATIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "dynamic", "explicit impact dynamics, with the energy audit and the wave analysis",
-    run="tensfem.io.dynamic_run:run", solve="tensfem.io.dynamic_run:solve_scene",
-    describe="tensfem.io.dynamic_run:describe",
-    estimate="tensfem.io.dynamic_run:estimate", extras="tensfem.io.dynamic_run:check_extras",
+    run="tensfem.runs.dynamic:run", solve="tensfem.runs.dynamic:solve_scene",
+    describe="tensfem.runs.dynamic:describe",
+    estimate="tensfem.runs.dynamic:estimate", extras="tensfem.runs.dynamic:check_extras",
     checkpoints=True, progress="time [s]",
     sections={"impact": Section(IMPACT_SCHEMA, required=True, array=True, single=True),
               "integrator": Section(INTEGRATOR_SCHEMA, required=True),
@@ -376,7 +376,7 @@ register(AnalysisKind(
     output=DYNAMIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "self_stress", "self-stress states, mechanisms and prestress stability (tensfem analyze)",
-    run="tensfem.io.analyze:run", describe="tensfem.io.analyze:describe", output=SELF_STRESS_OUTPUT_SCHEMA))
+    run="tensfem.runs.self_stress:run", describe="tensfem.runs.self_stress:describe", output=SELF_STRESS_OUTPUT_SCHEMA))
 
 
 #: limits checked before a scene is parsed (a hostile file must not exhaust the parser)
