@@ -261,14 +261,24 @@ def double_rows(rep: Report) -> None:
 def beam_rows(rep: Report) -> None:
     r, wall = rep.run("beam2x2x30_single")
     note = "reconstructed 3D cell and interface (docs/physics.md §6): weak evidence"
-    rep.compare("2×2×30 beam: Ê_ccw before the fixed end [%]", 100 * BEAM3D_EHAT, r.get("ccw_energy_fraction_t_b"),
-                wall, "Sect. 6; at t_b", "interface 'cross' only; the 'diamond' interface is not run here", 100)
     at = r.get("ccw_energy_fraction_at", {})
+    kept = ", ".join(f"{100 * v:.0f} % at {t} s" for t, v in at.items() if v is not None)
+    rep.compare("2×2×30 beam: Ê_ccw before the fixed end [%]", 100 * BEAM3D_EHAT, r.get("ccw_energy_fraction_t_b"),
+                wall, "Sect. 6; at t_b",
+                f"the followed wave keeps {kept}; the drops between those times are near the paper's, so its 38 % "
+                "would need most of the energy gone before 0.086 s. Tried: the documented struck set (every node of "
+                "the first layer, docs/physics.md §7) with the 'cross' interface; not yet tried: 'diamond' and the "
+                "readings of docs/ccw_sensitivity.md in 3D (issue 35)", 100)
+    t_b = r.get("ccw_t_b")
     for (a, b), paper in BEAM3D_EHAT_DROPS.items():
         ea, eb = at.get(f"{a:g}"), at.get(f"{b:g}")
         drop = None if ea is None or eb is None else (ea - eb) / ea
+        past = t_b is not None and b > t_b
         rep.compare(f"2×2×30 beam: drop of Ê_ccw over [{a:g}, {b:g}] s [%]", paper, drop, wall,
-                    "Sect. 6; the wave followed from the struck end", note, 100)
+                    "Sect. 6; the wave followed from the struck end",
+                    f"the window ends past t_b = {t_b:.3g} s: it spans the reflection at the fixed end, where the "
+                    "energy of the followed wave depends on how it is followed (docs/physics.md §8); " + note
+                    if past else note, 100)
     rep.own.append(["2×2×30 beam: V_ccw [m/s]", r.get("ccw_speed_mean_m_per_s", "–"), "not reported by the paper",
                     wall])
     rep.drift("beam2x2x30_single", r, 1e-3, wall, BEAM_DRIFT_WHY)
@@ -283,8 +293,9 @@ def beam_rows(rep: Report) -> None:
                           "≈ constant", f"{vb:.3g} → {va:.3g} m/s" if ok else "–",
                           f"{100 * change:+.2f} %" if change is not None else "–", wall, "Sect. 6",
                           d.get("collision_note" + sfx, "") if not ok else
-                          ("followed through the merge at its own speed (tests/test_lattice.py); the beam's "
-                           "alternating cells make the collision asymmetric" if abs(change or 0) > LARGE else "")])
+                          ("followed through the merge at its own speed (tests/test_lattice.py); the two struck "
+                           "ends carry equal momentum (tests/test_builder_sets.py), and both waves lose speed alike "
+                           "in the collision" if abs(change or 0) > LARGE else "")])
         drop = d.get("ccw_energy_drop_in_collision" + sfx)
         rep.own.append([f"2×2×30 double impact: drop of Ê_ccw in the collision, {wave} wave",
                         drop if drop is not None else "–", "not reported by the paper", wall])

@@ -42,3 +42,20 @@ sys.exit(main(["--quiet", "prism", "--out", {str(tmp_path / "p")!r}, "--eps-max"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert "no figures" in out.stdout and (tmp_path / "p" / "fits.csv").is_file()
+
+
+def test_the_flat_namespace_is_lazy():
+    """`import tensfem` loads neither the solvers nor the scene language; the first use of tf.trace_path,
+    tf.simulate or tf.run_scene loads what it needs (PEP 562)."""
+    code = """
+import sys
+import tensfem as tf
+eager = [m for m in ("tensfem.statics", "tensfem.dynamics", "tensfem.scene", "tensfem.runs") if m in sys.modules]
+assert not eager, eager
+assert callable(tf.trace_path) and "tensfem.statics" in sys.modules and "tensfem.dynamics" not in sys.modules
+assert callable(tf.simulate) and "tensfem.dynamics" in sys.modules
+assert callable(tf.run_scene) and "tensfem.runs.runner" in sys.modules
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr

@@ -136,15 +136,33 @@ def _interfaces(parts: _Parts, cell_index: dict[tuple[int, int, int], int], side
     return X
 
 
+def _columns(X: NDArray[np.float64], M: NDArray[np.int64], node_cell: NDArray[np.int64],
+             member_cell: NDArray[np.int64], cell_index: dict[tuple[int, int, int], int], side: float
+             ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The layer (cell index i along x) of every node and member: a cell's own nodes and members are in its
+    layer, whatever face they sit on (the −x face of layer i shares its x with the +x face of layer i − 1, so a
+    position alone cannot say; issue 35); a junction node or an interface cable by position, the lower layer of
+    the two it joins."""
+    cell_i = np.zeros(max(cell_index.values()) + 1, dtype=np.int64)
+    for (i, _, _), c in cell_index.items():
+        cell_i[c] = i
+    by_x = np.floor(X[:, 0] / side + 0.5 - 1e-9).astype(np.int64)
+    mid = np.floor(0.5 * (X[M[:, 0], 0] + X[M[:, 1], 0]) / side + 0.5 - 1e-9).astype(np.int64)
+    ncol = np.where(node_cell >= 0, cell_i[np.maximum(node_cell, 0)], by_x)
+    mcol = np.where(member_cell >= 0, cell_i[np.maximum(member_cell, 0)], mid)
+    return ncol, mcol
+
+
 def beam3d(nx: int, ny: int, nz: int, interface: Literal["cross", "diamond"] = "cross", side: float = 20e-3,
            bar_diameter: float = 1.75e-3, cable_diameter: float = 0.25e-3, bar_E: float = 120e9,
            bar_rho: float = 4420.0, cable_E: float = 0.5e9, lump_mass: float = 4 / 3 * math.pi * 2.5e-3**3 * 11340,
            junction_mass: float = 2e-6, prestrain: float = 1e-5) -> Beam3D:
     """Build an nx × ny × nz beam (x longitudinal), SI units, docs/physics.md §6 defaults.
 
-    Named sets: nodes ``impact`` and ``impact_opposite`` (the cell nodes of the first and the last layer),
+    Named sets: nodes ``impact`` and ``impact_opposite`` (every node of the cells of the first and the last layer,
+    the struck faces x = min and x = max included),
     ``right_base`` and ``left_base`` (every node on the x = max and x = min faces), ``junctions``, ``bottom_line``
-    (cell nodes on the y = min face, by x), ``column_<i>``; members ``interfaces``, ``column_<i>``.
+    (cell nodes on the y = min face), ``column_<i>``; members ``interfaces``, ``column_<i>``.
     """
     for name, v in (("nx", nx), ("ny", ny), ("nz", nz)):
         if not isinstance(v, (int, np.integer)) or v < 1:
@@ -166,9 +184,8 @@ def beam3d(nx: int, ny: int, nz: int, interface: Literal["cross", "diamond"] = "
     node_cell_arr = np.array(parts.node_cell)
     mass = np.where(node_cell_arr >= 0, lump_mass + 0.5 * bar_rho * A_bar * side, junction_mass)
     s = Structure(X, M, kind_arr, axial_stiffness=EA, rest_length=rest, node_mass=mass)
-    ncol = np.floor(X[:, 0] / side + 0.5 - 1e-9).astype(np.int64)
+    ncol, mcol = _columns(X, M, node_cell_arr, np.array(parts.member_cell), cell_index, side)
     mcell = np.array(parts.member_cell)
-    mcol = np.floor(0.5 * (X[M[:, 0], 0] + X[M[:, 1], 0]) / side + 0.5 - 1e-9).astype(np.int64)
     bm = Beam3D(s, (int(nx), int(ny), int(nz)), float(side), node_cell_arr, mcell, ncol, mcol)
     return replace(bm, structure=s.with_sets(*_beam_sets(bm)))
 

@@ -66,6 +66,7 @@ def lattice_context(c: Composed) -> LatticeContext:
     pos = 0.5 * (s.nodes[s.members[:, 0], 0] + s.nodes[s.members[:, 1], 0]) / a
     line_name = next((n for n in ("middle_line", "bottom_line") if n in s.node_sets), None)
     line = s.node_sets[line_name] if line_name else np.zeros(0, dtype=np.int64)
+    line = line[np.argsort(s.nodes[line, 0], kind="stable")]  # along x (a structure keeps its sets by index)
     double = any(i["mode"] == "double" for i in scene.impacts)
     return LatticeContext(float(a), int(n_cols), node_col, pos, p2, double, line)
 
