@@ -117,3 +117,54 @@ def test_damaged_checkpoints_are_refused_in_one_line(tmp_path, capsys):
         assert main(["--quiet", "run", str(scene), "--out", str(out), "--resume"]) == 2, name
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and err.startswith("tensfem run: error: --resume:"), (name, err)
+    # issue 34: each of these resumed to exit 0 before (several to a summary unlike the uninterrupted run's)
+    from tensfem.runs.checkpoint import _digest
+
+    def signed(**changes):
+        from io import BytesIO
+
+        merged = {k: v for k, v in {**arrays, **changes}.items() if v is not None and k != "digest"}
+        buf = BytesIO()
+        np.savez(buf, **merged, digest=np.array(_digest({k: np.asarray(v) for k, v in merged.items()})))
+        return buf.getvalue()
+
+    x_moved = arrays["x"] + 1.0
+    nan = np.full_like(arrays["law_state"], np.nan)
+    hostile = {
+        "a frame outside the folder": (signed(frame_file=np.array(["../../../../etc/passwd"]),
+                                              frame_t=np.array([0.0])), "not a frame file of this run's folder"),
+        "an absolute frame path": (signed(frame_file=np.array(["/etc/passwd"]), frame_t=np.array([0.0])),
+                                   "not a frame file"),
+        "t = -1": (signed(t=np.array(-1.0)), "t = -1.0 s at step"),
+        "NaN energies": (signed(energy0=np.array(np.nan)), "non-finite or negative energies"),
+        "a law state of the wrong length": (signed(law_state=np.zeros(3)), "a law state that is not"),
+        "a NaN law state": (signed(law_state=nan), "a law state that is not"),
+        "a state moved by 1 m, unsigned": (tampered(x=x_moved), "its digest does not match"),
+    }
+    for name, (data, what) in hostile.items():
+        (out / "checkpoint.npz").write_bytes(data)
+        assert main(["--quiet", "run", str(scene), "--out", str(out), "--resume"]) == 2, name
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and what in err, (name, err)
+    (out / "checkpoint.npz").write_bytes(good)
+    other = scene.parent / "other.toml"
+    other.write_text(scene.read_text() + "\n# edited after the stop\n")
+    assert main(["--quiet", "run", str(other), "--out", str(out), "--resume"]) == 2
+    assert "another scene or structure file" in capsys.readouterr().err
+
+
+def test_the_checkpoints_scene_hash_covers_the_structure_file(tmp_path):
+    """issue 34: editing the structure file between a stop and --resume used to resume silently, mixing two
+    structures in one result; the hash a checkpoint is tied to now covers that file's bytes."""
+    import tensfem as tf
+    from tensfem.runs.checkpoint import scene_hash
+    from tensfem.scene import load_scene
+
+    s = tf.Structure([[0.0, 0.0], [0.02, 0.0]], [[0, 1]], "bar", axial_stiffness=1e3, node_mass=1e-3)
+    tf.write_structure(s, tmp_path / "s.vtu")
+    (tmp_path / "d.toml").write_text('[scene]\nname = "d"\n[structure]\nfile = "s.vtu"\n[analysis]\n'
+                                     'type = "dynamic"\n[impact]\nnodes = [1]\nv0 = 1.0\n[integrator]\n'
+                                     't_end = 0.001\n')
+    before = scene_hash(load_scene(tmp_path / "d.toml"))
+    tf.write_structure(s.replace(axial_stiffness=[2e3]), tmp_path / "s.vtu")
+    assert scene_hash(load_scene(tmp_path / "d.toml")) != before

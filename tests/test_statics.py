@@ -302,3 +302,17 @@ def test_path_status_follows_solve_ivp():
     assert hit.status == 1 and hit.success and "terminal event" in hit.message
     assert hit.events[-1].kind == "event" and hit.events[-1].located
     assert hit.load_factor[-1] == pytest.approx(target, rel=1e-8) and hit.n_points == 4
+
+
+def test_a_load_factor_stop_lands_on_it_with_any_controller():
+    """issue 34: arc-length with lam_max = 1 used to stop at λ = 56 after one step; it now locates λ = lam_max
+    inside the step by bisection (status 0, the end reached), as load control steps onto it; lam_max ≤ 0 is
+    refused instead of giving a 0-step path."""
+    vm, pb = von_mises_load()
+    for controller in (ArcLength(step=0.05), ArcLength(step=0.005), LoadControl(step=7.0)):
+        path = trace_path(pb, controller, lam_max=10.0, max_steps=200)
+        assert path.status == 0 and path.success, path.message
+        assert path.load_factor[-1] == pytest.approx(10.0, rel=1e-9)
+        assert path.load_factor.max() <= 10.0 * (1 + 1e-9)
+    with pytest.raises(tf.ValidationError, match="lam_max: must be positive"):
+        trace_path(pb, ArcLength(step=0.05), lam_max=-1.0)

@@ -388,10 +388,33 @@ def _time_step(est: TimeStepEstimate, scheme: SplitScheme, dt: float | None, saf
     return dt
 
 
+def _check_resumed_state(run: _Run, ck: Checkpoint) -> None:
+    """A checkpoint's state must be of this model, at the time its step says, with finite values and energies (a
+    damaged or edited checkpoint is refused, never resumed into a result that differs from the uninterrupted
+    run's)."""
+    s, model = ck.state, run.model
+    n = model.structure.n_members
+    problems = []
+    if s.x.shape != model.shape or s.v.shape != model.shape:
+        problems.append(f"state of shape {s.x.shape}, the model's is {model.shape}")
+    elif not (np.all(np.isfinite(s.x)) and np.all(np.isfinite(s.v))):
+        problems.append("non-finite positions or velocities")
+    if s.law_state.shape != (n,) or not np.all(np.isfinite(s.law_state)):
+        problems.append(f"a law state that is not {n} finite numbers")
+    if not (math.isfinite(s.t) and abs(s.t - ck.k * run.dt) <= 1e-6 * max(abs(s.t), run.dt)):
+        problems.append(f"t = {s.t!r} s at step {ck.k} of {run.dt:.6g} s")
+    energies = np.array([ck.energy0, ck.energy_drift, *np.ravel(ck.energy)], dtype=float)
+    if not np.all(np.isfinite(energies)) or ck.energy_drift < 0:
+        problems.append("non-finite or negative energies")
+    if problems:
+        raise ValidationError("resume", "the checkpoint is damaged: " + "; ".join(problems))
+
+
 def _resume(run: _Run, ck: Checkpoint) -> State:
     if ck.dt != run.dt or ck.scheme != run.scheme.name or ck.n_steps_total != run.n_steps:
         raise ValidationError("resume", f"the checkpoint (dt {ck.dt:.6g}, {ck.scheme}, {ck.n_steps_total} steps) is "
                                         f"not of this run (dt {run.dt:.6g}, {run.scheme.name}, {run.n_steps} steps)")
+    _check_resumed_state(run, ck)
     rec, audit = run.recorder, run.audit
     rec.t, rec.frames = list(ck.record_t), {f: list(v) for f, v in ck.records.items()}
     audit.t, audit.values = list(ck.energy_t), list(ck.energy)

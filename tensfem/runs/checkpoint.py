@@ -8,6 +8,8 @@ it and gives the uninterrupted run's results bit for bit.
 from __future__ import annotations
 
 import hashlib
+import math
+import re
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -23,12 +25,32 @@ from ..scene.model import Scene
 
 __all__ = ["Checkpoints"]
 
-FORMAT = 3  # of checkpoint.npz; 2: format and tensfem version stored; 3: the strain peak as squared lengths
+FORMAT = 4  # of checkpoint.npz; 2: format and tensfem version stored; 3: the strain peak as squared lengths;
+#            4: the scene hash covers the structure file too
+FRAME_NAME = re.compile(r"frames_\d+\.vtu")  # the only files a checkpoint's frame list may name (in its folder)
 
 
 def scene_hash(scene: Scene) -> str:
+    """The scene file's bytes and, for a ``[structure] file``, that file's: editing either between a stop and
+    ``--resume`` is refused instead of mixing two structures in one result."""
     p = Path(scene.source)
-    return hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else scene.name
+    h = hashlib.sha256(p.read_bytes() if p.is_file() else scene.name.encode())
+    if scene.structure.get("source") == "file":
+        f = scene.folder / str(scene.structure["file"])
+        h.update(f.read_bytes() if f.is_file() else b"")
+    return h.hexdigest()
+
+
+def _digest(arrays: dict[str, Any]) -> str:
+    """SHA-256 of every array of a checkpoint, by name: a checkpoint edited or damaged after it was written is
+    refused (a state moved by hand would resume into a result that is not the run's)."""
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(k.encode())
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 class Checkpoints:
@@ -63,8 +85,10 @@ class Checkpoints:
         version = int(z["format"]) if "format" in z.files else 0
         if version != FORMAT:
             raise bad("--resume", f"{self.path} has checkpoint format {version}, this tensfem writes {FORMAT}")
+        if str(z["digest"]) != _digest({k: z[k] for k in z.files if k != "digest"}):
+            raise bad("--resume", f"{self.path} was changed after it was written (its digest does not match)")
         if str(z["scene_hash"]) != self.scene_hash:
-            raise bad("--resume", f"{self.path} was written for another scene file")
+            raise bad("--resume", f"{self.path} was written for another scene or structure file")
         if str(z["tensfem"]) != __version__:
             raise bad("--resume", f"{self.path} was written by tensfem {z['tensfem']}, this is {__version__}")
         fields = [str(f) for f in z["fields"]]
@@ -78,8 +102,21 @@ class Checkpoints:
             raise bad("--resume", f"{self.path}: step {ck.k} is outside the run's 0 … {ck.n_steps_total - 1}")
         if state.v.shape != state.x.shape or not (np.all(np.isfinite(state.x)) and np.all(np.isfinite(state.v))):
             raise bad("--resume", f"{self.path}: the saved state has inconsistent shapes or non-finite values")
+        if not (math.isfinite(state.t) and state.t >= 0):
+            raise bad("--resume", f"{self.path}: t = {state.t!r} s at step {ck.k}")
         frames = [(float(t), str(f)) for t, f in zip(z["frame_t"], z["frame_file"], strict=True)]
+        self._check_frames(frames, ck)
         return ck, frames
+
+    def _check_frames(self, frames: list[tuple[float, str]], ck: Checkpoint) -> None:
+        """The frame list names only this run's own frame files, in its folder, at times up to the checkpoint's."""
+        for t, name in frames:
+            if not FRAME_NAME.fullmatch(name):
+                raise ValidationError("--resume", f"{self.path}: its frame list names {name!r}, not a frame file of "
+                                                  "this run's folder")
+            if not (math.isfinite(t) and 0 <= t <= ck.state.t):
+                raise ValidationError("--resume", f"{self.path}: a frame at t = {t!r} s, outside 0 … "
+                                                  f"{ck.state.t:.6g} s")
 
     def observers(self, frames: Callable[[], list[tuple[float, str]]] | None = None) -> list[Observer]:
         """The checkpoint writer (none without ``every``); ``frames()`` gives the VTU frames written so far."""
@@ -103,6 +140,7 @@ class Checkpoints:
                 frame_t=np.array([f[0] for f in fr], dtype=float), frame_file=np.array([f[1] for f in fr], dtype=str))
             for f in ck.records:
                 arrays[f"data_{f}"] = np.array(ck.records[f])
+            arrays["digest"] = _digest({k: np.asarray(v) for k, v in arrays.items()})
             with atomic_path(self.path) as tmp:
                 with tmp.open("wb") as fh:
                     np.savez(fh, **arrays)

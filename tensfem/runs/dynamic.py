@@ -192,7 +192,7 @@ def run_dynamic(c: Composed, out: Path, progress: Callable[[float], None] | None
     libraries = picture_libraries(c, plots_enabled)
     with Painter(libraries) if libraries else nullcontext() as painter:
         setup, traj, series = solve(c, out, progress, ck)
-        if traj.status == 0:
+        if traj.success:
             return _analyse_and_write(c, setup, traj, series, out, painter, build_s), traj
         # a run that stopped (it may have blown up): its report says why; overflow warnings of its last frames are
         # expected and not repeated to the user
@@ -253,7 +253,9 @@ def describe(scene: Scene, s: Mapping[str, Any]) -> str:
             *{"chain": ("wave_speed_units_per_s", "wave_speed_m_per_s", "wave_support_units"),
               "ccw": ("ccw_speed_mean_m_per_s", "ccw_energy_fraction_t_b", "output_share")}.get(
                 s.get("wave_analysis", ""), ("dissipated_J", "output_share")))
-    return f"{s['message']}\n  " + format_keys(s, keys)
+    events = "; events: " + ", ".join(f"{e['name']} at t = {e['t']:.6g} s" for e in s["events"]) \
+        if s.get("events") else ""
+    return f"{s['message']}{events}\n  " + format_keys(s, keys)
 
 
 def estimate(c: Composed) -> dict[str, float]:

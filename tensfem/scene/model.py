@@ -117,7 +117,7 @@ CONTROLLER_SCHEMA: Spec = {
     "psi": (NUM, default_of(ArcLength, "psi"), nonneg)}
 TARGET_SCHEMA: Spec = {"node": ((str, int), None, node_ref), "axis": ((str,), None, one_of(*AXES)),
                        "value": (NUM, None, finite)}
-STOP_SCHEMA: Spec = {"load_factor": (NUM, OPTIONAL, finite),
+STOP_SCHEMA: Spec = {"load_factor": (NUM, OPTIONAL, positive),
                      "max_steps": ((int,), default_of(trace_path, "max_steps"), int_at_least(1)),
                      "displacement": ((dict,), OPTIONAL, None)}
 EVENT_SCHEMA: Spec = {

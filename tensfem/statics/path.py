@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from ..errors import SolverError, ValidationError
 from ..linalg import DENSE_LIMIT, METHODS, lowest_eigenvalue
 from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, Refused, StepStart
-from .events import Event, PathEvent, PathPoint, check_event, crossed
+from .events import Event, LoadFactorReaches, PathEvent, PathPoint, check_event, crossed
 from .linear import Linear, SolverCounter, negative_count
 from .problem import StaticProblem
 
@@ -469,6 +469,21 @@ def _check_inputs(problem: StaticProblem, controller: Controller, max_steps: int
         check_event(ev, problem.structure)
 
 
+#: the name of the terminal event that lands a path on ``lam_max`` (any controller but load control, which steps
+#: onto it exactly)
+LAM_MAX_EVENT = "λ reaches lam_max"
+
+
+def _with_lam_max(controller: Controller, lam_max: float | None, events: Sequence[Event]) -> tuple[Event, ...]:
+    if lam_max is None:
+        return tuple(events)
+    if not (math.isfinite(lam_max) and lam_max > 0):
+        raise ValidationError("lam_max", f"must be positive and finite (λ grows from 0), got {lam_max!r}")
+    if isinstance(controller, LoadControl):
+        return tuple(events)
+    return (*events, LoadFactorReaches(lam_max, terminal=True, direction=1, name=LAM_MAX_EVENT))
+
+
 def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float | None = None,
                max_steps: int = 1000, stop: Callable[[FloatArray, float], bool] | None = None,
                events: Sequence[Event] = (), rtol: float = 1e-11, stability: bool = True,
@@ -480,7 +495,8 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
     ----------
     problem : StaticProblem
     controller : LoadControl, DisplacementControl, ArcLength (or another :class:`Controller`)
-    lam_max : stop once λ reaches this value (load control lands on it exactly)
+    lam_max : stop once λ reaches this value (> 0): load control steps onto it, any other controller locates it by
+        bisection inside the step that crosses it
     max_steps : bound on converged steps
     stop : optional ``stop(x, lam) -> bool`` evaluated after each converged step
     events : event objects (:mod:`tensfem.statics.events`), located by bisection; a terminal one ends the path at
@@ -504,6 +520,7 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
         Non-convergence is reported by ``status`` and ``message``, never raised.
     """
     _check_inputs(problem, controller, max_steps, solver, events)
+    events = _with_lam_max(controller, lam_max, events)
     t0 = time.perf_counter()
     tr = _Tracer(problem, controller, rtol=rtol, jump_factor=jump_factor, lam_max=lam_max, solver=solver,
                  stability=stability, locate_events=locate_events, branch_switch=branch_switch, events=events)
@@ -574,6 +591,8 @@ def _run(tr: _Tracer, max_steps: int, stop: Callable[[FloatArray, float], bool] 
         tr.record(terminal if terminal is not None else result)
         _load_maximum(tr, k)
         if terminal is not None:
+            if tr.terminal_name == LAM_MAX_EVENT:  # the stop rule, located by bisection
+                return 0, f"reached λ = {terminal.start.lam:.6g} in {k} steps (located by bisection)"
             return 1, f"terminal event {tr.terminal_name!r} at step {k}"
         cur, lin, before = result.start, result.lin, tr.point(result)
         ds = _next_step(tr, ds, result.iterations, ds_min, ds_max)
