@@ -4,6 +4,7 @@ from pathlib import Path
 import pytest
 
 from tensfem.campaigns.sweep import parse_settings, run_sweep
+from tensfem.cli import main
 from tensfem.errors import ValidationError
 from tensfem.formats.files import read_csv
 
@@ -147,3 +148,21 @@ def test_a_half_finished_sweep_reruns_only_what_is_not_done(tmp_path):
                       progress=lambda i, n, name: seen.append(name))
     assert seen == [rows[1]["folder"]] and [r["run_status"] for r in again] == ["ok"] * 3
     assert json.loads((out / "sweep.json").read_text())["reused"] == sorted([rows[0]["folder"], rows[2]["folder"]])
+
+
+def test_a_sweep_owns_its_folder(tmp_path, capsys):
+    """issue 34: a sweep into a folder that a live run holds is refused in one line (two sweeps, or a sweep and a
+    run, into one folder used to lose results.csv)."""
+    import os
+
+    pytest.importorskip("distributed")
+    out = tmp_path / "sw"
+    out.mkdir()
+    (out / ".tensfem.lock").write_text(f"{os.getppid()}\n")
+    from tensfem.scene import SCENES_DIR
+
+    scene = str(SCENES_DIR / "prism.toml")
+    assert main(["--quiet", "sweep", scene, "--set", "structure.prestrain=0,0.01", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"in use by another tensfem run (PID {os.getppid()})" in err and len(err.splitlines()) == 1
+    assert not (out / "results.csv").exists()

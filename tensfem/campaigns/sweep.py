@@ -25,6 +25,7 @@ import math
 import re
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ValidationError
-from ..formats.files import write_csv, write_json
+from ..formats.files import claimed, write_csv, write_json
 from ..formats.store import Store
 from ..progress import task
 from ..reports.markdown import axis_label
@@ -309,6 +310,18 @@ def run_sweep(scene_path: str | Path, settings: Sequence[str], out: str | Path, 
     require("distributed", "tensfem sweep (Dask)")
     variants = _variants(p, base, sets)
     store = Store(out)
+    local = store.local
+    # a local store is owned by the sweep while it lasts, as a run owns its folder (issue 34: two sweeps, or a
+    # sweep and a run, into one folder lost results.csv); its earlier runs' folders are kept (fresh=False)
+    with claimed(local, fresh=False) if local is not None else nullcontext():
+        return _sweep(p, base, sets, settings, variants, store, scheduler, n_workers, threads_per_worker,
+                      memory_limit, processes, progress, plot_key, nesterenko_n)
+
+
+def _sweep(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any]]], settings: Sequence[str],
+           variants: list[Variant], store: Store, scheduler: str | None, n_workers: int, threads_per_worker: int,
+           memory_limit: str | float | None, processes: bool, progress: Callable[[int, int, str], None] | None,
+           plot_key: str | None, nesterenko_n: float | None) -> list[dict[str, Any]]:
     results, stale = _done(store, variants)
     for f in stale:
         log.warning("sweep: %s is a run of an earlier scene or tensfem version; its values are run again", f)

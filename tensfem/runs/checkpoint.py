@@ -79,6 +79,27 @@ class Checkpoints:
                                               f"({type(exc).__name__}: {exc}); rerun without --resume") from None
 
     def _validated(self, z: Any) -> tuple[Checkpoint, list[tuple[float, str]]]:
+        self._check_header(z)
+        fields = [str(f) for f in z["fields"]]
+        state = State(float(z["t"]), z["x"], z["v"], z["a"] if bool(z["has_a"]) else None, int(z["n_force"]),
+                      z["law_state"], z["peak"] if bool(z["has_peak"]) else None)
+        ck = Checkpoint(int(z["k"]), state, float(z["dt"]), str(z["scheme"]), int(z["n_steps_total"]),
+                        [float(t) for t in z["record_t"]], {f: list(z[f"data_{f}"]) for f in fields},
+                        [float(t) for t in z["energy_t"]], [tuple(e) for e in z["energy"]],
+                        float(z["energy0"]), float(z["energy_drift"]))
+        bad = ValidationError
+        if not 0 <= ck.k < ck.n_steps_total:
+            raise bad("--resume", f"{self.path}: step {ck.k} is outside the run's 0 … {ck.n_steps_total - 1}")
+        if state.v.shape != state.x.shape or not (np.all(np.isfinite(state.x)) and np.all(np.isfinite(state.v))):
+            raise bad("--resume", f"{self.path}: the saved state has inconsistent shapes or non-finite values")
+        if not (math.isfinite(state.t) and state.t >= 0):
+            raise bad("--resume", f"{self.path}: t = {state.t!r} s at step {ck.k}")
+        frames = [(float(t), str(f)) for t, f in zip(z["frame_t"], z["frame_file"], strict=True)]
+        self._check_frames(frames, ck)
+        return ck, frames
+
+    def _check_header(self, z: Any) -> None:
+        """Format, digest, scene (and structure file) and tensfem version of a checkpoint."""
         from .. import __version__
 
         bad = ValidationError
@@ -91,22 +112,6 @@ class Checkpoints:
             raise bad("--resume", f"{self.path} was written for another scene or structure file")
         if str(z["tensfem"]) != __version__:
             raise bad("--resume", f"{self.path} was written by tensfem {z['tensfem']}, this is {__version__}")
-        fields = [str(f) for f in z["fields"]]
-        state = State(float(z["t"]), z["x"], z["v"], z["a"] if bool(z["has_a"]) else None, int(z["n_force"]),
-                      z["law_state"], z["peak"] if bool(z["has_peak"]) else None)
-        ck = Checkpoint(int(z["k"]), state, float(z["dt"]), str(z["scheme"]), int(z["n_steps_total"]),
-                        [float(t) for t in z["record_t"]], {f: list(z[f"data_{f}"]) for f in fields},
-                        [float(t) for t in z["energy_t"]], [tuple(e) for e in z["energy"]],
-                        float(z["energy0"]), float(z["energy_drift"]))
-        if not 0 <= ck.k < ck.n_steps_total:
-            raise bad("--resume", f"{self.path}: step {ck.k} is outside the run's 0 … {ck.n_steps_total - 1}")
-        if state.v.shape != state.x.shape or not (np.all(np.isfinite(state.x)) and np.all(np.isfinite(state.v))):
-            raise bad("--resume", f"{self.path}: the saved state has inconsistent shapes or non-finite values")
-        if not (math.isfinite(state.t) and state.t >= 0):
-            raise bad("--resume", f"{self.path}: t = {state.t!r} s at step {ck.k}")
-        frames = [(float(t), str(f)) for t, f in zip(z["frame_t"], z["frame_file"], strict=True)]
-        self._check_frames(frames, ck)
-        return ck, frames
 
     def _check_frames(self, frames: list[tuple[float, str]], ck: Checkpoint) -> None:
         """The frame list names only this run's own frame files, in its folder, at times up to the checkpoint's."""
