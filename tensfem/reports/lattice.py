@@ -193,12 +193,6 @@ def lattice_results(c: Composed, model: TrussModel, traj: Trajectory, out: Path,
         summary.update(_peak_strain(c, traj, summary))
     if c.scene.analysis["sample_times"] and not ctx.double:
         summary["ccw_energy_fraction_at"] = _samples(ctx, en, c.scene.analysis["sample_times"])
-    main = tracks.get("ccw", tracks.get("right-going"))
-    ok = np.isfinite(main.centre) if main is not None else np.zeros(0, dtype=bool)
-    for t_probe in (0.073,):
-        if main is not None and ok.any() and en.t[ok].min() <= t_probe <= en.t[ok].max():
-            summary[f"ccw_energy_fraction_at_{t_probe:g}s"] = float(np.interp(t_probe, en.t[ok],
-                                                                               main.energy_fraction[ok]))
     _track_csv(en, tracks, out)
     summary["ccw_energy_fraction"] = "ccw_energy_fraction.csv"
     md = [f"Max cable strain {100 * summary['max_cable_strain']:.2f} %"
