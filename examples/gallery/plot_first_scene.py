@@ -4,17 +4,16 @@ A first scene of your own: one X-module struck at a corner
 
 The README's first scene, run from Python: a square X-module (two bars, four cables) written inline,
 prestressed by its feasible self-stress, struck at a corner. The energy audit shows kinetic energy turning into
-elastic energy and back, with the total conserved.
+elastic energy and back, with the total conserved. ``tf.run_scene(scene, out=None)`` writes no file: the
+trajectory it returns holds the energy history and the recorded frames, and its structure the named node sets.
 """
 
-import tempfile
 import tomllib
 
 import matplotlib.pyplot as plt
 
-from tensfem.formats.files import read_csv
-from tensfem.runs.runner import run_scene
-from tensfem.scene.model import parse_scene
+import tensfem as tf
+from tensfem.scene import parse_scene
 
 SCENE = """
 # my_module.toml: one square X-module (two bars, four cables), written inline, struck at a corner
@@ -41,20 +40,20 @@ vtu = true
 vtu_every = 1000
 """
 
-with tempfile.TemporaryDirectory() as out:
-    summary = run_scene(parse_scene(tomllib.loads(SCENE), "my_module.toml"), out, plots_enabled=False).summary
-    e = read_csv(f"{out}/energy.csv")
-    h = read_csv(f"{out}/histories.csv")
+result = tf.run_scene(parse_scene(tomllib.loads(SCENE), "my_module.toml"), out=None)
+traj, structure, summary = result.trajectory, result.structure, result.summary
 
 fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
-for col, label in (("kinetic_J", "kinetic"), ("potential_J", "elastic"), ("total_J", "total")):
-    a1.plot(1e3 * e["t_s"], 1e6 * e[col], label=label)
+for col, label in ((0, "kinetic"), (1, "elastic"), (2, "total")):  # energy columns: kinetic, potential, total
+    a1.plot(1e3 * traj.t_energy, 1e6 * traj.energy[:, col], label=label)
 a1.set_xlabel("t [ms]")
 a1.set_ylabel("energy [µJ]")
 a1.set_title("my_module: energy audit")
 a1.legend()
-for name in ("struck", "opposite"):
-    a2.plot(1e3 * h["t_s"], 1e6 * h[f"{name}_ux_m"], label=f"{name} node")
+for name in ("struck", "opposite"):  # the mean x displacement of each named node set (histories.csv, in a run)
+    nodes = structure.node_set(name)
+    ux = traj.x[:, nodes, 0].mean(axis=1) - structure.nodes[nodes, 0].mean()
+    a2.plot(1e3 * traj.t, 1e6 * ux, label=f"{name} node")
 a2.set_xlabel("t [ms]")
 a2.set_ylabel("x displacement [µm]")
 a2.set_title("my_module: motion of the named node sets")

@@ -8,6 +8,7 @@ cannot be built, and nothing at all without a folder (``out=None``: the kind's `
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -15,7 +16,7 @@ from typing import Any
 
 from ..errors import ValidationError
 from ..formats.files import claimed
-from ..scene.compose import compose
+from ..scene.compose import Composed, compose
 from ..scene.kinds import AnalysisKind, RunRequest, SceneResult
 from ..scene.model import Scene, load_scene
 from .checkpoint import Checkpoints
@@ -60,7 +61,7 @@ def run_kind(scene: Scene, kind: AnalysisKind, out: str | Path | None = None,
     build_s = time.perf_counter() - t0
     with claimed(out, fresh=fresh and not resume):
         result = _result(scene, kind, run(RunRequest(scene, composed, out, progress, plots_enabled, ck, build_s)),
-                         out)
+                         out, composed)
         if ck is not None and result.success:
             ck.path.unlink(missing_ok=True)
         return result
@@ -76,11 +77,12 @@ def _solve(scene: Scene, kind: AnalysisKind, progress: Callable[[float], None] |
     composed = compose(scene)
     solve = kind.resolve("solve")
     return _result(scene, kind, solve(RunRequest(scene, composed, None, progress, False, None,
-                                                 time.perf_counter() - t0)), None)
+                                                 time.perf_counter() - t0)), None, composed)
 
 
-def _result(scene: Scene, kind: AnalysisKind, got: SceneResult | dict[str, Any], out: Path | None) -> SceneResult:
-    """A kind's return, a result or just a summary, as a SceneResult."""
+def _result(scene: Scene, kind: AnalysisKind, got: SceneResult | dict[str, Any], out: Path | None,
+            composed: Composed) -> SceneResult:
+    """A kind's return, a result or just a summary, as a SceneResult (with the structure the run built)."""
     if isinstance(got, SceneResult):
-        return got
-    return SceneResult(scene, kind.name, got, out=out)
+        return dataclasses.replace(got, structure=got.structure or composed.structure)
+    return SceneResult(scene, kind.name, got, out=out, structure=composed.structure)

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 from ..dynamics import Trajectory
 from ..errors import ValidationError
 from ..statics import EquilibriumPath
+from ..structure import Structure
 from .schema import Spec
 
 if TYPE_CHECKING:
@@ -76,7 +77,8 @@ class RunRequest:
 class SceneResult:
     """What a scene's run gives back (``tf.run_scene``): its summary — the very ``summary.json`` a run into a
     folder writes — and the solver's own typed result, the path of a static scene or the trajectory of a dynamic
-    one (the recorded frames, the energy history); ``out`` is where it wrote (None: nothing written)."""
+    one (the recorded frames, the energy history); ``out`` is where it wrote (None: nothing written);
+    ``structure`` the structure the run built, with its named sets."""
 
     scene: Scene
     kind: str
@@ -84,6 +86,7 @@ class SceneResult:
     path: EquilibriumPath | None = None
     trajectory: Trajectory | None = None
     out: Path | None = None
+    structure: Structure | None = None  # the structure as the run built it (laws, supports, named sets)
 
     @property
     def status(self) -> int:

@@ -286,21 +286,30 @@ def _laws(source: str, table: Any) -> dict[str, Mapping[str, Any]]:
 def _check_sections(source: str, data: Mapping[str, Any], kind: AnalysisKind) -> None:
     """Unknown tables (with a did-you-mean), the kind's required tables, and tables of another kind."""
     kinds = analysis_kinds()
-    known = list(dict.fromkeys([*COMMON_SECTIONS, *(n for k in kinds.values() for n in k.sections)]))
-    for key in data:
-        if key not in known:
-            close = difflib.get_close_matches(key, known, n=1)
-            hint = f"; did you mean [{close[0]}]?" if close else f"; known sections: {', '.join(known)}"
-            raise SceneError(source, f"[{key}]", "unknown section" + hint)
-    for key in ("scene", "structure", *(n for n, sec in kind.sections.items() if sec.required)):
-        if key not in data:
-            raise SceneError(source, f"[{key}]", "required section is missing" + (
-                f" (a {kind.name} scene needs it)" if key not in ("scene", "structure") else ""))
-    for key in data:
-        if key not in COMMON_SECTIONS and key not in kind.sections:
-            owners = [k.name for k in kinds.values() if key in k.sections]
-            raise SceneError(source, f"[{key}]", f"belongs to {' and '.join(owners)} scenes; this one is "
-                                                 f"{kind.name} ([analysis] type)")
+    _no_unknown_section(source, data, list(dict.fromkeys([*COMMON_SECTIONS, *(
+        n for k in kinds.values() for n in k.sections)])))
+    _required_sections(source, data, kind)
+    foreign = [key for key in data if key not in COMMON_SECTIONS and key not in kind.sections]
+    if foreign:
+        owners = [k.name for k in kinds.values() if foreign[0] in k.sections]
+        raise SceneError(source, f"[{foreign[0]}]", f"belongs to {' and '.join(owners)} scenes; this one is "
+                                                    f"{kind.name} ([analysis] type)")
+
+
+def _no_unknown_section(source: str, data: Mapping[str, Any], known: list[str]) -> None:
+    unknown = [key for key in data if key not in known]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], known, n=1)
+        hint = f"; did you mean [{close[0]}]?" if close else f"; known sections: {', '.join(known)}"
+        raise SceneError(source, f"[{unknown[0]}]", "unknown section" + hint)
+
+
+def _required_sections(source: str, data: Mapping[str, Any], kind: AnalysisKind) -> None:
+    required = ("scene", "structure", *(n for n, sec in kind.sections.items() if sec.required))
+    missing = [key for key in required if key not in data]
+    if missing:
+        why = f" (a {kind.name} scene needs it)" if missing[0] not in ("scene", "structure") else ""
+        raise SceneError(source, f"[{missing[0]}]", "required section is missing" + why)
 
 
 def _kind_sections(source: str, data: Mapping[str, Any], kind: AnalysisKind) -> dict[str, Any]:
