@@ -82,6 +82,8 @@ def supported(structure: Structure, supports: Iterable[NodeRef] | Mapping[str, I
     """
     s = structure
     fixed = s.fixed.copy()
+    if isinstance(supports, (str, int)):  # one set name or one node, not an iterable of its characters
+        supports = [supports]
     items = supports.items() if isinstance(supports, Mapping) else ((ref, AXES[:s.dim]) for ref in supports)
     for ref, axes in items:
         idx = node_indices(s, ref, f"{field} {ref!r}")

@@ -52,6 +52,8 @@ def test_loads_and_supports_by_name_are_the_arrays_they_stand_for():
         tf.StaticProblem(s, supports=["left"], loads={"roof": [0.0, 1.0]})
     with pytest.raises(tf.ValidationError, match=r"StaticProblem\.supports 'left' axes: axis 'z' does not exist"):
         tf.StaticProblem(s, supports={"left": "z"}, loads={"right": [0.0, 1.0]})
+    one = tf.StaticProblem(s, supports="left", loads={"right": [1.0, 0.0]})  # one name, not its letters
+    assert np.array_equal(one.structure.fixed, fixed)
     with pytest.raises(tf.ValidationError, match="give load or loads, not both"):
         tf.StaticProblem(s, load=f, loads={"right": [0.0, 1.0]})
 
