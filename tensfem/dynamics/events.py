@@ -18,12 +18,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
+from ..assembly import MemberState
 from ..crossing import crossed
 from ..errors import ValidationError
 from .integrators import State
@@ -48,9 +49,17 @@ class DynamicEvent(Protocol):
     @property
     def direction(self) -> int: ...
 
-    def value(self, model: TrussModel, s: State) -> float: ...
+    def value(self, model: TrussModel, s: State, st: MemberState | None) -> float:
+        """The event function at state ``s``; ``st`` is its member state when the event's class sets
+        ``needs_members`` (computed once per state for all the events that need it), else None."""
 
     def check(self, model: TrussModel) -> None: ...
+
+
+def _named(event: object, name: str) -> None:
+    """Give a frozen event its default name when none was given."""
+    if not getattr(event, "name"):  # noqa: B009 - the dataclasses below declare it
+        object.__setattr__(event, "name", name)
 
 
 def _index(value: int, n: int, field_name: str) -> None:
@@ -60,6 +69,7 @@ def _index(value: int, n: int, field_name: str) -> None:
 
 @dataclass(frozen=True)
 class MemberForceReaches:
+    needs_members: ClassVar[bool] = True
     member: int
     force: float
     terminal: bool = False
@@ -67,33 +77,34 @@ class MemberForceReaches:
     name: str = ""
 
     def __post_init__(self) -> None:
-        if not self.name:
-            object.__setattr__(self, "name", f"member {self.member} force = {self.force:g} N")
+        _named(self, f"member {self.member} force = {self.force:g} N")
 
     def check(self, model: TrussModel) -> None:
         _index(self.member, model.structure.n_members, "MemberForceReaches.member")
 
-    def value(self, model: TrussModel, s: State) -> float:
-        return float(model.member_state(s.x, s.law_state).force[self.member] - self.force)
+    def value(self, model: TrussModel, s: State, st: MemberState | None) -> float:
+        assert st is not None
+        return float(st.force[self.member] - self.force)
 
 
 @dataclass(frozen=True)
 class CableSlack:
+    needs_members: ClassVar[bool] = True
     member: int
     terminal: bool = False
     direction: int = -1
     name: str = ""
 
     def __post_init__(self) -> None:
-        if not self.name:
-            what = "slack" if self.direction < 0 else "taut" if self.direction > 0 else "slack or taut"
-            object.__setattr__(self, "name", f"cable {self.member} {what}")
+        what = "slack" if self.direction < 0 else "taut" if self.direction > 0 else "slack or taut"
+        _named(self, f"cable {self.member} {what}")
 
     def check(self, model: TrussModel) -> None:
         _index(self.member, model.structure.n_members, "CableSlack.member")
 
-    def value(self, model: TrussModel, s: State) -> float:
-        return float(model.member_state(s.x, s.law_state).stretch[self.member])
+    def value(self, model: TrussModel, s: State, st: MemberState | None) -> float:
+        assert st is not None
+        return float(st.stretch[self.member])
 
 
 @dataclass(frozen=True)
@@ -106,14 +117,13 @@ class NodeDisplacementReaches:
     name: str = ""
 
     def __post_init__(self) -> None:
-        if not self.name:
-            object.__setattr__(self, "name", f"node {self.node} u{'xyz'[self.axis]} = {self.displacement:g} m")
+        _named(self, f"node {self.node} u{'xyz'[self.axis]} = {self.displacement:g} m")
 
     def check(self, model: TrussModel) -> None:
         _index(self.node, model.structure.n_nodes, "NodeDisplacementReaches.node")
         _index(self.axis, model.structure.dim, "NodeDisplacementReaches.axis")
 
-    def value(self, model: TrussModel, s: State) -> float:
+    def value(self, model: TrussModel, s: State, st: MemberState | None) -> float:
         u = s.x[self.node, self.axis] - model.structure.nodes[self.node, self.axis]
         return float(u - self.displacement)
 
@@ -126,14 +136,13 @@ class KineticEnergyBelow:
     name: str = ""
 
     def __post_init__(self) -> None:
-        if not self.name:
-            object.__setattr__(self, "name", f"kinetic energy below {self.level:g} J")
+        _named(self, f"kinetic energy below {self.level:g} J")
 
     def check(self, model: TrussModel) -> None:
         if not self.level > 0:
             raise ValidationError("KineticEnergyBelow.level", f"must be positive, got {self.level!r}")
 
-    def value(self, model: TrussModel, s: State) -> float:
+    def value(self, model: TrussModel, s: State, st: MemberState | None) -> float:
         return float(0.5 * np.sum(model.structure.node_mass[:, None] * s.v * s.v) - self.level)
 
 
@@ -179,19 +188,28 @@ class EventWatch:
         self.events = tuple(events)
         self.model = model
         self.advance = advance
+        self.members = any(getattr(e, "needs_members", False) for e in self.events)
         self.before = start
-        self.values = [e.value(model, start) for e in self.events]
+        self.values = self._values(start)
         self.found: list[TrajectoryEvent] = []
         self.stopped_at: State | None = None
 
     def next_due(self, k: int) -> int:
         return k + 1
 
+    def _member_state(self, s: State) -> MemberState | None:
+        return self.model.member_state(s.x, s.law_state) if self.members else None
+
+    def _values(self, s: State) -> list[float]:
+        """Every event's value at ``s``, the member state computed once for those that need it."""
+        st = self._member_state(s)
+        return [e.value(self.model, s, st) for e in self.events]
+
     def _of(self, e: DynamicEvent) -> Callable[[State], float]:
-        return lambda st: e.value(self.model, st)
+        return lambda s: e.value(self.model, s, self._member_state(s))
 
     def __call__(self, run: object, k: int, s: State, last: bool) -> str | None:
-        now = [e.value(self.model, s) for e in self.events]
+        now = self._values(s)
         located = [(locate(self._of(e), self.advance, self.before, s, self.values[i], now[i]), e)
                    for i, e in enumerate(self.events) if crossed(e.direction, self.values[i], now[i])]
         located.sort(key=lambda p: p[0].t)  # the earliest first: a terminal one ends the run before the others

@@ -90,10 +90,9 @@ class Checkpoints:
         bad = ValidationError
         if not 0 <= ck.k < ck.n_steps_total:
             raise bad("--resume", f"{self.path}: step {ck.k} is outside the run's 0 … {ck.n_steps_total - 1}")
-        if state.v.shape != state.x.shape or not (np.all(np.isfinite(state.x)) and np.all(np.isfinite(state.v))):
-            raise bad("--resume", f"{self.path}: the saved state has inconsistent shapes or non-finite values")
         if not (math.isfinite(state.t) and state.t >= 0):
             raise bad("--resume", f"{self.path}: t = {state.t!r} s at step {ck.k}")
+        # the state's shapes, finiteness, law state and energies are checked against the model by simulate
         frames = [(float(t), str(f)) for t, f in zip(z["frame_t"], z["frame_file"], strict=True)]
         self._check_frames(frames, ck)
         return ck, frames

@@ -8,7 +8,7 @@ Set names are resolved here, against the structure that was built; an unknown na
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -202,15 +202,19 @@ class DynamicSetup:
     events: tuple[DynamicEvent, ...] = ()
 
 
+def _need(c: Composed, key: str, e: Mapping[str, Any], names: Sequence[str]) -> None:
+    """The keys an [[event]] table's type requires (static and dynamic events alike)."""
+    for n in names:
+        if n not in e:
+            raise c.scene.error(f"{key} {n}", f"required for type = {e['type']!r}")
+
+
 def _dynamic_event(c: Composed, i: int, e: Mapping[str, Any]) -> list[DynamicEvent]:
     """One [[event]] table of a dynamic scene: its events (one per member of a member set)."""
     key = f"[[event]] #{i + 1}"
     kind = e["type"]
-    need = {"cable_slack": ("member",), "cable_taut": ("member",), "member_force": ("member", "value"),
-            "displacement": ("nodes", "axis", "value"), "kinetic_energy": ("value",)}[kind]
-    for n in need:
-        if n not in e:
-            raise c.scene.error(f"{key} {n}", f"required for type = {kind!r}")
+    _need(c, key, e, {"cable_slack": ("member",), "cable_taut": ("member",), "member_force": ("member", "value"),
+                      "displacement": ("nodes", "axis", "value"), "kinetic_energy": ("value",)}[kind])
     common = {"terminal": e["terminal"], "name": e["name"]}
     if kind == "kinetic_energy":
         if not e["value"] > 0:
@@ -312,9 +316,7 @@ def _event(c: Composed, i: int, e: Mapping[str, Any]) -> list[Event]:
     common = {"terminal": e["terminal"], "direction": e["direction"], "name": e["name"]}
 
     def need(*names: str) -> None:
-        for n in names:
-            if n not in e:
-                raise c.scene.error(f"{key} {n}", f"required for type = {e['type']!r}")
+        _need(c, key, e, names)
 
     kind = e["type"]
     if kind == "load_factor":
