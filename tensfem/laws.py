@@ -252,6 +252,9 @@ class TabulatedLaw(MemberLaw):
             raise ValidationError("TabulatedLaw.strain", "must start at 0 and increase strictly")
         if not (e[0] < self.eps_cut <= e[-1]):
             raise ValidationError("TabulatedLaw.eps_cut", f"must lie in (0, {e[-1]:g}], got {self.eps_cut!r}")
+        self._check_regularization()
+
+    def _check_regularization(self) -> None:
         if self.regularization not in ("lock", "linear"):
             raise ValidationError("TabulatedLaw.regularization",
                                   f"unknown regularization {self.regularization!r}; use 'lock' or 'linear'")

@@ -95,6 +95,19 @@ def _parse_nodes(nodes: ArrayLike) -> FloatArray:
 
 def _parse_members(members: ArrayLike, X: FloatArray, allow_duplicates: bool) -> tuple[IntArray, FloatArray]:
     """Member connectivity (validated) and reference lengths."""
+    C = _connectivity(members, X.shape[0])
+    lengths, scale = _member_lengths(C, X)
+    zero = np.flatnonzero(lengths <= 1e-12 * scale)
+    if zero.size:
+        i = int(zero[0])
+        raise ValidationError("Structure.members", f"ends (nodes {C[i, 0]} and {C[i, 1]}) coincide: zero length", i)
+    if not allow_duplicates:
+        _reject_duplicates(C)
+    return C, lengths
+
+
+def _connectivity(members: ArrayLike, n_nodes: int) -> IntArray:
+    """Member connectivity: an integer (n_members, 2) array of distinct nodes within 0..n_nodes-1."""
     try:
         C_raw = np.array(members)
     except (TypeError, ValueError):
@@ -108,7 +121,6 @@ def _parse_members(members: ArrayLike, X: FloatArray, allow_duplicates: bool) ->
     if not integral:
         raise ValidationError("Structure.members", f"node indices must be integers, got dtype {C_raw.dtype}")
     C = C_raw.astype(np.int64)
-    n_nodes = X.shape[0]
     bad = np.argwhere((C < 0) | (C >= n_nodes))
     if bad.size:
         i, j = (int(v) for v in bad[0])
@@ -117,6 +129,12 @@ def _parse_members(members: ArrayLike, X: FloatArray, allow_duplicates: bool) ->
     same = np.flatnonzero(C[:, 0] == C[:, 1])
     if same.size:
         raise ValidationError("Structure.members", f"both ends are node {C[same[0], 0]}", int(same[0]))
+    return C
+
+
+def _member_lengths(C: IntArray, X: FloatArray) -> tuple[FloatArray, float]:
+    """Reference lengths and the structure's size, refused when they overflow float64."""
+    n_nodes = X.shape[0]
     with np.errstate(over="ignore", invalid="ignore"):  # coordinates near the float64 limit: said below
         lengths = np.linalg.norm(X[C[:, 1]] - X[C[:, 0]], axis=1)
         scale = max(float(np.ptp(X, axis=0).max()) if n_nodes > 1 else 0.0, 1e-300)
@@ -126,13 +144,7 @@ def _parse_members(members: ArrayLike, X: FloatArray, allow_duplicates: bool) ->
         raise ValidationError("Structure.members", f"the length between nodes {C[i, 0]} and {C[i, 1]} overflows "
                                                    f"float64 (coordinates up to {float(np.abs(X).max()):.3g}): "
                                                    "express the structure in other units", i)
-    zero = np.flatnonzero(lengths <= 1e-12 * scale)
-    if zero.size:
-        i = int(zero[0])
-        raise ValidationError("Structure.members", f"ends (nodes {C[i, 0]} and {C[i, 1]}) coincide: zero length", i)
-    if not allow_duplicates:
-        _reject_duplicates(C)
-    return C, lengths
+    return lengths, scale
 
 
 def _reject_duplicates(C: IntArray) -> None:
@@ -165,24 +177,7 @@ def _stiffness_and_rest(lengths: FloatArray, axial_stiffness: ArrayLike | None, 
     if axial_stiffness is not None:
         EA = _float_array(axial_stiffness, "Structure.axial_stiffness", (n,))
         _require_positive(EA, "Structure.axial_stiffness")
-    if rest_length is not None:
-        L0 = _float_array(rest_length, "Structure.rest_length", (n,))
-    elif prestrain is not None:
-        p = _float_array(prestrain, "Structure.prestrain", (n,))
-        badp = np.flatnonzero(p <= -1)
-        if badp.size:
-            raise ValidationError("Structure.prestrain", f"must exceed -1, got {float(p[badp[0]])!r}", int(badp[0]))
-        L0 = lengths / (1.0 + p)
-    elif prestress is not None:
-        assert EA is not None
-        t = _float_array(prestress, "Structure.prestress", (n,))
-        badt = np.flatnonzero(EA + t <= 0)
-        if badt.size:
-            raise ValidationError("Structure.prestress", f"compression {float(t[badt[0]])!r} N reaches EA",
-                                  int(badt[0]))
-        L0 = EA * lengths / (EA + t)
-    else:
-        L0 = lengths.copy()
+    L0 = _rest_lengths(lengths, EA, rest_length, prestrain, prestress)
     _require_positive(L0, "Structure.rest_length")
     if stiffness is not None:
         k = _float_array(stiffness, "Structure.stiffness", (n,))
@@ -190,6 +185,29 @@ def _stiffness_and_rest(lengths: FloatArray, axial_stiffness: ArrayLike | None, 
         EA = k * L0
     assert EA is not None
     return EA, L0
+
+
+def _rest_lengths(lengths: FloatArray, EA: FloatArray | None, rest_length: ArrayLike | None,
+                  prestrain: ArrayLike | None, prestress: ArrayLike | None) -> FloatArray:
+    """l̄ from the one of rest length, prestrain or prestress given (the reference length when none is)."""
+    n = lengths.size
+    if rest_length is not None:
+        return _float_array(rest_length, "Structure.rest_length", (n,))
+    if prestrain is not None:
+        p = _float_array(prestrain, "Structure.prestrain", (n,))
+        badp = np.flatnonzero(p <= -1)
+        if badp.size:
+            raise ValidationError("Structure.prestrain", f"must exceed -1, got {float(p[badp[0]])!r}", int(badp[0]))
+        return lengths / (1.0 + p)
+    if prestress is not None:
+        assert EA is not None
+        t = _float_array(prestress, "Structure.prestress", (n,))
+        badt = np.flatnonzero(EA + t <= 0)
+        if badt.size:
+            raise ValidationError("Structure.prestress", f"compression {float(t[badt[0]])!r} N reaches EA",
+                                  int(badt[0]))
+        return EA * lengths / (EA + t)
+    return lengths.copy()
 
 
 def _parse_mass_and_fixed(node_mass: ArrayLike, fixed: ArrayLike | None, shape: tuple[int, int]

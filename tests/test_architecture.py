@@ -1,4 +1,4 @@
-"""The shape rules the code keeps: no function above cyclomatic complexity 20, layers that import downwards
+"""The shape rules the code keeps: no function or method above cyclomatic complexity 15, layers that import downwards
 only (import-linter), and docs that name every scene key."""
 
 import shutil
@@ -11,14 +11,33 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_no_function_above_complexity_20():
+def _blocks(block):
+    """A radon block and every method, closure and inner class inside it (a class's own score is not a function's)."""
+    if type(block).__name__ != "Class":
+        yield block
+    for inner in (*getattr(block, "methods", ()), *getattr(block, "closures", ()), *getattr(block, "inner_classes", ())):
+        yield from _blocks(inner)
+
+
+def test_no_function_or_method_above_complexity_15():
     radon = pytest.importorskip("radon.complexity")
     worst = []
     for path in sorted((ROOT / "tensfem").rglob("*.py")):
-        for block in radon.cc_visit(path.read_text(encoding="utf-8")):
-            if block.complexity > 20:
-                worst.append(f"{path.relative_to(ROOT)}:{block.lineno} {block.name} ({block.complexity})")
+        for top in radon.cc_visit(path.read_text(encoding="utf-8")):
+            for block in _blocks(top):
+                if block.complexity > 15:
+                    worst.append(f"{path.relative_to(ROOT)}:{block.lineno} {block.name} ({block.complexity})")
     assert not worst, worst
+
+
+def test_the_complexity_walk_sees_methods_and_closures():
+    """The rule above would pass vacuously if the walk missed methods or nested functions."""
+    radon = pytest.importorskip("radon.complexity")
+    branches = "\n".join(f"        if x == {i}:\n            x += 1" for i in range(16))
+    src = f"class A:\n    def m(self, x):\n{branches}\n        return x\n"
+    src += "def outer():\n    def inner(x):\n" + branches.replace("        ", "        ") + "\n        return x\n    return inner\n"
+    found = {b.name: b.complexity for top in radon.cc_visit(src) for b in _blocks(top)}
+    assert found["m"] > 15 and found["inner"] > 15, found
 
 
 def test_no_import_cycle_anywhere_in_tensfem():

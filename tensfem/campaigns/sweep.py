@@ -348,52 +348,82 @@ def _write_results(p: Path, sets: list[tuple[str, str, list[Any]]], rows: list[d
         write_csv(out / "results.csv", {k: [r.get(k, float("nan")) for r in rows] for k in keys},
                   comment=f"sweep of {p} over {', '.join(s + '.' + k for s, k, _ in sets)}; SI units")
         yk = plot_key or next((k for k in ("ccw_speed_mean_m_per_s", "wave_speed_m_per_s") if k in keys), None)
-        ok = [r for r in rows if r["run_status"] != "failed"]
-        if yk and len(sets) == 1 and len(ok) >= 1:
-            summaries = [results[v.folder]["summary"] for v in variants if results[v.folder]["status"] != "failed"]
-            _plot(p, base, summaries, ok, f"{sets[0][0]}.{sets[0][1]}", yk, out, nesterenko_n, info)
+        if yk and len(sets) == 1:
+            _plot_if_any(p, base, rows, variants, results, f"{sets[0][0]}.{sets[0][1]}", yk, out, nesterenko_n,
+                         info)
         write_json(out / "sweep.json", info)
         store.put_folder(out)
+
+
+def _plot_if_any(p: Path, base: dict[str, Any], rows: list[dict[str, Any]], variants: list[Variant],
+                 results: Mapping[str, Mapping[str, Any]], xkey: str, yk: str, out: Path, nesterenko_n: float | None,
+                 info: dict[str, Any]) -> None:
+    """The sweep's plot over the runs that did not fail (none when all failed)."""
+    ok = [r for r in rows if r["run_status"] != "failed"]
+    if ok:
+        summaries = [results[v.folder]["summary"] for v in variants if results[v.folder]["status"] != "failed"]
+        _plot(p, base, summaries, ok, xkey, yk, out, nesterenko_n, info)
 
 
 def _nesterenko_overlay(base: Mapping[str, Any], summaries: Sequence[Mapping[str, Any]], x: np.ndarray,
                         y: np.ndarray, n_given: float | None
                         ) -> tuple[dict[str, Any], list[tuple[np.ndarray, np.ndarray, str, str]]]:
     """Power-law fit of the speeds and the Nesterenko scaling through the fastest run (see :func:`run_sweep`)."""
-    from ..analysis.nesterenko import exponent_from_speed_slope, speed_exponent
-
     ok = np.isfinite(y) & (y > 0) & (x > 0)
     over: dict[str, Any] = {}
     series: list[tuple[np.ndarray, np.ndarray, str, str]] = []
     grid = np.linspace(x[ok].min(), x[ok].max(), 50) if ok.sum() >= 2 else np.array([])
     if ok.sum() >= 2:
-        beta, logA = np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)
-        over["fit"] = {"exponent": float(beta), "prefactor": float(np.exp(logA))}
-        try:
-            over["fit"]["implied_n"] = exponent_from_speed_slope(float(beta))
-        except ValidationError:
-            over["fit"]["implied_n"] = None
-        n_txt = f", n = {over['fit']['implied_n']:.2f}" if over["fit"]["implied_n"] else ""
-        series.append((grid, np.exp(logA) * grid ** beta, "k:", f"fit V ∝ v0^{beta:.3f}{n_txt}"))
+        over["fit"], line = _power_fit(x[ok], y[ok], grid)
+        series.append(line)
     st = base.get("structure", {})
     kind = st.get("builder") if isinstance(st, dict) else None
     if kind == "chain" and n_given is None:
-        pred = []
-        for summary in summaries:
-            ns = summary.get("nesterenko", {})
-            wr = [w for w in ns.get("windows", []) if w.get("wave_range") and "V_s_m_per_s" in w]
-            pred.append(wr[0]["V_s_m_per_s"] if wr else float("nan"))
-        pr = np.array(pred)
+        pr = _chain_prediction(summaries)
         over["chain_prediction_m_per_s"] = [float(v) for v in pr]
         order = np.argsort(x)
         series.append((x[order], pr[order], "s--", "Nesterenko V_s (fit on the wave's strain range)"))
     elif ok.any():
-        n = 3.0 if n_given is None else float(n_given)
-        beta_n = speed_exponent(n)
-        i = int(np.argmax(np.where(ok, x, -np.inf)))
-        over["scaling"] = {"n": n, "exponent": beta_n, "anchor": [float(x[i]), float(y[i])],
-                           "n_source": "given" if n_given is not None else "cubic two-string law (paper Sect. 2.2)"}
-        if grid.size:
-            series.append((grid, y[i] * (grid / x[i]) ** beta_n, "--",
-                           f"Nesterenko V ∝ v0^{beta_n:.3f} (n = {n:g}) through the fastest run"))
+        over["scaling"], lines = _scaling_through_fastest(x, y, ok, grid, n_given)
+        series.extend(lines)
     return over, series
+
+
+def _power_fit(x: np.ndarray, y: np.ndarray, grid: np.ndarray
+               ) -> tuple[dict[str, Any], tuple[np.ndarray, np.ndarray, str, str]]:
+    """V = A v0^β by least squares in log-log, the n it implies, and the fitted line over ``grid``."""
+    from ..analysis.nesterenko import exponent_from_speed_slope
+
+    beta, logA = np.polyfit(np.log(x), np.log(y), 1)
+    fit: dict[str, Any] = {"exponent": float(beta), "prefactor": float(np.exp(logA))}
+    try:
+        fit["implied_n"] = exponent_from_speed_slope(float(beta))
+    except ValidationError:
+        fit["implied_n"] = None
+    n_txt = f", n = {fit['implied_n']:.2f}" if fit["implied_n"] else ""
+    return fit, (grid, np.exp(logA) * grid ** beta, "k:", f"fit V ∝ v0^{beta:.3f}{n_txt}")
+
+
+def _chain_prediction(summaries: Sequence[Mapping[str, Any]]) -> np.ndarray:
+    """Each chain run's Nesterenko V_s from its first window fitted on the wave's strain range (NaN if none)."""
+    pred = []
+    for summary in summaries:
+        ns = summary.get("nesterenko", {})
+        wr = [w for w in ns.get("windows", []) if w.get("wave_range") and "V_s_m_per_s" in w]
+        pred.append(wr[0]["V_s_m_per_s"] if wr else float("nan"))
+    return np.array(pred)
+
+
+def _scaling_through_fastest(x: np.ndarray, y: np.ndarray, ok: np.ndarray, grid: np.ndarray, n_given: float | None
+                             ) -> tuple[dict[str, Any], list[tuple[np.ndarray, np.ndarray, str, str]]]:
+    """The Nesterenko exponent for n (given, else the cubic law's 3) through the run with the largest v0."""
+    from ..analysis.nesterenko import speed_exponent
+
+    n = 3.0 if n_given is None else float(n_given)
+    beta_n = speed_exponent(n)
+    i = int(np.argmax(np.where(ok, x, -np.inf)))
+    scaling = {"n": n, "exponent": beta_n, "anchor": [float(x[i]), float(y[i])],
+               "n_source": "given" if n_given is not None else "cubic two-string law (paper Sect. 2.2)"}
+    lines = [(grid, y[i] * (grid / x[i]) ** beta_n, "--",
+              f"Nesterenko V ∝ v0^{beta_n:.3f} (n = {n:g}) through the fastest run")] if grid.size else []
+    return scaling, lines

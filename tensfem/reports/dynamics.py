@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -151,20 +151,29 @@ def write_convergence(out: str | Path, repeats: int = 3, plots_enabled: bool = T
                                           np.array([r.error for r in rows if r.method == m]), case.floor)
                           for m in FIXED_STEP}
         md += _case_section(ci, case, rows, fits[case.tag], out, plots_enabled)
-    cols = ["case", "method", "dt", "rtol", "error", "energy_error", "wall_min_s", "wall_max_s", "force_evaluations",
-            "status"]
-    write_csv(out / "convergence.csv", {k: [getattr(r, k) for r in all_rows] for k in cols},
-              comment=f"work-precision of the explicit integrators; error = {ERROR_LABEL}; energy_error = max "
-                      "|E - E0|/|E0|; wall in s")
-    summary = {"orders": {m: f.order for m, f in fits["smooth"].items() if f},
-               "orders_by_case": {tag: {m: (vars(f) if f else None) for m, f in fs.items()}
-                                  for tag, fs in fits.items()},
-               "floors": {c.tag: c.floor for c in cases}, "references": {c.tag: c.reference for c in cases},
-               "wall_s": time.perf_counter() - t0, "environment": environment()}
+    _convergence_csv(out / "convergence.csv", all_rows)
+    summary = _convergence_summary(cases, fits)
+    summary["wall_s"] = time.perf_counter() - t0
     write_json(out / "convergence.json", summary)
     md.append(footer())
     write_text(out / "report.md", "\n".join(md))
     return summary
+
+
+def _convergence_csv(path: Path, rows: Sequence[WorkPrecisionRow]) -> None:
+    cols = ["case", "method", "dt", "rtol", "error", "energy_error", "wall_min_s", "wall_max_s", "force_evaluations",
+            "status"]
+    write_csv(path, {k: [getattr(r, k) for r in rows] for k in cols},
+              comment=f"work-precision of the explicit integrators; error = {ERROR_LABEL}; energy_error = max "
+                      "|E - E0|/|E0|; wall in s")
+
+
+def _convergence_summary(cases: Sequence[Any], fits: Mapping[str, Mapping[str, OrderFit | None]]) -> dict[str, Any]:
+    """The fitted orders (the smooth case's, and every case's with its fit), floors, references, environment."""
+    return {"orders": {m: f.order for m, f in fits["smooth"].items() if f},
+            "orders_by_case": {tag: {m: (vars(f) if f else None) for m, f in fs.items()} for tag, fs in fits.items()},
+            "floors": {c.tag: c.floor for c in cases}, "references": {c.tag: c.reference for c in cases},
+            "environment": environment()}
 
 
 def write_stability(out: str | Path, quick: bool = False) -> dict[str, Any]:

@@ -279,22 +279,30 @@ def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     groups = list(dict.fromkeys(r[group] for r in rows))
-    families = list(dict.fromkeys(str(g).split(":")[0] for g in groups))
-    variants = list(dict.fromkeys(str(g).split(":")[-1] for g in groups))
-    markers = "os^vDP*X"
-    for i, g in enumerate(groups):
+    styles = _family_styles(groups)
+    for g in groups:
         sel = [r for r in rows if r[group] == g and r[y] > 0 and r[x] > 0]
         sel.sort(key=lambda r: r[order] if order else r[x])
         if sel:
-            xs, ys = [r[x] for r in sel], [r[y] for r in sel]
-            fam, var = str(g).split(":")[0], str(g).split(":")[-1]
-            style = ((markers[families.index(fam) % len(markers)], f"C{variants.index(var) % 10}")
-                     if len(families) > 1 else ("o", f"C{i % 10}"))
-            ax.loglog(xs, ys, marker=style[0], ls="-", color=style[1], label=str(g), ms=4)
+            marker, colour = styles[g]
+            ax.loglog([r[x] for r in sel], [r[y] for r in sel], marker=marker, ls="-", color=colour, label=str(g),
+                      ms=4)
     if floor is not None and floor > 0:
         ax.axhline(floor, color="0.4", ls=":", lw=1, label=f"reference floor {floor:.1g}")
     ax.yaxis.label.set_size(8)
     return _finish(fig, ax, path, xlabel, ylabel, title, legend_outside=len(groups) > 6)  # many lines: clear of them
+
+
+def _family_styles(groups: Sequence[Any]) -> dict[Any, tuple[str, str]]:
+    """(marker, colour) per group: groups named "family: variant" share a marker per family and a colour per
+    variant; without families, one colour each."""
+    families = list(dict.fromkeys(str(g).split(":")[0] for g in groups))
+    variants = list(dict.fromkeys(str(g).split(":")[-1] for g in groups))
+    markers = "os^vDP*X"
+    if len(families) <= 1:
+        return {g: ("o", f"C{i % 10}") for i, g in enumerate(groups)}
+    return {g: (markers[families.index(str(g).split(":")[0]) % len(markers)],
+                f"C{variants.index(str(g).split(':')[-1]) % 10}") for g in groups}
 
 
 def plot_waveplot(times: np.ndarray, eps: np.ndarray, path: str | os.PathLike[str], n_curves: int = 8,

@@ -7,7 +7,7 @@ Each writes CSV/JSON/Markdown/PNG atomically into its output folder and returns 
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -223,11 +223,7 @@ def write_fit_report(x: np.ndarray, y: np.ndarray, xname: str, yname: str, windo
                      ) -> dict[str, Any]:
     """Power-law fits y = c xⁿ of any curve; units are read from the column names (``force_N``: N) unless given."""
     out = Path(out)
-    xu = unit_of(xname) if x_unit is None else x_unit
-    yu = unit_of(yname) if y_unit is None else y_unit
-    c_unit = (f"{yu}/{xu}^n" if yu else f"1/{xu}^n") if xu else yu
-    # c carries y's unit when x is dimensionless: name its column as y's (force_N → c_N)
-    token = split_unit(yname)[1] if y_unit is None and not xu else ""
+    xu, yu, c_unit, token = _units_of_fit(xname, yname, x_unit, y_unit)
     law = f"{yname} = c {xname}^n; c in {c_unit or 'the unit of ' + yname}"
     fits = fit_windows(x, y, windows, "linear")
     loglog = fit_windows(x, y, windows, "loglog")
@@ -251,16 +247,32 @@ def write_fit_report(x: np.ndarray, y: np.ndarray, xname: str, yname: str, windo
           md_table(["window", c_head, "n", "samples", "rms residual"],
                    [[f"[{f.eps_lo:g}, {f.eps_hi:g}]", f.c, f.n, f.n_samples, f.rms_residual] for f in loglog])]
     if plots_enabled:
-        labels: dict[str, Any] = dict(xlabel=axis_label(xname, x_unit), ylabel=axis_label(yname, y_unit), c_unit=c_unit,
-                      sample_label=yname)
-        name = Path(source).name
-        a = plots.plot_fits(x, y, fits, out / "fits.png", title=f"{name}: power-law fits (least squares)", **labels)
-        b = plots.plot_fits(x, y, fits, out / "fits_loglog.png", loglog=True,
-                            title=f"{name}: power-law fits, log–log axes", **labels)
-        md += [f"\n![fits]({a.name})\n", f"![log–log]({b.name})\n"]
+        md += _fit_plots(x, y, fits, out, source, dict(xlabel=axis_label(xname, x_unit),
+                                                        ylabel=axis_label(yname, y_unit), c_unit=c_unit,
+                                                        sample_label=yname))
     md.append(footer())
     write_text(out / "report.md", "\n".join(md))
     return summary
+
+
+def _fit_plots(x: np.ndarray, y: np.ndarray, fits: Sequence[Any], out: Path, source: str, labels: dict[str, Any]
+               ) -> list[str]:
+    """The fitted windows over the samples, linear and log–log axes; the report's lines that show them."""
+    name = Path(source).name
+    a = plots.plot_fits(x, y, fits, out / "fits.png", title=f"{name}: power-law fits (least squares)", **labels)
+    b = plots.plot_fits(x, y, fits, out / "fits_loglog.png", loglog=True,
+                        title=f"{name}: power-law fits, log–log axes", **labels)
+    return [f"\n![fits]({a.name})\n", f"![log–log]({b.name})\n"]
+
+
+def _units_of_fit(xname: str, yname: str, x_unit: str | None, y_unit: str | None) -> tuple[str, str, str, str]:
+    """x's and y's units (read from the column names unless given), c's unit, and the token naming c's column."""
+    xu = unit_of(xname) if x_unit is None else x_unit
+    yu = unit_of(yname) if y_unit is None else y_unit
+    c_unit = (f"{yu}/{xu}^n" if yu else f"1/{xu}^n") if xu else yu
+    # c carries y's unit when x is dimensionless: name its column as y's (force_N → c_N)
+    token = split_unit(yname)[1] if y_unit is None and not xu else ""
+    return xu, yu, c_unit, token
 
 
 def write_statics_convergence(out: str | Path, repeats: int = 3, plots_enabled: bool = True) -> dict[str, Any]:
@@ -272,12 +284,7 @@ def write_statics_convergence(out: str | Path, repeats: int = 3, plots_enabled: 
     keys = list(rows[0])
     write_csv(out / "convergence.csv", {k: [r[k] for r in rows] for k in keys},
               comment="statics error against run time; errors relative to the max |force| on the range")
-    orders = {}
-    for g in dict.fromkeys(r["case"] + " / " + r["controller"] for r in rows):
-        sel = [r for r in rows if r["case"] + " / " + r["controller"] == g and r["rtol"] == 1e-11]
-        h = np.array([r["step"] for r in sel])
-        e = np.array([r["curve_error"] for r in sel])
-        orders[g] = float(np.polyfit(np.log(h), np.log(e), 1)[0])
+    orders = _curve_orders(rows)
     summary = {"orders_curve_error_vs_step": orders, "wall_s": time.perf_counter() - t0,
                "max_pointwise_error": max(r["pointwise_error"] for r in rows), "environment": environment()}
     write_json(out / "convergence.json", summary)
@@ -296,14 +303,29 @@ def write_statics_convergence(out: str | Path, repeats: int = 3, plots_enabled: 
           f"(max {summary['max_pointwise_error']:.2g}); the cost of accuracy is set by how finely the curve is "
           "sampled, which is second order in the step.\n"]
     if plots_enabled:
-        sel = [dict(r, label=f"{r['case']} / {r['controller']}") for r in rows if r["rtol"] == 1e-11]
-        a = plots.plot_work_precision(sel, out / "error_vs_step.png", "step", "curve_error", "label",
-                                      "step (m of displacement or arc length)", "relative curve error",
-                                      "statics: curve error against step size")
-        b = plots.plot_work_precision(sel, out / "error_vs_time.png", "wall_s", "curve_error", "label",
-                                      "wall time [s]", "relative curve error", "statics: error against run time "
-                                      "(points joined in step size)", order="step")
-        md += [f"![error vs step]({a.name})\n", f"![error vs time]({b.name})\n"]
+        md += _statics_convergence_plots(rows, out)
     md.append(footer())
     write_text(out / "report.md", "\n".join(md))
     return summary
+
+
+def _curve_orders(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """The fitted order of the curve error in the step, per case and controller, at the tightest tolerance."""
+    orders = {}
+    for g in dict.fromkeys(r["case"] + " / " + r["controller"] for r in rows):
+        sel = [r for r in rows if r["case"] + " / " + r["controller"] == g and r["rtol"] == 1e-11]
+        h = np.array([r["step"] for r in sel])
+        e = np.array([r["curve_error"] for r in sel])
+        orders[g] = float(np.polyfit(np.log(h), np.log(e), 1)[0])
+    return orders
+
+
+def _statics_convergence_plots(rows: Sequence[Mapping[str, Any]], out: Path) -> list[str]:
+    sel = [dict(r, label=f"{r['case']} / {r['controller']}") for r in rows if r["rtol"] == 1e-11]
+    a = plots.plot_work_precision(sel, out / "error_vs_step.png", "step", "curve_error", "label",
+                                  "step (m of displacement or arc length)", "relative curve error",
+                                  "statics: curve error against step size")
+    b = plots.plot_work_precision(sel, out / "error_vs_time.png", "wall_s", "curve_error", "label",
+                                  "wall time [s]", "relative curve error", "statics: error against run time "
+                                  "(points joined in step size)", order="step")
+    return [f"![error vs step]({a.name})\n", f"![error vs time]({b.name})\n"]

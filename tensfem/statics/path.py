@@ -358,6 +358,20 @@ class _Tracer:
         flip = self._lam_sign(result, t_new) * self._lam_sign(None, t_new) < 0
         if neg_after == neg_before and not flip:
             return result, None
+        found = self._locate_critical(start, lin, t_new, result, neg_before, neg_after, flip)
+        if not found:
+            self.points.events.append(PathEvent("limit_point" if flip else "bifurcation", k, result.start.lam,
+                                                f"det K_ff = 0 (negative eigenvalues {neg_before} → {neg_after}) "
+                                                "somewhere in the step (not located)",
+                                                negative_eigenvalues=(neg_before, neg_after),
+                                                x=self.positions(result)))
+        switch = self._report_critical(k, t_new, found)
+        return switch if switch is not None else (result, None)
+
+    def _locate_critical(self, start: StepStart, lin: Linear, t_new: FloatArray, result: _Step, neg_before: int,
+                         neg_after: int, flip: bool) -> list[tuple[_Step, int, int, bool]]:
+        """The critical points of a step: bisected directly when the count changes by one, else (or when the
+        labels do not account for the turn of dλ/ds) over 8, then 64 sub-steps."""
         found: list[tuple[_Step, int, int, bool]] = []
         if abs(neg_after - neg_before) == 1:
             found = self._critical_points(start, lin, t_new, result, self._changes_in(
@@ -368,6 +382,11 @@ class _Tracer:
             found = self._critical_points(start, lin, t_new, result, [
                 f for span in self._count_changes(start, lin, t_new, result, neg_before, n_sub)
                 for f in self._changes_in(start, lin, t_new, result.ds, span)])
+        return found
+
+    def _report_critical(self, k: int, t_new: FloatArray, found: list[tuple[_Step, int, int, bool]]
+                         ) -> tuple[_Step, FloatArray] | None:
+        """One event per located critical point; the branch switch at the first bifurcation, when asked for."""
         switch: tuple[_Step, FloatArray] | None = None
         for at, before, after, is_limit in found:
             detail = (f"det K_ff = 0 (negative eigenvalues {before} → {after}); "
@@ -378,13 +397,7 @@ class _Tracer:
                                                 x=self.positions(at)))
             if not is_limit and switch is None and self.branch_switch and isinstance(self.controller, ArcLength):
                 switch = (at, self._switch_direction(k, at, t_new))
-        if not found:
-            self.points.events.append(PathEvent("limit_point" if flip else "bifurcation", k, result.start.lam,
-                                                f"det K_ff = 0 (negative eigenvalues {neg_before} → {neg_after}) "
-                                                "somewhere in the step (not located)",
-                                                negative_eigenvalues=(neg_before, neg_after),
-                                                x=self.positions(result)))
-        return switch if switch is not None else (result, None)
+        return switch
 
     def _switch_direction(self, k: int, at: _Step, t_new: FloatArray) -> FloatArray:
         """The critical eigenvector (made orthogonal to the path), the predictor that leaves for the other branch."""
@@ -563,12 +576,9 @@ def _run(tr: _Tracer, max_steps: int, stop: Callable[[FloatArray, float], bool] 
     perturb: FloatArray | None = None
     k = 0
     while True:
-        if tr.lam_max is not None and cur.lam >= tr.lam_max * (1 - 1e-12):
-            return 0, f"reached λ = {cur.lam:.6g} in {k} steps"
-        if k >= max_steps:
-            if tr.has_target or stop is not None:
-                return -1, f"reached max_steps = {max_steps} before the stop rule"
-            return 0, f"reached max_steps = {max_steps} (the only stop rule)"
+        limit = _limit_reached(tr, k, cur.lam, max_steps, stop is not None)
+        if limit is not None:
+            return limit
         try:
             t_new = perturb if perturb is not None else tr.controller.tangent(tr.problem, lin, tangent)
         except SolverError as exc:
@@ -581,13 +591,8 @@ def _run(tr: _Tracer, max_steps: int, stop: Callable[[FloatArray, float], bool] 
         ds = result.ds  # the step that converged, after any cut-backs
         n_events = len(tr.points.events)
         result, perturb, terminal = _detect(tr, k, cur, lin, t_new, result, before)
-        log.debug("step %d: λ = %.6g, %d Newton iterations, step length %.4g", k, result.start.lam,
-                 result.iterations, abs(ds))
-        for ev in tr.points.events[n_events:]:
-            log.info("step %d: %s at λ = %.6g: %s", k, ev.kind, ev.load_factor, ev.detail)
-        inc = np.append(result.start.u - cur.u, result.start.lam - cur.lam)
-        if np.linalg.norm(inc) > 0:
-            tangent = inc / max(_norm(inc, tr.psi2), float(np.linalg.norm(inc)) * 1e-300, 1e-300)
+        _log_step(tr, k, result, ds, n_events)
+        tangent = _secant(tr, cur, result, tangent)
         tr.record(terminal if terminal is not None else result)
         _load_maximum(tr, k)
         if terminal is not None:
@@ -600,6 +605,32 @@ def _run(tr: _Tracer, max_steps: int, stop: Callable[[FloatArray, float], bool] 
             progress(k, cur.lam)
         if stop is not None and stop(tr.problem.positions(cur.u, cur.lam), cur.lam):
             return 0, f"stop condition met at step {k}"
+
+
+def _limit_reached(tr: _Tracer, k: int, lam: float, max_steps: int, has_stop: bool) -> tuple[int, str] | None:
+    """The outcome when the load-factor limit or the step budget is reached before step k + 1, else None."""
+    if tr.lam_max is not None and lam >= tr.lam_max * (1 - 1e-12):
+        return 0, f"reached λ = {lam:.6g} in {k} steps"
+    if k >= max_steps:
+        if tr.has_target or has_stop:
+            return -1, f"reached max_steps = {max_steps} before the stop rule"
+        return 0, f"reached max_steps = {max_steps} (the only stop rule)"
+    return None
+
+
+def _log_step(tr: _Tracer, k: int, result: _Step, ds: float, n_events: int) -> None:
+    log.debug("step %d: λ = %.6g, %d Newton iterations, step length %.4g", k, result.start.lam,
+              result.iterations, abs(ds))
+    for ev in tr.points.events[n_events:]:
+        log.info("step %d: %s at λ = %.6g: %s", k, ev.kind, ev.load_factor, ev.detail)
+
+
+def _secant(tr: _Tracer, cur: StepStart, result: _Step, tangent: FloatArray | None) -> FloatArray | None:
+    """The unit secant of the step just taken (u part, λ part); the previous one when the step did not move."""
+    inc = np.append(result.start.u - cur.u, result.start.lam - cur.lam)
+    if np.linalg.norm(inc) > 0:
+        return inc / max(_norm(inc, tr.psi2), float(np.linalg.norm(inc)) * 1e-300, 1e-300)
+    return tangent
 
 
 def _detect(tr: _Tracer, k: int, cur: StepStart, lin: Linear, t_new: FloatArray, result: _Step, before: PathPoint
