@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from .dynamics import Recorder, TrussModel
     from .dynamics.simulate import simulate
     from .formats.structure_file import read_structure, write_structure
+    from .modal import Modes, mass_matrix, modes
     from .runs.runner import run_scene
     from .scene.model import load_scene
     from .statics import ArcLength, DisplacementControl, LoadControl, StaticProblem, trace_path
@@ -36,6 +37,7 @@ _LAZY: dict[str, str] = {
     "simulate": "tensfem.dynamics", "Recorder": "tensfem.dynamics", "TrussModel": "tensfem.dynamics",
     "read_structure": "tensfem.formats.structure_file", "write_structure": "tensfem.formats.structure_file",
     "load_scene": "tensfem.scene.model", "run_scene": "tensfem.runs.runner",
+    "modes": "tensfem.modal", "Modes": "tensfem.modal", "mass_matrix": "tensfem.modal",
 }
 
 __all__ = [
@@ -47,6 +49,7 @@ __all__ = [
     "LoadControl",
     "MemberKind",
     "MemberState",
+    "Modes",
     "Recorder",
     "SolverError",
     "StaticProblem",
@@ -61,6 +64,8 @@ __all__ = [
     "laws",
     "load_scene",
     "lowest_eigenvalue",
+    "mass_matrix",
+    "modes",
     "read_structure",
     "run_scene",
     "simulate",

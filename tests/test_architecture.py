@@ -15,8 +15,9 @@ def _blocks(block):
     """A radon block and every method, closure and inner class inside it (a class's own score is not a function's)."""
     if type(block).__name__ != "Class":
         yield block
-    for inner in (*getattr(block, "methods", ()), *getattr(block, "closures", ()), *getattr(block, "inner_classes", ())):
-        yield from _blocks(inner)
+    for part in ("methods", "closures", "inner_classes"):
+        for inner in getattr(block, part, ()):
+            yield from _blocks(inner)
 
 
 def test_no_function_or_method_above_complexity_15():
@@ -35,7 +36,7 @@ def test_the_complexity_walk_sees_methods_and_closures():
     radon = pytest.importorskip("radon.complexity")
     branches = "\n".join(f"        if x == {i}:\n            x += 1" for i in range(16))
     src = f"class A:\n    def m(self, x):\n{branches}\n        return x\n"
-    src += "def outer():\n    def inner(x):\n" + branches.replace("        ", "        ") + "\n        return x\n    return inner\n"
+    src += "def outer():\n    def inner(x):\n" + branches + "\n        return x\n    return inner\n"
     found = {b.name: b.complexity for top in radon.cc_visit(src) for b in _blocks(top)}
     assert found["m"] > 15 and found["inner"] > 15, found
 

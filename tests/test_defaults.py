@@ -10,6 +10,7 @@ import pytest
 
 from tensfem.dynamics import Recorder, simulate
 from tensfem.laws import TabulatedLaw
+from tensfem.modal import modes
 from tensfem.scene import model as S
 from tensfem.scene.registry import BUILDERS, REGULARISATION
 from tensfem.statics import ArcLength, Controller, trace_path
@@ -57,6 +58,9 @@ PAIRS = [  # (scene spec, scene key, library object, its parameter)
     (REGULARISATION, "lock_factor", TabulatedLaw, "lock_factor"),
     (REGULARISATION, "min_slope_factor", TabulatedLaw, "min_slope_factor"),
     (S.ANALYSIS_SCHEMA, "chain_mass", chain.chain, "disc_mass"),
+    (S.MODAL_SCHEMA, "n_modes", modes, "n_modes"),
+    (S.MODAL_SCHEMA, "mass", modes, "mass"),
+    (S.MODAL_SCHEMA, "method", modes, "method"),
 ]
 BUILDER_FUNCTIONS = {"prism": prism.prism, "two_string": two_string.two_string, "von_mises": von_mises.von_mises,
                      "chain": chain.chain, "strip2d": strip2d.strip2d, "beam3d": beam3d.beam3d}

@@ -469,3 +469,30 @@ def animate_lattice(times: np.ndarray, xs: np.ndarray, fractions: np.ndarray, me
         anim.save(str(gif), writer=PillowWriter(fps=fps))
         os.replace(gif, tmp)
     return Path(path)
+
+
+#: marker and colour of each kind of mode in a spectrum
+MODE_STYLES = {"elastic": ("o", "C0"), "rigid": ("s", "0.5"), "mechanism": ("D", "C1"), "unstable": ("v", "C3")}
+
+
+def plot_spectrum(frequency_hz: np.ndarray, kinds: Sequence[str], path: str | os.PathLike[str],
+                  title: str = "") -> Path:
+    """Frequencies against mode number, one marker per kind of mode (zero modes at 0, unstable ones below);
+    a symmetric-log axis when the nonzero frequencies span more than two decades."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.6, 3.8))
+    j = np.arange(1, len(kinds) + 1)
+    k = np.asarray(kinds)
+    for kind, (marker, colour) in MODE_STYLES.items():
+        sel = k == kind
+        if sel.any():
+            ax.vlines(j[sel], 0, frequency_hz[sel], color=colour, lw=0.8)
+            ax.plot(j[sel], frequency_hz[sel], marker, color=colour, ms=4, ls="none",
+                    label=f"{kind} ({int(sel.sum())})")
+    ax.axhline(0, color="0.3", lw=0.6)
+    f = np.abs(frequency_hz[frequency_hz != 0])
+    if f.size and f.max() > 100 * f.min():
+        ax.set_yscale("symlog", linthresh=float(f.min()))
+    if np.all(frequency_hz >= 0):
+        ax.set_ylim(bottom=0)
+    return _finish(fig, ax, path, "mode", "frequency [Hz]", title)

@@ -32,6 +32,7 @@ from ..structure import Structure
 from .schema import Spec
 
 if TYPE_CHECKING:
+    from ..modal import Modes
     from ..runs.checkpoint import Checkpoints
     from .compose import Composed
     from .model import Scene
@@ -76,15 +77,16 @@ class RunRequest:
 @dataclass(frozen=True)
 class SceneResult:
     """What a scene's run gives back (``tf.run_scene``): its summary — the very ``summary.json`` a run into a
-    folder writes — and the solver's own typed result, the path of a static scene or the trajectory of a dynamic
-    one (the recorded frames, the energy history); ``out`` is where it wrote (None: nothing written);
-    ``structure`` the structure the run built, with its named sets."""
+    folder writes — and the solver's own typed result, the path of a static scene, the trajectory of a dynamic
+    one (the recorded frames, the energy history) or the modes of a modal one; ``out`` is where it wrote (None:
+    nothing written); ``structure`` the structure the run built, with its named sets."""
 
     scene: Scene
     kind: str
     summary: Mapping[str, Any]
     path: EquilibriumPath | None = None
     trajectory: Trajectory | None = None
+    modes: Modes | None = None
     out: Path | None = None
     structure: Structure | None = None  # the structure as the run built it (laws, supports, named sets)
 

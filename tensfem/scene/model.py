@@ -43,6 +43,7 @@ from ..builders.chain import chain
 from ..dynamics import INTEGRATORS, Recorder, simulate
 from ..errors import ValidationError
 from ..linalg import METHODS
+from ..modal import MASS_KINDS, modes
 from ..statics import ArcLength, Controller, trace_path
 from .kinds import COMMON_SECTIONS, AnalysisKind, Section, analysis_kind, analysis_kinds, register
 from .registry import BUILDERS, LAW_SPECS, cross_check
@@ -156,6 +157,21 @@ INLINE_SCHEMA: Spec = {
 FILE_SCHEMA: Spec = {"file": ((str,), None, None), "dim": ((int,), OPTIONAL, one_of(1, 2, 3))}
 
 SELF_STRESS_OUTPUT_SCHEMA: Spec = {"plots": ((bool,), True, None)}
+
+
+def _mode_numbers(v: Any) -> str | None:
+    if not all(isinstance(i, int) and not isinstance(i, bool) and i >= 1 for i in v):
+        return "expected a list of mode numbers (1 for the lowest)"
+    return None
+
+
+MODAL_SCHEMA: Spec = {
+    "n_modes": ((int,), default_of(modes, "n_modes"), int_at_least(1)),
+    "shift": (NUM, OPTIONAL, nonneg), "mass": ((str,), default_of(modes, "mass"), one_of(*MASS_KINDS)),
+    "bar_mass": (NUM, 0.0, nonneg), "cable_mass": (NUM, 0.0, nonneg),
+    "method": ((str,), default_of(modes, "method"), one_of(*METHODS))}
+MODAL_OUTPUT_SCHEMA: Spec = {"vtu": ((bool,), True, None), "plots": ((bool,), True, None),
+                             "animate": ((list,), [], _mode_numbers)}
 
 
 def _known_kind(v: Any) -> str | None:
@@ -363,6 +379,16 @@ def _static_check(scene: Scene) -> None:
         raise scene.error("[[load]]", "a static scene needs a [[load]] or a [[prescribed]] pattern")
 
 
+def _modal_check(scene: Scene) -> None:
+    if scene.loads or scene.prescribed:
+        raise scene.error("[[load]]", "a modal scene vibrates about the scene's own (prestressed) state; remove "
+                                      "the loads (the modes of a loaded state need its static path)")
+    n = scene.sections["modal"]["n_modes"]
+    over = [j for j in scene.output["animate"] if j > n]
+    if over:
+        raise scene.error("[output] animate", f"mode {over[0]} is above [modal] n_modes = {n}")
+
+
 # ---------------------------------------------------------------------------- tensfem's own kinds of analysis
 register(AnalysisKind(
     "static", "path-following by load, displacement or arc-length control, with events and stability",
@@ -386,6 +412,10 @@ register(AnalysisKind(
 register(AnalysisKind(
     "self_stress", "self-stress states, mechanisms and prestress stability (tensfem analyze)",
     run="tensfem.runs.self_stress:run", describe="tensfem.runs.self_stress:describe", output=SELF_STRESS_OUTPUT_SCHEMA))
+register(AnalysisKind(
+    "modal", "small vibrations about the scene's prestressed state: frequencies, zero modes, mode shapes",
+    run="tensfem.runs.modal:run", solve="tensfem.runs.modal:solve_scene", describe="tensfem.runs.modal:describe",
+    check=_modal_check, sections={"modal": Section(MODAL_SCHEMA)}, output=MODAL_OUTPUT_SCHEMA))
 
 
 #: limits checked before a scene is parsed (a hostile file must not exhaust the parser)
