@@ -18,11 +18,11 @@ from .linalg import Factorization, Inertia, factorize, have_cholmod, lowest_eige
 from .structure import MemberKind, Structure
 
 if TYPE_CHECKING:
-    from . import dynamics, laws, statics
+    from . import dynamics, laws, modal, statics
     from .dynamics import Recorder, TrussModel
     from .dynamics.simulate import simulate
     from .formats.structure_file import read_structure, write_structure
-    from .modal import Modes, mass_matrix, modes
+    from .modal import FrequencyPath, Modes, mass_matrix, modes, path_modes
     from .runs.runner import run_scene
     from .scene.model import load_scene
     from .statics import ArcLength, DisplacementControl, LoadControl, StaticProblem, trace_path
@@ -37,7 +37,8 @@ _LAZY: dict[str, str] = {
     "simulate": "tensfem.dynamics", "Recorder": "tensfem.dynamics", "TrussModel": "tensfem.dynamics",
     "read_structure": "tensfem.formats.structure_file", "write_structure": "tensfem.formats.structure_file",
     "load_scene": "tensfem.scene.model", "run_scene": "tensfem.runs.runner",
-    "modes": "tensfem.modal", "Modes": "tensfem.modal", "mass_matrix": "tensfem.modal",
+    "modal": "tensfem.modal", "modes": "tensfem.modal", "Modes": "tensfem.modal", "mass_matrix": "tensfem.modal",
+    "path_modes": "tensfem.modal", "FrequencyPath": "tensfem.modal",
 }
 
 __all__ = [
@@ -45,6 +46,7 @@ __all__ = [
     "Assembler",
     "DisplacementControl",
     "Factorization",
+    "FrequencyPath",
     "Inertia",
     "LoadControl",
     "MemberKind",
@@ -65,7 +67,9 @@ __all__ = [
     "load_scene",
     "lowest_eigenvalue",
     "mass_matrix",
+    "modal",
     "modes",
+    "path_modes",
     "read_structure",
     "run_scene",
     "simulate",

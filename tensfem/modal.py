@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import scipy.linalg as sla
@@ -29,7 +29,10 @@ from .linalg import METHODS, Method, factorize
 from .selfstress import rigid_body_modes
 from .structure import Structure
 
-__all__ = ["DENSE_MODAL_LIMIT", "Modes", "mass_matrix", "modes"]
+if TYPE_CHECKING:
+    from .statics import EquilibriumPath, StaticProblem
+
+__all__ = ["DENSE_MODAL_LIMIT", "FrequencyPath", "Modes", "mass_matrix", "modes", "path_modes"]
 
 log = logging.getLogger(__name__)
 
@@ -192,10 +195,35 @@ def _kinds(w: FloatArray, zero: NDArray[np.bool_], n_rigid: int) -> tuple[str, .
     return tuple(str(k) for k in kinds)
 
 
-def _residual(asm: Assembler, X: FloatArray, force: FloatArray, state: object) -> float:
-    f = asm.internal_force(X, state).ravel()[asm.free_dofs]  # type: ignore[arg-type]
+def _residual(asm: Assembler, X: FloatArray, force: FloatArray, state: object, f_ext: FloatArray | None) -> float:
+    f = asm.internal_force(X, state).ravel()  # type: ignore[arg-type]
+    if f_ext is not None:
+        f = f - f_ext.ravel()
+    f = f[asm.free_dofs]
     scale = float(np.abs(force).max(initial=0.0))
     return float(np.abs(f).max(initial=0.0) / scale) if scale > 0 else 0.0
+
+
+def _eigs(K: sp.spmatrix, M: sp.spmatrix, n_modes: int | None, shift: float | None, mass: str, method: Method
+          ) -> tuple[FloatArray, FloatArray, str, float]:
+    """ω², the free-DOF mode shapes (columns), how they were found, and the zero tolerance."""
+    n = K.shape[0]
+    if n == 0:
+        raise ValidationError("Structure.fixed", "every DOF is fixed: there is nothing to vibrate")
+    dense = method == "dense" or (method == "auto" and n <= DENSE_MODAL_LIMIT)
+    if n_modes is None and not dense:
+        raise ValidationError("n_modes", f"all {n} modes are computed only densely (≤ {DENSE_MODAL_LIMIT} free DOFs "
+                              "or method='dense'); give a number")
+    k = n if n_modes is None else min(int(n_modes), n)
+    scale = float(np.max(K.diagonal() / M.diagonal(), initial=0.0))
+    zero_tol = ZERO_RTOL * max(scale, 1e-300)
+    sigma = None if shift is None else float((2 * np.pi * shift) ** 2)
+    if dense or k >= n - 1:  # ARPACK finds at most n − 2 modes
+        w, Phi = _dense_eigs(K, M, k, sigma, mass == "lumped")
+        return w, Phi, "dense", zero_tol
+    w, Phi, how = _sparse_eigs(K, M, k, -1e3 * zero_tol if sigma is None else sigma,
+                               "auto" if method in ("auto", "dense") else method)
+    return w, Phi, how, zero_tol
 
 
 def _check_args(n_modes: int | None, shift: float | None, method: str) -> None:
@@ -209,7 +237,7 @@ def _check_args(n_modes: int | None, shift: float | None, method: str) -> None:
 
 def modes(structure: Structure, x: ArrayLike | None = None, *, n_modes: int | None = 12, shift: float | None = None,
           mass: MassKind = "lumped", member_mass: ArrayLike | None = None, law_state: ArrayLike | None = None,
-          geometric: bool = True, method: Method = "auto") -> Modes:
+          geometric: bool = True, method: Method = "auto", external_force: ArrayLike | None = None) -> Modes:
     """The ``n_modes`` lowest modes (or the nearest ``shift``) of ``structure`` about positions ``x``.
 
     Parameters
@@ -224,6 +252,8 @@ def modes(structure: Structure, x: ArrayLike | None = None, *, n_modes: int | No
     geometric : include the geometric stiffness K_g (False: the material stiffness only, for diagnostics)
     method : "auto" (dense up to ``DENSE_MODAL_LIMIT`` free DOFs, else shift-invert Lanczos on the ``auto``
         factorization), "dense", or the factorization of K_t − σM: "pardiso", "cholmod", "superlu"
+    external_force : (n_nodes, dim) [N] the dead load that holds the state in equilibrium (a static path's λ f),
+        for the equilibrium check only: a dead load adds no stiffness
     """
     _check_args(n_modes, shift, method)
     s = structure
@@ -234,23 +264,8 @@ def modes(structure: Structure, x: ArrayLike | None = None, *, n_modes: int | No
     free = asm.free_dofs
     M = mass_matrix(s, member_mass, mass)[free][:, free]
     _check_mass(s, M, free)
-    n = int(free.size)
-    if n == 0:
-        raise ValidationError("Structure.fixed", "every DOF is fixed: there is nothing to vibrate")
-    dense = method == "dense" or (method == "auto" and n <= DENSE_MODAL_LIMIT)
-    if n_modes is None and not dense:
-        raise ValidationError("n_modes", f"all {n} modes are computed only densely (≤ {DENSE_MODAL_LIMIT} free DOFs "
-                              "or method='dense'); give a number")
-    k = n if n_modes is None else min(int(n_modes), n)
-    scale = float(np.max(K.diagonal() / M.diagonal(), initial=0.0))
-    zero_tol = ZERO_RTOL * max(scale, 1e-300)
-    sigma = None if shift is None else float((2 * np.pi * shift) ** 2)
-    if dense or k >= n - 1:
-        w, Phi = _dense_eigs(K, M, k, sigma, mass == "lumped")
-        how = "dense"
-    else:
-        w, Phi, how = _sparse_eigs(K, M, k, -1e3 * zero_tol if sigma is None else sigma,
-                                   "auto" if method in ("auto", "dense") else method)
+    w, Phi, how, zero_tol = _eigs(K, M, n_modes, shift, mass, method)
+    k = w.size
     zero = np.abs(w) <= zero_tol
     Z, n_rigid = _split_zero_space(Phi[:, zero], rigid_body_modes(s, X), M)
     Phi[:, zero] = Z
@@ -259,9 +274,79 @@ def modes(structure: Structure, x: ArrayLike | None = None, *, n_modes: int | No
     m_eff, total = _effective_mass(Phi, M, free, s.dim)
     shapes = np.zeros((k, s.n_nodes * s.dim))
     shapes[:, free] = Phi.T
-    res = _residual(asm, X, state.force, state)
+    f_ext = None if external_force is None else np.asarray(external_force, dtype=np.float64)
+    res = _residual(asm, X, state.force, state, f_ext)
     if res > 1e-6:
         log.warning("the state is not in equilibrium (free-DOF force %.3g of the largest member force): its "
                     "modes describe vibrations about a point that is not at rest", res)
     return Modes(w, shapes.reshape(k, s.n_nodes, s.dim), _kinds(w, zero, n_rigid), m_eff, total, zero_tol, res,
-                 how, n)
+                 how, int(free.size))
+
+
+#: the path events at which K_ff is singular: the lowest frequency vanishes there
+CRITICAL_EVENTS = ("limit_point", "bifurcation")
+
+
+@dataclass(frozen=True)
+class FrequencyPath:
+    """The lowest frequencies along a static path: one row per analysed point (every ``every``-th converged
+    point, the last, and the located limit points and bifurcations, in path order).
+
+    Attributes
+    ----------
+    point : (k,) the path point a row follows (an event's row: the point that ends its step)
+    event : (k,) "" for a path point, else the event's kind ("limit_point", "bifurcation")
+    load_factor : (k,) λ
+    frequency_hz : (k, n_modes) lowest first (sign(ω²)·√|ω²|/2π, zero modes 0); NaN past a point's free DOFs
+    n_zero : (k,) zero modes at each row
+    residual : (k,) equilibrium residual of each state (:attr:`Modes.residual`)
+    """
+
+    point: NDArray[np.int64]
+    event: tuple[str, ...]
+    load_factor: FloatArray
+    frequency_hz: FloatArray
+    n_zero: NDArray[np.int64]
+    residual: FloatArray
+
+    @property
+    def lowest_hz(self) -> FloatArray:
+        return self.frequency_hz[:, 0]
+
+    @property
+    def nearest_zero_hz(self) -> FloatArray:
+        """Each row's frequency of smallest magnitude: the one that vanishes at a limit point or bifurcation
+        (below it, an unstable state's lowest frequencies are negative)."""
+        f = np.where(np.isnan(self.frequency_hz), np.inf, self.frequency_hz)
+        return np.take_along_axis(f, np.argmin(np.abs(f), axis=1)[:, None], axis=1)[:, 0]
+
+
+def path_modes(problem: StaticProblem, path: EquilibriumPath, *, every: int = 1, n_modes: int = 6,
+               mass: MassKind = "lumped", member_mass: ArrayLike | None = None, method: Method = "auto"
+               ) -> FrequencyPath:
+    """The ``n_modes`` lowest modes at every ``every``-th point of ``path`` (traced for ``problem``), at its last
+    point and at its located limit points and bifurcations: vibrations about each state with the supports and
+    the prescribed DOFs held, the load λ f a dead load (docs/physics.md §11)."""
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise ValidationError("every", f"must be a positive integer, got {every!r}")
+    s = problem.structure
+    fixed = np.ones(s.n_dofs, dtype=bool)
+    fixed[problem.assembler.free_dofs] = False
+    held = s.replace(fixed=fixed.reshape(s.fixed.shape))
+    rows: list[tuple[int, str, float, FloatArray, FloatArray | None]] = [
+        (i, "", float(path.load_factor[i]), path.x[i], None if path.law_state is None else path.law_state[i])
+        for i in sorted({*range(0, path.n_points, every), path.n_points - 1}) if path.n_points]
+    for e in path.events:
+        if e.kind in CRITICAL_EVENTS and e.x is not None:
+            law = None if path.law_state is None else path.law_state[max(e.step - 1, 0)]
+            rows.append((e.step, e.kind, e.load_factor, e.x, law))
+    rows.sort(key=lambda r: (r[0], r[1] == ""))  # an event before the point that ends its step
+    freq = np.full((len(rows), n_modes), np.nan)
+    n_zero, res = np.zeros(len(rows), dtype=np.int64), np.zeros(len(rows))
+    for r, (_, _, lam, x, law) in enumerate(rows):
+        md = modes(held, x, n_modes=n_modes, mass=mass, member_mass=member_mass, law_state=law, method=method,
+                   external_force=lam * problem.load)
+        freq[r, :md.frequency_hz.size] = md.frequency_hz
+        n_zero[r], res[r] = md.n_zero, md.residual
+    return FrequencyPath(np.array([r[0] for r in rows], dtype=np.int64), tuple(r[1] for r in rows),
+                         np.array([r[2] for r in rows]), freq, n_zero, res)

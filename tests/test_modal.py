@@ -180,3 +180,58 @@ def test_a_free_dof_without_mass_is_refused_by_name():
     s = s.replace(node_mass=np.array([0.0, 1.0, 0.0, 1.0, 0.0]))
     with pytest.raises(ValidationError, match="node 2 has free degrees of freedom but no mass"):
         modes(s)
+
+
+# ---------------------------------------------------------------------------- frequencies along a static path
+def test_von_mises_frequency_along_its_path_is_the_closed_form_and_vanishes_at_both_limit_points(tmp_path):
+    """One free DOF, the apex height y: F(y) = 2 EA (l − L)/L · y/l with l = √(a² + y²), so that
+    ω² = F'(y)/m = (2EA/L)(1 − L/l + L y²/l³)/m, with m = 1 kg (half of each 1 kg leg, lumped)."""
+    res = tf.run_scene(f"{SCENES}/von_mises_frequencies.toml", out=tmp_path / "vm")
+    fp, path = res.frequency_path, res.path
+    assert fp is not None and path is not None
+    a, h, ea = 1.0, 0.2, 1e4
+    L = np.hypot(a, h)
+    plain = np.array([not e for e in fp.event])
+    y = path.x[fp.point[plain], 2, 1]
+    ll = np.hypot(a, y)
+    w2 = 2 * ea / L * (1 - L / ll + L * y**2 / ll**3)
+    np.testing.assert_allclose(fp.lowest_hz[plain], np.sign(w2) * np.sqrt(np.abs(w2)) / (2 * np.pi), rtol=1e-9)
+    crit = [r for r, e in enumerate(fp.event) if e]
+    assert [fp.event[r] for r in crit] == ["limit_point", "limit_point"]
+    assert all(abs(fp.lowest_hz[r]) < 1e-3 * fp.lowest_hz[0] for r in crit)  # ω² within 1e-6 of zero
+    summary = json.loads((tmp_path / "vm" / "summary.json").read_text())
+    assert len(summary["frequency_path"]["critical"]) == 2
+    header = (tmp_path / "vm" / "frequency_path.csv").read_text().splitlines()[1]
+    assert header == "step,event,load_factor,n_zero_modes,f_1_hz"
+    assert (tmp_path / "vm" / "frequency_path.png").exists()
+
+
+def test_star_dome_path_negative_frequencies_count_negative_pivots_and_one_vanishes_at_each_critical_point():
+    """Sylvester: with M positive definite, K_ff φ = ω² M φ has as many negative ω² as K_ff has negative pivots,
+    which the path tracer counts from its own factorizations; and at each of the 14 located limit points and
+    bifurcations some frequency is zero (a double one at the symmetric bifurcations)."""
+    from tests.test_user_structures import star_dome
+
+    s = star_dome().replace(node_mass=0.5)
+    problem = tf.StaticProblem(s, supports=["base"], loads={"apex": [0.0, 0.0, -1.0]})
+    path = tf.trace_path(problem, tf.ArcLength(step=0.002, max_step=0.01), max_steps=400,
+                         events=[tf.statics.DisplacementReaches(0, 2, -0.2, terminal=True)])
+    fp = tf.modal.path_modes(problem, path, every=1, n_modes=10)
+    plain = np.array([not e for e in fp.event])
+    negative = np.sum(fp.frequency_hz[plain] < 0, axis=1)
+    np.testing.assert_array_equal(negative, path.negative_pivots[fp.point[plain]])
+    crit = np.flatnonzero(~plain)
+    assert crit.size == 14 and negative.max() >= 3
+    f0 = fp.lowest_hz[0]
+    assert all(abs(fp.nearest_zero_hz[r]) < 1e-4 * f0 for r in crit)
+
+
+def test_static_scenes_take_a_modal_table_only_along_the_path(tmp_path):
+    base = ('[scene]\nname = "v"\n[structure]\nbuilder = "von_mises"\n[analysis]\ntype = "static"\n'
+            '[[load]]\nnodes = "apex"\nforce = [0, -1.0]\n[controller]\ntype = "arc_length"\nstep = 0.01\n')
+    p = tmp_path / "v.toml"
+    p.write_text(base + "[modal]\nn_modes = 3\n")
+    with pytest.raises(ValidationError, match=r"along_path.*needs along_path = true"):
+        tf.load_scene(p)
+    with pytest.raises(ValidationError, match=r"along_path.*belongs to static scenes"):
+        tf.load_scene(_scene(tmp_path, "[modal]\nalong_path = true\n"))

@@ -496,3 +496,21 @@ def plot_spectrum(frequency_hz: np.ndarray, kinds: Sequence[str], path: str | os
     if np.all(frequency_hz >= 0):
         ax.set_ylim(bottom=0)
     return _finish(fig, ax, path, "mode", "frequency [Hz]", title)
+
+
+def plot_frequency_path(fp: Any, path: str | os.PathLike[str], title: str = "") -> Path:
+    """The lowest frequencies of a static path (a :class:`tensfem.modal.FrequencyPath`): against the load factor,
+    and against the path step, with the located limit points and bifurcations marked (where the lowest one
+    vanishes)."""
+    plain = np.array([not e for e in fp.event])
+    crit = ~plain
+    f = fp.frequency_hz
+    panels = []
+    for x, xlabel in ((fp.load_factor, "load factor λ"), (fp.point, "path step")):
+        lines: list[tuple[Any, Any, str, str | None]] = [(x[plain], f[plain, 0], "k.-", "lowest")]
+        lines += [(x[plain], f[plain, j], "C0-", "higher" if j == 1 else None) for j in range(1, f.shape[1])]
+        if crit.any():
+            lines.append((x[crit], fp.nearest_zero_hz[crit], "rx", "limit point / bifurcation"))
+        panels.append({"series": lines, "xlabel": xlabel, "ylabel": "frequency [Hz] (negative: unstable)",
+                       "title": f"against the {xlabel.removesuffix(' λ')}"})
+    return plot_panels(panels, path, title)

@@ -13,14 +13,16 @@ import numpy as np
 
 from ..formats.files import write_csv, write_json, write_text
 from ..formats.vtu import PvdSeries
+from ..modal import FrequencyPath, path_modes
 from ..progress import task
 from ..reports.markdown import environment, footer, format_keys, md_table
 from ..scene.compose import Composed, StaticSetup, static_setup
 from ..scene.kinds import RunRequest, SceneResult
 from ..scene.model import Scene
 from ..statics import EquilibriumPath, trace_path
+from .modal import member_masses
 
-__all__ = ["describe", "estimate", "run", "run_static", "solve_scene"]
+__all__ = ["describe", "estimate", "frequencies", "run", "run_static", "solve_scene"]
 
 
 def solve(c: Composed, progress: Callable[[int, float], None] | None = None) -> tuple[StaticSetup, EquilibriumPath]:
@@ -35,6 +37,39 @@ def solve(c: Composed, progress: Callable[[int, float], None] | None = None) -> 
                           locate_events=sv["locate_events"], branch_switch=sv["branch_switch"], progress=cb,
                           solver=sv["linear"])
     return setup, path
+
+
+def frequencies(c: Composed, setup: StaticSetup, path: EquilibriumPath) -> FrequencyPath | None:
+    """The frequencies along the path that ``[modal] along_path`` asks for (None when it does not)."""
+    m = c.scene.sections["modal"]
+    if not m["along_path"] or not path.n_points:
+        return None
+    return path_modes(setup.problem, path, every=m["every"], n_modes=m["n_modes"], mass=m["mass"],
+                      member_mass=member_masses(c.structure, m), method=m["method"])
+
+
+def _frequency_summary(fp: FrequencyPath) -> dict[str, Any]:
+    plain = [r for r, e in enumerate(fp.event) if not e]
+    return {"n_states": int(fp.point.size), "lowest_frequency_hz_first": float(fp.lowest_hz[plain[0]]),
+            "critical": [{"kind": e, "step": int(fp.point[r]), "load_factor": float(fp.load_factor[r]),
+                          "n_zero_modes": int(fp.n_zero[r]), "frequency_nearest_zero_hz": float(fp.nearest_zero_hz[r])}
+                         for r, e in enumerate(fp.event) if e]}
+
+
+def _write_frequencies(c: Composed, fp: FrequencyPath, out: Path, plots_enabled: bool) -> list[str]:
+    cols: dict[str, Any] = {"step": fp.point, "event": list(fp.event), "load_factor": fp.load_factor,
+                            "n_zero_modes": fp.n_zero}
+    for j in range(fp.frequency_hz.shape[1]):
+        cols[f"f_{j + 1}_hz"] = fp.frequency_hz[:, j]
+    write_csv(out / "frequency_path.csv", cols, comment="the lowest frequencies along the static path "
+              "(docs/physics.md §11): every [modal] every-th point, the last, and the located limit points and "
+              "bifurcations (event); negative: an unstable direction, sign(ω²)√|ω²|/2π")
+    if not (plots_enabled and c.scene.output["plots"]):
+        return []
+    from ..reports.plots import plot_frequency_path
+
+    png = plot_frequency_path(fp, out / "frequency_path.png", f"{c.scene.name}: frequencies along the path")
+    return [f"\n![frequencies along the path]({png.name})\n"]
 
 
 def _named(refs: list[Any]) -> list[str]:
@@ -143,9 +178,10 @@ def _report(c: Composed, path: EquilibriumPath, out: Path, plots_enabled: bool) 
 
 
 def run_static(c: Composed, out: Path, progress: Callable[[int, float], None] | None, plots_enabled: bool,
-               build_s: float) -> tuple[dict[str, Any], EquilibriumPath]:
+               build_s: float) -> tuple[dict[str, Any], EquilibriumPath, FrequencyPath | None]:
     """Solve and write a static scene; returns the summary it wrote and the path."""
     setup, path = solve(c, progress)
+    fp = frequencies(c, setup, path)
     cols = _columns(c, setup, path)
     write_csv(out / "path.csv", cols, comment=f"static path of {c.scene.name}: load factor, mean node-set "
                                               "displacements [m], summed reactions [N], mean member forces [N], "
@@ -157,9 +193,12 @@ def run_static(c: Composed, out: Path, progress: Callable[[int, float], None] | 
         series = _frames(c, path, out)
         md.append(f"\nVTU series: `{series.index.name}` ({len(series.entries)} frames) — open in ParaView.\n")
     summary.update({k: v for k, v in extra.items() if k not in ("status", "message", "events")})
+    if fp is not None:
+        summary["frequency_path"] = _frequency_summary(fp)
+        md += _write_frequencies(c, fp, out, plots_enabled)
     write_json(out / "summary.json", summary)
     write_text(out / "report.md", "\n".join([*extra_md, *(["\n---\n"] if extra_md else []), *md, footer()]))
-    return summary, path
+    return summary, path, fp
 
 
 def _step_progress(req: RunRequest) -> Callable[[int, float], None] | None:
@@ -170,15 +209,19 @@ def _step_progress(req: RunRequest) -> Callable[[int, float], None] | None:
 def run(req: RunRequest) -> SceneResult:
     """The ``static`` kind's run (:mod:`.kinds`): the progress callback gets the load factor."""
     assert req.out is not None
-    summary, path = run_static(req.composed, req.out, _step_progress(req), req.plots_enabled, req.build_s)
-    return SceneResult(req.scene, "static", summary, path=path, out=req.out)
+    summary, path, fp = run_static(req.composed, req.out, _step_progress(req), req.plots_enabled, req.build_s)
+    return SceneResult(req.scene, "static", summary, path=path, out=req.out, frequency_path=fp)
 
 
 def solve_scene(req: RunRequest) -> SceneResult:
     """The ``static`` kind without files: the path and the summary (less what the prism and two-string reports,
     which write, add to it)."""
     setup, path = solve(req.composed, _step_progress(req))
-    return SceneResult(req.scene, "static", _summary(req.composed, setup, path, req.build_s), path=path)
+    summary = _summary(req.composed, setup, path, req.build_s)
+    fp = frequencies(req.composed, setup, path)
+    if fp is not None:
+        summary["frequency_path"] = _frequency_summary(fp)
+    return SceneResult(req.scene, "static", summary, path=path, frequency_path=fp)
 
 
 def describe(scene: Scene, s: Mapping[str, Any]) -> str:

@@ -32,7 +32,7 @@ from ..structure import Structure
 from .schema import Spec
 
 if TYPE_CHECKING:
-    from ..modal import Modes
+    from ..modal import FrequencyPath, Modes
     from ..runs.checkpoint import Checkpoints
     from .compose import Composed
     from .model import Scene
@@ -87,6 +87,7 @@ class SceneResult:
     path: EquilibriumPath | None = None
     trajectory: Trajectory | None = None
     modes: Modes | None = None
+    frequency_path: FrequencyPath | None = None  # a static scene's frequencies along its path ([modal] along_path)
     out: Path | None = None
     structure: Structure | None = None  # the structure as the run built it (laws, supports, named sets)
 

@@ -43,7 +43,7 @@ from ..builders.chain import chain
 from ..dynamics import INTEGRATORS, Recorder, simulate
 from ..errors import ValidationError
 from ..linalg import METHODS
-from ..modal import MASS_KINDS, modes
+from ..modal import MASS_KINDS, modes, path_modes
 from ..statics import ArcLength, Controller, trace_path
 from .kinds import COMMON_SECTIONS, AnalysisKind, Section, analysis_kind, analysis_kinds, register
 from .registry import BUILDERS, LAW_SPECS, cross_check
@@ -169,7 +169,8 @@ MODAL_SCHEMA: Spec = {
     "n_modes": ((int,), default_of(modes, "n_modes"), int_at_least(1)),
     "shift": (NUM, OPTIONAL, nonneg), "mass": ((str,), default_of(modes, "mass"), one_of(*MASS_KINDS)),
     "bar_mass": (NUM, 0.0, nonneg), "cable_mass": (NUM, 0.0, nonneg),
-    "method": ((str,), default_of(modes, "method"), one_of(*METHODS))}
+    "method": ((str,), default_of(modes, "method"), one_of(*METHODS)),
+    "along_path": ((bool,), False, None), "every": ((int,), default_of(path_modes, "every"), int_at_least(1))}
 MODAL_OUTPUT_SCHEMA: Spec = {"vtu": ((bool,), True, None), "plots": ((bool,), True, None),
                              "animate": ((list,), [], _mode_numbers)}
 
@@ -377,9 +378,18 @@ def _cross_checks(scene: Scene) -> None:
 def _static_check(scene: Scene) -> None:
     if not (scene.loads or scene.prescribed):
         raise scene.error("[[load]]", "a static scene needs a [[load]] or a [[prescribed]] pattern")
+    modal = scene.sections["modal"]
+    if not modal["along_path"] and dict(modal) != section(scene.source, "modal", {}, MODAL_SCHEMA):
+        raise scene.error("[modal] along_path", "a static scene's [modal] table needs along_path = true (the "
+                                                "frequencies along its path)")
+    if modal["along_path"] and "shift" in modal:
+        raise scene.error("[modal] shift", "along a path the lowest modes are followed; remove shift")
 
 
 def _modal_check(scene: Scene) -> None:
+    if scene.sections["modal"]["along_path"]:
+        raise scene.error("[modal] along_path", "belongs to static scenes (the frequencies along their path); a "
+                                                "modal scene vibrates about its own state")
     if scene.loads or scene.prescribed:
         raise scene.error("[[load]]", "a modal scene vibrates about the scene's own (prestressed) state; remove "
                                       "the loads (the modes of a loaded state need its static path)")
@@ -397,7 +407,7 @@ register(AnalysisKind(
     estimate="tensfem.runs.static:estimate", progress="load factor", check=_static_check,
     sections={"controller": Section(CONTROLLER_SCHEMA, required=True), "stop": Section(STOP_SCHEMA),
               "prescribed": Section(PRESCRIBED_SCHEMA, array=True), "event": Section(EVENT_SCHEMA, array=True),
-              "solver": Section(SOLVER_SCHEMA)},
+              "solver": Section(SOLVER_SCHEMA), "modal": Section(MODAL_SCHEMA)},
     output=STATIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "dynamic", "explicit impact dynamics, with the energy audit and the wave analysis",
