@@ -53,8 +53,10 @@ def test_scene_loader_fuzz(d):
     else:
         if scene.is_static:
             assert scene.controller["step"] != 0 and (scene.loads or scene.prescribed)
-        else:
+        elif scene.kind.name == "dynamic":
             assert scene.integrator["t_end"] > 0 and all(math.isfinite(i["v0"]) for i in scene.impacts)
+        elif scene.kind.name == "modal":
+            assert scene.sections["modal"]["n_modes"] >= 1 and not (scene.loads or scene.prescribed)
 
 
 arrays = st.one_of(st.none(), st.floats(), st.text(max_size=3),

@@ -21,7 +21,13 @@ def base():
 @pytest.mark.parametrize("path", SCENES, ids=[p.name for p in SCENES])
 def test_shipped_scenes_parse(path):
     scene = load_scene(path)
-    assert scene.name and (scene.controller["step"] > 0 if scene.is_static else scene.integrator["t_end"] > 0)
+    assert scene.name
+    if scene.is_static:
+        assert scene.controller["step"] > 0
+    elif scene.kind.name == "dynamic":
+        assert scene.integrator["t_end"] > 0
+    else:
+        assert scene.kind.name in ("modal", "dispersion")
 
 
 @pytest.mark.parametrize("edit, pattern", [
