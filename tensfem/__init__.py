@@ -18,7 +18,7 @@ from .linalg import Factorization, Inertia, factorize, have_cholmod, lowest_eige
 from .structure import MemberKind, Structure
 
 if TYPE_CHECKING:
-    from . import dynamics, laws, modal, statics
+    from . import bloch, dynamics, laws, modal, statics
     from .dynamics import Recorder, TrussModel
     from .dynamics.simulate import simulate
     from .formats.structure_file import read_structure, write_structure
@@ -38,7 +38,7 @@ _LAZY: dict[str, str] = {
     "read_structure": "tensfem.formats.structure_file", "write_structure": "tensfem.formats.structure_file",
     "load_scene": "tensfem.scene.model", "run_scene": "tensfem.runs.runner",
     "modal": "tensfem.modal", "modes": "tensfem.modal", "Modes": "tensfem.modal", "mass_matrix": "tensfem.modal",
-    "path_modes": "tensfem.modal", "FrequencyPath": "tensfem.modal",
+    "path_modes": "tensfem.modal", "FrequencyPath": "tensfem.modal", "bloch": "tensfem.bloch",
 }
 
 __all__ = [
@@ -59,6 +59,7 @@ __all__ = [
     "TensfemError",
     "TrussModel",
     "ValidationError",
+    "bloch",
     "builders",
     "dynamics",
     "factorize",

@@ -8,9 +8,10 @@ import inspect
 
 import pytest
 
+from tensfem.bloch import dispersion, q_path
 from tensfem.dynamics import Recorder, simulate
 from tensfem.laws import TabulatedLaw
-from tensfem.modal import modes
+from tensfem.modal import modes, path_modes
 from tensfem.scene import model as S
 from tensfem.scene.registry import BUILDERS, REGULARISATION
 from tensfem.statics import ArcLength, Controller, trace_path
@@ -61,6 +62,9 @@ PAIRS = [  # (scene spec, scene key, library object, its parameter)
     (S.MODAL_SCHEMA, "n_modes", modes, "n_modes"),
     (S.MODAL_SCHEMA, "mass", modes, "mass"),
     (S.MODAL_SCHEMA, "method", modes, "method"),
+    (S.MODAL_SCHEMA, "every", path_modes, "every"),
+    (S.DISPERSION_SCHEMA, "n_q", q_path, "n_q"),
+    (S.DISPERSION_SCHEMA, "mass", dispersion, "mass"),
 ]
 BUILDER_FUNCTIONS = {"prism": prism.prism, "two_string": two_string.two_string, "von_mises": von_mises.von_mises,
                      "chain": chain.chain, "strip2d": strip2d.strip2d, "beam3d": beam3d.beam3d}

@@ -514,3 +514,44 @@ def plot_frequency_path(fp: Any, path: str | os.PathLike[str], title: str = "") 
         panels.append({"series": lines, "xlabel": xlabel, "ylabel": "frequency [Hz] (negative: unstable)",
                        "title": f"against the {xlabel.removesuffix(' λ')}"})
     return plot_panels(panels, path, title)
+
+
+def _dispersion_axes(ax: Any, d: Any, bands: range, gaps: list[tuple[float, float]]) -> None:
+    for j in bands:
+        ax.plot(d.q_norm, d.frequency_hz[:, j], "-", color="C0", lw=1.0)
+    for lo, hi in gaps:
+        ax.axhspan(lo, hi, color="C1", alpha=0.25, lw=0)
+    for i, _ in d.labels:
+        ax.axvline(d.q_norm[i], color="0.4", lw=0.7)
+    ax.set_xlim(float(d.q_norm[0]), float(d.q_norm[-1]))
+    ax.grid(True, axis="y", alpha=0.3)
+
+
+def plot_dispersion(d: Any, path: str | os.PathLike[str], title: str = "") -> Path:
+    """Bands against the distance along the wave-vector path (a :class:`tensfem.bloch.Dispersion`), the named
+    points as vertical lines and the complete band gaps shaded. Where one gap spans more than half the range (the
+    bars' axial bands far above the rest), the axis is broken there: the bands above it in a small upper panel."""
+    plt = _plt()
+    f, gaps = d.frequency_hz, d.band_gaps()
+    span = float(f.max() - min(f.min(), 0.0)) or 1.0
+    wide = max(gaps, key=lambda g: g[1] - g[0], default=None)
+    n = f.shape[1]
+    if wide is not None and wide[1] - wide[0] > 0.5 * span:
+        split = int(np.sum(f.max(axis=0) <= wide[0]))
+        fig, (top, ax) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.2), height_ratios=[1, 3])
+        _dispersion_axes(top, d, range(split, n), [g for g in gaps if g[0] >= wide[1]])
+        _dispersion_axes(ax, d, range(split), [g for g in gaps if g[1] <= wide[0]])
+        ax.set_ylim(top=wide[0] + 0.05 * (wide[0] - min(f.min(), 0.0)))
+        top.set_title(title + f" (axis broken over the gap {wide[0]:.4g}–{wide[1]:.4g} Hz)", fontsize=9)
+        top.set_ylabel("[Hz]")
+    else:
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        _dispersion_axes(ax, d, range(n), gaps)
+        ax.set_title(title)
+    if d.labels:
+        ax.set_xticks([d.q_norm[i] for i, _ in d.labels], ["Γ" if n == "G" else n for _, n in d.labels])
+        ax.set_xlabel("wave vector (named points of the Brillouin zone)")
+    else:
+        ax.set_xlabel("distance along the wave vectors [rad/m]")
+    ax.set_ylabel("frequency [Hz]")
+    return _save(fig, path)

@@ -32,6 +32,7 @@ from ..structure import Structure
 from .schema import Spec
 
 if TYPE_CHECKING:
+    from ..bloch import Dispersion
     from ..modal import FrequencyPath, Modes
     from ..runs.checkpoint import Checkpoints
     from .compose import Composed
@@ -88,6 +89,7 @@ class SceneResult:
     trajectory: Trajectory | None = None
     modes: Modes | None = None
     frequency_path: FrequencyPath | None = None  # a static scene's frequencies along its path ([modal] along_path)
+    dispersion: Dispersion | None = None  # a dispersion scene's bands
     out: Path | None = None
     structure: Structure | None = None  # the structure as the run built it (laws, supports, named sets)
 

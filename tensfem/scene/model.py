@@ -39,6 +39,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from ..bloch import NAMED_POINTS, q_path
 from ..builders.chain import chain
 from ..dynamics import INTEGRATORS, Recorder, simulate
 from ..errors import ValidationError
@@ -171,6 +172,30 @@ MODAL_SCHEMA: Spec = {
     "bar_mass": (NUM, 0.0, nonneg), "cable_mass": (NUM, 0.0, nonneg),
     "method": ((str,), default_of(modes, "method"), one_of(*METHODS)),
     "along_path": ((bool,), False, None), "every": ((int,), default_of(path_modes, "every"), int_at_least(1))}
+def _vector_list(v: Any) -> str | None:
+    if not (v and all(isinstance(r, list) and r and all(isinstance(i, NUM) and not isinstance(i, bool) for i in r)
+                      for r in v)):
+        return "expected a list of vectors, each a list of numbers"
+    return None
+
+
+def _pair_list(v: Any) -> str | None:
+    if not all(isinstance(r, list) and len(r) == 3 and all(isinstance(i, int) and not isinstance(i, bool) and i >= 0
+                                                          for i in r) for r in v):
+        return "expected a list of [image, node, vector_index] triples of indices"
+    return None
+
+
+PERIODICITY_SCHEMA: Spec = {
+    "vectors": ((list,), None, _vector_list), "unit": ((str,), "m", one_of("m", "spacing")),
+    "pairs": ((list,), OPTIONAL, _pair_list), "from_lattice": ((bool,), False, None)}
+DISPERSION_SCHEMA: Spec = {
+    "q_path": ((list,), ["G", "X"], strings(list(NAMED_POINTS))), "n_q": ((int,), default_of(q_path, "n_q"),
+                                                                     int_at_least(2)),
+    "points": ((list,), OPTIONAL, _vector_list), "n_bands": ((int,), OPTIONAL, int_at_least(1)),
+    "mass": ((str,), default_of(modes, "mass"), one_of(*MASS_KINDS)), "bar_mass": (NUM, 0.0, nonneg),
+    "cable_mass": (NUM, 0.0, nonneg)}
+DISPERSION_OUTPUT_SCHEMA: Spec = {"plots": ((bool,), True, None)}
 MODAL_OUTPUT_SCHEMA: Spec = {"vtu": ((bool,), True, None), "plots": ((bool,), True, None),
                              "animate": ((list,), [], _mode_numbers)}
 
@@ -399,6 +424,15 @@ def _modal_check(scene: Scene) -> None:
         raise scene.error("[output] animate", f"mode {over[0]} is above [modal] n_modes = {n}")
 
 
+def _dispersion_check(scene: Scene) -> None:
+    if scene.loads or scene.prescribed:
+        raise scene.error("[[load]]", "a dispersion scene vibrates about the cell's own (prestressed) state; remove "
+                                      "the loads")
+    d = scene.sections["dispersion"]
+    if "points" in d and len(d["points"]) < 1:
+        raise scene.error("[dispersion] points", "give one wave vector or more")
+
+
 # ---------------------------------------------------------------------------- tensfem's own kinds of analysis
 register(AnalysisKind(
     "static", "path-following by load, displacement or arc-length control, with events and stability",
@@ -426,6 +460,12 @@ register(AnalysisKind(
     "modal", "small vibrations about the scene's prestressed state: frequencies, zero modes, mode shapes",
     run="tensfem.runs.modal:run", solve="tensfem.runs.modal:solve_scene", describe="tensfem.runs.modal:describe",
     check=_modal_check, sections={"modal": Section(MODAL_SCHEMA)}, output=MODAL_OUTPUT_SCHEMA))
+register(AnalysisKind(
+    "dispersion", "Bloch–Floquet bands of a periodic cell along a path of wave vectors: band gaps, wave speeds",
+    run="tensfem.runs.dispersion:run", solve="tensfem.runs.dispersion:solve_scene",
+    describe="tensfem.runs.dispersion:describe", check=_dispersion_check,
+    sections={"periodicity": Section(PERIODICITY_SCHEMA, required=True), "dispersion": Section(DISPERSION_SCHEMA)},
+    output=DISPERSION_OUTPUT_SCHEMA))
 
 
 #: limits checked before a scene is parsed (a hostile file must not exhaust the parser)

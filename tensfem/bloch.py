@@ -1,0 +1,370 @@
+"""Bloch–Floquet dispersion of a periodic cell: K(q) u = ω² M(q) u along a path of wave vectors
+(docs/physics.md §12).
+
+The cell is a :class:`~tensfem.structure.Structure` whose members may end on *image* nodes: copies of a cell node
+shifted by a lattice vector combination n·A. A Bloch wave has u_image = u_node e^{i q·(n·A)}, so the cell's real
+tangent K and mass M reduce to the Hermitian K(q) = Tᴴ K T and M(q) = Tᴴ M T over the *master* nodes (an image's
+mass adds to its node's). The pairs are found from the geometry (every node that lies on another shifted by
+−1, 0 or +1 of each lattice vector) or given.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from .assembly import Assembler
+from .errors import ValidationError
+from .modal import MassKind, mass_matrix
+from .structure import Structure
+
+__all__ = ["NAMED_POINTS", "Cell", "Dispersion", "cell", "dispersion", "lattice_cell", "long_wave_speeds", "q_path"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+PAIR_RTOL = 1e-9  # of the cell's size: a node this close to another's shifted copy is its image
+ZERO_RTOL = 1e-6  # a frequency at or below this of the largest counts as zero (the acoustic branches at Γ)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A periodic cell: the structure, its lattice vectors (rows of ``vectors``), and for every node the master it
+    is merged into and the lattice shift n (integers per vector) with X_node = X_master + n·A (a master: itself,
+    n = 0)."""
+
+    structure: Structure
+    vectors: FloatArray
+    master: IntArray
+    shift: IntArray
+
+    @property
+    def masters(self) -> IntArray:
+        return np.flatnonzero(self.master == np.arange(self.master.size))
+
+    @property
+    def reciprocal(self) -> FloatArray:
+        """Reciprocal vectors b_k (rows), b_k · a_l = 2π δ_kl, in the span of the lattice vectors."""
+        A = self.vectors
+        return 2 * np.pi * np.linalg.solve(A @ A.T, A)
+
+    def pairs(self) -> list[tuple[int, int, tuple[int, ...]]]:
+        """(image, node, shift) for every image node."""
+        return [(int(j), int(self.master[j]), tuple(int(v) for v in self.shift[j]))
+                for j in range(self.master.size) if self.master[j] != j]
+
+
+def _vectors(structure: Structure, vectors: ArrayLike) -> FloatArray:
+    A = np.atleast_2d(np.asarray(vectors, dtype=np.float64))
+    d = structure.dim
+    if A.ndim != 2 or A.shape[1] != d or not 1 <= A.shape[0] <= d:
+        raise ValidationError("periodicity.vectors", f"expected 1 to {d} lattice vectors of {d} components, got "
+                              f"shape {A.shape}")
+    if not np.all(np.isfinite(A)) or np.linalg.matrix_rank(A) < A.shape[0]:
+        raise ValidationError("periodicity.vectors", "must be finite and linearly independent")
+    return A
+
+
+def _found_pairs(X: FloatArray, A: FloatArray, tol: float) -> list[tuple[int, int, IntArray]]:
+    """(image, node, n) for every node lying on another node shifted by n·A, n ∈ {−1, 0, 1}^k, n ≠ 0."""
+    tree = cKDTree(X)
+    k = A.shape[0]
+    found = []
+    for n in np.array(np.meshgrid(*[[-1, 0, 1]] * k, indexing="ij")).reshape(k, -1).T:
+        if not n.any():
+            continue
+        dist, j = tree.query(X + n @ A, distance_upper_bound=tol)
+        for i in np.flatnonzero(np.isfinite(dist)):
+            found.append((int(j[i]), int(i), n.astype(np.int64)))
+    return found
+
+
+def _masters(n_nodes: int, pairs: Sequence[tuple[int, int, IntArray]], k: int) -> tuple[IntArray, IntArray]:
+    """Each node's master (the lowest index of its class) and its shift from it, from (image, node, n) pairs."""
+    master, shift = np.arange(n_nodes), np.zeros((n_nodes, k), dtype=np.int64)
+    adj: dict[int, list[tuple[int, IntArray]]] = {}
+    for j, i, n in pairs:
+        adj.setdefault(i, []).append((j, n))
+        adj.setdefault(j, []).append((i, -n))
+    seen = np.zeros(n_nodes, dtype=bool)
+    for root in range(n_nodes):
+        if seen[root]:
+            continue
+        seen[root], stack = True, [root]
+        while stack:  # X_j = X_root + shift_j · A over the class, walked from its lowest index
+            i = stack.pop()
+            for j, n in adj.get(i, ()):
+                if not seen[j]:
+                    seen[j], master[j], shift[j] = True, root, shift[i] + n
+                    stack.append(j)
+    return master, shift
+
+
+def cell(structure: Structure, vectors: ArrayLike, pairs: Sequence[Sequence[int]] | None = None) -> Cell:
+    """The periodic cell of ``structure`` under the lattice ``vectors`` (rows); ``pairs``: explicit
+    ``[image, node, vector_index]`` triples (X_image = X_node + a_vector_index) instead of finding them."""
+    s = structure
+    A = _vectors(s, vectors)
+    size = float(np.ptp(s.nodes, axis=0).max()) or 1.0
+    if pairs is None:
+        found = _found_pairs(s.nodes, A, PAIR_RTOL * size)
+    else:
+        found = []
+        for p in pairs:
+            if len(p) != 3 or not all(isinstance(v, (int, np.integer)) for v in p):
+                raise ValidationError("periodicity.pairs", f"expected [image, node, vector_index], got {p!r}")
+            j, i, v = (int(t) for t in p)
+            if not (0 <= i < s.n_nodes and 0 <= j < s.n_nodes and 0 <= v < A.shape[0]):
+                raise ValidationError("periodicity.pairs", f"index out of range in {list(p)!r}")
+            n = np.zeros(A.shape[0], dtype=np.int64)
+            n[v] = 1
+            found.append((j, i, n))
+    master, shift = _masters(s.n_nodes, found, A.shape[0])
+    off = np.abs(s.nodes - s.nodes[master] - shift @ A).max(initial=0.0)
+    if off > 1e-6 * size:
+        raise ValidationError("periodicity.pairs", f"an image does not lie on its node shifted by the lattice "
+                              f"vectors (off by {off:.3g} m)")
+    return Cell(s, A, master, shift)
+
+
+def _representatives(X: FloatArray, master: IntArray) -> IntArray:
+    """For each node, the node of its translation class nearest the lattice's centroid (an interior one)."""
+    d2 = np.sum((X - X.mean(axis=0)) ** 2, axis=1)
+    order = np.lexsort((d2, master))  # by class, nearest first
+    first = order[np.r_[True, master[order][1:] != master[order][:-1]]]
+    rep = np.empty(X.shape[0], dtype=np.int64)
+    rep[master[first]] = first
+    return rep[master]
+
+
+def _cell_members(s: Structure, master: IntArray, shift: IntArray, rep: IntArray) -> tuple[IntArray, IntArray]:
+    """The members of one cell (their indices, and their (start, end) nodes of the lattice): every member oriented
+    from its lower class (a member joining two nodes of one class: along its lattice shift) that starts at its class's
+    representative node, so that coincident members (two cells' shares of one segment) keep their multiplicity.
+    Classes and shifts are integers, so no rounding of coordinates enters."""
+    p, q = s.members[:, 0], s.members[:, 1]
+    dn = shift[q] - shift[p]
+    first_nonzero = dn[np.arange(dn.shape[0]), np.argmax(dn != 0, axis=1)]
+    flip = (master[q] < master[p]) | ((master[q] == master[p]) & (first_nonzero < 0))
+    a, b = np.where(flip, q, p), np.where(flip, p, q)
+    keep = np.flatnonzero(rep[a] == a)
+    return keep, np.column_stack([a[keep], b[keep]])
+
+
+def _stars(s: Structure, nodes: IntArray, grain: float) -> list[list[tuple[int, ...]]]:
+    """Each node's members, as sorted (vector to the far end, kind, law) tuples on a grid of ``grain`` metres."""
+    stars: list[list[tuple[int, ...]]] = [[] for _ in nodes]
+    where = {int(n): k for k, n in enumerate(nodes)}
+    for m, (p, q) in enumerate(s.members):
+        for a, b in ((p, q), (q, p)):
+            k = where.get(int(a))
+            if k is not None:
+                d = np.round((s.nodes[b] - s.nodes[a]) / grain).astype(np.int64)
+                stars[k].append((*d.tolist(), int(s.kind[m]), int(s.law[m])))
+    return [sorted(v) for v in stars]
+
+
+def _check_periodic(s: Structure, A: FloatArray, rep: IntArray, tol: float) -> None:
+    """Each node of the cut cell has the same members as one of its translates by ±a_k at least (else the vectors
+    are not periods of the lattice's interior: a supercell's may be, or the lattice is too small)."""
+    reps = np.unique(rep)
+    tree = cKDTree(s.nodes)
+    grain = 1e-6 * (float(np.ptp(s.nodes, axis=0).max()) or 1.0)
+    translates = []
+    for a in (*A, *(-A)):
+        dist, j = tree.query(s.nodes[reps] + a, distance_upper_bound=tol)
+        translates.append(np.where(np.isfinite(dist), j, -1))
+    T = np.array(translates)
+    own = _stars(s, reps, grain)
+    others = _stars(s, np.unique(T[T >= 0]), grain)
+    index = {int(n): k for k, n in enumerate(np.unique(T[T >= 0]))}
+    for k, r in enumerate(reps):
+        if not any(t >= 0 and others[index[int(t)]] == own[k] for t in T[:, k]):
+            raise ValidationError("periodicity.vectors", f"node {int(r)} of the cell has other members than its "
+                                  "translates by the lattice vectors: they are not periods of the lattice (a "
+                                  "supercell's may be), or the lattice is too small for an interior cell")
+
+
+def lattice_cell(structure: Structure, vectors: ArrayLike) -> Cell:
+    """The periodic cell of a finite lattice (two or more cells along each vector, three for an interior cell):
+    one node per translation class of the nodes and one member per class of the members, each the one nearest the
+    lattice's centroid, with the members that start there (so that boundary cells, with their halved masses or
+    missing members, are not used); a member's far end that is not its class's node becomes an image node
+    (massless: its mass is its master's)."""
+    s = structure
+    A = _vectors(s, vectors)
+    size = float(np.ptp(s.nodes, axis=0).max()) or 1.0
+    tol = PAIR_RTOL * size
+    master, shift = _masters(s.n_nodes, _found_pairs(s.nodes, A, tol), A.shape[0])
+    if np.unique(master).size == s.n_nodes:
+        raise ValidationError("periodicity.vectors", "no node of the lattice lies on another shifted by a lattice "
+                              "vector: is it a lattice of these vectors?")
+    rep = _representatives(s.nodes, master)
+    _check_periodic(s, A, rep, tol)
+    keep, ends = _cell_members(s, master, shift, rep)
+    reps = np.unique(rep)
+    index = {int(r): i for i, r in enumerate(reps)}
+    nodes = [*s.nodes[reps]]
+    images: dict[tuple[int, ...], int] = {}
+    members = []
+    for a, b in ends:
+        target = s.nodes[b]
+        j = index[int(rep[b])]
+        n = shift[b] - shift[rep[b]]  # the far end's lattice shift from its class's node
+        if n.any():  # an image of that node
+            key = (j, *n.tolist())
+            if key not in images:
+                images[key] = len(nodes)
+                nodes.append(target)
+            j = images[key]
+        members.append((index[int(a)], j))
+    mass = np.concatenate([s.node_mass[reps], np.zeros(len(nodes) - reps.size)])
+    cell_s = Structure(np.array(nodes), np.array(members), s.kind[keep], axial_stiffness=s.axial_stiffness[keep],
+                       rest_length=s.rest_length[keep], node_mass=mass, laws=s.laws, law=s.law[keep],
+                       allow_duplicate_members=True)
+    return cell(cell_s, A)
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """Bands along a path of wave vectors.
+
+    Attributes
+    ----------
+    q : (n_q, dim) wave vectors [rad/m]
+    q_norm : (n_q,) distance along the path [rad/m]
+    frequency_hz : (n_q, n_bands) ascending at each q (sign(ω²)·√|ω²|/2π)
+    labels : [(q_index, name)] the named points of the path
+    """
+
+    q: FloatArray
+    q_norm: FloatArray
+    frequency_hz: FloatArray
+    labels: tuple[tuple[int, str], ...]
+
+    def band_gaps(self, min_width: float = 1e-3) -> list[tuple[float, float]]:
+        """[lower, upper] of every complete gap along the path: the highest that bands 1..j reach, below the bottom
+        of band j+1, when wider than ``min_width`` of its upper edge; none below the lowest nonzero band (flat
+        zero bands are mechanisms, not a gap)."""
+        f = self.frequency_hz
+        top, bottom = f.max(axis=0), f.min(axis=0)
+        below = np.maximum.accumulate(top)  # the highest any band below reaches
+        return [(float(below[j]), float(bottom[j + 1])) for j in range(f.shape[1] - 1)
+                if below[j] > 0 and bottom[j + 1] - below[j] > min_width * bottom[j + 1]]
+
+
+#: named points of the Brillouin zone, in fractions of the reciprocal vectors (orthogonal lattices)
+NAMED_POINTS: dict[str, tuple[float, float, float]] = {
+    "G": (0, 0, 0), "X": (0.5, 0, 0), "Y": (0, 0.5, 0), "Z": (0, 0, 0.5), "M": (0.5, 0.5, 0), "R": (0.5, 0.5, 0.5)}
+
+
+def _point(c: Cell, name: str) -> FloatArray:
+    if name not in NAMED_POINTS:
+        raise ValidationError("dispersion.q_path", f"unknown point {name!r}; use {', '.join(NAMED_POINTS)}")
+    B = c.reciprocal
+    frac = np.array(NAMED_POINTS[name], dtype=np.float64)
+    if np.any(frac[B.shape[0]:] != 0):
+        raise ValidationError("dispersion.q_path", f"point {name!r} needs {int(np.flatnonzero(frac)[-1]) + 1} "
+                              f"lattice vectors; this cell has {B.shape[0]}")
+    return np.asarray(frac[:B.shape[0]] @ B, dtype=np.float64)
+
+
+def q_path(c: Cell, names: Sequence[str] = ("G", "X"), n_q: int = 50
+           ) -> tuple[FloatArray, tuple[tuple[int, str], ...]]:
+    """About ``n_q`` wave vectors [rad/m] along straight segments through the named points of the Brillouin zone
+    (:data:`NAMED_POINTS`), spaced evenly by length, every named point on the path; and (index, name) of those."""
+    if len(names) < 2:
+        raise ValidationError("dispersion.q_path", "needs two named points or more")
+    pts = np.array([_point(c, n) for n in names])
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    at = np.concatenate([[0.0], np.cumsum(seg)])
+    if at[-1] == 0:
+        raise ValidationError("dispersion.q_path", "the path has zero length")
+    s = np.unique(np.concatenate([np.linspace(0, at[-1], max(int(n_q), 2)), at]))
+    i = np.minimum(np.searchsorted(at, s, side="right") - 1, seg.size - 1)
+    t = np.where(seg[i] > 0, (s - at[i]) / np.where(seg[i] > 0, seg[i], 1.0), 0.0)
+    q = pts[i] + t[:, None] * (pts[i + 1] - pts[i])
+    return q, tuple((int(np.argmin(np.abs(s - a))), n) for a, n in zip(at, names, strict=True))
+
+
+def _reduction(c: Cell) -> tuple[IntArray, FloatArray, int]:
+    """For every DOF of the cell: its column among the reduced unknowns, the free DOFs of the masters (−1: its
+    master's DOF is held), the lattice offset n·A of its node [m] (its Bloch phase is e^{i q·offset}), and the
+    number of unknowns."""
+    s, d = c.structure, c.structure.dim
+    own = (c.master[:, None] * d + np.arange(d)).ravel()  # each DOF's master DOF
+    is_master = np.repeat(c.master == np.arange(s.n_nodes), d)
+    free = np.flatnonzero(is_master & ~s.fixed.ravel())
+    pos = np.full(s.n_dofs, -1, dtype=np.int64)
+    pos[free] = np.arange(free.size)
+    return pos[own], np.repeat(c.shift @ c.vectors, d, axis=0), int(free.size)
+
+
+def _reduced(entries: tuple[IntArray, IntArray, FloatArray], col: IntArray, offset: FloatArray, n: int,
+             q: FloatArray) -> NDArray[np.complex128]:
+    """Tᴴ A T at wave vector q for a real symmetric A given by its (row, column, value) entries."""
+    r, cc, v = entries
+    ok = (col[r] >= 0) & (col[cc] >= 0)
+    r, cc, v = r[ok], cc[ok], v[ok]
+    phase = np.exp(1j * ((offset[cc] - offset[r]) @ q))
+    return np.asarray(sp.coo_matrix((v * phase, (col[r], col[cc])), shape=(n, n)).toarray())
+
+
+def _entries(A: sp.spmatrix) -> tuple[IntArray, IntArray, FloatArray]:
+    coo = sp.coo_matrix(A)
+    return coo.row.astype(np.int64), coo.col.astype(np.int64), coo.data.astype(np.float64)
+
+
+def dispersion(c: Cell, q: ArrayLike, *, x: ArrayLike | None = None, n_bands: int | None = None,
+               mass: MassKind = "lumped", member_mass: ArrayLike | None = None,
+               labels: Sequence[tuple[int, str]] = ()) -> Dispersion:
+    """The bands ω(q) of the cell at the wave vectors ``q`` (n_q, dim) [rad/m]: K(q) u = ω² M(q) u, Hermitian,
+    solved densely at each q (``n_bands`` lowest; default all)."""
+    s = c.structure
+    Q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+    if Q.shape[1] != s.dim or not np.all(np.isfinite(Q)):
+        raise ValidationError("dispersion.q", f"expected finite wave vectors of {s.dim} components, got {Q.shape}")
+    X = s.nodes if x is None else np.asarray(x, dtype=np.float64)
+    K = Assembler(s).tangent_stiffness(X)
+    M = mass_matrix(s, member_mass, mass)
+    col, offset, n = _reduction(c)
+    if n == 0:
+        raise ValidationError("Structure.fixed", "every DOF of the cell is held: there is nothing to vibrate")
+    Ke = _entries(K)
+    M0 = _reduced(_entries(M), col, offset, n, np.zeros(s.dim))
+    m0 = np.real(np.diag(M0))
+    if np.any(m0 <= 0):
+        raise ValidationError("Structure.node_mass", "a node of the cell (with its images) has free DOFs but no mass")
+    k = n if n_bands is None else min(int(n_bands), n)
+    bands = np.empty((Q.shape[0], k))
+    lumped = mass == "lumped"
+    r = 1 / np.sqrt(m0)
+    for i, qi in enumerate(Q):
+        Kq = _reduced(Ke, col, offset, n, qi)
+        if lumped:  # M(q) = M(0), diagonal: the masses of a node and its images
+            w2 = sla.eigh(r[:, None] * Kq * r[None, :], eigvals_only=True, subset_by_index=[0, k - 1])
+        else:
+            w2 = sla.eigh(Kq, _reduced(_entries(M), col, offset, n, qi), eigvals_only=True,
+                          subset_by_index=[0, k - 1])
+        bands[i] = np.sign(w2) * np.sqrt(np.abs(w2)) / (2 * np.pi)
+    scale = float(np.abs(bands).max(initial=0.0))
+    bands[np.abs(bands) <= ZERO_RTOL * scale] = 0.0  # round-off of the zero branches at Γ
+    dist = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Q, axis=0), axis=1))])
+    return Dispersion(Q, dist, bands, tuple(labels))
+
+
+def long_wave_speeds(c: Cell, direction: ArrayLike, *, x: ArrayLike | None = None, mass: MassKind = "lumped",
+                     member_mass: ArrayLike | None = None) -> FloatArray:
+    """Phase speeds ω/|q| [m/s] of the branches that vanish at Γ, along ``direction``, at |q| = 10⁻⁴ of the
+    shortest reciprocal vector (a mechanism's flat zero branch gives 0)."""
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    eps = 1e-4 * float(np.linalg.norm(c.reciprocal, axis=1).min())
+    both = dispersion(c, np.array([np.zeros_like(d), eps * d]), x=x, mass=mass, member_mass=member_mass)
+    zero = np.flatnonzero(both.frequency_hz[0] == 0)
+    return np.asarray(2 * np.pi * both.frequency_hz[1, zero] / eps, dtype=np.float64)

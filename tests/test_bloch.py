@@ -1,0 +1,151 @@
+"""Bloch–Floquet dispersion (tensfem.bloch, the ``dispersion`` scene kind; docs/physics.md §12) against the
+chains' closed forms, the finite lattice's own modes, and explicit pairs."""
+
+import json
+
+import numpy as np
+import pytest
+
+import tensfem as tf
+from tensfem.bloch import cell, dispersion, long_wave_speeds, q_path
+from tensfem.errors import ValidationError
+from tensfem.modal import modes
+
+SCENES = tf.__path__[0] + "/scenes"
+
+
+def chain_cell(masses, k=400.0, a=0.02):
+    """A 1D cell of len(masses) masses at spacing a/len, springs k between them and to the next cell's first mass
+    (the image node at x = a, massless: its mass is its master's)."""
+    n = len(masses)
+    x = np.arange(n + 1)[:, None] * (a / n)
+    members = [[i, i + 1] for i in range(n)]
+    return tf.Structure(x, members, "bar", stiffness=k, node_mass=[*masses, 0.0])
+
+
+def test_monatomic_chain_is_two_root_k_over_m_sine_half_qa():
+    k, m, a = 400.0, 0.05, 0.02
+    c = cell(chain_cell([m], k, a), [[a]])
+    assert c.pairs() == [(1, 0, (1,))]
+    q, labels = q_path(c, ["G", "X"], 41)
+    assert labels == ((0, "G"), (q.shape[0] - 1, "X")) and q[-1, 0] == pytest.approx(np.pi / a)
+    d = dispersion(c, q, labels=labels)
+    exact = 2 * np.sqrt(k / m) * np.abs(np.sin(q[:, 0] * a / 2)) / (2 * np.pi)
+    np.testing.assert_allclose(d.frequency_hz[:, 0], exact, rtol=1e-10, atol=1e-9 * exact.max())
+    np.testing.assert_allclose(long_wave_speeds(c, [1.0]), [a * np.sqrt(k / m)], rtol=1e-6)
+
+
+def test_diatomic_chain_gap_and_optical_top():
+    k, m1, m2 = 400.0, 0.05, 0.2
+    c = cell(chain_cell([m1, m2], k), [[0.02]])
+    q, labels = q_path(c, ["G", "X"], 81)
+    d = dispersion(c, q, labels=labels)
+    gaps = d.band_gaps()
+    assert len(gaps) == 1
+    np.testing.assert_allclose(gaps[0], np.sqrt([2 * k / m2, 2 * k / m1]) / (2 * np.pi), rtol=1e-10)
+    top = np.sqrt(2 * k * (1 / m1 + 1 / m2)) / (2 * np.pi)
+    assert d.frequency_hz[0, 1] == pytest.approx(top, rel=1e-12)  # the optical branch at Γ
+
+
+def test_a_taut_string_has_a_transverse_band_through_its_geometric_stiffness_alone():
+    """A 2D chain of masses on a cable under tension T: the transverse band is 2√(T/(m a))|sin(qa/2)|."""
+    tension, ea, m, a = 30.0, 1e4, 0.05, 0.02
+    s = tf.Structure([[0.0, 0.0], [a, 0.0]], [[0, 1]], "cable", axial_stiffness=ea,
+                     rest_length=a * ea / (ea + tension), node_mass=[m, 0.0])
+    c = cell(s, [[a, 0.0]])
+    q, _ = q_path(c, ["G", "X"], 21)
+    d = dispersion(c, q)
+    transverse = 2 * np.sqrt(tension / (m * a)) * np.abs(np.sin(q[:, 0] * a / 2)) / (2 * np.pi)
+    np.testing.assert_allclose(d.frequency_hz[:, 0], transverse, rtol=1e-9, atol=1e-9 * transverse.max())
+
+
+def test_the_finite_chain_spectrum_lies_in_the_cell_bands_and_fills_them():
+    """A fixed–fixed diatomic chain of N cells: every mode lies in a band of the cell (none in the gap), and the
+    modes come closer to the band edges as N grows."""
+    k, m1, m2, a = 400.0, 0.05, 0.2, 0.02
+    c = cell(chain_cell([m1, m2], k, a), [[a]])
+    q, _ = q_path(c, ["G", "X"], 201)
+    bands = dispersion(c, q).frequency_hz
+    lo, hi = bands.min(axis=0), bands.max(axis=0)
+    edge = []
+    for n_cells in (5, 20):
+        n = 2 * n_cells + 1
+        x = np.arange(n)[:, None] * (a / 2)
+        mass = np.array([m1 if i % 2 == 0 else m2 for i in range(n)])
+        fixed = np.zeros((n, 1), bool)
+        fixed[[0, -1]] = True
+        s = tf.Structure(x, [[i, i + 1] for i in range(n - 1)], "bar", stiffness=k, node_mass=mass, fixed=fixed)
+        f = modes(s, n_modes=None).frequency_hz
+        inside = ((f >= lo[0] - 1e-9) & (f <= hi[0] + 1e-9)) | ((f >= lo[1] - 1e-9) & (f <= hi[1] + 1e-9))
+        assert inside.all(), f[~inside]
+        edge.append(hi[1] - f.max())
+    assert edge[1] < edge[0] / 4  # the optical top is approached as 1/N²
+
+
+def test_pairs_given_or_found_are_the_same_and_bad_ones_are_refused():
+    s = chain_cell([0.05, 0.2])
+    found = cell(s, [[0.02]])
+    given = cell(s, [[0.02]], pairs=[[2, 0, 0]])
+    np.testing.assert_array_equal(found.master, given.master)
+    with pytest.raises(ValidationError, match=r"periodicity\.pairs.*does not lie"):
+        cell(s, [[0.02]], pairs=[[1, 0, 0]])
+    with pytest.raises(ValidationError, match=r"periodicity\.vectors"):
+        cell(s, [[0.02], [0.01]])
+    with pytest.raises(ValidationError, match="needs 2 lattice vectors"):
+        q_path(found, ["G", "M"])
+
+
+def test_a_2d_strip_cell_doubly_periodic_scene(tmp_path):
+    out = tmp_path / "d"
+    res = tf.run_scene(f"{SCENES}/strip_cell_dispersion.toml", out=out)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == 0 and len(summary["long_wave_speeds_m_s"]) >= 2
+    header = (out / "dispersion.csv").read_text().splitlines()[1].split(",")
+    assert header[:5] == ["q_index", "q_norm", "q_x", "q_y", "q_z"] and header[5] == "band_1_hz"
+    assert (out / "dispersion.png").exists()
+    d = res.dispersion
+    assert d is not None and d.frequency_hz[0, 0] == 0.0  # Γ: the acoustic branches start at zero
+
+
+def test_the_beam_cell_cut_from_a_lattice_is_in_equilibrium_and_its_supercell_folds_its_bands():
+    """The beam's cells alternate in orientation, so its lattice is face-centred cubic of primitive vectors
+    (0, 1, 1)a, (1, 0, 1)a, (1, 1, 0)a; the cubic vectors aI are refused (not periods). The 2a cubic supercell holds
+    four primitive cells: its Γ spectrum is the primitive cell's at the four wave vectors that fold onto Γ."""
+    from tensfem.builders.beam3d import beam3d
+
+    bm = beam3d(4, 4, 4, prestrain=0.01)
+    a = bm.spacing
+    with pytest.raises(ValidationError, match="not periods of the lattice"):
+        tf.bloch.lattice_cell(bm.structure, np.eye(3) * a)
+    prim = tf.bloch.lattice_cell(bm.structure, np.array([[0, 1, 1], [1, 0, 1], [1, 1, 0]]) * a)
+    cs = prim.structure
+    f = tf.Assembler(cs).internal_force(cs.nodes)
+    balance = np.zeros_like(f)
+    np.add.at(balance, prim.master, f)  # a node's force with its images' (a Bloch wave at q = 0)
+    assert np.abs(balance).max() < 1e-9 * np.abs(f).max()
+    sup = tf.bloch.lattice_cell(bm.structure, np.eye(3) * 2 * a)
+    assert sup.masters.size == 4 * prim.masters.size
+    folded = np.concatenate([dispersion(prim, [np.pi / a * e]).frequency_hz[0] for e in
+                             (np.zeros(3), *np.eye(3))])
+    np.testing.assert_allclose(np.sort(dispersion(sup, [np.zeros(3)]).frequency_hz[0]), np.sort(folded),
+                               rtol=1e-8, atol=1e-6 * folded.max())
+
+
+def _dispersion_scene(tmp_path, structure, periodicity, extra=""):
+    p = tmp_path / "d.toml"
+    p.write_text(f'[scene]\nname = "d"\n[structure]\n{structure}\n[analysis]\ntype = "dispersion"\n'
+                 f"[periodicity]\n{periodicity}\n{extra}")
+    return p
+
+
+def test_dispersion_scenes_refuse_what_they_cannot_mean(tmp_path):
+    inline = 'nodes = [[0.0], [0.02]]\nmembers = [[0, 1]]\nkind = "bar"\naxial_stiffness = 8.0\nnode_mass = [0.05, 0]'
+    with pytest.raises(ValidationError, match=r"unit.*needs a builder with a lattice period"):
+        tf.run_scene(_dispersion_scene(tmp_path, inline, 'vectors = [[1]]\nunit = "spacing"'))
+    with pytest.raises(ValidationError, match=r"\[dispersion\] q_path.*unknown entry 'K'"):
+        tf.load_scene(_dispersion_scene(tmp_path, inline, "vectors = [[0.02]]", '[dispersion]\nq_path = ["G", "K"]'))
+    with pytest.raises(ValidationError, match=r"\[periodicity\] vectors"):
+        tf.load_scene(_dispersion_scene(tmp_path, inline, "vectors = 0.02"))
+    res = tf.run_scene(_dispersion_scene(tmp_path, inline, "vectors = [[0.02]]"))
+    k, m, a = 8.0 * 1 / 0.02, 0.05, 0.02  # EA/L
+    assert res.summary["long_wave_speeds_m_s"] == pytest.approx([a * np.sqrt(k / m)], rel=1e-6)
