@@ -149,3 +149,11 @@ def test_dispersion_scenes_refuse_what_they_cannot_mean(tmp_path):
     res = tf.run_scene(_dispersion_scene(tmp_path, inline, "vectors = [[0.02]]"))
     k, m, a = 8.0 * 1 / 0.02, 0.05, 0.02  # EA/L
     assert res.summary["long_wave_speeds_m_s"] == pytest.approx([a * np.sqrt(k / m)], rel=1e-6)
+
+
+def test_the_prism_chain_cut_off_is_twice_root_kt_over_m_from_the_law_slope():
+    from tensfem.studies.bands import chain_cutoff
+
+    bloch, exact = chain_cutoff([0.002, 0.01, 0.1])
+    np.testing.assert_allclose(bloch, exact, rtol=1e-6)
+    assert np.all(np.diff(bloch) > 0)  # the prism law stiffens

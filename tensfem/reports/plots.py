@@ -555,3 +555,25 @@ def plot_dispersion(d: Any, path: str | os.PathLike[str], title: str = "") -> Pa
         ax.set_xlabel("distance along the wave vectors [rad/m]")
     ax.set_ylabel("frequency [Hz]")
     return _save(fig, path)
+
+
+def plot_gap_sweep(panels: Sequence[tuple[np.ndarray, Sequence[Sequence[tuple[float, float]]], str, str]],
+                   path: str | os.PathLike[str], title: str = "") -> Path:
+    """Band gaps against a parameter, one panel per (values, gaps per value, x label, panel title): each gap a
+    vertical bar from its lower to its upper edge, log-scaled axes."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0), squeeze=False)
+    for ax, (values, gaps, xlabel, sub) in zip(axes[0], panels, strict=True):
+        for v, gs in zip(values, gaps, strict=True):
+            for lo, hi in gs:
+                ax.plot([v, v], [lo, hi], "-", color="C1", lw=5, alpha=0.7, solid_capstyle="butt")
+                ax.plot([v, v], [lo, hi], "_", color="k", ms=9)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("band gap [Hz] (lower to upper edge)")
+        ax.set_title(sub, fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return _save(fig, path)

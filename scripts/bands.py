@@ -1,0 +1,131 @@
+"""The seed's periodic systems through the Bloch analysis: write docs/bands.md and its figures (generated, never
+typed).
+
+Usage: python scripts/bands.py [--docs docs] [--quiet]
+The prism chain's band against its precompression (against 2√(k_t/m) from the law's own slope), the 2D strip
+cell's and the 3D beam cell's bands at the paper's prestrain and their gaps against the prestrain
+(docs/physics.md §12). About ten seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from tensfem import progress
+from tensfem.bloch import dispersion, long_wave_speeds, q_path
+from tensfem.formats.files import write_text
+from tensfem.reports import plots
+from tensfem.reports.markdown import footer, md_table
+from tensfem.studies import bands
+from tensfem.studies.cases import prism_law
+
+ROOT = Path(__file__).resolve().parents[1]
+PRECOMPRESSIONS = (0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2)
+STRIP_PRESTRAINS = (1e-5, 1e-4, 1e-3, 1e-2)
+BEAM_PRESTRAINS = (1e-3, 3e-3, 1e-2, 3e-2)
+
+
+def _chain(figs: Path) -> list[str]:
+    bloch, exact = bands.chain_cutoff(PRECOMPRESSIONS)
+    law, _ = prism_law()
+    c, m, kt = bands.chain_cell(law, 0.01)
+    c0 = float(long_wave_speeds(c, [1.0])[0])
+    series = []
+    for e in (0.005, 0.01, 0.05):
+        ce, _, _ = bands.chain_cell(law, e)
+        q, _ = q_path(ce, ["G", "X"], 60)
+        series.append((q[:, 0] * ce.vectors[0, 0] / np.pi, dispersion(ce, q).frequency_hz[:, 0], "-", f"ε0 = {e:g}"))
+    plots.plot_panels([
+        {"series": series, "xlabel": "q a / π", "ylabel": "frequency [Hz]", "title": "the chain's band"},
+        {"series": [(np.array(PRECOMPRESSIONS), bloch, "o", "Bloch (top of the band, at X)"),
+                    (np.array(PRECOMPRESSIONS), exact, "k-", "2√(k_t/m)/2π, k_t from the law")],
+         "xlabel": "precompression ε0", "ylabel": "cut-off frequency [Hz]", "title": "cut-off against ε0"}],
+        figs / "bands_chain.png", "prism chain (docs/physics.md §4, §12)")
+    rows = [[e, b, x, abs(b / x - 1)] for e, b, x in zip(PRECOMPRESSIONS, bloch, exact, strict=True)]
+    return ["## The prism chain\n",
+            "One disc and one prism spring, cut from a short chain at each precompression ε0. The chain is "
+            "monatomic, so it has one band and no gap: ω = 2√(k_t/m)|sin(qa/2)|. Its top, the cut-off frequency "
+            "above which no linear wave travels, is checked against the law's own slope k_t = dF/dδ at ε0 (a "
+            "central difference of the tabulated F, independent of the assembler).\n",
+            md_table(["ε0", "Bloch cut-off [Hz]", "2√(k_t/m)/2π [Hz]", "relative difference"], rows, ".6g"),
+            f"\nAt the paper's ε0 = 0.01 the long-wave (sound) speed is a√(k_t/m) = {c0:.4g} m/s (disc mass "
+            f"{m:.4g} kg, k_t = {kt:.4g} N/m): the speed the nonlinear runs' leading waves are to be set against "
+            "(docs/reproduction.md).\n",
+            "![the chain's band](figures/bands_chain.png)\n"]
+
+
+def _lattice(name: str, figs: Path, cell: bands.Cell, path: bands.Path, sweep: bands.BandSweep,
+             label: str, what: str) -> list[str]:
+    q, labels = path(cell)
+    d = dispersion(cell, q, labels=labels)
+    plots.plot_dispersion(d, figs / f"bands_{name}.png", f"{label}: bands at the paper's prestrain")
+    rows = [[v, len(g), ", ".join(f"{lo:.4g}–{hi:.4g}" for lo, hi in g) or "none"]
+            for v, g in zip(sweep.values, sweep.gaps, strict=True)]
+    gaps = d.band_gaps()
+    width = d.frequency_hz.max(axis=0) - d.frequency_hz.min(axis=0)
+    return [f"## {label}\n", what,
+            f"At the paper's prestrain: {len(gaps)} complete gaps along the path, "
+            + (", ".join(f"{lo:.4g}–{hi:.4g} Hz" for lo, hi in gaps) or "none") + ". "
+            f"The widest band spans {width.max():.4g} Hz along the path (band {int(np.argmax(width)) + 1} of "
+            f"{width.size}).\n",
+            f"![{label} bands](figures/bands_{name}.png)\n",
+            md_table(["prestrain", "gaps", "gaps [Hz]"], rows, ".3g"), ""]
+
+
+def _finite_beam() -> str:
+    """How many modes of a finite 2 × 2 × 2 beam (all free) lie on a level of the cell's flat bands."""
+    from tensfem.builders.beam3d import beam3d
+    from tensfem.modal import modes
+
+    levels = np.unique(dispersion(bands.beam_cell(), [np.zeros(3)]).frequency_hz[0])
+    levels = levels[levels > 0]
+    f = modes(beam3d(2, 2, 2, prestrain=0.01).structure, n_modes=None).frequency_hz
+    f = f[f > 0]
+    on = int(np.sum(np.min(np.abs(f[:, None] / levels[None, :] - 1), axis=1) < 1e-6))
+    return (f"Of the {f.size} nonzero modes of a finite, free 2 × 2 × 2 beam (`tf.modes`), {on} lie on one of "
+            "the cell's band levels (to 10⁻⁶); the others involve its free faces (every cell of so small a beam "
+            "has one).")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quiet", action="store_true", help="no progress bars or lines")
+    ap.add_argument("--docs", type=Path, default=ROOT / "docs")
+    a = ap.parse_args()
+    progress.configure("off" if a.quiet else "auto", quiet=a.quiet)
+    figs = a.docs / "figures"
+    figs.mkdir(parents=True, exist_ok=True)
+    strip = bands.gap_sweep(bands.strip_cell, STRIP_PRESTRAINS, bands.square_path)
+    beam = bands.gap_sweep(bands.beam_cell, BEAM_PRESTRAINS, bands.beam_path)
+    plots.plot_gap_sweep([(strip.values, strip.gaps, "cable prestrain", "2D strip cell, Γ–X–M–Γ"),
+                          (beam.values, beam.gaps, "cable prestrain", "3D beam cell, X–Γ–L")],
+                         figs / "bands_gaps.png", "complete band gaps against the prestrain")
+    md = ["# Bands of the seed's periodic systems\n",
+          "Generated by `python scripts/bands.py`; every number below was computed by that run (docs/physics.md "
+          "§12 for the method and its checks).\n",
+          *_chain(figs),
+          *_lattice("strip", figs, bands.strip_cell(), bands.square_path, strip, "The 2D strip cell",
+                    "One X-module with its interface cables, cut from the interior of a 3 × 3 strip "
+                    "(`scenes/strip_cell_dispersion.toml` runs the same cell as a scene).\n"),
+          *_lattice("beam", figs, bands.beam_cell(), bands.beam_path, beam, "The 3D beam cell",
+                    "The beam's cells alternate in orientation, so its primitive cell holds two of them on a "
+                    "face-centred cubic lattice; it is cut from a 4 × 4 × 4 beam. Path X–Γ–L of that zone. Its "
+                    "bands are flat: at the paper's state the interface cables start unstressed, and a "
+                    "\"cross\" junction holds one cell's pair of face cables at right angles to the other's, so "
+                    "to first order it passes no force from one cell to the next (each pair resists the junction's "
+                    "motion only along itself). Small-amplitude waves do not cross the cells; the beam's waves in "
+                    "the nonlinear runs travel through the finite-amplitude stiffening of those cables. "
+                    + _finite_beam() + "\n"),
+          "## Gap edges against the prestrain\n",
+          "![gaps against prestrain](figures/bands_gaps.png)\n",
+          "What is not here yet: where the compact waves of the nonlinear runs sit against these bands (their "
+          "spectra against the gaps) is left for a later study.\n",
+          footer()]
+    write_text(a.docs / "bands.md", "\n".join(md))
+
+
+if __name__ == "__main__":
+    main()
