@@ -157,3 +157,19 @@ def test_the_prism_chain_cut_off_is_twice_root_kt_over_m_from_the_law_slope():
     bloch, exact = chain_cutoff([0.002, 0.01, 0.1])
     np.testing.assert_allclose(bloch, exact, rtol=1e-6)
     assert np.all(np.diff(bloch) > 0)  # the prism law stiffens
+
+
+def test_the_strip_supercell_folds_the_cell_bands_onto_its_gamma_point():
+    """The strip's bands are dispersive (the beam's are flat, which makes its folding check weak): its 2a × 2a
+    supercell, cut from the same lattice, has at Γ exactly the cell's frequencies at Γ, X, Y and M."""
+    from tensfem.builders.strip2d import strip2d
+
+    st = strip2d(5, 5)
+    a = st.spacing
+    prim = tf.bloch.lattice_cell(st.structure, np.eye(2) * a)
+    sup = tf.bloch.lattice_cell(st.structure, np.eye(2) * 2 * a)
+    qs = [np.zeros(2), [np.pi / a, 0.0], [0.0, np.pi / a], [np.pi / a, np.pi / a]]
+    folded = np.sort(np.concatenate([dispersion(prim, [q]).frequency_hz[0] for q in qs]))
+    assert np.ptp(folded[:8]) > 100  # the low bands do move with q
+    np.testing.assert_allclose(np.sort(dispersion(sup, [np.zeros(2)]).frequency_hz[0]), folded, rtol=1e-8,
+                               atol=1e-6 * folded.max())
