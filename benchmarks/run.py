@@ -43,6 +43,7 @@ import loop
 import pictures
 import process
 import threads
+import vibrations
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -388,6 +389,7 @@ def sections(quick: bool) -> list[str]:
            "\nThe single beam's pictures" + (" (t_end 0.05 s)" if quick else "") + ":\n",
            md_table(["picture", "first, fresh process [s]", "again, same process [s]"],
                     pictures.picture_rows(0.05 if quick else None), ".3g")]
+    md += vibrations.section(quick)
     md += ["\n## Whole-process times\n", process.__doc__.split("\n\n", 1)[1].strip() + "\n",
            md_table(["command", "wall [s] (median)", "/ interpreter start"], process.process_rows(5), ".3g")]
     return md

@@ -40,7 +40,10 @@ FloatArray = NDArray[np.float64]
 MassKind = Literal["lumped", "consistent"]
 MASS_KINDS = ("lumped", "consistent")
 DENSE_MODAL_LIMIT = 2000  # free DOFs up to which every mode is computed by dense LAPACK
-ZERO_RTOL = 1e-9  # |ω²| ≤ ZERO_RTOL · max(diag K / diag M) counts as a zero mode
+# |ω²| ≤ ZERO_RTOL · max(diag K / diag M) counts as a zero mode: LAPACK's round-off is ~1e-16 of that scale (up to
+# n·ε); the paper's strip at prestrain 1e-5 has modes near 1e-13 of it, which are counted as zero mechanisms
+ZERO_RTOL = 1e-12
+LOW_SHIFT = 10.0  # the lowest modes are sought about σ = −LOW_SHIFT · zero_tol: just below the zero modes
 RIGID_COS = 1 - 1e-6  # a zero-mode direction this close (cosine of the principal angle) to a rigid motion is one
 
 
@@ -221,7 +224,7 @@ def _eigs(K: sp.spmatrix, M: sp.spmatrix, n_modes: int | None, shift: float | No
     if dense or k >= n - 1:  # ARPACK finds at most n − 2 modes
         w, Phi = _dense_eigs(K, M, k, sigma, mass == "lumped")
         return w, Phi, "dense", zero_tol
-    w, Phi, how = _sparse_eigs(K, M, k, -1e3 * zero_tol if sigma is None else sigma,
+    w, Phi, how = _sparse_eigs(K, M, k, -LOW_SHIFT * zero_tol if sigma is None else sigma,
                                "auto" if method in ("auto", "dense") else method)
     return w, Phi, how, zero_tol
 

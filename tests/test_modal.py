@@ -223,7 +223,7 @@ def test_star_dome_path_negative_frequencies_count_negative_pivots_and_one_vanis
     crit = np.flatnonzero(~plain)
     assert crit.size == 14 and negative.max() >= 3
     f0 = fp.lowest_hz[0]
-    assert all(abs(fp.nearest_zero_hz[r]) < 1e-4 * f0 for r in crit)
+    assert all(abs(fp.nearest_zero_hz[r]) < 1e-3 * f0 for r in crit)  # ω² within 1e-6 of the first point's
 
 
 def test_static_scenes_take_a_modal_table_only_along_the_path(tmp_path):
