@@ -19,7 +19,7 @@ from .structure import MemberKind, Structure
 
 if TYPE_CHECKING:
     from . import bloch, dynamics, laws, modal, statics
-    from .dynamics import Recorder, TrussModel
+    from .dynamics import Damping, Ground, Recorder, TrussModel
     from .dynamics.simulate import simulate
     from .formats.structure_file import read_structure, write_structure
     from .modal import FrequencyPath, Modes, mass_matrix, modes, path_modes
@@ -39,14 +39,17 @@ _LAZY: dict[str, str] = {
     "load_scene": "tensfem.scene.model", "run_scene": "tensfem.runs.runner",
     "modal": "tensfem.modal", "modes": "tensfem.modal", "Modes": "tensfem.modal", "mass_matrix": "tensfem.modal",
     "path_modes": "tensfem.modal", "FrequencyPath": "tensfem.modal", "bloch": "tensfem.bloch",
+    "Damping": "tensfem.dynamics", "Ground": "tensfem.dynamics",
 }
 
 __all__ = [
     "ArcLength",
     "Assembler",
+    "Damping",
     "DisplacementControl",
     "Factorization",
     "FrequencyPath",
+    "Ground",
     "Inertia",
     "LoadControl",
     "MemberKind",

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import ValidationError
 from .structure import Structure
 
-__all__ = ["AXES", "NodeRef", "axes_of", "node_indices", "node_vectors", "supported", "vector"]
+__all__ = ["AXES", "NodeRef", "axes_of", "gravity_force", "node_indices", "node_vectors", "supported", "vector"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -102,3 +102,11 @@ def node_vectors(structure: Structure, values: Mapping[NodeRef, ArrayLike] | Ite
         name = f"{field} {ref!r}"
         out[node_indices(s, ref, name)] += vector(v, s.dim, name, pad=pad)
     return out
+
+
+def gravity_force(structure: Structure, g: ArrayLike) -> FloatArray:
+    """The weight m g of each node's lumped mass [N], shape (n_nodes, dim), zero on fixed DOFs."""
+    gv = np.asarray(g, dtype=np.float64).ravel()
+    if gv.size != structure.dim or not np.all(np.isfinite(gv)):
+        raise ValidationError("gravity", f"expected {structure.dim} finite components [m/s²], got {gv.tolist()}")
+    return np.where(structure.fixed, 0.0, structure.node_mass[:, None] * gv[None, :])

@@ -348,7 +348,7 @@ def path_modes(problem: StaticProblem, path: EquilibriumPath, *, every: int = 1,
     n_zero, res = np.zeros(len(rows), dtype=np.int64), np.zeros(len(rows))
     for r, (_, _, lam, x, law) in enumerate(rows):
         md = modes(held, x, n_modes=n_modes, mass=mass, member_mass=member_mass, law_state=law, method=method,
-                   external_force=lam * problem.load)
+                   external_force=lam * problem.load + problem.dead_load)
         freq[r, :md.frequency_hz.size] = md.frequency_hz
         n_zero[r], res[r] = md.n_zero, md.residual
     return FrequencyPath(np.array([r[0] for r in rows], dtype=np.int64), tuple(r[1] for r in rows),

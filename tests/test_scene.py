@@ -46,7 +46,7 @@ def test_shipped_scenes_parse(path):
     (lambda d: d["structure"].update(builder="tower"), r"\[structure\] builder: unknown builder 'tower'"),
     (lambda d: d["structure"].update(builder="chian"),
      r"\[structure\] builder: unknown builder 'chian'; did you mean 'chain'\?"),
-    (lambda d: d.pop("impact"), r"\[impact\]: required section is missing"),
+    (lambda d: d.pop("impact"), r"\[impact\]: a dynamic scene needs something to drive it"),
     (lambda d: d["laws"]["prism"].update(regularization="spline"),
      r"\[laws.prism\] regularization: must be one of"),
     (lambda d: d["laws"]["prism"].update(regularization="lock"),

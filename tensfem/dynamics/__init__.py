@@ -1,6 +1,8 @@
 """Explicit impact dynamics on the core's member kernels: the model, integrators, steppers, stable step,
 observers and simulate."""
 
+from ..loading import gravity_force
+from .devices import Damping, Ground
 from .integrators import INTEGRATORS, SplitScheme, State, get_integrator
 from .model import TrussModel
 from .simulate import (
@@ -17,6 +19,27 @@ from .simulate import (
 from .steppers import NumbaStepper, NumpyStepper, fused_available, make_stepper
 from .timestep import critical_time_step
 
-__all__ = ["INTEGRATORS", "Checkpoint", "Checkpointer", "FrameWriter", "NumbaStepper", "NumpyStepper", "Observer",
-           "Progress", "Recorder", "SplitScheme", "State", "Trajectory", "TrussModel", "critical_time_step",
-           "fused_available", "get_integrator", "make_stepper", "simulate", "simulate_reference"]
+__all__ = [
+    "INTEGRATORS",
+    "Checkpoint",
+    "Checkpointer",
+    "Damping",
+    "FrameWriter",
+    "Ground",
+    "NumbaStepper",
+    "NumpyStepper",
+    "Observer",
+    "Progress",
+    "Recorder",
+    "SplitScheme",
+    "State",
+    "Trajectory",
+    "TrussModel",
+    "critical_time_step",
+    "fused_available",
+    "get_integrator",
+    "gravity_force",
+    "make_stepper",
+    "simulate",
+    "simulate_reference",
+]

@@ -30,7 +30,8 @@ class State:
     """Time, positions, velocities, the acceleration at x (or None), force evaluations so far, the member
     laws' internal state (committed at every force evaluation; zeros for elastic laws), and — when a run tracks
     them — each member's largest squared length l² at the end of any step since the recorder last read it (the
-    recorder turns it into the largest strain (l − l̄)/l̄: the same bits, the map being monotone)."""
+    recorder turns it into the largest strain (l − l̄)/l̄: the same bits, the map being monotone), and the energy
+    the velocity stages (damping, friction) have removed so far [J]."""
 
     t: float
     x: FloatArray
@@ -39,6 +40,7 @@ class State:
     n_force: int
     law_state: FloatArray
     peak: FloatArray | None = None
+    damped: float = 0.0
 
 
 Accelerate = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
@@ -77,7 +79,7 @@ class SplitScheme:
                     a, ls = accel(x, ls)
                     n += 1
                 v += (c * h) * a
-        return State(s.t + h, x, v, a, n, ls, s.peak)
+        return State(s.t + h, x, v, a, n, ls, s.peak, s.damped)
 
     @functools.cached_property
     def stability_limit(self) -> float:

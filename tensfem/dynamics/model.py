@@ -12,6 +12,7 @@ returns the trial state of the evaluation, which an explicit run commits at ever
 
 from __future__ import annotations
 
+import math
 from functools import cached_property
 
 import numpy as np
@@ -21,7 +22,9 @@ from numpy.typing import ArrayLike, NDArray
 from .. import members as mk
 from ..assembly import Assembler, MemberState
 from ..errors import ValidationError
+from ..loading import gravity_force
 from ..structure import Structure
+from .devices import Damping, Ground
 
 __all__ = ["TrussModel"]
 
@@ -29,7 +32,8 @@ FloatArray = NDArray[np.float64]
 
 
 class TrussModel:
-    """Lumped masses joined by members with any law, with an optional constant external load.
+    """Lumped masses joined by members with any law, with an optional constant external load, gravity, damping
+    and a ground (:mod:`.devices`).
 
     Parameters
     ----------
@@ -37,9 +41,18 @@ class TrussModel:
         Every free degree of freedom needs mass.
     external_force : (n_nodes, dim) array, optional
         Constant external load f_ext [N] (zero on fixed DOFs).
+    damping : Damping, optional
+        Mass- and stiffness-proportional (Rayleigh) damping and member dashpots, integrated in the velocity stage
+        of every step (docs/physics.md §13).
+    gravity : (dim,) vector [m/s²], optional
+        Adds the weight m g of every node to the external load.
+    ground : Ground, optional
+        A penalty half-space with regularised friction.
     """
 
-    def __init__(self, structure: Structure, external_force: ArrayLike | None = None) -> None:
+    def __init__(self, structure: Structure, external_force: ArrayLike | None = None, *,
+                 damping: Damping | None = None, gravity: ArrayLike | None = None,
+                 ground: Ground | None = None) -> None:
         self.structure = structure
         self.assembler = Assembler(structure)
         n, d = structure.n_nodes, structure.dim
@@ -59,6 +72,15 @@ class TrussModel:
             if fe.shape != (n, d) or not np.all(np.isfinite(fe)):
                 raise ValidationError("external_force", f"expected finite values of shape {(n, d)}")
             self.f_ext = np.where(free, fe, 0.0)
+        self.gravity = None if gravity is None else np.asarray(gravity, dtype=np.float64).ravel()
+        if self.gravity is not None:
+            self.f_ext = self.f_ext + gravity_force(structure, self.gravity)
+        self.damping = damping if damping is not None and damping.active else None
+        self._dashpot = (damping.dashpots(structure.n_members) if self.damping is not None
+                         else np.zeros(structure.n_members))
+        if ground is not None:
+            ground.check_dim(d)
+        self.ground = ground
         self._members = structure.members
         self._rest = structure.rest_length
         self._free = free
@@ -118,13 +140,17 @@ class TrussModel:
         """Accelerations M⁻¹ (f_ext − f_int) (zero on fixed DOFs) and the laws' trial state at x."""
         st = self.member_state(x, law_state)
         f = mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
+        if self.ground is not None:
+            f = f - self.ground.force(x)
         return self.inv_mass * np.where(self._free, self.f_ext - f, 0.0), st.law_state
 
     def force(self, x: FloatArray, law_state: FloatArray | None = None) -> FloatArray:
         """Total nodal force f_ext − f_int [N], zero on fixed DOFs, shape (n_nodes, dim)."""
         st = self.member_state(x, law_state)
-        return np.where(self._free, self.f_ext - mk.nodal_force(st.force, st.direction, self._members,
-                                                                 self.shape[0]), 0.0)
+        f = self.f_ext - mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
+        if self.ground is not None:
+            f = f + self.ground.force(x)
+        return np.where(self._free, f, 0.0)
 
     def acceleration(self, x: FloatArray) -> FloatArray:
         """Accelerations of a structure without law state (for scipy's integrators and tests)."""
@@ -137,10 +163,109 @@ class TrussModel:
     def potential_energy(self, x: FloatArray, x_ref: FloatArray, member_energy: FloatArray | None = None,
                          st: MemberState | None = None) -> float:
         """Stored elastic energy, plus the work dissipated by the laws, plus the potential −f_ext·(x − x_ref) of
-        the constant external load: with the kinetic energy, a conserved total."""
+        the constant external load (gravity included), plus the ground's penalty energy: with the kinetic energy
+        (and the energy the damping removed, which the integrator books), a conserved total."""
+        stored, yielded, work, contact = self.energy_parts(x, x_ref, member_energy, st)
+        pot = float(stored + yielded - work)
+        return pot + contact if self.ground is not None else pot
+
+    def energy_parts(self, x: FloatArray, x_ref: FloatArray, member_energy: FloatArray | None = None,
+                     st: MemberState | None = None) -> tuple[float, float, float, float]:
+        """The parts of the potential energy [J]: stored elastic energy, work dissipated by the laws (yielding),
+        work f_ext·(x − x_ref) of the constant loads (gravity included), and the ground's penalty energy."""
         s = self.member_state(x) if st is None else st
         e = self.member_energy(x, s) if member_energy is None else member_energy
-        return float(e.sum() + self.dissipated_energy(s) - np.sum(self.f_ext * (x - x_ref)))
+        contact = self.ground.energy(x) if self.ground is not None else 0.0
+        return float(e.sum()), self.dissipated_energy(s), float(np.sum(self.f_ext * (x - x_ref))), contact
+
+    def load_energy_scale(self) -> float:
+        """Σ |f_ext| times the diagonal of the structure's bounding box [J]: the work the constant loads (gravity
+        included) could do over the structure's size, the energy audit's scale when a run starts at rest with no
+        energy (E0 = 0); zero without loads."""
+        X = self.structure.nodes
+        size = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0))) if X.size else 0.0
+        return float(np.abs(self.f_ext).sum()) * size
+
+    # ---------------------------------------------------------------- velocity-dependent forces
+    @property
+    def has_velocity_stage(self) -> bool:
+        """True when damping or friction act: each step then has a velocity stage (:mod:`.devices`)."""
+        return self.damping is not None or (self.ground is not None and self.ground.friction > 0)
+
+    def _viscosity(self, st: MemberState) -> FloatArray:
+        """Each member's viscous coefficient β k_e + c_e [N·s/m], zero where it is slack."""
+        beta = self.damping.stiffness if self.damping is not None else 0.0
+        return np.where(st.slack, 0.0, beta * np.abs(st.k_eff) + self._dashpot)
+
+    def _member_damping(self, v: FloatArray, c: FloatArray, st: MemberState) -> FloatArray:
+        """Nodal damping forces −Σ_e c_e (e·Δv) e of the members (zero on fixed DOFs)."""
+        rate = np.sum(mk.member_vectors(v, self._members) * st.direction, axis=1)
+        return np.where(self._free, -mk.nodal_force(c * rate, st.direction, self._members, self.shape[0]), 0.0)
+
+    def damping_force(self, x: FloatArray, v: FloatArray, law_state: FloatArray | None = None) -> FloatArray:
+        """All velocity-dependent forces at (x, v) [N]: −α M v, the members' dashpots and β K_m through the taut
+        members, and the ground's friction (for scipy's reference integrators and tests)."""
+        st = self.member_state(x, law_state)
+        f = self._member_damping(v, self._viscosity(st), st)
+        if self.damping is not None and self.damping.mass > 0:
+            f = f - self.damping.mass * self.structure.node_mass[:, None] * np.where(self._free, v, 0.0)
+        if self.ground is not None and self.ground.friction > 0:
+            f = f + np.where(self._free, self.ground.friction_force(x, v), 0.0)
+        return f
+
+    def velocity_stage(self, x: FloatArray, v: FloatArray, law_state: FloatArray, tau: float, first: bool
+                       ) -> tuple[FloatArray, float]:
+        """The velocities after a time ``tau`` of the damping and friction forces alone at fixed positions, and
+        the kinetic energy that removed [J]. ``first``: the stage before the symplectic step (mass damping last,
+        after it: mass damping first, so that the whole step is a symmetric composition)."""
+        ke0 = self.kinetic_energy(v)
+        parts = [self._stage_mass, self._stage_members, self._stage_friction]
+        for part in (parts[::-1] if first else parts):
+            v = part(x, v, law_state, tau)
+        return v, ke0 - self.kinetic_energy(v)
+
+    def _stage_mass(self, x: FloatArray, v: FloatArray, law_state: FloatArray, tau: float) -> FloatArray:
+        if self.damping is None or self.damping.mass == 0:
+            return v
+        return v * math.exp(-self.damping.mass * tau)  # exact: v' = −α v
+
+    def _stage_members(self, x: FloatArray, v: FloatArray, law_state: FloatArray, tau: float) -> FloatArray:
+        """Heun's rule on v' = −M⁻¹ C(x) v (second order; stable for τ λ_max(M⁻¹C) ≤ 2)."""
+        if self.damping is None or not (self.damping.stiffness > 0 or np.any(self._dashpot > 0)):
+            return v
+        st = self.member_state(x, law_state)
+        c = self._viscosity(st)
+        a0 = self.inv_mass * self._member_damping(v, c, st)
+        a1 = self.inv_mass * self._member_damping(v + tau * a0, c, st)
+        return v + (0.5 * tau) * (a0 + a1)
+
+    def _stage_friction(self, x: FloatArray, v: FloatArray, law_state: FloatArray, tau: float) -> FloatArray:
+        """Each node's tangential velocity times exp(−τ μ f_n / (m √(|v_t|² + v_reg²))): the friction law with
+        its rate frozen over the stage (first order; never reverses the sliding, stable for any τ)."""
+        g = self.ground
+        if g is None or g.friction == 0:
+            return v
+        n = g.unit_normal
+        fn = g.stiffness * g.depth(x)
+        vn = v @ n
+        vt = v - vn[:, None] * n[None, :]
+        speed = np.sqrt(np.sum(vt * vt, axis=1) + g.regularization ** 2)
+        m = np.where(self.structure.node_mass > 0, self.structure.node_mass, 1.0)
+        factor = np.exp(-tau * g.friction * fn / (m * speed))
+        return np.where(self._free, vn[:, None] * n[None, :] + factor[:, None] * vt, 0.0)
+
+    def velocity_stage_rate(self, x: FloatArray) -> float:
+        """Upper bound of λ_max(M⁻¹ C) of the member dashpots and β K_m with every member at its stiffest
+        [1/s] (the velocity stage's Heun rule is stable for h/2 · this ≤ 2)."""
+        if self.damping is None:
+            return 0.0
+        st = self.stiffest_state(x)
+        c = self.damping.stiffness * np.abs(st.k_eff) + self._dashpot
+        ca, cb = self._gershgorin_weights
+        a, b = self._members[:, 0], self._members[:, 1]
+        n = self.shape[0]
+        row = np.bincount(a, c * ca, n) + np.bincount(b, c * cb, n)
+        return float(max(row.max(initial=0.0), 0.0))
 
     # ---------------------------------------------------------------- stiffness bounds
     def stiffest_state(self, x: FloatArray) -> MemberState:

@@ -39,12 +39,15 @@ from .timestep import TimeStepEstimate, critical_time_step
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FIELDS", "Checkpoint", "Checkpointer", "FrameWriter", "Observer", "Progress", "Recorder",
+__all__ = ["ENERGY_COLUMNS", "FIELDS", "Checkpoint", "Checkpointer", "FrameWriter", "Observer", "Progress", "Recorder",
            "Trajectory", "simulate", "simulate_reference"]
 
 FloatArray = NDArray[np.float64]
 
 FIELDS = ("x", "v", "strain", "member_energy", "law_state", "strain_peak")
+# the columns of Trajectory.energy [J]: potential = stored + dissipated − work + contact; dissipated = by the laws
+# (yielding) + damping (and friction); work: of the constant loads and gravity; contact: the ground's penalty energy
+ENERGY_COLUMNS = ("kinetic", "potential", "total", "dissipated", "stored", "damping", "work", "contact")
 
 
 # ---------------------------------------------------------------------------- observers
@@ -167,7 +170,7 @@ class Checkpoint:
     record_t: list[float]
     records: dict[str, list[FloatArray]]
     energy_t: list[float]
-    energy: list[tuple[float, float, float, float]]
+    energy: list[tuple[float, ...]]
     energy0: float
     energy_drift: float
 
@@ -223,34 +226,42 @@ class _Guard(_Periodic):
 
 @dataclass
 class _EnergyAudit(_Periodic):
-    """Kinetic, potential (stored + dissipated − external work), total and dissipated energy; stops on drift."""
+    """The energies of ``ENERGY_COLUMNS`` (kinetic, potential = stored + dissipated − external work + contact,
+    total, dissipated by the laws and the damping, and the parts); stops on drift."""
 
     every: int
     max_drift: float
     x_ref: FloatArray
     output: bool = False
     t: list[float] = field(default_factory=list)
-    values: list[tuple[float, float, float, float]] = field(default_factory=list)
+    values: list[tuple[float, ...]] = field(default_factory=list)
     energy0: float = math.nan
     drift: float = 0.0
+    scale: float = 0.0
 
     def measure(self, model: TrussModel, s: State, st: Any = None) -> float:
         st = model.member_state(s.x, s.law_state) if st is None else st
         kin = model.kinetic_energy(s.v)
-        dis = model.dissipated_energy(st)
-        pot = model.potential_energy(s.x, self.x_ref, st=st)
+        stored, yielded, work, contact = model.energy_parts(s.x, self.x_ref, st=st)
+        pot = float(stored + yielded - work) + contact + s.damped
         self.t.append(s.t)
-        self.values.append((kin, pot, kin + pot, dis))
+        self.values.append((kin, pot, kin + pot, yielded + s.damped, stored, s.damped, work, contact))
         return kin + pot
 
     def __call__(self, run: _Run, k: int, s: State, last: bool) -> str | None:
         e = self.measure(run.model, s, run.member_state(k, s))
-        drift = abs(e - self.energy0) / max(abs(self.energy0), 1e-300)
+        drift = _drift(e, self.energy0, self.scale)
         self.drift = max(self.drift, drift)
         if not math.isfinite(e) or drift > self.max_drift:
             return (f"relative energy drift {drift:.3g} exceeds {self.max_drift:g} (energy blow-up, or a step too "
                     "close to the stability limit)")
         return None
+
+
+def _drift(total: float, energy0: float, scale: float) -> float:
+    """The energy error |E − E0| relative to the larger of |E0| and ``scale`` (:meth:`TrussModel.load_energy_scale`:
+    a run that starts at rest and unstretched, E0 = 0, driven by gravity or loads, gets a meaningful ratio)."""
+    return abs(total - energy0) / max(abs(energy0), scale, 1e-300)
 
 
 # ---------------------------------------------------------------------------- result
@@ -259,9 +270,10 @@ class Trajectory:
     """Recorded frames, the energy audit and the counters of one run.
 
     ``t`` are the record times of ``x``, ``v``, ``strain`` and ``member_energy`` (None when not recorded), shape
-    (n_frames, ...); ``energy`` (n_audits, 4) holds kinetic, potential (stored + dissipated − external work),
-    total and dissipated energy [J] at ``t_energy``. ``status`` as scipy's ``solve_ivp``: 0 reached ``t_end``, 1
-    a terminal event (the last frame and audit are the located state), −1 stopped early (see ``message``);
+    (n_frames, ...); ``energy`` (n_audits, 8) holds the energies of ``ENERGY_COLUMNS`` [J] at ``t_energy``:
+    kinetic, potential (stored + dissipated − external work + contact), total, dissipated (by the laws and the
+    damping), then the parts stored, damping, work and contact. ``status`` as scipy's ``solve_ivp``: 0 reached
+    ``t_end``, 1 a terminal event (the last frame and audit are the located state), −1 stopped early (see ``message``);
     ``success`` is ``status >= 0``. ``events``: every event that happened, located (:mod:`.events`).
     """
 
@@ -273,7 +285,7 @@ class Trajectory:
     law_states: FloatArray | None = None
     strain_peak: FloatArray | None = None
     t_energy: FloatArray = field(default_factory=lambda: np.zeros(0))
-    energy: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
+    energy: FloatArray = field(default_factory=lambda: np.zeros((0, len(ENERGY_COLUMNS))))
     status: int = 0
     message: str = ""
     n_steps: int = 0
@@ -322,8 +334,7 @@ class _Run:
 
     def checkpoint(self, k: int, s: State) -> Checkpoint:
         rec = self.recorder
-        return Checkpoint(k, State(s.t, s.x.copy(), s.v.copy(), None if s.a is None else s.a.copy(), s.n_force,
-                                   s.law_state.copy(), None if s.peak is None else s.peak.copy()),
+        return Checkpoint(k, _copy(s),
                           self.dt, self.scheme.name, self.n_steps, list(rec.t),
                           {f: list(v) for f, v in rec.frames.items()}, list(self.audit.t), list(self.audit.values),
                           self.audit.energy0, self.audit.drift)
@@ -419,9 +430,13 @@ def _resume(run: _Run, ck: Checkpoint) -> State:
     rec.t, rec.frames = list(ck.record_t), {f: list(v) for f, v in ck.records.items()}
     audit.t, audit.values = list(ck.energy_t), list(ck.energy)
     audit.energy0, audit.drift = ck.energy0, ck.energy_drift
-    s = ck.state
-    return State(s.t, s.x.copy(), s.v.copy(), None if s.a is None else s.a.copy(), s.n_force, s.law_state.copy(),
-                 None if s.peak is None else s.peak.copy())
+    return _copy(ck.state)
+
+
+def _copy(s: State) -> State:
+    """A state that shares no array with ``s``."""
+    return replace(s, x=s.x.copy(), v=s.v.copy(), a=None if s.a is None else s.a.copy(), law_state=s.law_state.copy(),
+                   peak=None if s.peak is None else s.peak.copy())
 
 
 def _loop(run: _Run, stepper: Any, s: State, k: int, t_end: float, observers: Sequence[Observer]
@@ -475,8 +490,9 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: floa
         records into a recorder of its own (two runs given one Recorder never mix their frames) and, at the end,
         leaves its frames in ``record`` too (``record.t``, ``record.frames``), as in the Trajectory
     observers : more observers (:class:`FrameWriter`, :class:`Checkpointer`, :class:`Progress`, your own)
-    max_drift : stop when the relative energy error abs(E − E0) / abs(E0) exceeds this (energy blow-up); a
-        symplectic run keeps it bounded, typically far below the default
+    max_drift : stop when the relative energy error exceeds this (energy blow-up): abs(E − E0) over the larger of
+        abs(E0) and the work scale of the constant loads (``TrussModel.load_energy_scale``: a run from rest under
+        gravity has E0 = 0); a symplectic run keeps it bounded, typically far below the default
     check_every : steps between the energy audit and the stability checks
     resume : a :class:`Checkpoint` of this very run (same model, x0, v0 and settings) to continue from; the
         continued run's results equal the uninterrupted run's bit for bit
@@ -504,7 +520,8 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: floa
     _check_checkpointers(observers, check_every)
     # a fresh recorder of the given cadence and fields (a Recorder passed to two runs must not mix them)
     recorder = Recorder(record.every, record.fields) if record is not None else Recorder(every=max(n_steps, 1))
-    run = _Run(model, scheme, h, n_steps, recorder, _EnergyAudit(check_every, max_drift, x.copy()))
+    run = _Run(model, scheme, h, n_steps, recorder, _EnergyAudit(check_every, max_drift, x.copy(),
+                                                                  scale=model.load_energy_scale()))
     stepper = make_stepper(model, scheme, backend)
     s, k = _first_state(run, stepper, x, v, observers, resume)
     watch = EventWatch(events, model, lambda st, dt_: stepper.advance(st, 1, dt_), s) if events else None
@@ -581,8 +598,9 @@ def _trajectory(run: _Run, s: State, k: int, reason: str, est: TimeStepEstimate,
     else:
         status, message = 0, f"reached t = {s.t:.6g} s in {k} steps of {run.dt:.4g} s ({run.scheme.name})"
     return Trajectory(t=np.array(rec.t), **_arrays(rec), t_energy=np.array(run.audit.t),
-                      energy=np.array(run.audit.values).reshape(-1, 4), status=status, message=message, n_steps=k,
-                      n_force=s.n_force, dt=run.dt, wall_s=wall_s, energy0=run.audit.energy0,
+                      energy=np.array(run.audit.values).reshape(-1, len(ENERGY_COLUMNS)), status=status,
+                      message=message, n_steps=k, n_force=s.n_force, dt=run.dt, wall_s=wall_s,
+                      energy0=run.audit.energy0,
                       energy_drift=run.audit.drift, timestep=est, method=run.scheme.name, backend=backend,
                       output_s=output_s, law_state=s.law_state, events=events)
 
@@ -590,7 +608,9 @@ def _trajectory(run: _Run, s: State, k: int, reason: str, est: TimeStepEstimate,
 def simulate_reference(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: float, *, method: str = "RK45",
                        rtol: float = 1e-6, atol: float | None = None, t_eval: ArrayLike | None = None,
                        fields: Sequence[str] = ("x",)) -> Trajectory:
-    """scipy ``solve_ivp`` (RK45 is MATLAB's ode45 analogue, or DOP853) on the same force routine.
+    """scipy ``solve_ivp`` (RK45 is MATLAB's ode45 analogue, or DOP853) on the same force routine, with the
+    damping and friction forces (:meth:`TrussModel.damping_force`) in the right-hand side and the energy they
+    remove integrated beside the state (one more component, ∫ −v·f_d dt).
 
     Elastic laws only (an internal law state would need committing at accepted steps, which scipy does not
     expose).
@@ -605,24 +625,33 @@ def simulate_reference(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: f
     n = x.size
     shape = model.shape
 
+    damped = model.has_velocity_stage
+
     def rhs(_t: float, y: FloatArray) -> FloatArray:
-        return np.concatenate([y[n:], model.acceleration(y[:n].reshape(shape)).ravel()])
+        xs, vs = y[:n].reshape(shape), y[n:2 * n].reshape(shape)
+        f = model.force(xs)
+        if not damped:
+            return np.concatenate([y[n:2 * n], (model.inv_mass * f).ravel(), [0.0]])
+        fd = model.damping_force(xs, vs)
+        return np.concatenate([y[n:2 * n], (model.inv_mass * (f + fd)).ravel(), [-float(np.sum(vs * fd))]])
 
     scale = float(np.abs(x).max()) or 1.0
     t0 = time.perf_counter()
-    sol = solve_ivp(rhs, (0.0, t_end), np.concatenate([x.ravel(), v.ravel()]), method=method, rtol=rtol,
+    sol = solve_ivp(rhs, (0.0, t_end), np.concatenate([x.ravel(), v.ravel(), [0.0]]), method=method, rtol=rtol,
                     atol=rtol * scale if atol is None else atol, t_eval=None if t_eval is None else np.asarray(t_eval))
     wall = time.perf_counter() - t0
     rec = Recorder(every=1, fields=tuple(fields))
     audit = _EnergyAudit(1, math.inf, x)
     law0 = model.initial_law_state()
     for i, t in enumerate(sol.t):
-        s = State(float(t), sol.y[:n, i].reshape(shape), sol.y[n:, i].reshape(shape), None, 0, law0)
+        s = State(float(t), sol.y[:n, i].reshape(shape), sol.y[n:2 * n, i].reshape(shape), None, 0, law0,
+                  damped=float(sol.y[2 * n, i]))
         rec.record(model, s)
         audit.measure(model, s)
-    e = np.array(audit.values).reshape(-1, 4)
+    e = np.array(audit.values).reshape(-1, len(ENERGY_COLUMNS))
     return Trajectory(t=np.array(rec.t), **_arrays(rec), t_energy=np.array(audit.t), energy=e,
                       status=0 if sol.success else -1, message=sol.message, n_steps=int(sol.t.size - 1),
                       n_force=int(sol.nfev), wall_s=wall, energy0=float(e[0, 2]) if e.size else math.nan,
-                      energy_drift=float(np.max(np.abs(e[:, 2] - e[0, 2])) / max(abs(e[0, 2]), 1e-300))
-                      if e.size else 0.0, method=method, backend="numpy")
+                      energy_drift=max(_drift(row[2], float(e[0, 2]), model.load_energy_scale()) for row in e)
+                      if e.size else 0.0,
+                      method=method, backend="numpy")

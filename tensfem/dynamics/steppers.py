@@ -77,11 +77,21 @@ class NumpyStepper:
 
     def advance(self, s: State, n_steps: int, h: float) -> State:
         accel = self.model.accelerate
+        stage = self.model.has_velocity_stage
         for _ in range(n_steps):
-            s = self.scheme.step(s, h, accel)
+            if stage:  # Strang: half a velocity stage, the symplectic step, half a velocity stage
+                s = self._stage(s, 0.5 * h, True)
+                s = self._stage(self.scheme.step(s, h, accel), 0.5 * h, False)
+            else:
+                s = self.scheme.step(s, h, accel)
             if s.peak is not None:  # every step's end: the largest squared length so far (the kernel's operations)
                 np.maximum(s.peak, self.model.squared_lengths(s.x), out=s.peak)
         return s
+
+
+    def _stage(self, s: State, tau: float, first: bool) -> State:
+        v, removed = self.model.velocity_stage(s.x, s.v, s.law_state, tau, first)
+        return State(s.t, s.x, v, s.a, s.n_force, s.law_state, s.peak, s.damped + removed)
 
 
 def _parts(members: NDArray[np.int64], n_nodes: int, n_parts: int
@@ -150,7 +160,7 @@ class NumbaStepper:
         n_ev, valid = self._run(x, v, a, s.a is not None, n_steps, h, *self._ops, *self._scratch, *self._forces,
                                 *self._laws, plastic, s.peak is not None, peak, *self._loads, *self._gather)
         return State(_advance_time(s.t, n_steps, h), x, v, a if valid else None, s.n_force + int(n_ev), plastic,
-                     s.peak)
+                     s.peak, s.damped)
 
 
 # "auto" runs the threaded kernel from this many members on (when numba has more than one thread); below it the
@@ -172,6 +182,8 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return "numba is not installed (pip install 'tensfem[fast]')"
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
+    if model.has_velocity_stage or model.ground is not None:
+        return "the fused kernel has no damping, friction or ground contact yet (they run on the numpy stepper)"
     foreign = model.structure.law_set.foreign_laws()
     if foreign:
         return (f"the fused kernel does not implement law {describe_type(foreign[0])} (it implements "

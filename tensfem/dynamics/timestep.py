@@ -71,7 +71,14 @@ def critical_time_step(model: TrussModel, x: NDArray[np.float64], scheme: SplitS
     (its contact lock). ``simulate`` re-checks the actual state during the run.
     """
     w, how = highest_frequency(model, x, method, stiffest)
+    if model.ground is not None:  # a node pressed into the ground adds k_c/m to its row (Weyl: ω² ≤ ω_K² + k_c/m)
+        m = model.structure.node_mass[~model.structure.fixed.all(axis=1)]
+        w = math.sqrt(w * w + model.ground.stiffness / float(m.min(initial=math.inf)))
+        how += " + ground"
     crit = scheme.stability_limit / w if w > 0 else math.inf
+    rate = model.velocity_stage_rate(x)
+    if rate > 0:  # the velocity stage's Heun rule over h/2 is stable for h/2 · λ_max(M⁻¹C) ≤ 2
+        crit = min(crit, 4.0 / rate)
     st = model.stiffest_state(x) if stiffest else model.member_state(x)
     return TimeStepEstimate(w, how + (" (stiffest members)" if stiffest else ""), model.omega_bound(x, st), crit,
                             scheme.name)

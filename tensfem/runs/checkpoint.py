@@ -18,15 +18,15 @@ from typing import Any
 import numpy as np
 
 from ..dynamics import Checkpoint, Checkpointer, State
-from ..dynamics.simulate import Observer
+from ..dynamics.simulate import ENERGY_COLUMNS, Observer
 from ..errors import ValidationError
 from ..formats.files import atomic_path
 from ..scene.model import Scene
 
 __all__ = ["Checkpoints"]
 
-FORMAT = 4  # of checkpoint.npz; 2: format and tensfem version stored; 3: the strain peak as squared lengths;
-#            4: the scene hash covers the structure file too
+FORMAT = 5  # of checkpoint.npz; 2: format and tensfem version stored; 3: the strain peak as squared lengths;
+#            4: the scene hash covers the structure file too; 5: the energy damping removed, the audit's parts
 FRAME_NAME = re.compile(r"frames_\d+\.vtu")  # the only files a checkpoint's frame list may name (in its folder)
 
 
@@ -82,7 +82,7 @@ class Checkpoints:
         self._check_header(z)
         fields = [str(f) for f in z["fields"]]
         state = State(float(z["t"]), z["x"], z["v"], z["a"] if bool(z["has_a"]) else None, int(z["n_force"]),
-                      z["law_state"], z["peak"] if bool(z["has_peak"]) else None)
+                      z["law_state"], z["peak"] if bool(z["has_peak"]) else None, float(z["damped"]))
         ck = Checkpoint(int(z["k"]), state, float(z["dt"]), str(z["scheme"]), int(z["n_steps_total"]),
                         [float(t) for t in z["record_t"]], {f: list(z[f"data_{f}"]) for f in fields},
                         [float(t) for t in z["energy_t"]], [tuple(e) for e in z["energy"]],
@@ -134,13 +134,13 @@ class Checkpoints:
             s = ck.state
             arrays: dict[str, Any] = dict(
                 k=ck.k, t=s.t, x=s.x, v=s.v, a=s.a if s.a is not None else np.zeros(0), has_a=s.a is not None,
-                n_force=s.n_force, law_state=s.law_state, has_peak=s.peak is not None,
+                n_force=s.n_force, law_state=s.law_state, has_peak=s.peak is not None, damped=s.damped,
                 peak=s.peak if s.peak is not None else np.zeros(0), dt=ck.dt, scheme=ck.scheme,
                 n_steps_total=ck.n_steps_total,
                 energy0=ck.energy0, energy_drift=ck.energy_drift, scene_hash=self.scene_hash, format=FORMAT,
                 tensfem=__version__,
                 fields=np.array(sorted(ck.records)), record_t=np.array(ck.record_t), energy_t=np.array(ck.energy_t),
-                energy=np.array(ck.energy).reshape(-1, 4),
+                energy=np.array(ck.energy).reshape(-1, len(ENERGY_COLUMNS)),
                 frame_t=np.array([f[0] for f in fr], dtype=float), frame_file=np.array([f[1] for f in fr], dtype=str))
             for f in ck.records:
                 arrays[f"data_{f}"] = np.array(ck.records[f])

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..dynamics import FrameWriter, Progress, Recorder, State, Trajectory, simulate
-from ..dynamics.simulate import Observer
+from ..dynamics.simulate import ENERGY_COLUMNS, Observer
 from ..formats.files import atomic_path, write_csv, write_json, write_text
 from ..formats.vtu import PvdSeries
 from ..progress import task
@@ -111,16 +111,26 @@ def _common(c: Composed, traj: Trajectory, build_s: float) -> dict[str, Any]:
         "output_s": traj.output_s, "output_share": traj.output_s / traj.wall_s if traj.wall_s > 0 else 0.0,
         "energy_drift": traj.energy_drift, "energy0_J": traj.energy0,
         "dissipated_J": float(traj.energy[-1, 3]) if traj.energy.size else 0.0,
-        "impact": [dict(i) for i in c.scene.impacts], "units": "SI (m, N, kg, s)", "environment": environment()}
+        "impact": [dict(i) for i in c.scene.impacts], "devices": _devices(c),
+        "units": "SI (m, N, kg, s)", "environment": environment()}
 
 
-def _write_records(c: Composed, traj: Trajectory, out: Path) -> list[str]:
+def _devices(c: Composed) -> dict[str, Any]:
+    """What besides the members acts on the structure (the scene's tables, as given)."""
+    own = c.scene.sections
+    return {"initial": c.scene.integrator["initial"], "gravity": dict(own["gravity"]) if own.get("gravity") else None,
+            "damping": dict(own["damping"]) if own.get("damping") else None,
+            "dashpots": {n: t["damping"] for n, t in c.scene.laws.items() if t["damping"] > 0},
+            "ground": dict(own["ground"]) if own.get("ground") else None}
+
+
+def _write_records(c: Composed, setup: DynamicSetup, traj: Trajectory, out: Path) -> list[str]:
     """energy.csv always; fields.npz and histories.csv when asked for."""
-    write_csv(out / "energy.csv", {"t_s": traj.t_energy, "kinetic_J": traj.energy[:, 0],
-                                   "potential_J": traj.energy[:, 1], "total_J": traj.energy[:, 2],
-                                   "dissipated_J": traj.energy[:, 3]},
-              comment="energy audit: kinetic, potential (stored + dissipated - work of the constant loads), total, "
-                      "dissipated by yielding members; SI units (J, s)")
+    write_csv(out / "energy.csv", {"t_s": traj.t_energy} | {f"{name}_J": traj.energy[:, j]
+                                                             for j, name in enumerate(ENERGY_COLUMNS)},
+              comment="energy audit: kinetic, potential (stored + dissipated - work of the constant loads and "
+                      "gravity + contact), total, dissipated (by yielding, damping and friction), and the parts: "
+                      "stored, damping, work, contact; SI units (J, s)")
     files = ["energy.csv"]
     requested = c.scene.output["fields"]
     if requested:
@@ -137,8 +147,11 @@ def _write_records(c: Composed, traj: Trajectory, out: Path) -> list[str]:
             for a in range(c.structure.dim):
                 cols[f"{name}_u{'xyz'[a]}_m"] = (X[:, idx, a] - c.structure.nodes[idx, a]).mean(axis=1)
                 cols[f"{name}_v{'xyz'[a]}_m_per_s"] = V[:, idx, a].mean(axis=1)
-        write_csv(out / "histories.csv", cols, comment="mean displacement and velocity of each named node set; "
-                                                      "SI units (m, m/s, s)")
+        ground = setup.model.ground
+        if ground is not None:  # the ground's total contact force along its normal
+            cols["ground_force_N"] = np.array([ground.stiffness * ground.depth(x).sum() for x in X])
+        write_csv(out / "histories.csv", cols, comment="mean displacement and velocity of each named node set (and "
+                                                      "the ground's contact force); SI units (m, m/s, s, N)")
         files.append("histories.csv")
     return files
 
@@ -181,6 +194,8 @@ def _energy_plot(traj: Trajectory, out: Path, name: str, painter: Painter) -> li
               (traj.t_energy, e[:, 2], "k--", "total")]
     if np.any(e[:, 3]):
         series.append((traj.t_energy, e[:, 3], "C3:", "dissipated"))
+    if np.any(e[:, 6]):
+        series.append((traj.t_energy, e[:, 6], "C2-.", "work of the loads"))
     painter.draw(plots.plot_xy, series, out / "energy.png", "t [s]", "energy [J]", f"{name}: energy audit")
     return ["![energy](energy.png)\n"]
 
@@ -205,7 +220,7 @@ def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, serie
                        painter: Painter | None, build_s: float) -> dict[str, Any]:
     t0 = time.perf_counter()
     summary = _common(c, traj, build_s)
-    summary["files"] = _write_records(c, traj, out)
+    summary["files"] = _write_records(c, setup, traj, out)
     head = [f"# Scene `{c.scene.name}`: {c.scene.description or 'explicit dynamics'}\n",
             f"{traj.message}; {c.structure.n_members} members, {c.structure.n_nodes} nodes. Critical step "
             f"{summary['critical_dt']:.4g} s ({summary['critical_dt_method']}), dt = {traj.dt:.4g} s, integration "

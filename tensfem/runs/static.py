@@ -6,6 +6,7 @@ cases (the prism's force–strain fits, the two-string system against its exact 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ from ..reports.markdown import environment, footer, format_keys, md_table
 from ..scene.compose import Composed, StaticSetup, static_setup
 from ..scene.kinds import RunRequest, SceneResult
 from ..scene.model import Scene
-from ..statics import EquilibriumPath, trace_path
+from ..statics import EquilibriumPath, settle, trace_path
 from .modal import member_masses
 
 __all__ = ["describe", "estimate", "frequencies", "run", "run_static", "solve_scene"]
@@ -29,6 +30,8 @@ def solve(c: Composed, progress: Callable[[int, float], None] | None = None) -> 
     """Trace the scene's path; ``progress(step, λ)`` is called after every step (without it the run reports to
     :mod:`tensfem.progress`)."""
     setup = static_setup(c)
+    if setup.problem.has_dead_load:  # the path starts from the equilibrium under the dead loads and gravity
+        setup = replace(setup, problem=settle(setup.problem, solver=setup.solver["linear"]))
     sv = setup.solver
     with task(f"run {c.scene.name}", setup.lam_max, "λ") as bar:
         cb = progress if progress is not None else (lambda k, lam: bar.update_to(abs(lam), f"step {k}"))

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..dynamics import TrussModel
+from ..dynamics import Damping, Ground, TrussModel
 from ..dynamics.events import CableSlack as DynCableSlack
 from ..dynamics.events import (
     DynamicEvent,
@@ -41,6 +41,7 @@ from ..statics import (
     MemberForceReaches,
     ReactionReaches,
     StaticProblem,
+    settled,
 )
 from ..structure import Structure
 from .model import AXES, Scene
@@ -231,14 +232,48 @@ def _dynamic_event(c: Composed, i: int, e: Mapping[str, Any]) -> list[DynamicEve
     return [DynCableSlack(int(m), direction=-1 if kind == "cable_slack" else 1, **one) for m in ms]
 
 
-def _loads(c: Composed) -> FloatArray:
-    """The [[load]] tables as an (n_nodes, dim) array of forces per node."""
+def _loads(c: Composed, dead: bool | None = None) -> FloatArray:
+    """The [[load]] tables (only those with ``dead`` = that value, unless None) as an (n_nodes, dim) array of forces
+    per node."""
     s = c.structure
     f = np.zeros((s.n_nodes, s.dim))
     for i, ld in enumerate(c.scene.loads):
+        if dead is not None and ld["dead"] != dead:
+            continue
         key = f"[[load]] #{i + 1}"
         f[c.nodes(ld["nodes"], f"{key} nodes")] += _vector(c.scene, ld["force"], s.dim, f"{key} force")
     return f
+
+
+def _gravity(c: Composed) -> FloatArray | None:
+    g = c.scene.sections.get("gravity")
+    return _vector(c.scene, g["g"], c.structure.dim, "[gravity] g", pad=True) if g else None
+
+
+def _damping(c: Composed) -> Damping | None:
+    """[damping] and the dashpots of the [laws.NAME] tables with ``damping`` (on the members that follow the law)."""
+    s = c.structure
+    dash = np.zeros(s.n_members)
+    for name, table in c.scene.laws.items():
+        if table["damping"] > 0:
+            law = c.laws[name]
+            dash[np.array([s.laws[j] is law for j in s.law], dtype=bool)] = table["damping"]
+    d = c.scene.sections.get("damping") or {}
+    damping = Damping(mass=float(d.get("mass", 0.0)), stiffness=float(d.get("stiffness", 0.0)), members=dash)
+    return damping if damping.active else None
+
+
+def _ground(c: Composed) -> Ground | None:
+    g = c.scene.sections.get("ground")
+    if not g:
+        return None
+    dim = c.structure.dim
+    try:
+        return Ground(_vector(c.scene, g["point"], dim, "[ground] point", pad=True),
+                      _vector(c.scene, g["normal"], dim, "[ground] normal", pad=True), g["stiffness"], g["friction"],
+                      g["regularization"])
+    except ValidationError as exc:
+        raise c.scene.error(f"[ground] {exc.field.removeprefix('Ground').lstrip('.')}", exc.problem) from None
 
 
 def dynamic_setup(c: Composed) -> DynamicSetup:
@@ -254,13 +289,16 @@ def dynamic_setup(c: Composed) -> DynamicSetup:
         v0[c.nodes(imp["nodes"], f"{key} nodes")] += imp["v0"] * d
         if imp["mode"] == "double":
             v0[c.nodes(imp["opposite"], f"{key} opposite")] -= imp["v0"] * d
-    f = _loads(c)
+    dead = _loads(c, dead=True)
     if c.built.external_force is not None:
-        f = f + c.built.external_force
+        dead = dead + c.built.external_force
+    gravity = _gravity(c)
     try:
-        model = TrussModel(s, f)
+        model = TrussModel(s, dead + _loads(c, dead=False), damping=_damping(c), gravity=gravity, ground=_ground(c))
     except ValidationError as exc:
         raise c.scene.error("[structure]", str(exc)) from None
+    if c.scene.integrator["initial"] == "static":
+        x0 = settled(s, dead, gravity, x0)
     events = tuple(ev for i, e in enumerate(c.scene.sections.get("event", ())) for ev in _dynamic_event(c, i, e))
     return DynamicSetup(model, x0, v0, c.scene.integrator, events)
 
@@ -285,7 +323,7 @@ def _one_node(c: Composed, ref: Any, key: str) -> int:
 
 def _patterns(c: Composed) -> tuple[FloatArray, FloatArray]:
     s, scene = c.structure, c.scene
-    load = _loads(c)
+    load = _loads(c, dead=False)
     pres = np.zeros((s.n_nodes, s.dim))
     for i, p in enumerate(scene.prescribed):
         key = f"[[prescribed]] #{i + 1}"
@@ -340,7 +378,8 @@ def static_setup(c: Composed) -> StaticSetup:
     scene = c.scene
     load, pres = _patterns(c)
     try:
-        problem = StaticProblem(c.structure, load=load, prescribed=pres)
+        problem = StaticProblem(c.structure, load=load, prescribed=pres, dead_load=_loads(c, dead=True),
+                                gravity=_gravity(c))
     except ValidationError as exc:
         raise scene.error("[[load]] / [[prescribed]]", str(exc)) from None
     events: list[Event] = [ev for i, e in enumerate(scene.events) for ev in _event(c, i, e)]

@@ -51,12 +51,14 @@ COMMON_SECTIONS = ("scene", "structure", "laws", "analysis", "support", "load", 
 @dataclass(frozen=True)
 class Section:
     """One table a kind's scenes may hold: its spec; ``required``; ``array`` for ``[[name]]`` tables (``single``:
-    one ``[name]`` table is accepted for an array too)."""
+    one ``[name]`` table is accepted for an array too); ``switch``: a table whose presence turns something on
+    (``[gravity]``, ``[ground]``): left out, it parses to an empty mapping instead of its defaults."""
 
     spec: Spec
     required: bool = False
     array: bool = False
     single: bool = False
+    switch: bool = False
 
 
 @dataclass(frozen=True)

@@ -12,14 +12,20 @@ Layout::
                      nodes, members, kind, axial_stiffness | youngs_modulus + area, rest_length | prestrain |
                      prestress, node_mass, node_sets, member_sets
     [laws.NAME]      type = "linear" | "cable" | "yielding_cable" | "tabulated" | "prism_curve" (+ its parameters);
-                     members = "SET" assigns it; [[laws.NAME.compare]] alternatives rerun the dynamics with it
+                     members = "SET" assigns it; damping = c [N·s/m] adds a dashpot to its members (dynamic);
+                     [[laws.NAME.compare]] alternatives rerun the dynamics with it
     [analysis]       type = "dynamic" (default) | "static", and what to analyse
     [[support]]      nodes = "SET" (or indices), fix = ["x", "y", "z"]
-    [[load]]         nodes, force = [fx, fy, fz] per node [N] (static: scaled by λ; dynamic: constant)
+    [[load]]         nodes, force = [fx, fy, fz] per node [N] (static: scaled by λ; dynamic: constant);
+                     dead = true: not scaled by λ (static), settled under with initial = "static" (dynamic)
+    [gravity]        g = [gx, gy, gz] [m/s²] on every node's mass (a dead load in statics)
+    [damping]        dynamic: mass = α [1/s], stiffness = β [s] (Rayleigh; β through taut members only)
+    [ground]         dynamic: point, normal, stiffness [N/m], friction, regularization [m/s]
     [[prescribed]]   static: nodes + displacement = [dx, dy, dz] [m] scaled by λ, or pattern = "NAME" of the builder
-    [impact]         dynamic: v0 [m/s] on nodes (default "impact") along direction; mode = "double" also strikes
-                     "impact_opposite" with −v0 (a table, or [[impact]] tables)
-    [integrator]     dynamic: method, dt, safety, t_end, allow_unstable, max_drift, backend
+    [impact]         dynamic, optional: v0 [m/s] on nodes (default "impact") along direction; mode = "double" also
+                     strikes "impact_opposite" with −v0 (a table, or [[impact]] tables)
+    [integrator]     dynamic: method, dt, safety, t_end, allow_unstable, max_drift, backend, initial = "given" |
+                     "static" (settle under the dead loads first)
     [controller]     static: type = "load" | "displacement" | "arc_length", step, bounds, node/axis, variant, psi
     [stop]           static: load_factor, max_steps, displacement = {node, axis, value}
     [[event]]        static: type = "cable_slack" | "member_force" | "reaction" | "displacement" | "load_factor",
@@ -41,7 +47,7 @@ from typing import Any
 
 from ..bloch import NAMED_POINTS, q_path
 from ..builders.chain import chain
-from ..dynamics import INTEGRATORS, Recorder, simulate
+from ..dynamics import INTEGRATORS, Damping, Ground, Recorder, simulate
 from ..errors import ValidationError
 from ..linalg import METHODS
 from ..modal import MASS_KINDS, modes, path_modes
@@ -94,7 +100,14 @@ ANALYSIS_SCHEMA: Spec = {
     "chain_mass": (NUM, default_of(chain, "disc_mass"), positive), "eps0": (NUM, 0.01, nonneg),
 }
 SUPPORT_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "fix": ((list,), OPTIONAL, strings(AXES))}
-LOAD_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "force": ((list,), None, numbers())}
+LOAD_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "force": ((list,), None, numbers()),
+                     "dead": ((bool,), False, None)}
+GRAVITY_SCHEMA: Spec = {"g": ((list,), None, numbers())}
+DAMPING_SCHEMA: Spec = {"mass": (NUM, default_of(Damping, "mass"), nonneg),
+                        "stiffness": (NUM, default_of(Damping, "stiffness"), nonneg)}
+GROUND_SCHEMA: Spec = {"point": ((list,), None, numbers()), "normal": ((list,), None, numbers()),
+                       "stiffness": (NUM, None, positive), "friction": (NUM, default_of(Ground, "friction"), nonneg),
+                       "regularization": (NUM, default_of(Ground, "regularization"), positive)}
 PRESCRIBED_SCHEMA: Spec = {"nodes": ((str, int, list), OPTIONAL, node_ref),
                            "displacement": ((list,), OPTIONAL, numbers()), "pattern": ((str,), OPTIONAL, None)}
 IMPACT_SCHEMA: Spec = {"v0": (NUM, None, finite), "nodes": ((str, int, list), "impact", node_ref),
@@ -108,7 +121,8 @@ INTEGRATOR_SCHEMA: Spec = {
     "max_drift": (NUM, default_of(simulate, "max_drift"), positive),
     "backend": ((str,), default_of(simulate, "backend"), one_of("auto", "numpy", "numba")),
     "check_every": ((int,), default_of(simulate, "check_every"), int_at_least(1)),
-    "max_steps": ((int,), default_of(simulate, "max_steps"), int_at_least(1))}
+    "max_steps": ((int,), default_of(simulate, "max_steps"), int_at_least(1)),
+    "initial": ((str,), "given", one_of("given", "static"))}
 CONTROLLER_SCHEMA: Spec = {
     "type": ((str,), None, one_of("load", "displacement", "arc_length")), "step": (NUM, None, nonzero),
     "min_step": (NUM, OPTIONAL, positive), "max_step": (NUM, OPTIONAL, positive),
@@ -311,7 +325,7 @@ def _laws(source: str, table: Any) -> dict[str, Mapping[str, Any]]:
             raise SceneError(source, f"[{where}] type", f"must be one of {', '.join(map(repr, LAW_SPECS))}, got "
                                                         f"{kind!r}")
         spec: Spec = {"type": ((str,), None, None), "members": ((str,), OPTIONAL, None),
-                      "compare": ((list,), [], None), **LAW_SPECS[kind].params}
+                      "compare": ((list,), [], None), "damping": (NUM, 0.0, nonneg), **LAW_SPECS[kind].params}
         law = section(source, where, t, spec)
         LAW_SPECS[kind].check(source, where, law)
         alternatives = []
@@ -359,6 +373,8 @@ def _kind_sections(source: str, data: Mapping[str, Any], kind: AnalysisKind) -> 
     for name, sec in kind.sections.items():
         if sec.array:
             out[name] = tables(source, name, data.get(name), sec.spec, allow_single=sec.single)
+        elif sec.switch and name not in data:
+            out[name] = MappingProxyType({})
         else:
             out[name] = MappingProxyType(section(source, name, data.get(name, {}), sec.spec))
     return out
@@ -411,6 +427,20 @@ def _static_check(scene: Scene) -> None:
         raise scene.error("[modal] shift", "along a path the lowest modes are followed; remove shift")
 
 
+def _dynamic_check(scene: Scene) -> None:
+    own = scene.sections
+    if not (scene.impacts or own.get("gravity") or scene.loads):
+        raise scene.error("[impact]", "a dynamic scene needs something to drive it: an [impact], [gravity] or a "
+                                      "[[load]]")
+    if scene.integrator["initial"] == "static" and own.get("ground"):
+        raise scene.error("[integrator] initial", "\"static\" settles without contact (the static problem has no "
+                                                  "ground); start the structure above the [ground] instead")
+    if scene.integrator["initial"] == "static" and not (own.get("gravity") or any(ld["dead"] for ld in
+                                                                                   scene.loads)):
+        raise scene.error("[integrator] initial", "\"static\" settles under the dead loads: give [gravity] or a "
+                                                  "[[load]] with dead = true")
+
+
 def _modal_check(scene: Scene) -> None:
     if scene.sections["modal"]["along_path"]:
         raise scene.error("[modal] along_path", "belongs to static scenes (the frequencies along their path); a "
@@ -441,7 +471,8 @@ register(AnalysisKind(
     estimate="tensfem.runs.static:estimate", progress="load factor", check=_static_check,
     sections={"controller": Section(CONTROLLER_SCHEMA, required=True), "stop": Section(STOP_SCHEMA),
               "prescribed": Section(PRESCRIBED_SCHEMA, array=True), "event": Section(EVENT_SCHEMA, array=True),
-              "solver": Section(SOLVER_SCHEMA), "modal": Section(MODAL_SCHEMA)},
+              "solver": Section(SOLVER_SCHEMA), "modal": Section(MODAL_SCHEMA),
+              "gravity": Section(GRAVITY_SCHEMA, switch=True)},
     output=STATIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "dynamic", "explicit impact dynamics, with the energy audit and the wave analysis",
@@ -449,9 +480,11 @@ register(AnalysisKind(
     describe="tensfem.runs.dynamic:describe",
     estimate="tensfem.runs.dynamic:estimate", extras="tensfem.runs.dynamic:check_extras",
     checkpoints=True, progress="time [s]",
-    sections={"impact": Section(IMPACT_SCHEMA, required=True, array=True, single=True),
+    check=_dynamic_check,
+    sections={"impact": Section(IMPACT_SCHEMA, array=True, single=True),
               "integrator": Section(INTEGRATOR_SCHEMA, required=True),
-              "event": Section(DYNAMIC_EVENT_SCHEMA, array=True)},
+              "event": Section(DYNAMIC_EVENT_SCHEMA, array=True), "gravity": Section(GRAVITY_SCHEMA, switch=True),
+              "damping": Section(DAMPING_SCHEMA, switch=True), "ground": Section(GROUND_SCHEMA, switch=True)},
     output=DYNAMIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "self_stress", "self-stress states, mechanisms and prestress stability (tensfem analyze)",

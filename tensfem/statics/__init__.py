@@ -11,9 +11,9 @@ from .events import (
     PathPoint,
     ReactionReaches,
 )
-from .path import EquilibriumPath, trace_path
+from .path import EquilibriumPath, settle, settled, trace_path
 from .problem import StaticProblem
 
 __all__ = ["ArcLength", "CableSlack", "Controller", "DisplacementControl", "DisplacementReaches",
            "EquilibriumPath", "Event", "LoadControl", "LoadFactorReaches", "MemberForceReaches", "PathEvent",
-           "PathPoint", "ReactionReaches", "StaticProblem", "trace_path"]
+           "PathPoint", "ReactionReaches", "StaticProblem", "settle", "settled", "trace_path"]

@@ -24,10 +24,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import SolverError, ValidationError
 from ..linalg import DENSE_LIMIT, METHODS, lowest_eigenvalue
+from ..loading import gravity_force
+from ..structure import Structure
 from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, Refused, StepStart
 from .events import Event, LoadFactorReaches, PathEvent, PathPoint, check_event, crossed
 from .linear import Linear, SolverCounter, negative_count
@@ -153,6 +155,7 @@ class _Tracer:
         self.prev_slack: NDArray[np.bool_] = np.zeros(0, dtype=bool)
         self.terminal_name = ""
         self.has_target = lam_max is not None or any(ev.terminal for ev in self.events)
+        self.dead_scale = float(np.linalg.norm(problem.f_dead))
 
     # ------------------------------------------------------------------ Newton
     def floor(self, u: FloatArray, lam: float) -> float:
@@ -182,7 +185,7 @@ class _Tracer:
             R, f_full, st, lin = self.evaluate(u, lam, start.law_state)
             if not np.all(np.isfinite(R)):
                 return None
-            scale = _force_scale(st.force, lam, self.problem.f_ref)
+            scale = _force_scale(st.force, lam, self.problem.f_ref) + self.dead_scale
             rn = float(np.linalg.norm(R))
             if it > 1 and rn <= self.rtol * scale + self.floor(u, lam):
                 return _Step(StepStart(u, lam, st.law_state), it - 1, f_full, st, lin, ds)
@@ -555,8 +558,10 @@ def _start(tr: _Tracer) -> _Step | str:
     p = tr.problem
     start = StepStart(np.zeros(p.n_free), 0.0, p.assembler.initial_law_state)
     R, f_full, st, lin = tr.evaluate(start.u, 0.0, start.law_state)
-    if np.linalg.norm(R) > 1e-8 * _force_scale(st.force, 0.0, p.f_ref) + 1e-12 * tr.ea_max:
-        return f"the start is not an equilibrium (|R| = {np.linalg.norm(R):.3e} N)"
+    if np.linalg.norm(R) > 1e-8 * (_force_scale(st.force, 0.0, p.f_ref) + tr.dead_scale) + 1e-12 * tr.ea_max:
+        hint = (": the path starts from x0, which must be the equilibrium under the dead load (settle the problem "
+                "first: tensfem.statics.settle)" if p.has_dead_load else "")
+        return f"the start is not an equilibrium (|R| = {np.linalg.norm(R):.3e} N){hint}"
     return _Step(start, 0, f_full, st, lin, 0.0)
 
 
@@ -659,3 +664,48 @@ def _load_maximum(tr: _Tracer, k: int) -> None:
         if l1 > l0 and l1 > l2:
             tr.points.events.append(PathEvent("load_maximum", k - 1, tr.points.lam[-2],
                                               f"maximum of the generalized reaction dE/dλ = {l1:.6g} (N·m per unit λ)"))
+
+
+
+def settle(problem: StaticProblem, *, steps: int = 10, max_steps: int = 1000, solver: str = "auto",
+           rtol: float = 1e-11) -> StaticProblem:
+    """The problem started from its equilibrium under the dead load (weights, gravity): :func:`settled` with the
+    prescribed DOFs held where they are, the result replacing ``x0``. Displacements of the settled problem stay
+    relative to the structure as given, so its path starts with the sag. A problem without a dead load is
+    returned as it is."""
+    from dataclasses import replace
+
+    if not problem.has_dead_load:
+        return problem
+    s = problem.structure
+    held = s.replace(fixed=s.fixed | (problem.prescribed != 0))
+    return replace(problem, x0=settled(held, problem.dead_load, None, problem.x0, steps=steps, max_steps=max_steps,
+                                       solver=solver, rtol=rtol))
+
+
+def settled(structure: Structure, dead_load: ArrayLike | None, gravity: ArrayLike | None = None,
+            x0: ArrayLike | None = None, *, steps: int = 10, max_steps: int = 1000, solver: str = "auto",
+            rtol: float = 1e-11) -> FloatArray:
+    """The positions at equilibrium under a dead load and/or gravity, traced by load control from ``x0`` (the
+    structure's nodes when omitted) to the full load in ``steps`` steps.
+
+    A :class:`~tensfem.errors.SolverError` says why when the structure cannot carry the load (a mechanism, a limit
+    point below the full load), or when settling yields a member (the settled law state would be lost)."""
+    if not (isinstance(steps, int) and not isinstance(steps, bool) and steps >= 1):
+        raise ValidationError("settle.steps", f"must be a positive integer, got {steps!r}")
+    shape = (structure.n_nodes, structure.dim)
+    dead = np.zeros(shape) if dead_load is None else np.asarray(dead_load, dtype=np.float64)
+    if gravity is not None:
+        dead = dead + gravity_force(structure, gravity)
+    start = structure.nodes if x0 is None else np.asarray(x0, dtype=np.float64)
+    if not np.any(dead != 0):
+        return start.copy()
+    sub = StaticProblem(structure, load=np.where(structure.fixed, 0.0, dead), x0=start)
+    path = trace_path(sub, LoadControl(step=1.0 / steps), lam_max=1.0, max_steps=max_steps, solver=solver,
+                      rtol=rtol, stability=False, locate_events=False)
+    if not path.success or not path.load_factor.size or abs(path.load_factor[-1] - 1.0) > 1e-9:
+        reached = float(path.load_factor[-1]) if path.load_factor.size else 0.0
+        raise SolverError(f"settling under the dead load stopped at {reached:.4g} of it: {path.message}")
+    if path.law_state is not None and np.any(path.law_state[-1] != 0):
+        raise SolverError("settling under the dead load yielded members; trace the dead load as a path of its own")
+    return path.x[-1]

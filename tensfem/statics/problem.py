@@ -1,8 +1,9 @@
-"""A static problem: a structure, a reference load and a prescribed-displacement pattern, both scaled by λ.
+"""A static problem: a structure, a reference load and a prescribed-displacement pattern, both scaled by λ, and a
+dead load (weights, gravity) that stays as it is while λ changes.
 
 With free DOFs u and load factor λ the residual is (paper eq. 8 without inertia)
 
-    R(u, λ) = f_int(x(u, λ))_free − λ f_ref,    x = X + u (free) + λ d_ref (prescribed DOFs),
+    R(u, λ) = f_int(x(u, λ))_free − λ f_ref − f_dead,    x = X + u (free) + λ d_ref (prescribed DOFs),
 
 so that ∂R/∂u = K_ff and ∂R/∂λ = K_fp d_ref − f_ref =: −q. Load control (f_ref ≠ 0), control of a group of
 prescribed DOFs that move together (d_ref ≠ 0 on the group, e.g. all top nodes of a prism sharing one height),
@@ -21,7 +22,7 @@ from numpy.typing import NDArray
 
 from ..assembly import Assembler, MemberState
 from ..errors import ValidationError
-from ..loading import NodeRef, node_vectors, supported
+from ..loading import NodeRef, gravity_force, node_vectors, supported
 from ..structure import Structure
 
 __all__ = ["StaticProblem"]
@@ -49,6 +50,12 @@ class StaticProblem:
         supported structure.
     loads : mapping {node set name or indices: force per node [N]}, optional
         The same as a mapping ``load`` (the name scenes use: ``[[load]]``); give one of the two.
+    dead_load : (n_nodes, dim) array, or a mapping {node set name or indices: force per node}, optional
+        A load f_dead [N] that is not scaled by λ (a scene's ``[[load]] dead = true``). The path starts from
+        ``x0``, which must then be the equilibrium under it: :func:`tensfem.statics.settle` finds it.
+    gravity : (dim,) vector [m/s²], optional
+        Adds the weight m g of every node's mass to the dead load (zero on held DOFs, which pass it to their
+        reactions); once applied the field is None and the weights are in ``dead_load``.
 
     Examples
     --------
@@ -61,12 +68,14 @@ class StaticProblem:
     x0: FloatArray = None  # type: ignore[assignment]
     supports: Iterable[NodeRef] | Mapping[str, Any] = ()
     loads: Mapping[NodeRef, Any] | None = None
+    dead_load: FloatArray = None  # type: ignore[assignment]
+    gravity: Any = None
 
     def __post_init__(self) -> None:
         self._by_name()
         s = self.structure
         shape = (s.n_nodes, s.dim)
-        for name in ("load", "prescribed", "x0"):
+        for name in ("load", "prescribed", "x0", "dead_load"):
             v = getattr(self, name)
             if v is None:
                 v = s.nodes.copy() if name == "x0" else np.zeros(shape)
@@ -84,8 +93,17 @@ class StaticProblem:
         if np.any((self.load != 0) & (s.fixed | pres)):
             i = np.argwhere((self.load != 0) & (s.fixed | pres))[0]
             raise ValidationError("StaticProblem.load", "load on a fixed or prescribed DOF", tuple(i))
+        if np.any((self.dead_load != 0) & (s.fixed | pres)):
+            i = np.argwhere((self.dead_load != 0) & (s.fixed | pres))[0]
+            raise ValidationError("StaticProblem.dead_load", "dead load on a fixed or prescribed DOF", tuple(i))
         if not (np.any(self.load != 0) or np.any(pres)):
             raise ValidationError("StaticProblem", "give a non-zero load or prescribed displacement pattern")
+        if self.gravity is not None:
+            weight = np.where(pres, 0.0, gravity_force(s, self.gravity))
+            dead = self.dead_load + weight
+            dead.setflags(write=False)
+            object.__setattr__(self, "dead_load", dead)
+            object.__setattr__(self, "gravity", None)  # applied: in the dead load (so dataclasses.replace works)
         held = s.replace(fixed=s.fixed | pres)
         object.__setattr__(self, "_asm", Assembler(held))
 
@@ -95,7 +113,8 @@ class StaticProblem:
             object.__setattr__(self, "structure", supported(self.structure, self.supports, "StaticProblem.supports"))
         if self.loads is not None and self.load is not None:
             raise ValidationError("StaticProblem.loads", "give load or loads, not both")
-        for name, given in (("load", "loads" if self.loads is not None else "load"), ("prescribed", "prescribed")):
+        for name, given in (("load", "loads" if self.loads is not None else "load"), ("prescribed", "prescribed"),
+                            ("dead_load", "dead_load")):
             v = getattr(self, given)
             if isinstance(v, Mapping):
                 v = node_vectors(self.structure, v, f"StaticProblem.{given}")
@@ -129,6 +148,15 @@ class StaticProblem:
     def f_ref(self) -> FloatArray:
         return self.load.ravel()[self.assembler.free_dofs]
 
+    @property
+    def f_dead(self) -> FloatArray:
+        """The dead load on the unknowns [N] (zeros without one)."""
+        return self.dead_load.ravel()[self.assembler.free_dofs]
+
+    @property
+    def has_dead_load(self) -> bool:
+        return bool(np.any(self.dead_load != 0))
+
     # ------------------------------------------------------------------ residual and derivatives
     def unknown_index(self, node: int, axis: int | str) -> int:
         """Index into the unknowns u of the DOF of ``node`` along ``axis`` (a ValidationError when it is held)."""
@@ -152,7 +180,8 @@ class StaticProblem:
         x = self.positions(u, lam)
         st = asm.member_state(x, displacement=self.displacement(u, lam), law_state=law_state)
         f = asm.internal_force(x, st).ravel()
-        return f[asm.free_dofs] - lam * self.f_ref, f, st
+        r = f[asm.free_dofs] - lam * self.f_ref
+        return (r - self.f_dead if self.has_dead_load else r), f, st
 
     def tangent(self, u: FloatArray, lam: float, st: MemberState, dense: bool = False
                 ) -> tuple[sp.csr_matrix | FloatArray, FloatArray]:
