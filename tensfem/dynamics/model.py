@@ -76,7 +76,7 @@ class TrussModel:
         if self.gravity is not None:
             self.f_ext = self.f_ext + gravity_force(structure, self.gravity)
         self.damping = damping if damping is not None and damping.active else None
-        self._dashpot = (damping.dashpots(structure.n_members) if self.damping is not None
+        self._dashpot = (self.damping.dashpots(structure.n_members) if self.damping is not None
                          else np.zeros(structure.n_members))
         if ground is not None:
             ground.check_dim(d)
