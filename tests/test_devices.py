@@ -195,20 +195,39 @@ def test_damped_prism_matches_dop853_and_its_dissipated_energy():
     assert errors[0] / errors[1] > 3.5  # second order
 
 
-def test_numba_runs_gravity_with_the_numpy_bits_and_declines_damping():
+@pytest.mark.parametrize("devices", [
+    dict(gravity=[0.0, 0.0, -9.81]),
+    dict(damping=Damping(mass=300.0, stiffness=3e-7, members=2e-3)),
+    dict(gravity=[0.0, 0.0, -9.81], damping=Damping(members=1e-3), ground=Ground([0, 0, 1e-5], [0.2, 0.1, 1.0], 2e4)),
+    dict(gravity=[0.0, 0.0, -9.81], ground=Ground([0, 0, 1e-5], [0.2, 0.1, 1.0], 2e4, friction=0.4)),
+], ids=["gravity", "rayleigh+dashpots", "ground", "friction"])
+def test_numba_runs_the_devices_with_the_numpy_bits(devices):
     pytest.importorskip("numba")
-    pr = tf.builders.prism(prestrain=1e-3)
-    s = pr.structure
-    model = TrussModel(s, gravity=[0.0, 0.0, -9.81])
+    s = tf.builders.prism(prestrain=1e-3, supports="none").structure
+    model = TrussModel(s, **devices)
     v0 = np.zeros((s.n_nodes, 3))
     v0[s.node_set("top"), 2] = -0.05
-    a = simulate(model, s.nodes, v0, 1e-4, backend="numpy", record=Recorder(50, ("x", "v")))
-    b = simulate(model, s.nodes, v0, 1e-4, backend="numba", record=Recorder(50, ("x", "v")))
-    assert b.backend == "numba" and np.array_equal(a.x, b.x) and np.array_equal(a.energy, b.energy)
-    damped = TrussModel(s, damping=Damping(mass=1.0))
-    with pytest.raises(tf.ValidationError, match="no damping, friction or ground contact yet"):
-        simulate(damped, s.nodes, v0, 1e-4, backend="numba")
-    assert simulate(damped, s.nodes, v0, 1e-5, backend="auto").backend == "numpy"
+    runs = [simulate(model, s.nodes, v0, 2e-4, backend=b, check_every=7, record=Recorder(50, ("x", "v")))
+            for b in ("numpy", "numba")]
+    a, b = runs
+    assert b.backend == "numba" and a.n_steps == b.n_steps > 100
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v) and np.array_equal(a.energy, b.energy)
+    if "damping" in devices:
+        assert a.energy[-1, 5] > 0
+    if "ground" in devices:
+        assert a.energy[:, 7].max() > 0  # in contact
+
+
+def test_numba_declines_what_its_kernel_lacks():
+    pytest.importorskip("numba")
+    s = tf.builders.prism(prestrain=1e-3, supports="none").structure
+    with pytest.raises(tf.ValidationError, match="threaded kernel has no damping"):
+        simulate(TrussModel(s, damping=Damping(mass=1.0)), s.nodes, None, 1e-5, backend="numba-parallel")
+    yielding = s.with_law(tf.laws.YieldingCable(yield_strain=0.01), s.member_set("cables"))
+    damped = TrussModel(yielding, damping=Damping(stiffness=1e-7))
+    with pytest.raises(tf.ValidationError, match="damps linear members and cables only"):
+        simulate(damped, s.nodes, None, 1e-5, backend="numba")
+    assert simulate(damped, s.nodes, None, 1e-5, backend="auto").backend == "numpy"
 
 
 def test_a_damped_run_resumed_from_a_checkpoint_is_bit_identical():
@@ -219,7 +238,7 @@ def test_a_damped_run_resumed_from_a_checkpoint_is_bit_identical():
     full = simulate(model, x0, None, 1.0, dt=1e-3, check_every=50, observers=[Checkpointer(200, kept.append)],
                     record=Recorder(25, ("x", "v")))
     resumed = simulate(model, x0, None, 1.0, dt=1e-3, check_every=50, resume=kept[1], record=Recorder(25, ("x", "v")))
-    assert kept[1].state.damped > 0
+    assert kept[1].state.damped is not None and kept[1].state.damped.sum() > 0
     assert np.array_equal(full.x, resumed.x) and np.array_equal(full.energy, resumed.energy)
 
 
@@ -233,9 +252,133 @@ def test_bad_damping_is_refused(kw, pattern):
 
 
 def test_bad_ground_is_refused():
-    with pytest.raises(tf.ValidationError, match="Ground.normal: must not be zero"):
+    with pytest.raises(tf.ValidationError, match=r"Ground\.normal: must not be zero"):
         Ground([0.0, 0.0], [0.0, 0.0], 1.0)
-    with pytest.raises(tf.ValidationError, match="Ground.stiffness: must be positive"):
+    with pytest.raises(tf.ValidationError, match=r"Ground\.stiffness: must be positive"):
         Ground([0.0, 0.0], [0.0, 1.0], 0.0)
-    with pytest.raises(tf.ValidationError, match="Ground.point: expected 1 components"):
+    with pytest.raises(tf.ValidationError, match=r"Ground\.point: expected 1 components"):
         TrussModel(bar_oscillator(), ground=Ground([0.0, 0.0], [0.0, 1.0], 1.0))
+
+
+# ---------------------------------------------------------------------------- scenes
+HANGING = """
+[scene]
+name = "hanging"
+
+[structure]
+nodes = [[0.0, 0.0], [0.0, -1.0]]
+members = [[0, 1]]
+kind = ["cable"]
+axial_stiffness = [100.0]
+node_mass = [0.0, 2.0]
+node_sets = {{ top = [0], mass = [1] }}
+
+[[support]]
+nodes = "top"
+
+[[support]]
+nodes = "mass"
+fix = ["x"]
+
+[gravity]
+g = [0.0, -9.81]
+
+{rest}
+"""
+
+
+def _scene(tmp_path, rest: str):
+    from tensfem.scene.model import load_scene
+
+    p = tmp_path / "hanging.toml"
+    p.write_text(HANGING.format(rest=rest))
+    return load_scene(p)
+
+
+def test_a_dynamic_scene_settled_under_gravity_then_struck_oscillates_about_the_sag(tmp_path):
+    sag = M * G / K
+    res = tf.run_scene(_scene(tmp_path, """
+[impact]
+nodes = "mass"
+v0 = 0.1
+direction = [0.0, -1.0]
+
+[integrator]
+t_end = 2.0
+dt = 1e-3
+initial = "static"
+backend = "numpy"
+
+[output]
+every = 1
+fields = ["x"]
+"""), out=tmp_path / "run")
+    tr = res.trajectory
+    u = -(tr.x[:, 1, 1] + L)  # displacements stay relative to the structure as given: the sag shows
+    amplitude = 0.1 / math.sqrt(K / M)
+    assert u[0] == pytest.approx(sag, rel=1e-12)
+    assert u.max() == pytest.approx(sag + amplitude, rel=1e-4) and u.min() == pytest.approx(sag - amplitude, rel=1e-4)
+    assert res.summary["devices"]["initial"] == "static" and res.summary["devices"]["gravity"] == {"g": [0.0, -G]}
+    import csv
+
+    rows = list(csv.DictReader(line for line in (tmp_path / "run/energy.csv").open() if not line.startswith("#")))
+    assert {"stored_J", "damping_J", "work_J", "contact_J"} <= set(rows[0])
+
+
+def test_a_static_scene_under_gravity_starts_from_the_sag(tmp_path):
+    res = tf.run_scene(_scene(tmp_path, """
+[analysis]
+type = "static"
+
+[[load]]
+nodes = "mass"
+force = [0.0, -1.0]
+
+[[load]]
+nodes = "mass"
+force = [0.0, -3.0]
+dead = true
+
+[controller]
+type = "load"
+step = 0.5
+
+[stop]
+load_factor = 2.0
+"""), out=None)
+    path = res.path
+    assert -(path.x[0, 1, 1] + L) == pytest.approx((M * G + 3.0) / K, rel=1e-12)
+    assert -(path.x[-1, 1, 1] + L) == pytest.approx((M * G + 3.0 + 2.0) / K, rel=1e-12)
+
+
+@pytest.mark.parametrize("rest, pattern", [
+    ("[integrator]\nt_end = 1.0\ninitial = \"static\"\n[ground]\npoint = [0.0, -2.0]\nnormal = [0.0, 1.0]\n"
+     "stiffness = 1e4", r"\[integrator\] initial: \"static\" settles without contact"),
+    ("[integrator]\nt_end = 1.0\n[ground]\npoint = [0.0, -2.0]\nnormal = [0.0, 0.0]\nstiffness = 1e4",
+     r"\[ground\] normal: must not be zero"),
+    ("[integrator]\nt_end = 1.0\n[ground]\npoint = [0.0, -2.0, 0.0, 1.0]\nnormal = [0.0, 1.0]\nstiffness = 1e4",
+     r"\[ground\] point: has components beyond"),
+    ("[integrator]\nt_end = 1.0\n[damping]\nmass = -1.0", r"\[damping\] mass: must be ≥ 0"),
+    ("[integrator]\nt_end = 1.0\n[damping]\nmas = 1.0", r"\[damping\] mas: unknown key; did you mean 'mass'"),
+    ("[analysis]\ntype = \"modal\"\n", r"\[gravity\]: belongs to static and dynamic scenes"),
+])
+def test_device_tables_are_checked_in_one_line(tmp_path, rest, pattern):
+    from tensfem.scene.model import SceneError
+
+    with pytest.raises(SceneError, match=pattern):
+        s = _scene(tmp_path, rest)
+        from tensfem.scene.compose import compose, dynamic_setup
+
+        dynamic_setup(compose(s))
+
+
+def test_the_lander_scene_comes_to_rest_on_the_ground_with_its_audit_closed(tmp_path):
+    pytest.importorskip("numba")  # 240 000 steps: about 2 s fused, a minute on the numpy stepper
+    res = tf.run_scene("tensfem/scenes/prism_lander.toml", out=tmp_path / "lander", plots_enabled=False)
+    tr, s = res.trajectory, res.summary
+    assert s["success"] and s["backend"] == "numba" and s["energy_drift"] < 1e-5
+    e = tr.energy
+    assert e[-1, 0] < 1e-6 * e[-1, 6]  # at rest: the kinetic energy is gone
+    assert e[-1, 3] == pytest.approx(e[-1, 6], rel=2e-2)  # the work of gravity went into damping and friction
+    bottom = tr.t.size and res.trajectory.x[-1][:3, 2]
+    assert np.all(np.abs(bottom + 2e-3) < 1e-6)  # resting on the ground plane, 2 mm below the start

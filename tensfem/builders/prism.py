@@ -45,7 +45,7 @@ def prism(n: int = 3, radius: float = 5.0e-3, height: float = 5.41e-3, twist_deg
           bar_diameter: float = 0.8e-3, cable_diameter: float = 0.28e-3,
           bar_E: float = TI6AL4V["E"], bar_rho: float = TI6AL4V["rho"],
           cable_E: float = SPECTRA["E"], cable_rho: float = SPECTRA["rho"],
-          prestrain: float = 0.0) -> Prism:
+          prestrain: float = 0.0, supports: str = "base") -> Prism:
     """Build a regular minimal n-prism.
 
     Parameters
@@ -59,6 +59,8 @@ def prism(n: int = 3, radius: float = 5.0e-3, height: float = 5.41e-3, twist_deg
     prestrain : the largest cable prestrain (l − l̄)/l̄ of the prism's feasible self-stress
         (:func:`tensfem.selfstress.prestressed`: bars compressed, cables tensioned, so the prism starts in exact
         equilibrium); 0 is the paper's zero self-stress. Only a self-stressed twist (90° + 180°/n) admits one.
+    supports : "base" (the bottom nodes held in z, the planar rigid motions removed, as below) or "none" (a free
+        body: a lander dropped on a ground, a robot)
 
     Notes
     -----
@@ -95,10 +97,13 @@ def prism(n: int = 3, radius: float = 5.0e-3, height: float = 5.41e-3, twist_deg
     node_mass = np.zeros(2 * n)
     np.add.at(node_mass, bars[:, 0], bar_mass / 2)
     np.add.at(node_mass, bars[:, 1], bar_mass / 2)
+    if supports not in ("base", "none"):
+        raise ValidationError("prism.supports", f"must be \"base\" or \"none\", got {supports!r}")
     fixed = np.zeros((2 * n, 3), dtype=bool)
-    fixed[:n, 2] = True
-    fixed[0, :2] = True
-    fixed[1, 1] = True
+    if supports == "base":
+        fixed[:n, 2] = True
+        fixed[0, :2] = True
+        fixed[1, 1] = True
     m = 4 * n
     idx = np.arange(m)
     if not (np.isfinite(prestrain) and prestrain >= 0):

@@ -228,13 +228,133 @@ def track_peak(x, members, rest, peak):  # pragma: no cover - jitted
         peak[m] = ll if ll > p else p
 
 
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def ground_forces(x, f, gp, gn, gk):  # pragma: no cover - jitted
+    """f −= k_c d n on every node, d = max(−(x − p)·n, 0) the depth below the ground (after the member pass, as the
+    numpy path subtracts the ground's force from the members'; (x − p)·n summed axis by axis)."""
+    dim = x.shape[1]
+    for i in range(x.shape[0]):
+        h = (x[i, 0] - gp[0]) * gn[0]
+        for a in range(1, dim):
+            h = h + (x[i, a] - gp[a]) * gn[a]
+        d = -h
+        d = d if (d > 0.0) | (d != d) else 0.0  # np.maximum(−h, 0.0), NaN kept
+        kd = gk * d
+        for a in range(dim):
+            f[i, a] = f[i, a] - kd * gn[a]
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def member_damping(x, v, f, members, code, k, rest, dash, beta):  # pragma: no cover - jitted
+    """f += Σ_e c_e (e·Δv) e over the members, c_e = β k_e + c_e^dashpot, zero on a slack cable (or a member of
+    no stiffness): the numpy path's ``nodal_force(c · rate, direction)`` (f is zero on entry)."""
+    dim = x.shape[1]
+    for m in range(members.shape[0]):
+        i = members[m, 0]
+        j = members[m, 1]
+        lm = member_length(x, i, j)
+        s = lm - rest[m]
+        slack = (k[m] == 0.0) | ((code[m] == 1) & (s < 0.0))
+        c = 0.0 if slack else beta * k[m] + dash[m]
+        rate = (v[j, 0] - v[i, 0]) * ((x[j, 0] - x[i, 0]) / lm)
+        for a in range(1, dim):
+            rate = rate + (v[j, a] - v[i, a]) * ((x[j, a] - x[i, a]) / lm)
+        t = c * rate
+        for a in range(dim):
+            w = t * ((x[j, a] - x[i, a]) / lm)
+            f[j, a] += w
+            f[i, a] -= w
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def damping_acceleration(f, inv_m, free, out):  # pragma: no cover - jitted
+    """out = M⁻¹ (−f) on free DOFs (0 on fixed ones), f cleared."""
+    F = f.reshape(-1)
+    IM = inv_m.reshape(-1)
+    FR = free.reshape(-1)
+    O = out.reshape(-1)
+    for q in range(O.shape[0]):
+        O[q] = IM[q] * (-F[q]) if FR[q] else 0.0
+        F[q] = 0.0
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def friction_stage(x, v, free, node_mass, tau, gp, gn, gk, mu, reg):  # pragma: no cover - jitted
+    """The numpy path's ``TrussModel._stage_friction``: each node's tangential velocity divided by
+    1 + τ μ f_n / (m √(|v_t|² + v_reg²)), f_n = k_c d."""
+    dim = x.shape[1]
+    for i in range(x.shape[0]):
+        h = (x[i, 0] - gp[0]) * gn[0]
+        for a in range(1, dim):
+            h = h + (x[i, a] - gp[a]) * gn[a]
+        d = -h
+        d = d if (d > 0.0) | (d != d) else 0.0
+        fn = gk * d
+        vn = v[i, 0] * gn[0]
+        for a in range(1, dim):
+            vn = vn + v[i, a] * gn[a]
+        ss = 0.0
+        for a in range(dim):
+            vt = v[i, a] - vn * gn[a]
+            ss = vt * vt if a == 0 else ss + vt * vt
+        speed = np.sqrt(ss + reg * reg)
+        m = node_mass[i] if node_mass[i] > 0 else 1.0
+        factor = 1.0 / (1.0 + tau * mu * fn / (m * speed))
+        for a in range(dim):
+            vt = v[i, a] - vn * gn[a]
+            v[i, a] = vn * gn[a] + factor * vt if free[i, a] else 0.0
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def velocity_stage(x, v, f, members, code, k, rest, inv_m, free, first, tau, has_mass, mass_factor, visc, dash,
+                   beta, dof_mass, damped, ke, a0, a1, vt, friction, gp, gn, gk, mu, reg):  # pragma: no cover - jitted
+    """The numpy path's ``TrussModel.velocity_stage`` over a time ``tau``: friction, the member dashpots and β K_m
+    by Heun's rule, the mass damping exactly (v ← e^(−α τ) v, the factor given), in that order before the
+    symplectic step (``first``) and the reverse after it; each DOF's kinetic-energy drop added to ``damped``."""
+    V = v.reshape(-1)
+    DM = dof_mass.reshape(-1)
+    KE = ke.reshape(-1)
+    D = damped.reshape(-1)
+    n = V.shape[0]
+    for q in range(n):
+        KE[q] = 0.5 * DM[q] * V[q] * V[q]
+    for step in range(3):
+        part = 2 - step if first else step  # 0 mass, 1 members, 2 friction: reversed before the step
+        if part == 2:
+            if friction:
+                friction_stage(x, v, free, dof_mass[:, 0], tau, gp, gn, gk, mu, reg)
+        elif part == 1:
+            if visc:
+                A0 = a0.reshape(-1)
+                A1 = a1.reshape(-1)
+                VT = vt.reshape(-1)
+                member_damping(x, v, f, members, code, k, rest, dash, beta)
+                damping_acceleration(f, inv_m, free, a0)
+                for q in range(n):
+                    VT[q] = V[q] + tau * A0[q]
+                member_damping(x, vt, f, members, code, k, rest, dash, beta)
+                damping_acceleration(f, inv_m, free, a1)
+                for q in range(n):
+                    V[q] = V[q] + (0.5 * tau) * (A0[q] + A1[q])
+        elif has_mass:
+            for q in range(n):
+                V[q] = V[q] * mass_factor
+    for q in range(n):
+        D[q] = D[q] + (KE[q] - 0.5 * DM[q] * V[q] * V[q])
+
+
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
 def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
-        prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free):  # pragma: no cover - jitted
+        prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, stage, has_mass, mass_factor, visc, dash, beta,
+        dof_mass, damped, ke, a0, a1, vt, ground, gp, gn, gk, friction, mu, reg):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]
+    tau = 0.5 * h
     for _ in range(n_steps):
+        if stage:  # half a velocity stage before the symplectic step (docs/physics.md §13)
+            velocity_stage(x, v, f, members, code, k, rest, inv_m, free, True, tau, has_mass, mass_factor, visc,
+                           dash, beta, dof_mass, damped, ke, a0, a1, vt, friction, gp, gn, gk, mu, reg)
         o = 0
         while o < n_ops:
             c = coefs[o] * h
@@ -246,6 +366,8 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             fresh = not valid  # kick, with the drift after it (within the step) in the same pass
             if fresh:
                 member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic)
+                if ground:
+                    ground_forces(x, f, gp, gn, gk)
                 n_eval += 1
                 valid = True
             drift = o + 1 < n_ops and kinds[o + 1] == 0
@@ -255,6 +377,9 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                 o += 2
             else:
                 o += 1
+        if stage:  # and half a velocity stage after it
+            velocity_stage(x, v, f, members, code, k, rest, inv_m, free, False, tau, has_mass, mass_factor, visc,
+                           dash, beta, dof_mass, damped, ke, a0, a1, vt, friction, gp, gn, gk, mu, reg)
         if track:
             track_peak(x, members, rest, peak)
     return n_eval, valid

@@ -15,7 +15,8 @@ The explicit integrators (:mod:`.integrators`) treat the velocity-dependent forc
 positions fixed, the only energy that changes in a velocity stage is the kinetic one, so the energy the stage
 removes is exactly the drop of the kinetic energy: the energy audit books it as dissipated, and kinetic + stored
 + dissipated − the work of the loads stays constant up to the conservative scheme's own error. The mass-damping
-factor is integrated exactly (v ← e^(−α τ) v); the member dashpots and friction by Heun's second-order rule.
+factor is integrated exactly (v ← e^(−α τ) v), the member dashpots by Heun's second-order rule, friction by
+implicit Euler with its rate frozen over the stage.
 """
 
 from __future__ import annotations
@@ -118,8 +119,13 @@ class Ground:
             raise ValidationError("Ground.point", f"expected {dim} components (the structure is {dim}D)")
 
     def depth(self, x: FloatArray) -> FloatArray:
-        """Penetration depth of every node [m] (zero above the surface)."""
-        return np.maximum(-((x - np.asarray(self.point)) @ self._n), 0.0)
+        """Penetration depth of every node [m] (zero above the surface); (x − p)·n summed axis by axis, in the
+        fused kernel's order."""
+        p, n = np.asarray(self.point), self._n
+        h = (x[:, 0] - p[0]) * n[0]
+        for a in range(1, n.size):
+            h = h + (x[:, a] - p[a]) * n[a]
+        return np.maximum(-h, 0.0)
 
     def force(self, x: FloatArray) -> FloatArray:
         """Penalty contact force on every node [N]: k_c d n."""

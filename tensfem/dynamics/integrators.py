@@ -31,7 +31,8 @@ class State:
     laws' internal state (committed at every force evaluation; zeros for elastic laws), and — when a run tracks
     them — each member's largest squared length l² at the end of any step since the recorder last read it (the
     recorder turns it into the largest strain (l − l̄)/l̄: the same bits, the map being monotone), and the energy
-    the velocity stages (damping, friction) have removed so far [J]."""
+    the velocity stages (damping, friction) have removed so far from each DOF [J] (None without them: kept per
+    DOF so that both steppers add the same numbers in the same order; the audit sums it)."""
 
     t: float
     x: FloatArray
@@ -40,7 +41,7 @@ class State:
     n_force: int
     law_state: FloatArray
     peak: FloatArray | None = None
-    damped: float = 0.0
+    damped: FloatArray | None = None
 
 
 Accelerate = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]

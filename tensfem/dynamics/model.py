@@ -178,6 +178,11 @@ class TrussModel:
         contact = self.ground.energy(x) if self.ground is not None else 0.0
         return float(e.sum()), self.dissipated_energy(s), float(np.sum(self.f_ext * (x - x_ref))), contact
 
+    @property
+    def dashpots(self) -> FloatArray:
+        """The dashpot coefficient c of every member [N·s/m] (zeros without)."""
+        return self._dashpot
+
     def load_energy_scale(self) -> float:
         """Σ |f_ext| times the diagonal of the structure's bounding box [J]: the work the constant loads (gravity
         included) could do over the structure's size, the energy audit's scale when a run starts at rest with no
@@ -198,9 +203,13 @@ class TrussModel:
         return np.where(st.slack, 0.0, beta * np.abs(st.k_eff) + self._dashpot)
 
     def _member_damping(self, v: FloatArray, c: FloatArray, st: MemberState) -> FloatArray:
-        """Nodal damping forces −Σ_e c_e (e·Δv) e of the members (zero on fixed DOFs)."""
-        rate = np.sum(mk.member_vectors(v, self._members) * st.direction, axis=1)
-        return np.where(self._free, -mk.nodal_force(c * rate, st.direction, self._members, self.shape[0]), 0.0)
+        """Nodal damping forces −Σ_e c_e (e·Δv) e of the members (zero on fixed DOFs); e·Δv summed axis by axis, in
+        the fused kernel's order."""
+        dv, e = mk.member_vectors(v, self._members), st.direction
+        rate = dv[:, 0] * e[:, 0]
+        for a in range(1, e.shape[1]):
+            rate = rate + dv[:, a] * e[:, a]
+        return np.where(self._free, -mk.nodal_force(c * rate, e, self._members, self.shape[0]), 0.0)
 
     def damping_force(self, x: FloatArray, v: FloatArray, law_state: FloatArray | None = None) -> FloatArray:
         """All velocity-dependent forces at (x, v) [N]: −α M v, the members' dashpots and β K_m through the taut
@@ -214,15 +223,23 @@ class TrussModel:
         return f
 
     def velocity_stage(self, x: FloatArray, v: FloatArray, law_state: FloatArray, tau: float, first: bool
-                       ) -> tuple[FloatArray, float]:
+                       ) -> tuple[FloatArray, FloatArray]:
         """The velocities after a time ``tau`` of the damping and friction forces alone at fixed positions, and
-        the kinetic energy that removed [J]. ``first``: the stage before the symplectic step (mass damping last,
-        after it: mass damping first, so that the whole step is a symmetric composition)."""
-        ke0 = self.kinetic_energy(v)
+        the kinetic energy that removed from each DOF [J]. ``first``: the stage before the symplectic step (mass
+        damping last; after it: mass damping first, so that the whole step is a symmetric composition)."""
+        before = self._dof_kinetic(v)
         parts = [self._stage_mass, self._stage_members, self._stage_friction]
         for part in (parts[::-1] if first else parts):
             v = part(x, v, law_state, tau)
-        return v, ke0 - self.kinetic_energy(v)
+        return v, before - self._dof_kinetic(v)
+
+    def _dof_kinetic(self, v: FloatArray) -> FloatArray:
+        """½ m v² of every DOF (the fused kernel's operations, in its order)."""
+        return 0.5 * self._dof_mass * v * v
+
+    @cached_property
+    def _dof_mass(self) -> FloatArray:
+        return np.repeat(self.structure.node_mass[:, None], self.shape[1], axis=1)
 
     def _stage_mass(self, x: FloatArray, v: FloatArray, law_state: FloatArray, tau: float) -> FloatArray:
         if self.damping is None or self.damping.mass == 0:
@@ -240,18 +257,24 @@ class TrussModel:
         return v + (0.5 * tau) * (a0 + a1)
 
     def _stage_friction(self, x: FloatArray, v: FloatArray, law_state: FloatArray, tau: float) -> FloatArray:
-        """Each node's tangential velocity times exp(−τ μ f_n / (m √(|v_t|² + v_reg²))): the friction law with
-        its rate frozen over the stage (first order; never reverses the sliding, stable for any τ)."""
+        """Each node's tangential velocity divided by 1 + τ μ f_n / (m √(|v_t|² + v_reg²)): implicit Euler on the
+        friction law with its rate frozen over the stage (first order; never reverses the sliding, stable for any
+        τ; only +, ×, ÷ and √, so the fused kernel repeats it bit for bit)."""
         g = self.ground
         if g is None or g.friction == 0:
             return v
         n = g.unit_normal
         fn = g.stiffness * g.depth(x)
-        vn = v @ n
+        vn = v[:, 0] * n[0]
+        for a in range(1, n.size):
+            vn = vn + v[:, a] * n[a]
         vt = v - vn[:, None] * n[None, :]
-        speed = np.sqrt(np.sum(vt * vt, axis=1) + g.regularization ** 2)
+        ss = vt[:, 0] * vt[:, 0]
+        for a in range(1, n.size):
+            ss = ss + vt[:, a] * vt[:, a]
+        speed = np.sqrt(ss + g.regularization * g.regularization)
         m = np.where(self.structure.node_mass > 0, self.structure.node_mass, 1.0)
-        factor = np.exp(-tau * g.friction * fn / (m * speed))
+        factor = 1.0 / (1.0 + tau * g.friction * fn / (m * speed))
         return np.where(self._free, vn[:, None] * n[None, :] + factor[:, None] * vt, 0.0)
 
     def velocity_stage_rate(self, x: FloatArray) -> float:

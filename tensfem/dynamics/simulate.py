@@ -243,9 +243,10 @@ class _EnergyAudit(_Periodic):
         st = model.member_state(s.x, s.law_state) if st is None else st
         kin = model.kinetic_energy(s.v)
         stored, yielded, work, contact = model.energy_parts(s.x, self.x_ref, st=st)
-        pot = float(stored + yielded - work) + contact + s.damped
+        damped = float(np.sum(s.damped)) if s.damped is not None else 0.0
+        pot = float(stored + yielded - work) + contact + damped
         self.t.append(s.t)
-        self.values.append((kin, pot, kin + pot, yielded + s.damped, stored, s.damped, work, contact))
+        self.values.append((kin, pot, kin + pot, yielded + damped, stored, damped, work, contact))
         return kin + pot
 
     def __call__(self, run: _Run, k: int, s: State, last: bool) -> str | None:
@@ -436,7 +437,7 @@ def _resume(run: _Run, ck: Checkpoint) -> State:
 def _copy(s: State) -> State:
     """A state that shares no array with ``s``."""
     return replace(s, x=s.x.copy(), v=s.v.copy(), a=None if s.a is None else s.a.copy(), law_state=s.law_state.copy(),
-                   peak=None if s.peak is None else s.peak.copy())
+                   peak=None if s.peak is None else s.peak.copy(), damped=None if s.damped is None else s.damped.copy())
 
 
 def _loop(run: _Run, stepper: Any, s: State, k: int, t_end: float, observers: Sequence[Observer]
@@ -563,6 +564,8 @@ def _first_state(run: _Run, stepper: Any, x: FloatArray, v: FloatArray, observer
         return _resume(run, resume), resume.k
     model = run.model
     s = stepper.init(x, v, model.initial_law_state())
+    if model.has_velocity_stage:  # the energy the damping and friction remove, per DOF
+        s = replace(s, damped=np.zeros(model.shape))
     if "strain_peak" in run.recorder.fields:  # track each member's largest strain at every step
         s = replace(s, peak=model.squared_lengths(x))
     run.audit.energy0 = run.audit.measure(model, s)
@@ -645,7 +648,7 @@ def simulate_reference(model: TrussModel, x0: ArrayLike, v0: ArrayLike, t_end: f
     law0 = model.initial_law_state()
     for i, t in enumerate(sol.t):
         s = State(float(t), sol.y[:n, i].reshape(shape), sol.y[n:2 * n, i].reshape(shape), None, 0, law0,
-                  damped=float(sol.y[2 * n, i]))
+                  damped=sol.y[2 * n, i:i + 1].copy())
         rec.record(model, s)
         audit.measure(model, s)
     e = np.array(audit.values).reshape(-1, len(ENERGY_COLUMNS))

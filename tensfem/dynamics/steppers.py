@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -91,7 +93,48 @@ class NumpyStepper:
 
     def _stage(self, s: State, tau: float, first: bool) -> State:
         v, removed = self.model.velocity_stage(s.x, s.v, s.law_state, tau, first)
-        return State(s.t, s.x, v, s.a, s.n_force, s.law_state, s.peak, s.damped + removed)
+        damped = removed if s.damped is None else s.damped + removed
+        return State(s.t, s.x, v, s.a, s.n_force, s.law_state, s.peak, damped)
+
+
+@dataclass(frozen=True)
+class _Devices:
+    """The damping and ground arrays the serial kernel takes (dummies when the model has none)."""
+
+    stage: bool
+    has_mass: bool
+    alpha: float
+    visc: bool
+    dash: FloatArray
+    beta: float
+    dof_mass: FloatArray
+    blank: FloatArray
+    scratch: tuple[FloatArray, ...]
+    ground: bool
+    gp: FloatArray
+    gn: FloatArray
+    gk: float
+    friction: bool
+    mu: float
+    reg: float
+
+
+def _device_arrays(model: TrussModel) -> _Devices:
+    s, d, g = model.structure, model.damping, model.ground
+    shape = model.shape
+    alpha = d.mass if d is not None else 0.0
+    beta = d.stiffness if d is not None else 0.0
+    dash = np.ascontiguousarray(model.dashpots)
+    visc = bool(beta > 0 or np.any(dash > 0))
+    stage = model.has_velocity_stage
+    scratch = tuple(np.zeros(shape) for _ in range(4)) if stage else tuple(np.zeros((1, shape[1])) for _ in range(4))
+    return _Devices(stage, alpha > 0, float(alpha), visc, dash, float(beta),
+                    np.ascontiguousarray(np.repeat(s.node_mass[:, None], shape[1], axis=1)), np.zeros((1, shape[1])),
+                    scratch, g is not None,
+                    np.ascontiguousarray(g.point if g is not None else np.zeros(shape[1]), dtype=np.float64),
+                    np.ascontiguousarray(g.unit_normal if g is not None else np.zeros(shape[1])),
+                    float(g.stiffness) if g is not None else 0.0, g is not None and g.friction > 0,
+                    float(g.friction) if g is not None else 0.0, float(g.regularization) if g is not None else 1.0)
 
 
 def _parts(members: NDArray[np.int64], n_nodes: int, n_parts: int
@@ -129,6 +172,7 @@ class NumbaStepper:
         self._no_peak = np.zeros(1)
         self._loads = (np.ascontiguousarray(model.f_ext), np.ascontiguousarray(model.inv_mass),
                        np.ascontiguousarray(~s.fixed))
+        self._devices = _device_arrays(model)
         self._run: Any
         if parallel:
             self._run = _numba_kernels.run_parallel
@@ -157,10 +201,17 @@ class NumbaStepper:
         a = s.a.copy() if s.a is not None else np.zeros_like(x)
         plastic = np.ascontiguousarray(s.law_state, dtype=np.float64).copy()
         peak = s.peak if s.peak is not None else self._no_peak
+        dev = self._devices
+        damped = s.damped.copy() if s.damped is not None else dev.blank
+        # the mass-damping factor of half a step, computed as the numpy path computes it
+        factor = math.exp(-dev.alpha * (0.5 * h)) if dev.has_mass else 1.0
+        stage = (dev.stage, dev.has_mass, factor, dev.visc, dev.dash, dev.beta, dev.dof_mass, damped, *dev.scratch)
+        ground = (dev.ground, dev.gp, dev.gn, dev.gk, dev.friction, dev.mu, dev.reg)
         n_ev, valid = self._run(x, v, a, s.a is not None, n_steps, h, *self._ops, *self._scratch, *self._forces,
-                                *self._laws, plastic, s.peak is not None, peak, *self._loads, *self._gather)
+                                *self._laws, plastic, s.peak is not None, peak, *self._loads,
+                                *(() if self._gather else (*stage, *ground)), *self._gather)
         return State(_advance_time(s.t, n_steps, h), x, v, a if valid else None, s.n_force + int(n_ev), plastic,
-                     s.peak, s.damped)
+                     s.peak, damped if s.damped is not None else None)
 
 
 # "auto" runs the threaded kernel from this many members on (when numba has more than one thread); below it the
@@ -182,12 +233,14 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return "numba is not installed (pip install 'tensfem[fast]')"
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
-    if model.has_velocity_stage or model.ground is not None:
-        return "the fused kernel has no damping, friction or ground contact yet (they run on the numpy stepper)"
     foreign = model.structure.law_set.foreign_laws()
     if foreign:
         return (f"the fused kernel does not implement law {describe_type(foreign[0])} (it implements "
                 f"{', '.join(t.__qualname__ for t in KERNEL_LAWS)} by exact type)")
+    if model.damping is not None:
+        special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING))
+        if special.any() and (model.damping.stiffness > 0 or np.any(model.dashpots[special] > 0)):
+            return "the fused kernel damps linear members and cables only (tabulated or yielding laws are damped here)"
     return None
 
 
@@ -204,5 +257,9 @@ def make_stepper(model: TrussModel, scheme: SplitScheme, backend: str = "numpy")
             log.info("backend auto: the numpy stepper, since %s", why_not)
             return NumpyStepper(model, scheme)
         raise ValidationError("backend", f"backend {backend!r} cannot run this model: {why_not}")
-    parallel = backend == "numba-parallel" or (backend == "auto" and _threads_pay(model))
+    devices = model.has_velocity_stage or model.ground is not None
+    if backend == "numba-parallel" and devices:
+        raise ValidationError("backend", "backend 'numba-parallel' cannot run this model: the threaded kernel has "
+                                         "no damping or ground contact yet (use 'numba')")
+    parallel = backend == "numba-parallel" or (backend == "auto" and _threads_pay(model) and not devices)
     return NumbaStepper(model, scheme, parallel=parallel)

@@ -200,6 +200,33 @@ def _energy_plot(traj: Trajectory, out: Path, name: str, painter: Painter) -> li
     return ["![energy](energy.png)\n"]
 
 
+def _history_plots(c: Composed, setup: DynamicSetup, traj: Trajectory, out: Path, painter: Painter) -> list[str]:
+    """histories.png: each named set's mean displacement along every axis it moves on; ground_force.png with a
+    ground."""
+    from ..reports import plots
+
+    X, s = traj.recorded("x"), c.structure
+    series = []
+    for j, name in enumerate(c.scene.output["histories"]):
+        idx = c.nodes(name, "[output] histories")
+        for a in range(s.dim):
+            u = (X[:, idx, a] - s.nodes[idx, a]).mean(axis=1)
+            if np.abs(u).max(initial=0.0) > 1e-3 * max(np.abs(X - s.nodes).max(initial=0.0), 1e-300):
+                series.append((traj.t, u, f"C{j}{'-:-.'[a]}", f"{name} u{'xyz'[a]}"))
+    md = []
+    if series:
+        painter.draw(plots.plot_xy, series, out / "histories.png", "t [s]", "mean displacement [m]",
+                     f"{c.scene.name}: node sets")
+        md.append("![histories](histories.png)\n")
+    ground = setup.model.ground
+    if ground is not None:
+        force = np.array([ground.stiffness * ground.depth(x).sum() for x in X])
+        painter.draw(plots.plot_xy, [(traj.t, force, "C3-", "contact force")], out / "ground_force.png", "t [s]",
+                     "ground force [N]", f"{c.scene.name}: ground contact")
+        md.append("![ground force](ground_force.png)\n")
+    return md
+
+
 def run_dynamic(c: Composed, out: Path, progress: Callable[[float], None] | None, plots_enabled: bool,
                 ck: Checkpoints | None, build_s: float) -> tuple[dict[str, Any], Trajectory]:
     """Solve, analyse and write a dynamic scene; returns the summary it wrote and the trajectory. The pictures'
@@ -237,6 +264,8 @@ def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, serie
         part, body = _lattice(c, setup.model, traj, out, painter)
         summary.update(part)
     body += energy_md
+    if painter is not None and c.scene.output["plots"] and c.scene.output["histories"]:
+        body += _history_plots(c, setup, traj, out, painter)
     if series is not None:
         body.append(f"\nVTU series: `{series.index.name}` ({len(series.entries)} frames) — open in ParaView.\n")
     if painter is not None:
