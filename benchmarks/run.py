@@ -39,6 +39,7 @@ from tensfem.studies.cases import prism_law, pushed_strip
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the section modules beside this file
 import beams
+import devices
 import loop
 import pictures
 import process
@@ -390,6 +391,7 @@ def sections(quick: bool) -> list[str]:
            md_table(["picture", "first, fresh process [s]", "again, same process [s]"],
                     pictures.picture_rows(0.05 if quick else None), ".3g")]
     md += vibrations.section(quick)
+    md += devices.section(quick)
     md += ["\n## Whole-process times\n", process.__doc__.split("\n\n", 1)[1].strip() + "\n",
            md_table(["command", "wall [s] (median)", "/ interpreter start"], process.process_rows(5), ".3g")]
     return md

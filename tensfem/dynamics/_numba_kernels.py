@@ -245,9 +245,9 @@ def ground_forces(x, f, gp, gn, gk):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def member_damping(x, v, f, members, code, k, rest, dash, beta):  # pragma: no cover - jitted
-    """f += Σ_e c_e (e·Δv) e over the members, c_e = β k_e + c_e^dashpot, zero on a slack cable (or a member of
-    no stiffness): the numpy path's ``nodal_force(c · rate, direction)`` (f is zero on entry)."""
+def damping_geometry(x, members, code, k, rest, dash, beta, e, c):  # pragma: no cover - jitted
+    """Each member's unit direction e (x_j − x_i)/l and viscous coefficient c = β k + c^dashpot, zero on a slack
+    cable (or a member of no stiffness): computed once per velocity stage (the positions do not move in it)."""
     dim = x.shape[1]
     for m in range(members.shape[0]):
         i = members[m, 0]
@@ -255,15 +255,53 @@ def member_damping(x, v, f, members, code, k, rest, dash, beta):  # pragma: no c
         lm = member_length(x, i, j)
         s = lm - rest[m]
         slack = (k[m] == 0.0) | ((code[m] == 1) & (s < 0.0))
-        c = 0.0 if slack else beta * k[m] + dash[m]
-        rate = (v[j, 0] - v[i, 0]) * ((x[j, 0] - x[i, 0]) / lm)
-        for a in range(1, dim):
-            rate = rate + (v[j, a] - v[i, a]) * ((x[j, a] - x[i, a]) / lm)
-        t = c * rate
+        c[m] = 0.0 if slack else beta * k[m] + dash[m]
         for a in range(dim):
-            w = t * ((x[j, a] - x[i, a]) / lm)
-            f[j, a] += w
-            f[i, a] -= w
+            e[m, a] = (x[j, a] - x[i, a]) / lm
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def member_damping(v, f, members, e, c):  # pragma: no cover - jitted
+    """f += Σ_e c_e (e·Δv) e over the members: the numpy path's ``nodal_force(c · rate, direction)`` (f is zero
+    on entry; e·Δv summed axis by axis). Written out for 2D and 3D, as ``member_forces`` is."""
+    dim = v.shape[1]
+    if dim == 2:
+        for m in range(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            e0 = e[m, 0]
+            e1 = e[m, 1]
+            t = c[m] * ((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1)
+            w0 = t * e0
+            w1 = t * e1
+            f[j, 0] += w0
+            f[i, 0] -= w0
+            f[j, 1] += w1
+            f[i, 1] -= w1
+    elif dim == 3:
+        for m in range(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            e0 = e[m, 0]
+            e1 = e[m, 1]
+            e2 = e[m, 2]
+            t = c[m] * (((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1) + (v[j, 2] - v[i, 2]) * e2)
+            w0 = t * e0
+            w1 = t * e1
+            w2 = t * e2
+            f[j, 0] += w0
+            f[i, 0] -= w0
+            f[j, 1] += w1
+            f[i, 1] -= w1
+            f[j, 2] += w2
+            f[i, 2] -= w2
+    else:
+        for m in range(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            t = c[m] * ((v[j, 0] - v[i, 0]) * e[m, 0])
+            f[j, 0] += t * e[m, 0]
+            f[i, 0] -= t * e[m, 0]
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
@@ -307,10 +345,13 @@ def friction_stage(x, v, free, node_mass, tau, gp, gn, gk, mu, reg):  # pragma: 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def velocity_stage(x, v, f, members, code, k, rest, inv_m, free, first, tau, has_mass, mass_factor, visc, dash,
-                   beta, dof_mass, damped, ke, a0, a1, vt, friction, gp, gn, gk, mu, reg):  # pragma: no cover - jitted
+                   beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, geometry, friction, gp, gn, gk, mu,
+                   reg):  # pragma: no cover - jitted
     """The numpy path's ``TrussModel.velocity_stage`` over a time ``tau``: friction, the member dashpots and β K_m
     by Heun's rule, the mass damping exactly (v ← e^(−α τ) v, the factor given), in that order before the
-    symplectic step (``first``) and the reverse after it; each DOF's kinetic-energy drop added to ``damped``."""
+    symplectic step (``first``) and the reverse after it; each DOF's kinetic-energy drop added to ``damped``.
+    ``geometry``: compute the members' directions and coefficients (False: those in ``ve``, ``vc`` are of these
+    positions already, from the stage that ended the previous step)."""
     V = v.reshape(-1)
     DM = dof_mass.reshape(-1)
     KE = ke.reshape(-1)
@@ -328,11 +369,13 @@ def velocity_stage(x, v, f, members, code, k, rest, inv_m, free, first, tau, has
                 A0 = a0.reshape(-1)
                 A1 = a1.reshape(-1)
                 VT = vt.reshape(-1)
-                member_damping(x, v, f, members, code, k, rest, dash, beta)
+                if geometry:
+                    damping_geometry(x, members, code, k, rest, dash, beta, ve, vc)
+                member_damping(v, f, members, ve, vc)
                 damping_acceleration(f, inv_m, free, a0)
                 for q in range(n):
                     VT[q] = V[q] + tau * A0[q]
-                member_damping(x, vt, f, members, code, k, rest, dash, beta)
+                member_damping(vt, f, members, ve, vc)
                 damping_acceleration(f, inv_m, free, a1)
                 for q in range(n):
                     V[q] = V[q] + (0.5 * tau) * (A0[q] + A1[q])
@@ -346,15 +389,18 @@ def velocity_stage(x, v, f, members, code, k, rest, inv_m, free, first, tau, has
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
 def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
         prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, stage, has_mass, mass_factor, visc, dash, beta,
-        dof_mass, damped, ke, a0, a1, vt, ground, gp, gn, gk, friction, mu, reg):  # pragma: no cover - jitted
+        dof_mass, damped, ke, a0, a1, vt, ve, vc, ground, gp, gn, gk, friction, mu, reg):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]
     tau = 0.5 * h
+    geo = False  # the members' damping geometry in ve, vc is of the current positions
     for _ in range(n_steps):
-        if stage:  # half a velocity stage before the symplectic step (docs/physics.md §13)
+        if stage:  # half a velocity stage before the symplectic step (docs/physics.md §13); the stage that ended
+            # the previous step left the members' geometry at these positions
             velocity_stage(x, v, f, members, code, k, rest, inv_m, free, True, tau, has_mass, mass_factor, visc,
-                           dash, beta, dof_mass, damped, ke, a0, a1, vt, friction, gp, gn, gk, mu, reg)
+                           dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, not geo, friction, gp, gn, gk, mu,
+                           reg)
         o = 0
         while o < n_ops:
             c = coefs[o] * h
@@ -379,7 +425,9 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                 o += 1
         if stage:  # and half a velocity stage after it
             velocity_stage(x, v, f, members, code, k, rest, inv_m, free, False, tau, has_mass, mass_factor, visc,
-                           dash, beta, dof_mass, damped, ke, a0, a1, vt, friction, gp, gn, gk, mu, reg)
+                           dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, True, friction, gp, gn, gk, mu,
+                           reg)
+            geo = True
         if track:
             track_peak(x, members, rest, peak)
     return n_eval, valid

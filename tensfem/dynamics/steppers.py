@@ -127,7 +127,9 @@ def _device_arrays(model: TrussModel) -> _Devices:
     dash = np.ascontiguousarray(model.dashpots)
     visc = bool(beta > 0 or np.any(dash > 0))
     stage = model.has_velocity_stage
-    scratch = tuple(np.zeros(shape) for _ in range(4)) if stage else tuple(np.zeros((1, shape[1])) for _ in range(4))
+    n = s.n_members if visc else 1
+    scratch = (*(np.zeros(shape if stage else (1, shape[1])) for _ in range(4)), np.zeros((n, shape[1])),
+               np.zeros(n))  # ke, a0, a1, vt; the members' directions and viscous coefficients
     return _Devices(stage, alpha > 0, float(alpha), visc, dash, float(beta),
                     np.ascontiguousarray(np.repeat(s.node_mass[:, None], shape[1], axis=1)), np.zeros((1, shape[1])),
                     scratch, g is not None,
