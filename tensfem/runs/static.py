@@ -20,7 +20,7 @@ from ..reports.markdown import environment, footer, format_keys, md_table
 from ..scene.compose import Composed, StaticSetup, static_setup
 from ..scene.kinds import RunRequest, SceneResult
 from ..scene.model import Scene
-from ..statics import EquilibriumPath, settle, trace_path
+from ..statics import EquilibriumPath, settle, trace_path, trace_schedule
 from .modal import member_masses
 
 __all__ = ["describe", "estimate", "frequencies", "run", "run_static", "solve_scene"]
@@ -35,10 +35,14 @@ def solve(c: Composed, progress: Callable[[int, float], None] | None = None) -> 
     sv = setup.solver
     with task(f"run {c.scene.name}", setup.lam_max, "λ") as bar:
         cb = progress if progress is not None else (lambda k, lam: bar.update_to(abs(lam), f"step {k}"))
-        path = trace_path(setup.problem, setup.controller, lam_max=setup.lam_max, max_steps=setup.max_steps,
-                          events=setup.events, rtol=sv["rtol"], stability=sv["stability"],
-                          locate_events=sv["locate_events"], branch_switch=sv["branch_switch"], progress=cb,
-                          solver=sv["linear"])
+        options = dict(max_steps=setup.max_steps, events=setup.events, rtol=sv["rtol"], stability=sv["stability"],
+                       locate_events=sv["locate_events"], progress=cb, solver=sv["linear"])
+        schedule = c.scene.controller.get("schedule")
+        if schedule:  # load, unload, reload: legs of load control
+            path = trace_schedule(setup.problem, schedule, abs(setup.controller.step), **options)
+        else:
+            path = trace_path(setup.problem, setup.controller, lam_max=setup.lam_max,
+                              branch_switch=sv["branch_switch"], **options)
     return setup, path
 
 

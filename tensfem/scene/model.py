@@ -26,7 +26,8 @@ Layout::
                      strikes "impact_opposite" with −v0 (a table, or [[impact]] tables)
     [integrator]     dynamic: method, dt, safety, t_end, allow_unstable, max_drift, backend, initial = "given" |
                      "static" (settle under the dead loads first)
-    [controller]     static: type = "load" | "displacement" | "arc_length", step, bounds, node/axis, variant, psi
+    [controller]     static: type = "load" | "displacement" | "arc_length", step, bounds, node/axis, variant, psi;
+                     schedule = [0, λ1, λ2, …]: load control through those load factors in turn
     [stop]           static: load_factor, max_steps, displacement = {node, axis, value}
     [[event]]        static: type = "cable_slack" | "member_force" | "reaction" | "displacement" | "load_factor",
                      terminal, direction
@@ -130,7 +131,7 @@ CONTROLLER_SCHEMA: Spec = {
     "max_iterations": ((int,), default_of(Controller, "max_iterations"), int_at_least(2)),
     "node": ((str, int), OPTIONAL, node_ref), "axis": ((str,), OPTIONAL, one_of(*AXES)),
     "variant": ((str,), default_of(ArcLength, "variant"), one_of("crisfield", "riks")),
-    "psi": (NUM, default_of(ArcLength, "psi"), nonneg)}
+    "psi": (NUM, default_of(ArcLength, "psi"), nonneg), "schedule": ((list,), OPTIONAL, numbers())}
 TARGET_SCHEMA: Spec = {"node": ((str, int), None, node_ref), "axis": ((str,), None, one_of(*AXES)),
                        "value": (NUM, None, finite)}
 STOP_SCHEMA: Spec = {"load_factor": (NUM, OPTIONAL, positive),
@@ -419,6 +420,15 @@ def _cross_checks(scene: Scene) -> None:
 def _static_check(scene: Scene) -> None:
     if not (scene.loads or scene.prescribed):
         raise scene.error("[[load]]", "a static scene needs a [[load]] or a [[prescribed]] pattern")
+    ctl = scene.controller
+    if "schedule" in ctl:
+        if ctl["type"] != "load":
+            raise scene.error("[controller] schedule", "a schedule of λ is traced by load control: type = \"load\"")
+        if "load_factor" in scene.stop:
+            raise scene.error("[stop] load_factor", "a [controller] schedule ends at its last load factor; remove it")
+        v = ctl["schedule"]
+        if len(v) < 2 or v[0] != 0 or any(a == b for a, b in zip(v, v[1:], strict=False)):
+            raise scene.error("[controller] schedule", f"must start at 0 and change at every entry, got {v}")
     modal = scene.sections["modal"]
     if not modal["along_path"] and dict(modal) != section(scene.source, "modal", {}, MODAL_SCHEMA):
         raise scene.error("[modal] along_path", "a static scene's [modal] table needs along_path = true (the "

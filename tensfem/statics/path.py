@@ -116,6 +116,14 @@ class _Step:
     ds: float
 
 
+@dataclass(frozen=True)
+class _Jump(Refused):
+    """A step refused as a jump: the corrector's distance over the predictor's, and the point it reached."""
+
+    ratio: float = 0.0
+    point: Any = None
+
+
 def _force_scale(t: FloatArray, lam: float, f_ref: FloatArray) -> float:
     return float(np.linalg.norm(t) + abs(lam) * np.linalg.norm(f_ref))
 
@@ -210,9 +218,11 @@ class _Tracer:
         if res is None:
             return Refused("Newton did not converge")
         if lin.fact is not None and self.controller.rejects_jumps:
-            corr = np.linalg.norm(res.start.u - start.u - pred[:-1])
-            if corr > self.jump_factor * np.linalg.norm(pred[:-1]) and corr > 1e-12:
-                return Refused("the corrector jumped to a distant branch")
+            corr = float(np.linalg.norm(res.start.u - start.u - pred[:-1]))
+            size = float(np.linalg.norm(pred[:-1]))
+            if corr > self.jump_factor * size and corr > 1e-12:
+                return _Jump("the corrector jumped to a distant branch", ratio=float(corr / max(size, 1e-300)),
+                             point=res)
         inc = np.append(res.start.u - start.u, res.start.lam - start.lam)
         if float(inc[:-1] @ t_new[:-1]) + self.psi2 * float(inc[-1] * t_new[-1]) < 0:
             return Refused("the corrector turned back along the path")  # e.g. on an earlier point: retried smaller
@@ -220,10 +230,19 @@ class _Tracer:
 
     def step_with_cutbacks(self, start: StepStart, lin: Linear, t_new: FloatArray, ds: float, ds_min: float
                            ) -> _Step | Refused:
+        jump: _Jump | None = None
         while True:
             result = self.step(start, lin, t_new, ds)
             if isinstance(result, _Step) or result.fatal:
                 return result
+            if isinstance(result, _Jump):
+                # a jump to another branch corrects by a distance that does not shrink with the step, so its ratio
+                # to the predictor grows as the step is cut back; a kink of the path at the start (a cable going
+                # slack or yielding right there: the tangent is the stiffer side's) corrects in proportion, and
+                # the ratio stays: that step is the path's
+                if jump is not None and result.ratio <= 1.05 * jump.ratio:
+                    return result.point
+                jump = result
             self.n_rejected += 1
             log.info("step at λ = %.6g: %s; cut back to %.4g", start.lam, result.reason, 0.5 * ds)
             ds *= 0.5
@@ -556,7 +575,7 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
 
 def _start(tr: _Tracer) -> _Step | str:
     p = tr.problem
-    start = StepStart(np.zeros(p.n_free), 0.0, p.assembler.initial_law_state)
+    start = StepStart(np.zeros(p.n_free), 0.0, p.start_law_state)
     R, f_full, st, lin = tr.evaluate(start.u, 0.0, start.law_state)
     if np.linalg.norm(R) > 1e-8 * (_force_scale(st.force, 0.0, p.f_ref) + tr.dead_scale) + 1e-12 * tr.ea_max:
         hint = (": the path starts from x0, which must be the equilibrium under the dead load (settle the problem "

@@ -53,6 +53,9 @@ class StaticProblem:
     dead_load : (n_nodes, dim) array, or a mapping {node set name or indices: force per node}, optional
         A load f_dead [N] that is not scaled by λ (a scene's ``[[load]] dead = true``). The path starts from
         ``x0``, which must then be the equilibrium under it: :func:`tensfem.statics.settle` finds it.
+    law_state : (n_members,) array, optional
+        The laws' committed internal state at ``x0`` (the permanent elongations of yielding cables; default: the
+        unloaded state), for a path that continues another (:func:`tensfem.statics.trace_schedule`).
     gravity : (dim,) vector [m/s²], optional
         Adds the weight m g of every node's mass to the dead load (zero on held DOFs, which pass it to their
         reactions); once applied the field is None and the weights are in ``dead_load``.
@@ -70,6 +73,7 @@ class StaticProblem:
     loads: Mapping[NodeRef, Any] | None = None
     dead_load: FloatArray = None  # type: ignore[assignment]
     gravity: Any = None
+    law_state: FloatArray | None = None
 
     def __post_init__(self) -> None:
         self._by_name()
@@ -106,6 +110,17 @@ class StaticProblem:
             object.__setattr__(self, "gravity", None)  # applied: in the dead load (so dataclasses.replace works)
         held = s.replace(fixed=s.fixed | pres)
         object.__setattr__(self, "_asm", Assembler(held))
+        if self.law_state is not None:
+            ls = np.array(self.law_state, dtype=np.float64)
+            if ls.shape != (s.n_members,) or not np.all(np.isfinite(ls)):
+                raise ValidationError("StaticProblem.law_state", f"expected {s.n_members} finite numbers")
+            ls.setflags(write=False)
+            object.__setattr__(self, "law_state", ls)
+
+    @property
+    def start_law_state(self) -> FloatArray:
+        """The laws' committed state at ``x0``: ``law_state``, or the unloaded state."""
+        return self.law_state if self.law_state is not None else self.assembler.initial_law_state
 
     def _by_name(self) -> None:
         """Supports, loads and prescribed motions given by set name (tensfem.loading) into arrays."""
