@@ -143,7 +143,7 @@ class Assembler:
         return X
 
     def member_state(self, x: ArrayLike, displacement: ArrayLike | None = None,
-                     law_state: ArrayLike | None = None) -> MemberState:
+                     law_state: ArrayLike | None = None, rest: FloatArray | None = None) -> MemberState:
         """Lengths, directions, axial forces and tangents of every member at positions ``x``, through its law.
 
         With ``displacement`` (U = x − the structure's nodes, known without cancellation, as in the statics) the
@@ -151,19 +151,24 @@ class Assembler:
         length L instead of as the difference of two nearly equal lengths, so its round-off scales with the
         displacement, not with the coordinates: very stiff bars (k̃ ~ 1e7 N/m at ‖x‖ ~ 1 m) and bar/cable
         stiffness ratios of 1e10 and more keep their digits. ``law_state`` is the committed internal state of
-        the laws (default: the unloaded state); the result carries the trial state.
+        the laws (default: the unloaded state); the result carries the trial state. ``rest``: rest lengths that
+        replace the structure's (an actuated member's, :class:`~tensfem.statics.StaticProblem` ``actuation``), with
+        the stiffness EA/l̄ of each.
         """
         X = self.positions(x)
         length, direction = mk.kinematics(X, self._members)
+        own = rest is None
+        rest_l = self._rest if rest is None else rest
+        k = self._k if rest is None else self.structure.axial_stiffness / rest
         if displacement is None:
-            stretch = length - self._rest
+            stretch = length - rest_l
         else:
             U = self.positions(displacement)
             dU = mk.member_vectors(U, self._members)
             stretch = ((2.0 * np.einsum("ij,ij->i", self._ref_vec, dU) + np.einsum("ij,ij->i", dU, dU))
-                       / (length + self._ref_len) + self._ref_stretch)
+                       / (length + self._ref_len) + (self._ref_stretch if own else self._ref_len - rest_l))
         state = self._zero_state if law_state is None else np.asarray(law_state, dtype=np.float64)
-        t, k_t, new_state = self.laws.force(stretch, self._rest, self._k, state)
+        t, k_t, new_state = self.laws.force(stretch, rest_l, k, state)
         return MemberState(length, direction, k_t, t, stretch, new_state)
 
     # ------------------------------------------------------------------ forces and energies

@@ -52,7 +52,7 @@ def test_scene_loader_fuzz(d):
         assert str(exc).startswith("fuzz.toml: ")
     else:
         if scene.is_static:
-            assert scene.controller["step"] != 0 and (scene.loads or scene.prescribed)
+            assert scene.controller["step"] != 0 and (scene.loads or scene.prescribed or scene.sections["actuator"])
         elif scene.kind.name == "dynamic":
             assert scene.integrator["t_end"] > 0 and all(math.isfinite(i["v0"]) for i in scene.impacts)
         elif scene.kind.name == "modal":

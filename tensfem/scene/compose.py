@@ -374,12 +374,23 @@ def _event(c: Composed, i: int, e: Mapping[str, Any]) -> list[Event]:
     return [DisplacementReaches(_one_node(c, e["nodes"], f"{key} nodes"), axis, e["value"], **common)]
 
 
+def _actuation(c: Composed) -> FloatArray | None:
+    """The [[actuator]] tables as an actuation strain per member (None without any)."""
+    tables = c.scene.sections.get("actuator", ())
+    if not tables:
+        return None
+    a = np.zeros(c.structure.n_members)
+    for i, t in enumerate(tables):
+        a[c.members(t["members"], f"[[actuator]] #{i + 1} members")] += t["strain"]
+    return a
+
+
 def static_setup(c: Composed) -> StaticSetup:
     scene = c.scene
     load, pres = _patterns(c)
     try:
         problem = StaticProblem(c.structure, load=load, prescribed=pres, dead_load=_loads(c, dead=True),
-                                gravity=_gravity(c))
+                                gravity=_gravity(c), actuation=_actuation(c))
     except ValidationError as exc:
         raise scene.error("[[load]] / [[prescribed]]", str(exc)) from None
     events: list[Event] = [ev for i, e in enumerate(scene.events) for ev in _event(c, i, e)]

@@ -22,6 +22,7 @@ Layout::
     [damping]        dynamic: mass = α [1/s], stiffness = β [s] (Rayleigh; β through taut members only)
     [ground]         dynamic: point, normal, stiffness [N/m], friction, regularization [m/s]
     [[prescribed]]   static: nodes + displacement = [dx, dy, dz] [m] scaled by λ, or pattern = "NAME" of the builder
+    [[actuator]]     static: members (a set or indices) + strain: their rest lengths l̄ (1 + λ strain)
     [impact]         dynamic, optional: v0 [m/s] on nodes (default "impact") along direction; mode = "double" also
                      strikes "impact_opposite" with −v0 (a table, or [[impact]] tables)
     [integrator]     dynamic: method, dt, safety, t_end, allow_unstable, max_drift, backend, initial = "given" |
@@ -104,6 +105,7 @@ SUPPORT_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "fix": ((li
 LOAD_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "force": ((list,), None, numbers()),
                      "dead": ((bool,), False, None)}
 GRAVITY_SCHEMA: Spec = {"g": ((list,), None, numbers())}
+ACTUATOR_SCHEMA: Spec = {"members": ((str, int, list), None, None), "strain": (NUM, None, nonzero)}
 DAMPING_SCHEMA: Spec = {"mass": (NUM, default_of(Damping, "mass"), nonneg),
                         "stiffness": (NUM, default_of(Damping, "stiffness"), nonneg)}
 GROUND_SCHEMA: Spec = {"point": ((list,), None, numbers()), "normal": ((list,), None, numbers()),
@@ -418,8 +420,8 @@ def _cross_checks(scene: Scene) -> None:
 
 
 def _static_check(scene: Scene) -> None:
-    if not (scene.loads or scene.prescribed):
-        raise scene.error("[[load]]", "a static scene needs a [[load]] or a [[prescribed]] pattern")
+    if not (scene.loads or scene.prescribed or scene.sections["actuator"]):
+        raise scene.error("[[load]]", "a static scene needs a [[load]], a [[prescribed]] pattern or an [[actuator]]")
     ctl = scene.controller
     if "schedule" in ctl:
         if ctl["type"] != "load":
@@ -482,7 +484,7 @@ register(AnalysisKind(
     sections={"controller": Section(CONTROLLER_SCHEMA, required=True), "stop": Section(STOP_SCHEMA),
               "prescribed": Section(PRESCRIBED_SCHEMA, array=True), "event": Section(EVENT_SCHEMA, array=True),
               "solver": Section(SOLVER_SCHEMA), "modal": Section(MODAL_SCHEMA),
-              "gravity": Section(GRAVITY_SCHEMA, switch=True)},
+              "gravity": Section(GRAVITY_SCHEMA, switch=True), "actuator": Section(ACTUATOR_SCHEMA, array=True)},
     output=STATIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "dynamic", "explicit impact dynamics, with the energy audit and the wave analysis",

@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from .. import members as mk
 from ..assembly import Assembler, MemberState
 from ..errors import ValidationError
 from ..loading import NodeRef, gravity_force, node_vectors, supported
@@ -53,6 +54,10 @@ class StaticProblem:
     dead_load : (n_nodes, dim) array, or a mapping {node set name or indices: force per node}, optional
         A load f_dead [N] that is not scaled by λ (a scene's ``[[load]] dead = true``). The path starts from
         ``x0``, which must then be the equilibrium under it: :func:`tensfem.statics.settle` finds it.
+    actuation : (n_members,) array, or a mapping {member set name or indices: strain}, optional
+        Rest-length control: member e's rest length is l̄_e (1 + λ a_e), so λ is the actuation (deployment,
+        morphing: a cable shortened by 10 % at λ = 1 has a = −0.1) and its stiffness EA/l̄ follows. Laws whose
+        force is a function of the strain (l − l̄)/l̄ only (linear, cable, tabulated); not yielding cables.
     law_state : (n_members,) array, optional
         The laws' committed internal state at ``x0`` (the permanent elongations of yielding cables; default: the
         unloaded state), for a path that continues another (:func:`tensfem.statics.trace_schedule`).
@@ -74,6 +79,7 @@ class StaticProblem:
     dead_load: FloatArray = None  # type: ignore[assignment]
     gravity: Any = None
     law_state: FloatArray | None = None
+    actuation: Any = None
 
     def __post_init__(self) -> None:
         self._by_name()
@@ -91,17 +97,11 @@ class StaticProblem:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         pres = self.prescribed != 0
-        if np.any(pres & s.fixed):
-            i = np.argwhere(pres & s.fixed)[0]
-            raise ValidationError("StaticProblem.prescribed", "DOF is already fixed by a support", tuple(i))
-        if np.any((self.load != 0) & (s.fixed | pres)):
-            i = np.argwhere((self.load != 0) & (s.fixed | pres))[0]
-            raise ValidationError("StaticProblem.load", "load on a fixed or prescribed DOF", tuple(i))
-        if np.any((self.dead_load != 0) & (s.fixed | pres)):
-            i = np.argwhere((self.dead_load != 0) & (s.fixed | pres))[0]
-            raise ValidationError("StaticProblem.dead_load", "dead load on a fixed or prescribed DOF", tuple(i))
-        if not (np.any(self.load != 0) or np.any(pres)):
-            raise ValidationError("StaticProblem", "give a non-zero load or prescribed displacement pattern")
+        self._check_held(pres)
+        self._actuation()
+        if not (np.any(self.load != 0) or np.any(pres) or self.actuated):
+            raise ValidationError("StaticProblem", "give a non-zero load, prescribed displacement or actuation "
+                                                   "pattern")
         if self.gravity is not None:
             weight = np.where(pres, 0.0, gravity_force(s, self.gravity))
             dead = self.dead_load + weight
@@ -116,6 +116,52 @@ class StaticProblem:
                 raise ValidationError("StaticProblem.law_state", f"expected {s.n_members} finite numbers")
             ls.setflags(write=False)
             object.__setattr__(self, "law_state", ls)
+
+    def _check_held(self, pres: NDArray[np.bool_]) -> None:
+        """No prescribed motion on a support, no load on a held DOF."""
+        fixed = self.structure.fixed
+        for name, bad, why in (("prescribed", pres & fixed, "DOF is already fixed by a support"),
+                               ("load", (self.load != 0) & (fixed | pres), "load on a fixed or prescribed DOF"),
+                               ("dead_load", (self.dead_load != 0) & (fixed | pres),
+                                "dead load on a fixed or prescribed DOF")):
+            if np.any(bad):
+                raise ValidationError(f"StaticProblem.{name}", why, tuple(np.argwhere(bad)[0]))
+
+    def _actuation(self) -> None:
+        s = self.structure
+        a = self.actuation
+        if a is None:
+            return
+        if isinstance(a, Mapping):
+            arr = np.zeros(s.n_members)
+            for ref, v in a.items():
+                idx = s.member_set(ref) if isinstance(ref, str) else np.atleast_1d(np.asarray(ref, dtype=np.int64))
+                arr[idx] += float(v)
+            a = arr
+        arr = np.array(a, dtype=np.float64)
+        if arr.shape != (s.n_members,) or not np.all(np.isfinite(arr)):
+            raise ValidationError("StaticProblem.actuation", f"expected {s.n_members} finite actuation strains")
+        stateful = [i for i, law in enumerate(s.laws) if law.has_state and np.any(arr[s.law == i] != 0)]
+        if stateful:
+            raise ValidationError("StaticProblem.actuation", f"members of law {s.laws[stateful[0]].type_name!r} "
+                                                             "cannot be actuated (their force is not a function of "
+                                                             "the strain alone)")
+        arr.setflags(write=False)
+        object.__setattr__(self, "actuation", arr if np.any(arr != 0) else None)
+
+    @property
+    def actuated(self) -> bool:
+        return self.actuation is not None
+
+    def rest_at(self, lam: float) -> FloatArray | None:
+        """The rest lengths at load factor λ under the actuation (None without one: the structure's)."""
+        if self.actuation is None:
+            return None
+        rest = self.structure.rest_length * (1.0 + lam * self.actuation)
+        if np.any(rest <= 0):
+            i = int(np.flatnonzero(rest <= 0)[0])
+            raise ValidationError("StaticProblem.actuation", f"member {i}'s rest length reaches zero at λ = {lam:.6g}")
+        return rest
 
     @property
     def start_law_state(self) -> FloatArray:
@@ -193,7 +239,7 @@ class StaticProblem:
         ``law_state``; the member state carries the trial one)."""
         asm = self.assembler
         x = self.positions(u, lam)
-        st = asm.member_state(x, displacement=self.displacement(u, lam), law_state=law_state)
+        st = asm.member_state(x, displacement=self.displacement(u, lam), law_state=law_state, rest=self.rest_at(lam))
         f = asm.internal_force(x, st).ravel()
         r = f[asm.free_dofs] - lam * self.f_ref
         return (r - self.f_dead if self.has_dead_load else r), f, st
@@ -209,6 +255,11 @@ class StaticProblem:
         q = self.f_ref.copy()
         if np.any(self.prescribed):
             q -= asm.tangent_matvec(x, self.prescribed, blocks=blocks).ravel()[asm.free_dofs]
+        rest = self.rest_at(lam)
+        if self.actuation is not None and rest is not None:  # ∂t/∂λ = −k_eff (l/l̄) dl̄/dλ, a law of the strain
+            dt = -st.k_eff * (st.length / rest) * (self.structure.rest_length * self.actuation)
+            q -= mk.nodal_force(dt, st.direction, self.structure.members, self.structure.n_nodes).ravel()[
+                asm.free_dofs]
         return K, q
 
     def reactions(self, f_full: FloatArray) -> FloatArray:
