@@ -177,10 +177,13 @@ class Assembler:
         st = self.member_state(x) if state is None else state
         return mk.nodal_force(st.force, st.direction, self._members, self.n_nodes)
 
-    def member_energy(self, x: ArrayLike, state: MemberState | None = None) -> FloatArray:
-        """Stored elastic energy of each member [J], shape (n_members,)."""
-        st = self.member_state(x) if state is None else state
-        return self.laws.energy(st.stretch, self._rest, self._k, st.law_state)
+    def member_energy(self, x: ArrayLike, state: MemberState | None = None, rest: FloatArray | None = None
+                      ) -> FloatArray:
+        """Stored elastic energy of each member [J], shape (n_members,); ``rest`` as in :meth:`member_state`."""
+        st = self.member_state(x, rest=rest) if state is None else state
+        if rest is None:
+            return self.laws.energy(st.stretch, self._rest, self._k, st.law_state)
+        return self.laws.energy(st.stretch, rest, self.structure.axial_stiffness / rest, st.law_state)
 
     def dissipated_energy(self, state: MemberState) -> FloatArray:
         """Work dissipated so far by each member [J] (yielding cables), shape (n_members,)."""

@@ -32,7 +32,8 @@ class State:
     them — each member's largest squared length l² at the end of any step since the recorder last read it (the
     recorder turns it into the largest strain (l − l̄)/l̄: the same bits, the map being monotone), and the energy
     the velocity stages (damping, friction) have removed so far from each DOF [J] (None without them: kept per
-    DOF so that both steppers add the same numbers in the same order; the audit sums it)."""
+    DOF so that both steppers add the same numbers in the same order; the audit sums it), and the integral of
+    ∂E/∂t of the drives (load histories, actuators: :mod:`.drives`) so far [J]."""
 
     t: float
     x: FloatArray
@@ -42,6 +43,7 @@ class State:
     law_state: FloatArray
     peak: FloatArray | None = None
     damped: FloatArray | None = None
+    driven: float = 0.0
 
 
 Accelerate = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
@@ -68,19 +70,22 @@ class SplitScheme:
     def init(self, t: float, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
         return State(t, x.copy(), v.copy(), None, 0, law_state.copy())
 
-    def step(self, s: State, h: float, accel: Accelerate) -> State:
-        """One step of length h; ``accel(x, law_state) -> (a, trial law_state)``."""
+    def step(self, s: State, h: float, accel: Accelerate, timed: bool = False) -> State:
+        """One step of length h; ``accel(x, law_state) -> (a, trial law_state)``, or with ``timed``
+        ``accel(x, law_state, t)`` at the time of the kick (the drifts so far advance it)."""
         x, v, a, n, ls = s.x.copy(), s.v.copy(), s.a, s.n_force, s.law_state
+        t = s.t
         for kind, c in self.ops:
             if kind == "drift":
                 x += (c * h) * v
+                t += c * h
                 a = None
             else:
                 if a is None:
-                    a, ls = accel(x, ls)
+                    a, ls = accel(x, ls, t) if timed else accel(x, ls)  # type: ignore[call-arg]
                     n += 1
                 v += (c * h) * a
-        return State(s.t + h, x, v, a, n, ls, s.peak, s.damped)
+        return State(s.t + h, x, v, a, n, ls, s.peak, s.damped, s.driven)
 
     @functools.cached_property
     def stability_limit(self) -> float:

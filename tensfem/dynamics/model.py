@@ -13,6 +13,7 @@ returns the trial state of the evaluation, which an explicit run commits at ever
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from functools import cached_property
 
 import numpy as np
@@ -25,6 +26,7 @@ from ..errors import ValidationError
 from ..loading import gravity_force
 from ..structure import Structure
 from .devices import Damping, Ground
+from .drives import Actuator, TimedLoad, deviation
 
 __all__ = ["TrussModel"]
 
@@ -48,11 +50,19 @@ class TrussModel:
         Adds the weight m g of every node to the external load.
     ground : Ground, optional
         A penalty half-space with regularised friction.
+    timed_loads : TimedLoad sequence, optional
+        Force patterns times a factor of time (:mod:`.drives`), added to the constant load at every kick.
+    actuators : Actuator sequence, optional
+        Members whose rest length is l̄₀ φ(t) (one actuator per member).
+
+    A model with timed loads or actuators is *driven*: its forces depend on time, and its member quantities are
+    those at the model's clock (:meth:`set_time`; the steppers and ``simulate`` keep it at the state they look at).
     """
 
     def __init__(self, structure: Structure, external_force: ArrayLike | None = None, *,
                  damping: Damping | None = None, gravity: ArrayLike | None = None,
-                 ground: Ground | None = None) -> None:
+                 ground: Ground | None = None, timed_loads: Sequence[TimedLoad] = (),
+                 actuators: Sequence[Actuator] = ()) -> None:
         self.structure = structure
         self.assembler = Assembler(structure)
         n, d = structure.n_nodes, structure.dim
@@ -81,6 +91,10 @@ class TrussModel:
         if ground is not None:
             ground.check_dim(d)
         self.ground = ground
+        self.timed_loads = tuple(self._timed(tl, free) for tl in timed_loads)
+        self.actuators = tuple(actuators)
+        self._check_actuators()
+        self._clock = 0.0
         self._members = structure.members
         self._rest = structure.rest_length
         self._free = free
@@ -94,14 +108,86 @@ class TrussModel:
     def initial_law_state(self) -> FloatArray:
         return self.assembler.initial_law_state
 
+    # ---------------------------------------------------------------- drives
+    def _timed(self, tl: TimedLoad, free: NDArray[np.bool_]) -> TimedLoad:
+        f = np.asarray(tl.force)
+        if f.shape != self.shape:
+            raise ValidationError("TimedLoad.force", f"expected shape {self.shape}, got {f.shape}")
+        return TimedLoad(np.where(free, f, 0.0), tl.factor)
+
+    def _check_actuators(self) -> None:
+        s = self.structure
+        seen = np.zeros(s.n_members, dtype=bool)
+        for a in self.actuators:
+            m = np.asarray(a.members)
+            if np.any((m < 0) | (m >= s.n_members)):
+                raise ValidationError("Actuator.members", f"member index out of range 0..{s.n_members - 1}")
+            if np.any(seen[m]):
+                raise ValidationError("Actuator.members", f"member {int(m[seen[m]][0])} has two actuators")
+            if any(s.laws[i].has_state for i in np.unique(s.law[m])):
+                raise ValidationError("Actuator.members", "members of a yielding law cannot be actuated (their "
+                                                          "force is not a function of the strain alone)")
+            seen[m] = True
+
+    @property
+    def is_driven(self) -> bool:
+        """True with timed loads or actuators: the forces depend on time."""
+        return bool(self.timed_loads or self.actuators)
+
+    def set_time(self, t: float) -> None:
+        """The time at which member quantities and loads are evaluated when no time is given."""
+        self._clock = float(t)
+
+    def rest_at(self, t: float | None = None) -> FloatArray | None:
+        """The rest lengths at time t under the actuators (None without any: the structure's)."""
+        if not self.actuators:
+            return None
+        tt = self._clock if t is None else t
+        rest = self._rest.copy()
+        for a in self.actuators:
+            m = np.asarray(a.members)
+            rest[m] = self._rest[m] * a.factor(tt)
+        if np.any(rest <= 0):
+            raise ValidationError("Actuator", f"a rest length reaches zero at t = {tt:.6g} s")
+        return rest
+
+    def f_ext_at(self, t: float | None = None) -> FloatArray:
+        """The external load at time t: the constant part plus every timed load [N]."""
+        if not self.timed_loads:
+            return self.f_ext
+        tt = self._clock if t is None else t
+        f = self.f_ext.copy()
+        for tl in self.timed_loads:
+            f += tl.factor(tt) * np.asarray(tl.force)
+        return f
+
+    def drive_rate(self, x: FloatArray, x_ref: FloatArray, law_state: FloatArray, t: float) -> float:
+        """∂E/∂t at (x, t) [W]: −φ'(t) F·(x − x_ref) of the timed loads, plus Σ (∂U/∂l̄) l̄'(t) of the actuated
+        members, ∂U/∂l̄ = U/l̄ − t_axial l/l̄ for a law of the strain alone."""
+        rate = 0.0
+        for tl in self.timed_loads:
+            rate -= tl.factor.rate(t) * float(np.sum(np.asarray(tl.force) * (x - x_ref)))
+        if self.actuators:
+            rest = self.rest_at(t)
+            assert rest is not None
+            st = self.assembler.member_state(x, law_state=law_state, rest=rest)
+            u = self.assembler.member_energy(x, st, rest=rest)
+            du = u / rest - st.force * st.length / rest
+            for a in self.actuators:
+                m = np.asarray(a.members)
+                rate += float(np.sum(du[m] * self._rest[m])) * a.factor.rate(t)
+        return rate
+
     # ---------------------------------------------------------------- member quantities
-    def member_state(self, x: FloatArray, law_state: FloatArray | None = None) -> MemberState:
-        return self.assembler.member_state(x, law_state=law_state)
+    def member_state(self, x: FloatArray, law_state: FloatArray | None = None, t: float | None = None
+                     ) -> MemberState:
+        """Member lengths, directions, forces and tangents at x (at time t, or the model's clock, when driven)."""
+        return self.assembler.member_state(x, law_state=law_state, rest=self.rest_at(t))
 
     def member_energy(self, x: FloatArray, st: MemberState | None = None) -> FloatArray:
-        """Stored elastic energy of each member [J]."""
+        """Stored elastic energy of each member [J] (at the model's clock when actuated)."""
         s = self.member_state(x) if st is None else st
-        return self.assembler.member_energy(x, s)
+        return self.assembler.member_energy(x, s, rest=self.rest_at())
 
     def dissipated_energy(self, st: MemberState) -> float:
         """Work dissipated so far by all members [J]."""
@@ -110,7 +196,8 @@ class TrussModel:
     def strain(self, x: FloatArray, st: MemberState | None = None) -> FloatArray:
         """Engineering strain (l − l̄)/l̄ of every member (negative in compression)."""
         s = self.member_state(x) if st is None else st
-        return s.stretch / self._rest
+        rest = self.rest_at()
+        return s.stretch / (self._rest if rest is None else rest)
 
     def squared_lengths(self, x: FloatArray) -> FloatArray:
         """Squared member lengths l² [m²] (the strain peak's running maximum is kept in these)."""
@@ -136,18 +223,20 @@ class TrussModel:
         return None
 
     # ---------------------------------------------------------------- forces and energies
-    def accelerate(self, x: FloatArray, law_state: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
-        """Accelerations M⁻¹ (f_ext − f_int) (zero on fixed DOFs) and the laws' trial state at x."""
-        st = self.member_state(x, law_state)
+    def accelerate(self, x: FloatArray, law_state: FloatArray | None = None, t: float | None = None
+                   ) -> tuple[FloatArray, FloatArray]:
+        """Accelerations M⁻¹ (f_ext − f_int) (zero on fixed DOFs) and the laws' trial state at x (at time t when
+        the model is driven)."""
+        st = self.member_state(x, law_state, t)
         f = mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
         if self.ground is not None:
             f = f - self.ground.force(x)
-        return self.inv_mass * np.where(self._free, self.f_ext - f, 0.0), st.law_state
+        return self.inv_mass * np.where(self._free, self.f_ext_at(t) - f, 0.0), st.law_state
 
     def force(self, x: FloatArray, law_state: FloatArray | None = None) -> FloatArray:
         """Total nodal force f_ext − f_int [N], zero on fixed DOFs, shape (n_nodes, dim)."""
         st = self.member_state(x, law_state)
-        f = self.f_ext - mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
+        f = self.f_ext_at() - mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
         if self.ground is not None:
             f = f + self.ground.force(x)
         return np.where(self._free, f, 0.0)
@@ -176,7 +265,7 @@ class TrussModel:
         s = self.member_state(x) if st is None else st
         e = self.member_energy(x, s) if member_energy is None else member_energy
         contact = self.ground.energy(x) if self.ground is not None else 0.0
-        return float(e.sum()), self.dissipated_energy(s), float(np.sum(self.f_ext * (x - x_ref))), contact
+        return float(e.sum()), self.dissipated_energy(s), float(np.sum(self.f_ext_at() * (x - x_ref))), contact
 
     @property
     def dashpots(self) -> FloatArray:
@@ -184,12 +273,18 @@ class TrussModel:
         return self._dashpot
 
     def load_energy_scale(self) -> float:
-        """Σ |f_ext| times the diagonal of the structure's bounding box [J]: the work the constant loads (gravity
-        included) could do over the structure's size, the energy audit's scale when a run starts at rest with no
-        energy (E0 = 0); zero without loads."""
-        X = self.structure.nodes
+        """Σ |f_ext| (the timed loads at their largest) times the diagonal of the structure's bounding box, plus
+        EA l̄ δ² of the actuated members (δ their largest change of rest length) [J]: the work the loads and
+        actuators could do, the energy audit's scale when a run starts at rest with no energy (E0 = 0); zero without
+        loads."""
+        X, s = self.structure.nodes, self.structure
         size = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0))) if X.size else 0.0
-        return float(np.abs(self.f_ext).sum()) * size
+        loads = float(np.abs(self.f_ext).sum()) + sum(float(np.abs(np.asarray(tl.force)).sum()) *
+                                                      deviation(tl.factor, 0.0) for tl in self.timed_loads)
+        # an actuator changing rest lengths by a fraction δ against forces up to EA δ does work ≲ EA l̄ δ²
+        actuated = sum(float(np.sum(s.axial_stiffness[np.asarray(a.members)] * s.rest_length[np.asarray(a.members)]))
+                       * deviation(a.factor, 1.0) ** 2 for a in self.actuators)
+        return loads * size + actuated
 
     # ---------------------------------------------------------------- velocity-dependent forces
     @property

@@ -46,8 +46,9 @@ FloatArray = NDArray[np.float64]
 
 FIELDS = ("x", "v", "strain", "member_energy", "law_state", "strain_peak")
 # the columns of Trajectory.energy [J]: potential = stored + dissipated − work + contact; dissipated = by the laws
-# (yielding) + damping (and friction); work: of the constant loads and gravity; contact: the ground's penalty energy
-ENERGY_COLUMNS = ("kinetic", "potential", "total", "dissipated", "stored", "damping", "work", "contact")
+# (yielding) + damping (and friction); work: f(t)·(x − x0) of the loads and gravity; contact: the ground's penalty
+# energy; drives: ∫ ∂E/∂t dt of the load histories and actuators (docs/physics.md §13), subtracted from the total
+ENERGY_COLUMNS = ("kinetic", "potential", "total", "dissipated", "stored", "damping", "work", "contact", "drives")
 
 
 # ---------------------------------------------------------------------------- observers
@@ -244,9 +245,9 @@ class _EnergyAudit(_Periodic):
         kin = model.kinetic_energy(s.v)
         stored, yielded, work, contact = model.energy_parts(s.x, self.x_ref, st=st)
         damped = float(np.sum(s.damped)) if s.damped is not None else 0.0
-        pot = float(stored + yielded - work) + contact + damped
+        pot = float(stored + yielded - work) + contact + damped - s.driven
         self.t.append(s.t)
-        self.values.append((kin, pot, kin + pot, yielded + damped, stored, damped, work, contact))
+        self.values.append((kin, pot, kin + pot, yielded + damped, stored, damped, work, contact, s.driven))
         return kin + pot
 
     def __call__(self, run: _Run, k: int, s: State, last: bool) -> str | None:
@@ -427,6 +428,7 @@ def _resume(run: _Run, ck: Checkpoint) -> State:
         raise ValidationError("resume", f"the checkpoint (dt {ck.dt:.6g}, {ck.scheme}, {ck.n_steps_total} steps) is "
                                         f"not of this run (dt {run.dt:.6g}, {run.scheme.name}, {run.n_steps} steps)")
     _check_resumed_state(run, ck)
+    run.model.set_time(ck.state.t)
     rec, audit = run.recorder, run.audit
     rec.t, rec.frames = list(ck.record_t), {f: list(v) for f, v in ck.records.items()}
     audit.t, audit.values = list(ck.energy_t), list(ck.energy)
@@ -524,6 +526,8 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: floa
     run = _Run(model, scheme, h, n_steps, recorder, _EnergyAudit(check_every, max_drift, x.copy(),
                                                                   scale=model.load_energy_scale()))
     stepper = make_stepper(model, scheme, backend)
+    if model.is_driven:  # the drives' work is measured from the run's start
+        stepper.x_ref = x.copy()  # type: ignore[union-attr]
     s, k = _first_state(run, stepper, x, v, observers, resume)
     watch = EventWatch(events, model, lambda st, dt_: stepper.advance(st, 1, dt_), s) if events else None
     all_obs: list[Observer] = [_Guard(check_every, est, scheme, h, allow_unstable), *([watch] if watch else []), *[
@@ -563,6 +567,7 @@ def _first_state(run: _Run, stepper: Any, x: FloatArray, v: FloatArray, observer
     if resume is not None:
         return _resume(run, resume), resume.k
     model = run.model
+    model.set_time(0.0)
     s = stepper.init(x, v, model.initial_law_state())
     if model.has_velocity_stage:  # the energy the damping and friction remove, per DOF
         s = replace(s, damped=np.zeros(model.shape))

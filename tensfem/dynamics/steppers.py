@@ -19,7 +19,7 @@ from __future__ import annotations
 import functools
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -70,6 +70,9 @@ class NumpyStepper:
     def __init__(self, model: TrussModel, scheme: SplitScheme) -> None:
         self.model = model
         self.scheme = scheme
+        #: positions the drives' work is measured from (the run's start; ``simulate`` sets it)
+        self.x_ref: FloatArray | None = None
+        self._rate: tuple[float, object, float] | None = None  # (t, x, ∂E/∂t) at the last step's end
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
         return self.scheme.init(0.0, x, v, law_state)
@@ -80,21 +83,34 @@ class NumpyStepper:
     def advance(self, s: State, n_steps: int, h: float) -> State:
         accel = self.model.accelerate
         stage = self.model.has_velocity_stage
+        driven = self.model.is_driven
         for _ in range(n_steps):
+            g0 = self._drive_rate(s) if driven else 0.0
             if stage:  # Strang: half a velocity stage, the symplectic step, half a velocity stage
                 s = self._stage(s, 0.5 * h, True)
-                s = self._stage(self.scheme.step(s, h, accel), 0.5 * h, False)
+                s = self._stage(self.scheme.step(s, h, accel, driven), 0.5 * h, False)
             else:
-                s = self.scheme.step(s, h, accel)
+                s = self.scheme.step(s, h, accel, driven)
+            if driven:  # ∂E/∂t over the step by the trapezoidal rule
+                s = replace(s, driven=s.driven + 0.5 * h * (g0 + self._drive_rate(s)))
             if s.peak is not None:  # every step's end: the largest squared length so far (the kernel's operations)
                 np.maximum(s.peak, self.model.squared_lengths(s.x), out=s.peak)
         return s
 
 
+    def _drive_rate(self, s: State) -> float:
+        """∂E/∂t at the state (kept from the step that ended there); the model's clock set to its time."""
+        self.model.set_time(s.t)
+        if self._rate is not None and self._rate[0] == s.t and self._rate[1] is s.x:
+            return self._rate[2]
+        x_ref = self.x_ref if self.x_ref is not None else self.model.structure.nodes
+        g = self.model.drive_rate(s.x, x_ref, s.law_state, s.t)
+        self._rate = (s.t, s.x, g)
+        return g
+
     def _stage(self, s: State, tau: float, first: bool) -> State:
         v, removed = self.model.velocity_stage(s.x, s.v, s.law_state, tau, first)
-        damped = removed if s.damped is None else s.damped + removed
-        return State(s.t, s.x, v, s.a, s.n_force, s.law_state, s.peak, damped)
+        return replace(s, v=v, damped=removed if s.damped is None else s.damped + removed)
 
 
 @dataclass(frozen=True)
@@ -213,7 +229,7 @@ class NumbaStepper:
                                 *self._laws, plastic, s.peak is not None, peak, *self._loads,
                                 *(() if self._gather else (*stage, *ground)), *self._gather)
         return State(_advance_time(s.t, n_steps, h), x, v, a if valid else None, s.n_force + int(n_ev), plastic,
-                     s.peak, damped if s.damped is not None else None)
+                     s.peak, damped if s.damped is not None else None, s.driven)
 
 
 # "auto" runs the threaded kernel from this many members on (when numba has more than one thread); below it the
@@ -235,6 +251,8 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return "numba is not installed (pip install 'tensfem[fast]')"
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
+    if model.is_driven:
+        return "the fused kernel has no load histories or actuators yet (they run on the numpy stepper)"
     foreign = model.structure.law_set.foreign_laws()
     if foreign:
         return (f"the fused kernel does not implement law {describe_type(foreign[0])} (it implements "

@@ -83,7 +83,7 @@ class Checkpoints:
         fields = [str(f) for f in z["fields"]]
         state = State(float(z["t"]), z["x"], z["v"], z["a"] if bool(z["has_a"]) else None, int(z["n_force"]),
                       z["law_state"], z["peak"] if bool(z["has_peak"]) else None,
-                      z["damped"] if bool(z["has_damped"]) else None)
+                      z["damped"] if bool(z["has_damped"]) else None, float(z["driven"]))
         ck = Checkpoint(int(z["k"]), state, float(z["dt"]), str(z["scheme"]), int(z["n_steps_total"]),
                         [float(t) for t in z["record_t"]], {f: list(z[f"data_{f}"]) for f in fields},
                         [float(t) for t in z["energy_t"]], [tuple(e) for e in z["energy"]],
@@ -137,6 +137,7 @@ class Checkpoints:
                 k=ck.k, t=s.t, x=s.x, v=s.v, a=s.a if s.a is not None else np.zeros(0), has_a=s.a is not None,
                 n_force=s.n_force, law_state=s.law_state, has_peak=s.peak is not None,
                 has_damped=s.damped is not None, damped=s.damped if s.damped is not None else np.zeros(0),
+                driven=s.driven,
                 peak=s.peak if s.peak is not None else np.zeros(0), dt=ck.dt, scheme=ck.scheme,
                 n_steps_total=ck.n_steps_total,
                 energy0=ck.energy0, energy_drift=ck.energy_drift, scene_hash=self.scene_hash, format=FORMAT,

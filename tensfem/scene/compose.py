@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..dynamics import Damping, Ground, TrussModel
+from ..dynamics.drives import Actuator, Factor, Sine, Table, TimedLoad
 from ..dynamics.events import CableSlack as DynCableSlack
 from ..dynamics.events import (
     DynamicEvent,
@@ -232,17 +233,41 @@ def _dynamic_event(c: Composed, i: int, e: Mapping[str, Any]) -> list[DynamicEve
     return [DynCableSlack(int(m), direction=-1 if kind == "cable_slack" else 1, **one) for m in ms]
 
 
+def _load(c: Composed, i: int, ld: Mapping[str, Any]) -> FloatArray:
+    s = c.structure
+    key = f"[[load]] #{i + 1}"
+    f = np.zeros((s.n_nodes, s.dim))
+    f[c.nodes(ld["nodes"], f"{key} nodes")] += _vector(c.scene, ld["force"], s.dim, f"{key} force")
+    return f
+
+
 def _loads(c: Composed, dead: bool | None = None) -> FloatArray:
-    """The [[load]] tables (only those with ``dead`` = that value, unless None) as an (n_nodes, dim) array of forces
-    per node."""
+    """The constant [[load]] tables (only those with ``dead`` = that value, unless None) as an (n_nodes, dim)
+    array of forces per node."""
     s = c.structure
     f = np.zeros((s.n_nodes, s.dim))
     for i, ld in enumerate(c.scene.loads):
-        if dead is not None and ld["dead"] != dead:
+        if (dead is not None and ld["dead"] != dead) or "history" in ld or "sine" in ld:
             continue
-        key = f"[[load]] #{i + 1}"
-        f[c.nodes(ld["nodes"], f"{key} nodes")] += _vector(c.scene, ld["force"], s.dim, f"{key} force")
+        f += _load(c, i, ld)
     return f
+
+
+def _factor(c: Composed, table: Mapping[str, Any], key: str) -> Factor:
+    t = table.get("history", table.get("rest_length"))
+    try:
+        return Table(t["t"], t["value"]) if t is not None else Sine(**table["sine"])
+    except ValidationError as exc:
+        raise c.scene.error(key, exc.problem) from None
+
+
+def _drives(c: Composed) -> tuple[list[TimedLoad], list[Actuator]]:
+    """The [[load]] tables with a history or a sine, and the dynamic [[actuator]] tables."""
+    timed = [TimedLoad(_load(c, i, ld), _factor(c, ld, f"[[load]] #{i + 1}")) for i, ld in enumerate(c.scene.loads)
+             if "history" in ld or "sine" in ld]
+    acts = [Actuator(c.members(a["members"], f"[[actuator]] #{i + 1} members"),
+                     _factor(c, a, f"[[actuator]] #{i + 1}")) for i, a in enumerate(c.scene.sections["actuator"])]
+    return timed, acts
 
 
 def _gravity(c: Composed) -> FloatArray | None:
@@ -293,8 +318,10 @@ def dynamic_setup(c: Composed) -> DynamicSetup:
     if c.built.external_force is not None:
         dead = dead + c.built.external_force
     gravity = _gravity(c)
+    timed, actuators = _drives(c)
     try:
-        model = TrussModel(s, dead + _loads(c, dead=False), damping=_damping(c), gravity=gravity, ground=_ground(c))
+        model = TrussModel(s, dead + _loads(c, dead=False), damping=_damping(c), gravity=gravity, ground=_ground(c),
+                           timed_loads=timed, actuators=actuators)
     except ValidationError as exc:
         raise c.scene.error("[structure]", str(exc)) from None
     if c.scene.integrator["initial"] == "static":

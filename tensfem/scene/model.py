@@ -17,12 +17,14 @@ Layout::
     [analysis]       type = "dynamic" (default) | "static", and what to analyse
     [[support]]      nodes = "SET" (or indices), fix = ["x", "y", "z"]
     [[load]]         nodes, force = [fx, fy, fz] per node [N] (static: scaled by λ; dynamic: constant);
-                     dead = true: not scaled by λ (static), settled under with initial = "static" (dynamic)
+                     dead = true: not scaled by λ (static), settled under with initial = "static" (dynamic);
+                     dynamic: history = { t, value } or sine = { amplitude, frequency }, a factor in time
     [gravity]        g = [gx, gy, gz] [m/s²] on every node's mass (a dead load in statics)
     [damping]        dynamic: mass = α [1/s], stiffness = β [s] (Rayleigh; β through taut members only)
     [ground]         dynamic: point, normal, stiffness [N/m], friction, regularization [m/s]
     [[prescribed]]   static: nodes + displacement = [dx, dy, dz] [m] scaled by λ, or pattern = "NAME" of the builder
-    [[actuator]]     static: members (a set or indices) + strain: their rest lengths l̄ (1 + λ strain)
+    [[actuator]]     members (a set or indices); static: strain (rest lengths l̄ (1 + λ strain)); dynamic:
+                     rest_length = { t, value } or sine = { amplitude, frequency } (a factor on l̄ in time)
     [impact]         dynamic, optional: v0 [m/s] on nodes (default "impact") along direction; mode = "double" also
                      strikes "impact_opposite" with −v0 (a table, or [[impact]] tables)
     [integrator]     dynamic: method, dt, safety, t_end, allow_unstable, max_drift, backend, initial = "given" |
@@ -102,10 +104,33 @@ ANALYSIS_SCHEMA: Spec = {
     "chain_mass": (NUM, default_of(chain, "disc_mass"), positive), "eps0": (NUM, 0.01, nonneg),
 }
 SUPPORT_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "fix": ((list,), OPTIONAL, strings(AXES))}
+def _history(v: Any) -> str | None:
+    """A table {t = [...], value = [...]} (t increasing) or, with ``sine``, {amplitude, frequency[, phase]}."""
+    if set(v) == {"t", "value"}:
+        t, val = v["t"], v["value"]
+        ok = all(isinstance(a, list) and a and all(isinstance(i, NUM) and not isinstance(i, bool) for i in a)
+                 for a in (t, val))
+        if not ok or len(t) != len(val):
+            return "t and value must be lists of numbers of one length"
+        return None if all(b > a for a, b in zip(t, t[1:], strict=False)) else "t must increase"
+    return "expected { t = [...], value = [...] }"
+
+
+def _sine(v: Any) -> str | None:
+    keys = set(v)
+    if not {"amplitude", "frequency"} <= keys <= {"amplitude", "frequency", "phase", "offset"}:
+        return "expected { amplitude = ..., frequency = ... } (and phase [rad], offset)"
+    if not all(isinstance(x, NUM) and not isinstance(x, bool) for x in v.values()):
+        return "its values must be numbers"
+    return None if v["frequency"] > 0 else "frequency must be positive [Hz]"
+
+
 LOAD_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "force": ((list,), None, numbers()),
-                     "dead": ((bool,), False, None)}
+                     "dead": ((bool,), False, None), "history": ((dict,), OPTIONAL, _history),
+                     "sine": ((dict,), OPTIONAL, _sine)}
 GRAVITY_SCHEMA: Spec = {"g": ((list,), None, numbers())}
-ACTUATOR_SCHEMA: Spec = {"members": ((str, int, list), None, None), "strain": (NUM, None, nonzero)}
+ACTUATOR_SCHEMA: Spec = {"members": ((str, int, list), None, None), "strain": (NUM, OPTIONAL, nonzero),
+                         "rest_length": ((dict,), OPTIONAL, _history), "sine": ((dict,), OPTIONAL, _sine)}
 DAMPING_SCHEMA: Spec = {"mass": (NUM, default_of(Damping, "mass"), nonneg),
                         "stiffness": (NUM, default_of(Damping, "stiffness"), nonneg)}
 GROUND_SCHEMA: Spec = {"point": ((list,), None, numbers()), "normal": ((list,), None, numbers()),
@@ -422,15 +447,15 @@ def _cross_checks(scene: Scene) -> None:
 def _static_check(scene: Scene) -> None:
     if not (scene.loads or scene.prescribed or scene.sections["actuator"]):
         raise scene.error("[[load]]", "a static scene needs a [[load]], a [[prescribed]] pattern or an [[actuator]]")
-    ctl = scene.controller
-    if "schedule" in ctl:
-        if ctl["type"] != "load":
-            raise scene.error("[controller] schedule", "a schedule of λ is traced by load control: type = \"load\"")
-        if "load_factor" in scene.stop:
-            raise scene.error("[stop] load_factor", "a [controller] schedule ends at its last load factor; remove it")
-        v = ctl["schedule"]
-        if len(v) < 2 or v[0] != 0 or any(a == b for a, b in zip(v, v[1:], strict=False)):
-            raise scene.error("[controller] schedule", f"must start at 0 and change at every entry, got {v}")
+    for i, ld in enumerate(scene.loads):
+        if "history" in ld or "sine" in ld:
+            raise scene.error(f"[[load]] #{i + 1}", "history and sine belong to dynamic scenes (a static load is "
+                                                    "scaled by λ; use a [controller] schedule)")
+    for i, a in enumerate(scene.sections["actuator"]):
+        if "strain" not in a or "rest_length" in a or "sine" in a:
+            raise scene.error(f"[[actuator]] #{i + 1}", "a static actuator takes strain (its rest length l̄ (1 + λ "
+                                                        "strain)), not rest_length or sine")
+    _schedule_check(scene)
     modal = scene.sections["modal"]
     if not modal["along_path"] and dict(modal) != section(scene.source, "modal", {}, MODAL_SCHEMA):
         raise scene.error("[modal] along_path", "a static scene's [modal] table needs along_path = true (the "
@@ -439,11 +464,25 @@ def _static_check(scene: Scene) -> None:
         raise scene.error("[modal] shift", "along a path the lowest modes are followed; remove shift")
 
 
+def _schedule_check(scene: Scene) -> None:
+    ctl = scene.controller
+    if "schedule" not in ctl:
+        return
+    if ctl["type"] != "load":
+        raise scene.error("[controller] schedule", "a schedule of λ is traced by load control: type = \"load\"")
+    if "load_factor" in scene.stop:
+        raise scene.error("[stop] load_factor", "a [controller] schedule ends at its last load factor; remove it")
+    v = ctl["schedule"]
+    if len(v) < 2 or v[0] != 0 or any(a == b for a, b in zip(v, v[1:], strict=False)):
+        raise scene.error("[controller] schedule", f"must start at 0 and change at every entry, got {v}")
+
+
 def _dynamic_check(scene: Scene) -> None:
     own = scene.sections
-    if not (scene.impacts or own.get("gravity") or scene.loads):
-        raise scene.error("[impact]", "a dynamic scene needs something to drive it: an [impact], [gravity] or a "
-                                      "[[load]]")
+    if not (scene.impacts or own.get("gravity") or scene.loads or own["actuator"]):
+        raise scene.error("[impact]", "a dynamic scene needs something to drive it: an [impact], [gravity], a "
+                                      "[[load]] or an [[actuator]]")
+    _drive_tables_check(scene)
     if scene.integrator["initial"] == "static" and own.get("ground"):
         raise scene.error("[integrator] initial", "\"static\" settles without contact (the static problem has no "
                                                   "ground); start the structure above the [ground] instead")
@@ -451,6 +490,20 @@ def _dynamic_check(scene: Scene) -> None:
                                                                                    scene.loads)):
         raise scene.error("[integrator] initial", "\"static\" settles under the dead loads: give [gravity] or a "
                                                   "[[load]] with dead = true")
+
+
+def _drive_tables_check(scene: Scene) -> None:
+    """A dynamic scene's load histories and actuators: one factor each, none on a dead load."""
+    for i, ld in enumerate(scene.loads):
+        if "history" in ld and "sine" in ld:
+            raise scene.error(f"[[load]] #{i + 1}", "give history or sine, not both")
+        if ld["dead"] and ("history" in ld or "sine" in ld):
+            raise scene.error(f"[[load]] #{i + 1} dead", "a dead load is constant; remove history or sine")
+    for i, a in enumerate(scene.sections["actuator"]):
+        if ("rest_length" in a) == ("sine" in a) or "strain" in a:
+            raise scene.error(f"[[actuator]] #{i + 1}", "a dynamic actuator needs rest_length = { t, value } or "
+                                                        "sine = { amplitude, frequency } (a factor on the rest "
+                                                        "length), not strain")
 
 
 def _modal_check(scene: Scene) -> None:
@@ -496,7 +549,8 @@ register(AnalysisKind(
     sections={"impact": Section(IMPACT_SCHEMA, array=True, single=True),
               "integrator": Section(INTEGRATOR_SCHEMA, required=True),
               "event": Section(DYNAMIC_EVENT_SCHEMA, array=True), "gravity": Section(GRAVITY_SCHEMA, switch=True),
-              "damping": Section(DAMPING_SCHEMA, switch=True), "ground": Section(GROUND_SCHEMA, switch=True)},
+              "damping": Section(DAMPING_SCHEMA, switch=True), "ground": Section(GROUND_SCHEMA, switch=True),
+              "actuator": Section(ACTUATOR_SCHEMA, array=True)},
     output=DYNAMIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "self_stress", "self-stress states, mechanisms and prestress stability (tensfem analyze)",

@@ -1,0 +1,137 @@
+"""What drives a structure in time: load histories and actuated rest lengths (docs/physics.md §13).
+
+A :class:`Table` (piecewise linear, held at its end values outside its times) or a :class:`Sine` is a factor
+φ(t). A :class:`TimedLoad` is a force pattern F times φ(t); an :class:`Actuator` gives its members the rest length
+l̄₀ φ(t) (a factor on the initial rest length, and the stiffness EA/l̄ follows). The model evaluates them at the
+time of every kick of the split scheme.
+
+Both make the energy E = kinetic + stored − f(t)·(x − x₀) + … depend on time explicitly: along the motion
+dE/dt = ∂E/∂t = −φ'(t) F·(x − x₀) + Σ_e (∂U_e/∂l̄_e) l̄_e'(t). The stepper integrates that rate over every step
+by the trapezoidal rule and the audit subtracts it, so the audit's total stays constant up to second order in
+the step. For a law of the strain alone (U_e = l̄ Ψ(ε)), ∂U/∂l̄ = U/l̄ − t l/l̄.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import ValidationError
+
+__all__ = ["Actuator", "Factor", "Sine", "Table", "TimedLoad", "deviation"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+class Factor(Protocol):
+    def __call__(self, t: float) -> float: ...
+
+    def rate(self, t: float) -> float: ...
+
+
+@dataclass(frozen=True)
+class Table:
+    """φ(t) piecewise linear through (t_i, value_i), t increasing; the end values outside [t_0, t_n]."""
+
+    t: ArrayLike
+    value: ArrayLike
+
+    def __post_init__(self) -> None:
+        t = np.array(self.t, dtype=np.float64).ravel()
+        v = np.array(self.value, dtype=np.float64).ravel()
+        if t.size < 1 or t.size != v.size or not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+            raise ValidationError("history", f"t and value must be finite and of one length ≥ 1, got {t.size} and "
+                                             f"{v.size}")
+        if np.any(np.diff(t) <= 0):
+            raise ValidationError("history t", "must increase strictly")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "value", v)
+
+    def _piece(self, t: float) -> int:
+        tt: FloatArray = self.t  # type: ignore[assignment]
+        i = int(np.searchsorted(tt, t, side="right")) - 1
+        return min(max(i, 0), tt.size - 2)
+
+    def __call__(self, t: float) -> float:
+        tt: FloatArray = self.t  # type: ignore[assignment]
+        vv: FloatArray = self.value  # type: ignore[assignment]
+        if tt.size == 1 or t <= tt[0]:
+            return float(vv[0])
+        if t >= tt[-1]:
+            return float(vv[-1])
+        i = self._piece(t)
+        return float(vv[i] + (t - tt[i]) * (vv[i + 1] - vv[i]) / (tt[i + 1] - tt[i]))
+
+    def rate(self, t: float) -> float:
+        tt: FloatArray = self.t  # type: ignore[assignment]
+        vv: FloatArray = self.value  # type: ignore[assignment]
+        if tt.size == 1 or t < tt[0] or t >= tt[-1]:
+            return 0.0
+        i = self._piece(t)
+        return float((vv[i + 1] - vv[i]) / (tt[i + 1] - tt[i]))
+
+
+@dataclass(frozen=True)
+class Sine:
+    """φ(t) = offset + amplitude · sin(2π frequency t + phase)."""
+
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "frequency", "phase", "offset"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValidationError(f"sine {name}", f"must be finite, got {getattr(self, name)!r}")
+        if not self.frequency > 0:
+            raise ValidationError("sine frequency", f"must be positive [Hz], got {self.frequency!r}")
+
+    def __call__(self, t: float) -> float:
+        return self.offset + self.amplitude * math.sin(2 * math.pi * self.frequency * t + self.phase)
+
+    def rate(self, t: float) -> float:
+        w = 2 * math.pi * self.frequency
+        return self.amplitude * w * math.cos(w * t + self.phase)
+
+
+def deviation(factor: Factor, about: float) -> float:
+    """The largest |φ(t) − about| over all t (1 for a factor of another kind): the energy audit's scale."""
+    if isinstance(factor, Table):
+        return float(np.abs(np.asarray(factor.value) - about).max())
+    if isinstance(factor, Sine):
+        return abs(factor.offset - about) + abs(factor.amplitude)
+    return 1.0
+
+
+@dataclass(frozen=True)
+class TimedLoad:
+    """A force pattern [N per node, shape (n_nodes, dim)] times φ(t)."""
+
+    force: ArrayLike
+    factor: Factor
+
+    def __post_init__(self) -> None:
+        f = np.array(self.force, dtype=np.float64)
+        if f.ndim != 2 or not np.all(np.isfinite(f)):
+            raise ValidationError("TimedLoad.force", "expected finite forces of shape (n_nodes, dim)")
+        object.__setattr__(self, "force", f)
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """Members whose rest length is l̄₀ φ(t) (φ > 0; 1 at the start for a structure that starts at rest)."""
+
+    members: ArrayLike
+    factor: Factor
+
+    def __post_init__(self) -> None:
+        m = np.atleast_1d(np.asarray(self.members, dtype=np.int64))
+        if m.ndim != 1 or m.size == 0:
+            raise ValidationError("Actuator.members", "give one member index or more")
+        object.__setattr__(self, "members", m)

@@ -1,0 +1,173 @@
+"""Loads in time and actuated rest lengths in dynamics (docs/physics.md §13), against closed forms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import tensfem as tf
+from tensfem.dynamics import Checkpointer, Damping, Recorder, TrussModel, simulate
+from tensfem.dynamics.drives import Actuator, Sine, Table, TimedLoad
+
+K, M, L = 100.0, 2.0, 1.0
+
+
+def bar() -> tf.Structure:
+    return tf.Structure([[0.0], [L]], [[0, 1]], ["bar"], axial_stiffness=[K * L], rest_length=[L],
+                        node_mass=[0.0, M], fixed=[[True], [False]])
+
+
+def test_table_and_sine_factors():
+    tab = Table([0.0, 1.0, 3.0], [0.0, 2.0, 1.0])
+    assert [tab(t) for t in (-1.0, 0.5, 1.0, 2.0, 5.0)] == [0.0, 1.0, 2.0, 1.5, 1.0]
+    assert [tab.rate(t) for t in (-1.0, 0.5, 2.0, 5.0)] == [0.0, 2.0, -0.5, 0.0]
+    sine = Sine(2.0, 0.5, phase=0.3)
+    h = 1e-6
+    assert sine.rate(0.7) == pytest.approx((sine(0.7 + h) - sine(0.7 - h)) / (2 * h), rel=1e-8)
+    with pytest.raises(tf.ValidationError, match="history t: must increase"):
+        Table([0.0, 0.0], [1.0, 2.0])
+
+
+def test_a_harmonic_load_drives_the_oscillator_as_its_closed_form_and_the_audit_closes_at_second_order():
+    s = bar()
+    f0, w_load = 1.0, 3.0
+    force = np.zeros((2, 1))
+    force[1, 0] = f0
+    model = TrussModel(s, timed_loads=[TimedLoad(force, Sine(1.0, w_load / (2 * math.pi)))])
+    w = math.sqrt(K / M)
+    audits = []
+    for dt in (1e-3, 5e-4):
+        tr = simulate(model, s.nodes, None, 3.0, dt=dt, record=Recorder(10, ("x",)), backend="numpy")
+        u = f0 / M / (w * w - w_load ** 2) * (np.sin(w_load * tr.t) - w_load / w * np.sin(w * tr.t))
+        assert np.abs(tr.x[:, 1, 0] - L - u).max() < 1e-10 * np.abs(u).max()
+        audits.append(np.abs(tr.energy[:, 2] - tr.energy[0, 2]).max())
+    assert 3.5 < audits[0] / audits[1] < 4.5  # the trapezoidal rule on ∂E/∂t: second order
+    assert audits[1] < 1e-4 * np.abs(tr.energy[:, 0]).max()
+
+
+def test_a_slowly_shortened_bar_pulls_its_node_to_the_new_rest_length():
+    s = bar()
+    model = TrussModel(s, actuators=[Actuator([0], Table([0.0, 10.0], [1.0, 0.9]))], damping=Damping(mass=5.0))
+    tr = simulate(model, s.nodes, None, 12.0, dt=1e-3, record=Recorder(100, ("x",)), backend="numpy")
+    assert tr.x[-1, 1, 0] == pytest.approx(0.9 * L, abs=1e-4)
+    # the actuator's work went into the damping (and what is left stored and moving)
+    e = tr.energy[-1]
+    assert e[8] == pytest.approx(e[5] + e[4] + e[0], rel=1e-3) and abs(e[2]) < 1e-4 * e[8]
+
+
+def _driven_prism() -> tuple[TrussModel, tf.Structure, np.ndarray]:
+    s = tf.builders.prism(prestrain=1e-3).structure
+    top = s.node_set("top")
+    force = np.zeros((s.n_nodes, 3))
+    force[top, 2] = -0.2
+    model = TrussModel(s, gravity=[0.0, 0.0, -9.81], damping=Damping(mass=300.0, stiffness=2e-7, members=1e-3),
+                       timed_loads=[TimedLoad(force, Sine(1.0, 2e3))],
+                       actuators=[Actuator(s.member_set("cross_cables"), Sine(0.002, 3e3, offset=1.0))])
+    v0 = np.zeros((s.n_nodes, 3))
+    v0[top, 2] = -0.02
+    return model, s, v0
+
+
+def test_energy_balance_of_a_damped_loaded_actuated_prism_holds_to_1e_6():
+    model, s, v0 = _driven_prism()
+    tr = simulate(model, s.nodes, v0, 1e-3, safety=0.05, check_every=20, backend="auto")
+    assert tr.backend == "numpy" and tr.status == 0
+    e = tr.energy
+    scale = np.abs(e[:, [0, 4, 5, 6, 8]]).max()  # kinetic, stored, damped, work, drives
+    assert e[-1, 5] > 0.01 * scale and np.abs(e[-1, 8]) > 0.01 * scale  # every part at work
+    assert np.abs(e[:, 2] - e[0, 2]).max() < 1e-6 * scale
+
+
+def test_a_driven_run_resumed_from_a_checkpoint_is_bit_identical():
+    model, s, v0 = _driven_prism()
+    kept: list = []
+    kw = dict(safety=0.1, check_every=50, record=Recorder(25, ("x", "v")))
+    full = simulate(model, s.nodes, v0, 2e-4, observers=[Checkpointer(200, kept.append)], **kw)
+    resumed = simulate(model, s.nodes, v0, 2e-4, resume=kept[0], **kw)
+    assert kept[0].state.driven != 0
+    assert np.array_equal(full.x, resumed.x) and np.array_equal(full.energy, resumed.energy)
+
+
+def test_numba_declines_a_driven_model():
+    pytest.importorskip("numba")
+    model, s, v0 = _driven_prism()
+    with pytest.raises(tf.ValidationError, match="no load histories or actuators yet"):
+        simulate(model, s.nodes, v0, 1e-5, backend="numba")
+
+
+def test_actuator_errors():
+    s = bar()
+    with pytest.raises(tf.ValidationError, match="member 0 has two actuators"):
+        TrussModel(s, actuators=[Actuator([0], Sine(0.1, 1.0, offset=1.0))] * 2)
+    yielding = s.with_law(tf.laws.YieldingCable(yield_strain=0.01), [0])
+    with pytest.raises(tf.ValidationError, match="cannot be actuated"):
+        TrussModel(yielding, actuators=[Actuator([0], Sine(0.1, 1.0, offset=1.0))])
+
+
+SCENE = """
+[scene]
+name = "driven"
+
+[structure]
+nodes = [[0.0], [1.0]]
+members = [[0, 1]]
+kind = ["bar"]
+axial_stiffness = [100.0]
+node_mass = [0.0, 2.0]
+node_sets = {{ base = [0], tip = [1] }}
+member_sets = {{ rod = [0] }}
+
+[[support]]
+nodes = "base"
+
+{rest}
+
+[integrator]
+t_end = 3.0
+dt = 5e-4
+backend = "numpy"
+
+[output]
+every = 10
+fields = ["x"]
+"""
+
+
+def _scene(tmp_path, rest: str):
+    from tensfem.scene.model import load_scene
+
+    p = tmp_path / "driven.toml"
+    p.write_text(SCENE.format(rest=rest))
+    return load_scene(p)
+
+
+def test_a_scene_with_a_sine_load_runs_the_closed_form(tmp_path):
+    res = tf.run_scene(_scene(tmp_path, '[[load]]\nnodes = "tip"\nforce = [1.0]\n'
+                                        'sine = { amplitude = 1.0, frequency = 0.477464829275686 }'), out=None)
+    tr = res.trajectory
+    w, wl = math.sqrt(50.0), 3.0
+    u = 1.0 / 2.0 / (w * w - wl ** 2) * (np.sin(wl * tr.t) - wl / w * np.sin(w * tr.t))
+    assert np.abs(tr.x[:, 1, 0] - 1.0 - u).max() < 1e-9 * np.abs(u).max()
+
+
+def test_a_scene_actuator_shortens_its_member(tmp_path):
+    res = tf.run_scene(_scene(tmp_path, '[[actuator]]\nmembers = "rod"\nrest_length = { t = [0.0, 1.0], value = '
+                                        '[1.0, 0.95] }\n[damping]\nmass = 14.0'), out=None)
+    assert res.trajectory.x[-1, 1, 0] == pytest.approx(0.95, abs=1e-4)
+
+
+@pytest.mark.parametrize("rest, pattern", [
+    ('[[load]]\nnodes = "tip"\nforce = [1.0]\nsine = { amplitude = 1.0 }', r"\[load #1\] sine: expected"),
+    ('[[load]]\nnodes = "tip"\nforce = [1.0]\nhistory = { t = [1.0, 0.0], value = [0.0, 1.0] }',
+     r"\[load #1\] history: t must increase"),
+    ('[[actuator]]\nmembers = "rod"\nstrain = 0.1', r"\[\[actuator\]\] #1: a dynamic actuator needs rest_length"),
+    ('[[load]]\nnodes = "tip"\nforce = [1.0]\ndead = true\nsine = { amplitude = 1.0, frequency = 1.0 }',
+     r"\[\[load\]\] #1 dead: a dead load is constant"),
+])
+def test_drive_tables_are_checked_in_one_line(tmp_path, rest, pattern):
+    from tensfem.scene.model import SceneError
+
+    with pytest.raises(SceneError, match=pattern):
+        _scene(tmp_path, rest)
