@@ -13,7 +13,17 @@ import pytest
 import scipy.linalg as sla
 
 import tensfem as tf
-from tensfem.dynamics import Checkpointer, Damping, Ground, Recorder, TrussModel, simulate, simulate_reference
+from tensfem.dynamics import (
+    Checkpointer,
+    Damping,
+    Ground,
+    Recorder,
+    Striker,
+    TrussModel,
+    simulate,
+    simulate_reference,
+    with_striker,
+)
 from tensfem.statics import DisplacementReaches, LoadControl, StaticProblem, settle, settled, trace_path
 
 K, M, L, G = 100.0, 2.0, 1.0, 9.81
@@ -382,3 +392,54 @@ def test_the_lander_scene_comes_to_rest_on_the_ground_with_its_audit_closed(tmp_
     assert e[-1, 3] == pytest.approx(e[-1, 6], rel=2e-2)  # the work of gravity went into damping and friction
     bottom = tr.t.size and res.trajectory.x[-1][:3, 2]
     assert np.all(np.abs(bottom + 2e-3) < 1e-6)  # resting on the ground plane, 2 mm below the start
+
+
+# ---------------------------------------------------------------------------- strikers
+def _wall_struck(face: str = "plane", radius: float = 0.0) -> tuple[TrussModel, tf.Structure, np.ndarray, Striker]:
+    """A held node (a wall) struck along x by a striker of mass 0.5 kg at 1 m/s, 1 cm away."""
+    s = tf.Structure([[0.0, 0.0], [1.0, 0.0]], [[0, 1]], ["bar"], axial_stiffness=[1.0],
+                     fixed=[[True, True], [True, True]])
+    s2 = with_striker(s, 0.5, [-0.01 - radius, 0.0])
+    sk = Striker(2, [0], 2e3, normal=[1.0, 0.0], face=face, radius=radius)
+    v0 = np.zeros((3, 2))
+    v0[2, 0] = 1.0
+    return TrussModel(s2, strikers=[sk]), s2, v0, sk
+
+
+@pytest.mark.parametrize("face, radius", [("plane", 0.0), ("sphere", 0.02)])
+def test_a_striker_on_a_penalty_spring_touches_for_half_a_period_and_rebounds_at_its_speed(face, radius):
+    model, s, v0, sk = _wall_struck(face, radius)
+    dt = 2e-6
+    tr = simulate(model, s.nodes, v0, 0.065, dt=dt, record=Recorder(1, ("x", "v")))  # contact ends at 0.060 s
+    force = np.array([sk.force(x) for x in tr.x])
+    touching = tr.t[force > 0]
+    assert touching[0] == pytest.approx(0.01, abs=2 * dt)  # 1 cm at 1 m/s
+    assert touching[-1] - touching[0] == pytest.approx(math.pi * math.sqrt(0.5 / 2e3), abs=2 * dt)
+    assert tr.v[-1, 2, 0] == pytest.approx(-1.0, rel=1e-6) and tr.backend == "numpy"
+    assert force.max() == pytest.approx(math.sqrt(0.5 * 2e3), rel=1e-4)  # k d_max = v √(M k)
+    assert np.abs(tr.energy[:, 2] - tr.energy[0, 2]).max() < 1e-9 * tr.energy[0, 2]
+
+
+def test_striker_errors():
+    with pytest.raises(tf.ValidationError, match=r"Striker\.face"):
+        Striker(0, [1], 1.0, face="cube")
+    with pytest.raises(tf.ValidationError, match=r"Striker\.radius: a sphere needs"):
+        Striker(0, [1], 1.0, face="sphere")
+    with pytest.raises(tf.ValidationError, match=r"striker mass: must be positive"):
+        with_striker(bar_oscillator(), 0.0, [2.0])
+    with pytest.raises(tf.ValidationError, match=r"Striker: node and targets must be distinct"):
+        TrussModel(bar_oscillator(), strikers=[Striker(1, [1], 1.0, normal=[1.0])])
+
+
+def test_the_striker_scene_parts_with_the_prism_and_books_the_contact(tmp_path):
+    res = tf.run_scene("tensfem/scenes/prism_striker.toml", out=tmp_path / "s", plots_enabled=False)
+    tr, s = res.trajectory, res.summary
+    assert s["success"] and s["energy_drift"] < 1e-4
+    import csv
+
+    rows = list(csv.DictReader(line for line in (tmp_path / "s/histories.csv").open() if not line.startswith("#")))
+    force = np.array([float(r["striker_force_N"]) for r in rows])
+    vz = np.array([float(r["striker_vz_m_per_s"]) for r in rows])
+    assert force.max() > 0 and force[-1] == 0.0  # they touched, and parted
+    assert vz[0] == pytest.approx(-0.5) and vz[-1] > 0  # the prism pushed the striker back up
+    assert tr.energy[:, 7].max() > 0  # the contact's penalty energy in the audit

@@ -2,7 +2,7 @@
 observers and simulate."""
 
 from ..loading import gravity_force
-from .devices import Damping, Ground
+from .devices import Damping, Ground, Striker, with_striker
 from .integrators import INTEGRATORS, SplitScheme, State, get_integrator
 from .model import TrussModel
 from .simulate import (
@@ -33,6 +33,7 @@ __all__ = [
     "Recorder",
     "SplitScheme",
     "State",
+    "Striker",
     "Trajectory",
     "TrussModel",
     "critical_time_step",
@@ -42,4 +43,5 @@ __all__ = [
     "make_stepper",
     "simulate",
     "simulate_reference",
+    "with_striker",
 ]

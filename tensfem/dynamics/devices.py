@@ -5,6 +5,8 @@
   dashpots c·dl/dt (zero on a slack cable). The damping forces are
   ``f_d = −α M v − Σ_e c_e (e·(v_b − v_a)) e`` over the taut members e, with ``c_e = β k_e + c_e^dashpot``.
 * :func:`~tensfem.loading.gravity_force` – the weight m g of every node's lumped mass (a constant external load).
+* :class:`Striker` – a rigid striker (one node of the structure, :func:`with_striker`) whose plane or spherical
+  face pushes on a set of nodes with a penalty force.
 * :class:`Ground` – a half-space ``(x − p)·n ≥ 0`` pushing back on every node below its surface with a penalty
   force k_c d n at penetration depth d (potential ½ k_c d²), and regularised Coulomb friction μ k_c d against the
   tangential velocity (``−μ f_n v_t / √(|v_t|² + v_reg²)``).
@@ -29,8 +31,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ValidationError
 from ..loading import gravity_force
+from ..structure import Structure
 
-__all__ = ["Damping", "Ground", "gravity_force"]
+__all__ = ["Damping", "Ground", "Striker", "gravity_force", "with_striker"]
 
 FloatArray = NDArray[np.float64]
 
@@ -149,3 +152,100 @@ class Ground:
         """The slope μ f_n / v_reg of the friction law at rest on every node [N·s/m] (its stiffest, for the
         stable step of the velocity stage)."""
         return self.friction * self.stiffness * self.depth(x) / self.regularization
+
+
+@dataclass(frozen=True)
+class Striker:
+    """A rigid striker: one node of the structure (its mass the striker's, no members) whose face pushes on a set
+    of nodes with a penalty force (docs/physics.md §13).
+
+    Parameters
+    ----------
+    node : the striker's node (:func:`with_striker` adds one)
+    targets : the nodes its face can touch (indices)
+    stiffness : penalty stiffness k_c [N/m] per node in contact
+    normal : the face's outward normal (towards the targets), for ``face = "plane"``: a node at
+        (x − x_s)·n < 0 is d = −(x − x_s)·n inside
+    face : "plane" (through the striker's node) or "sphere" (of ``radius`` about it: d = R − |x − x_s|)
+    radius : the sphere's radius [m]
+
+    The force on a target is k_c d along the face's normal there, the striker feels their sum reversed, and the
+    penalty energy ½ k_c Σ d² joins the contact energy of the audit.
+    """
+
+    node: int
+    targets: ArrayLike
+    stiffness: float
+    normal: ArrayLike = (1.0, 0.0, 0.0)
+    face: str = "plane"
+    radius: float = 0.0
+    _n: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.face not in ("plane", "sphere"):
+            raise ValidationError("Striker.face", f"must be \"plane\" or \"sphere\", got {self.face!r}")
+        if not (math.isfinite(self.stiffness) and self.stiffness > 0):
+            raise ValidationError("Striker.stiffness", f"must be positive and finite, got {self.stiffness!r}")
+        if self.face == "sphere" and not (math.isfinite(self.radius) and self.radius > 0):
+            raise ValidationError("Striker.radius", f"a sphere needs a positive radius, got {self.radius!r}")
+        n = np.asarray(self.normal, dtype=np.float64).ravel()
+        if self.face == "plane" and not (np.all(np.isfinite(n)) and np.linalg.norm(n) > 0):
+            raise ValidationError("Striker.normal", "must be a finite, non-zero vector")
+        tg = np.atleast_1d(np.asarray(self.targets, dtype=np.int64))
+        if tg.size == 0:
+            raise ValidationError("Striker.targets", "give one node or more")
+        object.__setattr__(self, "targets", tg)
+        object.__setattr__(self, "_n", n / np.linalg.norm(n) if np.linalg.norm(n) > 0 else n)
+
+    def check(self, n_nodes: int, dim: int) -> None:
+        tg = np.asarray(self.targets)
+        if not 0 <= self.node < n_nodes or np.any((tg < 0) | (tg >= n_nodes)) or np.any(tg == self.node):
+            raise ValidationError("Striker", f"node and targets must be distinct nodes 0..{n_nodes - 1}")
+        if self.face == "plane" and self._n.size != dim:
+            raise ValidationError("Striker.normal", f"expected {dim} components (the structure is {dim}D)")
+
+    def _gap(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Each target's depth inside the face [m] and the face's unit normal there."""
+        tg = np.asarray(self.targets)
+        r = x[tg] - x[self.node]
+        if self.face == "plane":
+            n = self._n
+            h = r[:, 0] * n[0]
+            for a in range(1, n.size):
+                h = h + r[:, a] * n[a]
+            return np.maximum(-h, 0.0), np.broadcast_to(n, r.shape)
+        dist = np.sqrt(np.sum(r * r, axis=1))
+        safe = np.where(dist > 0, dist, 1.0)
+        return np.maximum(self.radius - dist, 0.0), r / safe[:, None]
+
+    def forces(self, x: FloatArray) -> FloatArray:
+        """Contact forces on every node [N] (the targets pushed out, the striker back)."""
+        d, n = self._gap(x)
+        f = np.zeros_like(x)
+        push = (self.stiffness * d)[:, None] * n
+        np.add.at(f, np.asarray(self.targets), push)
+        f[self.node] -= push.sum(axis=0)
+        return f
+
+    def force(self, x: FloatArray) -> float:
+        """The total contact force [N] (its magnitude, summed over the targets)."""
+        return float(self.stiffness * self._gap(x)[0].sum())
+
+    def energy(self, x: FloatArray) -> float:
+        d = self._gap(x)[0]
+        return float(0.5 * self.stiffness * np.dot(d, d))
+
+
+def with_striker(structure: Structure, mass: float, position: ArrayLike, name: str = "striker") -> Structure:
+    """The structure with one more node, free, of ``mass`` [kg] at ``position``, in the node set ``name``: a
+    striker's body (:class:`Striker`)."""
+    if not (math.isfinite(mass) and mass > 0):
+        raise ValidationError("striker mass", f"must be positive [kg], got {mass!r}")
+    p = np.asarray(position, dtype=np.float64).ravel()
+    if p.size != structure.dim or not np.all(np.isfinite(p)):
+        raise ValidationError("striker position", f"expected {structure.dim} finite components")
+    n = structure.n_nodes
+    sets = {**structure.node_sets, name: np.array([n])}
+    return structure.replace(nodes=np.vstack([structure.nodes, p]), node_mass=np.append(structure.node_mass, mass),
+                             fixed=np.vstack([structure.fixed, np.zeros((1, structure.dim), dtype=bool)]),
+                             node_sets=sets)

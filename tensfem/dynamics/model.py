@@ -25,7 +25,7 @@ from ..assembly import Assembler, MemberState
 from ..errors import ValidationError
 from ..loading import gravity_force
 from ..structure import Structure
-from .devices import Damping, Ground
+from .devices import Damping, Ground, Striker
 from .drives import Actuator, TimedLoad, deviation
 
 __all__ = ["TrussModel"]
@@ -54,6 +54,9 @@ class TrussModel:
         Force patterns times a factor of time (:mod:`.drives`), added to the constant load at every kick.
     actuators : Actuator sequence, optional
         Members whose rest length is l̄₀ φ(t) (one actuator per member).
+    strikers : Striker sequence, optional
+        Rigid strikers (nodes of the structure, :func:`~tensfem.dynamics.devices.with_striker`) pushing on sets of
+        nodes with penalty contact.
 
     A model with timed loads or actuators is *driven*: its forces depend on time, and its member quantities are
     those at the model's clock (:meth:`set_time`; the steppers and ``simulate`` keep it at the state they look at).
@@ -62,7 +65,7 @@ class TrussModel:
     def __init__(self, structure: Structure, external_force: ArrayLike | None = None, *,
                  damping: Damping | None = None, gravity: ArrayLike | None = None,
                  ground: Ground | None = None, timed_loads: Sequence[TimedLoad] = (),
-                 actuators: Sequence[Actuator] = ()) -> None:
+                 actuators: Sequence[Actuator] = (), strikers: Sequence[Striker] = ()) -> None:
         self.structure = structure
         self.assembler = Assembler(structure)
         n, d = structure.n_nodes, structure.dim
@@ -91,6 +94,9 @@ class TrussModel:
         if ground is not None:
             ground.check_dim(d)
         self.ground = ground
+        for st in strikers:
+            st.check(n, d)
+        self.strikers = tuple(strikers)
         self.timed_loads = tuple(self._timed(tl, free) for tl in timed_loads)
         self.actuators = tuple(actuators)
         self._check_actuators()
@@ -231,6 +237,8 @@ class TrussModel:
         f = mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
         if self.ground is not None:
             f = f - self.ground.force(x)
+        for sk in self.strikers:
+            f = f - sk.forces(x)
         return self.inv_mass * np.where(self._free, self.f_ext_at(t) - f, 0.0), st.law_state
 
     def force(self, x: FloatArray, law_state: FloatArray | None = None) -> FloatArray:
@@ -239,6 +247,8 @@ class TrussModel:
         f = self.f_ext_at() - mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
         if self.ground is not None:
             f = f + self.ground.force(x)
+        for sk in self.strikers:
+            f = f + sk.forces(x)
         return np.where(self._free, f, 0.0)
 
     def acceleration(self, x: FloatArray) -> FloatArray:
@@ -256,7 +266,7 @@ class TrussModel:
         (and the energy the damping removed, which the integrator books), a conserved total."""
         stored, yielded, work, contact = self.energy_parts(x, x_ref, member_energy, st)
         pot = float(stored + yielded - work)
-        return pot + contact if self.ground is not None else pot
+        return pot + contact if self.ground is not None or self.strikers else pot
 
     def energy_parts(self, x: FloatArray, x_ref: FloatArray, member_energy: FloatArray | None = None,
                      st: MemberState | None = None) -> tuple[float, float, float, float]:
@@ -265,6 +275,8 @@ class TrussModel:
         s = self.member_state(x) if st is None else st
         e = self.member_energy(x, s) if member_energy is None else member_energy
         contact = self.ground.energy(x) if self.ground is not None else 0.0
+        for sk in self.strikers:
+            contact += sk.energy(x)
         return float(e.sum()), self.dissipated_energy(s), float(np.sum(self.f_ext_at() * (x - x_ref))), contact
 
     @property
@@ -412,7 +424,10 @@ class TrussModel:
         m = np.maximum(self.structure.node_mass, 1e-300)
         a, b = self._members[:, 0], self._members[:, 1]
         fa, fb = ~self.structure.fixed[a].all(axis=1), ~self.structure.fixed[b].all(axis=1)
-        return (1 / m[a] + fb / np.sqrt(m[a] * m[b])) * fa, (1 / m[b] + fa / np.sqrt(m[a] * m[b])) * fb
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # held massless ends: weight 0
+            wa = np.where(fa, 1 / m[a] + np.where(fb, 1 / np.sqrt(m[a] * m[b]), 0.0), 0.0)
+            wb = np.where(fb, 1 / m[b] + np.where(fa, 1 / np.sqrt(m[a] * m[b]), 0.0), 0.0)
+        return wa, wb
 
     def tangent(self, x: FloatArray, st: MemberState | None = None) -> sp.csr_matrix:
         """Reduced tangent (free DOFs) at x, for the time-step estimate only."""

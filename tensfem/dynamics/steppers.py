@@ -253,6 +253,8 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
     if model.is_driven:
         return "the fused kernel has no load histories or actuators yet (they run on the numpy stepper)"
+    if model.strikers:
+        return "the fused kernel has no strikers yet (they run on the numpy stepper)"
     foreign = model.structure.law_set.foreign_laws()
     if foreign:
         return (f"the fused kernel does not implement law {describe_type(foreign[0])} (it implements "

@@ -75,6 +75,12 @@ def critical_time_step(model: TrussModel, x: NDArray[np.float64], scheme: SplitS
         m = model.structure.node_mass[~model.structure.fixed.all(axis=1)]
         w = math.sqrt(w * w + model.ground.stiffness / float(m.min(initial=math.inf)))
         how += " + ground"
+    for sk in model.strikers:  # the striker's node against all its targets at once, a target against the face
+        nodes = np.append(np.asarray(sk.targets), sk.node)
+        m = model.structure.node_mass[nodes]
+        m = m[m > 0]
+        w = math.sqrt(w * w + sk.stiffness * (nodes.size - 1) / float(m.min(initial=math.inf)))
+        how += " + striker"
     crit = scheme.stability_limit / w if w > 0 else math.inf
     rate = model.velocity_stage_rate(x)
     if rate > 0:  # the velocity stage's Heun rule over h/2 is stable for h/2 · λ_max(M⁻¹C) ≤ 2

@@ -20,7 +20,7 @@ from ..formats.vtu import PvdSeries
 from ..progress import task
 from ..reports.markdown import environment, footer, format_keys
 from ..reports.painter import Painter, picture_libraries
-from ..scene.compose import Composed, DynamicSetup, compose, dynamic_setup
+from ..scene.compose import Composed, DynamicSetup, compose, dynamic_setup, striker_name
 from ..scene.kinds import RunRequest, SceneResult
 from ..scene.model import Scene
 from .checkpoint import Checkpoints
@@ -33,10 +33,17 @@ RECORDED_BY_WAVE = {"chain": ("strain",), "ccw": ("x", "v", "strain_peak"), "non
 
 def _fields(c: Composed, setup: DynamicSetup) -> tuple[str, ...]:
     op = c.scene.output
-    need = list(RECORDED_BY_WAVE[c.wave]) + list(op["fields"]) + (["x", "v"] if op["histories"] else [])
+    need = list(RECORDED_BY_WAVE[c.wave]) + list(op["fields"]) + (["x", "v"] if _histories(c) else [])
     if setup.model.has_law_state and ("x" in need or "v" in need):
         need.append("law_state")  # member quantities of recorded frames need the laws' state
     return tuple(dict.fromkeys(need))
+
+
+def _histories(c: Composed) -> list[str]:
+    """The node sets of histories.csv: the scene's, and every striker's (its position and contact force)."""
+    names = list(c.scene.output["histories"])
+    return names + [striker_name(i) for i in range(len(c.scene.sections.get("striker", ())))
+                    if striker_name(i) not in names]
 
 
 def _vtu_observer(c: Composed, setup: DynamicSetup, out: Path, ck: Checkpoints | None) -> tuple[list[Observer],
@@ -139,10 +146,10 @@ def _write_records(c: Composed, setup: DynamicSetup, traj: Trajectory, out: Path
             with tmp.open("wb") as fh:
                 np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
         files.append("fields.npz")
-    if c.scene.output["histories"]:
+    if _histories(c):
         X, V = traj.recorded("x"), traj.recorded("v")
         cols: dict[str, Any] = {"t_s": traj.t}
-        for name in c.scene.output["histories"]:
+        for name in _histories(c):
             idx = c.nodes(name, "[output] histories")
             for a in range(c.structure.dim):
                 cols[f"{name}_u{'xyz'[a]}_m"] = (X[:, idx, a] - c.structure.nodes[idx, a]).mean(axis=1)
@@ -150,8 +157,11 @@ def _write_records(c: Composed, setup: DynamicSetup, traj: Trajectory, out: Path
         ground = setup.model.ground
         if ground is not None:  # the ground's total contact force along its normal
             cols["ground_force_N"] = np.array([ground.stiffness * ground.depth(x).sum() for x in X])
+        for i, sk in enumerate(setup.model.strikers):
+            cols[f"{striker_name(i)}_force_N"] = np.array([sk.force(x) for x in X])
         write_csv(out / "histories.csv", cols, comment="mean displacement and velocity of each named node set (and "
-                                                      "the ground's contact force); SI units (m, m/s, s, N)")
+                                                      "the ground's and strikers' contact forces); SI units (m, m/s, "
+                                                      "s, N)")
         files.append("histories.csv")
     return files
 
@@ -201,29 +211,32 @@ def _energy_plot(traj: Trajectory, out: Path, name: str, painter: Painter) -> li
 
 
 def _history_plots(c: Composed, setup: DynamicSetup, traj: Trajectory, out: Path, painter: Painter) -> list[str]:
-    """histories.png: each named set's mean displacement along every axis it moves on; ground_force.png with a
-    ground."""
+    """histories.png: each named set's mean displacement along every axis it moves on; contact_force.png with a
+    ground or strikers."""
     from ..reports import plots
 
     X, s = traj.recorded("x"), c.structure
     series = []
-    for j, name in enumerate(c.scene.output["histories"]):
+    for j, name in enumerate(_histories(c)):
         idx = c.nodes(name, "[output] histories")
         for a in range(s.dim):
             u = (X[:, idx, a] - s.nodes[idx, a]).mean(axis=1)
             if np.abs(u).max(initial=0.0) > 1e-3 * max(np.abs(X - s.nodes).max(initial=0.0), 1e-300):
-                series.append((traj.t, u, f"C{j}{'-:-.'[a]}", f"{name} u{'xyz'[a]}"))
+                series.append((traj.t, u, f"C{j}{('-', ':', '--')[a]}", f"{name} u{'xyz'[a]}"))
     md = []
     if series:
         painter.draw(plots.plot_xy, series, out / "histories.png", "t [s]", "mean displacement [m]",
                      f"{c.scene.name}: node sets")
         md.append("![histories](histories.png)\n")
     ground = setup.model.ground
-    if ground is not None:
-        force = np.array([ground.stiffness * ground.depth(x).sum() for x in X])
-        painter.draw(plots.plot_xy, [(traj.t, force, "C3-", "contact force")], out / "ground_force.png", "t [s]",
-                     "ground force [N]", f"{c.scene.name}: ground contact")
-        md.append("![ground force](ground_force.png)\n")
+    contact = [(traj.t, np.array([ground.stiffness * ground.depth(x).sum() for x in X]), "C3-", "ground")] \
+        if ground is not None else []
+    contact += [(traj.t, np.array([sk.force(x) for x in X]), f"C{i}--", striker_name(i))
+                for i, sk in enumerate(setup.model.strikers)]
+    if contact:
+        painter.draw(plots.plot_xy, contact, out / "contact_force.png", "t [s]", "contact force [N]",
+                     f"{c.scene.name}: contact (at the recorded frames)")
+        md.append("![contact force](contact_force.png)\n")
     return md
 
 
@@ -264,7 +277,7 @@ def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, serie
         part, body = _lattice(c, setup.model, traj, out, painter)
         summary.update(part)
     body += energy_md
-    if painter is not None and c.scene.output["plots"] and c.scene.output["histories"]:
+    if painter is not None and c.scene.output["plots"] and _histories(c):
         body += _history_plots(c, setup, traj, out, painter)
     if series is not None:
         body.append(f"\nVTU series: `{series.index.name}` ({len(series.entries)} frames) — open in ParaView.\n")

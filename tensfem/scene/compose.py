@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..dynamics import Damping, Ground, TrussModel
+from ..dynamics import Damping, Ground, Striker, TrussModel
 from ..dynamics.drives import Actuator, Factor, Sine, Table, TimedLoad
 from ..dynamics.events import CableSlack as DynCableSlack
 from ..dynamics.events import (
@@ -185,6 +185,8 @@ def compose(scene: Scene, override: Mapping[str, Mapping[str, Any]] | None = Non
         fixed[np.ix_(idx, axes)] = True
     if scene.supports:
         s = s.replace(fixed=fixed)
+    for i, sk in enumerate(scene.sections.get("striker", ())):  # a striker is one more node, of its mass
+        s = _striker_body(scene, s, i, sk)
     ps = scene.structure.get("feasible_prestress")
     if ps:  # a feasible self-stress of the supported structure, scaled to the target
         try:
@@ -192,6 +194,47 @@ def compose(scene: Scene, override: Mapping[str, Mapping[str, Any]] | None = Non
         except ValidationError as exc:
             raise scene.error("[structure] prestress", exc.problem) from None
     return Composed(scene, built, s, laws)
+
+
+def striker_name(i: int) -> str:
+    """The node set of the i-th [[striker]] (0-based): "striker", "striker_2", …"""
+    return "striker" if i == 0 else f"striker_{i + 1}"
+
+
+def _striker_face(scene: Scene, s: Structure, i: int, sk: Mapping[str, Any]) -> FloatArray:
+    """The face's unit normal (towards the struck nodes): the scene's, or the direction of v0."""
+    key = f"[[striker]] #{i + 1}"
+    n = _vector(scene, sk.get("normal", sk["v0"]), s.dim, f"{key} {'normal' if 'normal' in sk else 'v0'}", pad=True)
+    if not np.linalg.norm(n) > 0:
+        raise scene.error(f"{key} normal", "must not be zero (nor v0, when normal is left out)")
+    return n / np.linalg.norm(n)
+
+
+def _striker_body(scene: Scene, s: Structure, i: int, sk: Mapping[str, Any]) -> Structure:
+    """The structure with the striker's node, placed ``gap`` behind the struck node nearest it along its face's
+    normal (a sphere: its surface that far from that node)."""
+    from ..dynamics.devices import with_striker
+
+    key = f"[[striker]] #{i + 1}"
+    idx = _resolve(scene, s, sk["nodes"], f"{key} nodes", "node")
+    n = _striker_face(scene, s, i, sk)
+    proj = s.nodes[idx] @ n
+    near = s.nodes[idx[int(np.argmin(proj))]]
+    back = sk["gap"] + (sk["radius"] if sk["face"] == "sphere" else 0.0)
+    try:
+        return with_striker(s, sk["mass"], near - back * n, name=striker_name(i))
+    except ValidationError as exc:
+        raise scene.error(key, exc.problem) from None
+
+
+def _strikers(c: Composed) -> list[Striker]:
+    s = c.structure
+    out = []
+    for i, sk in enumerate(c.scene.sections.get("striker", ())):
+        key = f"[[striker]] #{i + 1}"
+        out.append(Striker(int(s.node_set(striker_name(i))[0]), c.nodes(sk["nodes"], f"{key} nodes"),
+                           sk["stiffness"], _striker_face(c.scene, s, i, sk), sk["face"], sk.get("radius", 0.0)))
+    return out
 
 
 # ---------------------------------------------------------------------------- dynamics
@@ -319,9 +362,12 @@ def dynamic_setup(c: Composed) -> DynamicSetup:
         dead = dead + c.built.external_force
     gravity = _gravity(c)
     timed, actuators = _drives(c)
+    strikers = _strikers(c)
+    for i, (sk, table) in enumerate(zip(strikers, c.scene.sections.get("striker", ()), strict=True)):
+        v0[sk.node] = _vector(c.scene, table["v0"], s.dim, f"[[striker]] #{i + 1} v0", pad=True)
     try:
         model = TrussModel(s, dead + _loads(c, dead=False), damping=_damping(c), gravity=gravity, ground=_ground(c),
-                           timed_loads=timed, actuators=actuators)
+                           timed_loads=timed, actuators=actuators, strikers=strikers)
     except ValidationError as exc:
         raise c.scene.error("[structure]", str(exc)) from None
     if c.scene.integrator["initial"] == "static":

@@ -22,6 +22,8 @@ Layout::
     [gravity]        g = [gx, gy, gz] [m/s²] on every node's mass (a dead load in statics)
     [damping]        dynamic: mass = α [1/s], stiffness = β [s] (Rayleigh; β through taut members only)
     [ground]         dynamic: point, normal, stiffness [N/m], friction, regularization [m/s]
+    [[striker]]      dynamic: mass, v0 = [vx, vy, vz], nodes it strikes, stiffness, face = "plane" | "sphere",
+                     normal, radius, gap (its face's distance from the nearest node at the start)
     [[prescribed]]   static: nodes + displacement = [dx, dy, dz] [m] scaled by λ, or pattern = "NAME" of the builder
     [[actuator]]     members (a set or indices); static: strain (rest lengths l̄ (1 + λ strain)); dynamic:
                      rest_length = { t, value } or sine = { amplitude, frequency } (a factor on l̄ in time)
@@ -129,6 +131,10 @@ LOAD_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "force": ((lis
                      "dead": ((bool,), False, None), "history": ((dict,), OPTIONAL, _history),
                      "sine": ((dict,), OPTIONAL, _sine)}
 GRAVITY_SCHEMA: Spec = {"g": ((list,), None, numbers())}
+STRIKER_SCHEMA: Spec = {"mass": (NUM, None, positive), "v0": ((list,), None, numbers()),
+                        "nodes": ((str, int, list), None, node_ref), "stiffness": (NUM, None, positive),
+                        "face": ((str,), "plane", one_of("plane", "sphere")), "normal": ((list,), OPTIONAL, numbers()),
+                        "radius": (NUM, OPTIONAL, positive), "gap": (NUM, 0.0, nonneg)}
 ACTUATOR_SCHEMA: Spec = {"members": ((str, int, list), None, None), "strain": (NUM, OPTIONAL, nonzero),
                          "rest_length": ((dict,), OPTIONAL, _history), "sine": ((dict,), OPTIONAL, _sine)}
 DAMPING_SCHEMA: Spec = {"mass": (NUM, default_of(Damping, "mass"), nonneg),
@@ -479,9 +485,12 @@ def _schedule_check(scene: Scene) -> None:
 
 def _dynamic_check(scene: Scene) -> None:
     own = scene.sections
-    if not (scene.impacts or own.get("gravity") or scene.loads or own["actuator"]):
+    if not (scene.impacts or own.get("gravity") or scene.loads or own["actuator"] or own["striker"]):
         raise scene.error("[impact]", "a dynamic scene needs something to drive it: an [impact], [gravity], a "
-                                      "[[load]] or an [[actuator]]")
+                                      "[[load]], an [[actuator]] or a [[striker]]")
+    for i, sk in enumerate(own["striker"]):
+        if sk["face"] == "sphere" and "radius" not in sk:
+            raise scene.error(f"[[striker]] #{i + 1} radius", "a sphere face needs its radius [m]")
     _drive_tables_check(scene)
     if scene.integrator["initial"] == "static" and own.get("ground"):
         raise scene.error("[integrator] initial", "\"static\" settles without contact (the static problem has no "
@@ -550,7 +559,7 @@ register(AnalysisKind(
               "integrator": Section(INTEGRATOR_SCHEMA, required=True),
               "event": Section(DYNAMIC_EVENT_SCHEMA, array=True), "gravity": Section(GRAVITY_SCHEMA, switch=True),
               "damping": Section(DAMPING_SCHEMA, switch=True), "ground": Section(GROUND_SCHEMA, switch=True),
-              "actuator": Section(ACTUATOR_SCHEMA, array=True)},
+              "actuator": Section(ACTUATOR_SCHEMA, array=True), "striker": Section(STRIKER_SCHEMA, array=True)},
     output=DYNAMIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "self_stress", "self-stress states, mechanisms and prestress stability (tensfem analyze)",
