@@ -93,7 +93,7 @@ def test_a_driven_run_resumed_from_a_checkpoint_is_bit_identical():
 def test_numba_declines_a_driven_model():
     pytest.importorskip("numba")
     model, s, v0 = _driven_prism()
-    with pytest.raises(tf.ValidationError, match="no load histories or actuators yet"):
+    with pytest.raises(tf.ValidationError, match="no load histories, actuators or prescribed motions yet"):
         simulate(model, s.nodes, v0, 1e-5, backend="numba")
 
 
@@ -171,3 +171,69 @@ def test_drive_tables_are_checked_in_one_line(tmp_path, rest, pattern):
 
     with pytest.raises(SceneError, match=pattern):
         _scene(tmp_path, rest)
+
+
+def test_base_excitation_drives_the_mass_as_its_closed_form_and_the_driver_work_closes_the_audit():
+    from tensfem.dynamics.drives import Motion
+
+    s = tf.Structure([[0.0], [1.0]], [[0, 1]], ["bar"], axial_stiffness=[K], rest_length=[1.0],
+                     node_mass=[0.1, M], fixed=[[False], [False]])
+    amp, w_base = 0.01, 3.0
+    d = np.zeros((2, 1))
+    d[0, 0] = amp
+    model = TrussModel(s, motions=[Motion(d, Sine(1.0, w_base / (2 * math.pi)))])
+    w = math.sqrt(K / M)
+    audits = []
+    for dt in (1e-3, 5e-4):
+        tr = simulate(model, s.nodes, None, 3.0, dt=dt, record=Recorder(10, ("x",)), backend="auto")
+        u = amp * w * w / (w * w - w_base ** 2) * (np.sin(w_base * tr.t) - w_base / w * np.sin(w * tr.t))
+        assert np.abs(tr.x[:, 1, 0] - 1.0 - u).max() < 1e-10 * amp
+        assert np.abs(tr.x[:, 0, 0] - amp * np.sin(w_base * tr.t)).max() < 1e-15
+        audits.append(np.abs(tr.energy[:, 2] - tr.energy[0, 2]).max())
+    assert tr.status == 0 and tr.backend == "numpy" and tr.t_energy[-1] == pytest.approx(3.0)
+    assert audits[1] < audits[0] / 3.5 and audits[1] < 1e-4 * np.abs(tr.energy[:, 8]).max()
+
+
+BASE = """
+[scene]
+name = "shaken"
+
+[structure]
+nodes = [[0.0], [1.0]]
+members = [[0, 1]]
+kind = ["bar"]
+axial_stiffness = [100.0]
+node_mass = [0.0, 2.0]
+node_sets = { base = [0], tip = [1] }
+
+[[prescribed]]
+nodes = "base"
+displacement = [0.01]
+sine = { amplitude = 1.0, frequency = 0.477464829275686 }
+
+[integrator]
+t_end = 3.0
+dt = 5e-4
+
+[output]
+every = 10
+fields = ["x"]
+histories = ["base", "tip"]
+"""
+
+
+def test_a_scene_shakes_its_base(tmp_path):
+    from tensfem.scene.model import load_scene
+
+    (tmp_path / "shaken.toml").write_text(BASE)
+    res = tf.run_scene(load_scene(tmp_path / "shaken.toml"), out=tmp_path / "run", plots_enabled=False)
+    tr = res.trajectory
+    w, wb = math.sqrt(50.0), 3.0
+    u = 0.01 * w * w / (w * w - wb ** 2) * (np.sin(wb * tr.t) - wb / w * np.sin(w * tr.t))
+    assert np.abs(tr.x[:, 1, 0] - 1.0 - u).max() < 1e-9 * 0.01
+    assert (tmp_path / "run/histories.csv").exists() and res.summary["success"]
+    (tmp_path / "bad.toml").write_text(BASE.replace("sine = { amplitude = 1.0, frequency = 0.477464829275686 }", ""))
+    from tensfem.scene.model import SceneError
+
+    with pytest.raises(SceneError, match=r"\[\[prescribed\]\] #1: a dynamic motion needs history"):
+        load_scene(tmp_path / "bad.toml")

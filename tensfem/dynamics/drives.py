@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ValidationError
 
-__all__ = ["Actuator", "Factor", "Sine", "Table", "TimedLoad", "deviation"]
+__all__ = ["Actuator", "Factor", "Motion", "Sine", "Table", "TimedLoad", "deviation"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -135,3 +135,20 @@ class Actuator:
         if m.ndim != 1 or m.size == 0:
             raise ValidationError("Actuator.members", "give one member index or more")
         object.__setattr__(self, "members", m)
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Prescribed motion: the DOFs where ``displacement`` [m per node, shape (n_nodes, dim)] is non-zero are held
+    and moved to X + φ(t) d (base excitation of a node set, a shaker, a driven support). Their driver does the
+    work ∫ f_int·v dt on them (a massless driver: their own kinetic energy is not counted)."""
+
+    displacement: ArrayLike
+    factor: Factor
+
+    def __post_init__(self) -> None:
+        d = np.array(self.displacement, dtype=np.float64)
+        if d.ndim != 2 or not np.all(np.isfinite(d)) or not np.any(d != 0):
+            raise ValidationError("Motion.displacement", "expected finite displacements of shape (n_nodes, dim), "
+                                                         "not all zero")
+        object.__setattr__(self, "displacement", d)

@@ -70,15 +70,19 @@ class SplitScheme:
     def init(self, t: float, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
         return State(t, x.copy(), v.copy(), None, 0, law_state.copy())
 
-    def step(self, s: State, h: float, accel: Accelerate, timed: bool = False) -> State:
+    def step(self, s: State, h: float, accel: Accelerate, timed: bool = False,
+             place: Callable[[FloatArray, FloatArray, float], None] | None = None) -> State:
         """One step of length h; ``accel(x, law_state) -> (a, trial law_state)``, or with ``timed``
-        ``accel(x, law_state, t)`` at the time of the kick (the drifts so far advance it)."""
+        ``accel(x, law_state, t)`` at the time of the kick (the drifts so far advance it); ``place(x, v, t)`` after
+        every drift puts prescribed DOFs where their motion has them."""
         x, v, a, n, ls = s.x.copy(), s.v.copy(), s.a, s.n_force, s.law_state
         t = s.t
         for kind, c in self.ops:
             if kind == "drift":
                 x += (c * h) * v
                 t += c * h
+                if place is not None:
+                    place(x, v, t)
                 a = None
             else:
                 if a is None:

@@ -26,7 +26,7 @@ from ..errors import ValidationError
 from ..loading import gravity_force
 from ..structure import Structure
 from .devices import Damping, Ground, Striker
-from .drives import Actuator, TimedLoad, deviation
+from .drives import Actuator, Motion, TimedLoad, deviation
 
 __all__ = ["TrussModel"]
 
@@ -54,6 +54,8 @@ class TrussModel:
         Force patterns times a factor of time (:mod:`.drives`), added to the constant load at every kick.
     actuators : Actuator sequence, optional
         Members whose rest length is l̄₀ φ(t) (one actuator per member).
+    motions : Motion sequence, optional
+        Prescribed motions in time: their DOFs are held and moved to X + φ(t) d at every drift.
     strikers : Striker sequence, optional
         Rigid strikers (nodes of the structure, :func:`~tensfem.dynamics.devices.with_striker`) pushing on sets of
         nodes with penalty contact.
@@ -65,10 +67,15 @@ class TrussModel:
     def __init__(self, structure: Structure, external_force: ArrayLike | None = None, *,
                  damping: Damping | None = None, gravity: ArrayLike | None = None,
                  ground: Ground | None = None, timed_loads: Sequence[TimedLoad] = (),
-                 actuators: Sequence[Actuator] = (), strikers: Sequence[Striker] = ()) -> None:
+                 actuators: Sequence[Actuator] = (), strikers: Sequence[Striker] = (),
+                 motions: Sequence[Motion] = ()) -> None:
+        n, d = structure.n_nodes, structure.dim
+        self.motions = tuple(motions)
+        self.moved = self._moved(structure)
+        if self.motions:  # the moved DOFs are held (their drivers move them): the model's structure holds them
+            structure = structure.replace(fixed=structure.fixed | self.moved)
         self.structure = structure
         self.assembler = Assembler(structure)
-        n, d = structure.n_nodes, structure.dim
         self.shape = (n, d)
         free = ~structure.fixed
         massless = free.any(axis=1) & (structure.node_mass <= 0)
@@ -115,6 +122,18 @@ class TrussModel:
         return self.assembler.initial_law_state
 
     # ---------------------------------------------------------------- drives
+    def _moved(self, structure: Structure) -> NDArray[np.bool_]:
+        shape = (structure.n_nodes, structure.dim)
+        moved = np.zeros(shape, dtype=bool)
+        for mo in self.motions:
+            disp = np.asarray(mo.displacement)
+            if disp.shape != shape:
+                raise ValidationError("Motion.displacement", f"expected shape {shape}, got {disp.shape}")
+            if np.any((disp != 0) & (structure.fixed | moved)):
+                raise ValidationError("Motion.displacement", "moves a DOF that is fixed or moved by another motion")
+            moved |= disp != 0
+        return moved
+
     def _timed(self, tl: TimedLoad, free: NDArray[np.bool_]) -> TimedLoad:
         f = np.asarray(tl.force)
         if f.shape != self.shape:
@@ -137,8 +156,17 @@ class TrussModel:
 
     @property
     def is_driven(self) -> bool:
-        """True with timed loads or actuators: the forces depend on time."""
-        return bool(self.timed_loads or self.actuators)
+        """True with timed loads, actuators or prescribed motions: the forces depend on time."""
+        return bool(self.timed_loads or self.actuators or self.motions)
+
+    def place(self, x: FloatArray, v: FloatArray, t: float) -> None:
+        """Put the moved DOFs where their motions have them at time t (positions and velocities, in place)."""
+        X = self.structure.nodes
+        for mo in self.motions:
+            d = np.asarray(mo.displacement)
+            on = d != 0
+            x[on] = X[on] + mo.factor(t) * d[on]
+            v[on] = mo.factor.rate(t) * d[on]
 
     def set_time(self, t: float) -> None:
         """The time at which member quantities and loads are evaluated when no time is given."""
@@ -173,6 +201,12 @@ class TrussModel:
         rate = 0.0
         for tl in self.timed_loads:
             rate -= tl.factor.rate(t) * float(np.sum(np.asarray(tl.force) * (x - x_ref)))
+        if self.motions:  # the drivers' power f_int·v on the moved DOFs
+            st = self.assembler.member_state(x, law_state=law_state, rest=self.rest_at(t))
+            f_int = mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
+            for mo in self.motions:
+                d = np.asarray(mo.displacement)
+                rate += mo.factor.rate(t) * float(np.sum(f_int * d))
         if self.actuators:
             rest = self.rest_at(t)
             assert rest is not None
@@ -256,8 +290,10 @@ class TrussModel:
         return self.inv_mass * self.force(x)
 
     def kinetic_energy(self, v: FloatArray) -> float:
+        """½ Σ m v² of the free DOFs [J] (moved DOFs belong to their massless drivers)."""
+        vv = np.where(self.moved, 0.0, v) if self.motions else v
         with np.errstate(over="ignore"):  # a run that blew up: inf, which the energy audit reports by name
-            return float(0.5 * np.sum(self.structure.node_mass[:, None] * v * v))
+            return float(0.5 * np.sum(self.structure.node_mass[:, None] * vv * vv))
 
     def potential_energy(self, x: FloatArray, x_ref: FloatArray, member_energy: FloatArray | None = None,
                          st: MemberState | None = None) -> float:
@@ -286,9 +322,9 @@ class TrussModel:
 
     def load_energy_scale(self) -> float:
         """Σ |f_ext| (the timed loads at their largest) times the diagonal of the structure's bounding box, plus
-        EA l̄ δ² of the actuated members (δ their largest change of rest length) [J]: the work the loads and
-        actuators could do, the energy audit's scale when a run starts at rest with no energy (E0 = 0); zero without
-        loads."""
+        EA l̄ δ² of the actuated members (δ their largest change of rest length), plus Σ k D² of the prescribed
+        motions (D their largest displacement) [J]: the work the loads, actuators and motions could do, the energy
+        audit's scale when a run starts at rest with no energy (E0 = 0); zero without any."""
         X, s = self.structure.nodes, self.structure
         size = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0))) if X.size else 0.0
         loads = float(np.abs(self.f_ext).sum()) + sum(float(np.abs(np.asarray(tl.force)).sum()) *
@@ -296,7 +332,10 @@ class TrussModel:
         # an actuator changing rest lengths by a fraction δ against forces up to EA δ does work ≲ EA l̄ δ²
         actuated = sum(float(np.sum(s.axial_stiffness[np.asarray(a.members)] * s.rest_length[np.asarray(a.members)]))
                        * deviation(a.factor, 1.0) ** 2 for a in self.actuators)
-        return loads * size + actuated
+        # a motion of amplitude D stretches the members by up to D: work ≲ Σ k D²
+        moved = sum(float(np.sum(s.stiffness)) * (float(np.abs(np.asarray(mo.displacement)).max()) *
+                                                  deviation(mo.factor, 0.0)) ** 2 for mo in self.motions)
+        return loads * size + actuated + moved
 
     # ---------------------------------------------------------------- velocity-dependent forces
     @property

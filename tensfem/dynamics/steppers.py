@@ -75,7 +75,10 @@ class NumpyStepper:
         self._rate: tuple[float, object, float] | None = None  # (t, x, ∂E/∂t) at the last step's end
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
-        return self.scheme.init(0.0, x, v, law_state)
+        s = self.scheme.init(0.0, x, v, law_state)
+        if self.model.motions:
+            self.model.place(s.x, s.v, 0.0)
+        return s
 
     def load(self) -> None:
         """Nothing to load (the numpy path)."""
@@ -84,13 +87,14 @@ class NumpyStepper:
         accel = self.model.accelerate
         stage = self.model.has_velocity_stage
         driven = self.model.is_driven
+        place = self.model.place if self.model.motions else None
         for _ in range(n_steps):
             g0 = self._drive_rate(s) if driven else 0.0
             if stage:  # Strang: half a velocity stage, the symplectic step, half a velocity stage
                 s = self._stage(s, 0.5 * h, True)
-                s = self._stage(self.scheme.step(s, h, accel, driven), 0.5 * h, False)
+                s = self._stage(self.scheme.step(s, h, accel, driven, place), 0.5 * h, False)
             else:
-                s = self.scheme.step(s, h, accel, driven)
+                s = self.scheme.step(s, h, accel, driven, place)
             if driven:  # ∂E/∂t over the step by the trapezoidal rule
                 s = replace(s, driven=s.driven + 0.5 * h * (g0 + self._drive_rate(s)))
             if s.peak is not None:  # every step's end: the largest squared length so far (the kernel's operations)
@@ -252,7 +256,8 @@ def _why_not_fused(model: TrussModel) -> str | None:
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
     if model.is_driven:
-        return "the fused kernel has no load histories or actuators yet (they run on the numpy stepper)"
+        return ("the fused kernel has no load histories, actuators or prescribed motions yet (they run on the numpy "
+                "stepper)")
     if model.strikers:
         return "the fused kernel has no strikers yet (they run on the numpy stepper)"
     foreign = model.structure.law_set.foreign_laws()

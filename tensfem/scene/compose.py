@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..dynamics import Damping, Ground, Striker, TrussModel
-from ..dynamics.drives import Actuator, Factor, Sine, Table, TimedLoad
+from ..dynamics.drives import Actuator, Factor, Motion, Sine, Table, TimedLoad
 from ..dynamics.events import CableSlack as DynCableSlack
 from ..dynamics.events import (
     DynamicEvent,
@@ -304,6 +304,14 @@ def _factor(c: Composed, table: Mapping[str, Any], key: str) -> Factor:
         raise c.scene.error(key, exc.problem) from None
 
 
+def _motion(c: Composed, i: int, mo: Mapping[str, Any]) -> FloatArray:
+    s = c.structure
+    key = f"[[prescribed]] #{i + 1}"
+    d = np.zeros((s.n_nodes, s.dim))
+    d[c.nodes(mo["nodes"], f"{key} nodes")] += _vector(c.scene, mo["displacement"], s.dim, f"{key} displacement")
+    return d
+
+
 def _drives(c: Composed) -> tuple[list[TimedLoad], list[Actuator]]:
     """The [[load]] tables with a history or a sine, and the dynamic [[actuator]] tables."""
     timed = [TimedLoad(_load(c, i, ld), _factor(c, ld, f"[[load]] #{i + 1}")) for i, ld in enumerate(c.scene.loads)
@@ -362,12 +370,14 @@ def dynamic_setup(c: Composed) -> DynamicSetup:
         dead = dead + c.built.external_force
     gravity = _gravity(c)
     timed, actuators = _drives(c)
+    motions = [Motion(_motion(c, i, mo), _factor(c, mo, f"[[prescribed]] #{i + 1}"))
+               for i, mo in enumerate(c.scene.prescribed)]
     strikers = _strikers(c)
     for i, (sk, table) in enumerate(zip(strikers, c.scene.sections.get("striker", ()), strict=True)):
         v0[sk.node] = _vector(c.scene, table["v0"], s.dim, f"[[striker]] #{i + 1} v0", pad=True)
     try:
         model = TrussModel(s, dead + _loads(c, dead=False), damping=_damping(c), gravity=gravity, ground=_ground(c),
-                           timed_loads=timed, actuators=actuators, strikers=strikers)
+                           timed_loads=timed, actuators=actuators, strikers=strikers, motions=motions)
     except ValidationError as exc:
         raise c.scene.error("[structure]", str(exc)) from None
     if c.scene.integrator["initial"] == "static":

@@ -24,7 +24,8 @@ Layout::
     [ground]         dynamic: point, normal, stiffness [N/m], friction, regularization [m/s]
     [[striker]]      dynamic: mass, v0 = [vx, vy, vz], nodes it strikes, stiffness, face = "plane" | "sphere",
                      normal, radius, gap (its face's distance from the nearest node at the start)
-    [[prescribed]]   static: nodes + displacement = [dx, dy, dz] [m] scaled by λ, or pattern = "NAME" of the builder
+    [[prescribed]]   static: nodes + displacement = [dx, dy, dz] [m] scaled by λ, or pattern = "NAME" of the builder;
+                     dynamic: nodes + displacement times history = { t, value } or sine (base excitation)
     [[actuator]]     members (a set or indices); static: strain (rest lengths l̄ (1 + λ strain)); dynamic:
                      rest_length = { t, value } or sine = { amplitude, frequency } (a factor on l̄ in time)
     [impact]         dynamic, optional: v0 [m/s] on nodes (default "impact") along direction; mode = "double" also
@@ -131,6 +132,8 @@ LOAD_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "force": ((lis
                      "dead": ((bool,), False, None), "history": ((dict,), OPTIONAL, _history),
                      "sine": ((dict,), OPTIONAL, _sine)}
 GRAVITY_SCHEMA: Spec = {"g": ((list,), None, numbers())}
+MOTION_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "displacement": ((list,), None, numbers()),
+                       "history": ((dict,), OPTIONAL, _history), "sine": ((dict,), OPTIONAL, _sine)}
 STRIKER_SCHEMA: Spec = {"mass": (NUM, None, positive), "v0": ((list,), None, numbers()),
                         "nodes": ((str, int, list), None, node_ref), "stiffness": (NUM, None, positive),
                         "face": ((str,), "plane", one_of("plane", "sphere")), "normal": ((list,), OPTIONAL, numbers()),
@@ -485,12 +488,10 @@ def _schedule_check(scene: Scene) -> None:
 
 def _dynamic_check(scene: Scene) -> None:
     own = scene.sections
-    if not (scene.impacts or own.get("gravity") or scene.loads or own["actuator"] or own["striker"]):
+    drivers = (scene.impacts, own.get("gravity"), scene.loads, own["actuator"], own["striker"], scene.prescribed)
+    if not any(drivers):
         raise scene.error("[impact]", "a dynamic scene needs something to drive it: an [impact], [gravity], a "
-                                      "[[load]], an [[actuator]] or a [[striker]]")
-    for i, sk in enumerate(own["striker"]):
-        if sk["face"] == "sphere" and "radius" not in sk:
-            raise scene.error(f"[[striker]] #{i + 1} radius", "a sphere face needs its radius [m]")
+                                      "[[load]], a [[prescribed]] motion, an [[actuator]] or a [[striker]]")
     _drive_tables_check(scene)
     if scene.integrator["initial"] == "static" and own.get("ground"):
         raise scene.error("[integrator] initial", "\"static\" settles without contact (the static problem has no "
@@ -502,12 +503,20 @@ def _dynamic_check(scene: Scene) -> None:
 
 
 def _drive_tables_check(scene: Scene) -> None:
-    """A dynamic scene's load histories and actuators: one factor each, none on a dead load."""
+    """A dynamic scene's load histories, motions, actuators and strikers: one factor each, none on a dead load, a
+    sphere's radius."""
+    for i, sk in enumerate(scene.sections["striker"]):
+        if sk["face"] == "sphere" and "radius" not in sk:
+            raise scene.error(f"[[striker]] #{i + 1} radius", "a sphere face needs its radius [m]")
     for i, ld in enumerate(scene.loads):
         if "history" in ld and "sine" in ld:
             raise scene.error(f"[[load]] #{i + 1}", "give history or sine, not both")
         if ld["dead"] and ("history" in ld or "sine" in ld):
             raise scene.error(f"[[load]] #{i + 1} dead", "a dead load is constant; remove history or sine")
+    for i, mo in enumerate(scene.prescribed):
+        if ("history" in mo) == ("sine" in mo):
+            raise scene.error(f"[[prescribed]] #{i + 1}", "a dynamic motion needs history = { t, value } or sine = "
+                                                          "{ amplitude, frequency } (a factor on its displacement)")
     for i, a in enumerate(scene.sections["actuator"]):
         if ("rest_length" in a) == ("sine" in a) or "strain" in a:
             raise scene.error(f"[[actuator]] #{i + 1}", "a dynamic actuator needs rest_length = { t, value } or "
@@ -559,7 +568,8 @@ register(AnalysisKind(
               "integrator": Section(INTEGRATOR_SCHEMA, required=True),
               "event": Section(DYNAMIC_EVENT_SCHEMA, array=True), "gravity": Section(GRAVITY_SCHEMA, switch=True),
               "damping": Section(DAMPING_SCHEMA, switch=True), "ground": Section(GROUND_SCHEMA, switch=True),
-              "actuator": Section(ACTUATOR_SCHEMA, array=True), "striker": Section(STRIKER_SCHEMA, array=True)},
+              "actuator": Section(ACTUATOR_SCHEMA, array=True), "striker": Section(STRIKER_SCHEMA, array=True),
+              "prescribed": Section(MOTION_SCHEMA, array=True)},
     output=DYNAMIC_OUTPUT_SCHEMA))
 register(AnalysisKind(
     "self_stress", "self-stress states, mechanisms and prestress stability (tensfem analyze)",
