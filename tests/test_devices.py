@@ -415,7 +415,7 @@ def test_a_striker_on_a_penalty_spring_touches_for_half_a_period_and_rebounds_at
     touching = tr.t[force > 0]
     assert touching[0] == pytest.approx(0.01, abs=2 * dt)  # 1 cm at 1 m/s
     assert touching[-1] - touching[0] == pytest.approx(math.pi * math.sqrt(0.5 / 2e3), abs=2 * dt)
-    assert tr.v[-1, 2, 0] == pytest.approx(-1.0, rel=1e-6) and tr.backend == "numpy"
+    assert tr.v[-1, 2, 0] == pytest.approx(-1.0, rel=1e-6)
     assert force.max() == pytest.approx(math.sqrt(0.5 * 2e3), rel=1e-4)  # k d_max = v √(M k)
     assert np.abs(tr.energy[:, 2] - tr.energy[0, 2]).max() < 1e-9 * tr.energy[0, 2]
 
@@ -443,3 +443,23 @@ def test_the_striker_scene_parts_with_the_prism_and_books_the_contact(tmp_path):
     assert force.max() > 0 and force[-1] == 0.0  # they touched, and parted
     assert vz[0] == pytest.approx(-0.5) and vz[-1] > 0  # the prism pushed the striker back up
     assert tr.energy[:, 7].max() > 0  # the contact's penalty energy in the audit
+
+
+@pytest.mark.parametrize("face", ["plane", "sphere"])
+def test_numba_runs_strikers_with_the_numpy_bits(face):
+    pytest.importorskip("numba")
+    s = tf.builders.prism(prestrain=1e-3).structure
+    top = s.node_set("top")
+    radius = 0.02
+    lateral = float(np.linalg.norm(s.nodes[top[0], :2] - s.nodes[top].mean(axis=0)[:2]))  # the top's circumradius
+    lift = math.sqrt((radius + 2e-4) ** 2 - lateral ** 2) if face == "sphere" else 2e-4  # 0.2 mm off the top
+    centre = s.nodes[top].mean(axis=0) + [0.0, 0.0, lift]
+    s2 = with_striker(s, 1e-3, centre)
+    sk = Striker(s.n_nodes, top, 1e5, normal=[0.0, 0.0, -1.0], face=face, radius=radius)
+    model = TrussModel(s2, gravity=[0.0, 0.0, -9.81], strikers=[sk])
+    v0 = np.zeros((s2.n_nodes, 3))
+    v0[s.n_nodes, 2] = -0.5
+    a, b = (simulate(model, s2.nodes, v0, 1.5e-3, backend=backend, check_every=7, record=Recorder(50, ("x", "v")))
+            for backend in ("numpy", "numba"))
+    assert b.backend == "numba" and a.energy[:, 7].max() > 0  # they touched
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v) and np.array_equal(a.energy, b.energy)

@@ -245,6 +245,38 @@ def ground_forces(x, f, gp, gn, gk):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
+def striker_forces(x, f, node, targets, k, normal, sphere, radius):  # pragma: no cover - jitted
+    """The numpy path's ``f − Striker.forces(x)``: each target pushed out by k d along the face's normal there
+    (f −= push), the striker back by their sum (f += Σ push, summed target by target)."""
+    dim = x.shape[1]
+    total = np.zeros(dim)
+    for q in range(targets.shape[0]):
+        i = targets[q]
+        if sphere:
+            sq = (x[i, 0] - x[node, 0]) * (x[i, 0] - x[node, 0])
+            for a in range(1, dim):
+                sq = sq + (x[i, a] - x[node, a]) * (x[i, a] - x[node, a])
+            dist = np.sqrt(sq)
+            d = radius - dist
+            safe = dist if dist > 0 else 1.0
+        else:
+            h = (x[i, 0] - x[node, 0]) * normal[0]
+            for a in range(1, dim):
+                h = h + (x[i, a] - x[node, a]) * normal[a]
+            d = -h
+            safe = 1.0
+        d = d if (d > 0.0) | (d != d) else 0.0
+        kd = k * d
+        for a in range(dim):
+            na = (x[i, a] - x[node, a]) / safe if sphere else normal[a]
+            push = kd * na
+            f[i, a] = f[i, a] - push
+            total[a] = push if q == 0 else total[a] + push
+    for a in range(dim):
+        f[node, a] = f[node, a] - (0.0 - total[a])
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def damping_geometry(x, members, code, k, rest, dash, beta, e, c):  # pragma: no cover - jitted
     """Each member's unit direction e (x_j − x_i)/l and viscous coefficient c = β k + c^dashpot, zero on a slack
     cable (or a member of no stiffness): computed once per velocity stage (the positions do not move in it)."""
@@ -389,7 +421,8 @@ def velocity_stage(x, v, f, members, code, k, rest, inv_m, free, first, tau, has
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
 def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
         prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, stage, has_mass, mass_factor, visc, dash, beta,
-        dof_mass, damped, ke, a0, a1, vt, ve, vc, ground, gp, gn, gk, friction, mu, reg):  # pragma: no cover - jitted
+        dof_mass, damped, ke, a0, a1, vt, ve, vc, ground, gp, gn, gk, friction, mu, reg, sk_node, sk_ptr, sk_targets,
+        sk_k, sk_normal, sk_sphere, sk_radius):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]
@@ -414,6 +447,9 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                 member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic)
                 if ground:
                     ground_forces(x, f, gp, gn, gk)
+                for j in range(sk_node.shape[0]):
+                    striker_forces(x, f, sk_node[j], sk_targets[sk_ptr[j]:sk_ptr[j + 1]], sk_k[j], sk_normal[j],
+                                   sk_sphere[j], sk_radius[j])
                 n_eval += 1
                 valid = True
             drift = o + 1 < n_ops and kinds[o + 1] == 0

@@ -197,6 +197,11 @@ class Striker:
         object.__setattr__(self, "targets", tg)
         object.__setattr__(self, "_n", n / np.linalg.norm(n) if np.linalg.norm(n) > 0 else n)
 
+    @property
+    def unit_normal(self) -> FloatArray:
+        """The plane face's unit normal."""
+        return self._n
+
     def check(self, n_nodes: int, dim: int) -> None:
         tg = np.asarray(self.targets)
         if not 0 <= self.node < n_nodes or np.any((tg < 0) | (tg >= n_nodes)) or np.any(tg == self.node):
@@ -214,7 +219,10 @@ class Striker:
             for a in range(1, n.size):
                 h = h + r[:, a] * n[a]
             return np.maximum(-h, 0.0), np.broadcast_to(n, r.shape)
-        dist = np.sqrt(np.sum(r * r, axis=1))
+        sq = r[:, 0] * r[:, 0]
+        for a in range(1, r.shape[1]):  # summed axis by axis, in the fused kernel's order
+            sq = sq + r[:, a] * r[:, a]
+        dist = np.sqrt(sq)
         safe = np.where(dist > 0, dist, 1.0)
         return np.maximum(self.radius - dist, 0.0), r / safe[:, None]
 
@@ -224,7 +232,10 @@ class Striker:
         f = np.zeros_like(x)
         push = (self.stiffness * d)[:, None] * n
         np.add.at(f, np.asarray(self.targets), push)
-        f[self.node] -= push.sum(axis=0)
+        total = push[0].copy()
+        for row in push[1:]:  # target by target, in the fused kernel's order
+            total = total + row
+        f[self.node] -= total
         return f
 
     def force(self, x: FloatArray) -> float:

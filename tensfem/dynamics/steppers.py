@@ -137,6 +137,7 @@ class _Devices:
     friction: bool
     mu: float
     reg: float
+    strikers: tuple[Any, ...]
 
 
 def _device_arrays(model: TrussModel) -> _Devices:
@@ -156,7 +157,22 @@ def _device_arrays(model: TrussModel) -> _Devices:
                     np.ascontiguousarray(g.point if g is not None else np.zeros(shape[1]), dtype=np.float64),
                     np.ascontiguousarray(g.unit_normal if g is not None else np.zeros(shape[1])),
                     float(g.stiffness) if g is not None else 0.0, g is not None and g.friction > 0,
-                    float(g.friction) if g is not None else 0.0, float(g.regularization) if g is not None else 1.0)
+                    float(g.friction) if g is not None else 0.0, float(g.regularization) if g is not None else 1.0,
+                    _striker_arrays(model))
+
+
+def _striker_arrays(model: TrussModel) -> tuple[Any, ...]:
+    """The strikers as flat arrays: nodes, target offsets and targets (CSR), stiffness, plane normals, sphere flags,
+    radii."""
+    sks, dim = model.strikers, model.shape[1]
+    ptr = np.zeros(len(sks) + 1, dtype=np.int64)
+    np.cumsum([np.asarray(sk.targets).size for sk in sks], out=ptr[1:])
+    targets = np.concatenate([np.asarray(sk.targets) for sk in sks]) if sks else np.zeros(0, dtype=np.int64)
+    normals = np.array([sk.unit_normal if sk.face == "plane" else np.zeros(dim) for sk in sks]).reshape(-1, dim)
+    return (np.array([sk.node for sk in sks], dtype=np.int64), ptr, targets.astype(np.int64),
+            np.array([sk.stiffness for sk in sks], dtype=np.float64), np.ascontiguousarray(normals),
+            np.array([sk.face == "sphere" for sk in sks], dtype=np.bool_),
+            np.array([sk.radius for sk in sks], dtype=np.float64))
 
 
 def _parts(members: NDArray[np.int64], n_nodes: int, n_parts: int
@@ -228,7 +244,7 @@ class NumbaStepper:
         # the mass-damping factor of half a step, computed as the numpy path computes it
         factor = math.exp(-dev.alpha * (0.5 * h)) if dev.has_mass else 1.0
         stage = (dev.stage, dev.has_mass, factor, dev.visc, dev.dash, dev.beta, dev.dof_mass, damped, *dev.scratch)
-        ground = (dev.ground, dev.gp, dev.gn, dev.gk, dev.friction, dev.mu, dev.reg)
+        ground = (dev.ground, dev.gp, dev.gn, dev.gk, dev.friction, dev.mu, dev.reg, *dev.strikers)
         n_ev, valid = self._run(x, v, a, s.a is not None, n_steps, h, *self._ops, *self._scratch, *self._forces,
                                 *self._laws, plastic, s.peak is not None, peak, *self._loads,
                                 *(() if self._gather else (*stage, *ground)), *self._gather)
@@ -258,8 +274,6 @@ def _why_not_fused(model: TrussModel) -> str | None:
     if model.is_driven:
         return ("the fused kernel has no load histories, actuators or prescribed motions yet (they run on the numpy "
                 "stepper)")
-    if model.strikers:
-        return "the fused kernel has no strikers yet (they run on the numpy stepper)"
     foreign = model.structure.law_set.foreign_laws()
     if foreign:
         return (f"the fused kernel does not implement law {describe_type(foreign[0])} (it implements "
@@ -284,7 +298,7 @@ def make_stepper(model: TrussModel, scheme: SplitScheme, backend: str = "numpy")
             log.info("backend auto: the numpy stepper, since %s", why_not)
             return NumpyStepper(model, scheme)
         raise ValidationError("backend", f"backend {backend!r} cannot run this model: {why_not}")
-    devices = model.has_velocity_stage or model.ground is not None
+    devices = model.has_velocity_stage or model.ground is not None or bool(model.strikers)
     if backend == "numba-parallel" and devices:
         raise ValidationError("backend", "backend 'numba-parallel' cannot run this model: the threaded kernel has "
                                          "no damping or ground contact yet (use 'numba')")
