@@ -10,6 +10,7 @@ kernel (which reads :meth:`MemberLaw.kernel_params` and :meth:`MemberLaw.kernel_
   t ≤ t_y = k l̄ ε_y, and keeps a permanent elongation p (its internal state) that only grows. The stored elastic
   energy is ½ k (s − p)² while taut, the dissipated work t_y p. The paper warns that its Nylon cables reach yield
   at 5 m/s impacts;
+* :class:`BucklingBar` – a slender bar that buckles at Euler's load and follows the exact elastica after it;
 * :class:`TabulatedLaw` – a compression-only law F(ε) of the compressive strain ε = −s/l̄, tabulated from a traced
   static curve (PCHIP) with an explicit regularisation beyond the table (the chain's t-prism springs).
 
@@ -50,7 +51,7 @@ from .errors import ValidationError
 if TYPE_CHECKING:  # scipy.interpolate costs ~0.4 s to import: only tabulated laws load it
     from scipy.interpolate import PchipInterpolator
 
-__all__ = ["LAW_TYPES", "Cable", "LawSet", "LinearElastic", "MemberLaw", "TabulatedLaw", "YieldingCable",
+__all__ = ["LAW_TYPES", "BucklingBar", "Cable", "LawSet", "LinearElastic", "MemberLaw", "TabulatedLaw", "YieldingCable",
            "default_laws", "make_law"]
 
 FloatArray = NDArray[np.float64]
@@ -181,6 +182,97 @@ class YieldingCable(MemberLaw):
 
     def describe(self) -> dict[str, Any]:
         return {"type": self.type_name, "yield_strain": self.yield_strain}
+
+
+@dataclass(frozen=True)
+class BucklingBar(MemberLaw):
+    """A slender pinned–pinned bar that buckles elastically at Euler's load and follows the elastica after it
+    (docs/physics.md §14).
+
+    In tension and below P_cr = π² EI/l̄² in compression, t = k s. Beyond, the compressive force P = −t and the
+    shortening −s = P/k + l̄ δ solve the elastica of modulus m: P/P_cr = (2K(m)/π)², δ = 2(1 − E(m)/K(m)), with K
+    and E the complete elliptic integrals (parameter m = k², k = sin(α/2), α the end rotation). It is elastic: it
+    unloads along the same curve. The stored energy is P²/(2k) + (8 EI K/l̄)(E − (1 − m) K), axial plus bending.
+
+    Parameters
+    ----------
+    bending_stiffness : EI [N·m²] of the bar's section
+    """
+
+    bending_stiffness: float
+    code: ClassVar[int] = 4
+    type_name: ClassVar[str] = "buckling_bar"
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.bending_stiffness) and self.bending_stiffness > 0):
+            raise ValidationError("BucklingBar.bending_stiffness", f"must be positive and finite [N·m²], got "
+                                                                   f"{self.bending_stiffness!r}")
+
+    def critical_load(self, rest: FloatArray) -> FloatArray:
+        """Euler's load π² EI/l̄² of each member [N]."""
+        return np.pi ** 2 * self.bending_stiffness / (np.asarray(rest, dtype=np.float64) ** 2)
+
+    def _modulus(self, short: FloatArray, rest: FloatArray, k: FloatArray, pcr: FloatArray) -> FloatArray:
+        """The elastica's parameter m with P_cr (2K/π)²/k + l̄ 2(1 − E/K) = the shortening (bisection, then
+        Newton: to the last bits)."""
+        from scipy.special import ellipe, ellipk
+
+        def excess(m: FloatArray) -> FloatArray:
+            kk, ee = ellipk(m), ellipe(m)
+            return pcr * (2 * kk / np.pi) ** 2 / k + rest * 2 * (1 - ee / kk) - short
+
+        lo, hi = np.zeros_like(short), np.full_like(short, 1 - 1e-15)
+        for _ in range(64):
+            mid = 0.5 * (lo + hi)
+            up = excess(mid) > 0
+            hi, lo = np.where(up, mid, hi), np.where(up, lo, mid)
+        return 0.5 * (lo + hi)
+
+    def _elastica(self, m: FloatArray, rest: FloatArray, k: FloatArray, pcr: FloatArray
+                  ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """P, dP/d(shortening) and the bending energy at parameter m."""
+        from scipy.special import ellipe, ellipk
+
+        kk, ee = ellipk(m), ellipe(m)
+        P = pcr * (2 * kk / np.pi) ** 2
+        small = m < 1e-8  # the derivatives' limits at m → 0 (δ = 2(p − 1) + …)
+        ms = np.where(small, 0.5, m)
+        dk = (ee - (1 - ms) * kk) / (2 * ms * (1 - ms))
+        de = (ee - kk) / (2 * ms)
+        dP = pcr * 8 * kk * dk / np.pi ** 2
+        dd = -2 * (de * kk - ee * dk) / kk ** 2
+        ddelta_dP = np.where(small, 2 / pcr, dd / dP)
+        tangent = 1 / (1 / k + rest * ddelta_dP)
+        bending = 8 * self.bending_stiffness * kk / rest * (ee - (1 - m) * kk)
+        return P, tangent, bending
+
+    def force(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray
+              ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        pcr = self.critical_load(rest)
+        buckled = -stretch * k > pcr
+        t, tangent = k * stretch, np.asarray(k, dtype=np.float64) * np.ones_like(stretch)
+        if np.any(buckled):
+            b = np.flatnonzero(buckled)
+            m = self._modulus(-stretch[b], rest[b], k[b], pcr[b])
+            P, kt, _ = self._elastica(m, rest[b], k[b], pcr[b])
+            t = t.copy()
+            t[b], tangent[b] = -P, kt
+        return t, tangent, state
+
+    def energy(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
+        pcr = self.critical_load(rest)
+        u = 0.5 * k * stretch * stretch
+        buckled = -stretch * k > pcr
+        if np.any(buckled):
+            b = np.flatnonzero(buckled)
+            m = self._modulus(-stretch[b], rest[b], k[b], pcr[b])
+            P, _, bending = self._elastica(m, rest[b], k[b], pcr[b])
+            u = u.copy()
+            u[b] = P * P / (2 * k[b]) + bending
+        return u
+
+    def describe(self) -> dict[str, Any]:
+        return {"type": self.type_name, "bending_stiffness": self.bending_stiffness}
 
 
 @dataclass(frozen=True)
@@ -371,7 +463,7 @@ class TabulatedLaw(MemberLaw):
 
 
 LAW_TYPES: dict[str, type[MemberLaw]] = {c.type_name: c for c in (LinearElastic, Cable, YieldingCable,
-                                                                    TabulatedLaw)}
+                                                                    TabulatedLaw, BucklingBar)}
 
 
 def make_law(type_name: str, **params: Any) -> MemberLaw:

@@ -1,0 +1,108 @@
+"""Bars that buckle: Euler's load and the exact elastica of a pinned–pinned strut (docs/physics.md §14)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.special import ellipe, ellipk
+
+import tensfem as tf
+from tensfem.dynamics import Recorder, TrussModel, simulate
+from tensfem.laws import BucklingBar
+from tensfem.statics import LoadControl, StaticProblem, trace_path
+
+EI, EA, L = 0.01, 1e4, 1.0
+M_VALUES = np.array([1e-6, 0.01, 0.1, 0.5, 0.9, 0.99])
+
+
+def _law_arrays(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return np.full(n, L), np.full(n, EA / L), np.zeros(n)
+
+
+def test_the_post_buckling_branch_is_the_elastica():
+    law = BucklingBar(EI)
+    rest, k, state = _law_arrays(M_VALUES.size)
+    pcr = np.pi ** 2 * EI / L ** 2
+    K, E = ellipk(M_VALUES), ellipe(M_VALUES)
+    p = (2 * K / np.pi) ** 2  # P/P_cr
+    delta = 2 * (1 - E / K)  # the elastica's end-shortening over L
+    short = p * pcr / k + L * delta  # with the bar's own axial shortening
+    t, _, _ = law.force(-short, rest, k, state)
+    assert np.abs(-t / (p * pcr) - 1).max() < 1e-12
+    # and back: the shortening the law's force implies is the elastica's, to 1e-6 of L
+    assert np.abs((short - (-t) / k) / L - delta).max() < 1e-6
+
+
+def test_below_euler_load_and_in_tension_the_bar_is_linear_and_the_branches_meet():
+    law = BucklingBar(EI)
+    rest, k, state = _law_arrays(4)
+    pcr = np.pi ** 2 * EI / L ** 2
+    s0 = -pcr / k[0]
+    s = np.array([1e-3, -0.5 * pcr / k[0], s0 * (1 - 1e-12), s0 * (1 + 1e-12)])
+    t, kt, _ = law.force(s, rest, k, state)
+    assert t[:3] == pytest.approx(k[:3] * s[:3], rel=1e-15) and kt[:3] == pytest.approx(k[:3])
+    assert t[3] == pytest.approx(-pcr, rel=1e-9)  # continuous at the critical load
+    assert kt[3] == pytest.approx(1 / (1 / k[0] + 2 * L / pcr), rel=1e-6)  # the initial post-buckling stiffness
+
+
+def test_tangent_and_energy_are_the_derivatives_of_the_law():
+    law = BucklingBar(EI)
+    rest, k, state = _law_arrays(M_VALUES.size)
+    pcr = np.pi ** 2 * EI / L ** 2
+    K, E = ellipk(M_VALUES), ellipe(M_VALUES)
+    s = -((2 * K / np.pi) ** 2 * pcr / k + L * 2 * (1 - E / K))
+    t, kt, _ = law.force(s, rest, k, state)
+    errors = []
+    for h in (1e-6, 1e-7):
+        tp, tm = law.force(s + h, rest, k, state)[0], law.force(s - h, rest, k, state)[0]
+        up, um = law.energy(s + h, rest, k, state), law.energy(s - h, rest, k, state)
+        errors.append((np.abs((tp - tm) / (2 * h) / kt - 1).max(), np.abs((up - um) / (2 * h) / t - 1).max()))
+    assert errors[1][0] < 1e-5 and errors[1][1] < 1e-6
+
+
+def _slender_prism() -> tuple[tf.Structure, np.ndarray, float]:
+    pr = tf.builders.prism(prestrain=1e-3)
+    s = pr.structure
+    ei = 9.3e-5  # N·m²: Euler's load ≈ 7.5 N, below what the compressed prism's bars would carry
+    d = np.zeros((s.n_nodes, 3))
+    d[pr.top, 2] = -pr.height
+    return s.with_law(BucklingBar(ei), s.member_set("bars")), d, ei
+
+
+def test_the_prism_is_traced_past_its_bars_critical_load():
+    s, d, ei = _slender_prism()
+    path = trace_path(StaticProblem(s, prescribed=d), LoadControl(step=0.01), lam_max=0.3)
+    bars = s.member_set("bars")
+    pcr = np.pi ** 2 * ei / s.rest_length[bars] ** 2
+    ratio = -path.member_force[:, bars] / pcr
+    assert path.success and ratio.max() > 1.0  # past Euler's load, on the post-buckling branch
+    assert ratio.max() < 1.05  # which rises only slowly: P/P_cr = (2K/π)²
+    linear = trace_path(StaticProblem(s.replace(law=None, laws=None), prescribed=d), LoadControl(step=0.01),
+                        lam_max=0.3)
+    assert -linear.member_force[:, bars].min() > 3 * pcr.max()  # the same prism with linear bars would not
+
+
+def test_a_struck_prism_with_buckling_bars_keeps_its_energy():
+    s, _, _ = _slender_prism()
+    model = TrussModel(s)
+    v0 = np.zeros((s.n_nodes, 3))
+    v0[s.node_set("top"), 2] = -3.0
+    drifts = []
+    for safety in (0.1, 0.025):
+        tr = simulate(model, s.nodes, v0, 2e-4, safety=safety, record=Recorder(20, ("x",)))
+        drifts.append(tr.energy_drift)
+    bars = s.member_set("bars")
+    st = model.member_state(tr.x[np.argmin(tr.x[:, s.node_set("top"), 2].mean(axis=1))])
+    assert tr.backend == "numpy" and tr.success  # a law the fused kernel does not implement: numpy, by itself
+    assert (-st.force[bars]).max() > np.pi ** 2 * 9.3e-5 / s.rest_length[bars].max() ** 2  # it buckled
+    # an elastic law: the energy error shrinks with the step (slowly: the tangent drops at Euler's load)
+    assert drifts[1] < 1e-4 and drifts[1] < drifts[0] / 5
+
+
+def test_the_law_in_a_scene_and_its_errors(tmp_path):
+    from tensfem.scene.registry import build_law
+
+    law = build_law({"type": "buckling_bar", "bending_stiffness": 2e-3})
+    assert isinstance(law, BucklingBar) and law.describe() == {"type": "buckling_bar", "bending_stiffness": 2e-3}
+    with pytest.raises(tf.ValidationError, match=r"BucklingBar\.bending_stiffness: must be positive"):
+        BucklingBar(-1.0)
