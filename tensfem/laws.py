@@ -10,6 +10,7 @@ kernel (which reads :meth:`MemberLaw.kernel_params` and :meth:`MemberLaw.kernel_
   t ≤ t_y = k l̄ ε_y, and keeps a permanent elongation p (its internal state) that only grows. The stored elastic
   energy is ½ k (s − p)² while taut, the dissipated work t_y p. The paper warns that its Nylon cables reach yield
   at 5 m/s impacts;
+* :class:`BreakingCable` – a cable that breaks for good beyond its rupture strain, releasing its energy;
 * :class:`BucklingBar` – a slender bar that buckles at Euler's load and follows the exact elastica after it;
 * :class:`TabulatedLaw` – a compression-only law F(ε) of the compressive strain ε = −s/l̄, tabulated from a traced
   static curve (PCHIP) with an explicit regularisation beyond the table (the chain's t-prism springs).
@@ -51,8 +52,8 @@ from .errors import ValidationError
 if TYPE_CHECKING:  # scipy.interpolate costs ~0.4 s to import: only tabulated laws load it
     from scipy.interpolate import PchipInterpolator
 
-__all__ = ["LAW_TYPES", "BucklingBar", "Cable", "LawSet", "LinearElastic", "MemberLaw", "TabulatedLaw", "YieldingCable",
-           "default_laws", "make_law"]
+__all__ = ["LAW_TYPES", "BreakingCable", "BucklingBar", "Cable", "LawSet", "LinearElastic", "MemberLaw",
+           "TabulatedLaw", "YieldingCable", "default_laws", "make_law"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -75,6 +76,8 @@ class MemberLaw(abc.ABC):
     type_name: ClassVar[str]
     has_state: ClassVar[bool] = False
     carries_compression: ClassVar[bool] = True
+    #: the static path's event when the internal state starts to grow ("yield"; a breaking cable's "rupture")
+    state_event: ClassVar[str] = "yield"
 
     @abc.abstractmethod
     def force(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray
@@ -182,6 +185,48 @@ class YieldingCable(MemberLaw):
 
     def describe(self) -> dict[str, Any]:
         return {"type": self.type_name, "yield_strain": self.yield_strain}
+
+
+@dataclass(frozen=True)
+class BreakingCable(MemberLaw):
+    """A cable that breaks for good when its strain exceeds ``rupture_strain`` (docs/physics.md §14).
+
+    Intact, it is the unilateral cable t = k s (s ≥ 0). At the force evaluation where its stretch first exceeds
+    ε_r l̄ its force drops to zero for good; its internal state becomes the elastic energy ½ k (ε_r l̄)² it holds at
+    rupture, which is released (counted as dissipated: an explicit run's audit closes across the break up to the
+    step's overshoot, first order in the step). A static path locates the break by bisection and reports it as a
+    "rupture" event.
+    """
+
+    rupture_strain: float
+    code: ClassVar[int] = 5
+    type_name: ClassVar[str] = "breaking_cable"
+    has_state: ClassVar[bool] = True
+    carries_compression: ClassVar[bool] = False
+    state_event: ClassVar[str] = "rupture"
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.rupture_strain) and self.rupture_strain > 0):
+            raise ValidationError("BreakingCable.rupture_strain", f"must be positive and finite, got "
+                                                                  f"{self.rupture_strain!r}")
+
+    def force(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray
+              ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        broken = state > 0
+        breaks = ~broken & (stretch > self.rupture_strain * rest)
+        off = broken | breaks | (stretch < 0)
+        sr = self.rupture_strain * rest
+        return np.where(off, 0.0, k * stretch), np.where(off, 0.0, k), np.where(breaks, 0.5 * k * sr * sr, state)
+
+    def energy(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
+        s = np.maximum(stretch, 0.0)
+        return np.where(state > 0, 0.0, 0.5 * k * s * s)
+
+    def dissipated(self, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
+        return np.asarray(state, dtype=np.float64).copy()
+
+    def describe(self) -> dict[str, Any]:
+        return {"type": self.type_name, "rupture_strain": self.rupture_strain}
 
 
 @dataclass(frozen=True)
@@ -463,7 +508,7 @@ class TabulatedLaw(MemberLaw):
 
 
 LAW_TYPES: dict[str, type[MemberLaw]] = {c.type_name: c for c in (LinearElastic, Cable, YieldingCable,
-                                                                    TabulatedLaw, BucklingBar)}
+                                                                    TabulatedLaw, BucklingBar, BreakingCable)}
 
 
 def make_law(type_name: str, **params: Any) -> MemberLaw:

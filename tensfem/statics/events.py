@@ -25,7 +25,7 @@ __all__ = ["CableSlack", "DisplacementReaches", "Event", "LoadFactorReaches", "M
            "PathPoint", "ReactionReaches", "axis_index"]
 
 FloatArray = NDArray[np.float64]
-EventKind = Literal["limit_point", "load_maximum", "bifurcation", "slack", "taut", "yield", "branch_switch",
+EventKind = Literal["limit_point", "load_maximum", "bifurcation", "slack", "taut", "yield", "rupture", "branch_switch",
                     "event"]
 
 

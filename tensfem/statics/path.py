@@ -217,7 +217,7 @@ class _Tracer:
         res = self.correct(start, pred, ds)
         if res is None:
             return Refused("Newton did not converge")
-        if lin.fact is not None and self.controller.rejects_jumps:
+        if lin.fact is not None and self.controller.rejects_jumps and not self._broke(start, res):
             corr = float(np.linalg.norm(res.start.u - start.u - pred[:-1]))
             size = float(np.linalg.norm(pred[:-1]))
             if corr > self.jump_factor * size and corr > 1e-12:
@@ -227,6 +227,15 @@ class _Tracer:
         if float(inc[:-1] @ t_new[:-1]) + self.psi2 * float(inc[-1] * t_new[-1]) < 0:
             return Refused("the corrector turned back along the path")  # e.g. on an earlier point: retried smaller
         return res
+
+    def _broke(self, start: StepStart, res: _Step) -> bool:
+        """Whether a member broke in the step (its law's state event is a rupture): the path jumps there, and the
+        jump is the structure's, not the corrector's."""
+        if not self.has_state:
+            return False
+        s = self.problem.assembler.structure
+        began = np.flatnonzero((res.start.law_state > start.law_state) & ~(start.law_state > 0))
+        return any(s.laws[int(s.law[m])].state_event == "rupture" for m in began)
 
     def step_with_cutbacks(self, start: StepStart, lin: Linear, t_new: FloatArray, ds: float, ds_min: float
                            ) -> _Step | Refused:
@@ -465,9 +474,13 @@ class _Tracer:
                            lambda r: not np.any((r.start.law_state > start.law_state) & fresh))
                if self.locate_events else None)
         at, where = (loc, "located by bisection") if loc is not None else (result, "at the end of the step")
-        members = np.flatnonzero(began).tolist()
-        self.points.events.append(PathEvent("yield", k, at.start.lam, f"members {members} began to yield ({where})",
-                                            located=loc is not None, members=tuple(members), x=self.positions(at)))
+        s = self.problem.assembler.structure
+        for kind in dict.fromkeys(s.laws[int(i)].state_event for i in s.law[began]):
+            members = [int(m) for m in np.flatnonzero(began) if s.laws[int(s.law[m])].state_event == kind]
+            what = "broke" if kind == "rupture" else "began to yield"
+            self.points.events.append(PathEvent(kind, k, at.start.lam,  # type: ignore[arg-type]
+                                                f"members {members} {what} ({where})", located=loc is not None,
+                                                members=tuple(members), x=self.positions(at)))
 
     def user_events(self, k: int, start: StepStart, lin: Linear, t_new: FloatArray, before: PathPoint,
                     result: _Step) -> _Step | None:

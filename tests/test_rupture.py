@@ -1,0 +1,56 @@
+"""Cables that break (docs/physics.md §14)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import tensfem as tf
+from tensfem.dynamics import TrussModel, simulate
+from tensfem.laws import BreakingCable
+from tensfem.statics import LoadControl, StaticProblem, trace_path
+
+KB, KC, ER = 100.0, 300.0, 0.01
+
+
+def pair(mass: float = 0.0) -> tf.Structure:
+    """A bar and a breaking cable side by side from two anchors to one node (1D)."""
+    s = tf.Structure([[0.0], [0.0], [1.0]], [[0, 2], [1, 2]], ["bar", "cable"], axial_stiffness=[KB, KC],
+                     rest_length=[1, 1], node_mass=[0.0, 0.0, mass], fixed=[[True], [True], [False]])
+    return s.with_law(BreakingCable(rupture_strain=ER), [1])
+
+
+def test_a_static_path_locates_the_break_and_jumps_to_the_bar_alone():
+    P = 10.0
+    path = trace_path(StaticProblem(pair(), loads={2: [P]}), LoadControl(step=0.05), lam_max=1.0)
+    assert path.success
+    rupture = next(e for e in path.events if e.kind == "rupture")
+    assert rupture.located and rupture.members == (1,)
+    assert rupture.load_factor == pytest.approx((KB + KC) * ER / P, rel=1e-8)  # where the cable reaches ε_r
+    assert path.x[-1, 2, 0] - 1.0 == pytest.approx(P / KB, rel=1e-12)  # then the bar carries it all
+    assert path.law_state[-1, 1] == pytest.approx(0.5 * KC * (ER * 1.0) ** 2, rel=1e-6)  # the energy released
+    assert np.all(path.member_force[path.load_factor > rupture.load_factor + 1e-9, 1] == 0.0)  # broken for good
+
+
+def test_a_dynamic_break_is_booked_and_the_audit_converges_across_it():
+    s = pair(mass=1.0)
+    model = TrussModel(s)
+    drifts, released = [], []
+    for safety in (0.05, 0.0125):
+        tr = simulate(model, s.nodes, [[0.0], [0.0], [1.0]], 0.5, safety=safety, check_every=1)
+        drifts.append(tr.energy_drift)
+        released.append(float(tr.law_state[1]))
+        assert tr.backend == "numpy" and tr.status == 0
+        assert tr.energy[-1, 3] == pytest.approx(released[-1])  # the released energy is the audit's dissipated
+    # the cable releases its energy at rupture, ½ k (ε_r l̄)²; the work done on it up to the force evaluation that
+    # breaks it overshoots that by O(h): the audit converges at first order across the break
+    assert released == pytest.approx([0.5 * KC * ER ** 2] * 2, rel=1e-12)
+    assert drifts[1] < drifts[0] / 3 and drifts[1] < 0.01
+
+
+def test_rupture_errors():
+    with pytest.raises(tf.ValidationError, match=r"BreakingCable\.rupture_strain: must be positive"):
+        BreakingCable(0.0)
+    from tensfem.scene.registry import build_law
+
+    assert isinstance(build_law({"type": "breaking_cable", "rupture_strain": 0.02}), BreakingCable)
