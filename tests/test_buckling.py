@@ -106,3 +106,12 @@ def test_the_law_in_a_scene_and_its_errors(tmp_path):
     assert isinstance(law, BucklingBar) and law.describe() == {"type": "buckling_bar", "bending_stiffness": 2e-3}
     with pytest.raises(tf.ValidationError, match=r"BucklingBar\.bending_stiffness: must be positive"):
         BucklingBar(-1.0)
+
+
+def test_the_buckling_scene_levels_off_past_the_euler_load(tmp_path):
+    res = tf.run_scene("tensfem/scenes/prism_buckling.toml", out=tmp_path / "b", plots_enabled=False)
+    path = res.path
+    s = tf.builders.prism(prestrain=1e-3).structure
+    bars = s.member_set("bars")
+    pcr = np.pi ** 2 * 9.3e-5 / s.rest_length[bars] ** 2
+    assert res.summary["success"] and (-path.member_force[-1, bars] / pcr).max() > 1.0

@@ -237,3 +237,16 @@ def test_a_scene_shakes_its_base(tmp_path):
 
     with pytest.raises(SceneError, match=r"\[\[prescribed\]\] #1: a dynamic motion needs history"):
         load_scene(tmp_path / "bad.toml")
+
+
+def test_the_shaker_scene_moves_the_top_with_the_table_and_closes_its_audit(tmp_path):
+    res = tf.run_scene("tensfem/scenes/prism_shaker.toml", out=tmp_path / "sh", plots_enabled=False)
+    tr, s = res.trajectory, res.summary
+    assert s["success"] and s["energy_drift"] < 1e-4
+    st = tf.builders.prism(prestrain=1e-3).structure
+    bottom, top = st.node_set("bottom"), st.node_set("top")
+    base = tr.x[:, bottom, 2].mean(axis=1)
+    assert np.abs(base - 1e-5 * np.sin(2 * math.pi * 2000.0 * tr.t)).max() < 1e-15  # the table's motion, exactly
+    lift = tr.x[:, top, 2].mean(axis=1) - st.nodes[top, 2].mean()
+    assert 0.5e-5 < np.abs(lift).max() < 1.5e-5  # the top follows the table, with the prism's dynamics on top
+    assert tr.energy[-1, 5] > 0 and tr.energy[:, 8].max() > 0  # the dashpots took some of the shaker's work

@@ -101,7 +101,8 @@ def test_every_readme_command_names_a_real_program_target_and_arguments():
 
 QUICK = ("prism", "two-string", "fit", "run prism", "analyze prism", "--quiet run prism", "run scenes/chain1d.toml",
          "statics-convergence", "scenes", "run prism_modes", "run strip_cell_dispersion", "run prism_lander",
-         "run cable_hysteresis", "run prism_morphing", "run prism_striker")
+         "run cable_hysteresis", "run prism_morphing", "run prism_striker", "run prism_shaker",
+         "run prism_buckling")
 
 
 def _in(out: Path, argv: list[str]) -> list[str]:
@@ -118,7 +119,7 @@ def test_readme_quick_commands_run_as_written(tmp_path):
             continue
         assert main(_in(tmp_path, argv[1:])) == 0, line
         done.append(line)
-    assert len(done) >= 13, done
+    assert len(done) >= 15, done
     assert (tmp_path / "out/fit/fits.csv").exists() and (tmp_path / "out/chain/summary.json").exists()
 
 

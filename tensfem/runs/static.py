@@ -156,14 +156,28 @@ def _path_markdown(c: Composed, path: EquilibriumPath, cols: dict[str, Any], out
                if path.events else "none\n"]
     disp = [k for k in cols if k.endswith("_m") and "_u" in k]
     if plots_enabled and c.scene.output["plots"] and disp and path.n_points > 1:
-        from ..reports import plots
-
-        key = max(disp, key=lambda k: float(np.abs(cols[k]).max()))
-        png = plots.plot_xy([(cols[key], path.load_factor, "k.-", "equilibrium path")], out / "path.png",
-                            key.replace("_m", " [m]"), "load factor λ", f"{c.scene.name}: load factor against "
-                            f"{key[:-2]}")
-        md.append(f"\n![path]({png.name})\n")
+        md.append(f"\n![path]({_path_plot(c, path, cols, disp, out)})\n")
     return md
+
+
+def _largest(cols: dict[str, Any], keys: list[str]) -> str:
+    return max(keys, key=lambda k: float(np.abs(cols[k]).max()))
+
+
+def _path_plot(c: Composed, path: EquilibriumPath, cols: dict[str, Any], disp: list[str], out: Path) -> str:
+    """path.png: the load factor against the largest displacement, or, for a path driven by a prescribed motion
+    alone, its largest reaction; returns the file's name."""
+    from ..reports import plots
+
+    key = _largest(cols, disp)
+    y, ylabel, what = path.load_factor, "load factor λ", "load factor"
+    reactions = [k for k in cols if k.endswith("_N") and "_r" in k and np.any(cols[k])]
+    if c.scene.prescribed and not c.scene.loads and reactions:  # driven by a motion: its reaction tells
+        rkey = _largest(cols, reactions)
+        y, ylabel, what = cols[rkey], rkey.replace("_N", " [N]"), f"reaction {rkey[:-2]}"
+    png = plots.plot_xy([(cols[key], y, "k.-", "equilibrium path")], out / "path.png", key.replace("_m", " [m]"),
+                        ylabel, f"{c.scene.name}: {what} against {key[:-2]}")
+    return png.name
 
 
 def _report(c: Composed, path: EquilibriumPath, out: Path, plots_enabled: bool) -> tuple[dict[str, Any], list[str]]:
