@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import scipy.linalg as sla
@@ -324,14 +324,21 @@ class FrequencyPath:
         return np.take_along_axis(f, np.argmin(np.abs(f), axis=1)[:, None], axis=1)[:, 0]
 
 
+def _check_path_modes(problem: StaticProblem, every: Any) -> None:
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise ValidationError("every", f"must be a positive integer, got {every!r}")
+    if problem.actuated:
+        raise ValidationError("path_modes", "the frequencies along a rest-length-controlled path are not computed "
+                                            "yet (the modes would use the structure's own rest lengths)")
+
+
 def path_modes(problem: StaticProblem, path: EquilibriumPath, *, every: int = 1, n_modes: int = 6,
                mass: MassKind = "lumped", member_mass: ArrayLike | None = None, method: Method = "auto"
                ) -> FrequencyPath:
     """The ``n_modes`` lowest modes at every ``every``-th point of ``path`` (traced for ``problem``), at its last
     point and at its located limit points and bifurcations: vibrations about each state with the supports and
     the prescribed DOFs held, the load λ f a dead load (docs/physics.md §11)."""
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise ValidationError("every", f"must be a positive integer, got {every!r}")
+    _check_path_modes(problem, every)
     s = problem.structure
     fixed = np.ones(s.n_dofs, dtype=bool)
     fixed[problem.assembler.free_dofs] = False

@@ -68,3 +68,11 @@ def test_actuation_errors_name_the_field():
     p = StaticProblem(s, actuation={1: -2.0})
     with pytest.raises(tf.ValidationError, match=r"member 1's rest length reaches zero at λ = 0\.5"):
         p.rest_at(0.5)
+
+
+def test_frequencies_along_an_actuated_path_are_refused_by_name():
+    s = v_hang()
+    p = settle(StaticProblem(s, actuation={1: -0.2}, dead_load={2: [0.0, -1.0]}))
+    path = trace_path(p, LoadControl(step=0.5), lam_max=1.0)
+    with pytest.raises(tf.ValidationError, match=r"path_modes: the frequencies along a rest-length-controlled"):
+        tf.path_modes(p, path)

@@ -465,12 +465,19 @@ def _static_check(scene: Scene) -> None:
             raise scene.error(f"[[actuator]] #{i + 1}", "a static actuator takes strain (its rest length l̄ (1 + λ "
                                                         "strain)), not rest_length or sine")
     _schedule_check(scene)
+    _along_path_check(scene)
+
+
+def _along_path_check(scene: Scene) -> None:
     modal = scene.sections["modal"]
     if not modal["along_path"] and dict(modal) != section(scene.source, "modal", {}, MODAL_SCHEMA):
         raise scene.error("[modal] along_path", "a static scene's [modal] table needs along_path = true (the "
                                                 "frequencies along its path)")
     if modal["along_path"] and "shift" in modal:
         raise scene.error("[modal] shift", "along a path the lowest modes are followed; remove shift")
+    if modal["along_path"] and scene.sections["actuator"]:
+        raise scene.error("[modal] along_path", "the frequencies along a rest-length-controlled path are not computed "
+                                                "yet; remove along_path or the [[actuator]]")
 
 
 def _schedule_check(scene: Scene) -> None:
