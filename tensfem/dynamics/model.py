@@ -321,10 +321,10 @@ class TrussModel:
         return self._dashpot
 
     def load_energy_scale(self) -> float:
-        """Σ |f_ext| (the timed loads at their largest) times the diagonal of the structure's bounding box, plus
-        EA l̄ δ² of the actuated members (δ their largest change of rest length), plus Σ k D² of the prescribed
-        motions (D their largest displacement) [J]: the work the loads, actuators and motions could do, the energy
-        audit's scale when a run starts at rest with no energy (E0 = 0); zero without any."""
+        """The sum of abs(f_ext) (the timed loads at their largest) times the diagonal of the structure's bounding
+        box, plus EA l̄ δ² of the actuated members (δ their largest change of rest length), plus the sum of k D² of
+        the prescribed motions (D their largest displacement) [J]: the work the loads, actuators and motions could
+        do, the energy audit's scale when a run starts at rest with no energy (E0 = 0); zero without any."""
         X, s = self.structure.nodes, self.structure
         size = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0))) if X.size else 0.0
         loads = float(np.abs(self.f_ext).sum()) + sum(float(np.abs(np.asarray(tl.force)).sum()) *
