@@ -60,7 +60,7 @@ class TrussModel:
         Rigid strikers (nodes of the structure, :func:`~tensfem.dynamics.devices.with_striker`) pushing on sets of
         nodes with penalty contact.
 
-    A model with timed loads or actuators is *driven*: its forces depend on time, and its member quantities are
+    A model with timed loads, actuators or motions is *driven*: its forces depend on time, and its member quantities are
     those at the model's clock (:meth:`set_time`; the steppers and ``simulate`` keep it at the state they look at).
     """
 

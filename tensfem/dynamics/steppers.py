@@ -101,7 +101,6 @@ class NumpyStepper:
                 np.maximum(s.peak, self.model.squared_lengths(s.x), out=s.peak)
         return s
 
-
     def _drive_rate(self, s: State) -> float:
         """∂E/∂t at the state (kept from the step that ended there); the model's clock set to its time."""
         self.model.set_time(s.t)
