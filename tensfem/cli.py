@@ -84,7 +84,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, default=3, help="bars of the prism (3: t-prism)")
     p.add_argument("--radius", type=_positive, default=5.0e-3, help="base circumradius [m]")
     p.add_argument("--height", type=_positive, default=5.41e-3, help="initial height h0 [m]")
-    p.add_argument("--twist", type=_finite, default=150.0, help="twist angle [deg]")
+    p.add_argument("--twist", type=_finite, default=None, help="twist angle [deg] (default 90 + 180/n: 150 for "
+                                                                "the t-prism, the self-stressed twist)")
     p.add_argument("--eps-max", type=_positive, default=0.95)
     p.add_argument("--step", type=_positive, default=0.0025, help="strain step of the traced curve")
     p.add_argument("--windows", type=_floats, default=[0, 0.05, 0.10, 0.20, 0.30, 0.40])
@@ -190,9 +191,7 @@ def _completion(summary: dict[str, Any]) -> int:
     return EXIT_OK if ok else EXIT_INCOMPLETE
 
 
-def _cmd_prism(a: argparse.Namespace) -> tuple[str, int]:
-    """A front end over scenes/prism.toml: the options replace its values (a prism that is not the paper's gets no
-    paper columns)."""
+def _check_prism_options(a: argparse.Namespace) -> None:
     if not 0 < a.eps_max < 1:
         raise ValidationError("--eps-max", f"must lie in (0, 1), got {a.eps_max!r}")
     if not a.step <= a.eps_max:
@@ -201,9 +200,16 @@ def _cmd_prism(a: argparse.Namespace) -> tuple[str, int]:
     if len(w) < 2 or any(b <= c for c, b in zip(w, w[1:], strict=False)) or w[0] < 0 or w[-1] > a.eps_max:
         raise ValidationError("--windows", f"must be ≥ 2 increasing strains within [0, --eps-max = {a.eps_max:g}], "
                                            f"got {','.join(f'{v:g}' for v in w)}")
+
+
+def _cmd_prism(a: argparse.Namespace) -> tuple[str, int]:
+    """A front end over scenes/prism.toml: the options replace its values (a prism that is not the paper's gets no
+    paper columns)."""
+    _check_prism_options(a)
     data, source = _shipped_data("prism")
     st = data["structure"]
-    mine = {"n": a.n, "radius": a.radius, "height": a.height, "twist_deg": a.twist}
+    twist = a.twist if a.twist is not None else 90.0 + 180.0 / a.n  # the n-prism's self-stressed twist
+    mine = {"n": a.n, "radius": a.radius, "height": a.height, "twist_deg": twist}
     if any(st.get(k, v) != v for k, v in mine.items() if k != "n") or a.n != 3:
         data["scene"]["reference"] = "none"
     st.update(mine)

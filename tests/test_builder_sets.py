@@ -94,3 +94,24 @@ def test_small_builders_sets():
     assert _same(ts.structure.node_set("ends"), [int(np.argmin(x)), int(np.argmax(x))])
     vm = tf.builders.von_mises()
     assert _same(vm.structure.node_set("apex"), [int(np.argmax(vm.structure.nodes[:, 1]))])
+
+
+def test_a_prism_of_the_users_material_and_size_gets_its_own_mass_and_self_stressed_twist(tmp_path):
+    from tensfem.scene.compose import compose
+    from tensfem.scene.model import parse_scene
+
+    steel = {"bar_E": 200e9, "bar_rho": 7850.0, "cable_E": 200e9, "cable_rho": 7850.0}
+    scene = parse_scene({"scene": {"name": "steel"}, "structure": {"builder": "prism", **steel},
+                         "analysis": {"type": "self_stress"}})
+    s = compose(scene).structure
+    titanium = tf.builders.prism().structure
+    from tensfem.builders.prism import TI6AL4V
+
+    # the node masses are the bars' (lumped at their ends): in proportion to the bars' density
+    assert s.node_mass.sum() == pytest.approx(titanium.node_mass.sum() * 7850.0 / TI6AL4V["rho"], rel=1e-12)
+    # the n-prism's default twist is its self-stressed one, 90° + 180°/n (the builder's and the CLI's)
+    four = tf.builders.prism(n=4)
+    assert four.twist_deg == pytest.approx(135.0)
+    from tensfem.builders.prism import self_stressed_twist
+
+    assert self_stressed_twist(4) == pytest.approx(135.0, abs=1e-4)

@@ -41,7 +41,7 @@ class Prism:
     mass: float  # total member mass [kg]
 
 
-def prism(n: int = 3, radius: float = 5.0e-3, height: float = 5.41e-3, twist_deg: float = 150.0,
+def prism(n: int = 3, radius: float = 5.0e-3, height: float = 5.41e-3, twist_deg: float | None = None,
           bar_diameter: float = 0.8e-3, cable_diameter: float = 0.28e-3,
           bar_E: float = TI6AL4V["E"], bar_rho: float = TI6AL4V["rho"],
           cable_E: float = SPECTRA["E"], cable_rho: float = SPECTRA["rho"],
@@ -53,7 +53,8 @@ def prism(n: int = 3, radius: float = 5.0e-3, height: float = 5.41e-3, twist_deg
     n : number of bars (3 for the t-prism)
     radius : base circumradius r [m]
     height : initial height h0 [m]
-    twist_deg : twist of the top polygon relative to the bottom [deg]; 90° + 180°/n holds a self-stress
+    twist_deg : twist of the top polygon relative to the bottom [deg]; default (None) 90° + 180°/n, the twist that
+        holds a self-stress (150° for the t-prism)
     bar_diameter, cable_diameter : [m]
     bar_E, cable_E : Young's moduli [Pa]; bar_rho, cable_rho: densities [kg/m³]
     prestrain : the largest cable prestrain (l − l̄)/l̄ of the prism's feasible self-stress
@@ -75,6 +76,8 @@ def prism(n: int = 3, radius: float = 5.0e-3, height: float = 5.41e-3, twist_deg
                     ("cable_diameter", cable_diameter), ("bar_E", bar_E), ("cable_E", cable_E)):
         if not (np.isfinite(v) and v > 0):
             raise ValidationError(f"prism.{name}", f"must be positive and finite, got {v!r}")
+    if twist_deg is None:
+        twist_deg = 90.0 + 180.0 / n
     i = np.arange(n)
     phi = -np.pi / 2 - np.pi / n + 2 * np.pi * i / n  # node 0 → 1 edge parallel to x
     alpha = np.deg2rad(twist_deg)

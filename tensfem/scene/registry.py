@@ -90,9 +90,10 @@ def max_members() -> float:
 
 # ---------------------------------------------------------------------------- builders
 def _prism(p: Mapping[str, Any], laws: Mapping[str, MemberLaw]) -> Built:
-    pr = prism(n=p["n"], radius=p["radius"], height=p["height"], twist_deg=p["twist_deg"],
+    pr = prism(n=p["n"], radius=p["radius"], height=p["height"], twist_deg=p.get("twist_deg"),
                bar_diameter=p["bar_diameter"], cable_diameter=p["cable_diameter"], bar_E=p["bar_E"],
-               cable_E=p["cable_E"], prestrain=p["prestrain"], supports=p["supports"])
+               cable_E=p["cable_E"], bar_rho=p["bar_rho"], cable_rho=p["cable_rho"], prestrain=p["prestrain"],
+               supports=p["supports"])
     d = np.zeros((pr.structure.n_nodes, 3))
     d[pr.top, 2] = -pr.height  # λ = ε: the top nodes share the height h0 (1 − ε)
     return Built(pr.structure, spacing=pr.height, patterns={"compression": ("prescribed", d)}, payload=pr)
@@ -150,8 +151,9 @@ def _own(fn: Callable[..., Any], spec: Spec) -> Spec:
 BUILDERS: dict[str, BuilderSpec] = {
     "prism": BuilderSpec(_own(prism, {
         "n": ((int,), OWN, int_at_least(3)), "radius": (NUM, OWN, positive), "height": (NUM, OWN, positive),
-        "twist_deg": (NUM, OWN, None), "bar_diameter": (NUM, OWN, positive), "cable_diameter": (NUM, OWN, positive),
-        "bar_E": (NUM, OWN, positive), "cable_E": (NUM, OWN, positive), "prestrain": (NUM, OWN, nonneg),
+        "twist_deg": (NUM, OPTIONAL, None), "bar_diameter": (NUM, OWN, positive),
+        "cable_diameter": (NUM, OWN, positive), "bar_E": (NUM, OWN, positive), "cable_E": (NUM, OWN, positive),
+        "bar_rho": (NUM, OWN, positive), "cable_rho": (NUM, OWN, positive), "prestrain": (NUM, OWN, nonneg),
         "supports": ((str,), OWN, one_of("base", "none"))}), _prism, report="prism"),
     "two_string": BuilderSpec(_own(two_string, {
         "k": (NUM, OWN, positive), "l0": (NUM, OWN, positive), "prestrain": (NUM, OWN, None),
