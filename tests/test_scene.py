@@ -119,3 +119,16 @@ def test_static_scene_refuses_a_zero_step():
         parse_scene(d, "prism.toml")
     d["controller"]["step"] = -0.0025  # a negative step is a direction, not an error
     assert parse_scene(d, "prism.toml").controller["step"] == -0.0025
+
+
+def test_a_study_report_needs_its_builder_and_a_prism_scene_without_the_compression_gets_the_path_report():
+    from tensfem.scene.compose import compose
+    from tensfem.scene.model import SceneError, parse_scene
+
+    base = {"scene": {"name": "x"}, "analysis": {"type": "static", "report": "prism"},
+            "load": [{"nodes": "apex", "force": [0, -1.0]}], "controller": {"type": "load", "step": 0.1}}
+    with pytest.raises(SceneError, match=r"\[analysis\] report: the 'prism' report studies the 'prism' builder"):
+        parse_scene({**base, "structure": {"builder": "von_mises"}})
+    loaded = parse_scene({**base, "analysis": {"type": "static"}, "structure": {"builder": "prism"},
+                          "load": [{"nodes": "top", "force": [0, 0, -1.0]}]})
+    assert compose(loaded).report == "path"

@@ -74,12 +74,18 @@ class Composed:
 
     @property
     def report(self) -> str:
-        """The static report: the scene's, or the builder's default."""
+        """The static report: the scene's, or the builder's default. The prism's study report needs the prism
+        compressed by its pattern; a prism scene loaded or actuated otherwise gets the path report."""
         r = self.scene.analysis["report"]
         if r != "auto":
             return str(r)
         st = self.scene.structure
-        return BUILDERS[st["builder"]].report if st["source"] == "builder" else "path"
+        if st["source"] != "builder":
+            return "path"
+        own = BUILDERS[st["builder"]].report
+        if own == "prism" and not any(p.get("pattern") == "compression" for p in self.scene.prescribed):
+            return "path"
+        return own
 
     def nodes(self, ref: Any, key: str) -> IntArray:
         """Node indices of a set name, an index or a list of indices (a SceneError naming ``key`` otherwise)."""

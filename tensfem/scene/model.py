@@ -466,6 +466,10 @@ def _static_check(scene: Scene) -> None:
                                                         "strain)), not rest_length or sine")
     _schedule_check(scene)
     _along_path_check(scene)
+    report, st = scene.analysis["report"], scene.structure
+    if report in ("prism", "two_string") and st.get("builder") != report:
+        raise scene.error("[analysis] report", f"the {report!r} report studies the {report!r} builder's structure; "
+                                               f"this one is {st.get('builder') or st['source']!r}: use \"path\"")
 
 
 def _along_path_check(scene: Scene) -> None:
