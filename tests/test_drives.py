@@ -250,3 +250,14 @@ def test_the_shaker_scene_moves_the_top_with_the_table_and_closes_its_audit(tmp_
     lift = tr.x[:, top, 2].mean(axis=1) - st.nodes[top, 2].mean()
     assert 0.5e-5 < np.abs(lift).max() < 1.5e-5  # the top follows the table, with the prism's dynamics on top
     assert tr.energy[-1, 5] > 0 and tr.energy[:, 8].max() > 0  # the dashpots took some of the shaker's work
+
+
+def test_an_empty_node_set_in_histories_is_refused_before_the_run(tmp_path):
+    from tensfem.scene.compose import compose, dynamic_setup
+    from tensfem.scene.model import SceneError, load_scene
+
+    (tmp_path / "empty.toml").write_text(BASE.replace('node_sets = { base = [0], tip = [1] }',
+                                                      'node_sets = { base = [0], tip = [1], none = [] }')
+                                         .replace('histories = ["base", "tip"]', 'histories = ["none"]'))
+    with pytest.raises(SceneError, match=r"\[output\] histories: the node set 'none' is empty"):
+        dynamic_setup(compose(load_scene(tmp_path / "empty.toml")))

@@ -132,3 +132,12 @@ def test_the_recorder_passed_in_holds_the_runs_frames():
     assert rec.t == list(tr.t) and np.array_equal(np.array(rec.frames["x"]), tr.x)
     tr2 = tf.simulate(tf.TrussModel(s), s.nodes, None, t_star / 2, dt=t_star / 50, record=rec)
     assert len(rec.t) == len(tr2.t) < len(tr.t)
+
+
+def test_a_cable_event_on_a_bar_is_refused():
+    from tensfem.dynamics.events import CableSlack
+
+    s = tf.Structure([[0.0], [1.0]], [[0, 1]], ["bar"], axial_stiffness=[1.0], node_mass=[0.0, 1.0],
+                     fixed=[[True], [False]])
+    with pytest.raises(tf.ValidationError, match=r"CableSlack\.member: member 0 carries compression"):
+        tf.simulate(tf.TrussModel(s), s.nodes, [[0.0], [1.0]], 1.0, events=[CableSlack(0)])

@@ -316,3 +316,14 @@ def test_a_load_factor_stop_lands_on_it_with_any_controller():
         assert path.load_factor.max() <= 10.0 * (1 + 1e-9)
     with pytest.raises(tf.ValidationError, match="lam_max: must be positive"):
         trace_path(pb, ArcLength(step=0.05), lam_max=-1.0)
+
+
+def test_events_and_step_bounds_that_cannot_apply_are_refused_in_one_line():
+    vm = tf.builders.von_mises()
+    p = StaticProblem(vm.structure, loads={"apex": [0.0, -1.0]})
+    with pytest.raises(tf.ValidationError, match=r"member 0 carries compression \(a bar\): it never goes slack"):
+        trace_path(p, tf.LoadControl(step=1.0), events=[tf.statics.CableSlack(0)], lam_max=1.0)
+    with pytest.raises(tf.ValidationError, match=r"node 2 is not held along y: it has no reaction there"):
+        trace_path(p, tf.LoadControl(step=1.0), events=[tf.statics.ReactionReaches((2,), 1, 1.0)], lam_max=1.0)
+    with pytest.raises(tf.ValidationError, match=r"LoadControl\.min_step: 2\.0 exceeds max_step = 1\.0"):
+        trace_path(p, tf.LoadControl(step=1.0, min_step=2.0, max_step=1.0), lam_max=1.0)

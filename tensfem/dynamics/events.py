@@ -101,6 +101,10 @@ class CableSlack:
 
     def check(self, model: TrussModel) -> None:
         _index(self.member, model.structure.n_members, "CableSlack.member")
+        st = model.structure
+        if st.laws[int(st.law[self.member])].carries_compression:
+            raise ValidationError("CableSlack.member", f"member {self.member} carries compression (a bar): it never "
+                                                       "goes slack or taut")
 
     def value(self, model: TrussModel, s: State, st: MemberState | None) -> float:
         assert st is not None

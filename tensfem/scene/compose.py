@@ -386,6 +386,9 @@ def dynamic_setup(c: Composed) -> DynamicSetup:
                            timed_loads=timed, actuators=actuators, strikers=strikers, motions=motions)
     except ValidationError as exc:
         raise c.scene.error("[structure]", str(exc)) from None
+    for name in c.scene.output["histories"]:  # before the run: a set that names no node has no history
+        if c.nodes(name, "[output] histories").size == 0:
+            raise c.scene.error("[output] histories", f"the node set {name!r} is empty")
     if c.scene.integrator["initial"] == "static":
         x0 = settled(s, dead, gravity, x0)
     events = tuple(ev for i, e in enumerate(c.scene.sections.get("event", ())) for ev in _dynamic_event(c, i, e))

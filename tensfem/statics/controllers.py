@@ -69,6 +69,9 @@ class Controller(abc.ABC):
         """Raise a ValidationError when the controller does not fit the problem."""
         if self.step == 0 or not math.isfinite(self.step):
             raise ValidationError(f"{type(self).__name__}.step", f"must be non-zero and finite, got {self.step!r}")
+        if self.min_step is not None and self.max_step is not None and self.min_step > self.max_step:
+            raise ValidationError(f"{type(self).__name__}.min_step", f"{self.min_step!r} exceeds max_step = "
+                                                                     f"{self.max_step!r}")
 
     @abc.abstractmethod
     def tangent(self, problem: StaticProblem, lin: Linear, prev: FloatArray | None) -> FloatArray:

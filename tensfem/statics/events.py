@@ -185,8 +185,10 @@ def crossed(event: Event, before: float, after: float) -> bool:
     return crossing.crossed(event.direction, before, after)
 
 
-def check_event(event: Event, structure: Structure) -> None:
-    """Raise a ValidationError for an event that cannot apply to the structure."""
+def check_event(event: Event, structure: Structure, held: NDArray[np.bool_] | None = None) -> None:
+    """Raise a ValidationError for an event that cannot apply to the structure: a member out of range, a cable
+    event on a bar (it never goes slack), a reaction of nodes that are not held along its axis (``held``: the
+    problem's supports and prescribed DOFs)."""
     from ..errors import ValidationError
 
     for attr in ("member",):
@@ -195,3 +197,11 @@ def check_event(event: Event, structure: Structure) -> None:
             raise ValidationError(f"event {event.name!r}", f"member {m} out of range 0..{structure.n_members - 1}")
     if getattr(event, "direction", 0) not in (-1, 0, 1):
         raise ValidationError(f"event {event.name!r}", f"direction must be -1, 0 or 1, got {event.direction!r}")
+    if isinstance(event, CableSlack) and structure.laws[int(structure.law[event.member])].carries_compression:
+        raise ValidationError(f"event {event.name!r}", f"member {event.member} carries compression (a bar): it "
+                                                      "never goes slack")
+    if isinstance(event, ReactionReaches) and held is not None:
+        free = [n for n in event.nodes if not held[n, event.axis]]
+        if free:
+            raise ValidationError(f"event {event.name!r}", f"node {free[0]} is not held along {'xyz'[event.axis]}: "
+                                                          "it has no reaction there")

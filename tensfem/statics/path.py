@@ -514,7 +514,7 @@ def _check_inputs(problem: StaticProblem, controller: Controller, max_steps: int
     if solver not in SOLVERS:
         raise ValidationError("solver", f"unknown solver {solver!r}; use {', '.join(SOLVERS)}")
     for ev in events:
-        check_event(ev, problem.structure)
+        check_event(ev, problem.structure, problem.structure.fixed | (problem.prescribed != 0))
 
 
 #: the name of the terminal event that lands a path on ``lam_max`` (any controller but load control, which steps
