@@ -132,3 +132,23 @@ def test_a_study_report_needs_its_builder_and_a_prism_scene_without_the_compress
     loaded = parse_scene({**base, "analysis": {"type": "static"}, "structure": {"builder": "prism"},
                           "load": [{"nodes": "top", "force": [0, 0, -1.0]}]})
     assert compose(loaded).report == "path"
+
+
+@pytest.mark.parametrize("change, pattern", [
+    ({"nodes": [["0", "0"], ["1", "0"]]}, r"\[structure\] nodes: expected numbers, got '0'"),
+    ({"nodes": [[True, 0.0], [1.0, 0.0]]}, r"\[structure\] nodes: expected numbers, got True"),
+    ({"axial_stiffness": ["1"]}, r"\[structure\] axial_stiffness: expected numbers"),
+    ({"axial_stiffness": None, "youngs_modulus": [-1.0], "area": [-1.0]}, r"\[structure\] youngs_modulus: must be "
+                                                                          r"positive"),
+    ({"members": [[0, 1], [1, 0]], "kind": ["bar", "bar"], "axial_stiffness": [1.0, 1.0]},
+     r"\[structure\] Structure\.members: duplicates member 0"),
+])
+def test_inline_arrays_of_the_wrong_kind_are_refused(change, pattern):
+    from tensfem.scene.compose import compose
+    from tensfem.scene.model import SceneError, parse_scene
+
+    st = {"nodes": [[0.0, 0.0], [1.0, 0.0]], "members": [[0, 1]], "kind": ["bar"], "axial_stiffness": [1.0]}
+    st.update(change)
+    st = {k: v for k, v in st.items() if v is not None}
+    with pytest.raises(SceneError, match=pattern):
+        compose(parse_scene({"scene": {"name": "x"}, "structure": st, "analysis": {"type": "self_stress"}}))

@@ -129,8 +129,9 @@ def _stiffness(mesh: Any, blocks: list[int], n: int, where: str) -> dict[str, An
 
 
 def read_structure(path: str | os.PathLike[str], dim: int | None = None,
-                   laws: Sequence[MemberLaw] | None = None) -> Structure:
-    """Read a structure from a mesh file (see the module docstring for the fields)."""
+                   laws: Sequence[MemberLaw] | None = None, allow_duplicate_members: bool = False) -> Structure:
+    """Read a structure from a mesh file (see the module docstring for the fields); two line cells between the
+    same two points are refused unless ``allow_duplicate_members``."""
     import meshio
 
     p = Path(path)
@@ -163,16 +164,17 @@ def read_structure(path: str | os.PathLike[str], dim: int | None = None,
         points[:, :d], members, kind if kind is not None else "bar", node_mass=0.0 if mass is None else mass,
         fixed=None if fixed is None else np.asarray(fixed).reshape(len(points), -1)[:, :d] != 0, laws=laws,
         law=law, node_sets=node_sets, member_sets=member_sets,
-        where=where, **fields)
+        where=where, allow_duplicate_members=allow_duplicate_members, **fields)
 
 
 def structure_from_arrays(nodes: Any, members: Any, kind: Any, *, where: str, laws: Sequence[MemberLaw] | None = None,
-                          law: Any = None, **fields: Any) -> Structure:
-    """A Structure from file or scene arrays, with errors that name ``where`` (duplicate members allowed)."""
+                          law: Any = None, allow_duplicate_members: bool = False, **fields: Any) -> Structure:
+    """A Structure from file or scene arrays, with errors that name ``where``."""
     try:
         if law is not None and laws is None and np.max(law) > 1:
             raise ValidationError("law", "law indices above 1 need the laws they refer to")
-        return Structure(nodes, members, kind, laws=laws, law=law, allow_duplicate_members=True, **fields)
+        return Structure(nodes, members, kind, laws=laws, law=law, allow_duplicate_members=allow_duplicate_members,
+                         **fields)
     except ValidationError as exc:
         raise ValidationError(f"{where}: {exc.field}", exc.problem, exc.index) from None
 

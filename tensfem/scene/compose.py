@@ -150,7 +150,11 @@ def _inline(scene: Scene) -> Structure:
     try:
         return structure_from_arrays(st["nodes"], st["members"], st["kind"], node_mass=st["node_mass"],
                                      node_sets=st["node_sets"], member_sets=st["member_sets"],
-                                     where=f"{scene.source}: [structure]", **fields)
+                                     where=f"{scene.source}: [structure]",
+                                     allow_duplicate_members=st["allow_duplicate_members"], **fields)
+    except ValidationError as exc:  # its field already names the scene and the table: not twice
+        where = f"{scene.source}: [structure]"
+        raise scene.error(f"[structure] {exc.field.removeprefix(where).lstrip(': ')}".rstrip(), exc.problem) from None
     except (TypeError, ValueError) as exc:
         raise scene.error("[structure]", str(exc)) from None
 
@@ -168,7 +172,8 @@ def _build(scene: Scene, laws: Mapping[str, MemberLaw]) -> Built:
         p = Path(st["file"])
         path = p if p.is_absolute() else scene.folder / p
         try:
-            return Built(read_structure(path, dim=st.get("dim")))
+            return Built(read_structure(path, dim=st.get("dim"),
+                                        allow_duplicate_members=st["allow_duplicate_members"]))
         except ValidationError as exc:
             raise scene.error("[structure] file", str(exc)) from None
     return Built(_inline(scene))

@@ -199,14 +199,38 @@ STATIC_OUTPUT_SCHEMA: Spec = {
     "member_forces": ((list,), [], strings()), "vtu": ((bool,), False, None), "vtu_every": ((int,), 1,
                                                                                          int_at_least(1)),
     "vtu_points": ((str,), "deformed", one_of("deformed", "reference")), "plots": ((bool,), True, None)}
+def _numeric(v: Any) -> str | None:
+    """A number or a (nested) list of numbers: no strings, no booleans."""
+    if isinstance(v, bool) or isinstance(v, str):
+        return f"expected numbers, got {v!r}"
+    if isinstance(v, list):
+        for item in v:
+            problem = _numeric(item)
+            if problem:
+                return problem
+        return None
+    return None if isinstance(v, NUM) else f"expected numbers, got {type(v).__name__} {v!r}"
+
+
+def _positive_numbers(v: Any) -> str | None:
+    problem = _numeric(v)
+    if problem:
+        return problem
+    flat = v if isinstance(v, list) else [v]
+    bad = [x for x in flat if not (isinstance(x, NUM) and x > 0)]
+    return f"must be positive, got {bad[0]!r}" if bad else None
+
+
 INLINE_SCHEMA: Spec = {
-    "nodes": ((list,), None, None), "members": ((list,), None, None), "kind": ((str, list), None, None),
-    "axial_stiffness": ((int, float, list), OPTIONAL, None), "youngs_modulus": ((int, float, list), OPTIONAL, None),
-    "area": ((int, float, list), OPTIONAL, None), "rest_length": ((int, float, list), OPTIONAL, None),
-    "prestrain": ((int, float, list), OPTIONAL, None), "prestress": ((int, float, list), OPTIONAL, None),
-    "node_mass": ((int, float, list), 0.0, None), "node_sets": ((dict,), {}, None),
+    "nodes": ((list,), None, _numeric), "members": ((list,), None, None), "kind": ((str, list), None, None),
+    "axial_stiffness": ((int, float, list), OPTIONAL, _numeric),
+    "youngs_modulus": ((int, float, list), OPTIONAL, _positive_numbers),
+    "area": ((int, float, list), OPTIONAL, _positive_numbers), "rest_length": ((int, float, list), OPTIONAL, _numeric),
+    "prestrain": ((int, float, list), OPTIONAL, _numeric), "prestress": ((int, float, list), OPTIONAL, _numeric),
+    "node_mass": ((int, float, list), 0.0, _numeric), "node_sets": ((dict,), {}, None),
     "member_sets": ((dict,), {}, None), "allow_duplicate_members": ((bool,), False, None)}
-FILE_SCHEMA: Spec = {"file": ((str,), None, None), "dim": ((int,), OPTIONAL, one_of(1, 2, 3))}
+FILE_SCHEMA: Spec = {"file": ((str,), None, None), "dim": ((int,), OPTIONAL, one_of(1, 2, 3)),
+                     "allow_duplicate_members": ((bool,), False, None)}
 
 SELF_STRESS_OUTPUT_SCHEMA: Spec = {"plots": ((bool,), True, None)}
 
