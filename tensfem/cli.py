@@ -166,6 +166,11 @@ def _parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="the main job: every static report into one folder")
     d.add_argument("--out", type=Path, default=Path("out"))
+    for each in sub.choices.values():  # -v and --quiet after the command's name too (given there, they count)
+        each.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                          help="as before the command: log what the solvers do; -vv: every step")
+        each.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                          help="no progress bar or progress lines")
     return ap
 
 
@@ -192,6 +197,8 @@ def _completion(summary: dict[str, Any]) -> int:
 
 
 def _check_prism_options(a: argparse.Namespace) -> None:
+    if a.n < 3:
+        raise ValidationError("--n", f"a prism needs 3 bars or more, got {a.n}")
     if not 0 < a.eps_max < 1:
         raise ValidationError("--eps-max", f"must lie in (0, 1), got {a.eps_max!r}")
     if not a.step <= a.eps_max:

@@ -198,3 +198,16 @@ def test_error_boundary_exit_codes_and_one_line_messages(tmp_path, capsys, monke
     monkeypatch.setitem(cli.COMMANDS, "scenes", bug)
     with pytest.raises(ZeroDivisionError):  # -v shows the traceback
         main(["-v", "scenes"])
+
+
+def test_quiet_and_verbose_work_after_the_command_too(tmp_path, capsys):
+    from tensfem.cli import _parser
+
+    def parse(argv: list[str]):
+        return _parser().parse_args(argv + ["--out", "o"] if argv[0] == "run" else argv[:2] + ["x", "--out", "o"])
+
+    assert parse(["run", "x", "--quiet"]).quiet and parse(["--quiet", "run"]).quiet
+    assert not parse(["run", "x"]).quiet and parse(["run", "x"]).verbose == 0
+    assert parse(["run", "x", "-vv"]).verbose == 2 and parse(["-v", "run"]).verbose == 1
+    assert main(["run", "cable_hysteresis", "--out", str(tmp_path / "b"), "-v"]) == 0
+    assert "trace_path" in capsys.readouterr().err

@@ -334,3 +334,14 @@ nodes = ["apex"]
     l0, l = np.hypot(a, h), np.hypot(a, h + w)
     exact = -2 * np.minimum(ea / l0 * (l - l0), ea * 0.01) * (h + w) / l
     assert np.allclose(path["load_factor"], exact, rtol=1e-9, atol=1e-9) and w[-1] == pytest.approx(0.15)
+
+
+def test_a_file_read_as_2d_with_a_nonzero_z_is_refused(tmp_path):
+    import meshio
+
+    p = tmp_path / "tilted.vtu"
+    meshio.write(str(p), meshio.Mesh([[0.0, 0.0, 0.0], [1.0, 0.0, 0.5]], [("line", [[0, 1]])],
+                                     cell_data={"axial_stiffness": [[1.0]]}))
+    with pytest.raises(tf.ValidationError, match=r"dim: is 2, but point 1 has z = 0\.5"):
+        tf.read_structure(p, dim=2)
+    assert tf.read_structure(p).dim == 3

@@ -106,8 +106,13 @@ def _integers(arr: NDArray[Any] | None, where: str) -> NDArray[np.int64] | None:
     return np.asarray(arr).astype(np.int64)
 
 
-def _infer_dim(points: NDArray[np.float64], dim: int | None) -> int:
+def _infer_dim(points: NDArray[np.float64], dim: int | None, where: str = "structure file") -> int:
     if dim is not None:
+        beyond = points[:, dim:]
+        if beyond.size and np.any(beyond != 0):
+            i, a = (int(v) for v in np.argwhere(beyond != 0)[0])
+            raise ValidationError(f"{where}: dim", f"is {dim}, but point {i} has {'xyz'[dim + a]} = "
+                                                   f"{beyond[i, a]:g} (the structure would be flattened)")
         return dim
     if points.shape[1] < 3 or np.all(points[:, 2] == 0):
         return 1 if np.all(points[:, 1:] == 0) else 2
@@ -149,7 +154,7 @@ def read_structure(path: str | os.PathLike[str], dim: int | None = None,
     members, blocks = _line_blocks(mesh, where)
     n = members.shape[0]
     points = np.asarray(mesh.points, dtype=np.float64)
-    d = _infer_dim(points, dim)
+    d = _infer_dim(points, dim, where)
     fields: dict[str, Any] = _stiffness(mesh, blocks, n, where)
     for name in ("rest_length", "prestrain", "prestress"):
         v = _cell_field(mesh, name, blocks, n, where)
