@@ -334,9 +334,15 @@ def _described(scene: Scene, kind: AnalysisKind, s: Mapping[str, Any], out: Path
 def _cmd_analyze(a: argparse.Namespace) -> str:
     from .runs.self_stress import analyze_scene
     from .scene.kinds import analysis_kind
-    from .scene.model import load_scene
+    from .scene.model import load_scene, parse_scene, read_scene_data
 
-    scene = load_scene(_scene_path(a.scene))
+    path = _scene_path(a.scene)
+    data = read_scene_data(path)
+    if "analysis" not in data:  # the structure alone (and its laws and supports) is all an analysis needs
+        structural = {k: v for k, v in data.items() if k in ("scene", "structure", "laws", "support")}
+        scene = parse_scene({**structural, "analysis": {"type": "self_stress"}}, str(path))
+    else:
+        scene = load_scene(path)
     s = analyze_scene(scene, a.out, plots_enabled=not a.no_plots).summary
     return _described(scene, analysis_kind("self_stress"), s, a.out)
 

@@ -211,3 +211,12 @@ def test_quiet_and_verbose_work_after_the_command_too(tmp_path, capsys):
     assert parse(["run", "x", "-vv"]).verbose == 2 and parse(["-v", "run"]).verbose == 1
     assert main(["run", "cable_hysteresis", "--out", str(tmp_path / "b"), "-v"]) == 0
     assert "trace_path" in capsys.readouterr().err
+
+
+def test_analyze_needs_only_the_structure(tmp_path):
+    (tmp_path / "only.toml").write_text('[scene]\nname = "only"\n\n[structure]\nbuilder = "prism"\n')
+    assert main(["analyze", str(tmp_path / "only.toml"), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    import json
+
+    summary = json.loads((tmp_path / "o" / "analysis.json").read_text())
+    assert summary["n_self_stress"] == 1 and summary["n_mechanisms"] == 1
