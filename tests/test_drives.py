@@ -90,11 +90,26 @@ def test_a_driven_run_resumed_from_a_checkpoint_is_bit_identical():
     assert np.array_equal(full.x, resumed.x) and np.array_equal(full.energy, resumed.energy)
 
 
-def test_numba_declines_a_driven_model():
+def test_numba_declines_actuators_and_motions():
     pytest.importorskip("numba")
     model, s, v0 = _driven_prism()
-    with pytest.raises(tf.ValidationError, match="no load histories, actuators or prescribed motions yet"):
+    with pytest.raises(tf.ValidationError, match="no actuators or prescribed motions yet"):
         simulate(model, s.nodes, v0, 1e-5, backend="numba")
+
+
+def test_numba_runs_load_histories_with_the_numpy_bits():
+    pytest.importorskip("numba")
+    s = tf.builders.prism(prestrain=1e-3).structure
+    top = s.node_set("top")
+    down, side = np.zeros((s.n_nodes, 3)), np.zeros((s.n_nodes, 3))
+    down[top, 2], side[top, 0] = -0.2, 0.05
+    model = TrussModel(s, gravity=[0.0, 0.0, -9.81], damping=Damping(mass=100.0, members=1e-3),
+                       timed_loads=[TimedLoad(down, Sine(1.0, 2e3, phase=0.3)),
+                                    TimedLoad(side, Table([0.0, 1e-4, 3e-4], [0.0, 1.0, -0.5]))])
+    a, b = (simulate(model, s.nodes, None, 5e-4, backend=backend, check_every=7, record=Recorder(20, ("x", "v")))
+            for backend in ("numpy", "numba"))
+    assert b.backend == "numba" and a.energy[:, 8].max() != 0
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v) and np.array_equal(a.energy, b.energy)
 
 
 def test_actuator_errors():

@@ -29,6 +29,8 @@ several threads of one process (a Dask worker with more than one thread, a user'
 side.
 """
 
+import math
+
 import numba
 import numpy as np
 
@@ -418,17 +420,93 @@ def velocity_stage(x, v, f, members, code, k, rest, inv_m, free, first, tau, has
         D[q] = D[q] + (KE[q] - 0.5 * DM[q] * V[q] * V[q])
 
 
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere,
+                   sk_radius):  # pragma: no cover - jitted
+    """The ground's and the strikers' penalty forces, after the members' (the numpy path's order)."""
+    if ground:
+        ground_forces(x, f, gp, gn, gk)
+    for j in range(sk_node.shape[0]):
+        striker_forces(x, f, sk_node[j], sk_targets[sk_ptr[j]:sk_ptr[j + 1]], sk_k[j], sk_normal[j], sk_sphere[j],
+                       sk_radius[j])
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def factor_value(kind, prm, tt, vv, t, rate):  # pragma: no cover - jitted
+    """φ(t), or φ'(t) with ``rate``, of :mod:`tensfem.dynamics.drives`' Table (kind 0: its times ``tt`` and values
+    ``vv``) or Sine (kind 1: amplitude, frequency, phase, offset in ``prm``), with the Python operations."""
+    if kind == 1:
+        if rate:
+            w = 2 * math.pi * prm[1]
+            return prm[0] * w * math.cos(w * t + prm[2])
+        return prm[3] + prm[0] * math.sin(2 * math.pi * prm[1] * t + prm[2])
+    n = tt.shape[0]
+    if rate:
+        if n == 1 or t < tt[0] or t >= tt[n - 1]:
+            return 0.0
+    else:
+        if n == 1 or t <= tt[0]:
+            return vv[0]
+        if t >= tt[n - 1]:
+            return vv[n - 1]
+    i = 0
+    while i + 1 < n and tt[i + 1] <= t:  # searchsorted(tt, t, "right") − 1
+        i += 1
+    i = min(max(i, 0), n - 2)
+    if rate:
+        return (vv[i + 1] - vv[i]) / (tt[i + 1] - tt[i])
+    return vv[i] + (t - tt[i]) * (vv[i + 1] - vv[i]) / (tt[i + 1] - tt[i])
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def timed_load(f_ext, out, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, t):  # pragma: no cover - jitted
+    """out = f_ext + Σ_j φ_j(t) F_j, load by load (the numpy path's ``TrussModel.f_ext_at``)."""
+    O = out.reshape(-1)
+    FE = f_ext.reshape(-1)
+    for q in range(O.shape[0]):
+        O[q] = FE[q]
+    for j in range(tl_kind.shape[0]):
+        phi = factor_value(tl_kind[j], tl_prm[j], tl_t[tl_ptr[j]:tl_ptr[j + 1]], tl_v[tl_ptr[j]:tl_ptr[j + 1]], t,
+                           False)
+        F = tl_force[j].reshape(-1)
+        for q in range(O.shape[0]):
+            O[q] = O[q] + phi * F[q]
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, t):  # pragma: no cover - jitted
+    """∂E/∂t of the timed loads: −Σ_j φ_j'(t) F_j·(x − x_ref), each dot product summed in order (the numpy path's
+    ``np.add.accumulate``)."""
+    X = x.reshape(-1)
+    XR = x_ref.reshape(-1)
+    rate = 0.0
+    for j in range(tl_kind.shape[0]):
+        F = tl_force[j].reshape(-1)
+        acc = 0.0
+        for q in range(X.shape[0]):
+            term = F[q] * (X[q] - XR[q])
+            acc = term if q == 0 else acc + term
+        rate -= factor_value(tl_kind[j], tl_prm[j], tl_t[tl_ptr[j]:tl_ptr[j + 1]], tl_v[tl_ptr[j]:tl_ptr[j + 1]], t,
+                             True) * acc
+    return rate
+
+
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
 def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
         prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, stage, has_mass, mass_factor, visc, dash, beta,
         dof_mass, damped, ke, a0, a1, vt, ve, vc, ground, gp, gn, gk, friction, mu, reg, sk_node, sk_ptr, sk_targets,
-        sk_k, sk_normal, sk_sphere, sk_radius):  # pragma: no cover - jitted
+        sk_k, sk_normal, sk_sphere, sk_radius, timed, t0, x_ref, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v,
+        driven):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]
     tau = 0.5 * h
     geo = False  # the members' damping geometry in ve, vc is of the current positions
+    tcur = t0  # the state's time, advanced step by step as the numpy path does
+    fe = fe_t if timed else f_ext
+    g0 = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
     for _ in range(n_steps):
+        ts = tcur  # the time of the coming kick: the drifts so far advance it
         if stage:  # half a velocity stage before the symplectic step (docs/physics.md §13); the stage that ended
             # the previous step left the members' geometry at these positions
             velocity_stage(x, v, f, members, code, k, rest, inv_m, free, True, tau, has_mass, mass_factor, visc,
@@ -439,22 +517,23 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             c = coefs[o] * h
             if kinds[o] == 0:  # drift
                 drift_flat(x, v, c)
+                ts += c
                 valid = False
                 o += 1
                 continue
             fresh = not valid  # kick, with the drift after it (within the step) in the same pass
             if fresh:
+                if timed:
+                    timed_load(f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, ts)
                 member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic)
-                if ground:
-                    ground_forces(x, f, gp, gn, gk)
-                for j in range(sk_node.shape[0]):
-                    striker_forces(x, f, sk_node[j], sk_targets[sk_ptr[j]:sk_ptr[j + 1]], sk_k[j], sk_normal[j],
-                                   sk_sphere[j], sk_radius[j])
+                contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere,
+                               sk_radius)
                 n_eval += 1
                 valid = True
             drift = o + 1 < n_ops and kinds[o + 1] == 0
-            kick(x, v, a, f, f_ext, inv_m, free, c, fresh, coefs[o + 1] * h if drift else 0.0, drift)
+            kick(x, v, a, f, fe, inv_m, free, c, fresh, coefs[o + 1] * h if drift else 0.0, drift)
             if drift:
+                ts += coefs[o + 1] * h
                 valid = False
                 o += 2
             else:
@@ -464,9 +543,14 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                            dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, True, friction, gp, gn, gk, mu,
                            reg)
             geo = True
+        tcur += h
+        if timed:  # ∂E/∂t over the step by the trapezoidal rule (the numpy path's operations)
+            g1 = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur)
+            driven = driven + 0.5 * h * (g0 + g1)
+            g0 = g1
         if track:
             track_peak(x, members, rest, peak)
-    return n_eval, valid
+    return n_eval, valid, driven
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")

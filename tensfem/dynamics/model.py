@@ -199,8 +199,8 @@ class TrussModel:
         """∂E/∂t at (x, t) [W]: −φ'(t) F·(x − x_ref) of the timed loads, plus Σ (∂U/∂l̄) l̄'(t) of the actuated
         members, ∂U/∂l̄ = U/l̄ − t_axial l/l̄ for a law of the strain alone."""
         rate = 0.0
-        for tl in self.timed_loads:
-            rate -= tl.factor.rate(t) * float(np.sum(np.asarray(tl.force) * (x - x_ref)))
+        for tl in self.timed_loads:  # each dot product summed in order, as the fused kernel sums it
+            rate -= tl.factor.rate(t) * float(np.add.accumulate((np.asarray(tl.force) * (x - x_ref)).ravel())[-1])
         if self.motions:  # the drivers' power f_int·v on the moved DOFs
             st = self.assembler.member_state(x, law_state=law_state, rest=self.rest_at(t))
             f_int = mk.nodal_force(st.force, st.direction, self._members, self.shape[0])

@@ -527,7 +527,7 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: floa
                                                                   scale=model.load_energy_scale()))
     stepper = make_stepper(model, scheme, backend)
     if model.is_driven:  # the drives' work is measured from the run's start
-        stepper.x_ref = x.copy()  # type: ignore[union-attr]
+        stepper.x_ref = x.copy()
     s, k = _first_state(run, stepper, x, v, observers, resume)
     watch = EventWatch(events, model, lambda st, dt_: stepper.advance(st, 1, dt_), s) if events else None
     all_obs: list[Observer] = [_Guard(check_every, est, scheme, h, allow_unstable), *([watch] if watch else []), *[

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from ..errors import ValidationError
 from ..laws import KERNEL_LAWS, TABULATED, YIELDING, describe_type
+from .drives import Sine, Table
 from .integrators import SplitScheme, State
 from .model import TrussModel
 
@@ -160,6 +161,27 @@ def _device_arrays(model: TrussModel) -> _Devices:
                     _striker_arrays(model))
 
 
+def _factor_row(f: Any) -> tuple[int, list[float], FloatArray, FloatArray]:
+    """A Table's or a Sine's kind (0, 1), sine parameters and table (times, values) for the kernel."""
+    if isinstance(f, Sine):
+        return 1, [f.amplitude, f.frequency, f.phase, f.offset], np.zeros(1), np.zeros(1)
+    return 0, [0.0] * 4, np.asarray(f.t, dtype=np.float64), np.asarray(f.value, dtype=np.float64)
+
+
+def _timed_arrays(model: TrussModel) -> tuple[Any, ...]:
+    """The Table and Sine load histories as flat arrays: forces (n_loads, n_nodes, dim), factor kinds (0 table,
+    1 sine), sine parameters (amplitude, frequency, phase, offset), table offsets (CSR), times and values."""
+    tls = [tl for tl in model.timed_loads if isinstance(tl.factor, (Table, Sine))]
+    n, dim = model.shape
+    rows = [_factor_row(tl.factor) for tl in tls]
+    ptr = np.zeros(len(rows) + 1, dtype=np.int64)
+    np.cumsum([r[2].size for r in rows], out=ptr[1:])
+    return (np.ascontiguousarray(np.array([np.asarray(tl.force) for tl in tls]).reshape(-1, n, dim)),
+            np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows]).reshape(-1, 4),
+            ptr, np.concatenate([r[2] for r in rows] + [np.zeros(0)]), np.concatenate([r[3] for r in rows] +
+                                                                                     [np.zeros(0)]))
+
+
 def _striker_arrays(model: TrussModel) -> tuple[Any, ...]:
     """The strikers as flat arrays: nodes, target offsets and targets (CSR), stiffness, plane normals, sphere flags,
     radii."""
@@ -210,6 +232,10 @@ class NumbaStepper:
         self._loads = (np.ascontiguousarray(model.f_ext), np.ascontiguousarray(model.inv_mass),
                        np.ascontiguousarray(~s.fixed))
         self._devices = _device_arrays(model)
+        self._timed = _timed_arrays(model)
+        self._clock = model.set_time if model.is_driven else None  # observers see the loads at the state's time
+        #: positions the drives' work is measured from (the run's start; ``simulate`` sets it)
+        self.x_ref: FloatArray | None = None
         self._run: Any
         if parallel:
             self._run = _numba_kernels.run_parallel
@@ -244,11 +270,19 @@ class NumbaStepper:
         factor = math.exp(-dev.alpha * (0.5 * h)) if dev.has_mass else 1.0
         stage = (dev.stage, dev.has_mass, factor, dev.visc, dev.dash, dev.beta, dev.dof_mass, damped, *dev.scratch)
         ground = (dev.ground, dev.gp, dev.gn, dev.gk, dev.friction, dev.mu, dev.reg, *dev.strikers)
-        n_ev, valid = self._run(x, v, a, s.a is not None, n_steps, h, *self._ops, *self._scratch, *self._forces,
-                                *self._laws, plastic, s.peak is not None, peak, *self._loads,
-                                *(() if self._gather else (*stage, *ground)), *self._gather)
-        return State(_advance_time(s.t, n_steps, h), x, v, a if valid else None, s.n_force + int(n_ev), plastic,
-                     s.peak, damped if s.damped is not None else None, s.driven)
+        timed = (bool(self._timed[0].shape[0]), float(s.t),
+                 np.ascontiguousarray(self.x_ref if self.x_ref is not None else s.x), np.zeros_like(x), *self._timed,
+                 float(s.driven))
+        out = self._run(x, v, a, s.a is not None, n_steps, h, *self._ops, *self._scratch, *self._forces, *self._laws,
+                        plastic, s.peak is not None, peak, *self._loads,
+                        *(() if self._gather else (*stage, *ground, *timed)), *self._gather)
+        n_ev, valid = out[0], out[1]
+        driven = float(out[2]) if len(out) > 2 else s.driven
+        t = _advance_time(s.t, n_steps, h)
+        if self._clock is not None:
+            self._clock(t)
+        return State(t, x, v, a if valid else None, s.n_force + int(n_ev), plastic, s.peak,
+                     damped if s.damped is not None else None, driven)
 
 
 # "auto" runs the threaded kernel from this many members on (when numba has more than one thread); below it the
@@ -270,9 +304,10 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return "numba is not installed (pip install 'tensfem[fast]')"
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
-    if model.is_driven:
-        return ("the fused kernel has no load histories, actuators or prescribed motions yet (they run on the numpy "
-                "stepper)")
+    if model.actuators or model.motions:
+        return "the fused kernel has no actuators or prescribed motions yet (they run on the numpy stepper)"
+    if model.timed_loads and not all(isinstance(tl.factor, (Table, Sine)) for tl in model.timed_loads):
+        return "the fused kernel runs Table and Sine load histories only"
     foreign = model.structure.law_set.foreign_laws()
     if foreign:
         return (f"the fused kernel does not implement law {describe_type(foreign[0])} (it implements "
@@ -297,7 +332,7 @@ def make_stepper(model: TrussModel, scheme: SplitScheme, backend: str = "numpy")
             log.info("backend auto: the numpy stepper, since %s", why_not)
             return NumpyStepper(model, scheme)
         raise ValidationError("backend", f"backend {backend!r} cannot run this model: {why_not}")
-    devices = model.has_velocity_stage or model.ground is not None or bool(model.strikers)
+    devices = model.has_velocity_stage or model.ground is not None or bool(model.strikers) or model.is_driven
     if backend == "numba-parallel" and devices:
         raise ValidationError("backend", "backend 'numba-parallel' cannot run this model: the threaded kernel has "
                                          "no damping or ground contact yet (use 'numba')")
