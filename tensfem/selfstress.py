@@ -27,9 +27,22 @@ from . import members as mk
 from .errors import ValidationError
 from .structure import Structure
 
-__all__ = ["DENSE_LIMIT", "EquilibriumAnalysis", "FeasibleStress", "PrestressStability", "analyze_equilibrium",
-           "equilibrium_matrix", "feasible_self_stress", "force_density_shape", "prestress_stability", "prestressed",
-           "rigid_body_modes", "stress_stiffness"]
+__all__ = [
+    "DENSE_LIMIT",
+    "EquilibriumAnalysis",
+    "FeasibleStress",
+    "PrestressStability",
+    "SuperStability",
+    "analyze_equilibrium",
+    "equilibrium_matrix",
+    "feasible_self_stress",
+    "force_density_shape",
+    "prestress_stability",
+    "prestressed",
+    "rigid_body_modes",
+    "stress_stiffness",
+    "super_stability",
+]
 
 FloatArray = NDArray[np.float64]
 DENSE_LIMIT = 40_000_000  # entries of A (n_free × n_members) the dense SVD is allowed
@@ -315,3 +328,50 @@ def force_density_shape(members: ArrayLike, force_density: ArrayLike, fixed_node
                               "nonzero force density, or the network needs more fixed nodes") from None
     X[free] = lu.solve(p[free] - D[free][:, fixed] @ xf)
     return X
+
+
+@dataclass(frozen=True)
+class SuperStability:
+    """Connelly's super-stability test of a stressed framework (docs/physics.md §9): the force-density matrix Ω is
+    positive semidefinite with nullity d + 1 (its rank n − d − 1), the nodes span the d dimensions, and the member
+    directions do not lie on a conic at infinity (their d(d+1)/2 quadratic forms have full rank). A super-stable
+    framework is stable for any member stiffnesses and in every dimension."""
+
+    super_stable: bool
+    positive_semidefinite: bool
+    nullity: int
+    needed_nullity: int
+    affine_span: bool
+    conic_free: bool
+    force_density_eigenvalues: FloatArray
+
+
+def super_stability(structure: Structure, t: ArrayLike, x: ArrayLike | None = None, rtol: float = 1e-9
+                    ) -> SuperStability:
+    """Super-stability of ``structure`` under the axial forces ``t`` [N] at positions ``x`` (the whole framework,
+    supports ignored). Ω = Σ_e q_e (e_i − e_j)(e_i − e_j)ᵀ with the force densities q = t/l; eigenvalues within
+    ``rtol`` of the largest in magnitude count as zero."""
+    X = _positions(structure, x)
+    t = np.asarray(t, dtype=np.float64)
+    if t.shape != (structure.n_members,) or not np.all(np.isfinite(t)):
+        raise ValidationError("super_stability.t", f"expected {structure.n_members} finite member forces")
+    length, direction = mk.kinematics(X, structure.members)
+    q = t / length
+    n, d = structure.n_nodes, structure.dim
+    a, b = structure.members[:, 0], structure.members[:, 1]
+    omega = np.zeros((n, n))
+    np.add.at(omega, (a, a), q)
+    np.add.at(omega, (b, b), q)
+    np.add.at(omega, (a, b), -q)
+    np.add.at(omega, (b, a), -q)
+    eig: FloatArray = np.linalg.eigvalsh(omega).astype(np.float64)
+    tol = rtol * max(float(np.abs(eig).max(initial=0.0)), 1e-300)
+    psd = bool(eig.min(initial=0.0) >= -tol)
+    nullity = int(np.sum(np.abs(eig) <= tol))
+    affine = int(np.linalg.matrix_rank(np.column_stack([X, np.ones(n)]))) == d + 1
+    stressed = np.abs(q) > tol
+    iu = np.triu_indices(d)
+    forms = (direction[stressed][:, :, None] * direction[stressed][:, None, :])[:, iu[0], iu[1]]
+    conic_free = bool(forms.size) and int(np.linalg.matrix_rank(forms)) == d * (d + 1) // 2
+    return SuperStability(psd and nullity == d + 1 and affine and conic_free, psd, nullity, d + 1, affine, conic_free,
+                          eig)

@@ -273,3 +273,30 @@ def test_a_tiny_prestress_against_stiff_bars_is_still_judged_by_the_stress_stiff
     assert r.lowest_stress_stiffness is not None and r.lowest_stress_stiffness > 0
     assert r.lowest_tangent < 1e-8 * np.abs(np.linalg.eigvalsh(K.toarray())).max()
     assert r.stable and not prestress_stability(s, K, -t).stable
+
+
+def test_super_stability_of_prisms_and_of_what_is_not():
+    """Connelly: the regular n-prisms at their self-stressed twist are super-stable; reversed (bars pulled, cables
+    pushed) they are not; a taut string (its nodes on a line) is not either."""
+    from tensfem.selfstress import super_stability
+
+    for n in (3, 4, 5):
+        s = tf.builders.prism(n=n, prestrain=1e-3).structure
+        t = tf.Assembler(s).member_state(s.nodes).force
+        sup = super_stability(s, t)
+        assert sup.super_stable and sup.nullity == 4 and sup.positive_semidefinite and sup.conic_free
+        flipped = super_stability(s, -t)
+        assert not flipped.super_stable and not flipped.positive_semidefinite
+    ts = tf.builders.two_string(prestrain=0.01).structure
+    string = super_stability(ts, tf.Assembler(ts).member_state(ts.nodes).force)
+    assert not string.super_stable and not string.affine_span and string.nullity == 1
+
+
+def test_analyze_reports_super_stability(tmp_path):
+    from tensfem.cli import main
+
+    assert main(["analyze", "prism_modes", "--out", str(tmp_path / "a"), "--no-plots"]) == 0
+    import json
+
+    summary = json.loads((tmp_path / "a" / "analysis.json").read_text())
+    assert summary["super_stable"] is True and summary["force_density_nullity"] == 4

@@ -24,6 +24,7 @@ from ..selfstress import (
     feasible_self_stress,
     prestress_stability,
     prestressed,
+    super_stability,
 )
 from ..structure import Structure
 from .runner import run_kind
@@ -78,6 +79,16 @@ def _summary(scene: Scene, s: Structure, an: EquilibriumAnalysis, source: str, s
     }
 
 
+def _super(ps: Structure, st: PrestressStability | None) -> dict[str, Any]:
+    """Connelly's super-stability of the tested prestress (None without one)."""
+    if st is None:
+        return {"super_stable": None}
+    sup = super_stability(ps, Assembler(ps).member_state(ps.nodes).force)
+    return {"super_stable": sup.super_stable, "force_density_positive_semidefinite": sup.positive_semidefinite,
+            "force_density_nullity": sup.nullity, "force_density_nullity_needed": sup.needed_nullity,
+            "member_directions_conic_free": sup.conic_free}
+
+
 def _vtu(out: Path, s: Structure, an: EquilibriumAnalysis, feasible: Any, st: PrestressStability | None) -> Path:
     pd = {f"mechanism_{k + 1}": _full(an, an.mechanisms[:, k], s) for k in range(min(an.n_mechanisms, MAX_MODES))}
     cd = {f"self_stress_{k + 1}": an.self_stress[:, k] for k in range(min(an.n_self_stress, MAX_MODES))}
@@ -94,7 +105,7 @@ def _report(summary: dict[str, Any], pictures: list[str]) -> str:
     rows = [[k, summary[k]] for k in ("n_members", "n_nodes", "n_free_dofs", "rank", "n_self_stress",
                                       "n_mechanisms", "n_rigid_body_modes", "feasible_prestress",
                                       "prestress_tested", "prestress_stable", "lowest_stress_stiffness",
-                                      "lowest_tangent_eigenvalue")]
+                                      "lowest_tangent_eigenvalue", "super_stable") if k in summary]
     mc = summary["maxwell_calladine"]
     return "\n".join([
         f"# Self-stress and mechanisms: {summary['scene']}\n",
@@ -131,6 +142,7 @@ def _analyse(scene: Scene, s: Structure, out: Path, plots_enabled: bool) -> dict
     feasible = feasible_self_stress(s, an)
     ps, source, st = _stability(s, an)
     summary = _summary(scene, s, an, source, st, feasible)
+    summary.update(_super(ps, st))
     _vtu(out, ps, an, feasible, st)
     pictures = []
     if plots_enabled and (an.n_mechanisms or st is not None):
