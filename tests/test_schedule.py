@@ -90,3 +90,10 @@ def test_the_hysteresis_scene_ends_with_the_closed_form_permanent_set(tmp_path):
     assert res.summary["success"] and res.summary["load_factor_final"] == pytest.approx(1.5)
     u, p = closed_form(path.load_factor * 10.0)
     assert np.abs(path.x[:, 2, 0] - 1.0 - u).max() < 1e-10 and path.law_state[-1, 1] == pytest.approx(p[-1])
+
+
+def test_the_progress_callback_gets_the_schedules_load_factor():
+    seen: list[float] = []
+    trace_schedule(StaticProblem(pair(), loads={2: [10.0]}), [0.0, 1.0, 0.5], step=0.1,
+                   progress=lambda k, lam: seen.append(lam))
+    assert max(seen) == pytest.approx(1.0) and seen[-1] == pytest.approx(0.5) and min(seen) > 0

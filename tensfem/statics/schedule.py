@@ -56,17 +56,25 @@ def trace_schedule(problem: StaticProblem, schedule: Sequence[float], step: floa
     values = _check(schedule, step)
     legs: list[tuple[float, float, EquilibriumPath]] = []
     x0, law_state = problem.x0, problem.law_state
+    progress = options.pop("progress", None)
     for a, b in zip(values, values[1:], strict=False):
         leg = _leg(problem, a, b, x0, law_state)
         h = step / abs(b - a)  # the leg's λ runs 0 → 1: steps of ``step`` in the schedule's λ, never larger
+        told = _told(progress, a, b)  # the progress callback gets the schedule's λ, not the leg's
         path = trace_path(leg, LoadControl(step=h, max_step=h), lam_max=1.0, events=events, max_steps=max_steps,
-                          **options)
+                          progress=told, **options)
         legs.append((a, b, path))
         if path.status != 0 or not path.n_points or abs(path.load_factor[-1] - 1.0) > 1e-9:
             break
         x0 = path.x[-1]
         law_state = path.law_state[-1] if path.law_state is not None else None
     return _joined(legs, values)
+
+
+def _told(progress: Any, a: float, b: float) -> Any:
+    if progress is None:
+        return None
+    return lambda k, lam: progress(k, a + (b - a) * lam)
 
 
 def _joined(legs: list[tuple[float, float, EquilibriumPath]], values: list[float]) -> EquilibriumPath:
