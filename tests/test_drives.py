@@ -121,9 +121,11 @@ def test_actuator_errors():
         TrussModel(yielding, actuators=[Actuator([0], Sine(0.1, 1.0, offset=1.0))])
 
 
-SCENE = """
+def _rod(name: str) -> str:
+    """A 1 m rod of 100 N/m from a massless base node to a 2 kg tip: the scenes below add what drives it."""
+    return f"""
 [scene]
-name = "driven"
+name = "{name}"
 
 [structure]
 nodes = [[0.0], [1.0]]
@@ -133,7 +135,10 @@ axial_stiffness = [100.0]
 node_mass = [0.0, 2.0]
 node_sets = {{ base = [0], tip = [1] }}
 member_sets = {{ rod = [0] }}
+"""
 
+
+SCENE = _rod("driven") + """
 [[support]]
 nodes = "base"
 
@@ -154,7 +159,7 @@ def _scene(tmp_path, rest: str):
     from tensfem.scene.model import load_scene
 
     p = tmp_path / "driven.toml"
-    p.write_text(SCENE.format(rest=rest))
+    p.write_text(SCENE.replace("{rest}", rest))
     return load_scene(p)
 
 
@@ -209,18 +214,7 @@ def test_base_excitation_drives_the_mass_as_its_closed_form_and_the_driver_work_
     assert audits[1] < audits[0] / 3.5 and audits[1] < 1e-4 * np.abs(tr.energy[:, 8]).max()
 
 
-BASE = """
-[scene]
-name = "shaken"
-
-[structure]
-nodes = [[0.0], [1.0]]
-members = [[0, 1]]
-kind = ["bar"]
-axial_stiffness = [100.0]
-node_mass = [0.0, 2.0]
-node_sets = { base = [0], tip = [1] }
-
+BASE = _rod("shaken") + """
 [[prescribed]]
 nodes = "base"
 displacement = [0.01]

@@ -230,18 +230,24 @@ def track_peak(x, members, rest, peak):  # pragma: no cover - jitted
         peak[m] = ll if ll > p else p
 
 
+@numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def ground_depth(x, i, gp, gn):  # pragma: no cover - jitted
+    """Node i's depth max(−(x − p)·n, 0) below the ground, (x − p)·n summed axis by axis, NaN kept (the numpy
+    path's ``Ground.depth``)."""
+    h = (x[i, 0] - gp[0]) * gn[0]
+    for a in range(1, x.shape[1]):
+        h = h + (x[i, a] - gp[a]) * gn[a]
+    d = -h
+    return d if (d > 0.0) | (d != d) else 0.0
+
+
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def ground_forces(x, f, gp, gn, gk):  # pragma: no cover - jitted
-    """f −= k_c d n on every node, d = max(−(x − p)·n, 0) the depth below the ground (after the member pass, as the
-    numpy path subtracts the ground's force from the members'; (x − p)·n summed axis by axis)."""
+    """f −= k_c d n on every node, d its depth below the ground (after the member pass, as the numpy path subtracts
+    the ground's force from the members')."""
     dim = x.shape[1]
     for i in range(x.shape[0]):
-        h = (x[i, 0] - gp[0]) * gn[0]
-        for a in range(1, dim):
-            h = h + (x[i, a] - gp[a]) * gn[a]
-        d = -h
-        d = d if (d > 0.0) | (d != d) else 0.0  # np.maximum(−h, 0.0), NaN kept
-        kd = gk * d
+        kd = gk * ground_depth(x, i, gp, gn)
         for a in range(dim):
             f[i, a] = f[i, a] - kd * gn[a]
 
@@ -356,12 +362,7 @@ def friction_stage(x, v, free, node_mass, tau, gp, gn, gk, mu, reg):  # pragma: 
     1 + τ μ f_n / (m √(|v_t|² + v_reg²)), f_n = k_c d."""
     dim = x.shape[1]
     for i in range(x.shape[0]):
-        h = (x[i, 0] - gp[0]) * gn[0]
-        for a in range(1, dim):
-            h = h + (x[i, a] - gp[a]) * gn[a]
-        d = -h
-        d = d if (d > 0.0) | (d != d) else 0.0
-        fn = gk * d
+        fn = gk * ground_depth(x, i, gp, gn)
         vn = v[i, 0] * gn[0]
         for a in range(1, dim):
             vn = vn + v[i, a] * gn[a]

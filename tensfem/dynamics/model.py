@@ -201,16 +201,16 @@ class TrussModel:
         rate = 0.0
         for tl in self.timed_loads:  # each dot product summed in order, as the fused kernel sums it
             rate -= tl.factor.rate(t) * float(np.add.accumulate((np.asarray(tl.force) * (x - x_ref)).ravel())[-1])
+        if not (self.motions or self.actuators):
+            return rate
+        rest = self.rest_at(t)
+        st = self.assembler.member_state(x, law_state=law_state, rest=rest)
         if self.motions:  # the drivers' power f_int·v on the moved DOFs
-            st = self.assembler.member_state(x, law_state=law_state, rest=self.rest_at(t))
             f_int = mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
             for mo in self.motions:
                 d = np.asarray(mo.displacement)
                 rate += mo.factor.rate(t) * float(np.sum(f_int * d))
-        if self.actuators:
-            rest = self.rest_at(t)
-            assert rest is not None
-            st = self.assembler.member_state(x, law_state=law_state, rest=rest)
+        if rest is not None:
             u = self.assembler.member_energy(x, st, rest=rest)
             du = u / rest - st.force * st.length / rest
             for a in self.actuators:
@@ -301,8 +301,7 @@ class TrussModel:
         the constant external load (gravity included), plus the ground's penalty energy: with the kinetic energy
         (and the energy the damping removed, which the integrator books), a conserved total."""
         stored, yielded, work, contact = self.energy_parts(x, x_ref, member_energy, st)
-        pot = float(stored + yielded - work)
-        return pot + contact if self.ground is not None or self.strikers else pot
+        return float(stored + yielded - work) + contact
 
     def energy_parts(self, x: FloatArray, x_ref: FloatArray, member_energy: FloatArray | None = None,
                      st: MemberState | None = None) -> tuple[float, float, float, float]:

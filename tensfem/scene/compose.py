@@ -287,12 +287,16 @@ def _dynamic_event(c: Composed, i: int, e: Mapping[str, Any]) -> list[DynamicEve
     return [DynCableSlack(int(m), direction=-1 if kind == "cable_slack" else 1, **one) for m in ms]
 
 
-def _load(c: Composed, i: int, ld: Mapping[str, Any]) -> FloatArray:
+def _per_node(c: Composed, table: Mapping[str, Any], key: str, name: str) -> FloatArray:
+    """An (n_nodes, dim) array holding the table's vector ``name`` (a force, a displacement) on its ``nodes``."""
     s = c.structure
-    key = f"[[load]] #{i + 1}"
-    f = np.zeros((s.n_nodes, s.dim))
-    f[c.nodes(ld["nodes"], f"{key} nodes")] += _vector(c.scene, ld["force"], s.dim, f"{key} force")
-    return f
+    out = np.zeros((s.n_nodes, s.dim))
+    out[c.nodes(table["nodes"], f"{key} nodes")] += _vector(c.scene, table[name], s.dim, f"{key} {name}")
+    return out
+
+
+def _load(c: Composed, i: int, ld: Mapping[str, Any]) -> FloatArray:
+    return _per_node(c, ld, f"[[load]] #{i + 1}", "force")
 
 
 def _loads(c: Composed, dead: bool | None = None) -> FloatArray:
@@ -313,14 +317,6 @@ def _factor(c: Composed, table: Mapping[str, Any], key: str) -> Factor:
         return Table(t["t"], t["value"]) if t is not None else Sine(**table["sine"])
     except ValidationError as exc:
         raise c.scene.error(key, exc.problem) from None
-
-
-def _motion(c: Composed, i: int, mo: Mapping[str, Any]) -> FloatArray:
-    s = c.structure
-    key = f"[[prescribed]] #{i + 1}"
-    d = np.zeros((s.n_nodes, s.dim))
-    d[c.nodes(mo["nodes"], f"{key} nodes")] += _vector(c.scene, mo["displacement"], s.dim, f"{key} displacement")
-    return d
 
 
 def _drives(c: Composed) -> tuple[list[TimedLoad], list[Actuator]]:
@@ -381,7 +377,8 @@ def dynamic_setup(c: Composed) -> DynamicSetup:
         dead = dead + c.built.external_force
     gravity = _gravity(c)
     timed, actuators = _drives(c)
-    motions = [Motion(_motion(c, i, mo), _factor(c, mo, f"[[prescribed]] #{i + 1}"))
+    motions = [Motion(_per_node(c, mo, f"[[prescribed]] #{i + 1}", "displacement"),
+                      _factor(c, mo, f"[[prescribed]] #{i + 1}"))
                for i, mo in enumerate(c.scene.prescribed)]
     strikers = _strikers(c)
     for i, (sk, table) in enumerate(zip(strikers, c.scene.sections.get("striker", ()), strict=True)):
@@ -431,8 +428,7 @@ def _patterns(c: Composed) -> tuple[FloatArray, FloatArray]:
             kind, arr = c.built.patterns[p["pattern"]]
             (pres if kind == "prescribed" else load)[...] += arr
         else:
-            pres[c.nodes(p["nodes"], f"{key} nodes")] += _vector(scene, p["displacement"], s.dim,
-                                                                 f"{key} displacement")
+            pres += _per_node(c, p, key, "displacement")
     return load, pres
 
 

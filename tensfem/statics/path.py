@@ -20,7 +20,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -705,8 +705,6 @@ def settle(problem: StaticProblem, *, steps: int = 10, max_steps: int = 1000, so
     prescribed DOFs held where they are, the result replacing ``x0``. Displacements of the settled problem stay
     relative to the structure as given, so its path starts with the sag. A problem without a dead load is
     returned as it is."""
-    from dataclasses import replace
-
     if not problem.has_dead_load:
         return problem
     s = problem.structure
