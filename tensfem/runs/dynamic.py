@@ -206,6 +206,8 @@ def _energy_plot(traj: Trajectory, out: Path, name: str, painter: Painter) -> li
         series.append((traj.t_energy, e[:, 3], "C3:", "dissipated"))
     if np.any(e[:, 6]):
         series.append((traj.t_energy, e[:, 6], "C2-.", "work of the loads"))
+    if np.any(e[:, 8]):  # what load histories, actuators and prescribed motions put in (docs/physics.md §13)
+        series.append((traj.t_energy, e[:, 8], "C4--", "work of the drives"))
     painter.draw(plots.plot_xy, series, out / "energy.png", "t [s]", "energy [J]", f"{name}: energy audit")
     return ["![energy](energy.png)\n"]
 
