@@ -37,6 +37,7 @@ class MemberState:
     force: FloatArray
     stretch: FloatArray
     law_state: FloatArray
+    rest: FloatArray | None = None  # the rest lengths it was computed with, when not the structure's
 
     @property
     def slack(self) -> NDArray[np.bool_]:
@@ -117,6 +118,7 @@ class Assembler:
         self._rest = s.rest_length
         self._members = s.members
         self.laws = s.law_set
+        self.clusters = s.cluster_map
         # reference member vectors and lengths, for stretches computed from displacements (member_state)
         self._ref_vec = s.nodes[s.members[:, 1]] - s.nodes[s.members[:, 0]]
         self._ref_len = np.sqrt(np.einsum("ij,ij->i", self._ref_vec, self._ref_vec))
@@ -167,9 +169,11 @@ class Assembler:
             dU = mk.member_vectors(U, self._members)
             stretch = ((2.0 * np.einsum("ij,ij->i", self._ref_vec, dU) + np.einsum("ij,ij->i", dU, dU))
                        / (length + self._ref_len) + (self._ref_stretch if own else self._ref_len - rest_l))
+        if self.clusters is not None:  # each segment takes its share of its cluster's elongation
+            stretch = self.clusters.pool(stretch, rest_l)
         state = self._zero_state if law_state is None else np.asarray(law_state, dtype=np.float64)
         t, k_t, new_state = self.laws.force(stretch, rest_l, k, state)
-        return MemberState(length, direction, k_t, t, stretch, new_state)
+        return MemberState(length, direction, k_t, t, stretch, new_state, None if own else rest_l)
 
     # ------------------------------------------------------------------ forces and energies
     def internal_force(self, x: ArrayLike, state: MemberState | None = None) -> FloatArray:
@@ -226,8 +230,23 @@ class Assembler:
     def tangent_blocks(self, state: MemberState, geometric: bool = True) -> FloatArray:
         """The member blocks k_m of the tangent at a member state, shape (n_members, dim, dim)
         (:func:`tensfem.members.tangent_blocks`); computed once, they serve both ``tangent_stiffness`` and
-        ``tangent_matvec``."""
-        return mk.tangent_blocks(state.length, state.direction, state.force, state.k_eff, geometric)
+        ``tangent_matvec``. A clustered segment's block is its geometric part only: the cluster's material
+        stiffness is the rank-one term of :meth:`cluster_tangent`."""
+        k = state.k_eff if self.clusters is None else np.where(self.clusters.mask, 0.0, state.k_eff)
+        return mk.tangent_blocks(state.length, state.direction, state.force, k, geometric)
+
+    def cluster_tangent(self, state: MemberState, reduced: bool = False) -> sp.csr_matrix | None:
+        """The clusters' material stiffness Σ_c k̃_c g_c g_cᵀ (docs/physics.md §15) at a member state, on the free
+        DOFs with ``reduced``; None for a structure without clusters. k̃_c is read back from the segments'
+        tangents with the structure's rest lengths (exact for the state of :meth:`member_state` without
+        ``rest``; an actuated state's tangent is off by the actuation's change of the shares l̄_s/l̄_c)."""
+        c = self.clusters
+        if c is None:
+            return None
+        G = c.gradient(state.direction, self._members, self.n_nodes)
+        rest = self._rest if state.rest is None else state.rest
+        return c.material_tangent(c.cluster_tangent(state.k_eff, rest), G,
+                                  self.free_dofs if reduced else None)
 
     def tangent_stiffness(self, x: ArrayLike, *, reduced: bool = False, geometric: bool = True,
                           state: MemberState | None = None, blocks: FloatArray | None = None) -> sp.csr_matrix:
@@ -245,17 +264,30 @@ class Assembler:
             are not used)
         """
         pattern = self._reduced_pattern if reduced else self._full_pattern
+        b, st = self._tangent_parts(x, state, blocks, geometric)
+        K = pattern.build(b)
+        extra = None if st is None else self.cluster_tangent(st, reduced)
+        return K if extra is None else (K + extra).tocsr()
+
+    def _tangent_parts(self, x: ArrayLike, state: MemberState | None, blocks: FloatArray | None,
+                       geometric: bool = True) -> tuple[FloatArray, MemberState | None]:
+        """The member blocks and the member state a tangent needs: those given, or those at x (no state when the
+        blocks are given and the structure has no clusters)."""
+        if state is None and (blocks is None or self.clusters is not None):
+            state = self.member_state(x)
         if blocks is None:
-            blocks = self.tangent_blocks(self.member_state(x) if state is None else state, geometric)
-        return pattern.build(blocks)
+            assert state is not None
+            blocks = self.tangent_blocks(state, geometric)
+        return blocks, state
 
     def tangent_stiffness_dense(self, x: ArrayLike, *, reduced: bool = False, geometric: bool = True,
                                 state: MemberState | None = None, blocks: FloatArray | None = None) -> FloatArray:
         """:meth:`tangent_stiffness` as a dense array (the same values, bit for bit), for small systems."""
         pattern = self._reduced_pattern if reduced else self._full_pattern
-        if blocks is None:
-            blocks = self.tangent_blocks(self.member_state(x) if state is None else state, geometric)
-        return pattern.build_dense(blocks)
+        b, st = self._tangent_parts(x, state, blocks, geometric)
+        K = pattern.build_dense(b)
+        extra = None if st is None else self.cluster_tangent(st, reduced)
+        return K if extra is None else K + extra.toarray()
 
     def material_stiffness(self, x: ArrayLike) -> sp.csr_matrix:
         return self.tangent_stiffness(x, geometric=False)
@@ -267,6 +299,8 @@ class Assembler:
     def tangent_matvec(self, x: ArrayLike, v: ArrayLike, state: MemberState | None = None,
                        blocks: FloatArray | None = None) -> FloatArray:
         """K(x) v for v of shape (n_nodes, dim), without assembling K."""
-        if blocks is None:
-            blocks = self.tangent_blocks(self.member_state(x) if state is None else state)
-        return mk.tangent_matvec(blocks, self.positions(v), self._members, self.n_nodes)
+        b, st = self._tangent_parts(x, state, blocks)
+        V = self.positions(v)
+        Kv = mk.tangent_matvec(b, V, self._members, self.n_nodes)
+        extra = None if st is None else self.cluster_tangent(st)
+        return Kv if extra is None else Kv + (extra @ V.ravel()).reshape(V.shape)

@@ -60,6 +60,9 @@ class Cell:
 
 
 def _vectors(structure: Structure, vectors: ArrayLike) -> FloatArray:
+    if structure.clusters:
+        raise ValidationError("periodicity", "a structure with clustered cables has no Bloch cell yet (a cluster "
+                                             "would have to close across the cell's faces)")
     A = np.atleast_2d(np.asarray(vectors, dtype=np.float64))
     d = structure.dim
     if A.ndim != 2 or A.shape[1] != d or not 1 <= A.shape[0] <= d:

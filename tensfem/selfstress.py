@@ -34,6 +34,7 @@ __all__ = [
     "PrestressStability",
     "SuperStability",
     "analyze_equilibrium",
+    "clustering_matrix",
     "equilibrium_matrix",
     "feasible_self_stress",
     "force_density_shape",
@@ -74,6 +75,21 @@ def equilibrium_matrix(structure: Structure, x: ArrayLike | None = None) -> tupl
     return full[free], free
 
 
+def clustering_matrix(structure: Structure) -> FloatArray:
+    """The clustering matrix (n_members × n_elements) of 0/1 entries: the members that are in no cluster first (one
+    element each, in index order), then one element per cluster, holding its segments (docs/physics.md §15). The
+    clustered equilibrium matrix is A times it, and a clustered force set t_e gives the members t = it @ t_e."""
+    s = structure
+    c = s.cluster_map
+    if c is None:
+        return np.eye(s.n_members)
+    own = np.flatnonzero(~c.mask)
+    E = np.zeros((s.n_members, own.size + c.n_clusters))
+    E[own, np.arange(own.size)] = 1.0
+    E[c.members, own.size + c.owner] = 1.0
+    return E
+
+
 def _orthonormal(M: FloatArray, rtol: float = 1e-10) -> FloatArray:
     """An orthonormal basis of the column space of M (columns below rtol of the largest dropped)."""
     if M.size == 0 or M.shape[1] == 0:
@@ -110,7 +126,8 @@ def rigid_body_modes(structure: Structure, x: ArrayLike | None = None) -> FloatA
 
 @dataclass(frozen=True)
 class EquilibriumAnalysis:
-    """The four subspaces of A: ``self_stress`` (n_members × s, orthonormal), ``mechanisms`` (n_free × m,
+    """The four subspaces of A (n_free × elements: the members, or with clusters the clustered elements of
+    :func:`clustering_matrix`): ``self_stress`` (n_members × s, orthonormal), ``mechanisms`` (n_free × m,
     orthonormal, orthogonal to ``rigid``, the n_free × r admissible rigid-body motions), the singular values, the
     rank and the tolerance it was counted with (σ > tol)."""
 
@@ -147,11 +164,19 @@ def analyze_equilibrium(structure: Structure, x: ArrayLike | None = None, tol: f
 
     ``tol``: singular values above it count towards the rank; default σ_max · max(A.shape) · machine epsilon
     (numpy's ``matrix_rank`` rule), with A in the unit-vector form above (σ_max is of order 1).
+
+    A structure with clusters is analysed with its clustered equilibrium matrix A E (:func:`clustering_matrix`):
+    ``A`` holds one column per element (a member in no cluster, or a whole cluster), so that Maxwell–Calladine
+    counts elements; the self-stress states are given per member, equal along each cluster.
     """
     A, free = equilibrium_matrix(structure, x)
+    E = clustering_matrix(structure) if structure.clusters else None
+    if E is not None:  # one column per element: each cluster's is the sum of its segments' columns
+        A = A @ E
     n_free, b = A.shape
     if A.size == 0:
-        return EquilibriumAnalysis(A, free, np.zeros(0), 0.0, 0, np.eye(b), np.zeros((n_free, 0)),
+        return EquilibriumAnalysis(A, free, np.zeros(0), 0.0, 0, np.eye(b) if E is None else _orthonormal(E),
+                                   np.zeros((n_free, 0)),
                                    np.zeros((n_free, 0)))
     u, sv, vt = np.linalg.svd(A, full_matrices=True)
     t = float(sv.max() * max(A.shape) * np.finfo(float).eps) if tol is None else float(tol)
@@ -163,7 +188,10 @@ def analyze_equilibrium(structure: Structure, x: ArrayLike | None = None, tol: f
     if m > 0:  # the part of that null space orthogonal to the rigid motions: exactly m directions
         um, _, _ = np.linalg.svd(left - rigid @ (rigid.T @ left), full_matrices=False)
         mech = np.asarray(um[:, :m], dtype=np.float64)
-    return EquilibriumAnalysis(A, free, sv, t, rank, vt[rank:].T.copy(), mech, rigid)
+    states = vt[rank:].T.copy()
+    if E is not None:  # back to one force per member, orthonormal again
+        states = _orthonormal(E @ states)
+    return EquilibriumAnalysis(A, free, sv, t, rank, states, mech, rigid)
 
 
 @dataclass(frozen=True)
@@ -351,6 +379,9 @@ def super_stability(structure: Structure, t: ArrayLike, x: ArrayLike | None = No
     """Super-stability of ``structure`` under the axial forces ``t`` [N] at positions ``x`` (the whole framework,
     supports ignored). Ω = Σ_e q_e (e_i − e_j)(e_i − e_j)ᵀ with the force densities q = t/l; eigenvalues within
     ``rtol`` of the largest in magnitude count as zero."""
+    if structure.clusters:
+        raise ValidationError("super_stability", "not defined for clustered cables: the certificate bounds each "
+                                                 "member's length, and a cluster's segments trade length")
     X = _positions(structure, x)
     t = np.asarray(t, dtype=np.float64)
     if t.shape != (structure.n_members,) or not np.all(np.isfinite(t)):

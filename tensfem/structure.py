@@ -19,8 +19,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .clusters import ClusterMap
 from .errors import ValidationError
-from .laws import LawSet, MemberLaw, default_laws, law_index_for
+from .laws import Cable, LawSet, MemberLaw, default_laws, law_index_for
 
 __all__ = ["MemberKind", "Structure"]
 
@@ -252,6 +253,44 @@ def _parse_sets(sets: Mapping[str, ArrayLike] | None, n: int, what: str) -> Sets
     return MappingProxyType(out)
 
 
+def _parse_clusters(clusters: Sequence[ArrayLike] | None, C: IntArray, kinds: NDArray[np.int8], EA: FloatArray,
+                    law: IntArray) -> tuple[IntArray, ...]:
+    """Validated clusters: chains of at least two distinct cable members, consecutive ones sharing a node, of one
+    EA and one law, no member in two clusters (docs/physics.md §15)."""
+    out: list[IntArray] = []
+    seen = np.zeros(C.shape[0], dtype=bool)
+    for i, raw in enumerate(clusters or ()):
+        field = f"Structure.clusters[{i}]"
+        idx = np.asarray(raw)
+        if idx.ndim != 1 or idx.size < 2 or (idx.size and idx.dtype.kind not in "iu"):
+            raise ValidationError(field, "must list at least two member indices (integers), in path order")
+        idx = idx.astype(np.int64)
+        if idx.min() < 0 or idx.max() >= C.shape[0]:
+            raise ValidationError(field, f"member index out of range 0..{C.shape[0] - 1}")
+        if seen[idx].any() or np.unique(idx).size != idx.size:
+            raise ValidationError(field, f"member {int(idx[seen[idx]][0]) if seen[idx].any() else int(idx[0])} is "
+                                         "in two clusters (or twice in one)")
+        seen[idx] = True
+        _check_cluster(field, idx, C, kinds, EA, law)
+        idx.setflags(write=False)
+        out.append(idx)
+    return tuple(out)
+
+
+def _check_cluster(field: str, idx: IntArray, C: IntArray, kinds: NDArray[np.int8], EA: FloatArray,
+                   law: IntArray) -> None:
+    bars = idx[kinds[idx] != MemberKind.CABLE]
+    if bars.size:
+        raise ValidationError(field, f"member {int(bars[0])} is a bar: a cluster runs through cables only")
+    for a, b in zip(idx[:-1], idx[1:], strict=True):
+        if not set(C[a].tolist()) & set(C[b].tolist()):
+            raise ValidationError(field, f"members {int(a)} and {int(b)} follow each other but share no node")
+    if not np.allclose(EA[idx], EA[idx[0]], rtol=1e-12, atol=0.0):
+        raise ValidationError(field, "its segments have different axial_stiffness: a cluster is one cable, one EA")
+    if np.any(law[idx] != law[idx[0]]):
+        raise ValidationError(field, "its segments follow different laws: a cluster is one cable, one law")
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Structure:
     """A pin-jointed network in 1, 2 or 3 dimensions.
@@ -288,6 +327,10 @@ class Structure:
     allow_duplicate_members : bool
         Members joining the same pair of nodes are rejected unless this is True (the 2D lattice doubles the
         overlapping cable segments on purpose, docs/physics.md §5).
+    clusters : sequence of member index arrays, optional
+        Clustered cables (docs/physics.md §15): each a chain of cable members in path order, consecutive ones
+        sharing a node (a frictionless pulley), of one EA and one law; the cluster's rest length is the sum of its
+        segments'. :meth:`with_cluster` builds one along a path of nodes.
     """
 
     nodes: FloatArray
@@ -301,6 +344,7 @@ class Structure:
     law: IntArray
     node_sets: Sets
     member_sets: Sets
+    clusters: tuple[IntArray, ...]
 
     def __init__(
         self,
@@ -320,6 +364,7 @@ class Structure:
         node_sets: Mapping[str, ArrayLike] | None = None,
         member_sets: Mapping[str, ArrayLike] | None = None,
         allow_duplicate_members: bool = False,
+        clusters: Sequence[ArrayLike] | None = None,
     ) -> None:
         X = _parse_nodes(nodes)
         C, lengths = _parse_members(members, X, allow_duplicate_members)
@@ -337,6 +382,7 @@ class Structure:
         object.__setattr__(self, "laws", law_tuple)
         object.__setattr__(self, "node_sets", _parse_sets(node_sets, X.shape[0], "node"))
         object.__setattr__(self, "member_sets", _parse_sets(member_sets, C.shape[0], "member"))
+        object.__setattr__(self, "clusters", _parse_clusters(clusters, C, kinds, EA, idx))
 
     # ------------------------------------------------------------------ derived quantities
     @property
@@ -374,6 +420,11 @@ class Structure:
         """The members grouped by law, for evaluating forces (built once)."""
         return LawSet(self.laws, self.law)
 
+    @cached_property
+    def cluster_map(self) -> ClusterMap | None:
+        """The clusters as flat arrays (:class:`~tensfem.clusters.ClusterMap`), None without any."""
+        return ClusterMap.of(self.clusters, self.n_members) if self.clusters else None
+
     def lengths(self, x: ArrayLike | None = None) -> FloatArray:
         """Member lengths [m] at positions ``x`` (reference nodes when omitted)."""
         X = self.nodes if x is None else np.asarray(x, dtype=np.float64)
@@ -397,7 +448,8 @@ class Structure:
         fields: dict[str, Any] = dict(nodes=self.nodes, members=self.members, kind=self.kind,
                                       axial_stiffness=self.axial_stiffness, rest_length=self.rest_length,
                                       node_mass=self.node_mass, fixed=self.fixed, laws=self.laws, law=self.law,
-                                      node_sets=self.node_sets, member_sets=self.member_sets)
+                                      node_sets=self.node_sets, member_sets=self.member_sets,
+                                      clusters=self.clusters)
         if "kind" in changes and "law" not in changes and self._law_follows_kind():
             fields["law"] = None  # the default laws follow the new kinds
         fields.update(changes)
@@ -419,11 +471,105 @@ class Structure:
         idx[np.flatnonzero(sel) if sel.dtype == np.bool_ else sel.astype(np.int64)] = len(self.laws)
         return self.replace(laws=(*self.laws, law), law=idx)
 
+    def with_cluster(self, nodes: ArrayLike, *, axial_stiffness: float | None = None,
+                     rest_length: float | None = None, prestrain: float | None = None,
+                     name: str | None = None) -> Structure:
+        """A copy with one more clustered cable along the path ``nodes`` (docs/physics.md §15).
+
+        Each pair of consecutive nodes is joined by the cable member that already joins them, or by a new cable
+        member. ``axial_stiffness``: EA of the whole cable (default: that of the cables it reuses). The cluster's
+        rest length: ``rest_length``, or its length over 1 + ``prestrain``, shared among the segments in proportion
+        to their lengths; with neither, the segments keep theirs (a new one starts at zero prestress). ``name``:
+        the member set of its segments (default ``cluster_<i>``).
+        """
+        seg, new = self._cluster_segments(_cluster_path(nodes, self.n_nodes))
+        members, kind, law = self.members, self.kind, self.law
+        reused = [i for i in seg if i < self.n_members]
+        EA = self._cluster_stiffness(axial_stiffness, reused)
+        C = np.vstack([members, np.array(new, dtype=np.int64).reshape(-1, 2)])
+        lengths = np.linalg.norm(self.nodes[C[:, 1]] - self.nodes[C[:, 0]], axis=1)
+        ea = np.concatenate([self.axial_stiffness, np.full(len(new), EA)])
+        ea[seg] = EA
+        rest = np.concatenate([self.rest_length, lengths[self.n_members:]])
+        rc = _cluster_rest(float(lengths[seg].sum()), rest_length, prestrain)
+        if rc is not None:
+            rest[seg] = rc * lengths[seg] / lengths[seg].sum()
+        law_new = self._cluster_law(reused)
+        laws = self.laws if law_new < len(self.laws) else (*self.laws, Cable())
+        sets = {**self.member_sets, (name or f"cluster_{len(self.clusters)}"): np.array(seg)}
+        return self.replace(members=C, kind=np.concatenate([kind, np.full(len(new), MemberKind.CABLE, np.int8)]),
+                            axial_stiffness=ea, rest_length=rest, laws=laws,
+                            law=np.concatenate([law, np.full(len(new), law_new, np.int64)]),
+                            member_sets=sets, clusters=(*self.clusters, np.array(seg)))
+
+    def _cluster_segments(self, path: list[int]) -> tuple[list[int], list[tuple[int, int]]]:
+        """The members along ``path``: each pair's cable, or the index of a new one (and the new ones' ends)."""
+        members = self.members
+        seg: list[int] = []
+        new: list[tuple[int, int]] = []
+        for a, b in zip(path[:-1], path[1:], strict=True):
+            hit = np.flatnonzero(((members[:, 0] == a) & (members[:, 1] == b)) | ((members[:, 0] == b)
+                                                                                  & (members[:, 1] == a)))
+            if hit.size and self.kind[hit[0]] != MemberKind.CABLE:
+                raise ValidationError("cluster nodes", f"nodes {a} and {b} are joined by a bar (member {hit[0]})")
+            if hit.size:
+                seg.append(int(hit[0]))
+            else:
+                seg.append(self.n_members + len(new))
+                new.append((a, b))
+        return seg, new
+
+    def _cluster_stiffness(self, axial_stiffness: float | None, reused: list[int]) -> float:
+        if axial_stiffness is not None:
+            EA = float(axial_stiffness)
+            if not (np.isfinite(EA) and EA > 0):
+                raise ValidationError("cluster axial_stiffness", f"must be positive, got {axial_stiffness!r}")
+            return EA
+        if not reused:
+            raise ValidationError("cluster axial_stiffness", "required: the path reuses no cable to take it from")
+        return float(self.axial_stiffness[reused[0]])
+
+    def _cluster_law(self, reused: list[int]) -> int:
+        """The law index of a new segment: that of the cables reused, else the structure's cable law."""
+        if reused:
+            return int(self.law[reused[0]])
+        if self._law_follows_kind():
+            return int(MemberKind.CABLE)
+        own = [i for i, v in enumerate(self.laws) if type(v) is Cable]
+        return own[0] if own else len(self.laws)
+
     def __repr__(self) -> str:
         return (f"Structure(dim={self.dim}, n_nodes={self.n_nodes}, n_members={self.n_members}, "
                 f"bars={int(self.is_bar.sum())}, cables={int(self.is_cable.sum())}, "
                 f"fixed_dofs={int(self.fixed.sum())}, laws={[law.type_name for law in self.laws]}, "
-                f"node_sets={len(self.node_sets)}, member_sets={len(self.member_sets)})")
+                f"node_sets={len(self.node_sets)}, member_sets={len(self.member_sets)}"
+                + (f", clusters={len(self.clusters)})" if self.clusters else ")"))
+
+
+def _cluster_rest(length: float, rest_length: float | None, prestrain: float | None) -> float | None:
+    """A cluster's rest length from one of ``rest_length`` or ``prestrain`` (None with neither)."""
+    if rest_length is None and prestrain is None:
+        return None
+    if rest_length is not None and prestrain is not None:
+        raise ValidationError("cluster", "give rest_length or prestrain, not both")
+    rc = float(rest_length) if rest_length is not None else length / (1.0 + float(prestrain or 0.0))
+    if not (np.isfinite(rc) and rc > 0):
+        raise ValidationError("cluster rest_length", f"must be a positive length, got {rc!r}")
+    return rc
+
+
+def _cluster_path(nodes: ArrayLike, n_nodes: int) -> list[int]:
+    try:
+        path = np.asarray(nodes)
+    except (TypeError, ValueError):
+        path = np.zeros(0)
+    if path.ndim != 1 or path.size < 3 or path.dtype.kind not in "iu":
+        raise ValidationError("cluster nodes", "must list at least three node indices (integers), in path order")
+    if path.min() < 0 or path.max() >= n_nodes:
+        raise ValidationError("cluster nodes", f"node index out of range 0..{n_nodes - 1}")
+    if np.any(path[1:] == path[:-1]):
+        raise ValidationError("cluster nodes", "a node follows itself: consecutive nodes must differ")
+    return [int(v) for v in path]
 
 
 def _lookup(sets: Sets, name: str, what: str) -> IntArray:

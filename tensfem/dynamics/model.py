@@ -98,6 +98,7 @@ class TrussModel:
         self.damping = damping if damping is not None and damping.active else None
         self._dashpot = (self.damping.dashpots(structure.n_members) if self.damping is not None
                          else np.zeros(structure.n_members))
+        self._check_cluster_damping(structure)
         if ground is not None:
             ground.check_dim(d)
         self.ground = ground
@@ -139,6 +140,16 @@ class TrussModel:
         if f.shape != self.shape:
             raise ValidationError("TimedLoad.force", f"expected shape {self.shape}, got {f.shape}")
         return TimedLoad(np.where(free, f, 0.0), tl.factor)
+
+    def _check_cluster_damping(self, structure: Structure) -> None:
+        """β K_m and member dashpots act member by member: not on a clustered cable, whose segments' stretch rates
+        are not its material's (docs/physics.md §15)."""
+        c = structure.cluster_map
+        if c is None or self.damping is None:
+            return
+        if self.damping.stiffness > 0 or np.any(self._dashpot[c.members] > 0):
+            raise ValidationError("Damping", "stiffness damping and member dashpots do not act on clustered cables "
+                                             "yet; use mass damping, or damp members outside the clusters")
 
     def _check_actuators(self) -> None:
         s = self.structure
@@ -212,7 +223,9 @@ class TrussModel:
                 rate += mo.factor.rate(t) * float(np.sum(f_int * d))
         if rest is not None:
             u = self.assembler.member_energy(x, st, rest=rest)
-            du = u / rest - st.force * st.length / rest
+            c = self.assembler.clusters  # a segment's ratio l/l̄ is its cluster's, L_c/l̄_c
+            length = st.length if c is None else c.pool(st.length, rest)
+            du = u / rest - st.force * length / rest
             for a in self.actuators:
                 m = np.asarray(a.members)
                 rate += float(np.sum(du[m] * self._rest[m])) * a.factor.rate(t)

@@ -304,6 +304,8 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return "numba is not installed (pip install 'tensfem[fast]')"
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
+    if model.structure.clusters:
+        return "the fused kernel has no clustered cables yet (they run on the numpy stepper)"
     if model.actuators or model.motions:
         return "the fused kernel has no actuators or prescribed motions yet (they run on the numpy stepper)"
     if model.timed_loads and not all(isinstance(tl.factor, (Table, Sine)) for tl in model.timed_loads):

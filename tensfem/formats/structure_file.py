@@ -165,11 +165,23 @@ def read_structure(path: str | os.PathLike[str], dim: int | None = None,
     mass = mesh.point_data.get("node_mass")
     fixed = mesh.point_data.get("fixed")
     node_sets, member_sets = _sets(mesh, blocks, n)
+    clusters = _clusters(_integers(_cell_field(mesh, "cluster", blocks, n, where), f"{where}: cell data 'cluster'"),
+                         _integers(_cell_field(mesh, "cluster_place", blocks, n, where),
+                                   f"{where}: cell data 'cluster_place'"), where)
     return structure_from_arrays(
         points[:, :d], members, kind if kind is not None else "bar", node_mass=0.0 if mass is None else mass,
         fixed=None if fixed is None else np.asarray(fixed).reshape(len(points), -1)[:, :d] != 0, laws=laws,
-        law=law, node_sets=node_sets, member_sets=member_sets,
+        law=law, node_sets=node_sets, member_sets=member_sets, clusters=clusters,
         where=where, allow_duplicate_members=allow_duplicate_members, **fields)
+
+
+def _clusters(cluster: Any, place: Any, where: str) -> list[Any] | None:
+    """The clusters of a file's cell data 'cluster' (−1: none) and 'cluster_place' (the place along its path)."""
+    if cluster is None:
+        return None
+    c = np.asarray(cluster, dtype=np.int64)
+    order = np.arange(c.size) if place is None else np.asarray(place, dtype=np.int64)
+    return [np.flatnonzero(c == k)[np.argsort(order[c == k], kind="stable")] for k in np.unique(c[c >= 0])]
 
 
 def structure_from_arrays(nodes: Any, members: Any, kind: Any, *, where: str, laws: Sequence[MemberLaw] | None = None,
@@ -200,6 +212,12 @@ def write_structure(structure: Structure, path: str | os.PathLike[str]) -> Path:
         mask = np.zeros(s.n_nodes, dtype=np.int32)
         mask[idx] = 1
         point_data[SET_PREFIX + name] = mask
+    if s.cluster_map is not None:  # the clusters: each segment's cluster (−1: none) and place along its path
+        place = np.full(s.n_members, -1, dtype=np.int32)
+        place[s.cluster_map.members] = np.arange(s.cluster_map.members.size) - s.cluster_map.first[
+            s.cluster_map.owner]
+        cell_data["cluster"] = [s.cluster_map.index.astype(np.int32)]
+        cell_data["cluster_place"] = [place]
     for name, idx in s.member_sets.items():
         mask = np.zeros(s.n_members, dtype=np.int32)
         mask[idx] = 1

@@ -73,8 +73,10 @@ def _vtu_observer(c: Composed, setup: DynamicSetup, out: Path, ck: Checkpoints |
         cell = {"kind": lambda: s.kind.astype(np.int32), "axial_force": lambda: mst.force,
                 "strain": lambda: mst.stretch / s.rest_length, "energy_fraction": lambda: me / max(me.sum(), 1e-300),
                 "slack": lambda: mst.slack.astype(np.int32), "law_state": lambda: st.law_state}
-        series.add(st.t, st.x, s.members, {k: f() for k, f in point.items() if k in wanted},
-                   {k: f() for k, f in cell.items() if k in wanted})
+        cd = {k: f() for k, f in cell.items() if k in wanted}
+        if "kind" in cd and s.cluster_map is not None:  # each segment's cluster (−1: none)
+            cd["cluster"] = s.cluster_map.index.astype(np.int32)
+        series.add(st.t, st.x, s.members, {k: f() for k, f in point.items() if k in wanted}, cd)
 
     return [FrameWriter(op["vtu_every"] or op["every"], frame)], series
 

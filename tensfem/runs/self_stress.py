@@ -64,6 +64,7 @@ def _summary(scene: Scene, s: Structure, an: EquilibriumAnalysis, source: str, s
     return {
         "scene": scene.name, "status": 0, "message": "analysed",
         "n_members": s.n_members, "n_nodes": s.n_nodes, "dim": s.dim,
+        "n_clusters": len(s.clusters), "n_elements": int(an.A.shape[1]),
         "n_free_dofs": int(an.A.shape[0]), "rank": an.rank, "rank_tolerance": an.tol,
         "n_self_stress": an.n_self_stress, "n_mechanisms": an.n_mechanisms, "n_rigid_body_modes": an.n_rigid,
         "maxwell_calladine": {"b - n_free + r": lhs, "s - m": rhs},
@@ -83,6 +84,8 @@ def _super(ps: Structure, st: PrestressStability | None) -> dict[str, Any]:
     """Connelly's super-stability of the tested prestress (None without one)."""
     if st is None:
         return {"super_stable": None}
+    if ps.clusters:  # Connelly's certificate bounds each member's length; a cluster's segments trade length
+        return {"super_stable": None, "super_stability": "not defined for clustered cables"}
     sup = super_stability(ps, Assembler(ps).member_state(ps.nodes).force)
     return {"super_stable": sup.super_stable, "force_density_positive_semidefinite": sup.positive_semidefinite,
             "force_density_nullity": sup.nullity, "force_density_nullity_needed": sup.needed_nullity,

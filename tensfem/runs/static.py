@@ -119,6 +119,8 @@ def _frames(c: Composed, path: EquilibriumPath, out: Path) -> PvdSeries:
         cell = {"kind": s.kind.astype(np.int32), "axial_force": path.member_force[i]}
         if path.law_state is not None:
             cell["law_state"] = path.law_state[i]
+        if s.cluster_map is not None:  # each segment's cluster (−1: none)
+            cell["cluster"] = s.cluster_map.index.astype(np.int32)
         series.add(float(i), path.x[i], s.members, {"displacement": path.x[i] - s.nodes,
                                                      "reaction": path.reactions[i]}, cell)
     return series

@@ -188,6 +188,8 @@ def compose(scene: Scene, override: Mapping[str, Mapping[str, Any]] | None = Non
     for name, table in scene.laws.items():
         if "members" in table:
             s = s.with_law(laws[name], comp.members(table["members"], f"[laws.{name}] members"))
+    for i, cl in enumerate(scene.sections.get("cluster", ())):
+        s = _cluster(scene, s, i, cl)
     fixed = s.fixed.copy()
     for i, sup in enumerate(scene.supports):
         key = f"[[support]] #{i + 1}"
@@ -205,6 +207,16 @@ def compose(scene: Scene, override: Mapping[str, Mapping[str, Any]] | None = Non
         except ValidationError as exc:
             raise scene.error("[structure] prestress", exc.problem) from None
     return Composed(scene, built, s, laws)
+
+
+def _cluster(scene: Scene, s: Structure, i: int, cl: Mapping[str, Any]) -> Structure:
+    """The structure with the [[cluster]] table's clustered cable (its segments' member set: ``name``, default
+    ``cluster_<i>``)."""
+    try:
+        return s.with_cluster(cl["nodes"], axial_stiffness=cl.get("axial_stiffness"),
+                              rest_length=cl.get("rest_length"), prestrain=cl.get("prestrain"), name=cl.get("name"))
+    except ValidationError as exc:
+        raise scene.error(f"[[cluster]] #{i + 1}", exc.problem) from None
 
 
 def striker_name(i: int) -> str:

@@ -45,7 +45,7 @@ log = logging.getLogger(__name__)
 
 ENTRY_POINT_GROUP = "tensfem.analyses"
 #: the tables every scene may hold, whatever its kind
-COMMON_SECTIONS = ("scene", "structure", "laws", "analysis", "support", "load", "output")
+COMMON_SECTIONS = ("scene", "structure", "laws", "analysis", "support", "load", "cluster", "output")
 
 
 @dataclass(frozen=True)

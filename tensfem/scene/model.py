@@ -16,6 +16,8 @@ Layout::
                      [[laws.NAME.compare]] alternatives rerun the dynamics with it
     [analysis]       type = "dynamic" (default) | "static", and what to analyse
     [[support]]      nodes = "SET" (or indices), fix = ["x", "y", "z"]
+    [[cluster]]      nodes = [path], axial_stiffness, rest_length | prestrain, friction (0), name: one cable through
+                     the path's inner nodes as frictionless pulleys (docs/physics.md §15)
     [[load]]         nodes, force = [fx, fy, fz] per node [N] (static: scaled by λ; dynamic: constant);
                      dead = true: not scaled by λ (static), settled under with initial = "static" (dynamic);
                      dynamic: history = { t, value } or sine = { amplitude, frequency }, a factor in time
@@ -107,6 +109,23 @@ ANALYSIS_SCHEMA: Spec = {
     "chain_mass": (NUM, default_of(chain, "disc_mass"), positive), "eps0": (NUM, 0.01, nonneg),
 }
 SUPPORT_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "fix": ((list,), OPTIONAL, strings(AXES))}
+
+
+def _path(v: Any) -> str | None:
+    """An ordered path of node indices: a list of at least three, no node twice in a row."""
+    if not (isinstance(v, list) and len(v) >= 3 and all(isinstance(i, int) and not isinstance(i, bool) and i >= 0
+                                                        for i in v)):
+        return "must list the cable's path: at least three node indices (≥ 0), in order"
+    return None if all(a != b for a, b in zip(v, v[1:], strict=False)) else "a node follows itself in the path"
+
+
+def _no_friction_yet(v: Any) -> str | None:
+    return None if v == 0 else "friction at the pulleys (capstan) is not built yet: only friction = 0 runs"
+
+
+CLUSTER_SCHEMA: Spec = {"nodes": ((list,), None, _path), "axial_stiffness": (NUM, OPTIONAL, positive),
+                        "rest_length": (NUM, OPTIONAL, positive), "prestrain": (NUM, OPTIONAL, finite),
+                        "friction": (NUM, 0.0, _no_friction_yet), "name": ((str,), OPTIONAL, None)}
 def _history(v: Any) -> str | None:
     """A table {t = [...], value = [...]} (t increasing) or, with ``sine``, {amplitude, frequency[, phase]}."""
     if set(v) == {"t", "value"}:
@@ -450,6 +469,10 @@ def parse_scene(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
     structure = _structure(source, data["structure"])
     laws = _laws(source, data.get("laws"))
     own = _kind_sections(source, data, kind)
+    own["cluster"] = tables(source, "cluster", data.get("cluster"), CLUSTER_SCHEMA)
+    for i, cl in enumerate(own["cluster"]):
+        if "rest_length" in cl and "prestrain" in cl:
+            raise SceneError(source, f"[[cluster]] #{i + 1}", "give rest_length or prestrain, not both")
     empty: Mapping[str, Any] = MappingProxyType({})
     scene = Scene(
         source, head["name"], head["description"], head["reference"], MappingProxyType(structure), laws,

@@ -251,13 +251,17 @@ class StaticProblem:
         asm = self.assembler
         x = self.positions(u, lam)
         blocks = asm.tangent_blocks(st)
-        K = (asm.tangent_stiffness_dense if dense else asm.tangent_stiffness)(x, reduced=True, blocks=blocks)
+        K = (asm.tangent_stiffness_dense if dense else asm.tangent_stiffness)(x, reduced=True, state=st,
+                                                                            blocks=blocks)
         q = self.f_ref.copy()
         if np.any(self.prescribed):
-            q -= asm.tangent_matvec(x, self.prescribed, blocks=blocks).ravel()[asm.free_dofs]
+            q -= asm.tangent_matvec(x, self.prescribed, state=st, blocks=blocks).ravel()[asm.free_dofs]
         rest = self.rest_at(lam)
         if self.actuation is not None and rest is not None:  # ∂t/∂λ = −k_eff (l/l̄) dl̄/dλ, a law of the strain
-            dt = -st.k_eff * (st.length / rest) * (self.structure.rest_length * self.actuation)
+            length, rate = st.length, self.structure.rest_length * self.actuation
+            if asm.clusters is not None:  # a cluster's strain: its total length and its total change of l̄
+                length, rate = asm.clusters.pool(length, rest), asm.clusters.pool(rate, rest)
+            dt = -st.k_eff * (length / rest) * rate
             q -= mk.nodal_force(dt, st.direction, self.structure.members, self.structure.n_nodes).ravel()[
                 asm.free_dofs]
         return K, q
