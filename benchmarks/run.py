@@ -41,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # the section modules 
 import beams
 import devices
 import loop
+import members
 import pictures
 import process
 import threads
@@ -392,6 +393,7 @@ def sections(quick: bool) -> list[str]:
                     pictures.picture_rows(0.05 if quick else None), ".3g")]
     md += vibrations.section(quick)
     md += devices.section(quick)
+    md += members.section(quick)
     md += ["\n## Whole-process times\n", process.__doc__.split("\n\n", 1)[1].strip() + "\n",
            md_table(["command", "wall [s] (median)", "/ interpreter start"], process.process_rows(5), ".3g")]
     return md

@@ -258,20 +258,34 @@ class BucklingBar(MemberLaw):
         return np.pi ** 2 * self.bending_stiffness / (np.asarray(rest, dtype=np.float64) ** 2)
 
     def _modulus(self, short: FloatArray, rest: FloatArray, k: FloatArray, pcr: FloatArray) -> FloatArray:
-        """The elastica's parameter m with P_cr (2K/π)²/k + l̄ 2(1 − E/K) = the shortening (bisection, then
-        Newton: to the last bits)."""
+        """The elastica's parameter m with P_cr (2K/π)²/k + l̄ 2(1 − E/K) = the shortening: Newton's method from
+        the small-m expansion (shortening ≈ P_cr/k + m (l̄ + P_cr/2k)), safeguarded by bisection on the bracket it
+        keeps, to the last bits (the shortening grows with m)."""
         from scipy.special import ellipe, ellipk
 
-        def excess(m: FloatArray) -> FloatArray:
-            kk, ee = ellipk(m), ellipe(m)
-            return pcr * (2 * kk / np.pi) ** 2 / k + rest * 2 * (1 - ee / kk) - short
-
         lo, hi = np.zeros_like(short), np.full_like(short, 1 - 1e-15)
-        for _ in range(64):
-            mid = 0.5 * (lo + hi)
-            up = excess(mid) > 0
-            hi, lo = np.where(up, mid, hi), np.where(up, lo, mid)
-        return 0.5 * (lo + hi)
+        m = np.clip((short - pcr / k) / (rest + 0.5 * pcr / k), 1e-300, hi)
+        for _ in range(60):  # Newton takes a handful; the bisection steps halve the bracket
+            kk, ee = ellipk(m), ellipe(m)
+            g = pcr * (2 * kk / np.pi) ** 2 / k + rest * 2 * (1 - ee / kk) - short
+            up = g > 0
+            hi, lo = np.where(up, m, hi), np.where(up, lo, m)
+            small = m < 1e-8
+            ms = np.where(small, 0.5, m)
+            dk = (ee - (1 - ms) * kk) / (2 * ms * (1 - ms))
+            de = (ee - kk) / (2 * ms)
+            slope = np.where(small, 0.5 * pcr / k + rest,
+                             pcr * 8 * kk * dk / (np.pi ** 2 * k) - rest * 2 * (de * kk - ee * dk) / kk ** 2)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                new = m - g / slope
+            new = np.where((new >= lo) & (new <= hi), new, 0.5 * (lo + hi))
+            # converged where the residual is at its round-off, ε (shortening + 2 l̄), or Newton's step below ε m
+            done = ((np.abs(g) <= 8 * np.finfo(float).eps * (short + 2 * rest))
+                    | (np.abs(new - m) <= 8 * np.finfo(float).eps * m))
+            m = new  # one Newton step more where converged: it stays within round-off
+            if done.all():
+                break
+        return m
 
     def _elastica(self, m: FloatArray, rest: FloatArray, k: FloatArray, pcr: FloatArray
                   ) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -183,14 +183,26 @@ def test_dynamics_of_a_clustered_prism_conserve_energy_and_match_dop853() -> Non
     assert np.ptp(st.force[ring]) <= 1e-12 * max(st.force[ring].max(), 1e-300)
 
 
-def test_the_fused_kernel_declines_clusters_by_name() -> None:
+def test_the_fused_kernel_runs_clusters_with_the_numpy_bits() -> None:
     pytest.importorskip("numba")
-    s = _clustered_prism("none")
-    v0 = np.zeros((6, 3))
-    v0[3:, 2] = -0.5
+    s = _clustered_prism("none").with_cluster([3, 1, 2], name="open")  # a loop and an open cluster
+    model = TrussModel(s)
+    clustered = np.concatenate([s.member_set("ring"), s.member_set("open")])
+    for sign in (1.0, -1.0):  # both ways, the clusters go slack and taut again
+        v0 = np.zeros((6, 3))
+        v0[3:, 2], v0[:3, 2], v0[3, 0] = -0.5 * sign, 0.5 * sign, 0.3
+        runs = [simulate(model, s.nodes, v0, 1e-3, dt=1e-7, backend=b, record=Recorder(every=100, fields=("x", "v")))
+                for b in ("numpy", "numba")]
+        assert runs[1].backend == "numba"
+        for f in ("x", "v", "energy"):
+            assert np.array_equal(getattr(runs[0], f), getattr(runs[1], f)), f
+        assert any(model.member_state(x).slack[clustered].any() for x in runs[0].x)  # type: ignore[union-attr]
     with pytest.raises(ValidationError, match="clustered cables"):
-        simulate(TrussModel(s), s.nodes, v0, 1e-5, backend="numba")
-    assert simulate(TrussModel(s), s.nodes, v0, 1e-5, backend="auto").success
+        simulate(model, s.nodes, v0, 1e-5, backend="numba-parallel")
+    yielding = s.with_law(tf.laws.YieldingCable(yield_strain=0.05), s.member_set("ring"))
+    with pytest.raises(ValidationError, match="clustered cables of the linear and cable laws"):
+        simulate(TrussModel(yielding), s.nodes, v0, 1e-5, backend="numba")
+    assert simulate(TrussModel(yielding), s.nodes, v0, 1e-5, backend="auto").backend == "numpy"
 
 
 def test_stiffness_damping_on_a_cluster_is_refused() -> None:

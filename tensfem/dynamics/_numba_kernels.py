@@ -1,7 +1,8 @@
 """Jitted kernels of :mod:`tensfem.dynamics.steppers` (imports numba; loaded only when a fused run is asked for).
 
 Module-level functions, so that numba's on-disk cache works (closures are recompiled in every process). The member
-laws are dispatched on their code (:mod:`tensfem.laws`: 0 linear, 1 cable, 2 tabulated, 3 yielding cable) with
+laws are dispatched on their code (:mod:`tensfem.laws`: 0 linear, 1 cable, 2 tabulated, 3 yielding cable; the
+stepper marks clustered segments 4, whose forces ``cluster_forces`` computes) with
 their parameters passed as arrays; every law is evaluated with the operations, in the order, of its numpy
 implementation, so the fused path reproduces the numpy path bit for bit.
 
@@ -95,6 +96,27 @@ def law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, l
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
+def cluster_forces(x, members, k, rest, cl_members, cl_ptr, cl_share, cl_cable, t, ll):  # pragma: no cover - jitted
+    """Lengths and axial forces of the clustered cables' segments (docs/physics.md §15): cluster c holds the
+    members ``cl_members[cl_ptr[c]:cl_ptr[c + 1]]`` in path order; each segment takes the share l̄_s/l̄_c
+    (``cl_share``, computed once by the stepper with numpy's operations) of the cluster's elongation
+    Σ (l_s − l̄_s), summed in path order from zero as numpy's ``bincount`` sums it
+    (:meth:`tensfem.clusters.ClusterMap.pool`); then its law: a cable's k s where s ≥ 0 (``cl_cable``), else k s."""
+    for c in range(cl_ptr.shape[0] - 1):
+        stretch = 0.0
+        for q in range(cl_ptr[c], cl_ptr[c + 1]):
+            m = cl_members[q]
+            lm = member_length(x, members[m, 0], members[m, 1])
+            ll[m] = lm
+            stretch += lm - rest[m]
+        taut_only = cl_cable[c]
+        for q in range(cl_ptr[c], cl_ptr[c + 1]):
+            m = cl_members[q]
+            sm = cl_share[q] * stretch
+            t[m] = 0.0 if (taut_only and sm < 0.0) else k[m] * sm
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def kick(x, v, a, f, f_ext, inv_m, free, ck, fresh, cd, drift):  # pragma: no cover - jitted
     """One pass over the DOFs: with ``fresh``, a = M⁻¹ (f_ext − f) on free DOFs (0 on fixed ones) and f cleared;
     then v += ck a; then, with ``drift``, the next drift x += cd v. Each DOF sees the numpy path's operations in
@@ -145,8 +167,8 @@ def drift_flat(x, v, c):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
-                  plastic):  # pragma: no cover - jitted
+def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr,
+                  cl_share, cl_cable, plastic):  # pragma: no cover - jitted
     """f += the internal nodal forces (f is zero on entry: the pass that consumes it clears it).
 
     A cable's force is k s times the 0/1 of "a bar, or not slack" rather than a branch: as a wave passes, cables go
@@ -155,6 +177,8 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
     taut; a zero, possibly −0.0, where slack: the same forces), and a NaN stretch still gives a NaN force."""
     if special:
         law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
+    if cl_ptr.shape[0] > 1:  # clustered segments: code CLUSTERED, their lengths and forces stored here
+        cluster_forces(x, members, k, rest, cl_members, cl_ptr, cl_share, cl_cable, t, ll)
     dim = x.shape[1]
     if dim == 2:  # the lattice case, written out (same operation order as the general loop)
         for m in range(members.shape[0]):
@@ -494,10 +518,10 @@ def timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, t):  # p
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
 def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
-        prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, stage, has_mass, mass_factor, visc, dash, beta,
-        dof_mass, damped, ke, a0, a1, vt, ve, vc, ground, gp, gn, gk, friction, mu, reg, sk_node, sk_ptr, sk_targets,
-        sk_k, sk_normal, sk_sphere, sk_radius, timed, t0, x_ref, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v,
-        driven):  # pragma: no cover - jitted
+        prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic, track, peak, f_ext, inv_m, free, stage,
+        has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, ground, gp, gn, gk,
+        friction, mu, reg, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere, sk_radius, timed, t0, x_ref,
+        fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, driven):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]
@@ -526,7 +550,8 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             if fresh:
                 if timed:
                     timed_load(f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, ts)
-                member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic)
+                member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
+                              cl_members, cl_ptr, cl_share, cl_cable, plastic)
                 contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere,
                                sk_radius)
                 n_eval += 1
@@ -663,8 +688,10 @@ def drift_parallel(x, v, c):  # pragma: no cover - jitted
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # serial: its passes are the parallel ones
 def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl,
-                 lid, prm, breaks, pc, plastic, track, peak, f_ext, inv_m, free, bounds, mptr,
-                 mlist):  # pragma: no cover - jitted
+                 lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic, track, peak, f_ext, inv_m, free,
+                 bounds,
+                 mptr, mlist):  # pragma: no cover - jitted
+    # (no clusters here: make_stepper runs a model with clusters on the serial kernel)
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ValidationError
-from ..laws import KERNEL_LAWS, TABULATED, YIELDING, describe_type
+from ..laws import CABLE, KERNEL_LAWS, LINEAR, TABULATED, YIELDING, describe_type
 from .drives import Sine, Table
 from .integrators import SplitScheme, State
 from .model import TrussModel
@@ -196,6 +196,26 @@ def _striker_arrays(model: TrussModel) -> tuple[Any, ...]:
             np.array([sk.radius for sk in sks], dtype=np.float64))
 
 
+#: the kernel's code of a clustered segment (its length and force come from ``cluster_forces``)
+CLUSTERED = 4
+
+
+def _cluster_arrays(s: Any, code: NDArray[np.int64]) -> tuple[Any, ...]:
+    """The member codes with clustered segments marked CLUSTERED, and the clusters for the kernel: their members
+    in path order, the offsets of each cluster (CSR), each segment's share l̄_s/l̄_c (the operation
+    :meth:`~tensfem.clusters.ClusterMap.pool` does) and whether each cluster's law is a cable's (else linear)."""
+    c = s.cluster_map
+    if c is None:
+        return (code, np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(0),
+                np.zeros(0, dtype=np.bool_))
+    marked = code.copy()
+    marked[c.members] = CLUSTERED
+    ptr = np.append(c.first, c.members.size).astype(np.int64)
+    share = s.rest_length[c.members] / c.totals(s.rest_length)[c.owner]
+    return (np.ascontiguousarray(marked), np.ascontiguousarray(c.members), ptr, np.ascontiguousarray(share),
+            np.ascontiguousarray(code[c.members[c.first]] == CABLE))
+
+
 def _parts(members: NDArray[np.int64], n_nodes: int, n_parts: int
            ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """Owner-computes parts for the threaded kernel: ``n_parts`` contiguous node ranges of equal size (bounds) and,
@@ -224,9 +244,10 @@ class NumbaStepper:
         members = np.ascontiguousarray(s.members)
         tab = np.flatnonzero(code == TABULATED).astype(np.int64)
         yl = np.flatnonzero(code == YIELDING).astype(np.int64)
-        self._laws: tuple[Any, ...] = (members, code, np.ascontiguousarray(s.stiffness),
+        marked, *clusters = _cluster_arrays(s, code)
+        self._laws: tuple[Any, ...] = (members, marked, np.ascontiguousarray(s.stiffness),
                                        np.ascontiguousarray(s.rest_length), bool(tab.size or yl.size), tab, yl, lid,
-                                       prm, breaks, pc)
+                                       prm, breaks, pc, *clusters)
         self._forces = (np.zeros(s.n_members), np.zeros(s.n_members))  # t and l of the tabulated / yielding
         self._no_peak = np.zeros(1)
         self._loads = (np.ascontiguousarray(model.f_ext), np.ascontiguousarray(model.inv_mass),
@@ -304,16 +325,22 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return "numba is not installed (pip install 'tensfem[fast]')"
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
-    if model.structure.clusters:
-        return "the fused kernel has no clustered cables yet (they run on the numpy stepper)"
     if model.actuators or model.motions:
         return "the fused kernel has no actuators or prescribed motions yet (they run on the numpy stepper)"
     if model.timed_loads and not all(isinstance(tl.factor, (Table, Sine)) for tl in model.timed_loads):
         return "the fused kernel runs Table and Sine load histories only"
+    return _why_not_fused_laws(model)
+
+
+def _why_not_fused_laws(model: TrussModel) -> str | None:
+    """Why the fused kernel cannot run ``model``'s member laws (None when it can)."""
     foreign = model.structure.law_set.foreign_laws()
     if foreign:
         return (f"the fused kernel does not implement law {describe_type(foreign[0])} (it implements "
                 f"{', '.join(t.__qualname__ for t in KERNEL_LAWS)} by exact type)")
+    c = model.structure.cluster_map
+    if c is not None and not np.all(np.isin(model.structure.law_set.kernel_arrays()[0][c.members], (LINEAR, CABLE))):
+        return "the fused kernel runs clustered cables of the linear and cable laws only"
     if model.damping is not None:
         special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING))
         if special.any() and (model.damping.stiffness > 0 or np.any(model.dashpots[special] > 0)):
@@ -334,9 +361,10 @@ def make_stepper(model: TrussModel, scheme: SplitScheme, backend: str = "numpy")
             log.info("backend auto: the numpy stepper, since %s", why_not)
             return NumpyStepper(model, scheme)
         raise ValidationError("backend", f"backend {backend!r} cannot run this model: {why_not}")
-    devices = model.has_velocity_stage or model.ground is not None or bool(model.strikers) or model.is_driven
+    devices = (model.has_velocity_stage or model.ground is not None or bool(model.strikers) or model.is_driven
+               or bool(model.structure.clusters))
     if backend == "numba-parallel" and devices:
         raise ValidationError("backend", "backend 'numba-parallel' cannot run this model: the threaded kernel has "
-                                         "no damping or ground contact yet (use 'numba')")
+                                         "no damping, ground contact or clustered cables yet (use 'numba')")
     parallel = backend == "numba-parallel" or (backend == "auto" and _threads_pay(model) and not devices)
     return NumbaStepper(model, scheme, parallel=parallel)

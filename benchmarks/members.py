@@ -1,0 +1,131 @@
+"""New member kinds: what clustered cables and buckling bars cost per member in the explicit loop.
+
+The struck 2D strip (the paper's lattice) integrated with its cables gathered into clusters (chains of up to eight
+cables that share nodes, walked greedily) against the same strip unclustered, in the same process: the rounds are
+interleaved and each entry is the median over them of the loop's member force evaluations per second, with its
+ratio to the plain strip's median on the same backend. A clustered segment costs one more pass (its length, its
+cluster's sums, then its share of the elongation). Buckling bars (the elastica law, numpy only: the fused kernel
+does not implement it) are timed on the numpy stepper against linear bars, slender enough that the strip's
+prestress buckles them (the table says how many are at their critical load at the end). Usage: python
+benchmarks/members.py [--quick] (writes benchmarks/members.md, or out/benchmarks_quick/members.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tensfem.builders.strip2d import strip2d
+from tensfem.dynamics import Recorder, TrussModel, fused_available, simulate
+from tensfem.formats.files import write_text
+from tensfem.laws import BucklingBar
+from tensfem.reports.markdown import footer, md_table
+from tensfem.structure import Structure
+
+HERE = Path(__file__).resolve().parent
+#: EI of the strip's bars as elastica bars [N·m²]: a critical load of about 0.05 mN, below the bars' prestress
+BENDING = 4e-9
+
+
+def chains(s: Structure, longest: int = 8) -> list[np.ndarray]:
+    """Disjoint chains of cables sharing nodes, each of two to ``longest`` members, walked greedily."""
+    cables = set(np.flatnonzero(s.is_cable).tolist())
+    at: dict[int, list[int]] = {}
+    for m in cables:
+        for n in s.members[m]:
+            at.setdefault(int(n), []).append(m)
+    used: set[int] = set()
+    out = []
+    for m in sorted(cables):
+        if m in used:
+            continue
+        path, nodes, end = [m], set(s.members[m].tolist()), int(s.members[m, 1])
+        while len(path) < longest:
+            nxt = [c for c in at[end] if c not in used and c not in path
+                   and int(s.members[c][s.members[c] != end][0]) not in nodes]
+            if not nxt:
+                break
+            path.append(nxt[0])
+            end = int(s.members[nxt[0]][s.members[nxt[0]] != end][0])
+            nodes.add(end)
+        if len(path) >= 2:
+            used.update(path)
+            out.append(np.array(path))
+    return out
+
+
+def _rate(model: TrussModel, x0: np.ndarray, v0: np.ndarray, steps: int, dt: float, backend: str
+          ) -> tuple[float, np.ndarray]:
+    """Member evaluations per second, and the positions at the end."""
+    tr = simulate(model, x0, v0, steps * dt, dt=dt, backend=backend, check_every=steps, allow_unstable=True,
+                  record=Recorder(every=steps, fields=("x",)))
+    assert tr.x is not None
+    return float(tr.n_force * model.structure.n_members / tr.wall_s), tr.x[-1]
+
+
+def _buckled(model: TrussModel, x: np.ndarray) -> int:
+    """How many elastica bars are past their critical load at x."""
+    s = model.structure
+    law = s.laws[-1]
+    assert isinstance(law, BucklingBar)
+    bars = s.member_set("bars")
+    return int(np.sum(-model.member_state(x).force[bars] >= law.critical_load(s.rest_length[bars]) * (1 - 1e-12)))
+
+
+def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
+    st = strip2d(*size)
+    s = st.structure
+    v0 = np.zeros((s.n_nodes, 2))
+    v0[st.node_col == 0, 0] = 5.0
+    clustered = s.replace(clusters=chains(s))
+    n_seg = sum(c.size for c in clustered.clusters)
+    buckling = s.with_law(BucklingBar(bending_stiffness=BENDING), s.member_set("bars"))
+    cases = {("plain", "numba"): s, ("clustered", "numba"): clustered, ("plain", "numpy"): s,
+             ("clustered", "numpy"): clustered, ("buckling bars", "numpy"): buckling}
+    if not fused_available():
+        cases = {k: v for k, v in cases.items() if k[1] == "numpy"}
+    models = {k: TrussModel(v) for k, v in cases.items()}
+    dt = 2e-7
+    rates: dict[tuple[str, str], list[float]] = {k: [] for k in models}
+    last: dict[tuple[str, str], np.ndarray] = {}
+    for _ in range(rounds):
+        for key, model in models.items():
+            rate, last[key] = _rate(model, s.nodes, v0, steps if key[1] == "numba" else steps // 10, dt, key[1])
+            rates[key].append(rate)
+    out = []
+    for (name, backend), r in rates.items():
+        base = statistics.median(rates[("plain", backend)])
+        what = (f"{len(clustered.clusters)} clusters, {n_seg} segments" if name == "clustered" else
+                f"{int(s.is_bar.sum())} elastica bars, {_buckled(models[(name, backend)], last[(name, backend)])} "
+                "buckled at the end" if name == "buckling bars" else "")
+        out.append([name, backend, what, s.n_members, statistics.median(r), statistics.median(r) / base])
+    return out
+
+
+def section(quick: bool) -> list[str]:
+    size, steps, rounds = ((10, 100), 200, 3) if quick else ((20, 200), 400, 5)
+    return ["\n## Member kinds: the cost of clustered cables and buckling bars\n",
+            __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip() + "\n",
+            md_table(["members", "backend", "of which", "members", "member evaluations per second (median)",
+                      "/ plain, same backend"], rows(size, steps, rounds), ".3g")]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="a smaller strip; written to out/benchmarks_quick")
+    a = ap.parse_args()
+    out = HERE.parent / "out" / "benchmarks_quick" if a.quick else HERE
+    out.mkdir(parents=True, exist_ok=True)
+    md = ["# Member kinds benchmark\n", "Generated by `python benchmarks/members.py" + (" --quick" if a.quick else "")
+          + "`; every number below comes from that run on this machine (ratios within the same process).\n",
+          *section(a.quick), "\n", footer()]
+    write_text(out / "members.md", "\n".join(md))
+    print("wrote", out / "members.md")
+
+
+if __name__ == "__main__":
+    main()
