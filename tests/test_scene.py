@@ -26,6 +26,8 @@ def test_shipped_scenes_parse(path):
         assert scene.controller["step"] > 0
     elif scene.kind.name == "dynamic":
         assert scene.integrator["t_end"] > 0
+    elif scene.kind.name == "form_finding":
+        assert scene.sections["form_finding"]["max_steps"] >= 1
     else:
         assert scene.kind.name in ("modal", "dispersion")
 

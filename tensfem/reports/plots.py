@@ -187,9 +187,9 @@ def plot_prism_sequence(curve: PrismCurve, path: str | os.PathLike[str],
 
 
 def plot_mode(x: np.ndarray, members: np.ndarray, is_bar: np.ndarray, u: np.ndarray, path: str | os.PathLike[str],
-              title: str = "", amplitude: float = 0.15) -> Path:
-    """A displacement mode drawn on the structure: the reference shape in grey, the displaced one (u scaled to
-    ``amplitude`` × the structure's size) with bars black and cables red."""
+              title: str = "", amplitude: float = 0.15, reference: str = "reference") -> Path:
+    """A displacement mode drawn on the structure: the reference shape in grey (named ``reference`` in the
+    title), the displaced one (u scaled to ``amplitude`` × the structure's size) with bars black and cables red."""
     plt = _plt()
     X = np.column_stack([x, np.zeros((x.shape[0], max(0, 2 - x.shape[1])))])
     U = np.column_stack([u, np.zeros((u.shape[0], X.shape[1] - u.shape[1]))])
@@ -205,7 +205,7 @@ def plot_mode(x: np.ndarray, members: np.ndarray, is_bar: np.ndarray, u: np.ndar
         ax.set_box_aspect(tuple(np.maximum(np.ptp(Y, axis=0), 1e-3 * size)))
     else:
         ax.set_aspect("equal")
-    ax.set_title(title + " (grey: reference)", fontsize=9)
+    ax.set_title(title + f" (grey: {reference})", fontsize=9)
     return _save(fig, path)
 
 

@@ -48,7 +48,7 @@ from ..structure import Structure
 from .model import AXES, Scene
 from .registry import BUILDERS, Built, build_law
 
-__all__ = ["Composed", "DynamicSetup", "StaticSetup", "compose", "dynamic_setup", "static_setup"]
+__all__ = ["Composed", "DynamicSetup", "StaticSetup", "compose", "dynamic_setup", "scene_loads", "static_setup"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -321,6 +321,11 @@ def _loads(c: Composed, dead: bool | None = None) -> FloatArray:
             continue
         f += _load(c, i, ld)
     return f
+
+
+def scene_loads(c: Composed) -> FloatArray:
+    """The scene's constant [[load]] tables (dead or not) as an (n_nodes, dim) array of forces per node [N]."""
+    return _loads(c)
 
 
 def _factor(c: Composed, table: Mapping[str, Any], key: str) -> Factor:

@@ -14,7 +14,9 @@ Layout::
     [laws.NAME]      type = "linear" | "cable" | "yielding_cable" | "tabulated" | "prism_curve" (+ its parameters);
                      members = "SET" assigns it; damping = c [N·s/m] adds a dashpot to its members (dynamic);
                      [[laws.NAME.compare]] alternatives rerun the dynamics with it
-    [analysis]       type = "dynamic" (default) | "static", and what to analyse
+    [analysis]       type = "dynamic" (default) | "static" | "self_stress" | "modal" | "dispersion" |
+                     "form_finding", and what to analyse
+    [form_finding]   rtol, max_steps, polish: the shape the rest lengths take (dynamic relaxation)
     [[support]]      nodes = "SET" (or indices), fix = ["x", "y", "z"]
     [[cluster]]      nodes = [path], axial_stiffness, rest_length | prestrain, friction (0), name: one cable through
                      the path's inner nodes as frictionless pulleys (docs/physics.md §15)
@@ -61,6 +63,7 @@ from ..errors import ValidationError
 from ..linalg import METHODS
 from ..modal import MASS_KINDS, modes, path_modes
 from ..statics import ArcLength, Controller, trace_path
+from ..statics.relax import relax
 from .kinds import COMMON_SECTIONS, AnalysisKind, Section, analysis_kind, analysis_kinds, register
 from .registry import BUILDERS, LAW_SPECS, cross_check
 from .schema import (
@@ -290,6 +293,10 @@ DISPERSION_SCHEMA: Spec = {
     "mass": ((str,), default_of(modes, "mass"), one_of(*MASS_KINDS)), "bar_mass": (NUM, 0.0, nonneg),
     "cable_mass": (NUM, 0.0, nonneg)}
 DISPERSION_OUTPUT_SCHEMA: Spec = {"plots": ((bool,), True, None)}
+FORM_FINDING_SCHEMA: Spec = {"rtol": (NUM, default_of(relax, "rtol"), positive),
+                             "max_steps": ((int,), default_of(relax, "max_steps"), int_at_least(1)),
+                             "polish": ((bool,), default_of(relax, "polish"), None)}
+FORM_FINDING_OUTPUT_SCHEMA: Spec = {"plots": ((bool,), True, None)}
 MODAL_OUTPUT_SCHEMA: Spec = {"vtu": ((bool,), True, None), "plots": ((bool,), True, None),
                              "animate": ((list,), [], _mode_numbers)}
 
@@ -595,6 +602,12 @@ def _modal_check(scene: Scene) -> None:
         raise scene.error("[output] animate", f"mode {over[0]} is above [modal] n_modes = {n}")
 
 
+def _form_finding_check(scene: Scene) -> None:
+    for i, ld in enumerate(scene.loads):
+        if "history" in ld or "sine" in ld:
+            raise scene.error(f"[[load]] #{i + 1}", "a form-finding scene's loads are constant: remove history/sine")
+
+
 def _dispersion_check(scene: Scene) -> None:
     if scene.loads or scene.prescribed:
         raise scene.error("[[load]]", "a dispersion scene vibrates about the cell's own (prestressed) state; remove "
@@ -642,6 +655,11 @@ register(AnalysisKind(
     describe="tensfem.runs.dispersion:describe", check=_dispersion_check,
     sections={"periodicity": Section(PERIODICITY_SCHEMA, required=True), "dispersion": Section(DISPERSION_SCHEMA)},
     output=DISPERSION_OUTPUT_SCHEMA))
+register(AnalysisKind(
+    "form_finding", "the equilibrium shape from the rest lengths by dynamic relaxation (kinetic damping + Newton)",
+    run="tensfem.runs.form_finding:run", solve="tensfem.runs.form_finding:solve_scene",
+    describe="tensfem.runs.form_finding:describe", check=_form_finding_check,
+    sections={"form_finding": Section(FORM_FINDING_SCHEMA)}, output=FORM_FINDING_OUTPUT_SCHEMA))
 
 
 #: limits checked before a scene is parsed (a hostile file must not exhaust the parser)

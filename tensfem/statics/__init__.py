@@ -13,9 +13,10 @@ from .events import (
 )
 from .path import EquilibriumPath, settle, settled, trace_path
 from .problem import StaticProblem
+from .relax import Relaxed, relax
 from .schedule import trace_schedule
 
 __all__ = ["ArcLength", "CableSlack", "Controller", "DisplacementControl", "DisplacementReaches",
            "EquilibriumPath", "Event", "LoadControl", "LoadFactorReaches", "MemberForceReaches", "PathEvent",
-           "PathPoint", "ReactionReaches", "StaticProblem", "settle", "settled", "trace_path",
+           "PathPoint", "ReactionReaches", "Relaxed", "StaticProblem", "relax", "settle", "settled", "trace_path",
            "trace_schedule"]
