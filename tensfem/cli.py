@@ -161,6 +161,15 @@ def _parser() -> argparse.ArgumentParser:
                    help="contact exponent n of the Nesterenko scaling V ∝ v0^((n-1)/(n+1)) drawn on speed sweeps "
                         "(default: 3, the cubic two-string law, for lattices; chains use their own prediction)")
 
+    ex = sub.add_parser("export", help="write a scene's structure as an OpenSees (openseespy) script or a MuJoCo "
+                                       "MJCF model")
+    ex.add_argument("scene", type=Path, help="a scene file, or the name of a shipped scene")
+    ex.add_argument("--to", required=True, choices=("opensees", "mujoco"))
+    ex.add_argument("--out", required=True, type=_out, help="the file to write (.py for OpenSees, .xml for MuJoCo)")
+    vf = sub.add_parser("verify", help="run the verification catalogue (closed forms and independent references) "
+                                       "and write verify.md and verify.json; exit 3 if a case fails")
+    vf.add_argument("--out", type=_out, default=Path("verify"), help="folder for the report (default: verify)")
+    vf.add_argument("--quick", action="store_true", help="the quick cases only (well under a minute)")
     sub.add_parser("scenes", help="list the shipped scenes (run one by name: tensfem run NAME --out DIR)")
     sub.add_parser("kinds", help="list the kinds of analysis a scene's [analysis] type may name (plug-ins too)")
 
@@ -376,6 +385,37 @@ def _cmd_sweep(a: argparse.Namespace) -> tuple[str, int]:
     return text, EXIT_INCOMPLETE if failed else EXIT_OK
 
 
+def _cmd_export(a: argparse.Namespace) -> str:
+    from .runs.export import export_scene
+    from .scene.model import load_scene
+
+    text = export_scene(load_scene(_scene_path(a.scene)), a.to, a.out)
+    return f"{text}\n  wrote {a.out}"
+
+
+def _cmd_verify(a: argparse.Namespace) -> tuple[str, int]:
+    from .formats.files import claimed
+    from .progress import task
+    from .verification import CATALOGUE, run_catalogue, write_report
+    from .verification import cases as _  # noqa: F401  (the catalogue)
+
+    n = sum(c.quick or not a.quick for c in CATALOGUE)
+    with claimed(a.out, fresh=False), task("verify", n, "cases") as bar:
+        done = [0]
+
+        def tick(c: Any) -> None:
+            bar.update_to(done[0], c.name)
+            done[0] += 1
+
+        results = run_catalogue(quick=a.quick, progress=tick)
+        bar.update_to(n)
+        write_report(a.out, results, a.quick)
+    failed = [r.case.name for r in results if not r.passed]
+    text = (f"verify: {len(results) - len(failed)} of {len(results)} cases passed"
+            + (f"; FAILED: {', '.join(failed)}" if failed else "") + f"; wrote {a.out}/verify.md")
+    return text, EXIT_INCOMPLETE if failed else EXIT_OK
+
+
 def _cmd_scenes(a: argparse.Namespace) -> str:
     from .scene.model import SCENES_DIR, shipped_scenes
 
@@ -400,7 +440,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], str | tuple[str, int]]] = {
     "sweep": _cmd_sweep, "scenes": _cmd_scenes, "kinds": _cmd_kinds, "run": _cmd_run, "analyze": _cmd_analyze,
     "convergence": _cmd_convergence, "stability": _cmd_stability, "prism": _cmd_prism,
     "two-string": _cmd_two_string, "fit": _cmd_fit, "statics-convergence": _cmd_statics_convergence,
-    "demo": _cmd_demo}
+    "demo": _cmd_demo, "verify": _cmd_verify, "export": _cmd_export}
 
 
 def _logging(verbose: int) -> None:

@@ -102,7 +102,8 @@ def test_every_readme_command_names_a_real_program_target_and_arguments():
 QUICK = ("prism", "two-string", "fit", "run prism", "analyze prism", "--quiet run prism", "run scenes/chain1d.toml",
          "statics-convergence", "scenes", "run prism_modes", "run strip_cell_dispersion", "run prism_lander",
          "run cable_hysteresis", "run prism_morphing", "run prism_striker", "run prism_shaker",
-         "run prism_buckling", "run prism_clustered", "analyze prism_clustered", "run octahedron_form_finding")
+         "run prism_buckling", "run prism_clustered", "analyze prism_clustered", "run octahedron_form_finding",
+         "verify")
 
 
 def _in(out: Path, argv: list[str]) -> list[str]:

@@ -257,12 +257,11 @@ def test_lightly_prestressed_lattice_push_converges_with_either_solver(solver):
                                               (0.25, "pardiso")])
 def test_star_dome_coarse_arc_length_finds_every_critical_point(step, solver):
     """Coarse arc-length steps (0.1–1 in) reach full inversion of the dome without turning back, and report every
-    limit point and bifurcation of an independent reference (tests/dome_reference.py), each to 1e-6 and with
+    limit point and bifurcation of an independent reference (tensfem/verification/dome.py), each to 1e-6 and with
     its label and multiplicity. With "pardiso" the tangents beyond the first limit point are indefinite: the
     Cholesky hands them to an L D Lᵀ, whose inertia locates the same points."""
     from tensfem.statics import DisplacementReaches
-
-    from . import dome_reference as ref
+    from tensfem.verification import dome as ref
 
     if solver == "pardiso" and not tf.linalg.have_pardiso():
         pytest.skip("MKL (tensfem[pardiso]) not installed")

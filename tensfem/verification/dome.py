@@ -2,10 +2,11 @@
 literature since Levy & Spillers: base ring radius 50 in at z = 0, upper ring radius 25 in at z = 6.216 in rotated by
 30°, apex at 8.216 in; EA = 1e6 lbf here).
 
-Nothing of tensfem is used: the symmetric equilibrium path is traced by pseudo-arclength continuation of a
-3-unknown model (apex height, ring radius, ring height) with scipy's fsolve; along it, the full 21-DOF Hessian of
-Σ ½ k (l − l̄)² (written out here) gives every critical point where one of its sorted eigenvalues crosses zero,
-located by brentq and labelled by the sign change of dλ/ds (limit point) or its absence (bifurcation).
+Nothing of tensfem is used: this is the reference that ``tensfem verify`` and the tests hold tensfem's path
+against. The symmetric equilibrium path is traced by pseudo-arclength continuation of a 3-unknown model (apex
+height, ring radius, ring height) with scipy's fsolve; along it, the full 21-DOF Hessian of Σ ½ k (l − l̄)²
+(written out here) gives every critical point where one of its sorted eigenvalues crosses zero, located by brentq
+and labelled by the sign change of dλ/ds (limit point) or its absence (bifurcation).
 """
 
 from __future__ import annotations
