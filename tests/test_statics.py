@@ -326,3 +326,21 @@ def test_events_and_step_bounds_that_cannot_apply_are_refused_in_one_line():
         trace_path(p, tf.LoadControl(step=1.0), events=[tf.statics.ReactionReaches((2,), 1, 1.0)], lam_max=1.0)
     with pytest.raises(tf.ValidationError, match=r"LoadControl\.min_step: 2\.0 exceeds max_step = 1\.0"):
         trace_path(p, tf.LoadControl(step=1.0, min_step=2.0, max_step=1.0), lam_max=1.0)
+
+
+def test_a_structure_free_to_move_as_a_rigid_body_is_refused_before_any_step():
+    """A loaded tetrahedron without supports (issue 34: it drifted to 1e12 m and blamed a branch jump); held
+    along three DOFs of one node it can still turn: refused too, naming how many motions are free."""
+    nodes = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]
+    members = [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]]
+    s = tf.Structure(nodes, members, "bar", axial_stiffness=1e4)
+    f = np.zeros((4, 3))
+    f[3, 2] = -1.0
+    with pytest.raises(tf.ValidationError, match=r"supports: .*\(6 rigid-body motions not held\)"):
+        StaticProblem(s, load=f)
+    pinned = s.replace(fixed=np.array([[1, 1, 1], [0, 0, 0], [0, 0, 0], [0, 0, 0]], dtype=bool))
+    with pytest.raises(tf.ValidationError, match=r"\(3 rigid-body motions not held\)"):
+        StaticProblem(pinned, load=f)
+    held = s.replace(fixed=np.array([[1, 1, 1], [0, 1, 1], [0, 0, 1], [0, 0, 0]], dtype=bool))
+    path = trace_path(StaticProblem(held, load=f), LoadControl(step=0.5), lam_max=1.0)
+    assert path.success and np.abs(path.x[-1] - s.nodes).max() < 1e-3

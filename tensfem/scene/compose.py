@@ -502,6 +502,8 @@ def static_setup(c: Composed) -> StaticSetup:
         problem = StaticProblem(c.structure, load=load, prescribed=pres, dead_load=_loads(c, dead=True),
                                 gravity=_gravity(c), actuation=_actuation(c))
     except ValidationError as exc:
+        if exc.field == "supports":
+            raise scene.error("[[support]]", exc.problem) from None
         raise scene.error("[[load]] / [[prescribed]]", str(exc)) from None
     events: list[Event] = [ev for i, e in enumerate(scene.events) for ev in _event(c, i, e)]
     stop = scene.stop

@@ -31,6 +31,24 @@ __all__ = ["StaticProblem"]
 FloatArray = NDArray[np.float64]
 
 
+def _check_supported(held: Structure, x0: FloatArray) -> None:
+    """Refuse a structure that its supports and prescribed DOFs leave free to move as a rigid body: its tangent is
+    singular along those motions at every load, and a path would drift along them (issue 34)."""
+    from ..selfstress import rigid_body_modes
+
+    if held.n_dofs > RIGID_CHECK_LIMIT:
+        return
+    r = rigid_body_modes(held, x0).shape[1]
+    if r:
+        raise ValidationError("supports", f"the supports leave the structure free to move as a rigid body ({r} "
+                                          f"rigid-body motion{'s' if r > 1 else ''} not held): its stiffness is "
+                                          "singular along them; fix more DOFs ([[support]] fix)")
+
+
+#: structures above this many DOFs are not checked for rigid-body motions (the check is dense in 6 columns)
+RIGID_CHECK_LIMIT = 3_000_000
+
+
 @dataclass(frozen=True)
 class StaticProblem:
     """Structure + loading for path-following.
@@ -109,6 +127,7 @@ class StaticProblem:
             object.__setattr__(self, "dead_load", dead)
             object.__setattr__(self, "gravity", None)  # applied: in the dead load (so dataclasses.replace works)
         held = s.replace(fixed=s.fixed | pres)
+        _check_supported(held, self.x0)
         object.__setattr__(self, "_asm", Assembler(held))
         if self.law_state is not None:
             ls = np.array(self.law_state, dtype=np.float64)
