@@ -300,3 +300,22 @@ def test_analyze_reports_super_stability(tmp_path):
 
     summary = json.loads((tmp_path / "a" / "analysis.json").read_text())
     assert summary["super_stable"] is True and summary["force_density_nullity"] == 4
+
+
+def test_analyze_does_not_test_an_own_prestress_out_of_equilibrium():
+    """Cross cables made slack (longer rest lengths) leave the prism's own forces unbalanced (issue 34: analyze
+    tested them as a prestress without a word): the feasible self-stress is tested instead, and the summary
+    says why."""
+    from tensfem.runs.self_stress import _stability, own_residual
+
+    s = tf.builders.prism(prestrain=1e-3).structure
+    rest = s.rest_length.copy()
+    rest[s.member_set("cross_cables")] *= 1.01
+    slack = s.replace(rest_length=rest)
+    residual, top = own_residual(slack)
+    assert residual > 1e-3 * top
+    _, source, st = _stability(slack, tf.selfstress.analyze_equilibrium(slack))
+    assert source.startswith(f"its own forces are out of equilibrium by {residual:.3g} N, so its feasible")
+    assert st is not None and st.stable
+    _, source, _ = _stability(s, tf.selfstress.analyze_equilibrium(s))
+    assert source == "the structure's own prestress" and own_residual(s)[0] < 1e-8 * own_residual(s)[1]

@@ -42,18 +42,35 @@ def _full(an: EquilibriumAnalysis, v: NDArray[np.float64], s: Structure) -> NDAr
     return u.reshape(s.n_nodes, s.dim)
 
 
+#: the structure's own member forces count as a self-stress when the free-DOF residual they leave is below this
+#: fraction of the largest of them
+EQUILIBRIUM_RTOL = 1e-8
+
+
+def own_residual(s: Structure) -> tuple[float, float]:
+    """The largest free-DOF force the structure's own member forces leave unbalanced, and the largest of those
+    forces [N] (zero, zero for an unstressed structure)."""
+    asm = Assembler(s)
+    st = asm.member_state(s.nodes)
+    f = asm.internal_force(s.nodes, st).ravel()[asm.free_dofs]
+    return float(np.abs(f).max(initial=0.0)), float(np.abs(st.force).max(initial=0.0))
+
+
 def _stability(s: Structure, an: EquilibriumAnalysis) -> tuple[Structure, str, PrestressStability | None]:
-    """The structure's own prestress if it has one, else its feasible self-stress at a nominal prestrain."""
-    t = Assembler(s).member_state(s.nodes).force
-    if np.abs(t).max(initial=0.0) > 0:
+    """The structure's own prestress if it has one in equilibrium, else its feasible self-stress at a nominal
+    prestrain (an own prestress out of equilibrium, such as one whose cables went slack, is not a self-stress)."""
+    residual, top = own_residual(s)
+    if top > 0 and residual <= EQUILIBRIUM_RTOL * top:
+        t = Assembler(s).member_state(s.nodes).force
         return s, "the structure's own prestress", prestress_stability(
             s, Assembler(s).tangent_stiffness(s.nodes, reduced=True), t, analysis=an)
+    why = (f"its own forces are out of equilibrium by {residual:.3g} N, so " if top > 0 else "")
     fs = feasible_self_stress(s, an)
     if not fs.feasible:
-        return s, "none: no feasible self-stress", None
+        return s, why + "none: no feasible self-stress", None
     ps = prestressed(s, cable_prestrain=NOMINAL_PRESTRAIN, t=fs.t)
     t = Assembler(ps).member_state(ps.nodes).force
-    return ps, f"its feasible self-stress at cable prestrain {NOMINAL_PRESTRAIN:g}", prestress_stability(
+    return ps, why + f"its feasible self-stress at cable prestrain {NOMINAL_PRESTRAIN:g}", prestress_stability(
         ps, Assembler(ps).tangent_stiffness(ps.nodes, reduced=True), t, analysis=an)
 
 
@@ -72,6 +89,7 @@ def _summary(scene: Scene, s: Structure, an: EquilibriumAnalysis, source: str, s
         "feasible_prestress": bool(feasible.feasible), "feasible_margin": feasible.margin,
         "unstressable_members": feasible.unstressable.tolist(),
         "prestress_tested": source,
+        "own_force_residual_N": own_residual(s)[0],
         "prestress_stable": None if st is None else st.stable,
         "lowest_stress_stiffness": None if st is None else st.lowest_stress_stiffness,
         "lowest_tangent_eigenvalue": None if st is None else st.lowest_tangent,
