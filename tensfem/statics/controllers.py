@@ -133,7 +133,8 @@ class LoadControl(Controller):
 
 @dataclass(frozen=True)
 class DisplacementControl(Controller):
-    """Step the displacement of ``node`` along ``axis`` (0/1/2 or "x"/"y"/"z") by ``step``; λ is an unknown."""
+    """Step the displacement of ``node`` along ``axis`` (0/1/2 or "x"/"y"/"z") by ``step`` [m], its sign the
+    direction (positive: along +axis); λ is an unknown."""
 
     node: int = 0
     axis: int | str = 0
