@@ -187,14 +187,18 @@ class YieldingCable(MemberLaw):
         return {"type": self.type_name, "yield_strain": self.yield_strain}
 
 
+#: a breaking cable's law state while the stepper locates its break: intact, and it cannot break
+HELD_INTACT = -1.0
+
+
 @dataclass(frozen=True)
 class BreakingCable(MemberLaw):
     """A cable that breaks for good when its strain exceeds ``rupture_strain`` (docs/physics.md §14).
 
     Intact, it is the unilateral cable t = k s (s ≥ 0). At the force evaluation where its stretch first exceeds
     ε_r l̄ its force drops to zero for good; its internal state becomes the elastic energy ½ k (ε_r l̄)² it holds at
-    rupture, which is released (counted as dissipated: an explicit run's audit closes across the break up to the
-    step's overshoot, first order in the step). A static path locates the break by bisection and reports it as a
+    rupture, which is released (counted as dissipated). The numpy stepper locates the break inside its step (and
+    the audit closes across it to the scheme's error); a static path locates it by bisection and reports it as a
     "rupture" event.
     """
 
@@ -213,7 +217,7 @@ class BreakingCable(MemberLaw):
     def force(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray
               ) -> tuple[FloatArray, FloatArray, FloatArray]:
         broken = state > 0
-        breaks = ~broken & (stretch > self.rupture_strain * rest)
+        breaks = (state == 0) & (stretch > self.rupture_strain * rest)  # HELD_INTACT (< 0): cannot break
         off = broken | breaks | (stretch < 0)
         sr = self.rupture_strain * rest
         return np.where(off, 0.0, k * stretch), np.where(off, 0.0, k), np.where(breaks, 0.5 * k * sr * sr, state)
@@ -223,7 +227,7 @@ class BreakingCable(MemberLaw):
         return np.where(state > 0, 0.0, 0.5 * k * s * s)
 
     def dissipated(self, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
-        return np.asarray(state, dtype=np.float64).copy()
+        return np.maximum(np.asarray(state, dtype=np.float64), 0.0)
 
     def describe(self) -> dict[str, Any]:
         return {"type": self.type_name, "rupture_strain": self.rupture_strain}

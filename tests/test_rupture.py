@@ -32,20 +32,32 @@ def test_a_static_path_locates_the_break_and_jumps_to_the_bar_alone():
     assert np.all(path.member_force[path.load_factor > rupture.load_factor + 1e-9, 1] == 0.0)  # broken for good
 
 
-def test_a_dynamic_break_is_booked_and_the_audit_converges_across_it():
+def test_a_dynamic_break_is_located_in_its_step_and_the_audit_closes_at_the_schemes_order():
     s = pair(mass=1.0)
     model = TrussModel(s)
     drifts, released = [], []
-    for safety in (0.05, 0.0125):
+    for safety in (0.05, 0.025, 0.0125):
         tr = simulate(model, s.nodes, [[0.0], [0.0], [1.0]], 0.5, safety=safety, check_every=1)
         drifts.append(tr.energy_drift)
         released.append(float(tr.law_state[1]))
         assert tr.backend == "numpy" and tr.status == 0
         assert tr.energy[-1, 3] == pytest.approx(released[-1])  # the released energy is the audit's dissipated
-    # the cable releases its energy at rupture, ½ k (ε_r l̄)²; the work done on it up to the force evaluation that
-    # breaks it overshoots that by O(h): the audit converges at first order across the break
-    assert released == pytest.approx([0.5 * KC * ER ** 2] * 2, rel=1e-12)
-    assert drifts[1] < drifts[0] / 3 and drifts[1] < 0.01
+    # the step is redone in two at the moment the cable reaches ε_r l̄: it releases ½ k (ε_r l̄)², and the audit
+    # closes across the break to PEFRL's fourth order (each halving of the step divides the drift by about 16)
+    assert released == pytest.approx([0.5 * KC * ER ** 2] * 3, rel=1e-12)
+    assert drifts[0] < 1e-6 and all(9 < a / b < 25 for a, b in zip(drifts, drifts[1:], strict=False))
+
+
+def test_two_cables_that_break_in_one_step_are_located_one_after_the_other():
+    # two breaking cables of rupture strains 1 % and 1.0001 % beside a bar: at this step both pass theirs in one
+    # step; each is located at its own moment, and the audit still closes
+    s = tf.Structure([[0.0], [0.0], [0.0], [1.0]], [[0, 3], [1, 3], [2, 3]], ["bar", "cable", "cable"],
+                     axial_stiffness=[KB, KC, KC], rest_length=[1, 1, 1], node_mass=[0.0, 0.0, 0.0, 1.0],
+                     fixed=[[True], [True], [True], [False]])
+    s = s.with_law(BreakingCable(rupture_strain=ER), [1]).with_law(BreakingCable(rupture_strain=ER * 1.0001), [2])
+    tr = simulate(TrussModel(s), s.nodes, [[0.0], [0.0], [0.0], [1.0]], 0.3, safety=0.05, check_every=1)
+    assert tr.law_state[1:] == pytest.approx([0.5 * KC * ER ** 2, 0.5 * KC * (ER * 1.0001) ** 2], rel=1e-12)
+    assert tr.energy_drift < 1e-6
 
 
 def test_rupture_errors():

@@ -20,13 +20,15 @@ import functools
 import logging
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any, Protocol
 
 import numpy as np
+import scipy.optimize
 from numpy.typing import NDArray
 
 from ..errors import ValidationError
-from ..laws import CABLE, KERNEL_LAWS, LINEAR, TABULATED, YIELDING, describe_type
+from ..laws import CABLE, HELD_INTACT, KERNEL_LAWS, LINEAR, TABULATED, YIELDING, BreakingCable, describe_type
 from .drives import Sine, Table
 from .integrators import SplitScheme, State
 from .model import TrussModel
@@ -85,22 +87,75 @@ class NumpyStepper:
         """Nothing to load (the numpy path)."""
 
     def advance(self, s: State, n_steps: int, h: float) -> State:
+        for _ in range(n_steps):
+            if self._breaking is None:
+                s = self._step(s, h)
+                continue
+            peak = None if s.peak is None else s.peak.copy()  # the step may be redone: its strain peak with it
+            s = self._located_breaks(s, self._step(s, h), h, peak)
+        return s
+
+    def _step(self, s: State, h: float) -> State:
+        """One step of the scheme (with its velocity stages and the drives' work)."""
         accel = self.model.accelerate
-        stage = self.model.has_velocity_stage
         driven = self.model.is_driven
         place = self.model.place if self.model.motions else None
-        for _ in range(n_steps):
-            g0 = self._drive_rate(s) if driven else 0.0
-            if stage:  # Strang: half a velocity stage, the symplectic step, half a velocity stage
-                s = self._stage(s, 0.5 * h, True)
-                s = self._stage(self.scheme.step(s, h, accel, driven, place), 0.5 * h, False)
-            else:
-                s = self.scheme.step(s, h, accel, driven, place)
-            if driven:  # ∂E/∂t over the step by the trapezoidal rule
-                s = replace(s, driven=s.driven + 0.5 * h * (g0 + self._drive_rate(s)))
-            if s.peak is not None:  # every step's end: the largest squared length so far (the kernel's operations)
-                np.maximum(s.peak, self.model.squared_lengths(s.x), out=s.peak)
+        g0 = self._drive_rate(s) if driven else 0.0
+        if self.model.has_velocity_stage:  # Strang: half a velocity stage, the symplectic step, half a stage
+            s = self._stage(s, 0.5 * h, True)
+            s = self._stage(self.scheme.step(s, h, accel, driven, place), 0.5 * h, False)
+        else:
+            s = self.scheme.step(s, h, accel, driven, place)
+        if driven:  # ∂E/∂t over the step by the trapezoidal rule
+            s = replace(s, driven=s.driven + 0.5 * h * (g0 + self._drive_rate(s)))
+        if s.peak is not None:  # every step's end: the largest squared length so far (the kernel's operations)
+            np.maximum(s.peak, self.model.squared_lengths(s.x), out=s.peak)
         return s
+
+    @cached_property
+    def _breaking(self) -> tuple[NDArray[np.int64], FloatArray] | None:
+        """The members of breaking-cable laws and every member's rupture stretch ε_r l̄ (nan for the others);
+        None without any."""
+        s = self.model.structure
+        eps = np.array([law.rupture_strain if isinstance(law, BreakingCable) else np.nan for law in s.laws])[s.law]
+        m = np.flatnonzero(np.isfinite(eps))
+        return (m, eps * s.rest_length) if m.size else None
+
+    def _located_breaks(self, s0: State, s1: State, h: float, peak: FloatArray | None, depth: int = 0) -> State:
+        """Where cables broke inside the step s0 → s1, the step again in two (docs/physics.md §14): to the moment
+        the first of them reaches its rupture stretch (Brent's method on the fraction θ of the step, each trial
+        one step of length θh with those cables held intact), where they break, releasing ½ k (ε_r l̄)², then the
+        rest of the step. The audit then closes across the break to the scheme's own error. A cable that breaks
+        only at a stage inside the step, its stretch below ε_r l̄ again at both ends, keeps that break."""
+        assert self._breaking is not None
+        m, sr = self._breaking
+        new = m[(s1.law_state[m] > 0) & (s0.law_state[m] == 0)]
+        if not new.size or depth > m.size:
+            return s1
+        keep = s0.law_state.copy()
+        keep[new] = HELD_INTACT
+        held = replace(s0, law_state=keep, peak=None)
+        rest_length = self.model.structure.rest_length[new]
+
+        def excess(theta: float) -> float:
+            x = self._step(held, theta * h).x if theta > 0 else s0.x
+            return float(np.max(np.sqrt(self.model.squared_lengths(x)[new]) - rest_length - sr[new]))
+
+        if not excess(1.0) > 0:
+            return s1
+        theta = float(scipy.optimize.brentq(excess, 0.0, 1.0, xtol=1e-14, rtol=4 * np.finfo(float).eps))
+        if peak is not None:
+            s0.peak[:] = peak  # type: ignore[index]  # undo the first try's end
+        sb = self._step(replace(held, peak=s0.peak), theta * h)
+        e = np.sqrt(self.model.squared_lengths(sb.x)[new]) - rest_length - sr[new]
+        first = int(new[int(np.argmax(e))])  # the one that reached ε_r l̄ there; the others may break later
+        state = sb.law_state.copy()
+        state[new] = s0.law_state[new]
+        state[first] = 0.5 * self.model.structure.stiffness[first] * sr[first] ** 2  # the energy it held, released
+        sb = replace(sb, law_state=state, a=None)
+        rest = self._step(sb, h - theta * h)
+        rest = self._located_breaks(sb, rest, h - theta * h, None if sb.peak is None else sb.peak.copy(), depth + 1)
+        return replace(rest, t=_advance_time(s0.t, 1, h))
 
     def _drive_rate(self, s: State) -> float:
         """∂E/∂t at the state (kept from the step that ended there); the model's clock set to its time."""
