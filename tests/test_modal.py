@@ -235,3 +235,23 @@ def test_static_scenes_take_a_modal_table_only_along_the_path(tmp_path):
         tf.load_scene(p)
     with pytest.raises(ValidationError, match=r"along_path.*belongs to static scenes"):
         tf.load_scene(_scene(tmp_path, "[modal]\nalong_path = true\n"))
+
+
+def test_a_small_amplitude_explicit_run_rings_at_the_modal_frequencies():
+    """The prestressed prism started in a mix of its three lowest elastic modes at 10 nm: the FFT of a top node's
+    motion over 40 periods of the lowest peaks at the three modal frequencies, each within one bin of the FFT."""
+    from tensfem.dynamics import Recorder, TrussModel, simulate
+
+    s = tf.builders.prism(3, prestrain=1e-3).structure
+    md = tf.modes(s, n_modes=None)
+    elastic = [j for j, k in enumerate(md.kinds) if k == "elastic"][:3]
+    x0 = s.nodes.copy()
+    for j, amp in zip(elastic, (1.0, 0.7, 0.5), strict=True):
+        x0 += amp * 1e-8 * md.shapes[j] / np.abs(md.shapes[j]).max()
+    tr = simulate(TrussModel(s), x0, None, 40 / md.frequency_hz[elastic[0]], record=Recorder(every=4, fields=("x",)))
+    u = tr.recorded("x")[:, 3, :] - s.nodes[3]
+    spectrum = np.abs(np.fft.rfft(u - u.mean(axis=0), axis=0)).sum(axis=1)
+    freqs = np.fft.rfftfreq(u.shape[0], tr.t[1] - tr.t[0])
+    peaks = [i for i in range(1, spectrum.size - 1) if spectrum[i] > spectrum[i - 1] and spectrum[i] >= spectrum[i + 1]]
+    top = sorted(sorted(peaks, key=lambda i: -spectrum[i])[:3])
+    assert np.abs(freqs[top] - md.frequency_hz[elastic]).max() < freqs[1]  # within the FFT's resolution
