@@ -258,38 +258,43 @@ def double_rows(rep: Report) -> None:
         rep.figure(name, "ccw_energy.png")
 
 
-def beam_rows(rep: Report) -> None:
-    r, wall = rep.run("beam2x2x30_single")
-    note = "reconstructed 3D cell and interface (docs/physics.md §6): weak evidence"
+def beam_rows(rep: Report, interface: str = "cross") -> None:
+    """The 2×2×30 beam's rows with the "cross" interface (the shipped scenes) or the "diamond" one (their
+    ``_diamond`` twins, issue 35)."""
+    sfx_scene = "" if interface == "cross" else "_diamond"
+    beam = "2×2×30 beam" + ("" if interface == "cross" else " (diamond)")
+    single, double = f"beam2x2x30_single{sfx_scene}", f"beam2x2x30_double{sfx_scene}"
+    r, wall = rep.run(single)
+    note = f"reconstructed 3D cell and '{interface}' interface (docs/physics.md §6): weak evidence"
     at = r.get("ccw_energy_fraction_at", {})
     kept = ", ".join(f"{100 * v:.0f} % at {t} s" for t, v in at.items() if v is not None)
-    rep.compare("2×2×30 beam: Ê_ccw before the fixed end [%]", 100 * BEAM3D_EHAT, r.get("ccw_energy_fraction_t_b"),
+    rep.compare(f"{beam}: Ê_ccw before the fixed end [%]", 100 * BEAM3D_EHAT, r.get("ccw_energy_fraction_t_b"),
                 wall, "Sect. 6; at t_b",
-                f"the followed wave keeps {kept}; the drops between those times are near the paper's, so its 38 % "
-                "would need most of the energy gone before 0.086 s. Tried: the documented struck set (every node of "
-                "the first layer, docs/physics.md §7) with the 'cross' interface; not yet tried: 'diamond' and the "
-                "readings of docs/ccw_sensitivity.md in 3D (issue 35)", 100)
+                f"the followed wave keeps {kept}; the paper's 38 % would need most of the energy gone before "
+                "0.086 s. Tried: the documented struck set (every node of the first layer, docs/physics.md §7) with "
+                "the 'cross' and the 'diamond' interfaces (both rows); not yet tried: the readings of "
+                "docs/ccw_sensitivity.md in 3D (issue 35)", 100)
     t_b = r.get("ccw_t_b")
     for (a, b), paper in BEAM3D_EHAT_DROPS.items():
         ea, eb = at.get(f"{a:g}"), at.get(f"{b:g}")
         drop = None if ea is None or eb is None else (ea - eb) / ea
         past = t_b is not None and b > t_b
-        rep.compare(f"2×2×30 beam: drop of Ê_ccw over [{a:g}, {b:g}] s [%]", paper, drop, wall,
+        rep.compare(f"{beam}: drop of Ê_ccw over [{a:g}, {b:g}] s [%]", paper, drop, wall,
                     "Sect. 6; the wave followed from the struck end",
                     f"the window ends past t_b = {t_b:.3g} s: it spans the reflection at the fixed end, where the "
                     "energy of the followed wave depends on how it is followed (docs/physics.md §8); " + note
                     if past else note, 100)
-    rep.own.append(["2×2×30 beam: V_ccw [m/s]", r.get("ccw_speed_mean_m_per_s", "–"), "not reported by the paper",
+    rep.own.append([f"{beam}: V_ccw [m/s]", r.get("ccw_speed_mean_m_per_s", "–"), "not reported by the paper",
                     wall])
-    rep.drift("beam2x2x30_single", r, 1e-3, wall, BEAM_DRIFT_WHY)
-    rep.figure("beam2x2x30_single", "render3d.png")
-    rep.figure("beam2x2x30_single", "ccw_energy.png")
-    d, wall = rep.run("beam2x2x30_double")
+    rep.drift(single, r, 1e-3, wall, BEAM_DRIFT_WHY)
+    rep.figure(single, "render3d.png")
+    rep.figure(single, "ccw_energy.png")
+    d, wall = rep.run(double)
     for wave, sfx in (("right-going", ""), ("left-going", "_left_going")):
         vb, va = d.get("ccw_speed_before_collision_m_per_s" + sfx), d.get("ccw_speed_after_collision_m_per_s" + sfx)
         ok = vb is not None and va is not None
         change = None if vb is None or va is None else va / vb - 1
-        rep.paper.append([f"2×2×30 double impact: V_ccw of the {wave} wave, before → after the collision",
+        rep.paper.append([f"{beam} double impact: V_ccw of the {wave} wave, before → after the collision",
                           "≈ constant", f"{vb:.3g} → {va:.3g} m/s" if ok else "–",
                           f"{100 * change:+.2f} %" if change is not None else "–", wall, "Sect. 6",
                           d.get("collision_note" + sfx, "") if not ok else
@@ -297,10 +302,10 @@ def beam_rows(rep: Report) -> None:
                            "ends carry equal momentum (tests/test_builder_sets.py), and both waves lose speed alike "
                            "in the collision" if abs(change or 0) > LARGE else "")])
         drop = d.get("ccw_energy_drop_in_collision" + sfx)
-        rep.own.append([f"2×2×30 double impact: drop of Ê_ccw in the collision, {wave} wave",
+        rep.own.append([f"{beam} double impact: drop of Ê_ccw in the collision, {wave} wave",
                         drop if drop is not None else "–", "not reported by the paper", wall])
-    rep.drift("beam2x2x30_double", d, 1e-3, wall, BEAM_DRIFT_WHY)
-    rep.figure("beam2x2x30_double", "snapshots.png")
+    rep.drift(double, d, 1e-3, wall, BEAM_DRIFT_WHY)
+    rep.figure(double, "snapshots.png")
 
 
 FIGURES = (("prism force fits", "prism_force_fits.png"), ("prism deformation", "prism_deformation.png"),
@@ -311,7 +316,10 @@ FIGURES = (("prism force fits", "prism_force_fits.png"), ("prism deformation", "
            ("3×80 double impact", "strip3x80_double_snapshots.png"),
            ("3×80 double impact: both waves", "strip3x80_double_ccw_energy.png"),
            ("2×2×30 beam", "beam2x2x30_single_render3d.png"), ("2×2×30 beam Ê_ccw", "beam2x2x30_single_ccw_energy.png"),
-           ("2×2×30 double impact", "beam2x2x30_double_snapshots.png"))
+           ("2×2×30 double impact", "beam2x2x30_double_snapshots.png"),
+           ("2×2×30 beam, diamond interface", "beam2x2x30_single_diamond_render3d.png"),
+           ("2×2×30 beam, diamond interface: Ê_ccw", "beam2x2x30_single_diamond_ccw_energy.png"),
+           ("2×2×30 double impact, diamond interface", "beam2x2x30_double_diamond_snapshots.png"))
 
 
 def main() -> None:
@@ -328,7 +336,7 @@ def main() -> None:
     t_sens = time.perf_counter() - t_start
     steps: list[Callable[[], None]] = [lambda: prism_rows(rep), lambda: two_string_rows(rep), lambda: chain_rows(rep),
                                        lambda: strip_rows(rep, sens), lambda: double_rows(rep),
-                                       lambda: beam_rows(rep)]
+                                       lambda: beam_rows(rep), lambda: beam_rows(rep, "diamond")]
     for step in steps:
         step()
     n_large = sum(1 for row in rep.paper if row[6])

@@ -3,7 +3,6 @@ closed forms (the n-prisms' twist, the expanded octahedron's proportions) and an
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -15,16 +14,7 @@ from tensfem.builders.prism import prism
 from tensfem.errors import ValidationError
 from tensfem.selfstress import analyze_equilibrium, super_stability
 from tensfem.statics.relax import relax
-
-
-def _twist(x: np.ndarray, n: int) -> float:
-    """The angle [°] from bottom node 0 to the top node its bar joins, about the prism's axis."""
-    b, t = x[:n], x[n:]
-    axis = np.cross(b[1] - b[0], b[2] - b[0])
-    axis /= np.linalg.norm(axis)
-    u, w = b[0] - b.mean(axis=0), t[0] - t.mean(axis=0)
-    u, w = u - axis * (u @ axis), w - axis * (w @ axis)
-    return math.degrees(math.atan2(float(np.cross(u, w) @ axis), float(u @ w)))
+from tensfem.verification.cases import octahedron, twist
 
 
 @pytest.mark.parametrize("n", [3, 4, 5])
@@ -34,36 +24,13 @@ def test_the_n_prism_twists_to_its_self_stressed_angle_from_its_rest_lengths(n: 
     guess = prism(n, twist_deg=target - 20.0, supports="none").structure.replace(rest_length=rest)
     r = relax(guess)
     assert r.success, r.message
-    assert _twist(guess.nodes, n) == pytest.approx(target - 20.0)
-    assert abs(_twist(r.x, n) - target) < 1e-8
-
-
-def _octahedron(a: float, b: float) -> tuple[np.ndarray, list[list[int]], list[list[int]]]:
-    """Nodes of three orthogonal pairs of parallel struts (half-length b, pairs 2a apart), the struts, and the
-    24 cables: the icosahedron's edges between different pairs."""
-    def nodes(a: float, b: float) -> np.ndarray:
-        out = []
-        for j, k in ((1, 2), (2, 0), (0, 1)):
-            for sa in (1, -1):
-                for sb in (-1, 1):
-                    p = np.zeros(3)
-                    p[j], p[k] = sa * a, sb * b
-                    out.append(p)
-        return np.array(out)
-
-    ico = nodes(1.0, (1 + 5 ** 0.5) / 2)
-    pairs = [(i, j) for i, j in itertools.combinations(range(12), 2) if i // 4 != j // 4]
-    d = min(np.linalg.norm(ico[i] - ico[j]) for i, j in pairs)
-    cables = [[i, j] for i, j in pairs if np.linalg.norm(ico[i] - ico[j]) < d * (1 + 1e-9)]
-    struts = [[4 * f + 2 * q, 4 * f + 2 * q + 1] for f in range(3) for q in range(2)]
-    return nodes(a, b), struts, cables
+    assert twist(guess.nodes, n) == pytest.approx(target - 20.0)
+    assert abs(twist(r.x, n) - target) < 1e-8
 
 
 def test_the_expanded_octahedron_takes_its_proportions_from_equal_cable_rest_lengths() -> None:
-    X, struts, cables = _octahedron(0.12, 0.2)  # a guess: the equilibrium has the pairs b apart, not 1.2 b
-    assert len(cables) == 24
-    s = tf.Structure(X, struts + cables, ["bar"] * 6 + ["cable"] * 24, axial_stiffness=[2e6] * 6 + [2e3] * 24,
-                     rest_length=[0.4] * 6 + [0.24] * 24)
+    s = octahedron(0.12, 0.2)  # a guess: the equilibrium has the pairs b apart, not 1.2 b
+    assert s.n_members == 30 and int(s.is_cable.sum()) == 24
     r = relax(s)
     assert r.success, r.message
     L = r.structure.lengths()

@@ -99,7 +99,8 @@ def star_dome_step_sizes() -> list[Check]:
     return out
 
 
-def _twist(x: np.ndarray, n: int) -> float:
+def twist(x: np.ndarray, n: int) -> float:
+    """The angle [°] from bottom node 0 to the top node its bar joins, about an n-prism's axis."""
     b, t = x[:n], x[n:]
     axis = np.cross(b[1] - b[0], b[2] - b[0])
     axis /= np.linalg.norm(axis)
@@ -117,7 +118,7 @@ def n_prism_twist() -> list[Check]:
         rest = prism(n, prestrain=1e-3, supports="none").structure.rest_length
         guess = prism(n, twist_deg=target - 20.0, supports="none").structure.replace(rest_length=rest)
         r = relax(guess)
-        out.append(Check(f"{n}-prism twist found from its rest lengths [°]", target, _twist(r.x, n), 1e-8, False))
+        out.append(Check(f"{n}-prism twist found from its rest lengths [°]", target, twist(r.x, n), 1e-8, False))
         free = prism(n, supports="none").structure
         out.append(Check(f"{n}-prism self-stress states at that twist", 1.0,
                          float(analyze_equilibrium(free).n_self_stress), 0.0, False))
