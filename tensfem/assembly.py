@@ -238,8 +238,7 @@ class Assembler:
     def cluster_tangent(self, state: MemberState, reduced: bool = False) -> sp.csr_matrix | None:
         """The clusters' material stiffness Σ_c k̃_c g_c g_cᵀ (docs/physics.md §15) at a member state, on the free
         DOFs with ``reduced``; None for a structure without clusters. k̃_c is read back from the segments'
-        tangents with the structure's rest lengths (exact for the state of :meth:`member_state` without
-        ``rest``; an actuated state's tangent is off by the actuation's change of the shares l̄_s/l̄_c)."""
+        tangents k̃_c l̄_c/l̄_s with the rest lengths the state was computed with (an actuated state's own)."""
         c = self.clusters
         if c is None:
             return None
