@@ -50,13 +50,23 @@ def _finite(text: str) -> float:
 
 
 def _out(text: str) -> Path:
+    """A local folder (``file://`` URLs too); other URLs are refused: only ``tensfem sweep`` writes to them."""
     if not text.strip():
         raise argparse.ArgumentTypeError("must name a folder, got an empty string")
+    if text.startswith("file://"):
+        return Path(text.removeprefix("file://") or ".")
+    if "://" in text:
+        raise argparse.ArgumentTypeError(f"must be a local folder, got the URL {text!r} (only tensfem sweep writes to "
+                                         "fsspec URLs such as s3://…)")
     return Path(text)
 
 
 def _out_url(text: str) -> str:
-    return str(_out(text)) if "://" not in text else text
+    """A sweep's output: a local folder, or an fsspec URL that outlives the process (not ``memory://``)."""
+    if text.startswith("memory://"):
+        raise argparse.ArgumentTypeError("memory:// keeps nothing once the sweep's process ends; give a folder or a "
+                                         "lasting URL (s3://…, gs://…)")
+    return str(_out(text)) if "://" not in text or text.startswith("file://") else text
 
 
 def _steps(text: str) -> int:

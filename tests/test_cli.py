@@ -220,3 +220,18 @@ def test_analyze_needs_only_the_structure(tmp_path):
 
     summary = json.loads((tmp_path / "o" / "analysis.json").read_text())
     assert summary["n_self_stress"] == 1 and summary["n_mechanisms"] == 1
+
+
+def test_out_takes_local_folders_and_file_urls_and_refuses_other_urls(tmp_path, capsys):
+    """--out s3://… made run write into a local folder named "s3:" (issue 34); file:// URLs name a local folder;
+    a sweep refuses memory://, whose results vanish with its process."""
+    assert main(["--quiet", "run", "prism", "--out", f"file://{tmp_path / 'p'}"]) == 0
+    assert (tmp_path / "p" / "report.md").is_file()
+    for url in ("s3://bucket/x", "memory://x", "nosuchproto://x"):
+        with pytest.raises(SystemExit) as exc:
+            main(["--quiet", "run", "prism", "--out", url])
+        assert exc.value.code == 2
+        assert "must be a local folder, got the URL" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--quiet", "sweep", "scenes/prism.toml", "--set", "structure.prestrain=0.001", "--out", "memory://x"])
+    assert "memory:// keeps nothing" in capsys.readouterr().err
