@@ -344,3 +344,16 @@ def test_a_structure_free_to_move_as_a_rigid_body_is_refused_before_any_step():
     held = s.replace(fixed=np.array([[1, 1, 1], [0, 1, 1], [0, 0, 1], [0, 0, 0]], dtype=bool))
     path = trace_path(StaticProblem(held, load=f), LoadControl(step=0.5), lam_max=1.0)
     assert path.success and np.abs(path.x[-1] - s.nodes).max() < 1e-3
+
+
+def test_a_vanishing_load_and_an_overflowing_psi_are_refused_by_name():
+    """A load of 1e-300 N (issue 34: a ZeroDivisionError in the arc-length constraint) and ψ = 1e308 (an
+    OverflowError in ψ²) are refused in one line each."""
+    vm = tf.builders.von_mises()
+    f = np.zeros((3, 2))
+    f[2, 1] = -1e-300
+    with pytest.raises(tf.ValidationError, match=r"StaticProblem\.load: its largest entry, 1e-300, is too small"):
+        StaticProblem(vm.structure, load=f)
+    f[2, 1] = -1.0
+    with pytest.raises(tf.ValidationError, match=r"ArcLength\.psi: must lie in \[0, 1e\+150\]"):
+        trace_path(StaticProblem(vm.structure, load=f), ArcLength(step=0.01, psi=1e308), lam_max=1.0)

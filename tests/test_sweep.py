@@ -166,3 +166,10 @@ def test_a_sweep_owns_its_folder(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert f"in use by another tensfem run (PID {os.getppid()})" in err and len(err.splitlines()) == 1
     assert not (out / "results.csv").exists()
+
+
+def test_an_unreadable_memory_limit_is_refused_by_name(tmp_path):
+    """``--memory-limit lots`` ended in an internal error (issue 34)."""
+    pytest.importorskip("distributed")
+    with pytest.raises(ValidationError, match=r"--memory-limit: cannot read 'lots' as a size"):
+        run_sweep(small_chain(tmp_path), ["impact.v0=0.5"], str(tmp_path / "out"), memory_limit="lots")

@@ -186,7 +186,11 @@ def _client(cl: Cluster) -> tuple[Any, Any, float | None]:
         except (ValueError, OSError, TimeoutError) as exc:
             raise ValidationError("--scheduler", f"cannot reach a Dask scheduler at {cl.scheduler!r} within 10 s "
                                                  f"({type(exc).__name__}: {exc})") from None
-    limit = (parse_bytes(cl.memory_limit) if isinstance(cl.memory_limit, str) else cl.memory_limit)
+    try:
+        limit = (parse_bytes(cl.memory_limit) if isinstance(cl.memory_limit, str) else cl.memory_limit)
+    except ValueError:
+        raise ValidationError("--memory-limit", f"cannot read {cl.memory_limit!r} as a size; give e.g. 4GB or "
+                                                "500MB") from None
     kw: dict[str, Any] = {"memory_limit": limit} if limit else {}
     cluster = LocalCluster(n_workers=cl.n_workers, threads_per_worker=cl.threads_per_worker, processes=cl.processes,
                            dashboard_address=None, silence_logs=logging.INFO if verbose else logging.ERROR,

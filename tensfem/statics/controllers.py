@@ -171,6 +171,10 @@ class DisplacementControl(Controller):
         return lin.bordered(a, 0.0, -R, -g)
 
 
+#: the largest ψ an arc-length controller takes (ψ² must be a finite float)
+MAX_PSI = 1e150
+
+
 @dataclass(frozen=True)
 class ArcLength(Controller):
     """Arc-length control with arc increment ``step`` [m of free-DOF displacement].
@@ -189,8 +193,9 @@ class ArcLength(Controller):
         super().check(problem)
         if self.variant not in ("crisfield", "riks"):
             raise ValidationError("ArcLength.variant", f"must be 'crisfield' or 'riks', got {self.variant!r}")
-        if not (math.isfinite(self.psi) and self.psi >= 0):
-            raise ValidationError("ArcLength.psi", f"must be ≥ 0 and finite, got {self.psi!r}")
+        if not (math.isfinite(self.psi) and 0 <= self.psi <= MAX_PSI):
+            raise ValidationError("ArcLength.psi", f"must lie in [0, {MAX_PSI:g}] (ψ² must stay finite), got "
+                                                   f"{self.psi!r}")
 
     def psi2(self) -> float:
         return self.psi**2
@@ -235,6 +240,9 @@ def _crisfield(lin: Linear, R: FloatArray, Du: FloatArray, Dl: float, ds: float,
     a2 = 2 * float(duq @ w) + 2 * psi2 * Dl
     a3 = float(w @ w) + psi2 * Dl * Dl - ds * ds
     disc = a2 * a2 - 4 * a1 * a3
+    if not a1 > 0:  # the load's response underflowed (a load near 1e-300 N) and ψ = 0
+        raise SolverError("the load's displacement response is too small to measure an arc length by; scale the load "
+                          "up or give psi")
     if disc < 0:
         raise SolverError("complex roots in the arc-length constraint")
     sq = math.sqrt(disc)

@@ -45,6 +45,8 @@ def _check_supported(held: Structure, x0: FloatArray) -> None:
                                           "singular along them; fix more DOFs ([[support]] fix)")
 
 
+#: a load or prescribed pattern whose largest entry is below this is refused (its response's squares underflow)
+TINY_PATTERN = 1e-150
 #: structures above this many DOFs are not checked for rigid-body motions (the check is dense in 6 columns)
 RIGID_CHECK_LIMIT = 3_000_000
 
@@ -116,6 +118,11 @@ class StaticProblem:
             object.__setattr__(self, name, arr)
         pres = self.prescribed != 0
         self._check_held(pres)
+        for name in ("load", "prescribed", "dead_load"):
+            top = float(np.abs(getattr(self, name)).max(initial=0.0))
+            if 0 < top < TINY_PATTERN:
+                raise ValidationError(f"StaticProblem.{name}", f"its largest entry, {top:.3g}, is too small to trace "
+                                      "(the squares of its response underflow); scale it up: λ scales it anyway")
         self._actuation()
         if not (np.any(self.load != 0) or np.any(pres) or self.actuated):
             raise ValidationError("StaticProblem", "give a non-zero load, prescribed displacement or actuation "
