@@ -80,8 +80,8 @@ def test_folder_names_are_unambiguous_and_keyed_by_content(tmp_path):
     base = tomllib.loads(scene.read_text())
     vs = _variants(scene, base, parse_settings(["scene.description=a.b,apb"]))
     assert len({v.folder for v in vs}) == 2  # the lossy slugs agree, the content keys do not
-    same = _variants(scene, base, parse_settings(["impact.v0=1.5,1.50"]))
-    assert same[0].key == same[1].key == content_key(same[0].data)  # the same scene: the same run
+    a, b = (_variants(scene, base, parse_settings([f"impact.v0={v}"]))[0] for v in ("1.5", "1.50"))
+    assert a.key == b.key == content_key(a.data)  # the same scene: the same run (one sweep refuses both: a twice)
 
 
 def test_sweep_results_travel_through_dask_to_a_memory_store(tmp_path):
@@ -173,3 +173,20 @@ def test_an_unreadable_memory_limit_is_refused_by_name(tmp_path):
     pytest.importorskip("distributed")
     with pytest.raises(ValidationError, match=r"--memory-limit: cannot read 'lots' as a size"):
         run_sweep(small_chain(tmp_path), ["impact.v0=0.5"], str(tmp_path / "out"), memory_limit="lots")
+
+
+def test_sweeps_that_cannot_end_or_repeat_a_run_are_refused(tmp_path):
+    """A 1000 × 1000 product, duplicate values (1,1 and 1,1.0: two rows of one run) and a hundred workers per core
+    ran for ever or twice (issue 34)."""
+    import os
+
+    values = ",".join(str(0.1 * (i + 1)) for i in range(1000))
+    with pytest.raises(ValidationError, match=r"--set: the product has 1000000 variants, above the 10000"):
+        parse_settings([f"impact.v0={values}", f"integrator.safety={values}"])
+    for dup in ("1,1", "1,1.0"):
+        with pytest.raises(ValidationError, match=r"impact\.v0 lists 1(\.0)? twice"):
+            parse_settings([f"impact.v0={dup}"])
+    assert [v for _, _, v in parse_settings(["structure.flag=true,1"])] == [[True, 1]]  # a bool is not 1
+    workers = 100 * (os.cpu_count() or 1)
+    with pytest.raises(ValidationError, match=rf"--workers: {workers} local workers × 1 threads on"):
+        run_sweep(small_chain(tmp_path), ["impact.v0=0.5"], str(tmp_path / "o"), n_workers=workers)

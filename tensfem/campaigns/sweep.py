@@ -22,6 +22,7 @@ import itertools
 import json
 import logging
 import math
+import os
 import re
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
@@ -59,6 +60,12 @@ def _value(text: str) -> Any:
         return t
 
 
+#: the most variants one sweep takes (a 1000 × 1000 product ran for ever, issue 34)
+MAX_VARIANTS = 10_000
+#: local worker threads allowed per core (``--workers 100`` on two cores never finished starting)
+LOCAL_OVERSUBSCRIPTION = 4
+
+
 def parse_settings(items: Sequence[str]) -> list[tuple[str, str, list[Any]]]:
     """``section.key=v1,v2,…`` (or a deeper path, ``laws.prism.eps_cut=…``) → (section path, key, values)."""
     out = []
@@ -69,8 +76,21 @@ def parse_settings(items: Sequence[str]) -> list[tuple[str, str, list[Any]]]:
         values = [_value(v) for v in m.group(3).split(",") if v.strip()]
         if not values:
             raise ValidationError("--set", f"no values in {item!r}")
+        twice = [v for i, v in enumerate(values) if any(_same(v, w) for w in values[:i])]
+        if twice:
+            raise ValidationError("--set", f"{m.group(1)}.{m.group(2)} lists {twice[0]!r} twice (two rows of one run)")
         out.append((m.group(1), m.group(2), values))
+    n = math.prod(len(v) for _, _, v in out)
+    if n > MAX_VARIANTS:
+        raise ValidationError("--set", f"the product has {n} variants, above the {MAX_VARIANTS} one sweep takes; "
+                                       "split it into several sweeps")
     return out
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal swept values (1 and 1.0 are one value; True is not 1)."""
+    return (type(a) is type(b) and a == b) or (isinstance(a, (int, float)) and isinstance(b, (int, float))
+                                                and not isinstance(a, bool) and not isinstance(b, bool) and a == b)
 
 
 def _table(d: dict[str, Any], path: str) -> dict[str, Any]:
@@ -309,6 +329,11 @@ def run_sweep(scene_path: str | Path, settings: Sequence[str], out: str | Path, 
     for name, val in (("--workers", n_workers), ("--threads-per-worker", threads_per_worker)):
         if not isinstance(val, int) or val < 1:
             raise ValidationError(name, f"must be an integer ≥ 1, got {val!r}")
+    cores = os.cpu_count() or 1
+    if scheduler is None and n_workers * threads_per_worker > LOCAL_OVERSUBSCRIPTION * cores:
+        raise ValidationError("--workers", f"{n_workers} local workers × {threads_per_worker} threads on {cores} "
+                                           f"cores; at most {LOCAL_OVERSUBSCRIPTION * cores} threads here (give "
+                                           "--scheduler for a cluster)")
     p, base = _load_base(scene_path)
     sets = parse_settings(settings)
     require("distributed", "tensfem sweep (Dask)")
