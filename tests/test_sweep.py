@@ -190,3 +190,25 @@ def test_sweeps_that_cannot_end_or_repeat_a_run_are_refused(tmp_path):
     workers = 100 * (os.cpu_count() or 1)
     with pytest.raises(ValidationError, match=rf"--workers: {workers} local workers × 1 threads on"):
         run_sweep(small_chain(tmp_path), ["impact.v0=0.5"], str(tmp_path / "o"), n_workers=workers)
+
+
+def test_a_sweep_from_another_folder_finds_the_scenes_own_structure_file(tmp_path, monkeypatch):
+    """A scene whose structure file is relative to it was refused when swept from another folder, though run
+    accepts it (issue 34)."""
+    pytest.importorskip("distributed")
+    import tensfem as tf
+    from tensfem.formats.structure_file import write_structure
+
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    s = tf.Structure([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.3, 0.3, 1]], [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]],
+                     "bar", axial_stiffness=1e4)
+    write_structure(s, folder / "tet.vtu")
+    (folder / "s.toml").write_text('[scene]\nname = "rel"\n[structure]\nfile = "tet.vtu"\n[analysis]\ntype = "static"\n'
+                                   '[[support]]\nnodes = [0, 1, 2]\n[[load]]\nnodes = [3]\nforce = [0.0, 0.0, -1.0]\n'
+                                   '[controller]\ntype = "load"\nstep = 0.5\n[stop]\nload_factor = 1.0\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    rows = run_sweep(folder / "s.toml", ["controller.step=0.25,0.5"], "out", processes=False)
+    assert [r["run_status"] for r in rows] == ["ok", "ok"]

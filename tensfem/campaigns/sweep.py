@@ -127,7 +127,14 @@ def content_key(data: Mapping[str, Any]) -> str:
 
 
 def _load_base(scene_path: str | Path) -> tuple[Path, dict[str, Any]]:
-    return Path(scene_path), read_scene_data(scene_path)
+    """The scene's data, a structure file relative to the scene made absolute: the variants are parsed without the
+    scene's folder (a sweep from another folder refused what ``run`` accepts, issue 34)."""
+    p = Path(scene_path)
+    data = read_scene_data(p)
+    st = data.get("structure")
+    if isinstance(st, dict) and isinstance(st.get("file"), str) and not Path(st["file"]).is_absolute():
+        st["file"] = str((p.parent / st["file"]).resolve())
+    return p, data
 
 
 def _variants(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any]]]) -> list[Variant]:
