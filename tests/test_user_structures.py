@@ -345,3 +345,19 @@ def test_a_file_read_as_2d_with_a_nonzero_z_is_refused(tmp_path):
     with pytest.raises(tf.ValidationError, match=r"dim: is 2, but point 1 has z = 0\.5"):
         tf.read_structure(p, dim=2)
     assert tf.read_structure(p).dim == 3
+
+
+def test_a_vtu_whose_point_data_are_columns_reads(tmp_path):
+    """Point data written with NumberOfComponents="1" (an (n, 1) array: ParaView does this) were refused:
+    node_mass of shape (4, 1) (issue 34)."""
+    import meshio
+
+    from tensfem.formats.structure_file import read_structure
+
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.3, 0.3, 1.0]])
+    lines = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
+    meshio.Mesh(pts, [("line", lines)], point_data={"node_mass": np.full((4, 1), 0.5)},
+                cell_data={"axial_stiffness": [np.full((6, 1), 1e4)]}).write(tmp_path / "c.vtu")
+    assert 'NumberOfComponents="1"' in (tmp_path / "c.vtu").read_text()
+    s = read_structure(tmp_path / "c.vtu")
+    assert np.array_equal(s.node_mass, np.full(4, 0.5)) and np.all(s.axial_stiffness == 1e4)

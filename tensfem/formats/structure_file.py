@@ -163,6 +163,8 @@ def read_structure(path: str | os.PathLike[str], dim: int | None = None,
     kind = _integers(_cell_field(mesh, "kind", blocks, n, where), f"{where}: cell data 'kind'")
     law = _integers(_cell_field(mesh, "law", blocks, n, where), f"{where}: cell data 'law'")
     mass = mesh.point_data.get("node_mass")
+    if mass is not None and np.ndim(mass) == 2 and np.shape(mass)[1] == 1:  # NumberOfComponents="1": a column
+        mass = np.asarray(mass).ravel()
     fixed = mesh.point_data.get("fixed")
     node_sets, member_sets = _sets(mesh, blocks, n)
     clusters = _clusters(_integers(_cell_field(mesh, "cluster", blocks, n, where), f"{where}: cell data 'cluster'"),
