@@ -178,6 +178,11 @@ def analyze_equilibrium(structure: Structure, x: ArrayLike | None = None, tol: f
         return EquilibriumAnalysis(A, free, np.zeros(0), 0.0, 0, np.eye(b) if E is None else _orthonormal(E),
                                    np.zeros((n_free, 0)),
                                    np.zeros((n_free, 0)))
+    big = max(n_free, b)
+    if big * big > DENSE_LIMIT:  # the full SVD holds an n_free × n_free and a b × b factor
+        raise ValidationError("analyze_equilibrium", f"the full SVD of the {n_free} × {b} equilibrium matrix needs "
+                              f"a {big} × {big} factor ({big * big:.2g} entries), above the dense limit of "
+                              f"{DENSE_LIMIT:.0e}; analyse a smaller piece of the structure")
     u, sv, vt = np.linalg.svd(A, full_matrices=True)
     t = float(sv.max() * max(A.shape) * np.finfo(float).eps) if tol is None else float(tol)
     rank = int(np.sum(sv > t))

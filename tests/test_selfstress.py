@@ -319,3 +319,13 @@ def test_analyze_does_not_test_an_own_prestress_out_of_equilibrium():
     assert st is not None and st.stable
     _, source, _ = _stability(s, tf.selfstress.analyze_equilibrium(s))
     assert source == "the structure's own prestress" and own_residual(s)[0] < 1e-8 * own_residual(s)[1]
+
+
+def test_few_members_on_many_free_dofs_are_refused_before_the_svd():
+    """30,000 nodes and 4 members ran out of memory in the full SVD (an n_free × n_free factor, issue 34)."""
+    n = 30_000
+    nodes = np.column_stack([np.arange(n, dtype=float), np.zeros(n), np.zeros(n)])
+    s = tf.Structure(nodes, [[0, 1], [1, 2], [2, 3], [3, 4]], "bar", axial_stiffness=1.0)
+    with pytest.raises(tf.ValidationError, match=r"analyze_equilibrium: the full SVD of the 90000 × 4 .* needs a "
+                                                 r"90000 × 90000 factor"):
+        tf.selfstress.analyze_equilibrium(s)

@@ -41,7 +41,7 @@ def _summary(scene: Scene, start: Structure, r: Relaxed, wall_s: float) -> dict[
     s = r.structure
     free = int((~s.fixed).sum())
     counts = None
-    if free * s.n_members <= DENSE_LIMIT:
+    if max(free, s.n_members) ** 2 <= DENSE_LIMIT:  # the full SVD's factors
         an = analyze_equilibrium(s)
         counts = {"n_self_stress": an.n_self_stress, "n_mechanisms": an.n_mechanisms}
     force = np.asarray(relaxed_forces(r))

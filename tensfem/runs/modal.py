@@ -17,7 +17,7 @@ from ..modal import DENSE_MODAL_LIMIT, Modes, modes
 from ..reports.markdown import environment, footer, md_table
 from ..scene.kinds import RunRequest, SceneResult
 from ..scene.model import Scene
-from ..selfstress import analyze_equilibrium
+from ..selfstress import DENSE_LIMIT, analyze_equilibrium
 from ..structure import Structure
 
 __all__ = ["describe", "member_masses", "run", "scene_modes", "solve_scene"]
@@ -41,7 +41,7 @@ def scene_modes(scene: Scene, s: Structure) -> Modes:
 def _self_stress_counts(s: Structure, md: Modes) -> dict[str, Any] | None:
     """The self-stress analysis' count of zero modes (rigid motions + mechanisms of the equilibrium matrix) beside
     the modal count: the difference is what the prestress stabilises (docs/physics.md §11)."""
-    if md.n_free > DENSE_MODAL_LIMIT:
+    if md.n_free > DENSE_MODAL_LIMIT or s.n_members ** 2 > DENSE_LIMIT:
         return None
     an = analyze_equilibrium(s)
     out = {"n_mechanisms": an.n_mechanisms, "n_rigid_body_modes": an.n_rigid,
