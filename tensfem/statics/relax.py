@@ -28,7 +28,7 @@ FloatArray = NDArray[np.float64]
 POLISH_LIMIT = 3000
 #: with the polish, dynamic relaxation first stops at this residual (relative to the force scale): Newton's basin
 NEWTON_START = 1e-4
-#: the round-off floor of the residual, in units of ε |x|max k_max (no smaller residual is resolved)
+#: the round-off floor of the residual, in units of ε max(abs(x)) k_max (no smaller residual is resolved)
 ROUNDOFF = 16
 
 
@@ -100,7 +100,7 @@ def relax(structure: Structure, x0: ArrayLike | None = None, *, load: ArrayLike 
     ``load`` [N] (n_nodes × dim; default none), relaxed from ``x0`` (default: its nodes) by kinetic damping.
 
     Converged when the largest free-DOF residual is below ``rtol`` times the force scale (the largest member force
-    or load), or below its round-off, ``ROUNDOFF`` ε |x|max k_max with k_max the stiffest member's largest
+    or load), or below its round-off, ``ROUNDOFF`` ε max(abs(x)) k_max with k_max the stiffest member's largest
     tangent. ``polish``: finish with Newton least-squares steps (structures up to ``POLISH_LIMIT`` free DOFs),
     which take the residual to round-off. ``max_steps`` bounds the relaxation steps; a run that reaches it
     returns with ``success`` False and says so.

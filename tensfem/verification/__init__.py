@@ -21,8 +21,8 @@ __all__ = ["CATALOGUE", "Case", "CaseResult", "Check", "run_catalogue", "write_r
 
 @dataclass(frozen=True)
 class Check:
-    """One quantity: tensfem's ``value`` against the ``reference``, passing when |value − reference| ≤ ``tol``
-    (``relative``: ≤ tol |reference|)."""
+    """One quantity: tensfem's ``value`` against the ``reference``, passing when the absolute difference is at most
+    ``tol`` (``relative``: at most ``tol`` times the reference's magnitude)."""
 
     quantity: str
     reference: float
