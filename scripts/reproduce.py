@@ -272,8 +272,8 @@ def beam_rows(rep: Report, interface: str = "cross") -> None:
                 wall, "Sect. 6; at t_b",
                 f"the followed wave keeps {kept}; the paper's 38 % would need most of the energy gone before "
                 "0.086 s. Tried: the documented struck set (every node of the first layer, docs/physics.md §7) with "
-                "the 'cross' and the 'diamond' interfaces (both rows); not yet tried: the readings of "
-                "docs/ccw_sensitivity.md in 3D (issue 35)", 100)
+                "the 'cross' and the 'diamond' interfaces (both rows); the readings of the definitions, window, "
+                "centring, Part 2's start, the junctions' kinetic energy, dt: docs/ccw_sensitivity_3d.md", 100)
     t_b = r.get("ccw_t_b")
     for (a, b), paper in BEAM3D_EHAT_DROPS.items():
         ea, eb = at.get(f"{a:g}"), at.get(f"{b:g}")
