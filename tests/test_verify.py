@@ -12,7 +12,7 @@ from tensfem.verification import cases as _  # noqa: F401  (the catalogue)
 
 def test_every_case_of_the_catalogue_passes_and_names_its_source(tmp_path):
     results = run_catalogue(quick=False)
-    assert len(results) == len(CATALOGUE) >= 15
+    assert len(results) == len(CATALOGUE) >= 16
     failed = [(r.case.name, r.error, [c for c in r.checks if not c.passed]) for r in results if not r.passed]
     assert not failed
     md, js = write_report(tmp_path, results, quick=False)

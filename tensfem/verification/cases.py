@@ -22,7 +22,7 @@ from ..selfstress import analyze_equilibrium, super_stability
 from ..statics import ArcLength, DisplacementReaches, LoadControl, StaticProblem, settled, trace_path
 from ..statics.relax import relax
 from ..structure import Structure
-from ..studies.cases import trace_two_string
+from ..studies.cases import trace_prism, trace_two_string
 from ..studies.dynamics_convergence import smooth_case
 from . import Check, case
 
@@ -96,6 +96,26 @@ def star_dome_step_sizes() -> list[Check]:
         out.append(Check(f"step {step:g} in: critical points found", float(len(expected)), float(len(crit)), 0.0,
                          False))
         out.append(Check(f"step {step:g} in: largest relative error of their λ", 0.0, worst, 1e-6, False))
+    return out
+
+
+@case("t_prism_curve", "statics: the seed's t-prism",
+      f"the t-prism compressed along its axis against an independent reduced model of three unknowns "
+      f"(tensfem/verification/prism.py; {DOC} §14)")
+def t_prism_curve() -> list[Check]:
+    from . import prism as ref
+
+    p = prism()
+    curve = trace_prism(p, eps_max=0.95, step=0.0025)
+    s = p.structure
+    members = {kind: (float(s.axial_stiffness[idx[0]]), float(s.rest_length[idx[0]])) for kind, idx in
+               (("bars", p.bars), ("cross", p.cross_cables), ("bottom", p.bottom_cables), ("top", p.top_cables))}
+    F, alpha, base = ref.compressed(members, p.radius, p.height, math.radians(p.twist_deg), curve.eps[1:])
+    at = [int(np.argmin(np.abs(curve.eps[1:] - e))) for e in (0.05, 0.1, 0.2, 0.4, 0.6, 0.9)]
+    out = [Check(f"F at ε = {curve.eps[1 + i]:.2f} [N]", float(F[i]), float(curve.force[1 + i]), 1e-8) for i in at]
+    i = at[2]
+    out.append(Check("twist at ε = 0.2 [°]", math.degrees(float(alpha[i])), float(curve.twist_deg[1 + i]), 1e-10))
+    out.append(Check("base radius at ε = 0.2 [m]", float(base[i]), float(curve.base_radius[1 + i]), 1e-10))
     return out
 
 
