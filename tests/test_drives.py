@@ -9,7 +9,7 @@ import pytest
 
 import tensfem as tf
 from tensfem.dynamics import Checkpointer, Damping, Recorder, TrussModel, simulate
-from tensfem.dynamics.drives import Actuator, Sine, Table, TimedLoad
+from tensfem.dynamics.drives import Actuator, Motion, Sine, Table, TimedLoad
 
 K, M, L = 100.0, 2.0, 1.0
 
@@ -90,11 +90,38 @@ def test_a_driven_run_resumed_from_a_checkpoint_is_bit_identical():
     assert np.array_equal(full.x, resumed.x) and np.array_equal(full.energy, resumed.energy)
 
 
-def test_numba_declines_actuators_and_motions():
+def test_numba_runs_actuators_with_the_numpy_bits():
+    """Sine and Table actuators on cables and on a bar, under gravity, a load history and mass damping: the fused
+    kernel's positions, velocities, strain peaks and audit (the drives' work included) are the numpy stepper's."""
     pytest.importorskip("numba")
-    model, s, v0 = _driven_prism()
-    with pytest.raises(tf.ValidationError, match="no actuators or prescribed motions yet"):
+    s = tf.builders.prism(prestrain=1e-3).structure
+    top = s.node_set("top")
+    force = np.zeros((s.n_nodes, 3))
+    force[top, 2] = -0.2
+    model = TrussModel(s, gravity=[0.0, 0.0, -9.81], damping=Damping(mass=300.0),
+                       timed_loads=[TimedLoad(force, Sine(1.0, 2e3))],
+                       actuators=[Actuator(s.member_set("cross_cables"), Sine(0.002, 3e3, offset=1.0)),
+                                  Actuator(s.member_set("top_cables"), Table([0.0, 2e-4, 5e-4], [1.0, 0.97, 0.98])),
+                                  Actuator(s.member_set("bars")[:1], Sine(0.001, 2e3, offset=1.0))])
+    runs = [simulate(model, s.nodes, None, 5e-4, backend=b, check_every=7,
+                     record=Recorder(20, ("x", "v", "strain_peak"))) for b in ("numpy", "numba")]
+    assert runs[1].backend == "numba" and np.abs(runs[0].energy[-1, 8]) > 0  # the drives did work
+    for field in ("x", "v", "energy"):
+        assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), field
+    assert np.array_equal(runs[0].recorded("strain_peak"), runs[1].recorded("strain_peak"))
+
+
+def test_numba_declines_member_damping_of_actuated_structures_and_motions():
+    pytest.importorskip("numba")
+    model, s, v0 = _driven_prism()  # β and dashpots with actuators
+    with pytest.raises(tf.ValidationError, match="does not damp actuated structures through their members"):
         simulate(model, s.nodes, v0, 1e-5, backend="numba")
+    free = tf.builders.prism(prestrain=1e-3, supports="none").structure
+    d = np.zeros((free.n_nodes, 3))
+    d[free.node_set("bottom"), 0] = 1e-4
+    moved = TrussModel(free, motions=[Motion(d, Sine(1.0, 1e3))])
+    with pytest.raises(tf.ValidationError, match="no prescribed motions yet"):
+        simulate(moved, s.nodes, None, 1e-5, backend="numba")
 
 
 def test_numba_runs_load_histories_with_the_numpy_bits():

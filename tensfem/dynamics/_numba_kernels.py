@@ -516,12 +516,50 @@ def timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, t):  # p
     return rate
 
 
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, t):  # pragma: no cover - jitted
+    """The actuated members' rest lengths l̄⁰ φ(t) and stiffnesses EA/l̄ at time t, actuator by actuator (the numpy
+    path's ``TrussModel.rest_at`` and ``Assembler.member_state``)."""
+    for j in range(akind.shape[0]):
+        phi = factor_value(akind[j], aprm[j], at[atptr[j]:atptr[j + 1]], av[atptr[j]:atptr[j + 1]], t, False)
+        for q in range(aptr[j], aptr[j + 1]):
+            m = am[q]
+            rest[m] = rest0[m] * phi
+            k[m] = ea[m] / rest[m]
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def actuator_rate(rate, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av,
+                  t):  # pragma: no cover - jitted
+    """``rate`` plus the actuators' power Σ (∂U/∂l̄) l̄⁰ φ'(t), ∂U/∂l̄ = U/l̄ − t_axial l/l̄, each actuator's sum in its
+    members' order (the numpy path's ``TrussModel.drive_rate``; linear members and cables)."""
+    for j in range(akind.shape[0]):
+        tt, vv = at[atptr[j]:atptr[j + 1]], av[atptr[j]:atptr[j + 1]]
+        phi = factor_value(akind[j], aprm[j], tt, vv, t, False)
+        acc = 0.0
+        for q in range(aptr[j], aptr[j + 1]):
+            m = am[q]
+            r = rest0[m] * phi
+            km = ea[m] / r
+            lm = member_length(x, members[m, 0], members[m, 1])
+            sm = lm - r
+            taut = code[m] == 0 or sm >= 0.0
+            se = sm if taut else 0.0
+            u = 0.5 * km * se * se
+            force = km * sm if taut else 0.0
+            term = (u / r - force * lm / r) * rest0[m]
+            acc = term if q == aptr[j] else acc + term
+        rate = rate + acc * factor_value(akind[j], aprm[j], tt, vv, t, True)
+    return rate
+
+
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
 def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
         prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic, track, peak, f_ext, inv_m, free, stage,
         has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, ground, gp, gn, gk,
         friction, mu, reg, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere, sk_radius, timed, t0, x_ref,
-        fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, driven):  # pragma: no cover - jitted
+        fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, driven, act, am, aptr, akind, aprm, atptr, at, av,
+        rest0, ea):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]
@@ -529,7 +567,10 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     geo = False  # the members' damping geometry in ve, vc is of the current positions
     tcur = t0  # the state's time, advanced step by step as the numpy path does
     fe = fe_t if timed else f_ext
+    drives = timed or act  # the drives' work ∂E/∂t is integrated step by step
     g0 = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
+    if act:
+        g0 = actuator_rate(g0, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)
     for _ in range(n_steps):
         ts = tcur  # the time of the coming kick: the drifts so far advance it
         if stage:  # half a velocity stage before the symplectic step (docs/physics.md §13); the stage that ended
@@ -550,6 +591,8 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             if fresh:
                 if timed:
                     timed_load(f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, ts)
+                if act:  # the actuated rest lengths and stiffnesses at the kick's time
+                    actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, ts)
                 member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
                               cl_members, cl_ptr, cl_share, cl_cable, plastic)
                 contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere,
@@ -570,12 +613,14 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                            reg)
             geo = True
         tcur += h
-        if timed:  # ∂E/∂t over the step by the trapezoidal rule (the numpy path's operations)
-            g1 = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur)
+        if drives:  # ∂E/∂t over the step by the trapezoidal rule (the numpy path's operations)
+            g1 = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
+            if act:
+                g1 = actuator_rate(g1, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)
             driven = driven + 0.5 * h * (g0 + g1)
             g0 = g1
-        if track:
-            track_peak(x, members, rest, peak)
+        if track:  # strains from the structure's own rest lengths, as the numpy path measures them
+            track_peak(x, members, rest0, peak)
     return n_eval, valid, driven
 
 

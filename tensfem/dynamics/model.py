@@ -226,9 +226,10 @@ class TrussModel:
             c = self.assembler.clusters  # a segment's ratio l/l̄ is its cluster's, L_c/l̄_c
             length = st.length if c is None else c.pool(st.length, rest)
             du = u / rest - st.force * length / rest
-            for a in self.actuators:
+            for a in self.actuators:  # each sum in the members' order, as the fused kernel sums it
                 m = np.asarray(a.members)
-                rate += float(np.sum(du[m] * self._rest[m])) * a.factor.rate(t)
+                terms = du[m] * self._rest[m]
+                rate += float(np.add.accumulate(terms)[-1] if terms.size else 0.0) * a.factor.rate(t)
         return rate
 
     # ---------------------------------------------------------------- member quantities

@@ -237,6 +237,23 @@ def _timed_arrays(model: TrussModel) -> tuple[Any, ...]:
                                                                                      [np.zeros(0)]))
 
 
+def _actuator_arrays(model: TrussModel) -> tuple[Any, ...]:
+    """The actuators for the kernel: a flag, their members (CSR by actuator), factor kinds, sine parameters, table
+    offsets, times and values (as the load histories'), and the structure's own rest lengths and EA."""
+    s = model.structure
+    acts = model.actuators
+    members = [np.asarray(a.members, dtype=np.int64) for a in acts]
+    ptr = np.zeros(len(acts) + 1, dtype=np.int64)
+    np.cumsum([m.size for m in members], out=ptr[1:])
+    rows = [_factor_row(a.factor) for a in acts]
+    tptr = np.zeros(len(rows) + 1, dtype=np.int64)
+    np.cumsum([r[2].size for r in rows], out=tptr[1:])
+    return (bool(acts), np.concatenate(members + [np.zeros(0, dtype=np.int64)]), ptr,
+            np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows]).reshape(-1, 4), tptr,
+            np.concatenate([r[2] for r in rows] + [np.zeros(0)]), np.concatenate([r[3] for r in rows] + [np.zeros(0)]),
+            np.ascontiguousarray(s.rest_length), np.ascontiguousarray(s.axial_stiffness))
+
+
 def _striker_arrays(model: TrussModel) -> tuple[Any, ...]:
     """The strikers as flat arrays: nodes, target offsets and targets (CSR), stiffness, plane normals, sphere flags,
     radii."""
@@ -300,8 +317,10 @@ class NumbaStepper:
         tab = np.flatnonzero(code == TABULATED).astype(np.int64)
         yl = np.flatnonzero(code == YIELDING).astype(np.int64)
         marked, *clusters = _cluster_arrays(s, code)
-        self._laws: tuple[Any, ...] = (members, marked, np.ascontiguousarray(s.stiffness),
-                                       np.ascontiguousarray(s.rest_length), bool(tab.size or yl.size), tab, yl, lid,
+        # actuated members: the kernel updates working copies of k and l̄ at every force evaluation
+        self._act = _actuator_arrays(model)
+        k_w, rest_w = np.array(s.stiffness, order="C"), np.array(s.rest_length, order="C")  # writable copies
+        self._laws: tuple[Any, ...] = (members, marked, k_w, rest_w, bool(tab.size or yl.size), tab, yl, lid,
                                        prm, breaks, pc, *clusters)
         self._forces = (np.zeros(s.n_members), np.zeros(s.n_members))  # t and l of the tabulated / yielding
         self._no_peak = np.zeros(1)
@@ -351,7 +370,7 @@ class NumbaStepper:
                  float(s.driven))
         out = self._run(x, v, a, s.a is not None, n_steps, h, *self._ops, *self._scratch, *self._forces, *self._laws,
                         plastic, s.peak is not None, peak, *self._loads,
-                        *(() if self._gather else (*stage, *ground, *timed)), *self._gather)
+                        *(() if self._gather else (*stage, *ground, *timed, *self._act)), *self._gather)
         n_ev, valid = out[0], out[1]
         driven = float(out[2]) if len(out) > 2 else s.driven
         t = _advance_time(s.t, n_steps, h)
@@ -380,11 +399,26 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return "numba is not installed (pip install 'tensfem[fast]')"
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
-    if model.actuators or model.motions:
-        return "the fused kernel has no actuators or prescribed motions yet (they run on the numpy stepper)"
-    if model.timed_loads and not all(isinstance(tl.factor, (Table, Sine)) for tl in model.timed_loads):
-        return "the fused kernel runs Table and Sine load histories only"
-    return _why_not_fused_laws(model)
+    if model.motions:
+        return "the fused kernel has no prescribed motions yet (they run on the numpy stepper)"
+    if any(not isinstance(d.factor, (Table, Sine)) for d in (*model.timed_loads, *model.actuators)):
+        return "the fused kernel runs Table and Sine load histories and actuators only"
+    return _why_not_fused_actuators(model) or _why_not_fused_laws(model)
+
+
+def _why_not_fused_actuators(model: TrussModel) -> str | None:
+    """Why the fused kernel cannot run ``model``'s actuators (None when it can)."""
+    if not model.actuators:
+        return None
+    s = model.structure
+    m = np.concatenate([np.asarray(a.members, dtype=np.int64) for a in model.actuators])
+    if s.clusters:
+        return "the fused kernel does not actuate clustered cables yet (the numpy stepper does)"
+    if not np.all(np.isin(s.law_set.kernel_arrays()[0][m], (LINEAR, CABLE))):
+        return "the fused kernel actuates members of the linear and cable laws only"
+    if model.damping is not None and (model.damping.stiffness > 0 or np.any(model.dashpots > 0)):
+        return "the fused kernel does not damp actuated structures through their members yet (mass damping it does)"
+    return None
 
 
 def _why_not_fused_laws(model: TrussModel) -> str | None:
