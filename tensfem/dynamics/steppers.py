@@ -401,7 +401,8 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
     if model.motions:
         return "the fused kernel has no prescribed motions yet (they run on the numpy stepper)"
-    if any(not isinstance(d.factor, (Table, Sine)) for d in (*model.timed_loads, *model.actuators)):
+    factors = [tl.factor for tl in model.timed_loads] + [a.factor for a in model.actuators]
+    if any(not isinstance(f, (Table, Sine)) for f in factors):
         return "the fused kernel runs Table and Sine load histories and actuators only"
     return _why_not_fused_actuators(model) or _why_not_fused_laws(model)
 
