@@ -119,9 +119,26 @@ def test_numba_declines_member_damping_of_actuated_structures_and_motions():
     free = tf.builders.prism(prestrain=1e-3, supports="none").structure
     d = np.zeros((free.n_nodes, 3))
     d[free.node_set("bottom"), 0] = 1e-4
-    moved = TrussModel(free, motions=[Motion(d, Sine(1.0, 1e3))])
-    with pytest.raises(tf.ValidationError, match="no prescribed motions yet"):
+    moved = TrussModel(free, motions=[Motion(d, Sine(1.0, 1e3))], damping=Damping(members=1e-3))
+    with pytest.raises(tf.ValidationError, match="runs prescribed motions without damping"):
         simulate(moved, s.nodes, None, 1e-5, backend="numba")
+
+
+def test_numba_runs_prescribed_motions_with_the_numpy_bits():
+    """Two motions (a Sine on the bottom's z, a Table on its x) with a load history and gravity on a free prism:
+    the fused kernel places the moved DOFs after every drift and integrates the drivers' power as numpy does."""
+    pytest.importorskip("numba")
+    s = tf.builders.prism(prestrain=1e-3, supports="none").structure
+    bottom, top = s.node_set("bottom"), s.node_set("top")
+    dz, dx, force = (np.zeros((s.n_nodes, 3)) for _ in range(3))
+    dz[bottom, 2], dx[bottom, 0], force[top, 2] = 1e-5, 2e-6, -0.1
+    model = TrussModel(s, gravity=[0.0, 0.0, -9.81], timed_loads=[TimedLoad(force, Sine(1.0, 1e3))],
+                       motions=[Motion(dz, Sine(1.0, 2e3)), Motion(dx, Table([0.0, 2e-4, 5e-4], [0.0, 1.0, 0.5]))])
+    runs = [simulate(model, s.nodes, None, 5e-4, backend=b, check_every=7, record=Recorder(20, ("x", "v")))
+            for b in ("numpy", "numba")]
+    assert runs[1].backend == "numba" and np.abs(runs[0].energy[-1, 8]) > 0  # the drivers did work
+    for field in ("x", "v", "energy"):
+        assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), field
 
 
 def test_numba_runs_load_histories_with_the_numpy_bits():
@@ -237,7 +254,7 @@ def test_base_excitation_drives_the_mass_as_its_closed_form_and_the_driver_work_
         assert np.abs(tr.x[:, 1, 0] - 1.0 - u).max() < 1e-10 * amp
         assert np.abs(tr.x[:, 0, 0] - amp * np.sin(w_base * tr.t)).max() < 1e-15
         audits.append(np.abs(tr.energy[:, 2] - tr.energy[0, 2]).max())
-    assert tr.status == 0 and tr.backend == "numpy" and tr.t_energy[-1] == pytest.approx(3.0)
+    assert tr.status == 0 and tr.t_energy[-1] == pytest.approx(3.0)  # on the fused kernel where numba is
     assert audits[1] < audits[0] / 3.5 and audits[1] < 1e-4 * np.abs(tr.energy[:, 8]).max()
 
 

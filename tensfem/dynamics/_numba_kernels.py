@@ -553,13 +553,79 @@ def actuator_rate(rate, x, members, code, rest0, ea, am, aptr, akind, aprm, atpt
     return rate
 
 
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def place(mov, x, v, X0, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, t):  # pragma: no cover - jitted
+    """The moved DOFs where their motions put them at time t, x = X + φ(t) d and v = φ'(t) d, motion by motion
+    (the numpy path's ``TrussModel.place``); nothing without motions (``mov`` False)."""
+    if not mov:
+        return
+    X = x.reshape(-1)
+    V = v.reshape(-1)
+    XR = X0.reshape(-1)
+    for j in range(mo_kind.shape[0]):
+        tt, vv = mo_t[mo_tptr[j]:mo_tptr[j + 1]], mo_v[mo_tptr[j]:mo_tptr[j + 1]]
+        phi = factor_value(mo_kind[j], mo_prm[j], tt, vv, t, False)
+        dphi = factor_value(mo_kind[j], mo_prm[j], tt, vv, t, True)
+        D = mo_d[j].reshape(-1)
+        for q in range(X.shape[0]):
+            if D[q] != 0.0:
+                X[q] = XR[q] + phi * D[q]
+                V[q] = dphi * D[q]
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def motion_rate(rate, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, t):  # pragma: no cover - jitted
+    """``rate`` plus the drivers' power Σ_j φ_j'(t) f_int·d_j, ``mf`` the members' nodal forces f_int, each dot
+    product summed in order (the numpy path's ``TrussModel.drive_rate``)."""
+    F = mf.reshape(-1)
+    for j in range(mo_kind.shape[0]):
+        D = mo_d[j].reshape(-1)
+        acc = 0.0
+        for q in range(F.shape[0]):
+            term = F[q] * D[q]
+            acc = term if q == 0 else acc + term
+        rate = rate + factor_value(mo_kind[j], mo_prm[j], mo_t[mo_tptr[j]:mo_tptr[j + 1]],
+                                   mo_v[mo_tptr[j]:mo_tptr[j + 1]], t, True) * acc
+    return rate
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def at_time(timed, f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, rest, k, rest0, ea, am, aptr,
+            akind, aprm, atptr, at, av, t):  # pragma: no cover - jitted
+    """The time-dependent parts of a force evaluation at time t: the load histories' total load, the actuated
+    members' rest lengths and stiffnesses."""
+    if timed:
+        timed_load(f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, t)
+    if act:
+        actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, t)
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea, am,
+               aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t, ll, k, rest,
+               special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic,
+               tcur):  # pragma: no cover - jitted
+    """∂E/∂t at time ``tcur``: the load histories', the motions' drivers' and the actuators' power, in the numpy
+    path's order (``TrussModel.drive_rate``). The motions' f_int is a member pass into ``mf`` (the kernel runs
+    motions on laws without internal state: the pass commits none)."""
+    g = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
+    if mov:
+        mf[:] = 0.0
+        member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members,
+                      cl_ptr, cl_share, cl_cable, plastic)
+        g = motion_rate(g, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, tcur)
+    if act:
+        g = actuator_rate(g, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)
+    return g
+
+
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
 def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
         prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic, track, peak, f_ext, inv_m, free, stage,
         has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, ground, gp, gn, gk,
         friction, mu, reg, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere, sk_radius, timed, t0, x_ref,
         fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, driven, act, am, aptr, akind, aprm, atptr, at, av,
-        rest0, ea):  # pragma: no cover - jitted
+        rest0, ea, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, X0, mf):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]
@@ -567,10 +633,10 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     geo = False  # the members' damping geometry in ve, vc is of the current positions
     tcur = t0  # the state's time, advanced step by step as the numpy path does
     fe = fe_t if timed else f_ext
-    drives = timed or act  # the drives' work ∂E/∂t is integrated step by step
-    g0 = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
-    if act:
-        g0 = actuator_rate(g0, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)
+    g0 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea,
+                    am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t,
+                    ll, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable,
+                    plastic, tcur)  # ∂E/∂t of the drives (0 without any)
     for _ in range(n_steps):
         ts = tcur  # the time of the coming kick: the drifts so far advance it
         if stage:  # half a velocity stage before the symplectic step (docs/physics.md §13); the stage that ended
@@ -584,15 +650,14 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             if kinds[o] == 0:  # drift
                 drift_flat(x, v, c)
                 ts += c
+                place(mov, x, v, X0, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, ts)
                 valid = False
                 o += 1
                 continue
             fresh = not valid  # kick, with the drift after it (within the step) in the same pass
             if fresh:
-                if timed:
-                    timed_load(f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, ts)
-                if act:  # the actuated rest lengths and stiffnesses at the kick's time
-                    actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, ts)
+                at_time(timed, f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, rest, k, rest0, ea,
+                        am, aptr, akind, aprm, atptr, at, av, ts)
                 member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
                               cl_members, cl_ptr, cl_share, cl_cable, plastic)
                 contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere,
@@ -603,6 +668,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             kick(x, v, a, f, fe, inv_m, free, c, fresh, coefs[o + 1] * h if drift else 0.0, drift)
             if drift:
                 ts += coefs[o + 1] * h
+                place(mov, x, v, X0, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, ts)
                 valid = False
                 o += 2
             else:
@@ -613,12 +679,13 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                            reg)
             geo = True
         tcur += h
-        if drives:  # ∂E/∂t over the step by the trapezoidal rule (the numpy path's operations)
-            g1 = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
-            if act:
-                g1 = actuator_rate(g1, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)
-            driven = driven + 0.5 * h * (g0 + g1)
-            g0 = g1
+        # ∂E/∂t over the step by the trapezoidal rule (the numpy path's operations; it stays 0 without drives)
+        g1 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0,
+                        ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v,
+                        mf, t, ll, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share,
+                        cl_cable, plastic, tcur)
+        driven = driven + 0.5 * h * (g0 + g1)
+        g0 = g1
         if track:  # strains from the structure's own rest lengths, as the numpy path measures them
             track_peak(x, members, rest0, peak)
     return n_eval, valid, driven

@@ -218,9 +218,9 @@ class TrussModel:
         st = self.assembler.member_state(x, law_state=law_state, rest=rest)
         if self.motions:  # the drivers' power f_int·v on the moved DOFs
             f_int = mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
-            for mo in self.motions:
+            for mo in self.motions:  # each dot product summed in order, as the fused kernel sums it
                 d = np.asarray(mo.displacement)
-                rate += mo.factor.rate(t) * float(np.sum(f_int * d))
+                rate += mo.factor.rate(t) * float(np.add.accumulate((f_int * d).ravel())[-1])
         if rest is not None:
             u = self.assembler.member_energy(x, st, rest=rest)
             c = self.assembler.clusters  # a segment's ratio l/l̄ is its cluster's, L_c/l̄_c

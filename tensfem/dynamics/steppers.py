@@ -254,6 +254,23 @@ def _actuator_arrays(model: TrussModel) -> tuple[Any, ...]:
             np.ascontiguousarray(s.rest_length), np.ascontiguousarray(s.axial_stiffness))
 
 
+def _motion_arrays(model: TrussModel) -> tuple[Any, ...]:
+    """The prescribed motions for the kernel: a flag, their displacement patterns (n_motions, n_nodes, dim), factor
+    kinds, sine parameters, table offsets, times and values, the reference positions and a scratch array for the
+    drivers' f_int."""
+    n, dim = model.shape
+    mos = model.motions
+    rows = [_factor_row(mo.factor) for mo in mos]
+    tptr = np.zeros(len(rows) + 1, dtype=np.int64)
+    np.cumsum([r[2].size for r in rows], out=tptr[1:])
+    d = np.ascontiguousarray(np.array([np.asarray(mo.displacement, dtype=np.float64) for mo in mos]).reshape(-1, n,
+                                                                                                           dim))
+    return (bool(mos), d, np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows]).reshape(-1, 4),
+            tptr, np.concatenate([r[2] for r in rows] + [np.zeros(0)]),
+            np.concatenate([r[3] for r in rows] + [np.zeros(0)]), np.ascontiguousarray(model.structure.nodes),
+            np.zeros((n, dim)))
+
+
 def _striker_arrays(model: TrussModel) -> tuple[Any, ...]:
     """The strikers as flat arrays: nodes, target offsets and targets (CSR), stiffness, plane normals, sphere flags,
     radii."""
@@ -318,7 +335,8 @@ class NumbaStepper:
         yl = np.flatnonzero(code == YIELDING).astype(np.int64)
         marked, *clusters = _cluster_arrays(s, code)
         # actuated members: the kernel updates working copies of k and l̄ at every force evaluation
-        self._act = _actuator_arrays(model)
+        self._act = (*_actuator_arrays(model), *_motion_arrays(model))
+        self._model = model
         k_w, rest_w = np.array(s.stiffness, order="C"), np.array(s.rest_length, order="C")  # writable copies
         self._laws: tuple[Any, ...] = (members, marked, k_w, rest_w, bool(tab.size or yl.size), tab, yl, lid,
                                        prm, breaks, pc, *clusters)
@@ -347,7 +365,10 @@ class NumbaStepper:
         self._blank = State(0.0, s.nodes, np.zeros(model.shape), None, 0, model.initial_law_state())
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
-        return self.scheme.init(0.0, x, v, law_state)
+        s = self.scheme.init(0.0, x, v, law_state)
+        if self._model.motions:  # as the numpy stepper starts: the moved DOFs where their motions have them
+            self._model.place(s.x, s.v, 0.0)
+        return s
 
     def load(self) -> None:
         """Load (or compile) the kernel now, by a call of zero steps, so that the first timed ``advance``
@@ -399,9 +420,11 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return "numba is not installed (pip install 'tensfem[fast]')"
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
-    if model.motions:
-        return "the fused kernel has no prescribed motions yet (they run on the numpy stepper)"
-    factors = [tl.factor for tl in model.timed_loads] + [a.factor for a in model.actuators]
+    if model.motions and (model.has_velocity_stage or model.actuators or model.structure.law_set.has_state):
+        return ("the fused kernel runs prescribed motions without damping, friction, actuators or laws with an "
+                "internal state (the numpy stepper runs them)")
+    factors = [tl.factor for tl in model.timed_loads] + [a.factor for a in model.actuators] + [
+        mo.factor for mo in model.motions]
     if any(not isinstance(f, (Table, Sine)) for f in factors):
         return "the fused kernel runs Table and Sine load histories and actuators only"
     return _why_not_fused_actuators(model) or _why_not_fused_laws(model)
