@@ -64,6 +64,13 @@ N_KERNEL_PARAMS = 8  # width of a law's row in the kernel's parameter table
 LINEAR, CABLE, TABULATED, YIELDING = 0, 1, 2, 3
 
 
+def _positive_parameter(law: object, name: str, unit: str = "") -> None:
+    """Refuse a law parameter that is not a positive, finite number, naming the law and the parameter."""
+    v = getattr(law, name)
+    if not (np.isfinite(v) and v > 0):
+        raise ValidationError(f"{type(law).__name__}.{name}", f"must be positive and finite{unit}, got {v!r}")
+
+
 class MemberLaw(abc.ABC):
     """Axial force law of a member, a function of its stretch s = l − l̄ (see the module docstring).
 
@@ -157,9 +164,7 @@ class YieldingCable(MemberLaw):
     carries_compression: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.yield_strain) and self.yield_strain > 0):
-            raise ValidationError("YieldingCable.yield_strain", f"must be positive and finite, got "
-                                                                f"{self.yield_strain!r}")
+        _positive_parameter(self, "yield_strain")
 
     def force(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray
               ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -210,9 +215,7 @@ class BreakingCable(MemberLaw):
     state_event: ClassVar[str] = "rupture"
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.rupture_strain) and self.rupture_strain > 0):
-            raise ValidationError("BreakingCable.rupture_strain", f"must be positive and finite, got "
-                                                                  f"{self.rupture_strain!r}")
+        _positive_parameter(self, "rupture_strain")
 
     def force(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray
               ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -253,9 +256,7 @@ class BucklingBar(MemberLaw):
     type_name: ClassVar[str] = "buckling_bar"
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.bending_stiffness) and self.bending_stiffness > 0):
-            raise ValidationError("BucklingBar.bending_stiffness", f"must be positive and finite [N·m²], got "
-                                                                   f"{self.bending_stiffness!r}")
+        _positive_parameter(self, "bending_stiffness", " [N·m²]")
 
     def critical_load(self, rest: FloatArray) -> FloatArray:
         """Euler's load π² EI/l̄² of each member [N]."""
