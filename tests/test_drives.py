@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -30,6 +31,21 @@ def test_table_and_sine_factors():
         Table([0.0, 0.0], [1.0, 2.0])
 
 
+def _harmonically_driven(model: TrussModel, x0: np.ndarray, amplitude: float, w_drive: float, backend: str
+                         ) -> list[tuple[Any, float, float, float]]:
+    """Runs of 3 s at dt = 1e-3 and 5e-4 s of the oscillator (mass M on stiffness K, node 1 at rest length L, from
+    rest) driven at w_drive: each trajectory, its largest departure from the closed form
+    u = A (sin w_d t − (w_d/ω) sin ω t), the largest |u|, and its largest audit error."""
+    w = math.sqrt(K / M)
+    out = []
+    for dt in (1e-3, 5e-4):
+        tr = simulate(model, x0, None, 3.0, dt=dt, record=Recorder(10, ("x",)), backend=backend)
+        u = amplitude * (np.sin(w_drive * tr.t) - w_drive / w * np.sin(w * tr.t))
+        out.append((tr, float(np.abs(tr.x[:, 1, 0] - L - u).max()), float(np.abs(u).max()),
+                    float(np.abs(tr.energy[:, 2] - tr.energy[0, 2]).max())))
+    return out
+
+
 def test_a_harmonic_load_drives_the_oscillator_as_its_closed_form_and_the_audit_closes_at_second_order():
     s = bar()
     f0, w_load = 1.0, 3.0
@@ -37,12 +53,12 @@ def test_a_harmonic_load_drives_the_oscillator_as_its_closed_form_and_the_audit_
     force[1, 0] = f0
     model = TrussModel(s, timed_loads=[TimedLoad(force, Sine(1.0, w_load / (2 * math.pi)))])
     w = math.sqrt(K / M)
-    audits = []
-    for dt in (1e-3, 5e-4):
-        tr = simulate(model, s.nodes, None, 3.0, dt=dt, record=Recorder(10, ("x",)), backend="numpy")
-        u = f0 / M / (w * w - w_load ** 2) * (np.sin(w_load * tr.t) - w_load / w * np.sin(w * tr.t))
-        assert np.abs(tr.x[:, 1, 0] - L - u).max() < 1e-10 * np.abs(u).max()
-        audits.append(np.abs(tr.energy[:, 2] - tr.energy[0, 2]).max())
+    amplitude = f0 / M / (w * w - w_load ** 2)
+    runs = _harmonically_driven(model, s.nodes, amplitude, w_load, "numpy")
+    for _, error, u_max, _ in runs:
+        assert error < 1e-10 * u_max
+    tr = runs[-1][0]
+    audits = [a for *_, a in runs]
     assert 3.5 < audits[0] / audits[1] < 4.5  # the trapezoidal rule on ∂E/∂t: second order
     assert audits[1] < 1e-4 * np.abs(tr.energy[:, 0]).max()
 
@@ -247,13 +263,12 @@ def test_base_excitation_drives_the_mass_as_its_closed_form_and_the_driver_work_
     d[0, 0] = amp
     model = TrussModel(s, motions=[Motion(d, Sine(1.0, w_base / (2 * math.pi)))])
     w = math.sqrt(K / M)
-    audits = []
-    for dt in (1e-3, 5e-4):
-        tr = simulate(model, s.nodes, None, 3.0, dt=dt, record=Recorder(10, ("x",)), backend="auto")
-        u = amp * w * w / (w * w - w_base ** 2) * (np.sin(w_base * tr.t) - w_base / w * np.sin(w * tr.t))
-        assert np.abs(tr.x[:, 1, 0] - 1.0 - u).max() < 1e-10 * amp
+    runs = _harmonically_driven(model, s.nodes, amp * w * w / (w * w - w_base ** 2), w_base, "auto")
+    for tr, error, _, _ in runs:
+        assert error < 1e-10 * amp
         assert np.abs(tr.x[:, 0, 0] - amp * np.sin(w_base * tr.t)).max() < 1e-15
-        audits.append(np.abs(tr.energy[:, 2] - tr.energy[0, 2]).max())
+    tr = runs[-1][0]
+    audits = [a for *_, a in runs]
     assert tr.status == 0 and tr.t_energy[-1] == pytest.approx(3.0)  # on the fused kernel where numba is
     assert audits[1] < audits[0] / 3.5 and audits[1] < 1e-4 * np.abs(tr.energy[:, 8]).max()
 
