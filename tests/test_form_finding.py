@@ -10,22 +10,23 @@ import pytest
 from scipy.optimize import minimize
 
 import tensfem as tf
-from tensfem.builders.prism import prism
+from tensfem.builders.prism import prism, twist_angle
 from tensfem.errors import ValidationError
 from tensfem.selfstress import analyze_equilibrium, super_stability
 from tensfem.statics.relax import relax
-from tensfem.verification.cases import octahedron, twist
+from tensfem.verification.cases import octahedron
 
 
 @pytest.mark.parametrize("n", [3, 4, 5])
 def test_the_n_prism_twists_to_its_self_stressed_angle_from_its_rest_lengths(n: int) -> None:
     target = 90.0 + 180.0 / n
     rest = prism(n, prestrain=1e-3, supports="none").structure.rest_length  # at the self-stressed twist
-    guess = prism(n, twist_deg=target - 20.0, supports="none").structure.replace(rest_length=rest)
+    start = prism(n, twist_deg=target - 20.0, supports="none")
+    guess = start.structure.replace(rest_length=rest)
     r = relax(guess)
     assert r.success, r.message
-    assert twist(guess.nodes, n) == pytest.approx(target - 20.0)
-    assert abs(twist(r.x, n) - target) < 1e-8
+    assert twist_angle(guess.nodes, start) == pytest.approx(target - 20.0)
+    assert abs(twist_angle(r.x, start) - target) < 1e-8
 
 
 def test_the_expanded_octahedron_takes_its_proportions_from_equal_cable_rest_lengths() -> None:

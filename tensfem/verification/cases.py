@@ -12,7 +12,7 @@ from scipy.special import ellipe, ellipk
 
 from ..assembly import Assembler
 from ..bloch import cell, dispersion
-from ..builders.prism import prism
+from ..builders.prism import prism, twist_angle
 from ..builders.two_string import two_string
 from ..builders.von_mises import von_mises
 from ..dynamics import Damping, Recorder, Striker, TrussModel, simulate, with_striker
@@ -119,16 +119,6 @@ def t_prism_curve() -> list[Check]:
     return out
 
 
-def twist(x: np.ndarray, n: int) -> float:
-    """The angle [°] from bottom node 0 to the top node its bar joins, about an n-prism's axis."""
-    b, t = x[:n], x[n:]
-    axis = np.cross(b[1] - b[0], b[2] - b[0])
-    axis /= np.linalg.norm(axis)
-    u, w = b[0] - b.mean(axis=0), t[0] - t.mean(axis=0)
-    u, w = u - axis * (u @ axis), w - axis * (w @ axis)
-    return math.degrees(math.atan2(float(np.cross(u, w) @ axis), float(u @ w)))
-
-
 @case("n_prism_twist", "form finding; self-stress",
       f"the regular n-prism's self-stressed twist 90° + 180°/n (Kenner; {DOC} §4)")
 def n_prism_twist() -> list[Check]:
@@ -136,9 +126,10 @@ def n_prism_twist() -> list[Check]:
     for n in (3, 4, 5, 6):
         target = 90.0 + 180.0 / n
         rest = prism(n, prestrain=1e-3, supports="none").structure.rest_length
-        guess = prism(n, twist_deg=target - 20.0, supports="none").structure.replace(rest_length=rest)
-        r = relax(guess)
-        out.append(Check(f"{n}-prism twist found from its rest lengths [°]", target, twist(r.x, n), 1e-8, False))
+        start = prism(n, twist_deg=target - 20.0, supports="none")
+        r = relax(start.structure.replace(rest_length=rest))
+        out.append(Check(f"{n}-prism twist found from its rest lengths [°]", target, twist_angle(r.x, start), 1e-8,
+                         False))
         free = prism(n, supports="none").structure
         out.append(Check(f"{n}-prism self-stress states at that twist", 1.0,
                          float(analyze_equilibrium(free).n_self_stress), 0.0, False))
