@@ -119,6 +119,7 @@ class Assembler:
         self._members = s.members
         self.laws = s.law_set
         self.clusters = s.cluster_map
+        self._shares = None if self.clusters is None else self.clusters.shares(s.rest_length)  # the structure's own
         # reference member vectors and lengths, for stretches computed from displacements (member_state)
         self._ref_vec = s.nodes[s.members[:, 1]] - s.nodes[s.members[:, 0]]
         self._ref_len = np.sqrt(np.einsum("ij,ij->i", self._ref_vec, self._ref_vec))
@@ -170,7 +171,7 @@ class Assembler:
             stretch = ((2.0 * np.einsum("ij,ij->i", self._ref_vec, dU) + np.einsum("ij,ij->i", dU, dU))
                        / (length + self._ref_len) + (self._ref_stretch if own else self._ref_len - rest_l))
         if self.clusters is not None:  # each segment takes its share of its cluster's elongation
-            stretch = self.clusters.pool(stretch, rest_l)
+            stretch = self.clusters.pool(stretch, rest_l, self._shares if own else None)
         state = self._zero_state if law_state is None else np.asarray(law_state, dtype=np.float64)
         t, k_t, new_state = self.laws.force(stretch, rest_l, k, state)
         return MemberState(length, direction, k_t, t, stretch, new_state, None if own else rest_l)

@@ -73,12 +73,15 @@ class ClusterMap:
         """Σ over each cluster's segments of a per-member quantity, shape (n_clusters,) (summed in path order)."""
         return np.asarray(np.bincount(self.owner, v[self.members], self.n_clusters), dtype=np.float64)
 
-    def pool(self, v: FloatArray, rest: FloatArray) -> FloatArray:
+    def shares(self, rest: FloatArray) -> FloatArray:
+        """Each segment's share l̄_s/l̄_c of its cluster's rest length, in the order of ``members``."""
+        return np.asarray(rest[self.members] / self.totals(rest)[self.owner], dtype=np.float64)
+
+    def pool(self, v: FloatArray, rest: FloatArray, shares: FloatArray | None = None) -> FloatArray:
         """A copy of the per-member ``v`` in which each segment holds the share l̄_s/l̄_c of its cluster's total
-        (``rest``: the members' rest lengths)."""
+        (``rest``: the members' rest lengths; ``shares``: their :meth:`shares`, when known)."""
         out = v.copy()
-        m = self.members
-        out[m] = rest[m] / self.totals(rest)[self.owner] * self.totals(v)[self.owner]
+        out[self.members] = (self.shares(rest) if shares is None else shares) * self.totals(v)[self.owner]
         return out
 
     def cluster_tangent(self, k_eff: FloatArray, rest: FloatArray) -> FloatArray:

@@ -300,7 +300,7 @@ def _cluster_arrays(s: Any, code: NDArray[np.int64]) -> tuple[Any, ...]:
     marked = code.copy()
     marked[c.members] = CLUSTERED
     ptr = np.append(c.first, c.members.size).astype(np.int64)
-    share = s.rest_length[c.members] / c.totals(s.rest_length)[c.owner]
+    share = c.shares(s.rest_length)
     return (np.ascontiguousarray(marked), np.ascontiguousarray(c.members), ptr, np.ascontiguousarray(share),
             np.ascontiguousarray(code[c.members[c.first]] == CABLE))
 
