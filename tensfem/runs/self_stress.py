@@ -56,14 +56,17 @@ def own_residual(s: Structure) -> tuple[float, float]:
     return float(np.abs(f).max(initial=0.0)), float(np.abs(st.force).max(initial=0.0))
 
 
-def _stability(s: Structure, an: EquilibriumAnalysis) -> tuple[Structure, str, PrestressStability | None]:
+def _stability(s: Structure, an: EquilibriumAnalysis, own: tuple[float, float] | None = None
+               ) -> tuple[Structure, str, PrestressStability | None]:
     """The structure's own prestress if it has one in equilibrium, else its feasible self-stress at a nominal
-    prestrain (an own prestress out of equilibrium, such as one whose cables went slack, is not a self-stress)."""
-    residual, top = own_residual(s)
+    prestrain (an own prestress out of equilibrium, such as one whose cables went slack, is not a self-stress).
+    ``own``: :func:`own_residual` of the structure, when known."""
+    residual, top = own_residual(s) if own is None else own
     if top > 0 and residual <= EQUILIBRIUM_RTOL * top:
-        t = Assembler(s).member_state(s.nodes).force
+        asm = Assembler(s)
+        st = asm.member_state(s.nodes)
         return s, "the structure's own prestress", prestress_stability(
-            s, Assembler(s).tangent_stiffness(s.nodes, reduced=True), t, analysis=an)
+            s, asm.tangent_stiffness(s.nodes, reduced=True, state=st), st.force, analysis=an)
     why = (f"its own forces are out of equilibrium by {residual:.3g} N, so " if top > 0 else "")
     fs = feasible_self_stress(s, an)
     if not fs.feasible:
@@ -75,7 +78,7 @@ def _stability(s: Structure, an: EquilibriumAnalysis) -> tuple[Structure, str, P
 
 
 def _summary(scene: Scene, s: Structure, an: EquilibriumAnalysis, source: str, st: PrestressStability | None,
-             feasible: Any) -> dict[str, Any]:
+             residual: float, feasible: Any) -> dict[str, Any]:
     lhs, rhs = an.maxwell_calladine()
     sv = np.sort(an.singular_values)
     return {
@@ -89,7 +92,7 @@ def _summary(scene: Scene, s: Structure, an: EquilibriumAnalysis, source: str, s
         "feasible_prestress": bool(feasible.feasible), "feasible_margin": feasible.margin,
         "unstressable_members": feasible.unstressable.tolist(),
         "prestress_tested": source,
-        "own_force_residual_N": own_residual(s)[0],
+        "own_force_residual_N": residual,
         "prestress_stable": None if st is None else st.stable,
         "lowest_stress_stiffness": None if st is None else st.lowest_stress_stiffness,
         "lowest_tangent_eigenvalue": None if st is None else st.lowest_tangent,
@@ -161,8 +164,9 @@ def describe(scene: Scene, s: Mapping[str, Any]) -> str:
 def _analyse(scene: Scene, s: Structure, out: Path, plots_enabled: bool) -> dict[str, Any]:
     an = analyze_equilibrium(s)
     feasible = feasible_self_stress(s, an)
-    ps, source, st = _stability(s, an)
-    summary = _summary(scene, s, an, source, st, feasible)
+    own = own_residual(s)
+    ps, source, st = _stability(s, an, own)
+    summary = _summary(scene, s, an, source, st, own[0], feasible)
     summary.update(_super(ps, st))
     _vtu(out, ps, an, feasible, st)
     pictures = []
