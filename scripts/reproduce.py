@@ -36,6 +36,7 @@ from tensfem.studies.reference import (
     BEAM3D_EHAT,
     BEAM3D_EHAT_DROPS,
     CHAIN_WAVE_SUPPORT_UNITS,
+    NESTERENKO_WIDTHS,
     PRISM_FITS,
     STRIP_COLLISION_EHAT_DROP,
     STRIP_EHAT_AT_0073,
@@ -105,7 +106,7 @@ def prism_rows(rep: Report) -> None:
     for png in ("force_fits.png", "deformation.png"):
         if (rep.out / "prism" / png).exists():
             shutil.copy(rep.out / "prism" / png, rep.figs / f"prism_{png}")
-    for n, paper in ((1.5, 4.97), (3.0, 2.22)):  # eq. 2 as the paper evaluates it
+    for n, paper in NESTERENKO_WIDTHS:
         rep.compare(f"Nesterenko L_n / a for n = {n:g}", paper,
                     nesterenko(1.0, n, 1.0, 1.0, 0.1).wave_width_units, 0.0, "Sect. 2, eq. 2")
 

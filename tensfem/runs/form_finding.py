@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..assembly import Assembler
+from ..errors import ValidationError
 from ..formats.files import write_json, write_text
 from ..formats.structure_file import write_structure
 from ..reports.markdown import environment, footer, md_table
@@ -21,7 +22,7 @@ from ..selfstress import DENSE_LIMIT, analyze_equilibrium
 from ..statics.relax import Relaxed, relax
 from ..structure import Structure
 
-__all__ = ["describe", "relaxed_forces", "run", "solve_scene"]
+__all__ = ["describe", "relaxed_forces", "run", "solve_scene", "target_forces"]
 
 
 def _loads(req: RunRequest) -> np.ndarray:
@@ -37,7 +38,8 @@ def _lengths(s: Structure, which: np.ndarray) -> dict[str, float] | None:
     return {"min": float(L.min()), "max": float(L.max())}
 
 
-def _summary(scene: Scene, start: Structure, r: Relaxed, wall_s: float) -> dict[str, Any]:
+def _summary(scene: Scene, start: Structure, r: Relaxed, targets: np.ndarray | None, wall_s: float
+             ) -> dict[str, Any]:
     s = r.structure
     free = int((~s.fixed).sum())
     counts = None
@@ -54,8 +56,16 @@ def _summary(scene: Scene, start: Structure, r: Relaxed, wall_s: float) -> dict[
         "bar_lengths_m": _lengths(s, s.is_bar), "cable_lengths_m": _lengths(s, s.is_cable),
         "member_force_N": {"min": float(force.min(initial=0.0)), "max": float(force.max(initial=0.0))},
         "slack_cables": int(np.sum(s.is_cable & (force <= 0))),
+        **_target_summary(targets, force),
         "self_stress": counts, "wall_s": wall_s, "environment": environment(),
     }
+
+
+def _target_summary(targets: np.ndarray | None, force: np.ndarray) -> dict[str, Any]:
+    """The members with target forces and the largest miss [N]."""
+    given = np.zeros(force.size, dtype=bool) if targets is None else ~np.isnan(targets)
+    miss = float(np.abs(force[given] - targets[given]).max(initial=0.0)) if targets is not None else 0.0
+    return {"n_target_forces": int(given.sum()), "target_force_miss_N": miss}
 
 
 def relaxed_forces(r: Relaxed) -> np.ndarray:
@@ -63,13 +73,35 @@ def relaxed_forces(r: Relaxed) -> np.ndarray:
     return np.asarray(Assembler(r.structure).member_state(r.x).force)
 
 
+def target_forces(req: RunRequest) -> np.ndarray | None:
+    """The [[target_force]] tables as relax's ``forces`` (NaN where the rest length governs), or None."""
+    tables = req.scene.sections["target_force"]
+    if not tables:
+        return None
+    out = np.full(req.composed.structure.n_members, np.nan)
+    for i, t in enumerate(tables):
+        key = f"[[target_force]] #{i + 1} members"
+        idx = req.composed.members(t["members"], key)
+        if not np.isnan(out[idx]).all():
+            raise req.scene.error(key, f"member {int(idx[~np.isnan(out[idx])][0])} already has a target force")
+        out[idx] = t["force"]
+    return out
+
+
 def solve_scene(req: RunRequest) -> SceneResult:
     """The ``form_finding`` kind without files."""
     t0 = time.perf_counter()
     s = req.composed.structure
     ff = req.scene.sections["form_finding"]
-    r = relax(s, load=_loads(req), rtol=ff["rtol"], max_steps=ff["max_steps"], polish=ff["polish"])
-    summary = _summary(req.scene, s, r, time.perf_counter() - t0 + req.build_s)
+    forces = target_forces(req)
+    try:
+        r = relax(s, load=_loads(req), forces=forces, rtol=ff["rtol"], max_steps=ff["max_steps"],
+                  polish=ff["polish"])
+    except ValidationError as exc:
+        if exc.field != "relax.forces":
+            raise
+        raise req.scene.error("[[target_force]]", exc.problem) from None
+    summary = _summary(req.scene, s, r, forces, time.perf_counter() - t0 + req.build_s)
     return SceneResult(req.scene, "form_finding", summary, structure=r.structure)
 
 

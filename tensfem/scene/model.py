@@ -17,6 +17,8 @@ Layout::
     [analysis]       type = "dynamic" (default) | "static" | "self_stress" | "modal" | "dispersion" |
                      "form_finding", and what to analyse
     [form_finding]   rtol, max_steps, polish: the shape the rest lengths take (dynamic relaxation)
+    [[target_force]] form finding: members = "SET" (or indices), force [N]: their rest lengths become unknowns,
+                     found with the shape so that they carry it (Levenberg–Marquardt)
     [[support]]      nodes = "SET" (or indices), fix = ["x", "y", "z"]
     [[cluster]]      nodes = [path], axial_stiffness, rest_length | prestrain, friction (0), name: one cable through
                      the path's inner nodes as frictionless pulleys (docs/physics.md §15)
@@ -296,6 +298,7 @@ DISPERSION_OUTPUT_SCHEMA: Spec = {"plots": ((bool,), True, None)}
 FORM_FINDING_SCHEMA: Spec = {"rtol": (NUM, default_of(relax, "rtol"), positive),
                              "max_steps": ((int,), default_of(relax, "max_steps"), int_at_least(1)),
                              "polish": ((bool,), default_of(relax, "polish"), None)}
+TARGET_FORCE_SCHEMA: Spec = {"members": ((str, int, list), None, None), "force": (NUM, None, finite)}
 FORM_FINDING_OUTPUT_SCHEMA: Spec = {"plots": ((bool,), True, None)}
 MODAL_OUTPUT_SCHEMA: Spec = {"vtu": ((bool,), True, None), "plots": ((bool,), True, None),
                              "animate": ((list,), [], _mode_numbers)}
@@ -656,10 +659,12 @@ register(AnalysisKind(
     sections={"periodicity": Section(PERIODICITY_SCHEMA, required=True), "dispersion": Section(DISPERSION_SCHEMA)},
     output=DISPERSION_OUTPUT_SCHEMA))
 register(AnalysisKind(
-    "form_finding", "the equilibrium shape from the rest lengths by dynamic relaxation (kinetic damping + Newton)",
+    "form_finding", "the equilibrium shape from the rest lengths (dynamic relaxation: kinetic damping + Newton), "
+                    "or with target forces in chosen members (Levenberg–Marquardt)",
     run="tensfem.runs.form_finding:run", solve="tensfem.runs.form_finding:solve_scene",
     describe="tensfem.runs.form_finding:describe", check=_form_finding_check,
-    sections={"form_finding": Section(FORM_FINDING_SCHEMA)}, output=FORM_FINDING_OUTPUT_SCHEMA))
+    sections={"form_finding": Section(FORM_FINDING_SCHEMA), "target_force": Section(TARGET_FORCE_SCHEMA, array=True)},
+    output=FORM_FINDING_OUTPUT_SCHEMA))
 
 
 #: limits checked before a scene is parsed (a hostile file must not exhaust the parser)

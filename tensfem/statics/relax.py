@@ -11,13 +11,15 @@ motions and its tangent is singular).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
 
 from ..assembly import Assembler, MemberState
 from ..errors import ValidationError
+from ..laws import Cable, LinearElastic
 from ..structure import Structure
 
 __all__ = ["Relaxed", "relax"]
@@ -28,6 +30,8 @@ FloatArray = NDArray[np.float64]
 POLISH_LIMIT = 3000
 #: with the polish, dynamic relaxation first stops at this residual (relative to the force scale): Newton's basin
 NEWTON_START = 1e-4
+#: residual evaluations of the Levenberg–Marquardt solve for target forces, per free DOF
+LM_EVALUATIONS = 100
 #: the round-off floor of the residual, in units of ε max(abs(x)) k_max (no smaller residual is resolved)
 ROUNDOFF = 16
 
@@ -86,16 +90,20 @@ class _Fictitious:
     def scale(self, st: MemberState) -> float:
         return max(float(np.abs(st.force).max(initial=0.0)), float(np.abs(self.f_ext).max(initial=0.0)), 1e-300)
 
+    def state(self, x: FloatArray) -> MemberState:
+        return self.asm.member_state(x)
+
     def residual(self, x: FloatArray) -> tuple[FloatArray, MemberState]:
-        st = self.asm.member_state(x)
+        st = self.state(x)
         r = self.f_ext - self.asm.internal_force(x, st).ravel()
         out = np.zeros_like(r)
         out[self.free] = r[self.free]
         return out, st
 
 
-def relax(structure: Structure, x0: ArrayLike | None = None, *, load: ArrayLike | None = None, rtol: float = 1e-12,
-          max_steps: int = 200_000, polish: bool = True) -> Relaxed:
+def relax(structure: Structure, x0: ArrayLike | None = None, *, load: ArrayLike | None = None,
+          forces: ArrayLike | None = None, rtol: float = 1e-12, max_steps: int = 200_000, polish: bool = True
+          ) -> Relaxed:
     """The equilibrium shape of ``structure`` (its members' rest lengths and stiffnesses, its supports) under
     ``load`` [N] (n_nodes × dim; default none), relaxed from ``x0`` (default: its nodes) by kinetic damping.
 
@@ -105,6 +113,12 @@ def relax(structure: Structure, x0: ArrayLike | None = None, *, load: ArrayLike 
     which take the residual to round-off. ``max_steps`` bounds the relaxation steps; a run that reaches it
     returns with ``success`` False and says so.
 
+    ``forces``: target axial forces [N] (n_members; NaN where the member's rest length governs) for members of a
+    linear law (bars, cables). Their rest lengths are then unknowns: the shape is the one in which they carry
+    those forces while the other members keep their rest lengths, and the result's structure has the rest
+    lengths that give them (docs/physics.md §16). Such an equilibrium is often unstable at constant force (a
+    saddle of the energy, which dynamic relaxation cannot find), so Levenberg–Marquardt finds it from ``x0``.
+
     Examples
     --------
     >>> found = relax(guess)                       # doctest: +SKIP
@@ -112,8 +126,32 @@ def relax(structure: Structure, x0: ArrayLike | None = None, *, load: ArrayLike 
     """
     s = structure
     X, f = _checked(s, x0, load, rtol, max_steps)
-    asm = Assembler(s)
-    fic = _Fictitious(asm, np.where(s.fixed.ravel(), 0.0, f), X)
+    target, goal = _targets(s, forces, polish)
+    if target.any():
+        x, n_newton = _at_target_forces(s, X, f, target, goal)
+        n_steps, n_peaks, history = 0, 0, list[float]()
+        s = s.replace(rest_length=_rest_for(s, target, goal, _lengths(s, x.reshape(s.nodes.shape))))
+    else:
+        x, n_steps, n_peaks, n_newton, history = _relax(s, X, f, rtol, max_steps, polish)
+    fic = _Fictitious(Assembler(s), np.where(s.fixed.ravel(), 0.0, f), X)
+    res, scale = fic.measure(x)
+    miss = float(np.abs(fic.state(x).force - goal)[target].max(initial=0.0))
+    ok = res <= max(rtol * scale, fic.floor) and miss <= max(rtol * scale, fic.floor)
+    how = (f"{n_newton} Levenberg–Marquardt iterations, {int(target.sum())} members at their target forces to "
+           f"{miss:.3g} N" if target.any() else
+           f"{n_steps} relaxation steps ({n_peaks} kinetic-energy peaks) and {n_newton} Newton steps")
+    msg = (f"in equilibrium to {res:.3g} N ({res / scale:.2g} of the largest force) after {how}" if ok else
+           f"not in equilibrium after {how}: the largest residual is {res:.3g} N ({res / scale:.2g} of the "
+           f"largest force" + ("" if target.any() else f"; max_steps = {max_steps}") + ")")
+    xs = x.reshape(s.nodes.shape)
+    return Relaxed(s.replace(nodes=xs), xs, bool(ok), msg, res, scale, n_steps, n_peaks, n_newton,
+                   np.asarray(history, dtype=np.float64))
+
+
+def _relax(s: Structure, X: FloatArray, f: FloatArray, rtol: float, max_steps: int, polish: bool
+           ) -> tuple[FloatArray, int, int, int, list[float]]:
+    """Kinetic damping (and Newton's finish) from X: positions (flat), steps, peaks, Newton steps, history."""
+    fic = _Fictitious(Assembler(s), np.where(s.fixed.ravel(), 0.0, f), X)
     newton = polish and fic.free.size <= POLISH_LIMIT
     x, n_steps, n_peaks, n_newton = X.ravel(), 0, 0, 0
     history: list[float] = []
@@ -127,15 +165,78 @@ def relax(structure: Structure, x0: ArrayLike | None = None, *, load: ArrayLike 
         res, scale = fic.measure(x)
         if res <= max(rtol * scale, fic.floor) or n_steps >= max_steps:
             break
-    res, scale = fic.measure(x)
-    ok = res <= max(rtol * scale, fic.floor)
-    msg = (f"in equilibrium to {res:.3g} N ({res / scale:.2g} of the largest force) after {n_steps} relaxation "
-           f"steps ({n_peaks} kinetic-energy peaks) and {n_newton} Newton steps" if ok else
-           f"not in equilibrium after {n_steps} relaxation steps: the largest residual is {res:.3g} N "
-           f"({res / scale:.2g} of the largest force; max_steps = {max_steps})")
-    xs = x.reshape(s.nodes.shape)
-    return Relaxed(s.replace(nodes=xs), xs, bool(ok), msg, res, scale, n_steps, n_peaks, n_newton,
-                   np.asarray(history, dtype=np.float64))
+    return x, n_steps, n_peaks, n_newton, history
+
+
+def _at_target_forces(s: Structure, X: FloatArray, f: FloatArray, target: NDArray[np.bool_], goal: FloatArray
+                      ) -> tuple[FloatArray, int]:
+    """The shape in which the ``target`` members carry ``goal`` and the others follow their laws: the residual
+    with the targets as constant forces, driven to zero from X by scipy's Levenberg–Marquardt with the tangent
+    as its Jacobian (least squares, so that rigid-body motions and unstable equilibria are no obstacle).
+    Returns the positions (flat) and the Jacobian evaluations."""
+    fic = _ConstantForce(Assembler(s), np.where(s.fixed.ravel(), 0.0, f), X.ravel(), target, goal)
+    x0 = X.ravel().copy()
+    free = fic.free
+
+    def positions(z: FloatArray) -> FloatArray:
+        x = x0.copy()
+        x[free] = z
+        return x
+
+    def residual(z: FloatArray) -> FloatArray:
+        return fic.residual(positions(z))[0][free]
+
+    def jacobian(z: FloatArray) -> FloatArray:
+        x = positions(z)
+        st = fic.state(x)
+        return -fic.asm.tangent_stiffness_dense(x.reshape(-1, fic.dim), reduced=True, state=st)
+
+    eps = float(np.finfo(float).eps)
+    sol = least_squares(residual, x0[free], jac=jacobian, method="lm", xtol=eps, ftol=eps, gtol=eps,
+                        max_nfev=LM_EVALUATIONS * max(free.size, 1))
+    return positions(sol.x), int(sol.njev or 0)
+
+
+def _lengths(s: Structure, X: FloatArray) -> FloatArray:
+    return np.asarray(np.linalg.norm(X[s.members[:, 1]] - X[s.members[:, 0]], axis=1), dtype=np.float64)
+
+
+def _rest_for(s: Structure, target: NDArray[np.bool_], goal: FloatArray, length: FloatArray) -> FloatArray:
+    """The structure's rest lengths, those in ``target`` replaced by the ones at which a linear member of length
+    ``length`` carries ``goal``: t = EA (l − l̄)/l̄, so l̄ = EA l/(EA + t)."""
+    EA = s.axial_stiffness
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rest = np.where(target, EA * length / (EA + np.where(target, goal, 0.0)), s.rest_length)
+    return np.asarray(rest, dtype=np.float64)
+
+
+def _targets(s: Structure, forces: ArrayLike | None, polish: bool) -> tuple[NDArray[np.bool_], FloatArray]:
+    """The members with a target force and the targets (NaN elsewhere), validated."""
+    if forces is None:
+        return np.zeros(s.n_members, dtype=bool), np.full(s.n_members, np.nan)
+    goal = np.array(forces, dtype=np.float64).ravel()
+    if goal.shape != (s.n_members,):
+        raise ValidationError("relax.forces", f"expected {s.n_members} forces (NaN where the rest length governs), "
+                                              f"got {goal.size}")
+    target = ~np.isnan(goal)
+    bad = np.flatnonzero(target & ~np.isfinite(goal))
+    if bad.size:
+        raise ValidationError("relax.forces", f"member {int(bad[0])}: the target force must be finite or NaN")
+    linear = np.array([type(law) in (LinearElastic, Cable) for law in s.laws])[s.law]
+    checks = ((target & ~linear, "has a nonlinear law: target forces need a linear bar or cable"),
+              (target & s.is_cable & (goal <= 0), "is a cable: its target force must be a tension (> 0)"),
+              (target & (goal <= -s.axial_stiffness), "cannot carry it: a compression of EA or more has no rest "
+                                                      "length"))
+    for bad_mask, problem in checks:
+        if bad_mask.any():
+            raise ValidationError("relax.forces", f"member {int(np.flatnonzero(bad_mask)[0])} {problem}")
+    cm = s.cluster_map
+    if cm is not None and (target & cm.mask).any():
+        raise ValidationError("relax.forces", "a clustered cable's segments cannot take target forces")
+    if target.any() and not (polish and int((~s.fixed).sum()) <= POLISH_LIMIT):
+        raise ValidationError("relax.forces", f"target forces need Newton's method: polish = true and at most "
+                                              f"{POLISH_LIMIT} free DOFs")
+    return target, goal
 
 
 def _checked(s: Structure, x0: ArrayLike | None, load: ArrayLike | None, rtol: float, max_steps: int
@@ -152,6 +253,21 @@ def _checked(s: Structure, x0: ArrayLike | None, load: ArrayLike | None, rtol: f
     if not (isinstance(rtol, (int, float)) and rtol > 0):
         raise ValidationError("relax.rtol", f"must be positive, got {rtol!r}")
     return X, f
+
+
+class _ConstantForce(_Fictitious):
+    """The residual with the members in ``target`` at their target forces ``force`` whatever their length: their
+    axial stiffness is gone, their geometric stiffness t/l stays (the tangent of a constant-force member)."""
+
+    def __init__(self, asm: Assembler, f_ext: FloatArray, x0: FloatArray, target: NDArray[np.bool_],
+                 force: FloatArray) -> None:
+        super().__init__(asm, f_ext, x0)
+        self.target, self.force = target, force
+
+    def state(self, x: FloatArray) -> MemberState:
+        st = self.asm.member_state(x)
+        return replace(st, force=np.where(self.target, self.force, st.force),
+                       k_eff=np.where(self.target, 0.0, st.k_eff))
 
 
 def _kinetic_damping(fic: _Fictitious, x: FloatArray, rtol: float, max_steps: int

@@ -16,6 +16,8 @@ PRISM_FITS: tuple[tuple[float, float, float, float], ...] = (
     (0.30, 0.40, 63.0, 0.83),
 )
 PRISM_WINDOWS: tuple[float, ...] = (0.0, 0.05, 0.10, 0.20, 0.30, 0.40)
+# Sect. 2, eq. 2 as the paper evaluates it: Nesterenko's solitary-wave width L_n / a for (n, width)
+NESTERENKO_WIDTHS: tuple[tuple[float, float], ...] = ((1.5, 4.97), (3.0, 2.22))
 
 # Sect. 4: the 1D chain
 CHAIN_DISC_MASS_KG = PAPER_DISC_MASS_KG  # typed once, as the chain builder's default

@@ -10,6 +10,7 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
 
+from ..analysis import fit_windows, nesterenko
 from ..assembly import Assembler
 from ..bloch import cell, dispersion
 from ..builders.prism import prism, twist_angle
@@ -24,9 +25,13 @@ from ..statics.relax import relax
 from ..structure import Structure
 from ..studies.cases import trace_prism, trace_two_string
 from ..studies.dynamics_convergence import smooth_case
+from ..studies.reference import NESTERENKO_WIDTHS, PRISM_FITS, PRISM_WINDOWS
 from . import Check, case
 
 DOC = "docs/verification.md"
+#: a published two-parameter fit to a curve sampled at strains the paper does not give: tensfem's own c on the
+#: first window moves by 5 % between sampling steps of 0.001 and 0.01, its n by 0.6 % (docs/verification.md §14)
+FIT_TOL_C, FIT_TOL_N = 0.03, 0.015
 
 
 # ---------------------------------------------------------------------------- statics
@@ -119,6 +124,27 @@ def t_prism_curve() -> list[Check]:
     return out
 
 
+@case("t_prism_fits", "statics: the seed's t-prism fits (a reproduction)",
+      f"the seed paper's power laws F = c εⁿ fitted to the t-prism's curve on five strain windows (Sect. 2.1; "
+      f"{DOC} §14)")
+def t_prism_fits() -> list[Check]:
+    curve = trace_prism(prism(), eps_max=0.45, step=0.0025)
+    out = []
+    for fit, (lo, hi, c, n) in zip(fit_windows(curve.eps, curve.force, PRISM_WINDOWS, "linear"), PRISM_FITS,
+                                   strict=True):
+        out.append(Check(f"c on [{lo:g}, {hi:g}] [N]", c, fit.c, FIT_TOL_C))
+        out.append(Check(f"n on [{lo:g}, {hi:g}]", n, fit.n, FIT_TOL_N))
+    return out
+
+
+@case("nesterenko_widths", "wave theory: Nesterenko's solitary-wave width",
+      f"eq. 2 of the seed paper, L_n/a = π/(n − 1) √(n(n + 1)/6), as the paper evaluates it ({DOC} §14)")
+def nesterenko_widths() -> list[Check]:
+    # the paper prints the widths to two decimals: half a unit of the last digit is the tolerance
+    return [Check(f"L_n / a for n = {n:g}", paper, nesterenko(1.0, n, 1.0, 1.0, 0.1).wave_width_units, 0.005,
+                  False) for n, paper in NESTERENKO_WIDTHS]
+
+
 @case("n_prism_twist", "form finding; self-stress",
       f"the regular n-prism's self-stressed twist 90° + 180°/n (Kenner; {DOC} §4)")
 def n_prism_twist() -> list[Check]:
@@ -175,6 +201,22 @@ def expanded_octahedron() -> list[Check]:
             Check("self-stress states", 1.0, float(an.n_self_stress), 0.0, False),
             Check("mechanisms", 1.0, float(an.n_mechanisms), 0.0, False),
             Check("super-stable (1 = yes)", 1.0, float(super_stability(r.structure, t).super_stable), 0.0, False)]
+
+
+@case("octahedron_target_forces", "form finding with target forces",
+      f"the expanded octahedron from its struts' rest length and one tension t in all 24 cables: struts −√6 t, "
+      f"0.4 (1 − √6 t/EA) long, cables √6/4 of that ({DOC} §5)")
+def octahedron_target_forces() -> list[Check]:
+    t, EA = 10.0, 2e6
+    s = octahedron(0.12, 0.2)
+    r = relax(s, forces=np.where(s.is_cable, t, np.nan))
+    L = r.structure.lengths()
+    force = Assembler(r.structure).member_state(r.x).force
+    strut = 0.4 * (1 - math.sqrt(6) * t / EA)
+    return [Check("strut length [m]", strut, float(L[0]), 1e-12),
+            Check("cable length [m]", math.sqrt(6) / 4 * strut, float(L[6:].max()), 1e-10),
+            Check("strut force [N]", -math.sqrt(6) * t, float(force[:6].min()), 1e-10),
+            Check("largest miss of a cable's target [N]", 0.0, float(np.abs(force[6:] - t).max()), 1e-10, False)]
 
 
 @case("frictionless_pulley", "clustered cables",
