@@ -72,7 +72,10 @@ def star_dome_critical_points() -> list[Check]:
     path = trace_path(StaticProblem(s, load=f), ArcLength(step=0.25, max_step=1.0), events=[stop], max_steps=2000)
     crit = [e for e in path.events if e.kind in ("limit_point", "bifurcation")]
     expected = ref.critical_points()
-    out = [Check("critical points found", float(len(expected)), float(len(crit)), 0.0, False)]
+    K = Assembler(s).tangent_stiffness_dense(s.nodes, reduced=True)
+    linear = float(np.linalg.solve(K, f.ravel()[~s.fixed.ravel()])[2])
+    out = [Check("linear apex deflection under a unit load [in/lbf]", ref.linear_apex_deflection(), linear, 1e-10),
+           Check("critical points found", float(len(expected)), float(len(crit)), 0.0, False)]
     for i, (e, (lam, kind, _)) in enumerate(zip(crit, expected, strict=False)):
         out.append(Check(f"λ of critical point {i + 1} ({kind})", lam, e.load_factor if e.kind == kind else math.nan,
                          1e-6))
@@ -146,7 +149,8 @@ def nesterenko_widths() -> list[Check]:
 
 
 @case("n_prism_twist", "form finding; self-stress",
-      f"the regular n-prism's self-stressed twist 90° + 180°/n (Kenner; {DOC} §4)")
+      f"the regular n-prism's self-stressed twist 90° + 180°/n and force densities q_bar = −q_vertical, "
+      f"q_ring = q_vertical/(2 sin(π/n)) (Kenner; {DOC} §4)")
 def n_prism_twist() -> list[Check]:
     out = []
     for n in (3, 4, 5, 6):
@@ -156,6 +160,12 @@ def n_prism_twist() -> list[Check]:
         r = relax(start.structure.replace(rest_length=rest))
         out.append(Check(f"{n}-prism twist found from its rest lengths [°]", target, twist_angle(r.x, start), 1e-8,
                          False))
+        q = Assembler(r.structure).member_state(r.x).force / r.structure.lengths()
+        vertical = q[start.cross_cables].mean()
+        out.append(Check(f"{n}-prism bar / vertical cable force density", -1.0, float(q[start.bars].mean() / vertical),
+                         1e-8))
+        out.append(Check(f"{n}-prism ring / vertical cable force density", 1 / (2 * math.sin(math.pi / n)),
+                         float(np.r_[q[start.top_cables], q[start.bottom_cables]].max() / vertical), 1e-8))
         free = prism(n, supports="none").structure
         out.append(Check(f"{n}-prism self-stress states at that twist", 1.0,
                          float(analyze_equilibrium(free).n_self_stress), 0.0, False))

@@ -80,6 +80,14 @@ def hessian(x: np.ndarray) -> np.ndarray:
     return H[:21, :21]
 
 
+def linear_apex_deflection() -> float:
+    """The apex's vertical displacement under a unit downward apex load in linear (small-displacement) analysis:
+    the unloaded Hessian (the stiffness) solved against the load [in per lbf]."""
+    f = np.zeros(21)
+    f[2] = -1.0
+    return float(np.linalg.solve(hessian(NODES), f)[2])
+
+
 @functools.cache
 def critical_points(z_end: float = -2.2 * H_APEX, ds: float = 0.1) -> tuple[tuple[float, str, int], ...]:
     """(λ, "limit_point" or "bifurcation", multiplicity) of every critical point passed before the apex reaches
