@@ -20,11 +20,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from .assembly import Assembler
-from .errors import ValidationError
+from .errors import SolverError, ValidationError
 from .modal import MassKind, mass_matrix
 from .structure import Structure
 
-__all__ = ["NAMED_POINTS", "Cell", "Dispersion", "cell", "dispersion", "lattice_cell", "long_wave_speeds", "q_path"]
+__all__ = ["NAMED_POINTS", "Cell", "Dispersion", "StrainedCell", "cell", "dispersion", "lattice_cell",
+           "long_wave_speeds", "q_path", "strained"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -231,6 +232,88 @@ def lattice_cell(structure: Structure, vectors: ArrayLike) -> Cell:
                        rest_length=s.rest_length[keep], node_mass=mass, laws=s.laws, law=s.law[keep],
                        allow_duplicate_members=True)
     return cell(cell_s, A)
+
+
+@dataclass(frozen=True)
+class StrainedCell:
+    """A cell in equilibrium under a macroscopic deformation: ``cell`` has the deformed lattice vectors (I + H) a
+    and its nodes where the cell's members balance (its images on their nodes shifted by the new vectors);
+    ``residual`` [N] is the largest out-of-balance force of a cell node after ``n_newton`` Newton steps."""
+
+    cell: Cell
+    gradient: FloatArray
+    residual: float
+    n_newton: int
+
+
+#: Newton steps of the strained cell's equilibrium
+STRAIN_NEWTON = 50
+
+
+def _gradient(d: int, strain: ArrayLike) -> FloatArray:
+    H = np.asarray(strain, dtype=np.float64)
+    if H.ndim == 0 and not float(H) > -1:
+        raise ValidationError("dispersion.strain", f"a number must be above −1 (the cell shrunk to nothing or "
+                              f"turned inside out), got {float(H)!r}")
+    H = H * np.eye(d) if H.ndim == 0 else H
+    if H.shape != (d, d) or not np.all(np.isfinite(H)):
+        raise ValidationError("dispersion.strain", f"expected a number or a finite {d} × {d} displacement gradient, "
+                              f"got shape {H.shape}")
+    if np.linalg.det(np.eye(d) + H) <= 0:
+        raise ValidationError("dispersion.strain", "I + H must keep the orientation (det(I + H) > 0)")
+    return H
+
+
+def strained(c: Cell, strain: ArrayLike, *, rtol: float = 1e-12) -> StrainedCell:
+    """The cell in equilibrium under the macroscopic displacement gradient ``strain`` H (a number e: H = e I; a
+    symmetric H is a small strain): every lattice vector a becomes (I + H) a, the nodes start at (I + H) x and move
+    until the cell's nodes balance, each image kept on its node shifted by the new vectors (a static solve with
+    periodic boundary conditions: the Bloch reduction at q = 0). Its members keep their rest lengths, so a cell
+    stretched by H carries the prestress that H gives it (the paper's chain at a global precompression: H = −0.01).
+    Newton's method with least-squares steps (the cell's rigid translations are free)."""
+    s = c.structure
+    H = _gradient(s.dim, strain)
+    F = np.eye(s.dim) + H
+    A = c.vectors @ F.T
+    col, _, n = _reduction(c)
+    rows = np.flatnonzero(col >= 0)
+    asm = Assembler(s)
+    X = s.nodes @ F.T
+    u = X[c.masters].copy()
+
+    def place(u_m: FloatArray) -> FloatArray:
+        Y = X.copy()
+        Y[c.masters] = u_m
+        return np.asarray(Y[c.master] + c.shift @ A, dtype=np.float64)
+
+    def residual(Y: FloatArray) -> tuple[FloatArray, float]:
+        st = asm.member_state(Y)
+        r = np.zeros(n)
+        np.add.at(r, col[rows], -asm.internal_force(Y, st).ravel()[rows])  # Tᵀ R at q = 0
+        return r, max(float(np.abs(st.force).max(initial=0.0)), 1e-300)
+
+    k = float(s.law_set.max_tangent(s.rest_length, s.stiffness).max(initial=0.0))
+    floor = 16 * np.finfo(float).eps * float(np.abs(X).max(initial=1.0)) * k
+    Y = place(u)
+    r, scale = residual(Y)
+    i = 0
+    for i in range(STRAIN_NEWTON + 1):
+        if float(np.abs(r).max(initial=0.0)) <= max(rtol * scale, floor) or i == STRAIN_NEWTON:
+            break
+        K = np.real(_reduced(_entries(asm.tangent_stiffness(Y)), col, np.zeros((s.n_dofs, s.dim)), n,
+                             np.zeros(s.dim)))
+        du = np.linalg.lstsq(K, r, rcond=None)[0]
+        step = np.zeros(s.n_dofs)
+        step[rows] = du[col[rows]]
+        u = u + step.reshape(-1, s.dim)[c.masters]
+        Y = place(u)
+        r, scale = residual(Y)
+    res = float(np.abs(r).max(initial=0.0))
+    if res > max(rtol * scale, floor) * 1e3:
+        raise SolverError(f"the cell under the macroscopic strain found no equilibrium in {STRAIN_NEWTON} Newton "
+                          f"steps (largest residual {res:.3g} N)")
+    out = Cell(s.replace(nodes=Y), A, c.master, c.shift)
+    return StrainedCell(out, H, res, i)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import tensfem as tf
-from tensfem.bloch import cell, dispersion, long_wave_speeds, q_path
+from tensfem.bloch import cell, dispersion, long_wave_speeds, q_path, strained
 from tensfem.errors import ValidationError
 from tensfem.modal import modes
 
@@ -173,3 +173,90 @@ def test_the_strip_supercell_folds_the_cell_bands_onto_its_gamma_point():
     assert np.ptp(folded[:8]) > 100  # the low bands do move with q
     np.testing.assert_allclose(np.sort(dispersion(sup, [np.zeros(2)]).frequency_hz[0]), folded, rtol=1e-8,
                                atol=1e-6 * folded.max())
+
+
+# ---------------------------------------------------------------------------- cells under a macroscopic strain
+def test_a_stretched_chain_cell_carries_its_tension_and_its_string_band():
+    """One mass and one bar per cell, stretched by e as a periodic cell: spacing a = a0 (1 + e), tension T = EA e;
+    the longitudinal band 2√(k/m)|sin(qa/2)| with k = EA/a0, the transverse one 2√(T/(m a))|sin(qa/2)|."""
+    a0, ea, m, e = 0.1, 1000.0, 0.2, 0.02
+    s = tf.Structure([[0.0, 0.0], [a0, 0.0]], [[0, 1]], "bar", axial_stiffness=ea, rest_length=a0,
+                     node_mass=[m, 0.0])
+    sc = strained(cell(s, [[a0, 0.0]]), e)
+    a, tension = a0 * (1 + e), ea * e
+    assert sc.cell.vectors == pytest.approx(np.array([[a, 0.0]]), rel=1e-15)
+    assert tf.Assembler(sc.cell.structure).member_state(sc.cell.structure.nodes).force[0] == pytest.approx(tension)
+    q, _ = q_path(sc.cell, ["G", "X"], 21)
+    d = dispersion(sc.cell, q)
+    sine = np.abs(np.sin(q[:, 0] * a / 2)) / (2 * np.pi)
+    np.testing.assert_allclose(d.frequency_hz[:, 0], 2 * np.sqrt(tension / (m * a)) * sine, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(d.frequency_hz[:, 1], 2 * np.sqrt(ea / a0 / m) * sine, rtol=1e-9, atol=1e-9)
+
+
+def test_an_inner_node_of_a_strained_cell_moves_where_its_springs_balance():
+    """Two springs k1, k2 in series per cell, stretched by Δ = a e: both carry T = Δ/(1/k1 + 1/k2), the inner node
+    sits T/k1 beyond its rest distance (a non-affine move: the affine guess puts it at (1 + e) a/2); the equal
+    masses then have the gap between √(2 k1/m) and √(2 k2/m) at X."""
+    k1, k2, m, a, e = 1000.0, 3000.0, 0.2, 0.1, 0.02
+    s = tf.Structure([[0.0], [a / 2], [a]], [[0, 1], [1, 2]], "bar", axial_stiffness=[k1 * a / 2, k2 * a / 2],
+                     rest_length=a / 2, node_mass=[m, m, 0.0])
+    sc = strained(cell(s, [[a]]), [[e]])
+    T = a * e / (1 / k1 + 1 / k2)
+    Y = sc.cell.structure.nodes
+    assert Y[1, 0] - Y[0, 0] == pytest.approx(a / 2 + T / k1, rel=1e-13)
+    assert Y[2, 0] - Y[0, 0] == pytest.approx(a * (1 + e), rel=1e-14)  # the image, one strained period on
+    np.testing.assert_allclose(tf.Assembler(sc.cell.structure).member_state(Y).force, [T, T], rtol=1e-12)
+    assert sc.n_newton == 1  # linear springs: one Newton step
+    gaps = dispersion(sc.cell, q_path(sc.cell, ["G", "X"], 41)[0]).band_gaps()
+    np.testing.assert_allclose(gaps, [np.sqrt([2 * k1 / m, 2 * k2 / m]) / (2 * np.pi)], rtol=1e-10)
+
+
+def test_the_prism_chain_compressed_as_a_cell_has_the_band_of_the_precompressed_chain(tmp_path):
+    """The scene cuts a cell from a chain built at rest and compresses it by 1 % as a periodic cell; the band's top
+    at X is 2√(k_t/m) with k_t the law's own slope at ε0 = 0.01 (a central difference of its force), as for the
+    chain built precompressed (tensfem.studies.bands)."""
+    from tensfem.scene.compose import compose
+    from tensfem.studies.bands import chain_cell as precompressed
+
+    path = SCENES + "/chain_cell_precompressed.toml"
+    res = tf.run_scene(path, out=tmp_path / "c", plots_enabled=False)
+    law = compose(tf.load_scene(path)).laws["prism"]
+    cut, m, kt = precompressed(law, 0.01)
+    top = res.dispersion.frequency_hz[-1, 0]
+    assert top == pytest.approx(2 * np.sqrt(kt / m) / (2 * np.pi), rel=1e-6)
+    s = res.summary
+    assert s["cell_residual_N"] <= 1e-12 * abs(s["member_force_N"]["min"]) and s["member_force_N"]["min"] < 0
+    assert s["lattice_vectors_m"][0][0] == pytest.approx(cut.vectors[0, 0], rel=1e-14)
+
+
+def test_a_strain_that_cannot_hold_is_refused(tmp_path):
+    s = tf.Structure([[0.0, 0.0], [0.1, 0.0]], [[0, 1]], "bar", axial_stiffness=1.0, node_mass=[1.0, 0.0])
+    c = cell(s, [[0.1, 0.0]])
+    with pytest.raises(ValidationError, match=r"dispersion\.strain.*2 × 2"):
+        strained(c, [[0.1, 0.0, 0.0]])
+    with pytest.raises(ValidationError, match=r"orientation"):
+        strained(c, [[-1.5, 0.0], [0.0, 0.0]])
+    with pytest.raises(ValidationError, match=r"above −1"):
+        strained(c, -1.5)
+    inline = 'nodes = [[0.0], [0.02]]\nmembers = [[0, 1]]\nkind = "bar"\naxial_stiffness = 8.0\nnode_mass = [0.05, 0]'
+    with pytest.raises(ValidationError, match=r"\[dispersion\] strain: expected a number or a finite 1 × 1"):
+        tf.run_scene(_dispersion_scene(tmp_path, inline, "vectors = [[0.02]]", "[dispersion]\nstrain = [1, 2]"))
+
+
+def test_the_strip_cell_stretched_balances_its_nodes_and_unstretched_stays_as_it_is():
+    from tensfem.studies.bands import strip_cell
+
+    c = strip_cell()
+    same = strained(c, 0.0)
+    assert same.n_newton == 0  # in equilibrium already; its images placed again from their nodes, to round-off
+    np.testing.assert_allclose(same.cell.structure.nodes, c.structure.nodes, rtol=0, atol=1e-16)
+    sc = strained(c, [[0.01, 0.0], [0.0, 0.0]])  # stretched along x only: the cables tighten, the bars shorten
+    s = sc.cell.structure
+    t = tf.Assembler(s).member_state(s.nodes).force
+    k_max = float(s.law_set.max_tangent(s.rest_length, s.stiffness).max())
+    floor = 16 * np.finfo(float).eps * np.abs(s.nodes).max() * k_max  # the residual's round-off (stiff bars)
+    assert sc.residual <= floor < 1e-7 * np.abs(t).max()
+    assert sc.n_newton >= 2  # nonlinear: the cell's shape changes
+    t0 = tf.Assembler(c.structure).member_state(c.structure.nodes).force
+    assert t[s.is_cable].sum() > t0[c.structure.is_cable].sum()
+    np.testing.assert_allclose(sc.cell.vectors, c.vectors * [1.01, 1.0], rtol=1e-15)

@@ -11,7 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from ..bloch import Cell, Dispersion, cell, dispersion, lattice_cell, long_wave_speeds, q_path
+from ..assembly import Assembler
+from ..bloch import Cell, Dispersion, StrainedCell, cell, dispersion, lattice_cell, long_wave_speeds, q_path, strained
+from ..errors import ValidationError
 from ..formats.files import write_csv, write_json, write_text
 from ..reports.markdown import environment, footer, md_table
 from ..scene.compose import Composed
@@ -38,6 +40,18 @@ def scene_cell(c: Composed) -> Cell:
             raise c.scene.error("[periodicity] pairs", "a cell cut from a lattice finds its own pairs")
         return lattice_cell(s, vectors)
     return cell(s, vectors, p.get("pairs"))
+
+
+def _strained(c: Composed, pc: Cell) -> tuple[Cell, StrainedCell | None]:
+    """The cell under ``[dispersion] strain`` (the static solve of its periodic equilibrium), or as it is."""
+    d = c.scene.sections["dispersion"]
+    if "strain" not in d:
+        return pc, None
+    try:
+        sc = strained(pc, d["strain"])
+    except ValidationError as exc:
+        raise c.scene.error("[dispersion] strain", exc.problem) from None
+    return sc.cell, sc
 
 
 def _wave_vectors(c: Composed, pc: Cell) -> tuple[np.ndarray, tuple[tuple[int, str], ...]]:
@@ -75,12 +89,17 @@ def _summary(c: Composed, pc: Cell, d: Dispersion, speeds: list[float], wall_s: 
 def _solve(req: RunRequest) -> tuple[Cell, Dispersion, dict[str, Any]]:
     t0 = time.perf_counter()
     c = req.composed
-    pc = scene_cell(c)
+    pc, sc = _strained(c, scene_cell(c))
     q, labels = _wave_vectors(c, pc)
     m = c.scene.sections["dispersion"]
     kw = {"mass": m["mass"], "member_mass": member_masses(pc.structure, m)}
     d = dispersion(pc, q, n_bands=m.get("n_bands"), labels=labels, **kw)
-    return pc, d, _summary(c, pc, d, _speeds(pc, q, kw), time.perf_counter() - t0 + req.build_s)
+    summary = _summary(c, pc, d, _speeds(pc, q, kw), time.perf_counter() - t0 + req.build_s)
+    if sc is not None:
+        force = Assembler(pc.structure).member_state(pc.structure.nodes).force
+        summary |= {"strain": sc.gradient.tolist(), "cell_residual_N": sc.residual, "strain_newton_steps": sc.n_newton,
+                    "member_force_N": {"min": float(force.min(initial=0.0)), "max": float(force.max(initial=0.0))}}
+    return pc, d, summary
 
 
 def solve_scene(req: RunRequest) -> SceneResult:

@@ -293,7 +293,7 @@ DISPERSION_SCHEMA: Spec = {
                                                                      int_at_least(2)),
     "points": ((list,), OPTIONAL, _vector_list), "n_bands": ((int,), OPTIONAL, int_at_least(1)),
     "mass": ((str,), default_of(modes, "mass"), one_of(*MASS_KINDS)), "bar_mass": (NUM, 0.0, nonneg),
-    "cable_mass": (NUM, 0.0, nonneg)}
+    "cable_mass": (NUM, 0.0, nonneg), "strain": ((int, float, list), OPTIONAL, None)}
 DISPERSION_OUTPUT_SCHEMA: Spec = {"plots": ((bool,), True, None)}
 FORM_FINDING_SCHEMA: Spec = {"rtol": (NUM, default_of(relax, "rtol"), positive),
                              "max_steps": ((int,), default_of(relax, "max_steps"), int_at_least(1)),
