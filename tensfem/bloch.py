@@ -10,6 +10,7 @@ mass adds to its node's). The pairs are found from the geometry (every node that
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -24,8 +25,8 @@ from .errors import SolverError, ValidationError
 from .modal import MassKind, mass_matrix
 from .structure import Structure
 
-__all__ = ["NAMED_POINTS", "Cell", "Dispersion", "StrainedCell", "cell", "dispersion", "lattice_cell",
-           "long_wave_speeds", "q_path", "strained"]
+__all__ = ["BRAVAIS", "NAMED_POINTS", "POINT_NAMES", "Cell", "Dispersion", "StrainedCell", "cell", "dispersion",
+           "lattice_cell", "lattice_kind", "long_wave_speeds", "q_path", "strained"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -344,14 +345,75 @@ class Dispersion:
                 if below[j] > 0 and bottom[j + 1] - below[j] > min_width * bottom[j + 1]]
 
 
-#: named points of the Brillouin zone, in fractions of the reciprocal vectors (orthogonal lattices)
+#: named points of the Brillouin zone of an orthogonal lattice, in fractions of the reciprocal vectors
 NAMED_POINTS: dict[str, tuple[float, float, float]] = {
     "G": (0, 0, 0), "X": (0.5, 0, 0), "Y": (0, 0.5, 0), "Z": (0, 0, 0.5), "M": (0.5, 0.5, 0), "R": (0.5, 0.5, 0.5)}
 
+_S3 = 3 ** 0.5
+#: the lattices that are not orthogonal and have named points: a standard primitive basis (rows, unit scale) and
+#: the points in Cartesian coordinates of that basis, in units of 2π (its cube side or spacing = 1)
+BRAVAIS: dict[str, tuple[tuple[tuple[float, ...], ...], dict[str, tuple[float, ...]]]] = {
+    "hexagonal": (((1.0, 0.0), (0.5, _S3 / 2)),
+                  {"G": (0.0, 0.0), "M": (0.0, 1 / _S3), "K": (2 / 3, 0.0)}),
+    "fcc": (((0.0, 0.5, 0.5), (0.5, 0.0, 0.5), (0.5, 0.5, 0.0)),
+            {"G": (0, 0, 0), "X": (0, 1, 0), "L": (0.5, 0.5, 0.5), "W": (0.5, 1, 0), "K": (0.75, 0.75, 0),
+             "U": (0.25, 1, 0.25)}),
+    "bcc": (((-0.5, 0.5, 0.5), (0.5, -0.5, 0.5), (0.5, 0.5, -0.5)),
+            {"G": (0, 0, 0), "H": (0, 0, 1), "N": (0, 0.5, 0.5), "P": (0.25, 0.25, 0.25)}),
+}
+#: every name a path may use (each lattice accepts its own)
+POINT_NAMES: tuple[str, ...] = tuple(dict.fromkeys([*NAMED_POINTS, *(n for _, pts in BRAVAIS.values() for n in pts)]))
+GRAM_RTOL = 1e-9  # two lattices' Gram matrices this close (relative) are the same lattice
+
+
+def _unimodular(k: int) -> NDArray[np.int64]:
+    """Every k × k matrix of entries −1, 0, 1 with determinant ±1 (recombinations of a basis into another)."""
+    Ms = np.array(list(itertools.product((-1, 0, 1), repeat=k * k)), dtype=np.int64).reshape(-1, k, k)
+    return Ms[np.abs(np.round(np.linalg.det(Ms))) == 1]
+
+
+def lattice_kind(c: Cell) -> tuple[str, FloatArray]:
+    """The kind of the cell's lattice ("orthogonal", "hexagonal", "fcc", "bcc", or "other") and the basis (rows,
+    integer recombinations of its vectors) in which its named points are read: the vectors themselves for an
+    orthogonal lattice, else a basis with the standard one's Gram matrix (up to scale), so that the two differ by a
+    rotation (or reflection) and a scale only."""
+    A = c.vectors
+    G = A @ A.T
+    k = A.shape[0]
+    off = G - np.diag(np.diag(G))
+    if np.abs(off).max(initial=0.0) <= GRAM_RTOL * np.abs(G).max():
+        return "orthogonal", A
+    Ms = _unimodular(k)
+    Gs = np.einsum("nij,jk,nlk->nil", Ms, G, Ms)
+    for kind, (basis, _) in BRAVAIS.items():
+        S = np.array(basis)
+        if S.shape[0] != k:
+            continue
+        Gstd = S @ S.T
+        scale = np.trace(Gs, axis1=1, axis2=2) / np.trace(Gstd)
+        ok = np.abs(Gs - scale[:, None, None] * Gstd).max(axis=(1, 2)) <= GRAM_RTOL * np.abs(G).max()
+        if ok.any():
+            return kind, np.asarray(Ms[int(np.argmax(ok))] @ A, dtype=np.float64)
+    return "other", A
+
 
 def _point(c: Cell, name: str) -> FloatArray:
+    kind, A = lattice_kind(c)
+    if kind in BRAVAIS:  # the standard point, carried by the rotation that takes the standard basis onto A
+        basis, points = BRAVAIS[kind]
+        if name not in points:
+            raise ValidationError("dispersion.q_path", f"point {name!r} is not a named point of the {kind} lattice; "
+                                  f"use {', '.join(points)}")
+        S = np.array(basis)
+        frac = S @ np.array(points[name])  # q = Σ f_k b_k has a_k · q = 2π f_k
+        return np.asarray(frac @ (2 * np.pi * np.linalg.solve(A @ A.T, A)), dtype=np.float64)
     if name not in NAMED_POINTS:
-        raise ValidationError("dispersion.q_path", f"unknown point {name!r}; use {', '.join(NAMED_POINTS)}")
+        raise ValidationError("dispersion.q_path", f"point {name!r} is not a named point of an orthogonal lattice; "
+                              f"use {', '.join(NAMED_POINTS)}" if name in POINT_NAMES else
+                              f"unknown point {name!r}; use {', '.join(POINT_NAMES)}")
+    if kind == "other":
+        raise ValidationError("dispersion.q_path", "the lattice vectors are neither orthogonal nor hexagonal, "
+                              "face- or body-centred cubic: give the wave vectors as [dispersion] points")
     B = c.reciprocal
     frac = np.array(NAMED_POINTS[name], dtype=np.float64)
     if np.any(frac[B.shape[0]:] != 0):

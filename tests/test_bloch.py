@@ -142,8 +142,10 @@ def test_dispersion_scenes_refuse_what_they_cannot_mean(tmp_path):
     inline = 'nodes = [[0.0], [0.02]]\nmembers = [[0, 1]]\nkind = "bar"\naxial_stiffness = 8.0\nnode_mass = [0.05, 0]'
     with pytest.raises(ValidationError, match=r"unit.*needs a builder with a lattice period"):
         tf.run_scene(_dispersion_scene(tmp_path, inline, 'vectors = [[1]]\nunit = "spacing"'))
-    with pytest.raises(ValidationError, match=r"\[dispersion\] q_path.*unknown entry 'K'"):
-        tf.load_scene(_dispersion_scene(tmp_path, inline, "vectors = [[0.02]]", '[dispersion]\nq_path = ["G", "K"]'))
+    with pytest.raises(ValidationError, match=r"\[dispersion\] q_path.*unknown entry 'Q'"):
+        tf.load_scene(_dispersion_scene(tmp_path, inline, "vectors = [[0.02]]", '[dispersion]\nq_path = ["G", "Q"]'))
+    with pytest.raises(ValidationError, match=r"'K' is not a named point of an orthogonal lattice; use G, X"):
+        tf.run_scene(_dispersion_scene(tmp_path, inline, "vectors = [[0.02]]", '[dispersion]\nq_path = ["G", "K"]'))
     with pytest.raises(ValidationError, match=r"\[periodicity\] vectors"):
         tf.load_scene(_dispersion_scene(tmp_path, inline, "vectors = 0.02"))
     res = tf.run_scene(_dispersion_scene(tmp_path, inline, "vectors = [[0.02]]"))
@@ -260,3 +262,66 @@ def test_the_strip_cell_stretched_balances_its_nodes_and_unstretched_stays_as_it
     t0 = tf.Assembler(c.structure).member_state(c.structure.nodes).force
     assert t[s.is_cable].sum() > t0[c.structure.is_cable].sum()
     np.testing.assert_allclose(sc.cell.vectors, c.vectors * [1.01, 1.0], rtol=1e-15)
+
+
+# ---------------------------------------------------------------------------- named points of other lattices
+def _spring_cell(A, bonds, k=100.0, m=0.1):
+    """One node of mass m and a spring k to each bond's image node (the bonds: lattice vectors)."""
+    L = np.linalg.norm(np.asarray(bonds), axis=1)
+    return tf.Structure(np.vstack([np.zeros(A.shape[1]), *bonds]), [[0, i + 1] for i in range(len(bonds))], "bar",
+                        axial_stiffness=k * L, rest_length=L, node_mass=[m] + [0.0] * len(bonds))
+
+
+def _closed_form(q, bonds, k=100.0, m=0.1):
+    """The frequencies [Hz] of a one-node lattice of springs k: D(q) = (k/m) Σ_bonds 2(1 − cos q·r) e eᵀ."""
+    D = sum(k / m * 2 * (1 - np.cos(q @ r)) * np.outer(r, r) / (r @ r) for r in bonds)
+    return np.sqrt(np.abs(np.linalg.eigvalsh(D))) / (2 * np.pi)
+
+
+@pytest.mark.parametrize(("kind", "A", "bonds", "points"), [
+    ("hexagonal", np.array([[1.0, 0.0], [0.5, 3 ** 0.5 / 2]]) * 0.02, lambda A: [A[0], A[1], A[1] - A[0]],
+     {"M": 2 * np.pi / 0.02 * np.array([0.0, 1 / 3 ** 0.5]), "K": 4 * np.pi / (3 * 0.02) * np.array([1.0, 0.0])}),
+    ("fcc", np.array([[0, 1, 1], [1, 0, 1], [1, 1, 0]]) * 0.015,
+     lambda A: [A[0], A[1], A[2], A[0] - A[1], A[1] - A[2], A[2] - A[0]],
+     {n: np.pi / 0.015 * np.array(v) for n, v in (("X", (0, 1, 0)), ("L", (.5, .5, .5)), ("W", (.5, 1, 0)),
+                                                  ("K", (.75, .75, 0)), ("U", (.25, 1, .25)))}),
+    ("bcc", np.array([[-1, 1, 1], [1, -1, 1], [1, 1, -1]]) * 0.015,
+     lambda A: [A[0], A[1], A[2], A[0] + A[1] + A[2], A[0] + A[1], A[1] + A[2], A[0] + A[2]],
+     {n: np.pi / 0.015 * np.array(v) for n, v in (("H", (0, 0, 1)), ("N", (0, .5, .5)), ("P", (.25, .25, .25)))}),
+])
+def test_named_points_of_hexagonal_and_cubic_lattices_are_their_zone_corners(kind, A, bonds, points):
+    """Each named point lies where the textbook puts it (|q| and the spectrum there: a lattice of springs with the
+    full symmetry of its lattice has one spectrum at all equivalent points), for the standard basis and for a
+    recombined one (the same lattice given by other vectors)."""
+    from tensfem.bloch import lattice_kind
+
+    b = bonds(A)
+    for vectors in (A, np.array([A[0], A[0] + A[1], *A[2:]])):
+        c = cell(_spring_cell(A, b), vectors)
+        assert lattice_kind(c)[0] == kind
+        for name, q_exact in points.items():
+            q, _ = q_path(c, ["G", name], 2)
+            assert np.linalg.norm(q[-1]) == pytest.approx(np.linalg.norm(q_exact), rel=1e-12)
+            np.testing.assert_allclose(np.sort(dispersion(c, q[-1:]).frequency_hz[0]),
+                                       np.sort(_closed_form(q_exact, b)), rtol=1e-9)
+
+
+def test_the_beam_cell_is_face_centred_cubic_and_its_named_points_are_the_studys():
+    from tensfem.studies.bands import beam_cell, beam_path
+
+    c = beam_cell()
+    explicit, _ = beam_path(c, 4)  # X = (π/a)(1, 0, 0), L = (π/2a)(1, 1, 1), typed in the study
+    named, labels = q_path(c, ["X", "G", "L"], 4)
+    assert [n for _, n in labels] == ["X", "G", "L"]
+    d1, d2 = dispersion(c, explicit[[0, -1]]), dispersion(c, named[[0, -1]])
+    np.testing.assert_allclose(d2.frequency_hz, d1.frequency_hz, rtol=1e-9, atol=1e-9 * d1.frequency_hz.max())
+
+
+def test_named_points_are_refused_where_the_lattice_has_none():
+    A = np.array([[1.0, 0.0], [0.5, 3 ** 0.5 / 2]]) * 0.02
+    hexagonal = cell(_spring_cell(A, [A[0], A[1]]), A)
+    with pytest.raises(ValidationError, match=r"'X' is not a named point of the hexagonal lattice; use G, M, K"):
+        q_path(hexagonal, ["G", "X"])
+    B = np.array([[1.0, 0.0], [0.3, 0.7]]) * 0.02  # oblique
+    with pytest.raises(ValidationError, match=r"neither orthogonal nor hexagonal.*\[dispersion\] points"):
+        q_path(cell(_spring_cell(B, [B[0], B[1]]), B), ["G", "X"])

@@ -58,7 +58,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from ..bloch import NAMED_POINTS, q_path
+from ..bloch import POINT_NAMES, q_path
 from ..builders.chain import chain
 from ..dynamics import INTEGRATORS, Damping, Ground, Recorder, simulate
 from ..errors import ValidationError
@@ -289,7 +289,7 @@ PERIODICITY_SCHEMA: Spec = {
     "vectors": ((list,), None, _vector_list), "unit": ((str,), "m", one_of("m", "spacing")),
     "pairs": ((list,), OPTIONAL, _pair_list), "from_lattice": ((bool,), False, None)}
 DISPERSION_SCHEMA: Spec = {
-    "q_path": ((list,), ["G", "X"], strings(list(NAMED_POINTS))), "n_q": ((int,), default_of(q_path, "n_q"),
+    "q_path": ((list,), ["G", "X"], strings(list(POINT_NAMES))), "n_q": ((int,), default_of(q_path, "n_q"),
                                                                      int_at_least(2)),
     "points": ((list,), OPTIONAL, _vector_list), "n_bands": ((int,), OPTIONAL, int_at_least(1)),
     "mass": ((str,), default_of(modes, "mass"), one_of(*MASS_KINDS)), "bar_mass": (NUM, 0.0, nonneg),
