@@ -4,7 +4,7 @@ typed).
 Usage: python scripts/bands.py [--docs docs] [--quiet]
 The prism chain's band against its precompression (against 2√(k_t/m) from the law's own slope), the 2D strip
 cell's and the 3D beam cell's bands at the paper's prestrain and their gaps against the prestrain
-(docs/physics.md §12). About ten seconds.
+(docs/physics.md §12), and the struck chain's leading waves against its band. About twenty seconds.
 """
 
 from __future__ import annotations
@@ -55,6 +55,42 @@ def _chain(figs: Path) -> list[str]:
             f"{m:.4g} kg, k_t = {kt:.4g} N/m): the speed the nonlinear runs' leading waves are to be set against "
             "(docs/reproduction.md).\n",
             "![the chain's band](figures/bands_chain.png)\n"]
+
+
+WAVE_SPEEDS = (0.001, 0.01, 0.1, 1.0, 5.0)  # impact speeds of the struck chain [m/s]
+
+
+def _compact_waves(figs: Path) -> list[str]:
+    """Where the struck chain's leading waves sit against its band (docs/physics.md §12)."""
+    spectra, cutoff, c0 = bands.chain_wave_spectra(WAVE_SPEEDS)
+    plots.plot_panels([
+        {"series": [(w.frequency_hz, w.power, "-", f"v0 = {w.v0:g} m/s") for w in spectra],
+         "marks": [(cutoff, "band top")], "xlabel": "frequency [Hz]", "ylabel": "power (normalised)",
+         "title": "velocity pulse of disc 150", "xscale": "log", "yscale": "log", "ylim": (1e-8, 2.0)},
+        {"series": [(np.array(WAVE_SPEEDS), np.array([w.speed / c0 for w in spectra]), "o-", "V / c0"),
+                    (np.array(WAVE_SPEEDS), np.array([w.median_hz / cutoff for w in spectra]), "s-",
+                     "median frequency / band top")],
+         "xlabel": "impact speed v0 [m/s]", "ylabel": "ratio", "title": "speed and spectrum against the band",
+         "xscale": "log"}], figs / "bands_compact_waves.png", "the struck chain's leading wave against its band")
+    rows = [[w.v0, w.speed, w.speed / c0, 1e3 * w.duration, w.median_hz, w.median_hz / cutoff, w.above_cutoff]
+            for w in spectra]
+    return ["## Compact waves against the band\n",
+            f"The chain at ε0 = 0.01 (1200 discs, so that no reflection from its wall reaches the probes) struck "
+            f"on its first disc at {', '.join(f'{v:g}' for v in WAVE_SPEEDS)} m/s. The leading wave's speed V is "
+            "timed between the velocity peaks of discs 100 and 200. The velocity pulse of disc 150 is cut where its "
+            "speed exceeds 1 % of its peak, and its power spectrum is set against the band of the cell (its top "
+            f"{cutoff:.4g} Hz, its sound speed c0 = {c0:.4g} m/s).\n",
+            md_table(["v0 [m/s]", "V [m/s]", "V / c0", "pulse [ms]", "median frequency [Hz]",
+                      "median / band top", "power above the band top"], rows, ".3g"),
+            "\nA weak impact sends a linear wave: at the sound speed, a long dispersive pulse whose power lies "
+            "inside the band. The stronger the impact, the faster and shorter the wave, and the more of its power "
+            f"lies above the band's top ({100 * spectra[-2].above_cutoff:.0f} % at {spectra[-2].v0:g} m/s). Such a "
+            "wave is supersonic and made mostly of frequencies that no linear wave of the chain carries, so little "
+            "of its energy can leak into dispersing linear waves behind it: that is what keeps it compact. At "
+            f"{spectra[-1].v0:g} m/s the wave reaches the regularised part of the prism law beyond the traced "
+            "curve: it is the flat-topped wave of docs/physics.md §4, longer, with its power back towards the "
+            "band.\n",
+            "![compact waves against the band](figures/bands_compact_waves.png)\n"]
 
 
 def _lattice(name: str, figs: Path, cell: bands.Cell, path: bands.Path, sweep: bands.BandSweep,
@@ -121,8 +157,9 @@ def main() -> None:
                     + _finite_beam() + "\n"),
           "## Gap edges against the prestrain\n",
           "![gaps against prestrain](figures/bands_gaps.png)\n",
-          "What is not here yet: where the compact waves of the nonlinear runs sit against these bands (their "
-          "spectra against the gaps) is left for a later study.\n",
+          *_compact_waves(figs),
+          "What is not here yet: the same reading for the strip's and the beam's waves against their cells' "
+          "gaps.\n",
           footer()]
     write_text(a.docs / "bands.md", "\n".join(md))
 

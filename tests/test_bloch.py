@@ -325,3 +325,15 @@ def test_named_points_are_refused_where_the_lattice_has_none():
     B = np.array([[1.0, 0.0], [0.3, 0.7]]) * 0.02  # oblique
     with pytest.raises(ValidationError, match=r"neither orthogonal nor hexagonal.*\[dispersion\] points"):
         q_path(cell(_spring_cell(B, [B[0], B[1]]), B), ["G", "X"])
+
+
+def test_a_weak_impact_sends_a_linear_wave_and_a_strong_one_a_supersonic_wave_above_the_band():
+    """The struck chain's leading wave against its cell's band (docs/bands.md): at 1 mm/s it travels at the sound
+    speed a√(k_t/m) of the band, its power inside the band; at 1 m/s it is supersonic, most of its power above the
+    band's top 2√(k_t/m)."""
+    from tensfem.studies.bands import chain_wave_spectra
+
+    (weak, strong), cutoff, c0 = chain_wave_spectra([0.001, 1.0], n_discs=250, probes=(20, 30, 40))
+    assert weak.speed == pytest.approx(c0, rel=0.02) and weak.above_cutoff < 0.01
+    assert strong.speed > 3 * c0 and strong.above_cutoff > 0.5 and strong.median_hz > cutoff
+    assert strong.duration < weak.duration / 5

@@ -211,7 +211,8 @@ def plot_mode(x: np.ndarray, members: np.ndarray, is_bar: np.ndarray, u: np.ndar
 
 def plot_panels(panels: Sequence[dict[str, Any]], path: str | os.PathLike[str], title: str = "") -> Path:
     """Side-by-side line plots; each panel: ``series`` [(x, y, style, label)], ``xlabel``, ``ylabel``, ``title``
-    and optional ``marks`` [(x, label)] (labelled vertical lines)."""
+    and optional ``marks`` [(x, label)] (labelled vertical lines), ``xscale``, ``yscale`` ("linear", "log") and
+    ``ylim``."""
     plt = _plt()
     fig, axes = plt.subplots(1, len(panels), figsize=(4.4 * len(panels), 3.8), squeeze=False)
     for ax, p in zip(axes[0], panels, strict=True):
@@ -224,6 +225,10 @@ def plot_panels(panels: Sequence[dict[str, Any]], path: str | os.PathLike[str], 
         ax.set_xlabel(p["xlabel"])
         ax.set_ylabel(p["ylabel"])
         ax.set_title(p["title"], fontsize=9)
+        ax.set_xscale(p.get("xscale", "linear"))
+        ax.set_yscale(p.get("yscale", "linear"))
+        if "ylim" in p:
+            ax.set_ylim(*p["ylim"])
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     if title:

@@ -16,7 +16,8 @@ from ..builders.strip2d import strip2d
 from ..laws import MemberLaw
 from .cases import prism_law
 
-__all__ = ["BandSweep", "beam_cell", "beam_path", "chain_cell", "chain_cutoff", "gap_sweep", "square_path",
+__all__ = ["BandSweep", "WaveSpectrum", "beam_cell", "beam_path", "chain_cell", "chain_cutoff", "chain_wave_spectra",
+           "gap_sweep", "square_path",
            "strip_cell"]
 
 FloatArray = NDArray[np.float64]
@@ -97,3 +98,68 @@ def gap_sweep(make: Callable[[float], Cell], values: Sequence[float], path: Path
 
 def square_path(c: Cell, n_q: int = 90) -> tuple[FloatArray, tuple[tuple[int, str], ...]]:
     return q_path(c, ["G", "X", "M", "G"], n_q)
+
+
+@dataclass(frozen=True)
+class WaveSpectrum:
+    """A struck chain's leading wave against the chain's linear band: the impact speed ``v0`` [m/s]; the wave's
+    speed ``speed`` [m/s] between two probe discs (the times of their velocity peaks); the middle probe's velocity
+    pulse as the wave passes (from the first time its speed exceeds 1 % of its peak to the first time after the
+    peak that it falls below, at most until the front reaches the far probe), its ``duration`` [s] and power
+    spectrum (``frequency_hz``, ``power``: |FFT|², zero-padded, normalised to its largest value), the
+    ``median_hz`` below which half its power lies, and ``above_cutoff``, the share of its power above the band's
+    top."""
+
+    v0: float
+    speed: float
+    duration: float
+    frequency_hz: FloatArray
+    power: FloatArray
+    median_hz: float
+    above_cutoff: float
+
+
+def chain_wave_spectra(v0s: Sequence[float], precompression: float = 0.01, n_discs: int = 1200,
+                       probes: tuple[int, int, int] = (100, 150, 200)) -> tuple[list[WaveSpectrum], float, float]:
+    """The chain (the paper's, ``n_discs`` long: no reflection from its wall reaches the probes) struck at each of
+    ``v0s``: the leading wave's speed between discs probes[0] and probes[2] and the velocity pulse of disc
+    probes[1], against the cut-off frequency and the sound speed of the chain's cell at that precompression
+    (returned with the spectra). Each run lasts until a front at the sound speed has passed the last probe."""
+    from ..dynamics import Recorder, TrussModel, simulate
+
+    law, _ = prism_law()
+    c, m, kt = chain_cell(law, precompression)
+    a = float(c.vectors[0, 0])
+    cutoff = 2 * np.sqrt(kt / m) / (2 * np.pi)
+    c0 = a * np.sqrt(kt / m)
+    ch = chain(law, n_discs=n_discs, precompression=precompression)
+    model = TrussModel(ch.structure, ch.external_force)
+    out = []
+    for v0 in v0s:
+        v = np.zeros_like(ch.x0)
+        v[0, 0] = v0
+        tr = simulate(model, ch.x0, v, 1.3 * probes[2] * a / c0, record=Recorder(every=1, fields=("v",)),
+                      safety=0.1)
+        assert tr.v is not None
+        t, vel = np.asarray(tr.t), tr.v[:, :, 0]
+        hit = [int(np.argmax(np.abs(vel[:, p]))) for p in probes]
+        speed = (probes[2] - probes[0]) * a / float(t[hit[2]] - t[hit[0]])
+        out.append(_pulse_spectrum(v0, speed, t, vel[:, probes[1]], hit[1], hit[2], cutoff))
+    return out, float(cutoff), float(c0)
+
+
+def _pulse_spectrum(v0: float, speed: float, t: FloatArray, v: FloatArray, peak: int, last: int, cutoff: float
+                    ) -> WaveSpectrum:
+    """The power spectrum of one disc's velocity pulse around index ``peak`` (uniform steps)."""
+    small = np.abs(v) < 0.01 * abs(v[peak])
+    start = int(np.flatnonzero(~small[:peak + 1])[0])
+    after = np.flatnonzero(small[peak:last])
+    end = peak + int(after[0]) if after.size else last
+    pulse = v[start:end + 1]
+    dt = float(np.mean(np.diff(t)))
+    n = 16 * pulse.size
+    p = np.abs(np.fft.rfft(pulse, n)) ** 2
+    f = np.asarray(np.fft.rfftfreq(n, dt), dtype=np.float64)
+    cum = np.cumsum(p) / p.sum()
+    return WaveSpectrum(float(v0), float(speed), float(t[end] - t[start]), f, p / p.max(),
+                        float(f[int(np.searchsorted(cum, 0.5))]), float(p[f > cutoff].sum() / p.sum()))
