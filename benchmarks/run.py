@@ -44,6 +44,7 @@ import loop
 import members
 import pictures
 import process
+import small_statics
 import threads
 import vibrations
 
@@ -394,6 +395,7 @@ def sections(quick: bool) -> list[str]:
     md += vibrations.section(quick)
     md += devices.section(quick)
     md += members.section(quick)
+    md += small_statics.section(quick)
     md += ["\n## Whole-process times\n", process.__doc__.split("\n\n", 1)[1].strip() + "\n",
            md_table(["command", "wall [s] (median)", "/ interpreter start"], process.process_rows(5), ".3g")]
     return md

@@ -84,7 +84,7 @@ class Factorization:
 
     def solve(self, b: FloatArray) -> FloatArray:
         x = np.asarray(self._solve(np.asarray(b, dtype=np.float64)), dtype=np.float64)
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             raise SolverError(f"{self.method}: solve produced non-finite values (matrix numerically singular)")
         return x
 
@@ -97,16 +97,13 @@ class Factorization:
         return Inertia(neg, zero, int(p.size - neg - zero))
 
 
-def _dense(K: FloatArray) -> Factorization:
-    n = K.shape[0]
-    if n == 0:  # no unknowns (every DOF held or prescribed): nothing to solve
-        return Factorization("dense", 0, lambda b: np.zeros(0), np.zeros(0))
-    lu, piv, info = sla.lapack.dsytrf(K, lower=1)
-    if info < 0:
-        raise SolverError(f"dsytrf failed (info={info})")
-    # Bunch-Kaufman LDLᵀ: D has 1×1 and 2×2 blocks; inertia from their eigenvalues.
+def _pivots(lu: FloatArray, piv: NDArray[np.int32]) -> FloatArray:
+    """The pivots of a Bunch–Kaufman LDLᵀ: D has 1×1 and 2×2 blocks, each 2×2 block giving its two eigenvalues
+    (the inertia is theirs). Without 2×2 blocks (every piv > 0), D's diagonal."""
+    if (piv > 0).all():
+        return np.diagonal(lu).copy()
     pivots: list[float] = []
-    i = 0
+    i, n = 0, lu.shape[0]
     while i < n:
         if piv[i] > 0:
             pivots.append(lu[i, i])
@@ -115,8 +112,18 @@ def _dense(K: FloatArray) -> Factorization:
             blk = np.array([[lu[i, i], lu[i + 1, i]], [lu[i + 1, i], lu[i + 1, i + 1]]])
             pivots.extend(np.linalg.eigvalsh(blk))
             i += 2
-    pv = np.asarray(pivots)
-    if info > 0 or np.any(pv == 0.0):
+    return np.asarray(pivots)
+
+
+def _dense(K: FloatArray) -> Factorization:
+    n = K.shape[0]
+    if n == 0:  # no unknowns (every DOF held or prescribed): nothing to solve
+        return Factorization("dense", 0, lambda b: np.zeros(0), np.zeros(0))
+    lu, piv, info = sla.lapack.dsytrf(K, lower=1)
+    if info < 0:
+        raise SolverError(f"dsytrf failed (info={info})")
+    pv = _pivots(lu, piv)
+    if info > 0 or (pv == 0.0).any():
         raise SolverError("matrix is exactly singular (zero pivot in dense LDLᵀ)")
 
     def solve(b: FloatArray) -> FloatArray:

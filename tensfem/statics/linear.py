@@ -75,7 +75,7 @@ class Linear:
         else:
             A = sp.bmat([[self.K, sp.csr_matrix(-self.q[:, None])], [sp.csr_matrix(a[None, :]), b]], format="csc")
             sol = spla.spsolve(A, np.append(r1, r2))
-        if not np.all(np.isfinite(sol)):
+        if not np.isfinite(sol).all():
             raise SolverError("bordered system singular")
         return sol[:n], float(sol[n])
 

@@ -124,8 +124,14 @@ class _Jump(Refused):
     point: Any = None
 
 
+def _l2(v: FloatArray) -> float:
+    """‖v‖₂ of a 1-D array, as numpy's ``norm`` computes it (√(v·v)), without its dispatch (the Newton loop's
+    every iteration takes several)."""
+    return math.sqrt(float(v @ v))
+
+
 def _force_scale(t: FloatArray, lam: float, f_ref: FloatArray) -> float:
-    return float(np.linalg.norm(t) + abs(lam) * np.linalg.norm(f_ref))
+    return _l2(t) + abs(lam) * _l2(f_ref)
 
 
 def _norm(v: FloatArray, psi2: float) -> float:
@@ -191,20 +197,20 @@ class _Tracer:
         lscale = float(np.abs(self.problem.assembler.structure.rest_length).max())
         for it in range(1, self.controller.max_iterations + 1):
             R, f_full, st, lin = self.evaluate(u, lam, start.law_state)
-            if not np.all(np.isfinite(R)):
+            if not np.isfinite(R).all():
                 return None
             scale = _force_scale(st.force, lam, self.problem.f_ref) + self.dead_scale
-            rn = float(np.linalg.norm(R))
+            rn = _l2(R)
             if it > 1 and rn <= self.rtol * scale + self.floor(u, lam):
                 return _Step(StepStart(u, lam, st.law_state), it - 1, f_full, st, lin, ds)
             try:
                 du, dl = self.controller.correction(self.problem, lin, R, u, lam, start, pred, ds)
             except SolverError:
                 return None
-            if not (np.all(np.isfinite(du)) and math.isfinite(dl)):
+            if not (np.isfinite(du).all() and math.isfinite(dl)):
                 return None
             u, lam = u + du, lam + dl
-            if it > 1 and np.linalg.norm(du) <= 1e-14 * lscale and rn <= 1e-6 * scale:
+            if it > 1 and _l2(du) <= 1e-14 * lscale and rn <= 1e-6 * scale:
                 _, f_full, st, lin = self.evaluate(u, lam, start.law_state)
                 return _Step(StepStart(u, lam, st.law_state), it, f_full, st, lin, ds)
         return None
@@ -218,8 +224,8 @@ class _Tracer:
         if res is None:
             return Refused("Newton did not converge")
         if lin.fact is not None and self.controller.rejects_jumps and not self._broke(start, res):
-            corr = float(np.linalg.norm(res.start.u - start.u - pred[:-1]))
-            size = float(np.linalg.norm(pred[:-1]))
+            corr = _l2(res.start.u - start.u - pred[:-1])
+            size = _l2(pred[:-1])
             if corr > self.jump_factor * size and corr > 1e-12:
                 return _Jump("the corrector jumped to a distant branch", ratio=float(corr / max(size, 1e-300)),
                              point=res)

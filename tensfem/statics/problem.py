@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -221,26 +222,43 @@ class StaticProblem:
         return int(self.assembler.free_dofs.size)
 
     def positions(self, u: FloatArray, lam: float) -> FloatArray:
-        x = self.x0.ravel() + lam * self.prescribed.ravel()
+        x = self._x0_flat + lam * self._prescribed_flat
         x[self.assembler.free_dofs] += u
         return x.reshape(self.x0.shape)
 
     def displacement(self, u: FloatArray, lam: float) -> FloatArray:
         """U = x − the structure's nodes, summed from its parts (no cancellation against the coordinates)."""
-        d = (self.x0 - self.structure.nodes).ravel() + lam * self.prescribed.ravel()
+        d = self._offset_flat + lam * self._prescribed_flat
         d[self.assembler.free_dofs] += u
         return d.reshape(self.x0.shape)
 
-    @property
-    def f_ref(self) -> FloatArray:
-        return self.load.ravel()[self.assembler.free_dofs]
+    # the problem is frozen: what the path's every evaluation needs is computed once (read-only views)
+    @cached_property
+    def _x0_flat(self) -> FloatArray:
+        return _frozen(self.x0.ravel())
 
-    @property
+    @cached_property
+    def _prescribed_flat(self) -> FloatArray:
+        return _frozen(self.prescribed.ravel())
+
+    @cached_property
+    def _offset_flat(self) -> FloatArray:
+        return _frozen((self.x0 - self.structure.nodes).ravel())
+
+    @cached_property
+    def has_prescribed(self) -> bool:
+        return bool(np.any(self.prescribed))
+
+    @cached_property
+    def f_ref(self) -> FloatArray:
+        return _frozen(self.load.ravel()[self.assembler.free_dofs])
+
+    @cached_property
     def f_dead(self) -> FloatArray:
         """The dead load on the unknowns [N] (zeros without one)."""
-        return self.dead_load.ravel()[self.assembler.free_dofs]
+        return _frozen(self.dead_load.ravel()[self.assembler.free_dofs])
 
-    @property
+    @cached_property
     def has_dead_load(self) -> bool:
         return bool(np.any(self.dead_load != 0))
 
@@ -280,7 +298,7 @@ class StaticProblem:
         K = (asm.tangent_stiffness_dense if dense else asm.tangent_stiffness)(x, reduced=True, state=st,
                                                                             blocks=blocks)
         q = self.f_ref.copy()
-        if np.any(self.prescribed):
+        if self.has_prescribed:
             q -= asm.tangent_matvec(x, self.prescribed, state=st, blocks=blocks).ravel()[asm.free_dofs]
         rest = self.rest_at(lam)
         if self.actuation is not None and rest is not None:  # ∂t/∂λ = −k_eff (l/l̄) dl̄/dλ, a law of the strain
@@ -297,3 +315,10 @@ class StaticProblem:
         r = f_full.reshape(self.x0.shape).copy()
         r.ravel()[self.assembler.free_dofs] = 0.0
         return r
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    """A read-only copy (a cached array that no caller may change in place)."""
+    out = np.array(a, dtype=np.float64)
+    out.setflags(write=False)
+    return out
