@@ -4,9 +4,10 @@ The struck 2D strip (the paper's lattice) integrated with its cables gathered in
 cables that share nodes, walked greedily) against the same strip unclustered, in the same process: the rounds are
 interleaved and each entry is the median over them of the loop's member force evaluations per second, with its
 ratio to the plain strip's median on the same backend. A clustered segment costs one more pass (its length, its
-cluster's sums, then its share of the elongation). Buckling bars (the elastica law, numpy only: the fused kernel
-does not implement it) are timed on the numpy stepper against linear bars, slender enough that the strip's
-prestress buckles them (the table says how many are at their critical load at the end). Usage: python
+cluster's sums, then its share of the elongation). Buckling bars (the elastica law: a buckled bar solves for its
+elastica's parameter at every evaluation, by Newton's method on complete elliptic integrals) are timed against
+linear bars on both backends, slender enough that the strip's prestress buckles them (the table says how many are
+at their critical load at the end). Usage: python
 benchmarks/members.py [--quick] (writes benchmarks/members.md, or out/benchmarks_quick/members.md).
 """
 
@@ -80,8 +81,8 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
     clustered = s.replace(clusters=chains(s))
     n_seg = sum(c.size for c in clustered.clusters)
     buckling = s.with_law(BucklingBar(bending_stiffness=BENDING), s.member_set("bars"))
-    cases = {("plain", "numba"): s, ("clustered", "numba"): clustered, ("plain", "numpy"): s,
-             ("clustered", "numpy"): clustered, ("buckling bars", "numpy"): buckling}
+    cases = {("plain", "numba"): s, ("clustered", "numba"): clustered, ("buckling bars", "numba"): buckling,
+             ("plain", "numpy"): s, ("clustered", "numpy"): clustered, ("buckling bars", "numpy"): buckling}
     if not fused_available():
         cases = {k: v for k, v in cases.items() if k[1] == "numpy"}
     models = {k: TrussModel(v) for k, v in cases.items()}

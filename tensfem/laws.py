@@ -59,9 +59,33 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 Regularization = Literal["lock", "linear"]
 N_KERNEL_PARAMS = 8  # width of a law's row in the kernel's parameter table
+MODULUS_STEPS = 60  # bound on a buckling bar's Newton–bisection steps for its elastica parameter
 
 # kernel branch of each law type (tensfem.dynamics._numba_kernels.member_force)
 LINEAR, CABLE, TABULATED, YIELDING = 0, 1, 2, 3
+BUCKLING = 6  # (4 marks clustered segments in the kernel, 5 is the breaking cable's, which the kernel lacks)
+#: arithmetic–geometric mean steps of :func:`ellipke`: from b₀ = √(1 − m) ≥ 3e-8 (m ≤ 1 − 1e-15) the mean
+#: converges to the last bit in six; a fixed count, so that the fused kernel repeats the very operations
+AGM_STEPS = 10
+
+
+def ellipke(m: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The complete elliptic integrals K(m) and E(m), 0 ≤ m < 1, by the arithmetic–geometric mean (Abramowitz &
+    Stegun 17.6): a₀ = 1, b₀ = √(1 − m), c₀ = √m; a, b, c ← (a + b)/2, √(ab), (a − b)/2; K = π/(2a_N),
+    E = K (1 − Σ 2ⁿ⁻¹ c_n²). Elementwise operations in a fixed order, which the fused kernel of
+    :mod:`tensfem.dynamics` repeats for a buckling bar: both give the same bits. Agrees with scipy's ellipk and
+    ellipe to a few ulps (tests/test_buckling.py)."""
+    a = np.ones_like(m)
+    b = np.sqrt(1.0 - m)
+    c = np.sqrt(m)
+    w = 0.5
+    total = w * (c * c)
+    for _ in range(AGM_STEPS):
+        a, b, c = 0.5 * (a + b), np.sqrt(a * b), 0.5 * (a - b)
+        w = 2.0 * w
+        total = total + w * (c * c)
+    K = (0.5 * np.pi) / a
+    return K, K * (1.0 - total)
 
 
 def _positive_parameter(law: object, name: str, unit: str = "") -> None:
@@ -252,7 +276,7 @@ class BucklingBar(MemberLaw):
     """
 
     bending_stiffness: float
-    code: ClassVar[int] = 4
+    code: ClassVar[int] = BUCKLING
     type_name: ClassVar[str] = "buckling_bar"
 
     def __post_init__(self) -> None:
@@ -265,16 +289,17 @@ class BucklingBar(MemberLaw):
     def _modulus(self, short: FloatArray, rest: FloatArray, k: FloatArray, pcr: FloatArray) -> FloatArray:
         """The elastica's parameter m with P_cr (2K/π)²/k + l̄ 2(1 − E/K) = the shortening: Newton's method from
         the small-m expansion (shortening ≈ P_cr/k + m (l̄ + P_cr/2k)), safeguarded by bisection on the bracket it
-        keeps, to the last bits (the shortening grows with m)."""
-        from scipy.special import ellipe, ellipk
-
+        keeps, to the last bits (the shortening grows with m). Each member iterates on its own until converged
+        (then one step more), so that the fused kernel, member by member, takes the same steps."""
         lo, hi = np.zeros_like(short), np.full_like(short, 1 - 1e-15)
         m = np.clip((short - pcr / k) / (rest + 0.5 * pcr / k), 1e-300, hi)
-        for _ in range(60):  # Newton takes a handful; the bisection steps halve the bracket
-            kk, ee = ellipk(m), ellipe(m)
+        active = np.ones(m.shape, dtype=bool)
+        eps8 = 8 * np.finfo(float).eps
+        for _ in range(MODULUS_STEPS):  # Newton takes a handful; the bisection steps halve the bracket
+            kk, ee = ellipke(m)
             g = pcr * (2 * kk / np.pi) ** 2 / k + rest * 2 * (1 - ee / kk) - short
             up = g > 0
-            hi, lo = np.where(up, m, hi), np.where(up, lo, m)
+            hi, lo = np.where(active & up, m, hi), np.where(active & ~up, m, lo)
             small = m < 1e-8
             ms = np.where(small, 0.5, m)
             dk = (ee - (1 - ms) * kk) / (2 * ms * (1 - ms))
@@ -285,19 +310,17 @@ class BucklingBar(MemberLaw):
                 new = m - g / slope
             new = np.where((new >= lo) & (new <= hi), new, 0.5 * (lo + hi))
             # converged where the residual is at its round-off, ε (shortening + 2 l̄), or Newton's step below ε m
-            done = ((np.abs(g) <= 8 * np.finfo(float).eps * (short + 2 * rest))
-                    | (np.abs(new - m) <= 8 * np.finfo(float).eps * m))
-            m = new  # one Newton step more where converged: it stays within round-off
-            if done.all():
+            done = (np.abs(g) <= eps8 * (short + 2 * rest)) | (np.abs(new - m) <= eps8 * m)
+            m = np.where(active, new, m)  # one Newton step more where converged: it stays within round-off
+            active = active & ~done
+            if not active.any():
                 break
         return m
 
     def _elastica(self, m: FloatArray, rest: FloatArray, k: FloatArray, pcr: FloatArray
                   ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """P, dP/d(shortening) and the bending energy at parameter m."""
-        from scipy.special import ellipe, ellipk
-
-        kk, ee = ellipk(m), ellipe(m)
+        kk, ee = ellipke(m)
         P = pcr * (2 * kk / np.pi) ** 2
         small = m < 1e-8  # the derivatives' limits at m → 0 (δ = 2(p − 1) + …)
         ms = np.where(small, 0.5, m)
@@ -334,6 +357,11 @@ class BucklingBar(MemberLaw):
             u = u.copy()
             u[b] = P * P / (2 * k[b]) + bending
         return u
+
+    def kernel_params(self) -> FloatArray:
+        p = np.zeros(N_KERNEL_PARAMS)
+        p[0] = self.bending_stiffness
+        return p
 
     def describe(self) -> dict[str, Any]:
         return {"type": self.type_name, "bending_stiffness": self.bending_stiffness}
@@ -640,7 +668,7 @@ class LawSet:
 
 # The laws the fused kernel implements, by exact type: the kernel dispatches on these and nothing else
 KERNEL_LAWS: dict[type[MemberLaw], int] = {LinearElastic: LINEAR, Cable: CABLE, YieldingCable: YIELDING,
-                                            TabulatedLaw: TABULATED}
+                                            TabulatedLaw: TABULATED, BucklingBar: BUCKLING}
 
 
 def describe_type(law: MemberLaw) -> str:

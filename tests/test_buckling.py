@@ -93,7 +93,7 @@ def test_a_struck_prism_with_buckling_bars_keeps_its_energy():
         drifts.append(tr.energy_drift)
     bars = s.member_set("bars")
     st = model.member_state(tr.x[np.argmin(tr.x[:, s.node_set("top"), 2].mean(axis=1))])
-    assert tr.backend == "numpy" and tr.success  # a law the fused kernel does not implement: numpy, by itself
+    assert tr.success
     assert (-st.force[bars]).max() > np.pi ** 2 * 9.3e-5 / s.rest_length[bars].max() ** 2  # it buckled
     # an elastic law: the energy error shrinks with the step (slowly: the tangent drops at Euler's load)
     assert drifts[1] < 1e-4 and drifts[1] < drifts[0] / 5
@@ -115,3 +115,31 @@ def test_the_buckling_scene_levels_off_past_the_euler_load(tmp_path):
     bars = s.member_set("bars")
     pcr = np.pi ** 2 * 9.3e-5 / s.rest_length[bars] ** 2
     assert res.summary["success"] and (-path.member_force[-1, bars] / pcr).max() > 1.0
+
+
+def test_the_fused_kernel_runs_buckling_bars_with_the_numpy_bits():
+    """Struck hard enough that its bars pass Euler's load and go back: both backends, every bit the same (the
+    elliptic integrals by the same arithmetic–geometric mean, the elastica's Newton steps member by member)."""
+    pytest.importorskip("numba")
+    s, _, ei = _slender_prism()
+    model = TrussModel(s)
+    v0 = np.zeros((s.n_nodes, 3))
+    v0[s.node_set("top"), 2] = -3.0
+    runs = [simulate(model, s.nodes, v0, 2e-4, safety=0.1, backend=b, record=Recorder(every=5, fields=("x", "v")))
+            for b in ("numpy", "numba")]
+    assert runs[1].backend == "numba"
+    for f in ("x", "v", "energy"):
+        assert np.array_equal(getattr(runs[0], f), getattr(runs[1], f)), f
+    bars = s.member_set("bars")
+    pcr = np.pi ** 2 * ei / s.rest_length[bars].max() ** 2
+    compression = np.array([-model.member_state(x).force[bars].max(initial=-np.inf) for x in runs[0].x])
+    assert compression.max() > pcr  # the run went past Euler's load: the elastica branch ran in both
+
+
+def test_the_elliptic_integrals_by_the_mean_are_scipys():
+    from tensfem.laws import ellipke
+
+    m = np.r_[0.0, 1e-300, 1e-12, 1e-8, 1e-4, np.linspace(0.01, 0.99, 99), 1 - 1e-6, 1 - 1e-10, 1 - 1e-15]
+    K, E = ellipke(m)
+    assert np.abs(K / ellipk(m) - 1).max() < 4 * np.finfo(float).eps
+    assert np.abs(E / ellipe(m) - 1).max() < 32 * np.finfo(float).eps  # 1 − Σ cancels as m → 1

@@ -1,8 +1,8 @@
 """Jitted kernels of :mod:`tensfem.dynamics.steppers` (imports numba; loaded only when a fused run is asked for).
 
 Module-level functions, so that numba's on-disk cache works (closures are recompiled in every process). The member
-laws are dispatched on their code (:mod:`tensfem.laws`: 0 linear, 1 cable, 2 tabulated, 3 yielding cable; the
-stepper marks clustered segments 4, whose forces ``cluster_forces`` computes) with
+laws are dispatched on their code (:mod:`tensfem.laws`: 0 linear, 1 cable, 2 tabulated, 3 yielding cable,
+6 buckling bar; the stepper marks clustered segments 4, whose forces ``cluster_forces`` computes) with
 their parameters passed as arrays; every law is evaluated with the operations, in the order, of its numpy
 implementation, so the fused path reproduces the numpy path bit for bit.
 
@@ -35,6 +35,11 @@ import math
 import numba
 import numpy as np
 
+from ..laws import AGM_STEPS, MODULUS_STEPS
+
+PI2 = np.pi ** 2  # as numpy's ``np.pi ** 2`` (a Python float)
+EPS8 = 8 * np.finfo(float).eps
+
 __all__ = ["run", "run_parallel"]
 
 
@@ -64,6 +69,59 @@ def tabulated(e, prm, r, breaks, pc):  # pragma: no cover - jitted
     return f if e > 0.0 else 0.0
 
 
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def ellipke(m):  # pragma: no cover - jitted
+    """K(m) and E(m) by the arithmetic–geometric mean: :func:`tensfem.laws.ellipke`'s operations, in its order."""
+    a = 1.0
+    b = np.sqrt(1.0 - m)
+    c = np.sqrt(m)
+    w = 0.5
+    total = w * (c * c)
+    for _ in range(AGM_STEPS):
+        a, b, c = 0.5 * (a + b), np.sqrt(a * b), 0.5 * (a - b)
+        w = 2.0 * w
+        total = total + w * (c * c)
+    K = (0.5 * np.pi) / a
+    return K, K * (1.0 - total)
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def buckling(s, rest, k, ei):  # pragma: no cover - jitted
+    """The axial force of :class:`~tensfem.laws.BucklingBar` at stretch s: k s up to Euler's load, then −P of the
+    elastica whose parameter solves the shortening, with the numpy path's Newton–bisection steps, member by
+    member (``BucklingBar._modulus`` and ``_elastica``)."""
+    pcr = PI2 * ei / (rest * rest)
+    if not -s * k > pcr:
+        return k * s
+    short = -s
+    lo, hi = 0.0, 1 - 1e-15
+    m = min(max((short - pcr / k) / (rest + 0.5 * pcr / k), 1e-300), hi)
+    for _ in range(MODULUS_STEPS):
+        kk, ee = ellipke(m)
+        r = 2 * kk / np.pi
+        g = pcr * (r * r) / k + rest * 2 * (1 - ee / kk) - short
+        if g > 0:
+            hi = m
+        else:
+            lo = m
+        if m < 1e-8:
+            slope = 0.5 * pcr / k + rest
+        else:
+            dk = (ee - (1 - m) * kk) / (2 * m * (1 - m))
+            de = (ee - kk) / (2 * m)
+            slope = pcr * 8 * kk * dk / (PI2 * k) - rest * 2 * (de * kk - ee * dk) / (kk * kk)
+        new = m - g / slope
+        if not (new >= lo and new <= hi):
+            new = 0.5 * (lo + hi)
+        done = abs(g) <= EPS8 * (short + 2 * rest) or abs(new - m) <= EPS8 * m
+        m = new
+        if done:
+            break
+    kk, _ = ellipke(m)
+    r = 2 * kk / np.pi
+    return -(pcr * (r * r))
+
+
 @numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def member_length(x, i, j):  # pragma: no cover - jitted
     """|x_j − x_i|, the squared components summed axis by axis (the numpy path's order)."""
@@ -75,9 +133,10 @@ def member_length(x, i, j):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll):  # pragma: no cover - jitted
-    """Lengths and axial forces of the tabulated springs (``tab``) and of the yielding cables (``yl``); a
-    yielding cable's permanent elongation is updated in place (committed at every force evaluation)."""
+def law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll):  # pragma: no cover - jitted
+    """Lengths and axial forces of the tabulated springs (``tab``), the yielding cables (``yl``) and the buckling
+    bars (``bk``); a yielding cable's permanent elongation is updated in place (committed at every force
+    evaluation)."""
     for q in range(tab.shape[0]):
         m = tab[q]
         ll[m] = member_length(x, members[m, 0], members[m, 1])
@@ -93,6 +152,10 @@ def law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, l
             t[m] = k[m] * sy
         else:
             t[m] = 0.0 if se < 0.0 else k[m] * se
+    for q in range(bk.shape[0]):
+        m = bk[q]
+        ll[m] = member_length(x, members[m, 0], members[m, 1])
+        t[m] = buckling(ll[m] - rest[m], rest[m], k[m], prm[lid[m], 0])
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
@@ -167,7 +230,7 @@ def drift_flat(x, v, c):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr,
+def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr,
                   cl_share, cl_cable, plastic):  # pragma: no cover - jitted
     """f += the internal nodal forces (f is zero on entry: the pass that consumes it clears it).
 
@@ -176,7 +239,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
     mid-run (benchmarks/loop.py times its reference loop both ways). The value is the numpy path's (k s where
     taut; a zero, possibly −0.0, where slack: the same forces), and a NaN stretch still gives a NaN force."""
     if special:
-        law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
+        law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     if cl_ptr.shape[0] > 1:  # clustered segments: code CLUSTERED, their lengths and forces stored here
         cluster_forces(x, members, k, rest, cl_members, cl_ptr, cl_share, cl_cable, t, ll)
     dim = x.shape[1]
@@ -603,7 +666,7 @@ def at_time(timed, f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea, am,
                aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t, ll, k, rest,
-               special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic,
+               special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic,
                tcur):  # pragma: no cover - jitted
     """∂E/∂t at time ``tcur``: the load histories', the motions' drivers' and the actuators' power, in the numpy
     path's order (``TrussModel.drive_rate``). The motions' f_int is a member pass into ``mf`` (the kernel runs
@@ -611,7 +674,7 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
     g = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
     if mov:
         mf[:] = 0.0
-        member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members,
+        member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members,
                       cl_ptr, cl_share, cl_cable, plastic)
         g = motion_rate(g, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, tcur)
     if act:
@@ -620,7 +683,7 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
-def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
+def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid,
         prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic, track, peak, f_ext, inv_m, free, stage,
         has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, ground, gp, gn, gk,
         friction, mu, reg, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere, sk_radius, timed, t0, x_ref,
@@ -635,7 +698,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     fe = fe_t if timed else f_ext
     g0 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea,
                     am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t,
-                    ll, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable,
+                    ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable,
                     plastic, tcur)  # ∂E/∂t of the drives (0 without any)
     for _ in range(n_steps):
         ts = tcur  # the time of the coming kick: the drifts so far advance it
@@ -658,7 +721,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             if fresh:
                 at_time(timed, f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, rest, k, rest0, ea,
                         am, aptr, akind, aprm, atptr, at, av, ts)
-                member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
+                member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc,
                               cl_members, cl_ptr, cl_share, cl_cable, plastic)
                 contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere,
                                sk_radius)
@@ -682,7 +745,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
         # ∂E/∂t over the step by the trapezoidal rule (the numpy path's operations; it stays 0 without drives)
         g1 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0,
                         ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v,
-                        mf, t, ll, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share,
+                        mf, t, ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share,
                         cl_cable, plastic, tcur)
         driven = driven + 0.5 * h * (g0 + g1)
         g0 = g1
@@ -734,7 +797,7 @@ def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi, spare):  # p
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False, error_model="numpy")
-def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic,
+def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, plastic,
                         bounds, mptr, mlist):  # pragma: no cover - jitted
     """``member_forces`` in parallel, owner computes: part p owns the nodes [bounds[p], bounds[p+1]) and goes
     through the members touching them (``mlist[mptr[p]:mptr[p+1]]``, in index order), adding each member's force
@@ -742,7 +805,7 @@ def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, l
     kernel (the same bits); a member across two parts is evaluated by both. f has one spare row per part after
     the nodes' rows (see ``part_forces``), cleared here."""
     if special:
-        law_forces(x, members, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
+        law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     n = x.shape[0]
     f[n:] = 0.0
     for p in numba.prange(bounds.shape[0] - 1):
@@ -799,7 +862,7 @@ def drift_parallel(x, v, c):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # serial: its passes are the parallel ones
-def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl,
+def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, bk,
                  lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic, track, peak, f_ext, inv_m, free,
                  bounds,
                  mptr, mlist):  # pragma: no cover - jitted
@@ -818,7 +881,7 @@ def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, 
                 continue
             fresh = not valid
             if fresh:
-                member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
+                member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc,
                                     plastic, bounds, mptr, mlist)
                 n_eval += 1
                 valid = True

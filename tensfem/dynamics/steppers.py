@@ -28,7 +28,17 @@ import scipy.optimize
 from numpy.typing import NDArray
 
 from ..errors import ValidationError
-from ..laws import CABLE, HELD_INTACT, KERNEL_LAWS, LINEAR, TABULATED, YIELDING, BreakingCable, describe_type
+from ..laws import (
+    BUCKLING,
+    CABLE,
+    HELD_INTACT,
+    KERNEL_LAWS,
+    LINEAR,
+    TABULATED,
+    YIELDING,
+    BreakingCable,
+    describe_type,
+)
 from .drives import Sine, Table
 from .integrators import SplitScheme, State
 from .model import TrussModel
@@ -333,12 +343,14 @@ class NumbaStepper:
         members = np.ascontiguousarray(s.members)
         tab = np.flatnonzero(code == TABULATED).astype(np.int64)
         yl = np.flatnonzero(code == YIELDING).astype(np.int64)
+        bk = np.flatnonzero(code == BUCKLING).astype(np.int64)
         marked, *clusters = _cluster_arrays(s, code)
         # actuated members: the kernel updates working copies of k and l̄ at every force evaluation
         self._act = (*_actuator_arrays(model), *_motion_arrays(model))
         self._model = model
         k_w, rest_w = np.array(s.stiffness, order="C"), np.array(s.rest_length, order="C")  # writable copies
-        self._laws: tuple[Any, ...] = (members, marked, k_w, rest_w, bool(tab.size or yl.size), tab, yl, lid,
+        self._laws: tuple[Any, ...] = (members, marked, k_w, rest_w, bool(tab.size or yl.size or bk.size), tab, yl, bk,
+                                       lid,
                                        prm, breaks, pc, *clusters)
         self._forces = (np.zeros(s.n_members), np.zeros(s.n_members))  # t and l of the tabulated / yielding
         self._no_peak = np.zeros(1)
@@ -455,9 +467,10 @@ def _why_not_fused_laws(model: TrussModel) -> str | None:
     if c is not None and not np.all(np.isin(model.structure.law_set.kernel_arrays()[0][c.members], (LINEAR, CABLE))):
         return "the fused kernel runs clustered cables of the linear and cable laws only"
     if model.damping is not None:
-        special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING))
+        special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BUCKLING))
         if special.any() and (model.damping.stiffness > 0 or np.any(model.dashpots[special] > 0)):
-            return "the fused kernel damps linear members and cables only (tabulated or yielding laws are damped here)"
+            return ("the fused kernel damps linear members and cables only (tabulated, yielding or buckling laws are "
+                    "damped here)")
     return None
 
 
