@@ -42,7 +42,7 @@ from __future__ import annotations
 import abc
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -57,6 +57,7 @@ __all__ = ["LAW_TYPES", "BreakingCable", "BucklingBar", "Cable", "LawSet", "Line
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+Real = TypeVar("Real", float, FloatArray)  # a number or an array of them
 Regularization = Literal["lock", "linear"]
 N_KERNEL_PARAMS = 8  # width of a law's row in the kernel's parameter table
 MODULUS_STEPS = 60  # bound on a buckling bar's Newton–bisection steps for its elastica parameter
@@ -69,13 +70,14 @@ BUCKLING = 6  # (4 marks clustered segments in the kernel, 5 is the breaking cab
 AGM_STEPS = 10
 
 
-def ellipke(m: FloatArray) -> tuple[FloatArray, FloatArray]:
+def ellipke(m: Real) -> tuple[Real, Real]:
     """The complete elliptic integrals K(m) and E(m), 0 ≤ m < 1, by the arithmetic–geometric mean (Abramowitz &
     Stegun 17.6): a₀ = 1, b₀ = √(1 − m), c₀ = √m; a, b, c ← (a + b)/2, √(ab), (a − b)/2; K = π/(2a_N),
     E = K (1 − Σ 2ⁿ⁻¹ c_n²). Elementwise operations in a fixed order, which the fused kernel of
     :mod:`tensfem.dynamics` repeats for a buckling bar: both give the same bits. Agrees with scipy's ellipk and
-    ellipe to a few ulps (tests/test_buckling.py)."""
-    a = np.ones_like(m)
+    ellipe to a few ulps (tests/test_buckling.py). Written for arrays and for numbers alike: the kernel compiles
+    this very function."""
+    a = m * 0.0 + 1.0
     b = np.sqrt(1.0 - m)
     c = np.sqrt(m)
     w = 0.5

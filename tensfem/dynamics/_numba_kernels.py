@@ -31,11 +31,13 @@ side.
 """
 
 import math
+from collections.abc import Callable
 
 import numba
 import numpy as np
 
-from ..laws import AGM_STEPS, MODULUS_STEPS
+from .. import laws
+from ..laws import MODULUS_STEPS
 
 PI2 = np.pi ** 2  # as numpy's ``np.pi ** 2`` (a Python float)
 EPS8 = 8 * np.finfo(float).eps
@@ -69,20 +71,9 @@ def tabulated(e, prm, r, breaks, pc):  # pragma: no cover - jitted
     return f if e > 0.0 else 0.0
 
 
-@numba.njit(cache=True, fastmath=False, error_model="numpy")
-def ellipke(m):  # pragma: no cover - jitted
-    """K(m) and E(m) by the arithmetic–geometric mean: :func:`tensfem.laws.ellipke`'s operations, in its order."""
-    a = 1.0
-    b = np.sqrt(1.0 - m)
-    c = np.sqrt(m)
-    w = 0.5
-    total = w * (c * c)
-    for _ in range(AGM_STEPS):
-        a, b, c = 0.5 * (a + b), np.sqrt(a * b), 0.5 * (a - b)
-        w = 2.0 * w
-        total = total + w * (c * c)
-    K = (0.5 * np.pi) / a
-    return K, K * (1.0 - total)
+#: K(m) and E(m) by the arithmetic–geometric mean: :func:`tensfem.laws.ellipke` itself, compiled
+_ellipke_of_a_number: Callable[[float], tuple[float, float]] = laws.ellipke
+ellipke = numba.njit(cache=True, fastmath=False, error_model="numpy")(_ellipke_of_a_number)
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
