@@ -177,6 +177,8 @@ def _at_target_forces(s: Structure, X: FloatArray, f: FloatArray, target: NDArra
     fic = _ConstantForce(Assembler(s), np.where(s.fixed.ravel(), 0.0, f), X.ravel(), target, goal)
     x0 = X.ravel().copy()
     free = fic.free
+    if free.size == 0:  # every DOF held: the shape is the start's
+        return x0, 0
 
     def positions(z: FloatArray) -> FloatArray:
         x = x0.copy()
