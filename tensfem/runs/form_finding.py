@@ -108,6 +108,8 @@ def solve_scene(req: RunRequest) -> SceneResult:
 def _report(summary: Mapping[str, Any], pictures: list[str]) -> str:
     rows = [[k, summary[k]] for k in ("residual_N", "relative_residual", "n_relaxation_steps",
                                       "n_kinetic_energy_peaks", "n_newton_steps", "max_node_move_m")]
+    if summary["n_target_forces"]:
+        rows += [[k, summary[k]] for k in ("n_target_forces", "target_force_miss_N")]
     for key in ("bar_lengths_m", "cable_lengths_m", "member_force_N"):
         if summary[key] is not None:
             rows.append([key, f"{summary[key]['min']:.9g} … {summary[key]['max']:.9g}"])
@@ -116,8 +118,10 @@ def _report(summary: Mapping[str, Any], pictures: list[str]) -> str:
                                                        f"{summary['self_stress']['n_mechanisms']}"])
     return "\n".join([
         f"# Form finding: {summary['scene']}\n",
-        f"Dynamic relaxation with kinetic damping, then Newton's method (docs/physics.md §16): "
-        f"**{summary['message']}**. `structure.vtu` holds the found structure (read it back with `[structure] "
+        ("Levenberg–Marquardt on the equilibrium with the target forces held (docs/physics.md §16): "
+         if summary["n_target_forces"] else
+         "Dynamic relaxation with kinetic damping, then Newton's method (docs/physics.md §16): ")
+        + f"**{summary['message']}**. `structure.vtu` holds the found structure (read it back with `[structure] "
         "file`).\n", md_table(["quantity", "value"], rows, ".6g"), "",
         *[f"![{p}]({p})\n" for p in pictures], footer()])
 
