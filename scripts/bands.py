@@ -4,12 +4,14 @@ typed).
 Usage: python scripts/bands.py [--docs docs] [--quiet]
 The prism chain's band against its precompression (against 2√(k_t/m) from the law's own slope), the 2D strip
 cell's and the 3D beam cell's bands at the paper's prestrain and their gaps against the prestrain
-(docs/physics.md §12), and the struck chain's leading waves against its band. About twenty seconds.
+(docs/physics.md §12), and the struck chain's and strips' compact waves against their bands. About forty
+seconds.
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -93,6 +95,42 @@ def _compact_waves(figs: Path) -> list[str]:
             "![compact waves against the band](figures/bands_compact_waves.png)\n"]
 
 
+STRIP_SCENES = ("strip3x50_v2p5", "strip3x50_v3p75", "strip3x50_v5")  # the paper's struck strips (prestrain 1e-5)
+
+
+def _strip_waves() -> list[str]:
+    """The strip's compact waves against its cell's two acoustic branches along x."""
+    from tensfem.runs.runner import run_scene
+    from tensfem.scene.model import load_scene
+
+    speeds = [np.sort(long_wave_speeds(bands.strip_cell(p), [1.0, 0.0])) for p in STRIP_PRESTRAINS]
+    rows = [[p, v[0], v[1], v[1] / v[0] if v[0] > 0 else float("inf")] for p, v in zip(STRIP_PRESTRAINS, speeds,
+                                                                                          strict=True)]
+    waves = []
+    for name in STRIP_SCENES:
+        sc = load_scene(ROOT / "scenes" / f"{name}.toml")
+        with tempfile.TemporaryDirectory() as tmp:  # the wave analysis is part of a run's outputs
+            r = run_scene(sc, Path(tmp) / name, plots_enabled=False).summary
+        waves.append([sc.impacts[0]["v0"], r["ccw_speed_mean_m_per_s"], r["ccw_speed_mean_m_per_s"] / speeds[0][0],
+                      r["ccw_speed_mean_m_per_s"] / speeds[0][1]])
+    soft, stiff = speeds[0]
+    return ["## The strip's compact waves against its acoustic branches\n",
+            "The strip cell has two acoustic branches along x. One is held by the cables' prestress alone: a "
+            "mechanism of the X-module lattice that the geometric stiffness stiffens, with a long-wave speed that "
+            "grows as the square root of the prestrain. The other runs through the members' axial stiffness and "
+            "hardly depends on it (`long_wave_speeds`, the probe extrapolated to q → 0).\n",
+            md_table(["cable prestrain", "soft branch [m/s]", "stiff branch [m/s]", "stiff / soft"], rows, ".4g"),
+            "\nThe paper's struck 3 × 50 strips (prestrain 10⁻⁵, `scenes/strip3x50_v*.toml`, run here into a "
+            "temporary folder) carry their compact waves at the ccw tracker's mean speed:\n",
+            md_table(["v0 [m/s]", "V_ccw [m/s]", "V_ccw / soft branch", "V_ccw / stiff branch"], waves, ".4g"),
+            f"\nThe compact waves travel between the two branches: {waves[0][2]:.0f}–{waves[-1][2]:.0f} times "
+            f"the soft branch's long waves ({soft:.3g} m/s), and below the stiff branch ({stiff:.3g} m/s). On the "
+            "branch that the prestress alone holds, a small prestress leaves the strip nearly a sonic vacuum, as "
+            "for the chain's compact waves above its band: no linear wave of that branch keeps up with them. "
+            "Faster linear precursors (through the stiff branch and the bars' axial bands) run ahead of them, so a "
+            "node's first velocity peak does not time them; the ccw tracker follows the wave's energy.\n"]
+
+
 def _lattice(name: str, figs: Path, cell: bands.Cell, path: bands.Path, sweep: bands.BandSweep,
              label: str, what: str) -> list[str]:
     q, labels = path(cell)
@@ -158,8 +196,9 @@ def main() -> None:
           "## Gap edges against the prestrain\n",
           "![gaps against prestrain](figures/bands_gaps.png)\n",
           *_compact_waves(figs),
-          "What is not here yet: the same reading for the strip's and the beam's waves against their cells' "
-          "gaps.\n",
+          *_strip_waves(),
+          "What is not here yet: the spectra of the strip's waves against its gaps, and the beam's waves (its "
+          "bands are flat at the paper's state).\n",
           footer()]
     write_text(a.docs / "bands.md", "\n".join(md))
 

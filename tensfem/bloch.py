@@ -470,9 +470,10 @@ def _entries(A: sp.spmatrix) -> tuple[IntArray, IntArray, FloatArray]:
 
 def dispersion(c: Cell, q: ArrayLike, *, x: ArrayLike | None = None, n_bands: int | None = None,
                mass: MassKind = "lumped", member_mass: ArrayLike | None = None,
-               labels: Sequence[tuple[int, str]] = ()) -> Dispersion:
+               labels: Sequence[tuple[int, str]] = (), zero_rtol: float = ZERO_RTOL) -> Dispersion:
     """The bands ω(q) of the cell at the wave vectors ``q`` (n_q, dim) [rad/m]: K(q) u = ω² M(q) u, Hermitian,
-    solved densely at each q (``n_bands`` lowest; default all)."""
+    solved densely at each q (``n_bands`` lowest; default all). Frequencies at or below ``zero_rtol`` of the
+    largest are set to 0 (the round-off of the zero branches at Γ)."""
     s = c.structure
     Q = np.atleast_2d(np.asarray(q, dtype=np.float64))
     if Q.shape[1] != s.dim or not np.all(np.isfinite(Q)):
@@ -501,18 +502,25 @@ def dispersion(c: Cell, q: ArrayLike, *, x: ArrayLike | None = None, n_bands: in
                           subset_by_index=[0, k - 1])
         bands[i] = np.sign(w2) * np.sqrt(np.abs(w2)) / (2 * np.pi)
     scale = float(np.abs(bands).max(initial=0.0))
-    bands[np.abs(bands) <= ZERO_RTOL * scale] = 0.0  # round-off of the zero branches at Γ
+    bands[np.abs(bands) <= zero_rtol * scale] = 0.0  # round-off of the zero branches at Γ
     dist = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Q, axis=0), axis=1))])
     return Dispersion(Q, dist, bands, tuple(labels))
 
 
 def long_wave_speeds(c: Cell, direction: ArrayLike, *, x: ArrayLike | None = None, mass: MassKind = "lumped",
                      member_mass: ArrayLike | None = None) -> FloatArray:
-    """Phase speeds ω/|q| [m/s] of the branches that vanish at Γ, along ``direction``, at |q| = 10⁻⁴ of the
-    shortest reciprocal vector (a mechanism's flat zero branch gives 0)."""
+    """Long-wave phase speeds [m/s] of the branches that vanish at Γ, along ``direction``: ω/|q| at |q| = h and
+    2h, h = 10⁻² of the shortest reciprocal vector, extrapolated to q → 0 (Richardson: the speed's error is even in
+    q, so (4 c(h) − c(2h))/3 is exact to O(h⁴)). A branch whose ω² at 2h lies below the round-off of the cell's
+    largest eigenvalue, 100 ε λ_max (a mechanism's flat zero branch), gives 0. So a soft branch that only the
+    prestress holds, many orders below the bars' bands, keeps its speed: the strip's, about 10⁻⁶ of its top band."""
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
-    eps = 1e-4 * float(np.linalg.norm(c.reciprocal, axis=1).min())
-    both = dispersion(c, np.array([np.zeros_like(d), eps * d]), x=x, mass=mass, member_mass=member_mass)
-    zero = np.flatnonzero(both.frequency_hz[0] == 0)
-    return np.asarray(2 * np.pi * both.frequency_hz[1, zero] / eps, dtype=np.float64)
+    h = 1e-2 * float(np.linalg.norm(c.reciprocal, axis=1).min())
+    at_g = dispersion(c, np.zeros((1, d.size)), x=x, mass=mass, member_mass=member_mass).frequency_hz[0]
+    zero = np.flatnonzero(at_g == 0)
+    probe = dispersion(c, np.array([h * d, 2 * h * d]), x=x, mass=mass, member_mass=member_mass,
+                       zero_rtol=0.0).frequency_hz[:, zero] * (2 * np.pi)
+    resolved = probe[1] ** 2 > 100 * np.finfo(float).eps * (2 * np.pi * float(np.abs(at_g).max(initial=0.0))) ** 2
+    speeds = (4 * probe[0] / h - probe[1] / (2 * h)) / 3
+    return np.asarray(np.where(resolved, speeds, 0.0), dtype=np.float64)

@@ -337,3 +337,16 @@ def test_a_weak_impact_sends_a_linear_wave_and_a_strong_one_a_supersonic_wave_ab
     assert weak.speed == pytest.approx(c0, rel=0.02) and weak.above_cutoff < 0.01
     assert strong.speed > 3 * c0 and strong.above_cutoff > 0.5 and strong.median_hz > cutoff
     assert strong.duration < weak.duration / 5
+
+
+def test_long_wave_speeds_resolve_a_branch_far_below_the_stiff_ones():
+    """A taut string of masses whose cable is a million times stiffer axially than its tension makes it sideways:
+    the transverse long-wave speed √(T a/m) sits a thousand times below the longitudinal √(EA a/m), both to
+    10⁻⁶ (the probe is extrapolated to q → 0); a free mechanism's flat branch gives 0."""
+    tension, ea, m, a = 1e-3, 1e3, 0.05, 0.02
+    s = tf.Structure([[0.0, 0.0], [a, 0.0]], [[0, 1]], "cable", axial_stiffness=ea,
+                     rest_length=a * ea / (ea + tension), node_mass=[m, 0.0])
+    speeds = np.sort(long_wave_speeds(cell(s, [[a, 0.0]]), [1.0, 0.0]))
+    np.testing.assert_allclose(speeds, [np.sqrt(tension * a / m), np.sqrt(ea * a / m)], rtol=1e-6)
+    slack = s.replace(rest_length=np.array([a]))  # no tension: nothing holds the transverse motion
+    assert np.sort(long_wave_speeds(cell(slack, [[a, 0.0]]), [1.0, 0.0]))[0] == 0.0
