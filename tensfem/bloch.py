@@ -10,6 +10,7 @@ mass adds to its node's). The pairs are found from the geometry (every node that
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -366,10 +367,14 @@ POINT_NAMES: tuple[str, ...] = tuple(dict.fromkeys([*NAMED_POINTS, *(n for _, pt
 GRAM_RTOL = 1e-9  # two lattices' Gram matrices this close (relative) are the same lattice
 
 
+@functools.cache
 def _unimodular(k: int) -> NDArray[np.int64]:
-    """Every k × k matrix of entries −1, 0, 1 with determinant ±1 (recombinations of a basis into another)."""
+    """Every k × k matrix of entries −1, 0, 1 with determinant ±1 (recombinations of a basis into another); made
+    once per k (read-only)."""
     Ms = np.array(list(itertools.product((-1, 0, 1), repeat=k * k)), dtype=np.int64).reshape(-1, k, k)
-    return Ms[np.abs(np.round(np.linalg.det(Ms))) == 1]
+    out = Ms[np.abs(np.round(np.linalg.det(Ms))) == 1]
+    out.setflags(write=False)
+    return out
 
 
 def lattice_kind(c: Cell) -> tuple[str, FloatArray]:
@@ -397,8 +402,9 @@ def lattice_kind(c: Cell) -> tuple[str, FloatArray]:
     return "other", A
 
 
-def _point(c: Cell, name: str) -> FloatArray:
-    kind, A = lattice_kind(c)
+def _point(c: Cell, name: str, lattice: tuple[str, FloatArray]) -> FloatArray:
+    """The named point ``name`` of the cell's zone; ``lattice``: the cell's :func:`lattice_kind`."""
+    kind, A = lattice
     if kind in BRAVAIS:  # the standard point, carried by the rotation that takes the standard basis onto A
         basis, points = BRAVAIS[kind]
         if name not in points:
@@ -428,7 +434,8 @@ def q_path(c: Cell, names: Sequence[str] = ("G", "X"), n_q: int = 50
     (:data:`NAMED_POINTS`), spaced evenly by length, every named point on the path; and (index, name) of those."""
     if len(names) < 2:
         raise ValidationError("dispersion.q_path", "needs two named points or more")
-    pts = np.array([_point(c, n) for n in names])
+    lattice = lattice_kind(c)
+    pts = np.array([_point(c, n, lattice) for n in names])
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     at = np.concatenate([[0.0], np.cumsum(seg)])
     if at[-1] == 0:

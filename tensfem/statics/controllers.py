@@ -119,7 +119,7 @@ class LoadControl(Controller):
         dlam = ds if lam_max is None else min(ds, lam_max - start.lam)
         if lin.fact is not None:
             return np.append(lin.Kq * dlam, dlam)
-        if np.any(problem.prescribed):
+        if problem.has_prescribed:
             # singular K_ff (e.g. a zero-prestress start): move only the prescribed DOFs and let the corrector
             # work on the tangent at the new λ, which the prescribed motion stiffens
             return np.append(np.zeros(start.u.size), dlam)

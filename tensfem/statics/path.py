@@ -697,7 +697,7 @@ def _next_step(tr: _Tracer, ds: float, iterations: int, ds_min: float, ds_max: f
 
 def _load_maximum(tr: _Tracer, k: int) -> None:
     """A maximum of the generalized reaction at the previous point (prescribed-displacement problems)."""
-    if len(tr.points.lam) >= 3 and np.any(tr.problem.prescribed):
+    if len(tr.points.lam) >= 3 and tr.problem.has_prescribed:
         l0, l1, l2 = tr.load_measure(-3), tr.load_measure(-2), tr.load_measure(-1)
         if l1 > l0 and l1 > l2:
             tr.points.events.append(PathEvent("load_maximum", k - 1, tr.points.lam[-2],

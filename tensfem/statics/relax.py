@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
+from .. import members as mk
 from ..assembly import Assembler, MemberState
 from ..errors import ValidationError
 from ..laws import Cable, LinearElastic
@@ -200,7 +201,7 @@ def _at_target_forces(s: Structure, X: FloatArray, f: FloatArray, target: NDArra
 
 
 def _lengths(s: Structure, X: FloatArray) -> FloatArray:
-    return np.asarray(np.linalg.norm(X[s.members[:, 1]] - X[s.members[:, 0]], axis=1), dtype=np.float64)
+    return np.asarray(np.sqrt(mk.squared_lengths(X, s.members)), dtype=np.float64)
 
 
 def _rest_for(s: Structure, target: NDArray[np.bool_], goal: FloatArray, length: FloatArray) -> FloatArray:

@@ -3,6 +3,7 @@ or an independent implementation, never a number tensfem computed before."""
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
@@ -23,7 +24,7 @@ from ..selfstress import analyze_equilibrium, super_stability
 from ..statics import ArcLength, DisplacementReaches, LoadControl, StaticProblem, settled, trace_path
 from ..statics.relax import relax
 from ..structure import Structure
-from ..studies.cases import trace_prism, trace_two_string
+from ..studies.cases import PrismCurve, trace_prism, trace_two_string
 from ..studies.dynamics_convergence import smooth_case
 from ..studies.reference import NESTERENKO_WIDTHS, PRISM_FITS, PRISM_WINDOWS
 from . import Check, case
@@ -107,14 +108,21 @@ def star_dome_step_sizes() -> list[Check]:
     return out
 
 
+@functools.cache
+def _paper_prism_curve() -> PrismCurve:
+    """The seed's t-prism traced to ε = 0.95 in steps of 0.0025 (as docs/reproduction.md traces it), once for the
+    curve and the fits."""
+    return trace_prism(prism(), eps_max=0.95, step=0.0025)
+
+
 @case("t_prism_curve", "statics: the seed's t-prism",
       f"the t-prism compressed along its axis against an independent reduced model of three unknowns "
       f"(tensfem/verification/prism.py; {DOC} §14)")
 def t_prism_curve() -> list[Check]:
     from . import prism as ref
 
-    p = prism()
-    curve = trace_prism(p, eps_max=0.95, step=0.0025)
+    curve = _paper_prism_curve()
+    p = curve.prism
     s = p.structure
     members = {kind: (float(s.axial_stiffness[idx[0]]), float(s.rest_length[idx[0]])) for kind, idx in
                (("bars", p.bars), ("cross", p.cross_cables), ("bottom", p.bottom_cables), ("top", p.top_cables))}
@@ -131,7 +139,7 @@ def t_prism_curve() -> list[Check]:
       f"the seed paper's power laws F = c εⁿ fitted to the t-prism's curve on five strain windows (Sect. 2.1; "
       f"{DOC} §14)")
 def t_prism_fits() -> list[Check]:
-    curve = trace_prism(prism(), eps_max=0.45, step=0.0025)
+    curve = _paper_prism_curve()  # the windows go to ε = 0.4
     out = []
     for fit, (lo, hi, c, n) in zip(fit_windows(curve.eps, curve.force, PRISM_WINDOWS, "linear"), PRISM_FITS,
                                    strict=True):
