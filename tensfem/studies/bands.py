@@ -4,10 +4,14 @@ band against its precompression, the 2D strip cell's and the 3D beam cell's gaps
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from ..dynamics.integrators import State
 
 from ..bloch import Cell, Dispersion, dispersion, lattice_cell, q_path
 from ..builders.beam3d import beam3d
@@ -119,13 +123,32 @@ class WaveSpectrum:
     above_cutoff: float
 
 
+@dataclass
+class _Probe:
+    """An observer that keeps, at every step, the time and the x-velocities of a few nodes only (a Recorder of
+    "v" would keep every node's)."""
+
+    nodes: tuple[int, ...]
+    every: int = 1
+    output: bool = False
+    t: list[float] = field(default_factory=list)
+    v: list[FloatArray] = field(default_factory=list)
+
+    def next_due(self, k: int) -> int:
+        return k + 1
+
+    def __call__(self, run: object, k: int, s: State, last: bool) -> None:
+        self.t.append(s.t)
+        self.v.append(s.v[list(self.nodes), 0].copy())
+
+
 def chain_wave_spectra(v0s: Sequence[float], precompression: float = 0.01, n_discs: int = 1200,
                        probes: tuple[int, int, int] = (100, 150, 200)) -> tuple[list[WaveSpectrum], float, float]:
     """The chain (the paper's, ``n_discs`` long: no reflection from its wall reaches the probes) struck at each of
     ``v0s``: the leading wave's speed between discs probes[0] and probes[2] and the velocity pulse of disc
     probes[1], against the cut-off frequency and the sound speed of the chain's cell at that precompression
     (returned with the spectra). Each run lasts until a front at the sound speed has passed the last probe."""
-    from ..dynamics import Recorder, TrussModel, simulate
+    from ..dynamics import TrussModel, simulate
 
     law, _ = prism_law()
     c, m, kt = chain_cell(law, precompression)
@@ -138,13 +161,12 @@ def chain_wave_spectra(v0s: Sequence[float], precompression: float = 0.01, n_dis
     for v0 in v0s:
         v = np.zeros_like(ch.x0)
         v[0, 0] = v0
-        tr = simulate(model, ch.x0, v, 1.3 * probes[2] * a / c0, record=Recorder(every=1, fields=("v",)),
-                      safety=0.1)
-        assert tr.v is not None
-        t, vel = np.asarray(tr.t), tr.v[:, :, 0]
-        hit = [int(np.argmax(np.abs(vel[:, p]))) for p in probes]
+        probe = _Probe(probes)
+        simulate(model, ch.x0, v, 1.3 * probes[2] * a / c0, observers=[probe], safety=0.1)
+        t, vel = np.asarray(probe.t), np.asarray(probe.v)
+        hit = [int(np.argmax(np.abs(vel[:, i]))) for i in range(3)]
         speed = (probes[2] - probes[0]) * a / float(t[hit[2]] - t[hit[0]])
-        out.append(_pulse_spectrum(v0, speed, t, vel[:, probes[1]], hit[1], hit[2], cutoff))
+        out.append(_pulse_spectrum(v0, speed, t, vel[:, 1], hit[1], hit[2], cutoff))
     return out, float(cutoff), float(c0)
 
 
