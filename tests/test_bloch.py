@@ -350,3 +350,16 @@ def test_long_wave_speeds_resolve_a_branch_far_below_the_stiff_ones():
     np.testing.assert_allclose(speeds, [np.sqrt(tension * a / m), np.sqrt(ea * a / m)], rtol=1e-6)
     slack = s.replace(rest_length=np.array([a]))  # no tension: nothing holds the transverse motion
     assert np.sort(long_wave_speeds(cell(slack, [[a, 0.0]]), [1.0, 0.0]))[0] == 0.0
+
+
+def test_the_beam_cell_scene_walks_the_fcc_zone_by_its_named_points():
+    """scenes/beam_cell_dispersion.toml: the path X–Γ–L–W–K of the face-centred cubic zone (cube side 2a), with
+    |X| = π/a, |L| = (π/2a)√3, |W| = (π/a)√(5/4), |K| = (π/a)(3/4)√2 at their labels."""
+    res = tf.run_scene(SCENES + "/beam_cell_dispersion.toml", out=None)
+    a = float(np.abs(np.asarray(res.summary["lattice_vectors_m"])).max())
+    assert [n for _, n in res.summary["labels"]] == ["X", "G", "L", "W", "K"]
+    d = res.dispersion
+    expected = {"X": np.pi / a, "G": 0.0, "L": np.pi / (2 * a) * np.sqrt(3), "W": np.pi / a * np.sqrt(1.25),
+                "K": np.pi / a * 0.75 * np.sqrt(2)}
+    for i, name in d.labels:
+        assert np.linalg.norm(d.q[i]) == pytest.approx(expected[name], rel=1e-12, abs=1e-9), name
