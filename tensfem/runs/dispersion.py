@@ -120,6 +120,16 @@ def _csv(out: Path, d: Dispersion) -> Path:
                      f"in rad/m, q_norm the distance along the path{'; ' + named if named else ''}")
 
 
+def _strain_line(summary: Mapping[str, Any]) -> str:
+    """What the macroscopic strain did to the cell, when the scene gave one."""
+    if "strain" not in summary:
+        return ""
+    f = summary["member_force_N"]
+    return (f"\nThe cell was first brought into periodic equilibrium under the macroscopic displacement gradient "
+            f"H = {summary['strain']} ({summary['strain_newton_steps']} Newton steps, largest residual "
+            f"{summary['cell_residual_N']:.3g} N); its member forces then lie in {f['min']:.6g} … {f['max']:.6g} N.\n")
+
+
 def _report(summary: Mapping[str, Any], pictures: list[str]) -> str:
     gaps = [[lo, hi, hi - lo] for lo, hi in summary["band_gaps_hz"]]
     return "\n".join([
@@ -128,6 +138,7 @@ def _report(summary: Mapping[str, Any], pictures: list[str]) -> str:
         f"nodes merged into them), {summary['n_bands']} bands at {summary['n_q']} wave vectors "
         "(docs/physics.md §12). Gaps are complete gaps along this path.\n",
         "## Band gaps\n", md_table(["lower [Hz]", "upper [Hz]", "width [Hz]"], gaps, ".6g") if gaps else "none\n",
+        _strain_line(summary),
         "\nLong-wave speeds of the acoustic branches (m/s): "
         + (", ".join(f"{v:.5g}" for v in summary["long_wave_speeds_m_s"]) or "—") + "\n",
         *[f"![{p}]({p})\n" for p in pictures], footer()])
