@@ -7,11 +7,15 @@ processes of :class:`tensfem.reports.painter.Painter` (the default), in back-to-
 machine hits both alike. "analysis" is the summary's ``analysis_wall_s``: everything after the integration loop,
 pictures included. The first table gives medians over the pairs; the second the cost of each of the single
 beam's pictures in a fresh process and again once that process has drawn them (the part helpers take off the
-run: imports, fonts, VTK's first render).
+run: imports, fonts, VTK's first render). The third runs the same pairs on a loaded machine: as many busy loops
+at normal priority as there are cores, so that the helpers (at the lowest priority) get a few percent of a core;
+the run then draws what its starved helpers have not (tensfem/reports/painter.py), and its ratio should stay
+near 1 rather than the several times it was when the run waited for them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import pickle
@@ -19,6 +23,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +33,7 @@ from tensfem.reports.painter import PROCESSES_VARIABLE
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ("strip3x50_v5", "beam2x2x30_single", "beam2x2x30_double")
+LOADED_SCENES = ("chain1d", "beam2x2x30_single")
 
 
 def _scene_file(name: str, folder: Path, t_end: float | None) -> str:
@@ -51,13 +57,13 @@ def _run(scene: str, out: Path, processes: str) -> dict[str, float]:
     return {"whole": whole, "loop": s["wall_s"], "analysis": s["analysis_wall_s"]}
 
 
-def helper_rows(pairs: int, t_end: float | None = None) -> list[list[Any]]:
+def helper_rows(pairs: int, t_end: float | None = None, scenes: tuple[str, ...] = SCENES) -> list[list[Any]]:
     """(scene, loop in-process, loop helpers, analysis in-process, analysis helpers, whole in-process, whole
     helpers, whole in-process / helpers) [s], medians over ``pairs`` back-to-back pairs."""
     rows = []
     with tempfile.TemporaryDirectory(prefix="tensfem-bench-") as tmp:
         folder = Path(tmp)
-        for name in SCENES:
+        for name in scenes:
             scene = _scene_file(name, folder, t_end)
             runs: dict[str, list[dict[str, float]]] = {"0": [], "2": []}
             for k in range(pairs):
@@ -68,6 +74,25 @@ def helper_rows(pairs: int, t_end: float | None = None) -> list[list[Any]]:
             rows.append([name + (f" (t_end {t_end:g} s)" if t_end else ""), med["0"]["loop"], med["2"]["loop"],
                          med["0"]["analysis"], med["2"]["analysis"], med["0"]["whole"], med["2"]["whole"], ratio])
     return rows
+
+
+@contextlib.contextmanager
+def busy_machine(loops: int | None = None) -> Iterator[int]:
+    """``loops`` (default: one per core) busy Python loops at normal priority while the block runs."""
+    n = loops or os.cpu_count() or 2
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield n
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait()
+
+
+def loaded_rows(pairs: int, t_end: float | None = None) -> list[list[Any]]:
+    """:func:`helper_rows` of ``LOADED_SCENES`` while :func:`busy_machine` loads every core."""
+    with busy_machine():
+        return helper_rows(pairs, t_end, LOADED_SCENES)
 
 
 _CAPTURE = """

@@ -1,10 +1,12 @@
 """The pictures' helper processes (tensfem/reports/painter.py): same pictures, errors raised in the run, no second
 run of the user's script, and the run's own process as the fallback."""
 
+import contextlib
 import hashlib
 import json
 import multiprocessing
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -15,6 +17,7 @@ import numpy as np
 import pytest
 
 from tensfem.errors import ValidationError
+from tensfem.formats.files import atomic_path
 from tensfem.reports import plots
 from tensfem.reports.painter import PROCESSES_VARIABLE, Painter
 
@@ -175,3 +178,95 @@ def test_a_daemonic_process_draws_its_own_pictures(tmp_path):
     p.join(120)
     assert p.exitcode == 0
     assert (tmp_path / "d.png").exists()
+
+
+def _draws_for_ever(marker: Path, path: Path) -> None:
+    """A picture that, in a helper, begins its temporary file, says so (its pid into ``marker``) and keeps drawing
+    for ever (a busy core); in the run's own process it is drawn at once."""
+    if multiprocessing.parent_process() is None:
+        path.write_text("drawn by the run")
+        return
+    with atomic_path(path) as tmp:
+        tmp.write_text("half a picture")
+        marker.write_text(str(os.getpid()))
+        while True:
+            pass
+
+
+def _painter_script(tmp_path: Path, body: str) -> subprocess.CompletedProcess[str]:
+    """Run ``body`` after a one-helper Painter has begun ``_draws_for_ever`` (its pid in ``helper``) and has a
+    second picture queued; a Painter that waits for ever ends at the timeout."""
+    script = textwrap.dedent(f"""
+        import os, signal, threading, time
+        from pathlib import Path
+        from tensfem.reports.painter import Painter
+        from tests.test_painter import _draws_for_ever, _pid_to
+
+        marker, picture, second = Path({str(tmp_path / "marker")!r}), Path({str(tmp_path / "a.png")!r}), \\
+            Path({str(tmp_path / "b.txt")!r})
+        painter = Painter(("matplotlib",), processes=1)
+        painter.draw(_draws_for_ever, marker, picture)
+        painter.draw(_pid_to, second)
+        while not marker.exists() or not marker.read_text():
+            time.sleep(0.05)
+        helper = int(marker.read_text())
+    """) + textwrap.dedent(body)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    logs = tmp_path.parent / f"{tmp_path.name}-logs"
+    logs.mkdir()
+    with (logs / "out").open("w") as out, (logs / "err").open("w") as err:  # files, not pipes the helper holds
+        try:
+            code = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env, stdout=out, stderr=err,
+                                  timeout=120).returncode
+        except subprocess.TimeoutExpired:
+            code = -1  # the Painter waited for its helper: stop the helper, which would busy a core for ever
+            marker = tmp_path / "marker"
+            if marker.exists() and marker.read_text():
+                with contextlib.suppress(OSError):
+                    os.kill(int(marker.read_text()), signal.SIGKILL)
+    return subprocess.CompletedProcess([], code, (logs / "out").read_text(), (logs / "err").read_text())
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_a_starved_helper_leaves_its_picture_to_the_run(tmp_path):
+    """A helper that gets no CPU while the run waits (stopped here: a loaded machine starves the helpers' low
+    priority) costs the run no more than drawing the picture itself: the run draws it, and the queued one, stops
+    the helper and removes the temporary file it had begun. Before, the run waited for the helper."""
+    done = _painter_script(tmp_path, """
+        os.kill(helper, signal.SIGSTOP)
+        painter.finish()
+        print(helper, os.getpid())
+    """)
+    assert done.returncode == 0, done.stderr
+    helper, run = map(int, done.stdout.split())
+    assert (tmp_path / "a.png").read_text() == "drawn by the run"
+    assert int((tmp_path / "b.txt").read_text()) == run
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.txt", "marker"]  # no ".a.png.*.tmp"
+    for _ in range(100):
+        if _gone(helper):
+            break
+        time.sleep(0.1)
+    assert _gone(helper)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_ctrl_c_while_the_run_waits_for_a_busy_helper_ends_it_at_once(tmp_path):
+    """Ctrl-C while the run waits for a picture a (busy, not starved) helper is drawing: the run ends now, the
+    helper is stopped, and neither its picture nor its temporary file is left. Before, the run waited for the helper
+    and a second Ctrl-C hung it at exit."""
+    done = _painter_script(tmp_path, """
+        threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+        try:
+            painter.finish()
+        except KeyboardInterrupt:
+            print(helper, "interrupted")
+    """)
+    assert done.returncode == 0, done.stderr
+    helper, word = done.stdout.split()
+    assert word == "interrupted"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["marker"]
+    for _ in range(100):
+        if _gone(int(helper)):
+            break
+        time.sleep(0.1)
+    assert _gone(int(helper))

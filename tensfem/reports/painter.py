@@ -11,24 +11,32 @@ run's pictures come, they are drawn warm, side by side, while the run itself wri
 importable by name, its arguments picklable); :meth:`Painter.finish` waits for every picture and raises a helper's
 error as the same call would have raised it in the run's own process. A helper draws under the run's numpy error
 state and warning filters (a stopped run draws its non-finite frames without numpy's warnings). Where no helper can
-start, or one dies, the pictures are drawn in the run's own process instead, as they were before helpers.
+start, or one dies, the pictures are drawn in the run's own process instead, as they were before helpers. So are,
+when the run waits for them, the pictures no helper has begun, and a picture whose helper gets less than a third of a
+core while the run waits (a loaded machine starves the helpers' low priority): a helper never costs the run more
+than drawing in its own process would. A starved helper is then stopped, and the temporary file it was writing
+removed.
 ``processes=0`` (or the environment variable ``TENSFEM_PICTURE_PROCESSES=0``) draws every picture in the run's own
 process.
 
 The helpers are started with ``spawn``: they share nothing with the run (no numba threads, no open files), import
 only what the pictures need, run at the lowest priority (the run's own work first), ignore Ctrl-C (the run handles
-it and stops them), and leave when the run's process ends, even when it is killed outright.
+it and stops them at once: a run interrupted while it waits for its pictures ends without waiting for them), and
+leave when the run's process ends, even when it is killed outright.
 """
 
 from __future__ import annotations
 
 import atexit
+import contextlib
+import glob
 import multiprocessing
 import os
 import signal
 import sys
 import tempfile
 import threading
+import time
 import types
 import warnings
 from collections.abc import Callable, Iterator, Sequence
@@ -49,6 +57,11 @@ __all__ = ["PROCESSES_VARIABLE", "Painter", "picture_libraries"]
 
 PROCESSES_VARIABLE = "TENSFEM_PICTURE_PROCESSES"
 LIBRARIES = ("matplotlib", "pyvista")
+PICTURE_SUFFIXES = (".png", ".gif")
+#: the run, waiting for a picture, looks at its helpers' CPU time this often [s]; a helper drawing at under
+#: STARVED_SHARE of a core (its run's priority is higher, and the machine is busy) leaves the picture to the run
+WATCH_SECONDS = 0.25
+STARVED_SHARE = 0.3
 
 
 def picture_libraries(c: Composed, plots_enabled: bool) -> tuple[str, ...]:
@@ -120,6 +133,7 @@ def _draw_small(folder: Path, libraries: tuple[str, ...]) -> None:
 
 
 Filters = list[tuple[str, str, Any, str, int]]
+_Job = tuple["Future[Any]", Callable[..., Any], tuple[Any, ...], dict[str, Any]]
 
 
 def _warning_filters() -> Filters:
@@ -157,6 +171,48 @@ def _main_module_hidden() -> Iterator[None]:
         sys.modules["__main__"] = main
 
 
+def _remove_temporaries(args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
+    """Remove what a killed helper left of the pictures it was writing: the temporary files that
+    :func:`~tensfem.formats.files.atomic_path` makes beside each picture (".NAME.*"), for every path argument."""
+    for a in (*args, *kwargs.values()):
+        if isinstance(a, (str, os.PathLike)) and Path(a).suffix in PICTURE_SUFFIXES:
+            final = Path(a)
+            for tmp in final.parent.glob(f".{glob.escape(final.name)}.*"):
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
+
+
+class _CpuWatch:
+    """How much of a core the busiest helper got since the last look (Linux: /proc/PID/stat; elsewhere nothing is
+    known and no helper counts as starved)."""
+
+    def __init__(self, pids: Sequence[int]) -> None:
+        self.pids = list(pids)
+        self.t, self.cpu = time.monotonic(), self._seconds()
+        self.seen_starved = False
+
+    def _seconds(self) -> list[float] | None:
+        try:
+            tick = os.sysconf("SC_CLK_TCK")
+            out = []
+            for pid in self.pids:  # utime and stime: fields 14 and 15, after the command's parenthesis
+                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                out.append((int(fields[11]) + int(fields[12])) / tick)
+            return out
+        except (OSError, ValueError, IndexError, AttributeError):
+            return None
+
+    def look(self) -> None:
+        """Set ``seen_starved`` when every helper got under ``STARVED_SHARE`` of a core since the last look (a
+        loaded machine starves them all alike); it stays set."""
+        t, cpu = time.monotonic(), self._seconds()
+        if cpu is None or self.cpu is None or len(cpu) != len(self.cpu) or not cpu:
+            return
+        share = max(b - a for a, b in zip(self.cpu, cpu, strict=True)) / max(t - self.t, 1e-9)
+        self.t, self.cpu = t, cpu
+        self.seen_starved = self.seen_starved or share < STARVED_SHARE
+
+
 def _nothing() -> None:
     """A task whose only purpose is to start a helper now rather than at the first picture."""
 
@@ -169,7 +225,7 @@ class Painter:
         if unknown:
             raise ValueError(f"Painter: unknown picture libraries {sorted(unknown)}; known: {list(LIBRARIES)}")
         self.libraries = tuple(dict.fromkeys(libraries))
-        self._jobs: list[tuple[Future[Any], Callable[..., Any], tuple[Any, ...], dict[str, Any]]] = []
+        self._jobs: list[_Job] = []
         self._pool: ProcessPoolExecutor | None = None
         self._n = n = _processes(processes)
         if n == 0 or multiprocessing.current_process().daemon:  # a daemonic process may not start processes
@@ -202,16 +258,63 @@ class Painter:
 
     def finish(self) -> None:
         """Wait for every picture drawn so far; raise the first error of a drawing function; draw here what a
-        helper that died did not. The helpers are stopped."""
+        helper that died did not, what no helper has begun, and what a starved helper is drawing too slowly (see
+        :meth:`_wait`). The helpers are stopped; if this wait is interrupted (Ctrl-C), at once."""
         jobs, self._jobs = self._jobs, []
+        taken: list[_Job] = []
+        watch = _CpuWatch(self._pids())
         try:
-            for fut, fn, args, kwargs in jobs:
-                try:
-                    fut.result()
-                except BrokenProcessPool:
-                    fn(*args, **kwargs)
-        finally:
+            for job in jobs:
+                if self._wait(job, watch):
+                    taken.append(job)
+        except BaseException:
+            self._stop(jobs)
+            raise
+        if any(not fut.done() for fut, *_ in taken):
+            self._stop(taken)  # a starved helper still drawing a picture the run has drawn: it must not write later
+        else:
             self._shutdown()
+
+    def _wait(self, job: _Job, watch: _CpuWatch) -> bool:
+        """The picture of ``job``, drawn by its helper or here. Here when its helper died, and when the helpers,
+        while the run waits, get less than ``STARVED_SHARE`` of a core (a loaded machine at the helpers' low
+        priority): then the run, which has nothing else to do, is the faster painter, of this picture and of every
+        one after it. The same function gives the same bytes, and both write atomically. True when the run took over
+        a picture a helper may have begun."""
+        fut, fn, args, kwargs = job
+        while not watch.seen_starved:
+            try:
+                fut.result(timeout=WATCH_SECONDS)
+                return False
+            except TimeoutError:
+                watch.look()
+            except BrokenProcessPool:
+                fn(*args, **kwargs)
+                return False
+        if fut.done() and not fut.cancelled():
+            fut.result()
+            return False
+        begun = not fut.cancel()
+        fn(*args, **kwargs)
+        return begun
+
+    def _pids(self) -> list[int]:
+        pool = self._pool
+        return list(getattr(pool, "_processes", None) or ()) if pool is not None else []
+
+    def _stop(self, jobs: Sequence[_Job]) -> None:
+        """Stop the helpers now (SIGKILL: a starved or busy helper would finish its picture first), then remove
+        the temporary files of the pictures they were writing; their finished pictures are whole (atomic)."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            with contextlib.suppress(OSError, ValueError):
+                proc.kill()
+        pool.shutdown(wait=True, cancel_futures=True)
+        for fut, _fn, args, kwargs in jobs:
+            if not fut.done() or fut.cancelled() or fut.exception() is not None:
+                _remove_temporaries(args, kwargs)
 
     def _shutdown(self) -> None:
         pool, self._pool = self._pool, None
@@ -223,10 +326,10 @@ class Painter:
 
     def __exit__(self, kind: type[BaseException] | None, err: BaseException | None, tb: types.TracebackType | None
                  ) -> None:
-        """:meth:`finish`; on an error, the pictures not yet begun are left out and the helpers stopped (a
-        picture a helper is drawing is finished, so that no helper writes after the run has ended)."""
+        """:meth:`finish`; on an error (Ctrl-C included), the pictures not yet finished are left out and the helpers
+        stopped at once, with their temporary files removed: no helper writes after the run has ended."""
         if kind is None:
             self.finish()
         else:
-            self._jobs = []
-            self._shutdown()
+            jobs, self._jobs = self._jobs, []
+            self._stop(jobs)
