@@ -10,7 +10,8 @@ beam's pictures in a fresh process and again once that process has drawn them (t
 run: imports, fonts, VTK's first render). The third runs the same pairs on a loaded machine: as many busy loops
 at normal priority as there are cores, so that the helpers (at the lowest priority) get a few percent of a core;
 the run then draws what its starved helpers have not (tensfem/reports/painter.py), and its ratio should stay
-near 1 rather than the several times it was when the run waited for them.
+near 1 rather than the several times it was when the run waited for them. Usage: python benchmarks/pictures.py
+[--quick] (writes benchmarks/pictures.md, or out/benchmarks_quick/pictures.md).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from tensfem.reports.markdown import md_table
 from tensfem.reports.painter import PROCESSES_VARIABLE
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -149,3 +151,26 @@ def picture_rows(t_end: float | None = None) -> list[list[Any]]:
     rows: list[list[Any]] = [[f"{first[k][0]} ({first[k][1]})", first[k][2], again[k]] for k in range(n)]
     rows.append(["all", sum(r[1] for r in rows), sum(r[2] for r in rows)])
     return rows
+
+
+HEADER = ["scene", "loop, in-process [s]", "loop, helpers [s]", "analysis, in-process [s]", "analysis, helpers [s]",
+          "whole, in-process [s]", "whole, helpers [s]", "whole in-process / helpers (median of the pairs)"]
+
+
+def section(quick: bool) -> list[str]:
+    """The pictures' section of benchmarks/README.md (``quick``: one pair each, t_end 0.05 s)."""
+    return ["\n## Pictures: drawn by the run, or by helper processes\n",
+            __doc__.split("\n\n", 1)[1].strip() + "\n",
+            md_table(HEADER, helper_rows(1 if quick else 3, 0.05 if quick else None), ".3g"),
+            "\nThe single beam's pictures" + (" (t_end 0.05 s)" if quick else "") + ":\n",
+            md_table(["picture", "first, fresh process [s]", "again, same process [s]"],
+                     picture_rows(0.05 if quick else None), ".3g"),
+            "\nOn a loaded machine (a busy loop per core)" + (" (t_end 0.05 s)" if quick else "") + ":\n",
+            md_table(HEADER, loaded_rows(1 if quick else 3, 0.05 if quick else None), ".3g")]
+
+
+if __name__ == "__main__":
+    import standalone
+
+    standalone.main("pictures", "Pictures: drawn by the run, or by helper processes", section,
+                    "one pair of runs per scene, t_end 0.05 s")

@@ -367,11 +367,6 @@ def _thread_summary(rows: list[list[Any]]) -> str:
             "needs both, and from 1e5 members on its arrays outgrow a core's L2.")
 
 
-PICTURE_HEADER = ["scene", "loop, in-process [s]", "loop, helpers [s]", "analysis, in-process [s]",
-                  "analysis, helpers [s]", "whole, in-process [s]", "whole, helpers [s]",
-                  "whole in-process / helpers (median of the pairs)"]
-
-
 def sections(quick: bool) -> list[str]:
     """The sections of issue 14: the loop against this machine's limit, the beams' step, whole-process times."""
     md = ["\n## The explicit loop against this machine's limit\n",
@@ -388,14 +383,7 @@ def sections(quick: bool) -> list[str]:
         rows = beams.scene_rows(name, safeties, 0.05 if quick else None)
         md += [f"\n{name}" + (" (t_end 0.05 s)" if quick else "") + ":\n",
                md_table(beams.scene_header(name), rows, ".4g"), "\n" + beams.verdict(name, rows) + "\n"]
-    md += ["\n## Pictures: drawn by the run, or by helper processes\n",
-           pictures.__doc__.split("\n\n", 1)[1].strip() + "\n",
-           md_table(PICTURE_HEADER, pictures.helper_rows(1 if quick else 3, 0.05 if quick else None), ".3g"),
-           "\nThe single beam's pictures" + (" (t_end 0.05 s)" if quick else "") + ":\n",
-           md_table(["picture", "first, fresh process [s]", "again, same process [s]"],
-                    pictures.picture_rows(0.05 if quick else None), ".3g"),
-           "\nOn a loaded machine (a busy loop per core)" + (" (t_end 0.05 s)" if quick else "") + ":\n",
-           md_table(PICTURE_HEADER, pictures.loaded_rows(1 if quick else 3, 0.05 if quick else None), ".3g")]
+    md += pictures.section(quick)
     md += vibrations.section(quick)
     md += devices.section(quick)
     md += members.section(quick)

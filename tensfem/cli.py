@@ -556,9 +556,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     _terminate_as_interrupt()
     try:
         with progress.logging_to_bar():
-            return _run_command(args)
+            code = _run_command(args)
     finally:
         progress.configure("off")
+    _end_if_abandoned(code)
+    return code
+
+
+def _end_if_abandoned(code: int) -> None:
+    """An interrupted command that left a dense decomposition running (:func:`tensfem.interrupt.interruptible`)
+    ends here, its line printed and its files written: the interpreter's teardown would wait for LAPACK's threads
+    to finish the abandoned call, tens of seconds for a large structure."""
+    from .interrupt import abandoned
+
+    if abandoned():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,8 @@ a few thousand members; beyond ``DENSE_LIMIT`` entries of A the functions refuse
 
 from __future__ import annotations
 
+import functools
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +27,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import members as mk
 from .errors import ValidationError
+from .interrupt import interruptible
 from .structure import Structure
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "DENSE_LIMIT",
@@ -90,11 +95,21 @@ def clustering_matrix(structure: Structure) -> FloatArray:
     return E
 
 
+def _full_svd(M: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    u, sv, vt = np.linalg.svd(M, full_matrices=True)
+    return u, sv, vt
+
+
+def _thin_svd(M: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    u, sv, vt = np.linalg.svd(M, full_matrices=False)
+    return u, sv, vt
+
+
 def _orthonormal(M: FloatArray, rtol: float = 1e-10) -> FloatArray:
     """An orthonormal basis of the column space of M (columns below rtol of the largest dropped)."""
     if M.size == 0 or M.shape[1] == 0:
         return np.zeros((M.shape[0], 0))
-    u, sv, _ = np.linalg.svd(M, full_matrices=False)
+    u, sv, _ = interruptible(_thin_svd, M)
     keep = sv > rtol * max(float(sv[0]), 1e-300)
     return np.asarray(u[:, keep], dtype=np.float64)
 
@@ -183,7 +198,8 @@ def analyze_equilibrium(structure: Structure, x: ArrayLike | None = None, tol: f
         raise ValidationError("analyze_equilibrium", f"the full SVD of the {n_free} × {b} equilibrium matrix needs "
                               f"a {big} × {big} factor ({big * big:.2g} entries), above the dense limit of "
                               f"{DENSE_LIMIT:.0e}; analyse a smaller piece of the structure")
-    u, sv, vt = np.linalg.svd(A, full_matrices=True)
+    log.info("SVD of the %d × %d equilibrium matrix", n_free, b)
+    u, sv, vt = interruptible(_full_svd, A)
     t = float(sv.max() * max(A.shape) * np.finfo(float).eps) if tol is None else float(tol)
     rank = int(np.sum(sv > t))
     rigid = rigid_body_modes(structure, x)
@@ -191,7 +207,7 @@ def analyze_equilibrium(structure: Structure, x: ArrayLike | None = None, tol: f
     m = left.shape[1] - rigid.shape[1]
     mech = np.zeros((n_free, 0))
     if m > 0:  # the part of that null space orthogonal to the rigid motions: exactly m directions
-        um, _, _ = np.linalg.svd(left - rigid @ (rigid.T @ left), full_matrices=False)
+        um, _, _ = interruptible(_thin_svd, left - rigid @ (rigid.T @ left))
         mech = np.asarray(um[:, :m], dtype=np.float64)
     states = vt[rank:].T.copy()
     if E is not None:  # back to one force per member, orthonormal again
@@ -229,7 +245,8 @@ def feasible_self_stress(structure: Structure, analysis: EquilibriumAnalysis | N
     c[-1] = -1.0
     from scipy.optimize import linprog
 
-    res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * S.shape[1] + [(None, 1.0)], method="highs")
+    res = interruptible(functools.partial(linprog, c, A_ub=A_ub, b_ub=b_ub, method="highs",
+                                          bounds=[(None, None)] * S.shape[1] + [(None, 1.0)]), size=A_ub.size)
     if not res.success:  # pragma: no cover - the programme is bounded and always has α = 0
         raise ValidationError("feasible_self_stress", f"linear programme failed: {res.message}")
     t = S @ res.x[:-1]
@@ -316,14 +333,14 @@ def prestress_stability(structure: Structure, tangent: ArrayLike, t: ArrayLike, 
         raise ValidationError("tangent", f"expected the free-DOF tangent of shape {(an.A.shape[0],) * 2}")
     n_free = K.shape[0]
     P = _orthonormal(np.eye(n_free) - an.rigid @ an.rigid.T) if an.n_rigid else np.eye(n_free)
-    w, v = np.linalg.eigh(P.T @ K @ P)
+    w, v = interruptible(np.linalg.eigh, P.T @ K @ P)
     scale = max(float(np.abs(w).max()), 1e-300)
     low_s, mode_s, ok_s = None, None, True
     if an.n_mechanisms:
         G = stress_stiffness(structure, t, x)
-        ws, vs = np.linalg.eigh(an.mechanisms.T @ G @ an.mechanisms)
+        ws, vs = interruptible(np.linalg.eigh, an.mechanisms.T @ G @ an.mechanisms)
         low_s, mode_s = float(ws[0]), an.mechanisms @ vs[:, 0]
-        ok_s = low_s > tol * max(float(np.abs(np.linalg.eigvalsh(G)).max()), 1e-300)
+        ok_s = low_s > tol * max(float(np.abs(interruptible(np.linalg.eigvalsh, G)).max()), 1e-300)
     # the tangent mixes the material stiffness with a stress stiffness that may be 1e-9 of it: its smallest
     # eigenvalue is resolved only down to n·ε·‖K‖, so it may only not be negative beyond that
     resolved = n_free * np.finfo(float).eps * scale
@@ -400,7 +417,7 @@ def super_stability(structure: Structure, t: ArrayLike, x: ArrayLike | None = No
     np.add.at(omega, (b, b), q)
     np.add.at(omega, (a, b), -q)
     np.add.at(omega, (b, a), -q)
-    eig: FloatArray = np.linalg.eigvalsh(omega).astype(np.float64)
+    eig: FloatArray = interruptible(np.linalg.eigvalsh, omega).astype(np.float64)
     tol = rtol * max(float(np.abs(eig).max(initial=0.0)), 1e-300)
     psd = bool(eig.min(initial=0.0) >= -tol)
     nullity = int(np.sum(np.abs(eig) <= tol))

@@ -255,6 +255,7 @@ def test_ctrl_c_while_the_run_waits_for_a_busy_helper_ends_it_at_once(tmp_path):
     helper is stopped, and neither its picture nor its temporary file is left. Before, the run waited for the helper
     and a second Ctrl-C hung it at exit."""
     done = _painter_script(tmp_path, """
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # a test run behind `&` inherits SIGINT ignored
         threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT)).start()
         try:
             painter.finish()

@@ -19,6 +19,7 @@ from ..scene.kinds import RunRequest, SceneResult, analysis_kind
 from ..scene.model import Scene
 from ..selfstress import (
     EquilibriumAnalysis,
+    FeasibleStress,
     PrestressStability,
     analyze_equilibrium,
     feasible_self_stress,
@@ -56,11 +57,12 @@ def own_residual(s: Structure) -> tuple[float, float]:
     return float(np.abs(f).max(initial=0.0)), float(np.abs(st.force).max(initial=0.0))
 
 
-def _stability(s: Structure, an: EquilibriumAnalysis, own: tuple[float, float] | None = None
-               ) -> tuple[Structure, str, PrestressStability | None]:
+def _stability(s: Structure, an: EquilibriumAnalysis, own: tuple[float, float] | None = None,
+               feasible: FeasibleStress | None = None) -> tuple[Structure, str, PrestressStability | None]:
     """The structure's own prestress if it has one in equilibrium, else its feasible self-stress at a nominal
     prestrain (an own prestress out of equilibrium, such as one whose cables went slack, is not a self-stress).
-    ``own``: :func:`own_residual` of the structure, when known."""
+    ``own``: :func:`own_residual` of the structure, and ``feasible``: its :func:`feasible_self_stress`, when known
+    (the linear programme is most of what a large structure's analysis costs)."""
     residual, top = own_residual(s) if own is None else own
     if top > 0 and residual <= EQUILIBRIUM_RTOL * top:
         asm = Assembler(s)
@@ -68,7 +70,7 @@ def _stability(s: Structure, an: EquilibriumAnalysis, own: tuple[float, float] |
         return s, "the structure's own prestress", prestress_stability(
             s, asm.tangent_stiffness(s.nodes, reduced=True, state=st), st.force, analysis=an)
     why = (f"its own forces are out of equilibrium by {residual:.3g} N, so " if top > 0 else "")
-    fs = feasible_self_stress(s, an)
+    fs = feasible_self_stress(s, an) if feasible is None else feasible
     if not fs.feasible:
         return s, why + "none: no feasible self-stress", None
     ps = prestressed(s, cable_prestrain=NOMINAL_PRESTRAIN, t=fs.t)
@@ -165,7 +167,7 @@ def _analyse(scene: Scene, s: Structure, out: Path, plots_enabled: bool) -> dict
     an = analyze_equilibrium(s)
     feasible = feasible_self_stress(s, an)
     own = own_residual(s)
-    ps, source, st = _stability(s, an, own)
+    ps, source, st = _stability(s, an, own, feasible)
     summary = _summary(scene, s, an, source, st, own[0], feasible)
     summary.update(_super(ps, st))
     _vtu(out, ps, an, feasible, st)
