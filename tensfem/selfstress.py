@@ -332,8 +332,8 @@ def prestress_stability(structure: Structure, tangent: ArrayLike, t: ArrayLike, 
     if K.shape != (an.A.shape[0],) * 2:
         raise ValidationError("tangent", f"expected the free-DOF tangent of shape {(an.A.shape[0],) * 2}")
     n_free = K.shape[0]
-    P = _orthonormal(np.eye(n_free) - an.rigid @ an.rigid.T) if an.n_rigid else np.eye(n_free)
-    w, v = interruptible(np.linalg.eigh, P.T @ K @ P)
+    P = _complement(an.rigid)
+    w, v = interruptible(np.linalg.eigh, K if P is None else P.T @ K @ P)
     scale = max(float(np.abs(w).max()), 1e-300)
     low_s, mode_s, ok_s = None, None, True
     if an.n_mechanisms:
@@ -345,7 +345,18 @@ def prestress_stability(structure: Structure, tangent: ArrayLike, t: ArrayLike, 
     # eigenvalue is resolved only down to n·ε·‖K‖, so it may only not be negative beyond that
     resolved = n_free * np.finfo(float).eps * scale
     stable = bool(ok_s and w[0] > -resolved)
-    return PrestressStability(low_s, mode_s, float(w[0]), P @ v[:, 0], stable, tol, float(resolved))
+    return PrestressStability(low_s, mode_s, float(w[0]), v[:, 0] if P is None else P @ v[:, 0], stable, tol,
+                              float(resolved))
+
+
+def _complement(basis: FloatArray) -> FloatArray | None:
+    """An orthonormal basis of the orthogonal complement of the orthonormal columns ``basis`` (None where there are
+    none: the whole space), from the complete QR factorization of ``basis``: O(n² r) for r columns, where the SVD of
+    the projector I − B Bᵀ costs O(n³)."""
+    if basis.shape[1] == 0:
+        return None
+    q, _ = np.linalg.qr(basis, mode="complete")
+    return np.asarray(q[:, basis.shape[1]:], dtype=np.float64)
 
 
 def force_density_shape(members: ArrayLike, force_density: ArrayLike, fixed_nodes: ArrayLike, x_fixed: ArrayLike,
