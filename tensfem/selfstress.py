@@ -230,26 +230,36 @@ class FeasibleStress:
 def feasible_self_stress(structure: Structure, analysis: EquilibriumAnalysis | None = None,
                          x: ArrayLike | None = None) -> FeasibleStress:
     """The self-stress maximising the smallest member force magnitude, with cables in tension and bars in
-    compression (a linear programme over the self-stress states), normalised to max abs(t) = 1."""
+    compression, normalised to max abs(t) = 1.
+
+    A linear programme in the element forces t_e (a member's, or a whole cluster's) and the margin μ: maximise μ
+    subject to the sparse equilibrium A t_e = 0 (A of the analysis), sign_j (E t_e)_j ≥ μ for every member j
+    (E: :func:`clustering_matrix`) and −1 ≤ t_e ≤ 1. Posed in the self-stress states' coordinates instead, the
+    programme is dense (an orthonormal basis has no zeros): 26 s for a 10 × 40 strip against 0.07 s sparse. The
+    solution, feasible to the solver's tolerance, is projected onto the self-stress states (exact equilibrium to
+    round-off)."""
     an = analyze_equilibrium(structure, x) if analysis is None else analysis
     S = an.self_stress
     b = structure.n_members
     if S.shape[1] == 0:
         return FeasibleStress(np.zeros(b), False, 0.0, np.arange(b))
-    sign = np.where(structure.is_cable, 1.0, -1.0)  # wanted sign of t
-    # variables (α, μ): maximise μ subject to sign_j (S α)_j ≥ μ and |S α|_j ≤ 1
-    A_ub = np.vstack([np.column_stack([-sign[:, None] * S, np.ones(b)]),
-                      np.column_stack([S, np.zeros(b)]), np.column_stack([-S, np.zeros(b)])])
-    b_ub = np.concatenate([np.zeros(b), np.ones(b), np.ones(b)])
-    c = np.zeros(S.shape[1] + 1)
-    c[-1] = -1.0
+    import scipy.sparse as sp
     from scipy.optimize import linprog
 
-    res = interruptible(functools.partial(linprog, c, A_ub=A_ub, b_ub=b_ub, method="highs",
-                                          bounds=[(None, None)] * S.shape[1] + [(None, 1.0)]), size=A_ub.size)
-    if not res.success:  # pragma: no cover - the programme is bounded and always has α = 0
+    sign = np.where(structure.is_cable, 1.0, -1.0)  # wanted sign of t
+    E = sp.csr_matrix(clustering_matrix(structure)) if structure.clusters else sp.eye(b, format="csr")
+    n_el, n_free = E.shape[1], an.A.shape[0]
+    A_eq = sp.hstack([sp.csr_matrix(an.A), sp.csr_matrix((n_free, 1))], format="csr")
+    A_ub = sp.hstack([-(sp.diags(sign) @ E), sp.csr_matrix(np.ones((b, 1)))], format="csr")
+    c = np.zeros(n_el + 1)
+    c[-1] = -1.0
+    res = interruptible(functools.partial(linprog, c, A_ub=A_ub, b_ub=np.zeros(b), A_eq=A_eq, b_eq=np.zeros(n_free),
+                                          bounds=[(-1.0, 1.0)] * n_el + [(None, 1.0)], method="highs"),
+                        size=A_eq.nnz + A_ub.nnz)
+    if not res.success:  # pragma: no cover - the programme is bounded and always has t = 0
         raise ValidationError("feasible_self_stress", f"linear programme failed: {res.message}")
-    t = S @ res.x[:-1]
+    t = E @ res.x[:-1]
+    t = S @ (S.T @ t)  # onto the self-stress states: equilibrium to round-off, not to the solver's tolerance
     top = float(np.abs(t).max())
     t = t / top if top > 0 else t
     margin = float(np.min(sign * t))

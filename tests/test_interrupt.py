@@ -2,7 +2,6 @@
 and the command line then ends its process without waiting for the abandoned call."""
 
 import os
-import signal
 import subprocess
 import sys
 import textwrap

@@ -20,6 +20,7 @@ from tensfem.dynamics import Recorder, TrussModel, simulate
 from tensfem.laws import LinearElastic
 from tensfem.selfstress import (
     analyze_equilibrium,
+    equilibrium_matrix,
     feasible_self_stress,
     force_density_shape,
     prestress_stability,
@@ -329,3 +330,37 @@ def test_few_members_on_many_free_dofs_are_refused_before_the_svd():
     with pytest.raises(tf.ValidationError, match=r"analyze_equilibrium: the full SVD of the 90000 × 4 .* needs a "
                                                  r"90000 × 90000 factor"):
         tf.selfstress.analyze_equilibrium(s)
+
+
+def _dense_margin(s: tf.Structure) -> float:
+    """The feasible self-stress's margin by the programme in the self-stress states' coordinates α (dense):
+    maximise μ with sign_j (S α)_j ≥ μ and abs(S α)_j ≤ 1, an independent statement of what the sparse one solves."""
+    from scipy.optimize import linprog
+
+    S = analyze_equilibrium(s).self_stress
+    b = s.n_members
+    sign = np.where(s.is_cable, 1.0, -1.0)
+    A_ub = np.vstack([np.column_stack([-sign[:, None] * S, np.ones(b)]), np.column_stack([S, np.zeros(b)]),
+                      np.column_stack([-S, np.zeros(b)])])
+    c = np.r_[np.zeros(S.shape[1]), -1.0]
+    res = linprog(c, A_ub=A_ub, b_ub=np.r_[np.zeros(b), np.ones(2 * b)],
+                  bounds=[(None, None)] * S.shape[1] + [(None, 1.0)], method="highs")
+    return float(-res.fun)
+
+
+def test_the_sparse_feasible_self_stress_matches_the_dense_programme():
+    """The programme posed on the sparse equilibrium matrix gives the dense programme's margin, and a member force
+    set in exact equilibrium with cables in tension and bars in compression (a free prism, a strip, a beam whose
+    interface cables cannot be stressed, a clustered prism)."""
+    from .test_clusters import _clustered_prism
+
+    for s in (free(prism().structure), free(strip2d(3, 4).structure), free(beam3d(2, 1, 1).structure),
+              _clustered_prism()):
+        fs = feasible_self_stress(s)
+        assert fs.margin == pytest.approx(_dense_margin(s), abs=1e-8)
+        t = fs.t
+        A, _ = equilibrium_matrix(s)
+        assert np.abs(A @ t).max() < 1e-12
+        assert np.abs(t).max() == pytest.approx(1.0)
+        if fs.feasible:
+            assert np.all(t[s.is_cable] > 0) and np.all(t[s.is_bar] < 0)
