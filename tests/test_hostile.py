@@ -122,11 +122,12 @@ def test_a_run_owns_its_folder(tmp_path, capsys):
     ({"dt = \"auto\"": "dt = 1e-300"}, "more than max_steps"),
     ({"t_end = 0.35": "t_end = 30.0", "every = 100 ": "every = 1 ", "fields = []": 'fields = ["x", "v"]'},
      "recorded frames"),
+    ({"prism_step = 0.0025": "prism_step = 1e-7"}, "prism_step: 1e-07 gives 9.5e+06 steps"),
 ])
 def test_runs_that_could_not_finish_are_refused_before_they_start(tmp_path, capsys, edit, what):
     from .scenes_helper import edited_scene
 
-    scene = edited_scene(tmp_path, "strip3x50_v5", edit)
+    scene = edited_scene(tmp_path, "chain1d" if "prism_step" in what else "strip3x50_v5", edit)
     err = _one_line(capsys, 2, ["--quiet", "run", str(scene), "--out", str(tmp_path / "o")])
     assert what in err, err
 

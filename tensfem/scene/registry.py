@@ -208,6 +208,12 @@ def _check_prism_curve(source: str, where: str, law: Mapping[str, Any]) -> None:
     if law["eps_cut"] >= 0.95:
         raise SceneError(source, f"[{where}] eps_cut", f"must be below 0.95 (the traced range), got "
                                                        f"{law['eps_cut']!r}")
+    from ..studies.cases import MAX_PRISM_STEPS
+
+    if 0.95 / law["prism_step"] > MAX_PRISM_STEPS:
+        raise SceneError(source, f"[{where}] prism_step", f"{law['prism_step']!r} gives {0.95 / law['prism_step']:.3g} "
+                         f"steps of the traced curve, above the limit of {MAX_PRISM_STEPS}; take a prism_step of at "
+                         f"least {0.95 / MAX_PRISM_STEPS:.3g}")
     _check_regularisation(source, where, law)
 
 

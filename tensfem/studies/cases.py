@@ -48,12 +48,20 @@ class PrismCurve:
                 "base_radius_m": self.base_radius}
 
 
+#: the most uniform steps a traced prism curve may take (about 15 s here; the default step takes 380)
+MAX_PRISM_STEPS = 20_000
+
+
 def trace_prism(p: Prism, eps_max: float = 0.95, step: float = 0.0025) -> PrismCurve:
     """Trace F(ε) of ``p`` with ε = (h0 − h)/h0 stepped uniformly by ``step`` up to ``eps_max``."""
     if not (0 < eps_max < 1):
         raise ValidationError("eps_max", f"must lie in (0, 1), got {eps_max!r}")
     if not (0 < step <= eps_max):
         raise ValidationError("step", f"must lie in (0, eps_max], got {step!r}")
+    if eps_max / step > MAX_PRISM_STEPS:
+        least = eps_max / MAX_PRISM_STEPS
+        raise ValidationError("step", f"{step!r} gives {eps_max / step:.3g} steps to eps_max = {eps_max:g}, above "
+                                      f"the limit of {MAX_PRISM_STEPS} (a step of at least {least:.3g})")
     s = p.structure
     d = np.zeros((s.n_nodes, 3))
     d[p.top, 2] = -p.height  # λ = ε: top nodes share the height h0 (1 − ε)
