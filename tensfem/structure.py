@@ -61,7 +61,31 @@ def _parse_kinds(kind: Any, n_members: int) -> NDArray[np.int8]:
     return np.array([_kind_value(item, i) for i, item in enumerate(items)], dtype=np.int8)
 
 
+def _first_non_number(value: Any) -> tuple[Any, ...] | None:
+    """The first entry of nested lists that is a string or a boolean (numpy would read "1.5" as 1.5 and True as 1:
+    a scene's typo would pass as a number), as (entry, index...); None where there is none or ``value`` is an
+    array (whose dtype speaks for itself)."""
+    if isinstance(value, (str, bool, np.bool_)):
+        return (value,)
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            hit = _first_non_number(v)
+            if hit is not None:
+                return (hit[0], i, *hit[1:])
+    return None
+
+
+def _numbers_only(value: Any, field: str, what: str = "numbers") -> None:
+    """Refuse strings and booleans among the entries of ``value`` (lists), naming the first."""
+    hit = _first_non_number(value)
+    if hit is not None:
+        at = hit[1:]
+        raise ValidationError(field, f"must hold {what}, got {hit[0]!r}", None if not at else at[0] if len(at) == 1
+                              else tuple(at))
+
+
 def _float_array(value: ArrayLike, field: str, shape: tuple[int, ...]) -> FloatArray:
+    _numbers_only(value, field)
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -85,6 +109,7 @@ def _require_positive(arr: FloatArray, field: str) -> None:
 
 
 def _parse_nodes(nodes: ArrayLike) -> FloatArray:
+    _numbers_only(nodes, "Structure.nodes", "coordinates (numbers)")
     try:
         X = np.array(nodes, dtype=np.float64)
     except (TypeError, ValueError):
@@ -109,6 +134,7 @@ def _parse_members(members: ArrayLike, X: FloatArray, allow_duplicates: bool) ->
 
 def _connectivity(members: ArrayLike, n_nodes: int) -> IntArray:
     """Member connectivity: an integer (n_members, 2) array of distinct nodes within 0..n_nodes-1."""
+    _numbers_only(members, "Structure.members", "node indices (whole numbers)")
     try:
         C_raw = np.array(members)
     except (TypeError, ValueError):

@@ -111,8 +111,10 @@ def test_scene_reference_names_every_key():
 
 def test_the_limits_in_the_scene_reference_are_the_codes():
     """docs/scenes.md's "Limits checked before any work" gives the limits' values: they are the constants'."""
+    from tensfem.scene.model import MAX_PATH_STEPS
     from tensfem.studies.cases import MAX_PRISM_STEPS
 
     doc = (ROOT / "docs" / "scenes.md").read_text(encoding="utf-8")
     limits = doc.split("## Limits checked before any work", 1)[1].split("\n## ", 1)[0]
     assert f"{MAX_PRISM_STEPS:,} steps" in limits and f"at least {0.95 / MAX_PRISM_STEPS:.3g}" in limits
+    assert f"`[stop] max_steps` above {MAX_PATH_STEPS:,}" in limits

@@ -51,6 +51,11 @@ def test_kinds_accept_enum_and_scalar():
         (dict(nodes=np.zeros((3, 4))), r"Structure.nodes: expected shape \(n_nodes, dim\) with dim 1, 2 or 3"),
         (dict(nodes=[[0, 0], [1, np.nan], [1, 1]]), r"Structure.nodes\[1, 1\]: non-finite value nan"),
         (dict(nodes="abc"), r"Structure.nodes"),
+        # numpy reads "1.5" as 1.5 and True as 1: a scene's typo would pass as a number
+        (dict(nodes=[[0, 0], ["1", 0], [1, 1]]), r"Structure.nodes\[1, 0\]: must hold coordinates.*got '1'"),
+        (dict(nodes=[[0, 0], [1, 0], [1, True]]), r"Structure.nodes\[2, 1\]: must hold coordinates.*got True"),
+        (dict(members=[[0, 1], [True, 2]]), r"Structure.members\[1, 0\]: must hold node indices.*got True"),
+        (dict(axial_stiffness=[1.0, "2", 1.0]), r"Structure.axial_stiffness\[1\]: must hold numbers, got '2'"),
         (dict(members=[[0, 1, 2]]), r"Structure.members: expected shape \(n_members, 2\)"),
         (dict(members=[[0, 1], [1, 3]]), r"Structure.members\[1\]: refers to node 3, but node indices run 0..2"),
         (dict(members=[[0, 1], [-1, 2]]), r"Structure.members\[1\]: refers to node -1"),

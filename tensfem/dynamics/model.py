@@ -84,6 +84,11 @@ class TrussModel:
             raise ValidationError("Structure.node_mass", f"node {i} has free degrees of freedom but no mass; "
                                   "give it a mass or fix it (an explicit run needs mass on every free DOF)", i)
         m = np.where(structure.node_mass > 0, structure.node_mass, 1.0)
+        tiny = free.any(axis=1) & (m < np.finfo(float).tiny)  # a subnormal mass: 1/m overflows
+        if tiny.any():
+            i = int(np.flatnonzero(tiny)[0])
+            raise ValidationError("Structure.node_mass", f"node {i}'s mass {float(m[i])!r} kg is too small for an "
+                                  "explicit run (its inverse overflows); give it at least 2.3e-308 kg or fix it", i)
         self.inv_mass: FloatArray = np.where(free, 1.0 / m[:, None], 0.0)
         if external_force is None:
             self.f_ext: FloatArray = np.zeros((n, d))

@@ -77,7 +77,9 @@ from .schema import (
     finite,
     fraction,
     int_at_least,
+    int_between,
     node_ref,
+    nonblank,
     nonneg,
     nonzero,
     numbers,
@@ -91,6 +93,9 @@ from .schema import (
 
 __all__ = ["Scene", "SceneError", "load_scene", "parse_scene", "shipped_scene"]
 
+#: the most steps a static scene's path may take (``[stop] max_steps``)
+MAX_PATH_STEPS = 1_000_000
+
 #: the scenes shipped inside the package (package data; ``scenes/`` at the repository root links here)
 SCENES_DIR = Path(str(resources.files("tensfem") / "scenes"))
 
@@ -102,7 +107,7 @@ VTU_FIELDS = ("displacement", "velocity", "kinetic_energy", "kind", "axial_force
 
 
 # ---------------------------------------------------------------------------- schemas
-HEAD_SCHEMA: Spec = {"name": ((str,), None, None), "description": ((str,), "", None),
+HEAD_SCHEMA: Spec = {"name": ((str,), None, nonblank), "description": ((str,), "", None),
                      "reference": ((str,), "none", one_of("none", "paper"))}
 ANALYSIS_SCHEMA: Spec = {
     "type": ((str,), "dynamic", lambda v: _known_kind(v)),
@@ -195,7 +200,9 @@ CONTROLLER_SCHEMA: Spec = {
 TARGET_SCHEMA: Spec = {"node": ((str, int), None, node_ref), "axis": ((str,), None, one_of(*AXES)),
                        "value": (NUM, None, finite)}
 STOP_SCHEMA: Spec = {"load_factor": (NUM, OPTIONAL, positive),
-                     "max_steps": ((int,), default_of(trace_path, "max_steps"), int_at_least(1)),
+                     "max_steps": ((int,), default_of(trace_path, "max_steps"),
+                                   int_between(1, MAX_PATH_STEPS, " (a path that long takes hours; the limit of "
+                                               "static scenes)")),
                      "displacement": ((dict,), OPTIONAL, None)}
 EVENT_SCHEMA: Spec = {
     "type": ((str,), None, one_of("cable_slack", "member_force", "reaction", "displacement", "load_factor")),

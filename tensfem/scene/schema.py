@@ -76,6 +76,10 @@ def nonzero(v: Any) -> str | None:
     return None if v != 0 and math.isfinite(v) else f"must be non-zero and finite (its sign: the direction), got {v!r}"
 
 
+def nonblank(v: Any) -> str | None:
+    return None if v.strip() else "must not be empty (it names the run's files and reports)"
+
+
 def one_of(*options: Any) -> Check:
     def check(v: Any) -> str | None:
         return None if v in options else f"must be one of {', '.join(map(repr, options))}, got {v!r}"
@@ -86,6 +90,13 @@ def one_of(*options: Any) -> Check:
 def int_at_least(n: int) -> Check:
     def check(v: Any) -> str | None:
         return None if v >= n else f"must be an integer ≥ {n}, got {v!r}"
+
+    return check
+
+
+def int_between(lo: int, hi: int, why: str = "") -> Check:
+    def check(v: Any) -> str | None:
+        return None if lo <= v <= hi else f"must be an integer from {lo} to {hi:,}{why}, got {v!r}"
 
     return check
 
@@ -136,7 +147,7 @@ def node_ref(v: Any) -> str | None:
     if isinstance(v, int) and not isinstance(v, bool):
         return None if v >= 0 else f"node indices must be ≥ 0, got {v}"
     if isinstance(v, list) and all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in v):
-        return None
+        return None if v else "must name at least one node (an empty list selects nothing)"
     return "must be a set name, a node index or a list of node indices"
 
 

@@ -97,8 +97,15 @@ class Refused:
     fatal: bool = False
 
 
+def psi_norm(v: FloatArray, psi2: float) -> float:
+    """√(‖u‖² + ψ² λ²) of an increment (u, λ) (inf, not OverflowError, past the float range: a float's ** 2
+    raises)."""
+    lam = float(v[-1])
+    return math.sqrt(float(v[:-1] @ v[:-1]) + psi2 * (lam * lam))
+
+
 def _unit(t: FloatArray, psi2: float) -> FloatArray:
-    nrm = math.sqrt(float(t[:-1] @ t[:-1]) + psi2 * float(t[-1]) ** 2)
+    nrm = psi_norm(t, psi2)
     return t / (nrm if nrm > 0 else float(np.linalg.norm(t)))
 
 

@@ -30,7 +30,7 @@ from ..errors import SolverError, ValidationError
 from ..linalg import DENSE_LIMIT, METHODS, lowest_eigenvalue
 from ..loading import gravity_force
 from ..structure import Structure
-from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, Refused, StepStart
+from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, Refused, StepStart, psi_norm
 from .events import Event, LoadFactorReaches, PathEvent, PathPoint, check_event, crossed
 from .linear import Linear, SolverCounter, negative_count
 from .problem import StaticProblem
@@ -132,10 +132,6 @@ def _l2(v: FloatArray) -> float:
 
 def _force_scale(t: FloatArray, lam: float, f_ref: FloatArray) -> float:
     return _l2(t) + abs(lam) * _l2(f_ref)
-
-
-def _norm(v: FloatArray, psi2: float) -> float:
-    return math.sqrt(float(v[:-1] @ v[:-1]) + psi2 * float(v[-1]) ** 2)
 
 
 class _Tracer:
@@ -261,7 +257,7 @@ class _Tracer:
             self.n_rejected += 1
             log.info("step at λ = %.6g: %s; cut back to %.4g", start.lam, result.reason, 0.5 * ds)
             ds *= 0.5
-            if abs(ds) < ds_min:
+            if not abs(ds) >= max(ds_min, np.finfo(float).tiny):  # (halving a subnormal step ends at 0)
                 return Refused(f"step size fell below its minimum {ds_min:.3g} at λ = {start.lam:.6g} "
                                f"({result.reason}); {self.controller.failure_hint}", fatal=True)
 
@@ -672,7 +668,7 @@ def _secant(tr: _Tracer, cur: StepStart, result: _Step, tangent: FloatArray | No
     """The unit secant of the step just taken (u part, λ part); the previous one when the step did not move."""
     inc = np.append(result.start.u - cur.u, result.start.lam - cur.lam)
     if np.linalg.norm(inc) > 0:
-        return inc / max(_norm(inc, tr.psi2), float(np.linalg.norm(inc)) * 1e-300, 1e-300)
+        return inc / max(psi_norm(inc, tr.psi2), float(np.linalg.norm(inc)) * 1e-300, 1e-300)
     return tangent
 
 
