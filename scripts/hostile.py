@@ -368,8 +368,9 @@ def _classify(case: Case, code: int | None, escaped: str, message: str, numeric:
     return {0: "accepted", 2: "refused", 3: "stopped"}.get(code or 0, f"exit {code}")
 
 
-def campaign(n: int, budget: float = 20.0) -> list[Outcome]:
-    """``n`` cases drawn by Hypothesis (derandomised: the same cases every time), each run and classified."""
+def campaign(n: int, budget: float = 20.0, progress: bool = False) -> list[Outcome]:
+    """``n`` cases drawn by Hypothesis (derandomised: the same cases every time), each run and classified
+    (``progress``: a line on standard error every 500 cases)."""
     from hypothesis import HealthCheck, given, settings
 
     results: list[Outcome] = []
@@ -379,6 +380,9 @@ def campaign(n: int, budget: float = 20.0) -> list[Outcome]:
     @given(strategy())
     def draw(case: Case) -> None:
         results.append(run_case(case, budget))
+        if progress and len(results) % 500 == 0:
+            bad = sum(o.defect for o in results)
+            print(f"hostile: {len(results)} of {n} cases, {bad} defects", file=sys.stderr, flush=True)
 
     draw()
     return results
@@ -435,8 +439,9 @@ def main() -> None:
     ap.add_argument("--cases", type=int, default=10_000, help="how many cases Hypothesis draws (default 10000)")
     ap.add_argument("--budget", type=float, default=20.0, help="seconds each case may take (default 20)")
     ap.add_argument("--out", default=str(ROOT / "docs" / "reliability.md"), help="the report (docs/reliability.md)")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines")
     a = ap.parse_args()
-    results = campaign(a.cases, a.budget)
+    results = campaign(a.cases, a.budget, progress=not a.quiet)
     from tensfem.formats.files import write_text
 
     write_text(a.out, report(results, a.budget))
