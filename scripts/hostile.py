@@ -2,12 +2,13 @@
 command line as a user would, each case classified.
 
 Each case starts from one of three small valid scenes (a static von Mises truss of inline arrays, a struck
-four-node chain with a yielding cable law, a prism's `tensfem analyze`), or from the static one reading its
-structure from a VTU file. Hypothesis draws one or two mutations: a value replaced by a hostile one (NaN, ±inf, a
-string, a boolean, a list, 0, a negative, 1e308, 1e-300, an index out of range ...), an unknown key or section, a
-required key removed, a member duplicated, or a damaged structure file (NaN coordinates, an unknown member kind,
-a negative stiffness or mass). Every replacement knows whether the docs call it invalid: an "invalid" mutation must
-be refused; the others ("maybe": 1e308, 0, ...) may run or be refused, but cleanly.
+four-node chain with a yielding cable law, a prism's `tensfem analyze`), from the static one reading its
+structure from a VTU file, or from a sweep of the dynamic one. Hypothesis draws one or two mutations: a value
+replaced by a hostile one (NaN, ±inf, a string, a boolean, a list, 0, a negative, 1e308, 1e-300, an index out of
+range ...), an unknown key or section, a required key removed, a member duplicated, a damaged structure file (NaN
+coordinates, an unknown member kind, a negative stiffness or mass), or a sweep with bad values, keys or options.
+Every replacement knows whether the docs call it invalid: an "invalid" mutation must be refused; the others
+("maybe": 1e308, 0, ...) may run or be refused, but cleanly.
 
 A case runs in this process (``tensfem.cli.main``, pictures off) under a time budget. Its outcome is one of:
 
@@ -70,7 +71,7 @@ ANALYZE: dict[str, Any] = {
     "scene": {"name": "an"},
     "structure": {"builder": "prism", "radius": 0.1, "height": 0.15},
 }
-BASES = {"static": STATIC, "dynamic": DYNAMIC, "analyze": ANALYZE, "file": None}
+BASES = {"static": STATIC, "dynamic": DYNAMIC, "analyze": ANALYZE, "file": None, "sweep": DYNAMIC}
 
 #: replacements by what the docs say the key takes; each knows whether it is invalid there
 HOSTILE: dict[str, list[tuple[Any, str]]] = {
@@ -124,6 +125,19 @@ TARGETS: list[tuple[str, tuple[Any, ...], str]] = [
 REQUIRED = {"static": [("structure", "members"), ("structure", "nodes"), ("load", 0, "force"), ("scene",)],
             "dynamic": [("impact", "v0"), ("structure", "axial_stiffness"), ("laws", "soft", "yield_strain")],
             "analyze": [("structure",)]}
+#: sweeps of the dynamic scene: (--set, more options, verdict)
+SWEEPS: list[tuple[str, tuple[str, ...], str]] = [
+    ("impact.v0=nan,1", (), INVALID), ("impact.v0=abc", (), INVALID), ("impact.v0=", (), INVALID),
+    ("impact.v0=1,1", (), INVALID), ("impact.v0=1,1.0", (), INVALID), ("impact.v0=1e400", (), INVALID),
+    ("integrator.t_end=-1,0.1", (), INVALID), ("integrator.t_end=0", (), INVALID),
+    ("nosuch.key=1,2", (), INVALID), ("impact=1,2", (), INVALID), ("impact.v0.x=1", (), INVALID),
+    ("impact.nodes=nosuch", (), INVALID), ("integrator.safety=2", (), INVALID),
+    ("impact.v0=" + ",".join(str(1 + i) for i in range(10_001)), (), INVALID),
+    ("impact.v0=1,2", ("--workers", "0"), INVALID), ("impact.v0=1,2", ("--workers", "-1"), INVALID),
+    ("impact.v0=1,2", ("--threads-per-worker", "0"), INVALID), ("impact.v0=1,2", ("--memory-limit", "lots"), INVALID),
+    ("impact.v0=1,2", ("--workers", "100"), INVALID), ("impact.v0=1,2", ("--plot", "nosuch_value"), INVALID),
+    ("impact.v0=0.5,1.5", ("--workers", "1"), MAYBE),
+]
 #: damaged structure files: (point or cell field, value, verdict)
 FILE_DAMAGE: list[tuple[str, Any, str]] = [
     ("points", NAN, INVALID), ("points", INF, INVALID), ("kind", 7, INVALID), ("kind", -1, INVALID),
@@ -248,7 +262,8 @@ def strategy() -> Any:
                         next((m[3] for m in ms if m[2] == INVALID), "")))
     file_case = st.sampled_from(FILE_DAMAGE).map(
         lambda d: Case("file", (("file", d[0], d[1]),), d[2], "" if d[0] in ("none", "truncated") else d[0]))
-    return st.one_of(scene_case, scene_case, scene_case, file_case)
+    sweep_case = st.sampled_from(SWEEPS).map(lambda w: Case("sweep", (("sweep", w[0], w[1]),), w[2], ""))
+    return st.one_of(scene_case, scene_case, scene_case, scene_case, scene_case, scene_case, file_case, sweep_case)
 
 
 def _damaged_file(folder: Path, field: str, value: Any) -> Path:
@@ -281,19 +296,22 @@ def _damaged_file(folder: Path, field: str, value: Any) -> Path:
     return path
 
 
-def _scene_text(case: Case, folder: Path) -> tuple[str, str]:
-    """(the scene's text, the command: run or analyze)."""
+def _scene_text(case: Case, folder: Path) -> tuple[str, list[str]]:
+    """(the scene's text, the command line after ``--quiet``, with SCENE and OUT for the scene and the folder)."""
     if case.base == "file":
         _, field, value = case.mutations[0]
         _damaged_file(folder, field, value)
         scene = copy.deepcopy(STATIC)
         scene["structure"] = {"file": "s.vtu", "dim": 2, "node_sets": {"ends": [0, 2], "apex": [1]}}
-        return to_toml(scene), "run"
+        return to_toml(scene), ["run", "SCENE", "--out", "OUT", "--no-plots"]
+    if case.base == "sweep":
+        _, setting, more = case.mutations[0]
+        return to_toml(DYNAMIC), ["sweep", "SCENE", "--set", setting, *more, "--out", "OUT"]
     scene = copy.deepcopy(BASES[case.base])
     for m in case.mutations:
         with contextlib.suppress(KeyError, IndexError, TypeError):  # a second mutation on what the first removed
             _apply(scene, m)
-    return to_toml(scene), "analyze" if case.base == "analyze" else "run"
+    return to_toml(scene), ["analyze" if case.base == "analyze" else "run", "SCENE", "--out", "OUT", "--no-plots"]
 
 
 # ---------------------------------------------------------------------------- running
@@ -324,9 +342,10 @@ def run_case(case: Case, budget: float = 20.0) -> Outcome:
 
     with tempfile.TemporaryDirectory(prefix="tensfem-hostile-") as tmp:
         folder = Path(tmp)
-        text, command = _scene_text(case, folder)
+        text, tail = _scene_text(case, folder)
         (folder / "scene.toml").write_text(text, encoding="utf-8")
-        argv = ["--quiet", command, str(folder / "scene.toml"), "--out", str(folder / "o"), "--no-plots"]
+        where = {"SCENE": str(folder / "scene.toml"), "OUT": str(folder / "o")}
+        argv = ["--quiet", *(where.get(a, a) for a in tail)]
         err, out, code, escaped = io.StringIO(), io.StringIO(), None, ""
         old = signal.signal(signal.SIGALRM, _alarm)
         t0 = time.perf_counter()

@@ -64,3 +64,12 @@ def test_the_campaigns_findings_are_refused_in_one_line(base, mutation, outcome,
     o = h.run_case(h.Case(base, (mutation,), h.MAYBE, ""))
     assert (o.outcome, o.code) == (outcome, 2 if outcome == "refused" else 3), o.message
     assert words in o.message, o.message
+
+
+def test_a_sweep_plotting_a_value_no_run_has_says_so_and_keeps_its_results(tmp_path):
+    """Found by the campaign: ``--plot nosuch_value`` drew an empty sweep.png and exited 0."""
+    h = _campaign()
+    o = h.run_case(h.Case("sweep", (("sweep", "impact.v0=1,2", ("--plot", "nosuch_value", "--workers", "1")),),
+                          h.INVALID, "--plot"))
+    assert (o.outcome, o.code) == ("refused", 2) and "no run's summary has 'nosuch_value'" in o.message, o.message
+    assert "impact.v0" in o.message  # the values it could plot
