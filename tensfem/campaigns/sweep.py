@@ -76,21 +76,25 @@ def parse_settings(items: Sequence[str]) -> list[tuple[str, str, list[Any]]]:
         values = [_value(v) for v in m.group(3).split(",") if v.strip()]
         if not values:
             raise ValidationError("--set", f"no values in {item!r}")
-        twice = [v for i, v in enumerate(values) if any(_same(v, w) for w in values[:i])]
-        if twice:
-            raise ValidationError("--set", f"{m.group(1)}.{m.group(2)} lists {twice[0]!r} twice (two rows of one run)")
         out.append((m.group(1), m.group(2), values))
     n = math.prod(len(v) for _, _, v in out)
-    if n > MAX_VARIANTS:
+    if n > MAX_VARIANTS:  # (before the duplicates: a list too long is refused at once)
         raise ValidationError("--set", f"the product has {n} variants, above the {MAX_VARIANTS} one sweep takes; "
                                        "split it into several sweeps")
+    for section, key, values in out:
+        seen: set[tuple[str, Any]] = set()
+        for v in values:
+            if _identity(v) in seen:
+                raise ValidationError("--set", f"{section}.{key} lists {v!r} twice (two rows of one run)")
+            seen.add(_identity(v))
     return out
 
 
-def _same(a: Any, b: Any) -> bool:
-    """Equal swept values (1 and 1.0 are one value; True is not 1)."""
-    return (type(a) is type(b) and a == b) or (isinstance(a, (int, float)) and isinstance(b, (int, float))
-                                                and not isinstance(a, bool) and not isinstance(b, bool) and a == b)
+def _identity(v: Any) -> tuple[str, Any]:
+    """What makes two swept values one (1 and 1.0 are one value; True is not 1)."""
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return ("number", float(v))
+    return (type(v).__name__, v if isinstance(v, (str, bool, int, float)) else repr(v))
 
 
 def _table(d: dict[str, Any], path: str) -> dict[str, Any]:
