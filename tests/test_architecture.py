@@ -118,3 +118,7 @@ def test_the_limits_in_the_scene_reference_are_the_codes():
     limits = doc.split("## Limits checked before any work", 1)[1].split("\n## ", 1)[0]
     assert f"{MAX_PRISM_STEPS:,} steps" in limits and f"at least {0.95 / MAX_PRISM_STEPS:.3g}" in limits
     assert f"`[stop] max_steps` above {MAX_PATH_STEPS:,}" in limits
+    from tensfem.selfstress import DENSE_LIMIT
+
+    side = int(DENSE_LIMIT ** 0.5) // 100 * 100  # the largest square factor, rounded down to hundreds
+    assert f"more than {DENSE_LIMIT:,} entries" in limits and f"about {side:,} free" in limits
