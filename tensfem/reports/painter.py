@@ -11,11 +11,10 @@ run's pictures come, they are drawn warm, side by side, while the run itself wri
 importable by name, its arguments picklable); :meth:`Painter.finish` waits for every picture and raises a helper's
 error as the same call would have raised it in the run's own process. A helper draws under the run's numpy error
 state and warning filters (a stopped run draws its non-finite frames without numpy's warnings). Where no helper can
-start, or one dies, the pictures are drawn in the run's own process instead, as they were before helpers. So are,
-when the run waits for them, the pictures no helper has begun, and a picture whose helper gets less than a third of a
-core while the run waits (a loaded machine starves the helpers' low priority): a helper never costs the run more
-than drawing in its own process would. A starved helper is then stopped, and the temporary file it was writing
-removed.
+start, or one dies, the pictures are drawn in the run's own process instead, as they were before helpers. So are the
+pictures not yet finished once the run waits for them and its helpers get less than a third of a core (a loaded
+machine starves the helpers' low priority): a helper then costs the run no more than drawing in its own process
+would. The starved helpers are stopped, and the temporary files they were writing removed.
 ``processes=0`` (or the environment variable ``TENSFEM_PICTURE_PROCESSES=0``) draws every picture in the run's own
 process.
 
@@ -258,8 +257,8 @@ class Painter:
 
     def finish(self) -> None:
         """Wait for every picture drawn so far; raise the first error of a drawing function; draw here what a
-        helper that died did not, what no helper has begun, and what a starved helper is drawing too slowly (see
-        :meth:`_wait`). The helpers are stopped; if this wait is interrupted (Ctrl-C), at once."""
+        helper that died did not, and what starved helpers have not finished (see :meth:`_wait`). The helpers are
+        stopped; if this wait is interrupted (Ctrl-C), at once."""
         jobs, self._jobs = self._jobs, []
         taken: list[_Job] = []
         watch = _CpuWatch(self._pids())
@@ -291,10 +290,10 @@ class Painter:
             except BrokenProcessPool:
                 fn(*args, **kwargs)
                 return False
-        if fut.done() and not fut.cancelled():
-            fut.result()
+        if fut.done() and not fut.cancelled() and not isinstance(fut.exception(), BrokenProcessPool):
+            fut.result()  # finished meanwhile (its error, if any, is the drawing function's)
             return False
-        begun = not fut.cancel()
+        begun = not fut.cancel() and not fut.done()
         fn(*args, **kwargs)
         return begun
 
