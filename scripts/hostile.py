@@ -167,8 +167,8 @@ def _apply(scene: dict[str, Any], mutation: tuple[Any, ...]) -> None:
         parent[path[-1]] = value
     elif what == "drop":
         del parent[path[-1]]
-    elif what == "extra":
-        parent[value] = 1.0
+    elif what == "extra":  # a key in the table at ``path`` (the scene's top level for ())
+        _get(scene, path)[value] = 1.0
     elif what == "duplicate":
         s = scene["structure"]
         s["members"].append(list(s["members"][0]))
@@ -213,7 +213,9 @@ def _table_lines(name: str, table: dict[str, Any]) -> Iterator[str]:
 
 
 def to_toml(scene: dict[str, Any]) -> str:
-    out: list[str] = []
+    out: list[str] = []  # plain keys of the top level first: after a table header they would belong to it
+    scene = {**{k: v for k, v in scene.items() if not isinstance(v, dict) and not _is_table_list(v)},
+             **{k: v for k, v in scene.items() if isinstance(v, dict) or _is_table_list(v)}}
     for name, v in scene.items():
         if _is_table_list(v):
             for t in v:
@@ -276,7 +278,8 @@ def _damaged_file(folder: Path, field: str, value: Any) -> Path:
 
     s = STATIC["structure"]
     st = structure_from_arrays(s["nodes"], s["members"], s["kind"], where="hostile",
-                               axial_stiffness=s["axial_stiffness"], node_mass=[1.0, 1.0, 1.0])
+                               axial_stiffness=s["axial_stiffness"], node_mass=[1.0, 1.0, 1.0],
+                               node_sets=s["node_sets"])
     path = folder / "s.vtu"
     tf.write_structure(st, path)
     if field == "truncated":
@@ -302,7 +305,7 @@ def _scene_text(case: Case, folder: Path) -> tuple[str, list[str]]:
         _, field, value = case.mutations[0]
         _damaged_file(folder, field, value)
         scene = copy.deepcopy(STATIC)
-        scene["structure"] = {"file": "s.vtu", "dim": 2, "node_sets": {"ends": [0, 2], "apex": [1]}}
+        scene["structure"] = {"file": "s.vtu", "dim": 2}  # its node sets come with the file
         return to_toml(scene), ["run", "SCENE", "--out", "OUT", "--no-plots"]
     if case.base == "sweep":
         _, setting, more = case.mutations[0]

@@ -73,3 +73,12 @@ def test_a_sweep_plotting_a_value_no_run_has_says_so_and_keeps_its_results(tmp_p
                           h.INVALID, "--plot"))
     assert (o.outcome, o.code) == ("refused", 2) and "no run's summary has 'nosuch_value'" in o.message, o.message
     assert "impact.v0" in o.message  # the values it could plot
+
+
+def test_bars_1e14_apart_in_stiffness_trace_without_a_warning():
+    """Found by the campaign: the bordered solve at the limit point printed scipy's LinAlgWarning (ill-conditioned)
+    beside the run's line; the conditioning is the structure's, and Newton's convergence checks the result."""
+    h = _campaign()
+    o = h.run_case(h.Case("static", (("set", ("structure", "axial_stiffness", 1), 3.1324413602879892e16),), h.MAYBE,
+                          ""))
+    assert o.outcome == "accepted", (o.outcome, o.message)

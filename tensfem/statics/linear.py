@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -69,7 +70,9 @@ class Linear:
             A[n, :n] = a
             A[n, n] = b
             try:
-                sol = sla.solve(A, np.append(r1, r2))
+                with warnings.catch_warnings():  # a singular K at a limit point, or bar stiffnesses 1e14 apart:
+                    warnings.simplefilter("ignore", sla.LinAlgWarning)  # the result is checked, Newton converges
+                    sol = sla.solve(A, np.append(r1, r2))
             except (sla.LinAlgError, ValueError) as exc:
                 raise SolverError(f"bordered system singular: {exc}") from exc
         else:
