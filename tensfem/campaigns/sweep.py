@@ -388,17 +388,28 @@ def _write_results(p: Path, sets: list[tuple[str, str, list[Any]]], rows: list[d
         write_csv(out / "results.csv", {k: [r.get(k, float("nan")) for r in rows] for k in keys},
                   comment=f"sweep of {p} over {', '.join(s + '.' + k for s, k, _ in sets)}; SI units")
         yk = plot_key or next((k for k in ("ccw_speed_mean_m_per_s", "wave_speed_m_per_s") if k in keys), None)
-        unknown = plot_key is not None and plot_key not in keys and any(r["run_status"] != "failed" for r in rows)
+        unknown = _missing(plot_key, keys, rows)
         if yk and len(sets) == 1 and not unknown:
             _plot_if_any(p, base, rows, variants, results, f"{sets[0][0]}.{sets[0][1]}", yk, out, nesterenko_n,
                          info)
         write_json(out / "sweep.json", info)
         store.put_folder(out)
     if unknown:  # the runs and results.csv are kept; an empty plot of a value no run has is not drawn
-        numeric = [k for k in keys if all(isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool)
-                                          for r in rows if r["run_status"] != "failed")]
-        raise ValidationError("--plot", f"no run's summary has {plot_key!r}, so sweep.png is not drawn (results.csv "
-                              f"is written); its numbers: {', '.join(numeric[:12])}{' …' if len(numeric) > 12 else ''}")
+        _refuse_plot_key(str(plot_key), keys, rows)
+
+
+def _missing(plot_key: str | None, keys: list[str], rows: list[dict[str, Any]]) -> bool:
+    """Whether ``--plot`` names a value that no run which did not fail has."""
+    return plot_key is not None and plot_key not in keys and any(r["run_status"] != "failed" for r in rows)
+
+
+def _refuse_plot_key(plot_key: str, keys: list[str], rows: list[dict[str, Any]]) -> None:
+    """``--plot`` named a value no run's summary has: say which numbers there are."""
+    ok = [r for r in rows if r["run_status"] != "failed"]
+    numeric = [k for k in keys
+               if all(isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool) for r in ok)]
+    raise ValidationError("--plot", f"no run's summary has {plot_key!r}, so sweep.png is not drawn (results.csv is "
+                          f"written); its numbers: {', '.join(numeric[:12])}{' …' if len(numeric) > 12 else ''}")
 
 
 def _plot_if_any(p: Path, base: dict[str, Any], rows: list[dict[str, Any]], variants: list[Variant],
