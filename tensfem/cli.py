@@ -353,11 +353,12 @@ def _described(scene: Scene, kind: AnalysisKind, s: Mapping[str, Any], out: Path
 def _cmd_analyze(a: argparse.Namespace) -> str:
     from .runs.self_stress import analyze_scene
     from .scene.kinds import analysis_kind
-    from .scene.model import load_scene, parse_scene, read_scene_data
+    from .scene.model import known_sections, load_scene, parse_scene, read_scene_data
 
     path = _scene_path(a.scene)
     data = read_scene_data(path)
     if "analysis" not in data:  # the structure alone (and its laws and supports) is all an analysis needs
+        known_sections(str(path), data)  # the other tables are left out, but a typo is not a table of some kind
         structural = {k: v for k, v in data.items() if k in ("scene", "structure", "laws", "support")}
         scene = parse_scene({**structural, "analysis": {"type": "self_stress"}}, str(path))
     else:

@@ -55,11 +55,12 @@ def test_the_long_campaign_is_clean():
     ("dynamic", ("set", ("structure", "node_mass", 2), 2.2e-313), "refused", "too small for an explicit run"),
     ("static", ("set", ("controller", "step"), 5e-324), "stopped", "step size fell below its minimum"),
     ("static", ("set", ("controller", "step"), 1.3e157), "stopped", "run st"),
+    ("analyze", ("extra", (), "bogus_key"), "refused", "[bogus_key]: unknown section"),
 ])
 def test_the_campaigns_findings_are_refused_in_one_line(base, mutation, outcome, words):
     """What the campaign found: booleans and strings read as numbers, an empty name or node list, a path of 10³⁰
-    steps, a subnormal mass (an internal LinAlgError), a subnormal step (cut back for ever) and a step of 1e157
-    (an OverflowError)."""
+    steps, a subnormal mass (an internal LinAlgError), a subnormal step (cut back for ever), a step of 1e157
+    (an OverflowError), and `analyze` ignoring a table no kind knows."""
     h = _campaign()
     o = h.run_case(h.Case(base, (mutation,), h.MAYBE, ""))
     assert (o.outcome, o.code) == (outcome, 2 if outcome == "refused" else 3), o.message

@@ -436,11 +436,16 @@ def _laws(source: str, table: Any) -> dict[str, Mapping[str, Any]]:
     return out
 
 
+def known_sections(source: str, data: Mapping[str, Any]) -> None:
+    """Refuse a table (or top-level key) that no kind of analysis knows, with a did-you-mean."""
+    _no_unknown_section(source, data, list(dict.fromkeys([*COMMON_SECTIONS, *(
+        n for k in analysis_kinds().values() for n in k.sections)])))
+
+
 def _check_sections(source: str, data: Mapping[str, Any], kind: AnalysisKind) -> None:
     """Unknown tables (with a did-you-mean), the kind's required tables, and tables of another kind."""
     kinds = analysis_kinds()
-    _no_unknown_section(source, data, list(dict.fromkeys([*COMMON_SECTIONS, *(
-        n for k in kinds.values() for n in k.sections)])))
+    known_sections(source, data)
     _required_sections(source, data, kind)
     foreign = [key for key in data if key not in COMMON_SECTIONS and key not in kind.sections]
     if foreign:
