@@ -83,3 +83,16 @@ def test_bars_1e14_apart_in_stiffness_trace_without_a_warning():
     o = h.run_case(h.Case("static", (("set", ("structure", "axial_stiffness", 1), 3.1324413602879892e16),), h.MAYBE,
                           ""))
     assert o.outcome == "accepted", (o.outcome, o.message)
+
+
+def test_a_sweep_leaves_this_processs_environment_as_it_was():
+    """Dask's Nanny sets its workers' variables in the process that starts them (OMP_NUM_THREADS=1, PYTHONHASHSEED,
+    ...). Found when the campaign's sweep, run before tests/test_resume.py in one pytest process, made the killed
+    run's subprocess take one BLAS thread: its critical step differed by an ulp and --resume was refused."""
+    import os
+
+    h = _campaign()
+    before = dict(os.environ)
+    o = h.run_case(h.Case("sweep", (("sweep", "impact.v0=0.5,1.5", ("--workers", "1")),), h.MAYBE, ""))
+    assert o.outcome == "accepted", o.message
+    assert dict(os.environ) == before

@@ -235,6 +235,7 @@ def _run_variants(p: Path, todo: list[Variant], store: Store, cl: Cluster,
     import dask
     from distributed import as_completed
 
+    environ = dict(os.environ)  # a Nanny sets its workers' variables in this process's environment before spawning
     client, cluster, limit = _client(cl)
     results: dict[str, dict[str, Any]] = {}
     try:
@@ -259,7 +260,20 @@ def _run_variants(p: Path, todo: list[Variant], store: Store, cl: Cluster,
         client.close()
         if cluster is not None:
             cluster.close()
+        _restore(environ)
     return results
+
+
+def _restore(environ: dict[str, str]) -> None:
+    """Put this process's environment back as it was before the cluster: Dask's Nanny leaves its workers' settings
+    in it (OMP_NUM_THREADS=1, MKL_NUM_THREADS=1, OPENBLAS_NUM_THREADS=1, PYTHONHASHSEED, MALLOC_TRIM_THRESHOLD_;
+    dask/distributed#6749), so that every process started after a sweep (a run, a notebook's next subprocess)
+    would take one BLAS thread and a fixed hash seed."""
+    for key in set(os.environ) - set(environ):
+        del os.environ[key]
+    for key, value in environ.items():
+        if os.environ.get(key) != value:
+            os.environ[key] = value
 
 
 def _done(store: Store, variants: list[Variant]) -> tuple[dict[str, dict[str, Any]], list[str]]:
