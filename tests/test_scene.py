@@ -143,7 +143,7 @@ def test_a_study_report_needs_its_builder_and_a_prism_scene_without_the_compress
     ({"axial_stiffness": None, "youngs_modulus": [-1.0], "area": [-1.0]}, r"\[structure\] youngs_modulus: must be "
                                                                           r"positive"),
     ({"members": [[0, 1], [1, 0]], "kind": ["bar", "bar"], "axial_stiffness": [1.0, 1.0]},
-     r"\[structure\] Structure\.members: duplicates member 0"),
+     r"\[structure\] Structure\.members\[1\]: duplicates member 0"),
 ])
 def test_inline_arrays_of_the_wrong_kind_are_refused(change, pattern):
     from tensfem.scene.compose import compose
