@@ -28,8 +28,9 @@ class ValidationError(TensfemError, ValueError):
         self.field = field
         self.problem = problem
         self.index = index
-        where = field if index is None else f"{field}[{_fmt_index(index)}]"
-        super().__init__(f"{where}: {problem}")
+        #: the field with its entry's index, as the message names it ("Structure.members[1, 0]")
+        self.where = field if index is None else f"{field}[{_fmt_index(index)}]"
+        super().__init__(f"{self.where}: {problem}")
 
 
 class SolverError(TensfemError, RuntimeError):

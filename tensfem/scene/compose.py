@@ -115,14 +115,7 @@ def _scene_error(scene: Scene, fn: Callable[..., Any], *args: Any, **kw: Any) ->
     try:
         return fn(*args, **kw)
     except ValidationError as exc:
-        raise scene.error(exc.field + _at(exc.index), exc.problem) from None
-
-
-def _at(index: int | tuple[int, ...] | None) -> str:
-    """A library error's entry index as the scene's error names it ("[1, 0]"; "" for none)."""
-    if index is None:
-        return ""
-    return "[" + ", ".join(str(int(i)) for i in (index if isinstance(index, tuple) else (index,))) + "]"
+        raise scene.error(exc.where, exc.problem) from None
 
 
 def _axes(scene: Scene, names: Any, dim: int, key: str) -> IntArray:
@@ -161,8 +154,7 @@ def _inline(scene: Scene) -> Structure:
                                      allow_duplicate_members=st["allow_duplicate_members"], **fields)
     except ValidationError as exc:  # its field already names the scene and the table: not twice
         where = f"{scene.source}: [structure]"
-        key = f"[structure] {exc.field.removeprefix(where).lstrip(': ')}".rstrip()
-        raise scene.error(key + _at(exc.index), exc.problem) from None
+        raise scene.error(f"[structure] {exc.where.removeprefix(where).lstrip(': ')}".rstrip(), exc.problem) from None
     except (TypeError, ValueError) as exc:
         raise scene.error("[structure]", str(exc)) from None
 
