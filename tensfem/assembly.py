@@ -118,7 +118,8 @@ class Assembler:
         self._rest = s.rest_length
         self._members = s.members
         self.laws = s.law_set
-        self.clusters = s.cluster_map
+        self.clusters = None if s.cluster_map is None else s.cluster_map.frictionless()  # pooled (frictionless)
+        self.capstan = None if s.cluster_map is None else s.cluster_map.capstan(s.axial_stiffness)  # with friction
         self._shares = None if self.clusters is None else self.clusters.shares(s.rest_length)  # the structure's own
         # reference member vectors and lengths, for stretches computed from displacements (member_state)
         self._ref_vec = s.nodes[s.members[:, 1]] - s.nodes[s.members[:, 0]]
@@ -173,8 +174,17 @@ class Assembler:
         if self.clusters is not None:  # each segment takes its share of its cluster's elongation
             stretch = self.clusters.pool(stretch, rest_l, self._shares if own else None)
         state = self._zero_state if law_state is None else np.asarray(law_state, dtype=np.float64)
+        if self.capstan is not None:  # the pulleys' return mapping: the segments' rest lengths and slid lengths
+            stretch, rest_l, state = self.capstan.apply(length, direction, stretch, rest_l, state)
+            k, own = self.structure.axial_stiffness / rest_l, False
         t, k_t, new_state = self.laws.force(stretch, rest_l, k, state)
         return MemberState(length, direction, k_t, t, stretch, new_state, None if own else rest_l)
+
+    @property
+    def has_state(self) -> bool:
+        """True when the member state carries an internal state: a law's, or the slid lengths of pulleys with
+        friction."""
+        return self.laws.has_state or self.capstan is not None
 
     # ------------------------------------------------------------------ forces and energies
     def internal_force(self, x: ArrayLike, state: MemberState | None = None) -> FloatArray:
@@ -186,13 +196,16 @@ class Assembler:
                       ) -> FloatArray:
         """Stored elastic energy of each member [J], shape (n_members,); ``rest`` as in :meth:`member_state`."""
         st = self.member_state(x, rest=rest) if state is None else state
+        rest = st.rest if rest is None else rest
         if rest is None:
             return self.laws.energy(st.stretch, self._rest, self._k, st.law_state)
         return self.laws.energy(st.stretch, rest, self.structure.axial_stiffness / rest, st.law_state)
 
     def dissipated_energy(self, state: MemberState) -> FloatArray:
-        """Work dissipated so far by each member [J] (yielding cables), shape (n_members,)."""
-        return self.laws.dissipated(self._rest, self._k, state.law_state)
+        """Work dissipated so far by each member [J] (yielding cables; the friction of a cluster's pulleys at its
+        last segment), shape (n_members,)."""
+        out = self.laws.dissipated(self._rest, self._k, state.law_state)
+        return out if self.capstan is None else out + self.capstan.dissipated(state.law_state)
 
     def elastic_energy(self, x: ArrayLike) -> float:
         return float(self.member_energy(x).sum())

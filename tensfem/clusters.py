@@ -10,6 +10,11 @@ every segment the cluster's tension, the segment tangent k̃_c l̄_c/l̄_s (the 
 cluster's: Σ l̄_s/(k̃_c l̄_c) = 1/k̃_c) and the share l̄_s/l̄_c of the cluster's energy. Only the tangent is not
 member by member: its material part is the rank-one k̃_c g gᵀ, g = ∂L_c/∂x = Σ_s ±e_s at the segments' ends
 (:meth:`ClusterMap.material_tangent`), in place of the segments' own k̃ e eᵀ blocks.
+
+A cluster with friction μ > 0 at its pulleys (:class:`Capstan`) is not pooled: each segment is a cable of its own
+rest length l̄_s, and rest length slides through a pulley only where the capstan (Euler–Eytelwein) bound
+e^(−μθ) ≤ t_(j+1)/t_j ≤ e^(μθ) would be broken, θ the angle the cable turns through there. The slid lengths are the
+cluster's internal state; :meth:`Capstan.apply` is their return mapping at given node positions.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["ClusterMap"]
+__all__ = ["Capstan", "ClusterMap"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -40,16 +45,37 @@ class ClusterMap:
     owner: IntArray
     first: IntArray
     n_members: int
+    paths: tuple[IntArray, ...] = ()
+    ends: IntArray | None = None  # the structure's member ends (n_members, 2)
+    friction: FloatArray | None = None  # μ of each cluster's pulleys (None: all frictionless)
 
     @classmethod
-    def of(cls, clusters: Sequence[IntArray], n_members: int) -> ClusterMap:
+    def of(cls, clusters: Sequence[IntArray], n_members: int, ends: IntArray | None = None,
+           friction: FloatArray | None = None) -> ClusterMap:
         sizes = np.array([c.size for c in clusters], dtype=np.int64)
         members = np.concatenate(clusters).astype(np.int64) if clusters else np.zeros(0, dtype=np.int64)
         owner = np.repeat(np.arange(sizes.size), sizes)
         first = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if sizes.size else sizes
         for a in (members, owner, first):
             a.setflags(write=False)
-        return cls(members, owner, first, n_members)
+        return cls(members, owner, first, n_members, tuple(clusters), ends, friction)
+
+    def frictionless(self) -> ClusterMap | None:
+        """The map of the clusters without friction (pooled), None when every cluster has friction."""
+        if self.friction is None or not np.any(self.friction > 0):
+            return self
+        keep = [c for c, mu in zip(self.paths, self.friction, strict=True) if mu == 0]
+        return ClusterMap.of(keep, self.n_members, self.ends, np.zeros(len(keep))) if keep else None
+
+    def capstan(self, axial_stiffness: FloatArray) -> Capstan | None:
+        """The clusters with friction as a :class:`Capstan` (None without any); ``axial_stiffness``: EA of every
+        member."""
+        if self.friction is None or self.ends is None or not np.any(self.friction > 0):
+            return None
+        on = np.flatnonzero(self.friction > 0)
+        paths = tuple(self.paths[i] for i in on)
+        return Capstan(paths, tuple(_orientation(p, self.ends) for p in paths), self.friction[on],
+                       np.array([float(axial_stiffness[p[0]]) for p in paths]), self.n_members)
 
     @property
     def n_clusters(self) -> int:
@@ -103,3 +129,168 @@ class ClusterMap:
         """Σ_c k̃_c g_c g_cᵀ (on the DOFs ``dofs`` only, when given)."""
         g = G if dofs is None else G[:, dofs]
         return (g.T @ sp.diags(k_c) @ g).tocsr()
+
+
+def _orientation(path: IntArray, ends: IntArray) -> FloatArray:
+    """+1 for each segment whose end 0 → end 1 runs along the cluster's path, −1 for one that runs against it."""
+    a, b = ends[path[0]], ends[path[1]]
+    node = int(a[0]) if a[0] not in b else int(a[1])  # the path's first node: the end the next segment lacks
+    sign = np.empty(path.size)
+    for j, m in enumerate(path):
+        sign[j] = 1.0 if ends[m, 0] == node else -1.0
+        node = int(ends[m, 1] if sign[j] > 0 else ends[m, 0])
+    return sign
+
+
+#: relative tolerance on the capstan bound: a pulley at the bound (where the return mapping put it) sticks
+CONE_RTOL = 1e-12
+
+
+@dataclass(frozen=True, eq=False)
+class Capstan:
+    """Clusters with capstan friction at their pulleys (docs/physics.md §15), as independent cable segments whose
+    rest lengths trade through the pulleys.
+
+    The internal state of a cluster of S segments lives in its members' law state: at segment j < S − 1 the rest
+    length u_j [m] that has slid from segment j into segment j + 1 through the pulley between them, and at the last
+    segment the work W [J] friction has dissipated in the cluster. Segment j's rest length is
+    l̄_j = l̄⁰_j − u_j + u_(j−1), so the cluster's rest length Σ l̄_j stays l̄⁰_c.
+    """
+
+    paths: tuple[IntArray, ...]
+    signs: tuple[FloatArray, ...]
+    friction: FloatArray
+    axial_stiffness: FloatArray
+    n_members: int
+
+    @cached_property
+    def members(self) -> IntArray:
+        return np.concatenate(self.paths)
+
+    @cached_property
+    def work_slots(self) -> IntArray:
+        """The member of each cluster whose law state holds the work dissipated (its last segment)."""
+        return np.array([p[-1] for p in self.paths], dtype=np.int64)
+
+    def dissipated(self, state: FloatArray) -> FloatArray:
+        """The work dissipated by friction [J] per member (at each cluster's last segment), shape (n_members,)."""
+        out = np.zeros(self.n_members)
+        out[self.work_slots] = state[self.work_slots]
+        return out
+
+    def apply(self, length: FloatArray, direction: FloatArray, stretch: FloatArray, rest: FloatArray,
+              state: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The return mapping at given member lengths and directions: from the committed state, the segments'
+        stretches l − l̄ and rest lengths, and the trial state (``stretch``, ``rest``: those for the structure's
+        own rest lengths l̄⁰; every array of shape (n_members,) but ``direction``)."""
+        stretch, rest, state = stretch.copy(), rest.copy(), state.copy()
+        for path, sign, mu, ea in zip(self.paths, self.signs, self.friction, self.axial_stiffness, strict=True):
+            d = sign[:, None] * direction[path]
+            theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[:-1], d[1:]), -1.0, 1.0))
+            seg = _Segments(length[path], rest[path], stretch[path], float(ea), mu * theta)
+            u_old = state[path[:-1]]
+            u = seg.slide(u_old)
+            lbar = seg.rests(u)
+            q = seg.conjugate(lbar)  # the work of friction: the jump of q across each pulley times its slip
+            state[path[-1]] += float(np.sum((q[1:] - q[:-1]) * (u - u_old)))
+            state[path[:-1]] = u
+            stretch[path] = seg.excess(lbar)
+            rest[path] = lbar
+        return stretch, rest, state
+
+
+@dataclass
+class _Segments:
+    """One cluster's segments at given positions: lengths l, initial rest lengths l̄⁰, stretches l − l̄⁰, EA, and
+    the friction bound μθ of each pulley."""
+
+    length: FloatArray
+    rest0: FloatArray
+    stretch0: FloatArray
+    ea: float
+    bound: FloatArray
+
+    def rests(self, u: FloatArray) -> FloatArray:
+        lbar = self.rest0.copy()
+        lbar[:-1] -= u
+        lbar[1:] += u
+        return lbar
+
+    def excess(self, lbar: FloatArray) -> FloatArray:
+        """l − l̄ of each segment, from the stretch for l̄⁰ (no cancellation of l against l̄)."""
+        return self.stretch0 - (lbar - self.rest0)
+
+    def tensions(self, lbar: FloatArray) -> FloatArray:
+        s = self.excess(lbar)
+        return np.where(s > 0, self.ea * s / lbar, 0.0)
+
+    def conjugate(self, lbar: FloatArray) -> FloatArray:
+        """q = −∂E_s/∂l̄_s = t (1 + ε/2) of each segment: the force that does work on its rest length."""
+        t = self.tensions(lbar)
+        return t + t * t / (2.0 * self.ea)
+
+    def slide(self, u_old: FloatArray) -> FloatArray:
+        """The slid lengths after the return mapping (an active set: each pulley sticks, or slips forward or
+        back with its tensions at the capstan bound; a few passes settle it)."""
+        mode = np.zeros(u_old.size, dtype=np.int64)
+        u, slack = u_old, np.zeros(u_old.size, dtype=bool)
+        ratio = np.exp(self.bound) * (1.0 + CONE_RTOL)
+        for _ in range(3 * u_old.size + 3):
+            t = self.tensions(self.rests(u))
+            new = mode.copy()
+            new[(mode == 0) & (t[1:] > ratio * t[:-1])] = 1  # the far side pulls harder: rest length slides in
+            new[(mode == 0) & (t[:-1] > ratio * t[1:])] = -1
+            new[(mode != 0) & ~slack & (mode * (u - u_old) < 0)] = 0  # slid against its tensions: sticks
+            if np.array_equal(new, mode):
+                break
+            mode = new
+            u, slack = self._groups(mode, u_old)
+        return u
+
+    def _groups(self, mode: NDArray[np.int64], u_old: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """The slid lengths with the pulleys of ``mode`` slipping (±1) and the others stuck at ``u_old``, and which
+        slipping pulleys are in a slack run (no tension to bound)."""
+        u, slack = u_old.copy(), np.zeros(u_old.size, dtype=bool)
+        j, n = 0, mode.size
+        while j < n:
+            if mode[j] == 0:
+                j += 1
+                continue
+            b = j
+            while b < n and mode[b] != 0:
+                b += 1
+            # segments j..b slip together; pulleys j..b−1 slip
+            u[j:b], slack[j:b] = self._run(j, b, mode[j:b], u_old)
+            j = b
+        return u, slack
+
+    def _run(self, a: int, b: int, mode: NDArray[np.int64], u_old: FloatArray) -> tuple[FloatArray, bool]:
+        """Segments a..b that slide together: their tensions t_s = τ c_s in the capstan ratios, τ from their
+        conserved rest length; the slid lengths of pulleys a..b−1."""
+        seg = slice(a, b + 1)
+        c = np.exp(np.concatenate([[0.0], np.cumsum(mode * self.bound[a:b])]))
+        total = float(self.rest0[seg].sum()) + (u_old[a - 1] if a > 0 else 0.0) - (
+            u_old[b] if b < u_old.size else 0.0)
+        length = self.length[seg]
+        lbar = _rest_at_ratios(length, c, self.ea, total)
+        into = u_old[a - 1] if a > 0 else 0.0
+        u = into + np.cumsum(self.rest0[a:b] - lbar[:-1])
+        return u, bool(lbar[0] >= length[0])
+
+
+def _rest_at_ratios(length: FloatArray, c: FloatArray, ea: float, total: float) -> FloatArray:
+    """Rest lengths l̄_s = EA l_s/(EA + τ c_s) of cables whose tensions are τ c_s, with Σ l̄_s = ``total``
+    (Newton on the convex decreasing Σ l̄_s(τ) from τ = 0: monotone); all slack in proportion to l when the
+    run is longer than the segments."""
+    if length.sum() <= total:
+        return length * (total / length.sum())
+    tau = 0.0
+    for _ in range(100):
+        den = ea + tau * c
+        g = float(np.sum(ea * length / den)) - total
+        dg = float(np.sum(ea * length * c / (den * den)))
+        step = g / dg
+        if step <= 1e-15 * tau:  # converged (round-off may leave a step of either sign)
+            break
+        tau += step
+    return ea * length / (ea + tau * c)

@@ -303,6 +303,32 @@ def _parse_clusters(clusters: Sequence[ArrayLike] | None, C: IntArray, kinds: ND
     return tuple(out)
 
 
+def _parse_friction(friction: ArrayLike | None, clusters: tuple[IntArray, ...], C: IntArray,
+                    laws: tuple[MemberLaw, ...], law: IntArray) -> FloatArray:
+    """The friction coefficient μ ≥ 0 of each cluster's pulleys (docs/physics.md §15); μ > 0 needs an open path
+    and the cable law, whose rest length the capstan's return mapping solves for."""
+    n = len(clusters)
+    try:
+        mu = np.zeros(n) if friction is None else np.array(friction, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        mu = np.full(n + 1, np.nan)  # refused below
+    if mu.size == 1 and n != 1:
+        mu = np.full(n, float(mu[0]))
+    if mu.shape != (n,) or not np.all(np.isfinite(mu)) or np.any(mu < 0):
+        raise ValidationError("Structure.cluster_friction", f"must be {n} finite numbers ≥ 0 (one per cluster)")
+    for i, idx in enumerate(clusters):
+        field, own = f"Structure.cluster_friction[{i}]", laws[law[idx[0]]]
+        if mu[i] == 0:
+            continue
+        if type(own) is not Cable:
+            raise ValidationError(field, f"friction at the pulleys needs the cable law (the cluster follows "
+                                         f"{own.type_name})")
+        if set(C[idx[0]].tolist()) & set(C[idx[-1]].tolist()) and idx.size > 2:
+            raise ValidationError(field, "friction needs an open path: a closed loop has no free end")
+    mu.setflags(write=False)
+    return mu
+
+
 def _check_cluster(field: str, idx: IntArray, C: IntArray, kinds: NDArray[np.int8], EA: FloatArray,
                    law: IntArray) -> None:
     bars = idx[kinds[idx] != MemberKind.CABLE]
@@ -357,6 +383,8 @@ class Structure:
         Clustered cables (docs/physics.md §15): each a chain of cable members in path order, consecutive ones
         sharing a node (a frictionless pulley), of one EA and one law; the cluster's rest length is the sum of its
         segments'. :meth:`with_cluster` builds one along a path of nodes.
+    cluster_friction : array_like, optional
+        The friction coefficient μ ≥ 0 of each cluster's pulleys (capstan friction, docs/physics.md §15); default 0.
     """
 
     nodes: FloatArray
@@ -371,6 +399,7 @@ class Structure:
     node_sets: Sets
     member_sets: Sets
     clusters: tuple[IntArray, ...]
+    cluster_friction: FloatArray
 
     def __init__(
         self,
@@ -391,6 +420,7 @@ class Structure:
         member_sets: Mapping[str, ArrayLike] | None = None,
         allow_duplicate_members: bool = False,
         clusters: Sequence[ArrayLike] | None = None,
+        cluster_friction: ArrayLike | None = None,
     ) -> None:
         X = _parse_nodes(nodes)
         C, lengths = _parse_members(members, X, allow_duplicate_members)
@@ -409,6 +439,8 @@ class Structure:
         object.__setattr__(self, "node_sets", _parse_sets(node_sets, X.shape[0], "node"))
         object.__setattr__(self, "member_sets", _parse_sets(member_sets, C.shape[0], "member"))
         object.__setattr__(self, "clusters", _parse_clusters(clusters, C, kinds, EA, idx))
+        object.__setattr__(self, "cluster_friction", _parse_friction(cluster_friction, self.clusters, C, law_tuple,
+                                                                     idx))
 
     # ------------------------------------------------------------------ derived quantities
     @property
@@ -449,7 +481,8 @@ class Structure:
     @cached_property
     def cluster_map(self) -> ClusterMap | None:
         """The clusters as flat arrays (:class:`~tensfem.clusters.ClusterMap`), None without any."""
-        return ClusterMap.of(self.clusters, self.n_members) if self.clusters else None
+        return (ClusterMap.of(self.clusters, self.n_members, self.members, self.cluster_friction) if self.clusters
+                else None)
 
     def lengths(self, x: ArrayLike | None = None) -> FloatArray:
         """Member lengths [m] at positions ``x`` (reference nodes when omitted)."""
@@ -475,9 +508,11 @@ class Structure:
                                       axial_stiffness=self.axial_stiffness, rest_length=self.rest_length,
                                       node_mass=self.node_mass, fixed=self.fixed, laws=self.laws, law=self.law,
                                       node_sets=self.node_sets, member_sets=self.member_sets,
-                                      clusters=self.clusters)
+                                      clusters=self.clusters, cluster_friction=self.cluster_friction)
         if "kind" in changes and "law" not in changes and self._law_follows_kind():
             fields["law"] = None  # the default laws follow the new kinds
+        if "clusters" in changes and "cluster_friction" not in changes:
+            fields["cluster_friction"] = None  # new clusters start frictionless
         fields.update(changes)
         return Structure(allow_duplicate_members=True, **fields)
 
@@ -499,14 +534,15 @@ class Structure:
 
     def with_cluster(self, nodes: ArrayLike, *, axial_stiffness: float | None = None,
                      rest_length: float | None = None, prestrain: float | None = None,
-                     name: str | None = None) -> Structure:
+                     name: str | None = None, friction: float = 0.0) -> Structure:
         """A copy with one more clustered cable along the path ``nodes`` (docs/physics.md §15).
 
         Each pair of consecutive nodes is joined by the cable member that already joins them, or by a new cable
         member. ``axial_stiffness``: EA of the whole cable (default: that of the cables it reuses). The cluster's
         rest length: ``rest_length``, or its length over 1 + ``prestrain``, shared among the segments in proportion
         to their lengths; with neither, the segments keep theirs (a new one starts at zero prestress). ``name``:
-        the member set of its segments (default ``cluster_<i>``).
+        the member set of its segments (default ``cluster_<i>``). ``friction``: the coefficient μ of its pulleys
+        (capstan friction; default 0, frictionless).
         """
         seg, new = self._cluster_segments(_cluster_path(nodes, self.n_nodes))
         members, kind, law = self.members, self.kind, self.law
@@ -526,7 +562,8 @@ class Structure:
         return self.replace(members=C, kind=np.concatenate([kind, np.full(len(new), MemberKind.CABLE, np.int8)]),
                             axial_stiffness=ea, rest_length=rest, laws=laws,
                             law=np.concatenate([law, np.full(len(new), law_new, np.int64)]),
-                            member_sets=sets, clusters=(*self.clusters, np.array(seg)))
+                            member_sets=sets, clusters=(*self.clusters, np.array(seg)),
+                            cluster_friction=np.r_[self.cluster_friction, friction])
 
     def _cluster_segments(self, path: list[int]) -> tuple[list[int], list[tuple[int, int]]]:
         """The members along ``path``: each pair's cable, or the index of a new one (and the new ones' ends)."""

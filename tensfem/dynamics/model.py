@@ -121,8 +121,8 @@ class TrussModel:
 
     @property
     def has_law_state(self) -> bool:
-        """True when some member law has an internal state (yielding cables)."""
-        return self.assembler.laws.has_state
+        """True when some member law has an internal state (yielding cables), or a cluster's pulleys friction."""
+        return self.assembler.has_state
 
     def initial_law_state(self) -> FloatArray:
         return self.assembler.initial_law_state
@@ -168,6 +168,9 @@ class TrussModel:
             if any(s.laws[i].has_state for i in np.unique(s.law[m])):
                 raise ValidationError("Actuator.members", "members of a yielding law cannot be actuated (their "
                                                           "force is not a function of the strain alone)")
+            if self.assembler.capstan is not None and np.any(np.isin(m, self.assembler.capstan.members)):
+                raise ValidationError("Actuator.members", "a cluster with friction at its pulleys cannot be actuated "
+                                                          "yet (actuate a frictionless one)")
             seen[m] = True
 
     @property
@@ -255,7 +258,7 @@ class TrussModel:
     def strain(self, x: FloatArray, st: MemberState | None = None) -> FloatArray:
         """Engineering strain (l − l̄)/l̄ of every member (negative in compression)."""
         s = self.member_state(x) if st is None else st
-        rest = self.rest_at()
+        rest = self.rest_at() if s.rest is None else s.rest
         return s.stretch / (self._rest if rest is None else rest)
 
     def squared_lengths(self, x: FloatArray) -> FloatArray:

@@ -514,6 +514,7 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: floa
     Trajectory
     """
     scheme = get_integrator(integrator)
+    _check_forward(model, scheme)
     x, v = _validate(model, x0, v0, t_end, safety, impacts)
     _check_every(check_every, "check")
     est = critical_time_step(model, x, scheme)
@@ -551,6 +552,14 @@ def simulate(model: TrussModel, x0: ArrayLike, v0: ArrayLike | None, t_end: floa
              traj.wall_s, traj.n_force * model.structure.n_members / max(traj.wall_s, 1e-300),
              100 * output_s / max(traj.wall_s, 1e-300))
     return traj
+
+
+def _check_forward(model: TrussModel, scheme: SplitScheme) -> None:
+    """Pulleys with friction slip by the history of each force evaluation: a scheme with a backward drift inside
+    its step (pefrl, yoshida4) would slip them back and forth every step (docs/physics.md §15)."""
+    if model.assembler.capstan is not None and any(kind == "drift" and c < 0 for kind, c in scheme.ops):
+        raise ValidationError("integrator", f"{scheme.name} drifts backwards inside its step, which would slip the "
+                                            "pulleys with friction back and forth: use verlet")
 
 
 def _check_checkpointers(observers: Sequence[Observer], check_every: int) -> None:

@@ -432,7 +432,7 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return "numba is not installed (pip install 'tensfem[fast]')"
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
-    if model.motions and (model.has_velocity_stage or model.actuators or model.structure.law_set.has_state):
+    if model.motions and (model.has_velocity_stage or model.actuators or model.has_law_state):
         return ("the fused kernel runs prescribed motions without damping, friction, actuators or laws with an "
                 "internal state (the numpy stepper runs them)")
     factors = [tl.factor for tl in model.timed_loads] + [a.factor for a in model.actuators] + [
@@ -466,6 +466,8 @@ def _why_not_fused_laws(model: TrussModel) -> str | None:
     c = model.structure.cluster_map
     if c is not None and not np.all(np.isin(model.structure.law_set.kernel_arrays()[0][c.members], (LINEAR, CABLE))):
         return "the fused kernel runs clustered cables of the linear and cable laws only"
+    if model.assembler.capstan is not None:
+        return "the fused kernel runs frictionless clusters only (the numpy stepper runs pulleys with friction)"
     if model.damping is not None:
         special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BUCKLING))
         if special.any() and (model.damping.stiffness > 0 or np.any(model.dashpots[special] > 0)):

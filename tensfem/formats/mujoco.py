@@ -39,6 +39,9 @@ def _check(s: Structure) -> None:
         if type(law) not in (LinearElastic, Cable):
             raise ValidationError("export", f"law {law.type_name!r} does not export to MuJoCo (the linear and "
                                             "cable laws do)")
+    if np.any(s.cluster_friction > 0):
+        raise ValidationError("export", "a cluster with friction at its pulleys does not export to MuJoCo (its "
+                                        "tendons slide without friction); export it with friction = 0")
     free = ~s.fixed
     massless = np.flatnonzero(free.any(axis=1) & (s.node_mass <= 0))
     if massless.size:

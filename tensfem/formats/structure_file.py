@@ -170,6 +170,9 @@ def read_structure(path: str | os.PathLike[str], dim: int | None = None,
     clusters = _clusters(_integers(_cell_field(mesh, "cluster", blocks, n, where), f"{where}: cell data 'cluster'"),
                          _integers(_cell_field(mesh, "cluster_place", blocks, n, where),
                                    f"{where}: cell data 'cluster_place'"), where)
+    mu = _cell_field(mesh, "cluster_friction", blocks, n, where)
+    if mu is not None and clusters:  # each cluster's μ: that of its first segment
+        fields["cluster_friction"] = [float(np.asarray(mu)[c[0]]) for c in clusters]
     return structure_from_arrays(
         points[:, :d], members, kind if kind is not None else "bar", node_mass=0.0 if mass is None else mass,
         fixed=None if fixed is None else np.asarray(fixed).reshape(len(points), -1)[:, :d] != 0, laws=laws,
@@ -220,6 +223,10 @@ def write_structure(structure: Structure, path: str | os.PathLike[str]) -> Path:
             s.cluster_map.owner]
         cell_data["cluster"] = [s.cluster_map.index.astype(np.int32)]
         cell_data["cluster_place"] = [place]
+        if np.any(s.cluster_friction > 0):  # each segment with its cluster's friction coefficient μ
+            mu = np.zeros(s.n_members)
+            mu[s.cluster_map.members] = s.cluster_friction[s.cluster_map.owner]
+            cell_data["cluster_friction"] = [mu]
     for name, idx in s.member_sets.items():
         mask = np.zeros(s.n_members, dtype=np.int32)
         mask[idx] = 1

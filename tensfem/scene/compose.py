@@ -214,7 +214,8 @@ def _cluster(scene: Scene, s: Structure, i: int, cl: Mapping[str, Any]) -> Struc
     ``cluster_<i>``)."""
     try:
         return s.with_cluster(cl["nodes"], axial_stiffness=cl.get("axial_stiffness"),
-                              rest_length=cl.get("rest_length"), prestrain=cl.get("prestrain"), name=cl.get("name"))
+                              rest_length=cl.get("rest_length"), prestrain=cl.get("prestrain"), name=cl.get("name"),
+                              friction=cl.get("friction", 0.0))
     except ValidationError as exc:
         raise scene.error(f"[[cluster]] #{i + 1}", exc.problem) from None
 

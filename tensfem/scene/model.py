@@ -21,7 +21,7 @@ Layout::
                      found with the shape so that they carry it (Levenberg–Marquardt)
     [[support]]      nodes = "SET" (or indices), fix = ["x", "y", "z"]
     [[cluster]]      nodes = [path], axial_stiffness, rest_length | prestrain, friction (0), name: one cable through
-                     the path's inner nodes as frictionless pulleys (docs/physics.md §15)
+                     the path's inner nodes as pulleys, with capstan friction μ (dynamic only) (docs/physics.md §15)
     [[load]]         nodes, force = [fx, fy, fz] per node [N] (static: scaled by λ; dynamic: constant);
                      dead = true: not scaled by λ (static), settled under with initial = "static" (dynamic);
                      dynamic: history = { t, value } or sine = { amplitude, frequency }, a factor in time
@@ -129,13 +129,9 @@ def _path(v: Any) -> str | None:
     return None if all(a != b for a, b in zip(v, v[1:], strict=False)) else "a node follows itself in the path"
 
 
-def _no_friction_yet(v: Any) -> str | None:
-    return None if v == 0 else "friction at the pulleys (capstan) is not built yet: only friction = 0 runs"
-
-
 CLUSTER_SCHEMA: Spec = {"nodes": ((list,), None, _path), "axial_stiffness": (NUM, OPTIONAL, positive),
                         "rest_length": (NUM, OPTIONAL, positive), "prestrain": (NUM, OPTIONAL, finite),
-                        "friction": (NUM, 0.0, _no_friction_yet), "name": ((str,), OPTIONAL, None)}
+                        "friction": (NUM, 0.0, nonneg), "name": ((str,), OPTIONAL, None)}
 def _history(v: Any) -> str | None:
     """A table {t = [...], value = [...]} (t increasing) or, with ``sine``, {amplitude, frequency[, phase]}."""
     if set(v) == {"t", "value"}:

@@ -52,6 +52,12 @@ TINY_PATTERN = 1e-150
 RIGID_CHECK_LIMIT = 3_000_000
 
 
+def _refuse_friction(s: Structure) -> None:
+    if np.any(s.cluster_friction > 0):
+        raise ValidationError("StaticProblem.structure", "friction at a cluster's pulleys runs in dynamics only "
+                              "(the statics' tangent of slipping pulleys, which is not symmetric, is not built)")
+
+
 @dataclass(frozen=True)
 class StaticProblem:
     """Structure + loading for path-following.
@@ -105,6 +111,7 @@ class StaticProblem:
     def __post_init__(self) -> None:
         self._by_name()
         s = self.structure
+        _refuse_friction(s)
         shape = (s.n_nodes, s.dim)
         for name in ("load", "prescribed", "x0", "dead_load"):
             v = getattr(self, name)

@@ -126,6 +126,9 @@ def relax(structure: Structure, x0: ArrayLike | None = None, *, load: ArrayLike 
     >>> found.success, found.structure.lengths()   # doctest: +SKIP
     """
     s = structure
+    if np.any(s.cluster_friction > 0):
+        raise ValidationError("relax.structure", "friction at a cluster's pulleys makes the shape depend on the "
+                                                 "history: relax frictionless clusters (friction = 0)")
     X, f = _checked(s, x0, load, rtol, max_steps)
     target, goal = _targets(s, forces, polish)
     if target.any():

@@ -256,6 +256,29 @@ def frictionless_pulley() -> list[Check]:
             Check("tension on the far side / near side", 1.0, float(t[1] / t[0]), 1e-12)]
 
 
+@case("capstan_atwood", "clustered cables: capstan friction",
+      f"an Atwood machine over pulleys with friction: a = g (m₂ − e^(μπ) m₁)/(m₂ + e^(μπ) m₁) ({DOC} §15)")
+def capstan_atwood() -> list[Check]:
+    g, mu, m1, m2 = 9.81, 0.2, 1.0, 3.0
+    s = Structure(np.array([[-0.05, -1.0], [-0.05, 0.0], [0.05, 0.0], [0.05, -1.0]]), [[0, 1], [1, 2], [2, 3]],
+                  "cable", axial_stiffness=1e5, node_mass=[m1, 0.0, 0.0, m2],
+                  fixed=np.array([[1, 0], [1, 1], [1, 1], [1, 0]], dtype=bool)).with_cluster(
+        [0, 1, 2, 3], prestrain=1e-4, friction=mu)
+    model = TrussModel(s, gravity=[0.0, -g])
+    tr = simulate(model, s.nodes, None, 0.5, dt=2.5e-4, integrator="verlet",
+                  record=Recorder(every=40, fields=("x", "law_state")))
+    assert tr.x is not None and tr.law_states is not None
+    late = tr.t >= 0.1  # past the first elastic transient
+    fit = np.polyfit(tr.t[late], tr.x[late, 3, 1], 2)
+    e = math.exp(mu * math.pi)
+    t = model.member_state(tr.x[-1], tr.law_states[-1]).force
+    total = tr.energy[:, 2]
+    return [Check("heavy mass's acceleration [m/s²]", g * (m2 - e * m1) / (m2 + e * m1), float(-2 * fit[0]), 2e-4),
+            Check("end tensions' ratio at the last frame", e, float(t[2] / t[0]), 1e-9),
+            Check("audit's largest miss / work dissipated", 0.0,
+                  float(np.abs(total - total[0]).max() / tr.energy[-1, 3]), 1e-3, False)]
+
+
 @case("elastica", "buckling bars",
       f"the pinned–pinned elastica: P/P_cr = (2K(m)/π)², Δ/L = 2(1 − E(m)/K(m)) ({DOC} §7)")
 def elastica() -> list[Check]:

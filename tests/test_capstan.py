@@ -1,0 +1,194 @@
+"""Capstan friction at a cluster's pulleys (docs/physics.md §15): the return mapping against the Euler–Eytelwein
+ratios and an independent root solve, sticking within the bound, slipping back, the frictionless limit, and a
+capstan Atwood machine against its closed form with its energy audit closed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import tensfem as tf
+from tensfem.assembly import Assembler
+from tensfem.dynamics import Recorder, TrussModel, simulate
+from tensfem.dynamics.steppers import fused_available
+from tensfem.errors import ValidationError
+from tensfem.formats.mujoco import mjcf
+from tensfem.scene.schema import SceneError
+from tensfem.statics import StaticProblem
+
+EA = 100.0
+MU = 0.3
+G = 9.81
+
+
+def _over_pulleys(pulleys: list[list[float]], end: list[float], mu: float = MU) -> tf.Structure:
+    """A cable from a held anchor at the origin over held pulley nodes to a free end."""
+    nodes = np.array([[0.0, 0.0], *pulleys, end])
+    n = len(nodes)
+    fixed = np.ones((n, 2), dtype=bool)
+    fixed[-1] = False
+    s = tf.Structure(nodes, [[i, i + 1] for i in range(n - 1)], "cable", axial_stiffness=EA, fixed=fixed,
+                     node_mass=1.0)
+    return s.with_cluster(list(range(n)), prestrain=0.01, friction=mu)
+
+
+def _wraps(x: np.ndarray) -> np.ndarray:
+    """The angle the cable turns through at each pulley, from the positions alone."""
+    d = np.diff(x, axis=0)
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    return np.arccos(np.clip(np.sum(d[:-1] * d[1:], axis=1), -1.0, 1.0))
+
+
+def _slipping_tensions(s: tf.Structure, x: np.ndarray, ratios: np.ndarray) -> np.ndarray:
+    """Independent of tensfem's return mapping: the tensions τ c_s of cables of rest lengths EA l_s/(EA + τ c_s)
+    that share the cluster's rest length, τ by brentq."""
+    lengths = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    c = np.concatenate([[1.0], np.cumprod(ratios)])
+    total = s.rest_length.sum()
+    tau = brentq(lambda t: np.sum(EA * lengths / (EA + t * c)) - total, 0.0, 1e3 * EA, xtol=1e-14, rtol=1e-15)
+    return np.asarray(tau * c)
+
+
+def _pulled(x: np.ndarray, by: float) -> np.ndarray:
+    """The free end moved ``by`` along its segment."""
+    out = x.copy()
+    d = out[-1] - out[-2]
+    out[-1] += by * d / np.linalg.norm(d)
+    return out
+
+
+def test_a_slipping_pulley_holds_the_capstan_ratio_and_the_clusters_rest_length() -> None:
+    s = _over_pulleys([[1.0, 1.0]], [2.0, 0.0])
+    asm = Assembler(s)
+    x = _pulled(s.nodes, 0.05)
+    st = asm.member_state(x)
+    ratio = np.exp(MU * _wraps(x))
+    assert st.force[1] / st.force[0] == pytest.approx(ratio[0], rel=1e-12)
+    assert st.force == pytest.approx(_slipping_tensions(s, x, ratio), rel=1e-10)
+    assert st.rest is not None and st.rest.sum() == pytest.approx(s.rest_length.sum(), rel=1e-15)
+    assert st.law_state[0] > 0  # rest length slid into the pulled segment
+    again = asm.member_state(x, law_state=st.law_state)  # at the bound: the pulley now sticks
+    assert np.array_equal(again.law_state, st.law_state) and np.array_equal(again.force, st.force)
+
+
+def test_a_chain_of_pulleys_slips_at_the_product_of_its_ratios() -> None:
+    s = _over_pulleys([[1.0, 1.0], [2.0, 0.2], [3.0, 1.5]], [4.0, 0.0])
+    x = _pulled(s.nodes, 0.2)
+    st = Assembler(s).member_state(x)
+    ratio = np.exp(MU * _wraps(x))
+    assert st.force[1:] / st.force[:-1] == pytest.approx(ratio, rel=1e-12)
+    assert st.force[-1] / st.force[0] == pytest.approx(np.exp(MU * _wraps(x).sum()), rel=1e-12)
+    assert st.force == pytest.approx(_slipping_tensions(s, x, ratio), rel=1e-10)
+    assert Assembler(s).dissipated_energy(st).sum() > 0
+
+
+def test_a_pulley_within_the_bound_sticks_and_each_segment_is_its_own_cable() -> None:
+    s = _over_pulleys([[1.0, 1.0]], [2.0, 0.0])
+    x = _pulled(s.nodes, 2e-3)
+    st = Assembler(s).member_state(x)
+    lengths = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    assert 1.0 < st.force[1] / st.force[0] < np.exp(MU * _wraps(x)[0])
+    assert np.array_equal(st.law_state, np.zeros(2))
+    assert st.force == pytest.approx(EA * (lengths - s.rest_length) / s.rest_length, rel=1e-12)
+
+
+def test_a_pulley_slips_back_when_the_pull_reverses() -> None:
+    s = _over_pulleys([[1.0, 1.0]], [2.0, 0.0])
+    asm = Assembler(s)
+    out = asm.member_state(_pulled(s.nodes, 0.05))
+    x = _pulled(s.nodes, -0.005)  # the free end let go past its start: the anchored side now pulls harder
+    back = asm.member_state(x, law_state=out.law_state)
+    assert back.law_state[0] < out.law_state[0]
+    assert back.force[0] / back.force[1] == pytest.approx(np.exp(MU * _wraps(x)[0]), rel=1e-12)
+    assert back.law_state[1] > out.law_state[1]  # friction works in both directions
+
+
+def _struck(mu: float) -> tuple[tf.Structure, np.ndarray]:
+    s = _over_pulleys([[1.0, 1.0], [2.0, 0.2]], [3.0, 1.0], mu=mu)
+    v0 = np.zeros_like(s.nodes)
+    v0[-1] = [0.3, -0.2]
+    return s, v0
+
+
+def test_vanishing_friction_runs_as_the_frictionless_cluster() -> None:
+    runs = {}
+    for mu in (0.0, 1e-12):
+        s, v0 = _struck(mu)
+        runs[mu] = simulate(TrussModel(s), s.nodes, v0, 0.5, dt=1e-3, integrator="verlet",
+                            record=Recorder(every=50, fields=("x",)))
+    assert np.abs(runs[0.0].x - runs[1e-12].x).max() <= 1e-9
+    assert 0 <= runs[1e-12].energy[-1, 3] <= 1e-9  # no work dissipated without friction
+    assert runs[0.0].energy[-1, 3] == 0.0
+
+
+def _atwood(light: float, heavy: float, mu: float = 0.2) -> tf.Structure:
+    """The capstan Atwood machine of tensfem/scenes/capstan_atwood.toml: two held pulleys that turn the cable
+    through π, masses on vertical guides."""
+    nodes = [[-0.05, -1.0], [-0.05, 0.0], [0.05, 0.0], [0.05, -1.0]]
+    fixed = np.array([[1, 0], [1, 1], [1, 1], [1, 0]], dtype=bool)
+    s = tf.Structure(nodes, [[0, 1], [1, 2], [2, 3]], "cable", axial_stiffness=1e5, node_mass=[light, 0, 0, heavy],
+                     fixed=fixed)
+    return s.with_cluster([0, 1, 2, 3], prestrain=1e-4, friction=mu)
+
+
+def test_a_capstan_atwood_machine_runs_at_its_closed_form_acceleration() -> None:
+    s = _atwood(1.0, 3.0)
+    m = TrussModel(s, gravity=[0.0, -G])
+    tr = simulate(m, s.nodes, None, 0.5, dt=2.5e-4, integrator="verlet",
+                  record=Recorder(every=40, fields=("x", "law_state")))
+    e = np.exp(0.2 * np.pi)
+    a = G * (3.0 - e) / (3.0 + e)
+    late = tr.t >= 0.1  # past the first elastic transient
+    fit = np.polyfit(tr.t[late], tr.x[late, 3, 1], 2)
+    assert -2 * fit[0] == pytest.approx(a, rel=2e-4)
+    for x, ls in zip(tr.x[late], tr.law_states[late], strict=True):
+        t = m.member_state(x, ls).force
+        assert t[2] / t[0] == pytest.approx(e, rel=1e-9)
+    # the audit: kinetic + stored + dissipated − work of gravity stays where it started
+    total, dissipated = tr.energy[:, 2], tr.energy[-1, 3]
+    assert dissipated > 1.0 and np.abs(total - total[0]).max() <= 1e-3 * dissipated
+
+
+def test_a_light_enough_imbalance_sticks() -> None:
+    s = _atwood(1.0, 1.5)  # 1.5 < e^(0.2π) = 1.87: friction holds it
+    tr = simulate(TrussModel(s, gravity=[0.0, -G]), s.nodes, None, 0.5, dt=2.5e-4, integrator="verlet",
+                  record=Recorder(every=40, fields=("x",)))
+    assert np.abs(tr.x[:, 3, 1] - s.nodes[3, 1]).max() <= 1e-3  # the elastic settling only
+
+
+def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    s = _atwood(1.0, 3.0)
+    with pytest.raises(ValidationError, match="drifts backwards"):
+        simulate(TrussModel(s), s.nodes, None, 0.01, integrator="pefrl")
+    if fused_available():
+        with pytest.raises(ValidationError, match="frictionless clusters only"):
+            simulate(TrussModel(s), s.nodes, None, 0.01, integrator="verlet", backend="numba")
+    with pytest.raises(ValidationError, match="dynamics only"):
+        StaticProblem(s, load={3: [0.0, -1.0]})
+    with pytest.raises(ValidationError, match="open path"):
+        tf.Structure([[0, 0], [1, 0], [0, 1]], [[0, 1], [1, 2], [2, 0]], "cable",
+                     axial_stiffness=1.0).with_cluster([0, 1, 2, 0], friction=0.1)
+    with pytest.raises(ValidationError, match="cable law"):
+        tf.Structure([[0, 0], [1, 0], [2, 0.5]], [[0, 1], [1, 2]], "cable", axial_stiffness=1.0,
+                     laws=[tf.laws.LinearElastic()]).with_cluster([0, 1, 2], friction=0.1)
+    with pytest.raises(ValidationError, match="MuJoCo"):
+        mjcf(s)
+
+
+def test_the_capstan_scene_runs_and_a_static_one_is_refused(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    res = tf.run_scene("tensfem/scenes/capstan_atwood.toml", out=tmp_path / "a", plots_enabled=False)
+    assert res.summary["success"] and res.summary["dissipated_J"] > 1.0
+    text = open("tensfem/scenes/capstan_atwood.toml").read()
+    static = text.replace('type = "dynamic"\nwave = "none"', 'type = "static"').split("[integrator]")[0]
+    (tmp_path / "s.toml").write_text(static + '\n[[load]]\nnodes = "heavy"\nforce = [0.0, -1.0]\n'
+                                       '[controller]\ntype = "load"\nstep = 0.1\n[stop]\nload_factor = 1.0\n')
+    with pytest.raises(SceneError, match="dynamics only"):
+        tf.run_scene(str(tmp_path / "s.toml"), out=tmp_path / "s", plots_enabled=False)
+
+
+def test_a_structure_file_keeps_the_pulleys_friction(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    s = _atwood(1.0, 3.0)
+    back = tf.read_structure(tf.write_structure(s, tmp_path / "a.vtu"))
+    assert np.array_equal(back.cluster_friction, s.cluster_friction)
+    assert Assembler(back).capstan is not None
