@@ -64,7 +64,7 @@ MODULUS_STEPS = 60  # bound on a buckling bar's Newton–bisection steps for its
 
 # kernel branch of each law type (tensfem.dynamics._numba_kernels.member_force)
 LINEAR, CABLE, TABULATED, YIELDING = 0, 1, 2, 3
-BUCKLING = 6  # (4 marks clustered segments in the kernel, 5 is the breaking cable's, which the kernel lacks)
+BREAKING, BUCKLING = 5, 6  # (4 marks clustered segments in the kernel)
 #: arithmetic–geometric mean steps of :func:`ellipke`: from b₀ = √(1 − m) ≥ 3e-8 (m ≤ 1 − 1e-15) the mean
 #: converges to the last bit in six; a fixed count, so that the fused kernel repeats the very operations
 AGM_STEPS = 10
@@ -234,7 +234,7 @@ class BreakingCable(MemberLaw):
     """
 
     rupture_strain: float
-    code: ClassVar[int] = 5
+    code: ClassVar[int] = BREAKING
     type_name: ClassVar[str] = "breaking_cable"
     has_state: ClassVar[bool] = True
     carries_compression: ClassVar[bool] = False
@@ -257,6 +257,12 @@ class BreakingCable(MemberLaw):
 
     def dissipated(self, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
         return np.maximum(np.asarray(state, dtype=np.float64), 0.0)
+
+    def kernel_params(self) -> FloatArray:
+        """ε_r, and 1 in column 1: the kernel's loop over stateful members tells it from a yielding cable so."""
+        p = np.zeros(N_KERNEL_PARAMS)
+        p[0], p[1] = self.rupture_strain, 1.0
+        return p
 
     def describe(self) -> dict[str, Any]:
         return {"type": self.type_name, "rupture_strain": self.rupture_strain}
@@ -670,7 +676,7 @@ class LawSet:
 
 # The laws the fused kernel implements, by exact type: the kernel dispatches on these and nothing else
 KERNEL_LAWS: dict[type[MemberLaw], int] = {LinearElastic: LINEAR, Cable: CABLE, YieldingCable: YIELDING,
-                                            TabulatedLaw: TABULATED, BucklingBar: BUCKLING}
+                                            TabulatedLaw: TABULATED, BreakingCable: BREAKING, BucklingBar: BUCKLING}
 
 
 def describe_type(law: MemberLaw) -> str:

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 import tensfem as tf
-from tensfem.dynamics import TrussModel, simulate
+from tensfem.builders.prism import prism
+from tensfem.dynamics import Recorder, TrussModel, simulate
+from tensfem.dynamics.steppers import fused_available
 from tensfem.laws import BreakingCable
 from tensfem.statics import LoadControl, StaticProblem, trace_path
 
@@ -40,7 +42,7 @@ def test_a_dynamic_break_is_located_in_its_step_and_the_audit_closes_at_the_sche
         tr = simulate(model, s.nodes, [[0.0], [0.0], [1.0]], 0.5, safety=safety, check_every=1)
         drifts.append(tr.energy_drift)
         released.append(float(tr.law_state[1]))
-        assert tr.backend == "numpy" and tr.status == 0
+        assert tr.status == 0
         assert tr.energy[-1, 3] == pytest.approx(released[-1])  # the released energy is the audit's dissipated
     # the step is redone in two at the moment the cable reaches ε_r l̄: it releases ½ k (ε_r l̄)², and the audit
     # closes across the break to PEFRL's fourth order (each halving of the step divides the drift by about 16)
@@ -58,6 +60,21 @@ def test_two_cables_that_break_in_one_step_are_located_one_after_the_other():
     tr = simulate(TrussModel(s), s.nodes, [[0.0], [0.0], [0.0], [1.0]], 0.3, safety=0.05, check_every=1)
     assert tr.law_state[1:] == pytest.approx([0.5 * KC * ER ** 2, 0.5 * KC * (ER * 1.0001) ** 2], rel=1e-12)
     assert tr.energy_drift < 1e-6
+
+
+@pytest.mark.skipif(not fused_available(), reason="numba is not installed")
+def test_the_fused_kernel_breaks_cables_with_the_numpy_bits():
+    # a struck prism whose cables break: the kernel runs step by step and redoes each breaking step as numpy does
+    s = prism(3, prestrain=1e-3).structure
+    s = s.with_law(BreakingCable(rupture_strain=3e-3), s.member_set("cables"))
+    v0 = np.zeros_like(s.nodes)
+    v0[s.node_set("top")] = [0.7, 0.0, -2.0]
+    runs = [simulate(TrussModel(s), s.nodes, v0, 2e-3, backend=b, record=Recorder(every=5, fields=("x", "v",
+                                                                                                   "law_state")))
+            for b in ("numpy", "numba")]
+    assert [r.backend for r in runs] == ["numpy", "numba"] and np.count_nonzero(runs[0].law_state > 0) >= 2
+    for name in ("x", "v", "law_states", "energy"):
+        assert np.array_equal(getattr(runs[0], name), getattr(runs[1], name)), name
 
 
 def test_rupture_errors():

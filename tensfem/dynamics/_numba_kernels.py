@@ -125,9 +125,10 @@ def member_length(x, i, j):  # pragma: no cover - jitted
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll):  # pragma: no cover - jitted
-    """Lengths and axial forces of the tabulated springs (``tab``), the yielding cables (``yl``) and the buckling
-    bars (``bk``); a yielding cable's permanent elongation is updated in place (committed at every force
-    evaluation)."""
+    """Lengths and axial forces of the tabulated springs (``tab``), the stateful cables (``yl``: yielding, and
+    breaking ones, whose parameter row has 1 in column 1) and the buckling bars (``bk``); the state (a yielding
+    cable's permanent elongation, a breaking cable's released energy) is updated in place (committed at every
+    force evaluation), with the numpy laws' operations."""
     for q in range(tab.shape[0]):
         m = tab[q]
         ll[m] = member_length(x, members[m, 0], members[m, 1])
@@ -136,6 +137,13 @@ def law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, 
         m = yl[q]
         ll[m] = member_length(x, members[m, 0], members[m, 1])
         s = ll[m] - rest[m]
+        if prm[lid[m], 1] > 0.0:  # a breaking cable: intact (0), held intact (< 0) or broken (> 0)
+            breaks = plastic[m] == 0.0 and s > prm[lid[m], 0] * rest[m]
+            if breaks:
+                sr = prm[lid[m], 0] * rest[m]
+                plastic[m] = 0.5 * k[m] * sr * sr
+            t[m] = 0.0 if (plastic[m] > 0.0 or s < 0.0) else k[m] * s
+            continue
         sy = prm[lid[m], 0] * rest[m]
         se = s - plastic[m]
         if se > sy:

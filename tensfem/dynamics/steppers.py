@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from ..errors import ValidationError
 from ..laws import (
+    BREAKING,
     BUCKLING,
     CABLE,
     HELD_INTACT,
@@ -75,51 +76,24 @@ def _advance_time(t: float, n_steps: int, h: float) -> float:
     return t
 
 
-class NumpyStepper:
-    """The scheme's kicks and drifts with the model's numpy force routine."""
+class _LocatedBreaks:
+    """Steps that locate a breaking cable's rupture inside them (both steppers: the same algorithm on their own
+    one-step routine ``_step``, so the same bits)."""
 
-    name = "numpy"
-
-    def __init__(self, model: TrussModel, scheme: SplitScheme) -> None:
-        self.model = model
-        self.scheme = scheme
-        #: positions the drives' work is measured from (the run's start; ``simulate`` sets it)
-        self.x_ref: FloatArray | None = None
-        self._rate: tuple[float, object, float] | None = None  # (t, x, ∂E/∂t) at the last step's end
-
-    def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
-        s = self.scheme.init(0.0, x, v, law_state)
-        if self.model.motions:
-            self.model.place(s.x, s.v, 0.0)
-        return s
-
-    def load(self) -> None:
-        """Nothing to load (the numpy path)."""
-
-    def advance(self, s: State, n_steps: int, h: float) -> State:
-        for _ in range(n_steps):
-            if self._breaking is None:
-                s = self._step(s, h)
-                continue
-            peak = None if s.peak is None else s.peak.copy()  # the step may be redone: its strain peak with it
-            s = self._located_breaks(s, self._step(s, h), h, peak)
-        return s
+    model: TrussModel
 
     def _step(self, s: State, h: float) -> State:
-        """One step of the scheme (with its velocity stages and the drives' work)."""
-        accel = self.model.accelerate
-        driven = self.model.is_driven
-        place = self.model.place if self.model.motions else None
-        g0 = self._drive_rate(s) if driven else 0.0
-        if self.model.has_velocity_stage:  # Strang: half a velocity stage, the symplectic step, half a stage
-            s = self._stage(s, 0.5 * h, True)
-            s = self._stage(self.scheme.step(s, h, accel, driven, place), 0.5 * h, False)
-        else:
-            s = self.scheme.step(s, h, accel, driven, place)
-        if driven:  # ∂E/∂t over the step by the trapezoidal rule
-            s = replace(s, driven=s.driven + 0.5 * h * (g0 + self._drive_rate(s)))
-        if s.peak is not None:  # every step's end: the largest squared length so far (the kernel's operations)
-            np.maximum(s.peak, self.model.squared_lengths(s.x), out=s.peak)
+        raise NotImplementedError
+
+    def _advance_plain(self, s: State, n_steps: int, h: float) -> State:
+        raise NotImplementedError
+
+    def advance(self, s: State, n_steps: int, h: float) -> State:
+        if self._breaking is None or n_steps == 0:
+            return self._advance_plain(s, n_steps, h)
+        for _ in range(n_steps):
+            peak = None if s.peak is None else s.peak.copy()  # the step may be redone: its strain peak with it
+            s = self._located_breaks(s, self._step(s, h), h, peak)
         return s
 
     @cached_property
@@ -166,6 +140,51 @@ class NumpyStepper:
         rest = self._step(sb, h - theta * h)
         rest = self._located_breaks(sb, rest, h - theta * h, None if sb.peak is None else sb.peak.copy(), depth + 1)
         return replace(rest, t=_advance_time(s0.t, 1, h))
+
+
+
+class NumpyStepper(_LocatedBreaks):
+    """The scheme's kicks and drifts with the model's numpy force routine."""
+
+    name = "numpy"
+
+    def __init__(self, model: TrussModel, scheme: SplitScheme) -> None:
+        self.model = model
+        self.scheme = scheme
+        #: positions the drives' work is measured from (the run's start; ``simulate`` sets it)
+        self.x_ref: FloatArray | None = None
+        self._rate: tuple[float, object, float] | None = None  # (t, x, ∂E/∂t) at the last step's end
+
+    def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
+        s = self.scheme.init(0.0, x, v, law_state)
+        if self.model.motions:
+            self.model.place(s.x, s.v, 0.0)
+        return s
+
+    def load(self) -> None:
+        """Nothing to load (the numpy path)."""
+
+    def _advance_plain(self, s: State, n_steps: int, h: float) -> State:
+        for _ in range(n_steps):
+            s = self._step(s, h)
+        return s
+
+    def _step(self, s: State, h: float) -> State:
+        """One step of the scheme (with its velocity stages and the drives' work)."""
+        accel = self.model.accelerate
+        driven = self.model.is_driven
+        place = self.model.place if self.model.motions else None
+        g0 = self._drive_rate(s) if driven else 0.0
+        if self.model.has_velocity_stage:  # Strang: half a velocity stage, the symplectic step, half a stage
+            s = self._stage(s, 0.5 * h, True)
+            s = self._stage(self.scheme.step(s, h, accel, driven, place), 0.5 * h, False)
+        else:
+            s = self.scheme.step(s, h, accel, driven, place)
+        if driven:  # ∂E/∂t over the step by the trapezoidal rule
+            s = replace(s, driven=s.driven + 0.5 * h * (g0 + self._drive_rate(s)))
+        if s.peak is not None:  # every step's end: the largest squared length so far (the kernel's operations)
+            np.maximum(s.peak, self.model.squared_lengths(s.x), out=s.peak)
+        return s
 
     def _drive_rate(self, s: State) -> float:
         """∂E/∂t at the state (kept from the step that ended there); the model's clock set to its time."""
@@ -328,8 +347,9 @@ def _parts(members: NDArray[np.int64], n_nodes: int, n_parts: int
     return bounds, mptr, np.concatenate(lists).astype(np.int64)
 
 
-class NumbaStepper:
-    """The fused kernel (serial, or threaded with ``parallel=True``)."""
+class NumbaStepper(_LocatedBreaks):
+    """The fused kernel (serial, or threaded with ``parallel=True``). With breaking cables it runs step by step,
+    each step that breaks one redone as the numpy stepper redoes it."""
 
     def __init__(self, model: TrussModel, scheme: SplitScheme, parallel: bool = False) -> None:
         from . import _numba_kernels
@@ -342,12 +362,12 @@ class NumbaStepper:
         code, lid, prm, breaks, pc = s.law_set.kernel_arrays()
         members = np.ascontiguousarray(s.members)
         tab = np.flatnonzero(code == TABULATED).astype(np.int64)
-        yl = np.flatnonzero(code == YIELDING).astype(np.int64)
+        yl = np.flatnonzero((code == YIELDING) | (code == BREAKING)).astype(np.int64)
         bk = np.flatnonzero(code == BUCKLING).astype(np.int64)
         marked, *clusters = _cluster_arrays(s, code)
         # actuated members: the kernel updates working copies of k and l̄ at every force evaluation
         self._act = (*_actuator_arrays(model), *_motion_arrays(model))
-        self._model = model
+        self._model = self.model = model
         k_w, rest_w = np.array(s.stiffness, order="C"), np.array(s.rest_length, order="C")  # writable copies
         self._laws: tuple[Any, ...] = (members, marked, k_w, rest_w, bool(tab.size or yl.size or bk.size), tab, yl, bk,
                                        lid,
@@ -387,7 +407,10 @@ class NumbaStepper:
         measures the loop only (loading numba's cached machine code took ~0.5 s here)."""
         self.advance(self._blank, 0, 0.0)
 
-    def advance(self, s: State, n_steps: int, h: float) -> State:
+    def _step(self, s: State, h: float) -> State:
+        return self._advance_plain(s, 1, h)
+
+    def _advance_plain(self, s: State, n_steps: int, h: float) -> State:
         x, v = s.x.copy(), s.v.copy()
         a = s.a.copy() if s.a is not None else np.zeros_like(x)
         plastic = np.ascontiguousarray(s.law_state, dtype=np.float64).copy()
@@ -469,10 +492,10 @@ def _why_not_fused_laws(model: TrussModel) -> str | None:
     if model.assembler.capstan is not None:
         return "the fused kernel runs frictionless clusters only (the numpy stepper runs pulleys with friction)"
     if model.damping is not None:
-        special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BUCKLING))
+        special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BREAKING, BUCKLING))
         if special.any() and (model.damping.stiffness > 0 or np.any(model.dashpots[special] > 0)):
-            return ("the fused kernel damps linear members and cables only (tabulated, yielding or buckling laws are "
-                    "damped here)")
+            return ("the fused kernel damps linear members and cables only (tabulated, yielding, breaking or buckling "
+                    "laws are damped here)")
     return None
 
 
