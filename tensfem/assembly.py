@@ -125,7 +125,7 @@ class Assembler:
         self._ref_vec = s.nodes[s.members[:, 1]] - s.nodes[s.members[:, 0]]
         self._ref_len = np.sqrt(np.einsum("ij,ij->i", self._ref_vec, self._ref_vec))
         self._ref_stretch = self._ref_len - s.rest_length  # L − l̄, once
-        self._zero_state = np.zeros(s.n_members)
+        self._zero_state = np.zeros(s.law_set.state_size)  # one slot per member, and the two-part laws' second
         self._zero_state.setflags(write=False)
         fixed = s.fixed.ravel()
         self.free_dofs: NDArray[np.int64] = np.flatnonzero(~fixed)
@@ -133,7 +133,8 @@ class Assembler:
 
     @property
     def initial_law_state(self) -> FloatArray:
-        """The laws' internal state of the unloaded structure (zeros), shape (n_members,)."""
+        """The laws' internal state of the unloaded structure (zeros), shape (``laws.state_size``,): a slot per
+        member, then the second parts of two-part laws (:attr:`tensfem.laws.LawSet.second`)."""
         return self._zero_state.copy()
 
     # ------------------------------------------------------------------ helpers

@@ -42,6 +42,7 @@ from __future__ import annotations
 import abc
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypeVar
 
 import numpy as np
@@ -53,7 +54,7 @@ if TYPE_CHECKING:  # scipy.interpolate costs ~0.4 s to import: only tabulated la
     from scipy.interpolate import PchipInterpolator
 
 __all__ = ["LAW_TYPES", "BreakingCable", "BucklingBar", "Cable", "LawSet", "LinearElastic", "MemberLaw",
-           "TabulatedLaw", "YieldingCable", "default_laws", "make_law"]
+           "TabulatedLaw", "YieldingBar", "YieldingCable", "default_laws", "make_law"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -108,6 +109,9 @@ class MemberLaw(abc.ABC):
     code: ClassVar[int]
     type_name: ClassVar[str]
     has_state: ClassVar[bool] = False
+    #: numbers of internal state per member: 1, or 2 for a law whose state has a second part (a yielding bar's
+    #: dissipated work); the LawSet keeps the second parts after the members' own slots
+    state_width: ClassVar[int] = 1
     carries_compression: ClassVar[bool] = True
     #: the static path's event when the internal state starts to grow ("yield"; a breaking cable's "rupture")
     state_event: ClassVar[str] = "yield"
@@ -212,6 +216,56 @@ class YieldingCable(MemberLaw):
     def kernel_params(self) -> FloatArray:
         p = np.zeros(N_KERNEL_PARAMS)
         p[0] = self.yield_strain
+        return p
+
+    def describe(self) -> dict[str, Any]:
+        return {"type": self.type_name, "yield_strain": self.yield_strain}
+
+
+@dataclass(frozen=True)
+class YieldingBar(MemberLaw):
+    """Elastic–perfectly-plastic bar yielding in tension and in compression at the elastic strain ``yield_strain``
+    (t_y = EA ε_y, the same both ways; docs/physics.md §14).
+
+    The internal state has two parts: the permanent elongation p [m], of either sign, and the work W [J] that
+    plastic flow has dissipated. The bar is elastic, t = k (s − p), while |s − p| ≤ ε_y l̄, and flows at ±t_y beyond
+    (p follows s ∓ ε_y l̄; tangent 0). Each increment of p dissipates t_y |Δp|, which W accumulates: under reversed
+    loading the dissipation is not a function of p alone, hence the second part.
+    """
+
+    yield_strain: float
+    code: ClassVar[int] = YIELDING
+    type_name: ClassVar[str] = "yielding_bar"
+    has_state: ClassVar[bool] = True
+    state_width: ClassVar[int] = 2
+
+    def __post_init__(self) -> None:
+        _positive_parameter(self, "yield_strain")
+
+    def force(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray
+              ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        p, w = state[:, 0], state[:, 1]
+        sy = self.yield_strain * rest
+        se = stretch - p
+        up, down = se > sy, se < -sy
+        ty = k * sy
+        t = np.where(up, ty, np.where(down, -ty, k * se))
+        tangent = np.where(up | down, 0.0, k)
+        p_new = np.where(up, stretch - sy, np.where(down, stretch + sy, p))
+        return t, tangent, np.stack([p_new, w + ty * np.abs(p_new - p)], axis=1)
+
+    def energy(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
+        sy = self.yield_strain * rest
+        se = np.clip(stretch - state[:, 0], -sy, sy)
+        return 0.5 * k * se * se
+
+    def dissipated(self, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
+        return np.asarray(state[:, 1], dtype=np.float64)
+
+    def kernel_params(self) -> FloatArray:
+        """ε_y, and 2 in column 1: the kernel's loop over stateful members tells it from a yielding cable so."""
+        p = np.zeros(N_KERNEL_PARAMS)
+        p[0], p[1] = self.yield_strain, 2.0
         return p
 
     def describe(self) -> dict[str, Any]:
@@ -562,7 +616,7 @@ class TabulatedLaw(MemberLaw):
                 "branch_slope_N": self.slope, "max_slope_N": self.max_slope}
 
 
-LAW_TYPES: dict[str, type[MemberLaw]] = {c.type_name: c for c in (LinearElastic, Cable, YieldingCable,
+LAW_TYPES: dict[str, type[MemberLaw]] = {c.type_name: c for c in (LinearElastic, Cable, YieldingCable, YieldingBar,
                                                                     TabulatedLaw, BucklingBar, BreakingCable)}
 
 
@@ -600,42 +654,65 @@ class LawSet:
         for i, law in enumerate(self.laws):
             idx = np.flatnonzero(self.index == i)
             if idx.size:
-                groups.append((law, slice(None) if idx.size == n else idx))
+                groups.append((law, slice(None) if idx.size == n and law.state_width == 1 else idx))
         object.__setattr__(self, "groups", tuple(groups))
 
     @property
     def has_state(self) -> bool:
         return any(law.has_state for law, _ in self.groups)
 
+    @cached_property
+    def second(self) -> IntArray:
+        """The slot of each member's second state part (−1 for a law of one): after the n_members members' own
+        slots, in member order."""
+        wide = np.array([law.state_width == 2 for law in self.laws])[self.index] if self.laws else np.zeros(0, bool)
+        out = np.full(self.index.size, -1, dtype=np.int64)
+        out[wide] = self.index.size + np.arange(int(wide.sum()))
+        return out
+
+    @property
+    def state_size(self) -> int:
+        """The length of the laws' state: one slot per member, and one more per member of a two-part law."""
+        return int(self.index.size + np.count_nonzero(self.second >= 0))
+
+    def _of(self, law: MemberLaw, g: IntArray | slice, state: FloatArray) -> FloatArray:
+        """The group's state: its members' slots, and for a two-part law its (n, 2) parts."""
+        if law.state_width == 1:
+            return state[g]
+        return np.stack([state[g], state[self.second[g]]], axis=1)
+
     def force(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray
               ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Axial forces, tangents and trial states of every member."""
-        if len(self.groups) == 1:
+        if len(self.groups) == 1 and self.groups[0][0].state_width == 1:
             return self.groups[0][0].force(stretch, rest, k, state)
         t = np.empty_like(stretch)
         kt = np.empty_like(stretch)
         new = state.copy() if self.has_state else state
         for law, g in self.groups:
-            t[g], kt[g], s_new = law.force(stretch[g], rest[g], k[g], state[g])
-            if law.has_state:
+            t[g], kt[g], s_new = law.force(stretch[g], rest[g], k[g], self._of(law, g, state))
+            if law.state_width == 2:
+                new[g], new[self.second[g]] = s_new[:, 0], s_new[:, 1]
+            elif law.has_state:
                 new[g] = s_new
         return t, kt, new
 
-    def _per_group(self, method: str, n: int, *arrays: FloatArray) -> FloatArray:
+    def _per_group(self, method: str, n: int, *arrays: FloatArray, state: FloatArray | None = None) -> FloatArray:
         out = np.zeros(n)
         for law, g in self.groups:
-            out[g] = getattr(law, method)(*(a[g] for a in arrays))
+            extra = () if state is None else (self._of(law, g, state),)
+            out[g] = getattr(law, method)(*(a[g] for a in arrays), *extra)
         return out
 
     def energy(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
         """Stored elastic energy of every member [J]."""
-        return self._per_group("energy", stretch.size, stretch, rest, k, state)
+        return self._per_group("energy", stretch.size, stretch, rest, k, state=state)
 
     def dissipated(self, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
         """Work dissipated so far by every member [J]."""
         if not self.has_state:
             return np.zeros(rest.size)
-        return self._per_group("dissipated", rest.size, rest, k, state)
+        return self._per_group("dissipated", rest.size, rest, k, state=state)
 
     def max_tangent(self, rest: FloatArray, k: FloatArray) -> FloatArray:
         return self._per_group("max_tangent", rest.size, rest, k)
@@ -676,7 +753,8 @@ class LawSet:
 
 # The laws the fused kernel implements, by exact type: the kernel dispatches on these and nothing else
 KERNEL_LAWS: dict[type[MemberLaw], int] = {LinearElastic: LINEAR, Cable: CABLE, YieldingCable: YIELDING,
-                                            TabulatedLaw: TABULATED, BreakingCable: BREAKING, BucklingBar: BUCKLING}
+                                            YieldingBar: YIELDING, TabulatedLaw: TABULATED, BreakingCable: BREAKING,
+                                            BucklingBar: BUCKLING}
 
 
 def describe_type(law: MemberLaw) -> str:

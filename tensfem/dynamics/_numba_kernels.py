@@ -125,18 +125,38 @@ def member_length(x, i, j):  # pragma: no cover - jitted
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll):  # pragma: no cover - jitted
-    """Lengths and axial forces of the tabulated springs (``tab``), the stateful cables (``yl``: yielding, and
-    breaking ones, whose parameter row has 1 in column 1) and the buckling bars (``bk``); the state (a yielding
-    cable's permanent elongation, a breaking cable's released energy) is updated in place (committed at every
-    force evaluation), with the numpy laws' operations."""
+    """Lengths and axial forces of the tabulated springs (``tab``), the stateful members (``yl``, in member order:
+    yielding cables; breaking cables, whose parameter row has 1 in column 1; yielding bars, 2 there) and the
+    buckling bars (``bk``); the state (a yielding member's permanent elongation and a yielding bar's dissipated
+    work, a breaking cable's released energy) is updated in place (committed at every force evaluation), with the
+    numpy laws' operations."""
     for q in range(tab.shape[0]):
         m = tab[q]
         ll[m] = member_length(x, members[m, 0], members[m, 1])
         t[m] = -tabulated(-(ll[m] - rest[m]) / rest[m], prm, lid[m], breaks, pc)
+    second = members.shape[0]  # the next two-part law's second slot (LawSet.second: in member order)
     for q in range(yl.shape[0]):
         m = yl[q]
         ll[m] = member_length(x, members[m, 0], members[m, 1])
         s = ll[m] - rest[m]
+        if prm[lid[m], 1] == 2.0:  # a yielding bar: permanent elongation here, dissipated work in its second slot
+            sy = prm[lid[m], 0] * rest[m]
+            p = plastic[m]
+            se = s - p
+            ty = k[m] * sy
+            if se > sy:
+                t[m] = ty
+                pn = s - sy
+            elif se < -sy:
+                t[m] = -ty
+                pn = s + sy
+            else:
+                t[m] = k[m] * se
+                pn = p
+            plastic[m] = pn
+            plastic[second] = plastic[second] + ty * abs(pn - p)
+            second += 1
+            continue
         if prm[lid[m], 1] > 0.0:  # a breaking cable: intact (0), held intact (< 0) or broken (> 0)
             breaks = plastic[m] == 0.0 and s > prm[lid[m], 0] * rest[m]
             if breaks:

@@ -406,7 +406,7 @@ def _check_resumed_state(run: _Run, ck: Checkpoint) -> None:
     damaged or edited checkpoint is refused, never resumed into a result that differs from the uninterrupted
     run's)."""
     s, model = ck.state, run.model
-    n = model.structure.n_members
+    n = model.structure.law_set.state_size
     problems = []
     if s.x.shape != model.shape or s.v.shape != model.shape:
         problems.append(f"state of shape {s.x.shape}, the model's is {model.shape}")

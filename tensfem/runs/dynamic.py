@@ -71,8 +71,9 @@ def _vtu_observer(c: Composed, setup: DynamicSetup, out: Path, ck: Checkpoints |
         me = member_energies(el, ke, s.members, s.is_bar)
         point = {"displacement": lambda: st.x - X0, "velocity": lambda: st.v, "kinetic_energy": lambda: ke}
         cell = {"kind": lambda: s.kind.astype(np.int32), "axial_force": lambda: mst.force,
-                "strain": lambda: mst.stretch / s.rest_length, "energy_fraction": lambda: me / max(me.sum(), 1e-300),
-                "slack": lambda: mst.slack.astype(np.int32), "law_state": lambda: st.law_state}
+                "strain": lambda: mst.stretch / (s.rest_length if mst.rest is None else mst.rest),
+                "energy_fraction": lambda: me / max(me.sum(), 1e-300), "slack": lambda: mst.slack.astype(np.int32),
+                "law_state": lambda: st.law_state[:s.n_members]}  # each member's own slot
         cd = {k: f() for k, f in cell.items() if k in wanted}
         if "kind" in cd and s.cluster_map is not None:  # each segment's cluster (−1: none)
             cd["cluster"] = s.cluster_map.index.astype(np.int32)

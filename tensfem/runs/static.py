@@ -118,7 +118,7 @@ def _frames(c: Composed, path: EquilibriumPath, out: Path) -> PvdSeries:
     for i in sorted({*range(0, path.n_points, c.scene.output["vtu_every"]), path.n_points - 1}):
         cell = {"kind": s.kind.astype(np.int32), "axial_force": path.member_force[i]}
         if path.law_state is not None:
-            cell["law_state"] = path.law_state[i]
+            cell["law_state"] = path.law_state[i][:s.n_members]  # each member's own slot
         if s.cluster_map is not None:  # each segment's cluster (−1: none)
             cell["cluster"] = s.cluster_map.index.astype(np.int32)
         series.add(float(i), path.x[i], s.members, {"displacement": path.x[i] - s.nodes,
@@ -138,7 +138,7 @@ def _summary(c: Composed, setup: StaticSetup, path: EquilibriumPath, build_s: fl
         "load_factor_final": float(path.load_factor[-1]) if path.n_points else None,
         "max_displacement_m": float(np.abs(U).max()) if U.size else 0.0,
         "min_lowest_eigenvalue_N_per_m": float(np.nanmin(path.lowest_eigenvalue))
-        if path.lowest_eigenvalue.size else None,
+        if np.isfinite(path.lowest_eigenvalue).any() else None,  # none without free DOFs (all prescribed)
         "events": [dict(kind=e.kind, step=e.step, load_factor=e.load_factor, detail=e.detail, name=e.name)
                    for e in path.events],
         "n_factorizations": path.n_factorizations, "factorizations_by_method": path.factorizations_by_method,

@@ -11,7 +11,8 @@ Layout::
                      parameters), or file = "PATH" (any meshio-readable mesh of line cells), or inline arrays:
                      nodes, members, kind, axial_stiffness | youngs_modulus + area, rest_length | prestrain |
                      prestress, node_mass, node_sets, member_sets
-    [laws.NAME]      type = "linear" | "cable" | "yielding_cable" | "tabulated" | "prism_curve" (+ its parameters);
+    [laws.NAME]      type = "linear" | "cable" | "yielding_cable" | "yielding_bar" | "breaking_cable" |
+                     "buckling_bar" | "tabulated" | "prism_curve" (+ its parameters);
                      members = "SET" assigns it; damping = c [N·s/m] adds a dashpot to its members (dynamic);
                      [[laws.NAME.compare]] alternatives rerun the dynamics with it
     [analysis]       type = "dynamic" (default) | "static" | "self_stress" | "modal" | "dispersion" |

@@ -257,6 +257,8 @@ LAW_SPECS: dict[str, LawSpec] = {
     "cable": LawSpec({}, lambda law: make_law("cable")),
     "yielding_cable": LawSpec({"yield_strain": (NUM, None, positive)},
                               lambda law: make_law("yielding_cable", yield_strain=float(law["yield_strain"]))),
+    "yielding_bar": LawSpec({"yield_strain": (NUM, None, positive)},
+                            lambda law: make_law("yielding_bar", yield_strain=float(law["yield_strain"]))),
     "breaking_cable": LawSpec({"rupture_strain": (NUM, None, positive)},
                               lambda law: make_law("breaking_cable", rupture_strain=float(law["rupture_strain"]))),
     "buckling_bar": LawSpec({"bending_stiffness": (NUM, None, positive)},

@@ -42,13 +42,19 @@ FloatArray = NDArray[np.float64]
 SOLVERS = METHODS
 
 
+
+def _began(old: FloatArray, new: FloatArray, n_members: int) -> NDArray[np.bool_]:
+    """The members whose internal state left zero (a yield of either sign, a rupture), in their own slots."""
+    return (new[:n_members] != old[:n_members]) & (old[:n_members] == 0)
+
 @dataclass(frozen=True)
 class EquilibriumPath:
     """Every converged state of a traced path, with counters, events, status and message.
 
     Arrays have one row per converged point: ``load_factor`` (n,), ``x`` and ``reactions`` (n, n_nodes, dim)
     [m, N], ``member_force`` (n, n_members) [N], ``iterations``, ``lowest_eigenvalue`` [N/m] and
-    ``negative_pivots`` of K_ff (n,), ``law_state`` (n, n_members) or None for elastic laws.
+    ``negative_pivots`` of K_ff (n,), ``law_state`` (n, the laws' state size: a slot per member, then two-part laws'
+    second parts) or None for elastic laws.
     ``factorizations_by_method``: how many factorizations each method made ("dense", "pardiso", "cholmod",
     "superlu"; "pardiso" hands an indefinite tangent to an L D Lᵀ).
     ``status`` as scipy's ``solve_ivp``: 0 reached its end (``lam_max``, the ``stop`` condition, or ``max_steps``
@@ -236,7 +242,7 @@ class _Tracer:
         if not self.has_state:
             return False
         s = self.problem.assembler.structure
-        began = np.flatnonzero((res.start.law_state > start.law_state) & ~(start.law_state > 0))
+        began = np.flatnonzero(_began(start.law_state, res.start.law_state, s.n_members))
         return any(s.laws[int(s.law[m])].state_event == "rupture" for m in began)
 
     def step_with_cutbacks(self, start: StepStart, lin: Linear, t_new: FloatArray, ds: float, ds_min: float
@@ -468,15 +474,14 @@ class _Tracer:
         bisection)."""
         if not self.has_state:
             return
-        fresh = ~(start.law_state > 0)
-        began = (result.start.law_state > start.law_state) & fresh
+        s = self.problem.assembler.structure
+        began = _began(start.law_state, result.start.law_state, s.n_members)
         if not began.any():
             return
         loc = (self.locate(start, lin, t_new, result.ds,
-                           lambda r: not np.any((r.start.law_state > start.law_state) & fresh))
+                           lambda r: not np.any(_began(start.law_state, r.start.law_state, s.n_members)))
                if self.locate_events else None)
         at, where = (loc, "located by bisection") if loc is not None else (result, "at the end of the step")
-        s = self.problem.assembler.structure
         for kind in dict.fromkeys(s.laws[int(i)].state_event for i in s.law[began]):
             members = [int(m) for m in np.flatnonzero(began) if s.laws[int(s.law[m])].state_event == kind]
             what = "broke" if kind == "rupture" else "began to yield"

@@ -146,8 +146,9 @@ class StaticProblem:
         object.__setattr__(self, "_asm", Assembler(held))
         if self.law_state is not None:
             ls = np.array(self.law_state, dtype=np.float64)
-            if ls.shape != (s.n_members,) or not np.all(np.isfinite(ls)):
-                raise ValidationError("StaticProblem.law_state", f"expected {s.n_members} finite numbers")
+            n = s.law_set.state_size
+            if ls.shape != (n,) or not np.all(np.isfinite(ls)):
+                raise ValidationError("StaticProblem.law_state", f"expected {n} finite numbers")
             ls.setflags(write=False)
             object.__setattr__(self, "law_state", ls)
 

@@ -18,10 +18,10 @@ from ..builders.prism import prism, twist_angle
 from ..builders.two_string import two_string
 from ..builders.von_mises import von_mises
 from ..dynamics import Damping, Recorder, Striker, TrussModel, simulate, with_striker
-from ..laws import BucklingBar
+from ..laws import BucklingBar, YieldingBar
 from ..modal import modes
 from ..selfstress import analyze_equilibrium, super_stability
-from ..statics import ArcLength, DisplacementReaches, LoadControl, StaticProblem, settled, trace_path
+from ..statics import ArcLength, DisplacementReaches, LoadControl, StaticProblem, settled, trace_path, trace_schedule
 from ..statics.relax import relax
 from ..structure import Structure
 from ..studies.cases import PrismCurve, trace_prism, trace_two_string
@@ -277,6 +277,21 @@ def capstan_atwood() -> list[Check]:
             Check("end tensions' ratio at the last frame", e, float(t[2] / t[0]), 1e-9),
             Check("audit's largest miss / work dissipated", 0.0,
                   float(np.abs(total - total[0]).max() / tr.energy[-1, 3]), 1e-3, False)]
+
+
+@case("yielding_bar_cycle", "yielding bars",
+      f"an elastic–perfectly-plastic bar cycled to ±3 ε_y l̄: its loop's force, set and area ({DOC} §16)")
+def yielding_bar_cycle() -> list[Check]:
+    k, ey = 1000.0, 1e-3
+    s = Structure(np.array([[0.0], [1.0]]), [[0, 1]], "bar", axial_stiffness=k,
+                  fixed=[[True], [False]]).with_law(YieldingBar(yield_strain=ey), [0])
+    path = trace_schedule(StaticProblem(s, prescribed=np.array([[0.0], [3 * ey]])), [0.0, 1.0, -1.0, 1.0], 0.05)
+    assert path.law_state is not None
+    ty = k * ey
+    return [Check("largest tension [N]", ty, float(path.member_force[:, 0].max()), 1e-12),
+            Check("largest compression [N]", -ty, float(path.member_force[:, 0].min()), 1e-12),
+            Check("permanent elongation at the end [m]", 2 * ey, float(path.law_state[-1, 0]), 1e-12),
+            Check("work dissipated over the cycle [J]", 10 * ty * ey, float(path.law_state[-1, 1]), 1e-12)]
 
 
 @case("elastica", "buckling bars",
