@@ -14,6 +14,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from . import members as mk
+from .clusters import SlipRun, slip_tangent
 from .errors import ValidationError
 from .structure import Structure
 
@@ -38,6 +39,7 @@ class MemberState:
     stretch: FloatArray
     law_state: FloatArray
     rest: FloatArray | None = None  # the rest lengths it was computed with, when not the structure's
+    slips: tuple[SlipRun, ...] = ()  # the runs of clustered segments slipping through pulleys with friction
 
     @property
     def slack(self) -> NDArray[np.bool_]:
@@ -175,11 +177,12 @@ class Assembler:
         if self.clusters is not None:  # each segment takes its share of its cluster's elongation
             stretch = self.clusters.pool(stretch, rest_l, self._shares if own else None)
         state = self._zero_state if law_state is None else np.asarray(law_state, dtype=np.float64)
+        slips: tuple[SlipRun, ...] = ()
         if self.capstan is not None:  # the pulleys' return mapping: the segments' rest lengths and slid lengths
-            stretch, rest_l, state = self.capstan.apply(length, direction, stretch, rest_l, state)
+            stretch, rest_l, state, slips = self.capstan.apply(length, direction, stretch, rest_l, state)
             k, own = self.structure.axial_stiffness / rest_l, False
         t, k_t, new_state = self.laws.force(stretch, rest_l, k, state)
-        return MemberState(length, direction, k_t, t, stretch, new_state, None if own else rest_l)
+        return MemberState(length, direction, k_t, t, stretch, new_state, None if own else rest_l, slips)
 
     @property
     def has_state(self) -> bool:
@@ -248,6 +251,10 @@ class Assembler:
         ``tangent_matvec``. A clustered segment's block is its geometric part only: the cluster's material
         stiffness is the rank-one term of :meth:`cluster_tangent`."""
         k = state.k_eff if self.clusters is None else np.where(self.clusters.mask, 0.0, state.k_eff)
+        if state.slips:  # a slipping run's material stiffness couples its segments (slip_tangent)
+            k = k.copy()
+            for run in state.slips:
+                k[run.members] = 0.0
         return mk.tangent_blocks(state.length, state.direction, state.force, k, geometric)
 
     def cluster_tangent(self, state: MemberState, reduced: bool = False) -> sp.csr_matrix | None:
@@ -255,12 +262,16 @@ class Assembler:
         DOFs with ``reduced``; None for a structure without clusters. k̃_c is read back from the segments'
         tangents k̃_c l̄_c/l̄_s with the rest lengths the state was computed with (an actuated state's own)."""
         c = self.clusters
+        slip = None
+        if state.slips:  # pulleys with friction that slip: not symmetric
+            slip = slip_tangent(state.slips, self.n_nodes, self.dim)
+            slip = slip[self.free_dofs][:, self.free_dofs] if reduced else slip
         if c is None:
-            return None
+            return slip
         G = c.gradient(state.direction, self._members, self.n_nodes)
         rest = self._rest if state.rest is None else state.rest
-        return c.material_tangent(c.cluster_tangent(state.k_eff, rest), G,
-                                  self.free_dofs if reduced else None)
+        pooled = c.material_tangent(c.cluster_tangent(state.k_eff, rest), G, self.free_dofs if reduced else None)
+        return pooled if slip is None else (pooled + slip).tocsr()
 
     def tangent_stiffness(self, x: ArrayLike, *, reduced: bool = False, geometric: bool = True,
                           state: MemberState | None = None, blocks: FloatArray | None = None) -> sp.csr_matrix:
@@ -287,7 +298,7 @@ class Assembler:
                        geometric: bool = True) -> tuple[FloatArray, MemberState | None]:
         """The member blocks and the member state a tangent needs: those given, or those at x (no state when the
         blocks are given and the structure has no clusters)."""
-        if state is None and (blocks is None or self.clusters is not None):
+        if state is None and (blocks is None or self.clusters is not None or self.capstan is not None):
             state = self.member_state(x)
         if blocks is None:
             assert state is not None

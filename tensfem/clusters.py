@@ -19,6 +19,7 @@ cluster's internal state; :meth:`Capstan.apply` is their return mapping at given
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -27,7 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["Capstan", "ClusterMap"]
+__all__ = ["Capstan", "ClusterMap", "SlipRun", "slip_tangent"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -74,7 +75,11 @@ class ClusterMap:
             return None
         on = np.flatnonzero(self.friction > 0)
         paths = tuple(self.paths[i] for i in on)
-        return Capstan(paths, tuple(_orientation(p, self.ends) for p in paths), self.friction[on],
+        signs = tuple(_orientation(p, self.ends) for p in paths)
+        nodes = tuple(np.append(np.where(sg > 0, self.ends[p, 0], self.ends[p, 1]),
+                                self.ends[p[-1], 1] if sg[-1] > 0 else self.ends[p[-1], 0]).astype(np.int64)
+                      for p, sg in zip(paths, signs, strict=True))
+        return Capstan(paths, signs, nodes, self.friction[on],
                        np.array([float(axial_stiffness[p[0]]) for p in paths]), self.n_members)
 
     @property
@@ -159,6 +164,7 @@ class Capstan:
 
     paths: tuple[IntArray, ...]
     signs: tuple[FloatArray, ...]
+    nodes: tuple[IntArray, ...]  # each cluster's path of nodes
     friction: FloatArray
     axial_stiffness: FloatArray
     n_members: int
@@ -179,24 +185,28 @@ class Capstan:
         return out
 
     def apply(self, length: FloatArray, direction: FloatArray, stretch: FloatArray, rest: FloatArray,
-              state: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+              state: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, tuple[SlipRun, ...]]:
         """The return mapping at given member lengths and directions: from the committed state, the segments'
-        stretches l − l̄ and rest lengths, and the trial state (``stretch``, ``rest``: those for the structure's
-        own rest lengths l̄⁰; every array of shape (n_members,) but ``direction``)."""
+        stretches l − l̄ and rest lengths, the trial state (``stretch``, ``rest``: those for the structure's own
+        rest lengths l̄⁰; every array of shape (n_members,) but ``direction``), and the taut runs that slip, for
+        the consistent tangent (:func:`slip_tangent`)."""
         stretch, rest, state = stretch.copy(), rest.copy(), state.copy()
-        for path, sign, mu, ea in zip(self.paths, self.signs, self.friction, self.axial_stiffness, strict=True):
+        slips: list[SlipRun] = []
+        for path, sign, nodes, mu, ea in zip(self.paths, self.signs, self.nodes, self.friction,
+                                             self.axial_stiffness, strict=True):
             d = sign[:, None] * direction[path]
             theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[:-1], d[1:]), -1.0, 1.0))
             seg = _Segments(length[path], rest[path], stretch[path], float(ea), mu * theta)
             u_old = state[path[:-1]]
-            u = seg.slide(u_old)
+            u, mode, slack = seg.slide(u_old)
             lbar = seg.rests(u)
             q = seg.conjugate(lbar)  # the work of friction: the jump of q across each pulley times its slip
             state[path[-1]] += float(np.sum((q[1:] - q[:-1]) * (u - u_old)))
             state[path[:-1]] = u
             stretch[path] = seg.excess(lbar)
             rest[path] = lbar
-        return stretch, rest, state
+            slips.extend(seg.slip_runs(np.where(slack, 0, mode), lbar, path, nodes, d, mu))
+        return stretch, rest, state, tuple(slips)
 
 
 @dataclass
@@ -229,9 +239,10 @@ class _Segments:
         t = self.tensions(lbar)
         return t + t * t / (2.0 * self.ea)
 
-    def slide(self, u_old: FloatArray) -> FloatArray:
+    def slide(self, u_old: FloatArray) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]:
         """The slid lengths after the return mapping (an active set: each pulley sticks, or slips forward or
-        back with its tensions at the capstan bound; a few passes settle it)."""
+        back with its tensions at the capstan bound; a few passes settle it), each pulley's mode (0 stuck, ±1
+        slipping) and which slipping ones are in a slack run."""
         mode = np.zeros(u_old.size, dtype=np.int64)
         u, slack = u_old, np.zeros(u_old.size, dtype=bool)
         ratio = np.exp(self.bound) * (1.0 + CONE_RTOL)
@@ -245,7 +256,27 @@ class _Segments:
                 break
             mode = new
             u, slack = self._groups(mode, u_old)
-        return u
+        return u, mode, slack
+
+    def slip_runs(self, mode: NDArray[np.int64], lbar: FloatArray, path: IntArray, nodes: IntArray, d: FloatArray,
+                  mu: float) -> list[SlipRun]:
+        """The taut runs of segments joined by slipping pulleys (``mode`` ±1), with what their tangent needs."""
+        out = []
+        j, n = 0, mode.size
+        while j < n:
+            if mode[j] == 0:
+                j += 1
+                continue
+            b = j
+            while b < n and mode[b] != 0:
+                b += 1
+            seg = slice(j, b + 1)
+            c = np.exp(np.concatenate([[0.0], np.cumsum(mode[j:b] * self.bound[j:b])]))
+            t = self.tensions(lbar)[seg]
+            out.append(SlipRun(path[seg], nodes[j:b + 2], d[seg], self.length[seg], lbar[seg], c, float(t[0]),
+                               self.ea, np.asarray(mu * mode[j:b], dtype=np.float64)))
+            j = b
+        return out
 
     def _groups(self, mode: NDArray[np.int64], u_old: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
         """The slid lengths with the pulleys of ``mode`` slipping (±1) and the others stuck at ``u_old``, and which
@@ -294,3 +325,73 @@ def _rest_at_ratios(length: FloatArray, c: FloatArray, ea: float, total: float) 
             break
         tau += step
     return ea * length / (ea + tau * c)
+
+
+@dataclass(frozen=True)
+class SlipRun:
+    """Segments of one cluster that slip together through their pulleys, taut: their members and nodes in path
+    order, path directions d_s, lengths l_s, rest lengths l̄_s, capstan factors c_s (tensions τ c_s), τ, EA,
+    and ±μ of each pulley (the sign of its slip)."""
+
+    members: IntArray
+    nodes: IntArray
+    d: FloatArray
+    length: FloatArray
+    rest: FloatArray
+    c: FloatArray
+    tau: float
+    ea: float
+    mu: FloatArray
+
+    def rates(self) -> tuple[FloatArray, FloatArray]:
+        """∂t_s/∂l_r (S × S) and ∂t_s/∂θ_j (S × (S − 1)), from the run's conserved rest length
+        Σ EA l_s/(EA + τ c_s) (docs/physics.md §15)."""
+        a = self.rest / self.length  # ∂(Σ l̄)/∂l_r = EA/(EA + τ c_r)
+        e = self.rest * self.rest / (self.ea * self.length)  # EA l_s/(EA + τ c_s)²
+        b = float(np.sum(e * self.c))
+        tail = np.cumsum((e * self.c)[::-1])[::-1][1:]  # Σ_(s > j) e_s c_s for each pulley j
+        s_after_j = np.arange(self.c.size)[:, None] > np.arange(self.mu.size)[None, :]
+        dl = np.outer(self.c, a) / b
+        dtheta = self.tau * self.mu[None, :] * self.c[:, None] * (s_after_j - tail[None, :] / b)
+        return dl, dtheta
+
+    def gradients(self) -> tuple[FloatArray, FloatArray]:
+        """G (S × n_loc): ∂l_s/∂x, and H (S − 1 × n_loc): ∂θ_j/∂x, on the run's path nodes (local, node-major)."""
+        S, dim = self.d.shape
+        G = np.zeros((S, (S + 1) * dim))
+        for s in range(S):
+            G[s, s * dim:(s + 1) * dim] = -self.d[s]
+            G[s, (s + 1) * dim:(s + 2) * dim] = self.d[s]
+        H = np.zeros((S - 1, (S + 1) * dim))
+        for j in range(S - 1):
+            u, w = self.d[j], self.d[j + 1]
+            cos = float(u @ w)
+            sin = math.sqrt(max(1.0 - cos * cos, 0.0))
+            if sin < 1e-9:  # straight through or turned back: θ has no gradient there
+                continue
+            first = -(w - cos * u) / self.length[j]
+            last = (u - cos * w) / self.length[j + 1]
+            H[j, j * dim:(j + 1) * dim] = -first / sin
+            H[j, (j + 2) * dim:(j + 3) * dim] = -last / sin
+            H[j, (j + 1) * dim:(j + 2) * dim] = (first + last) / sin
+        return G, H
+
+
+def slip_tangent(runs: tuple[SlipRun, ...], n_nodes: int, dim: int) -> sp.csr_matrix:
+    """The material stiffness of the slipping runs, Gᵀ (∂t/∂l G + ∂t/∂θ H) on each run's nodes (not symmetric:
+    friction has no potential), n_dofs × n_dofs."""
+    rows: list[IntArray] = []
+    cols: list[IntArray] = []
+    vals: list[FloatArray] = []
+    for run in runs:
+        dl, dtheta = run.rates()
+        G, H = run.gradients()
+        K = G.T @ (dl @ G + dtheta @ H)
+        dofs = (run.nodes[:, None] * dim + np.arange(dim)).ravel()
+        rows.append(np.repeat(dofs, dofs.size))
+        cols.append(np.tile(dofs, dofs.size))
+        vals.append(K.ravel())
+    n = n_nodes * dim
+    if not runs:
+        return sp.csr_matrix((n, n))
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from .errors import SolverError, ValidationError
 
-__all__ = ["Factorization", "Inertia", "SymbolicCache", "factorize", "have_cholmod", "have_pardiso",
+__all__ = ["Factorization", "Inertia", "SymbolicCache", "factorize", "factorize_lu", "have_cholmod", "have_pardiso",
            "lowest_eigenvalue"]
 
 log = logging.getLogger(__name__)
@@ -131,6 +131,28 @@ def _dense(K: FloatArray) -> Factorization:
         return np.asarray(x)
 
     return Factorization("dense", n, solve, pv)
+
+
+def factorize_lu(K: sp.spmatrix | FloatArray) -> Factorization:
+    """LU with partial pivoting of a matrix that need not be symmetric (the tangent of pulleys that slip with
+    friction, docs/physics.md §15): dense LAPACK below ``DENSE_LIMIT`` unknowns, SuperLU above. It has no inertia
+    (its ``pivots`` are empty): Sylvester's law is for symmetric matrices."""
+    n = K.shape[0]
+    if n == 0:
+        return Factorization("lu", 0, lambda b: np.zeros(0), np.zeros(0))
+    if isinstance(K, np.ndarray) or n <= DENSE_LIMIT:
+        A = np.asarray(K if isinstance(K, np.ndarray) else K.toarray(), dtype=np.float64)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            lu, piv = sla.lu_factor(A, check_finite=False)
+        if not np.all(np.isfinite(lu)) or np.any(np.diagonal(lu) == 0.0):
+            raise SolverError("matrix is exactly singular (zero pivot in dense LU)")
+        return Factorization("dense-lu", n, lambda b: sla.lu_solve((lu, piv), b, check_finite=False), np.zeros(0))
+    try:
+        lu_sparse = spla.splu(sp.csc_matrix(K))
+    except RuntimeError as exc:  # "Factor is exactly singular"
+        raise SolverError(f"SuperLU: {exc}") from None
+    return Factorization("superlu-lu", n, lu_sparse.solve, np.zeros(0))
 
 
 class SymbolicCache:

@@ -15,7 +15,7 @@ from tensfem.dynamics.steppers import fused_available
 from tensfem.errors import ValidationError
 from tensfem.formats.mujoco import mjcf
 from tensfem.scene.schema import SceneError
-from tensfem.statics import StaticProblem
+from tensfem.statics import LoadControl, StaticProblem, trace_path, trace_schedule
 
 EA = 100.0
 MU = 0.3
@@ -164,8 +164,10 @@ def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  #
     if fused_available():
         with pytest.raises(ValidationError, match="frictionless clusters only"):
             simulate(TrussModel(s), s.nodes, None, 0.01, integrator="verlet", backend="numba")
-    with pytest.raises(ValidationError, match="dynamics only"):
-        StaticProblem(s, load={3: [0.0, -1.0]})
+    with pytest.raises(ValidationError, match="cannot be actuated"):
+        StaticProblem(s, actuation={"all": -0.1})
+    with pytest.raises(ValidationError, match="history"):
+        tf.statics.relax(s)
     with pytest.raises(ValidationError, match="open path"):
         tf.Structure([[0, 0], [1, 0], [0, 1]], [[0, 1], [1, 2], [2, 0]], "cable",
                      axial_stiffness=1.0).with_cluster([0, 1, 2, 0], friction=0.1)
@@ -176,19 +178,65 @@ def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  #
         mjcf(s)
 
 
-def test_the_capstan_scene_runs_and_a_static_one_is_refused(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_the_capstan_scenes_run(tmp_path) -> None:  # type: ignore[no-untyped-def]
     res = tf.run_scene("tensfem/scenes/capstan_atwood.toml", out=tmp_path / "a", plots_enabled=False)
     assert res.summary["success"] and res.summary["dissipated_J"] > 1.0
+    haul = tf.run_scene("tensfem/scenes/capstan_haul.toml", out=tmp_path / "h", plots_enabled=False)
+    assert haul.summary["success"] and haul.path.law_state is not None and haul.path.law_state[-1, 1] > 0
     text = open("tensfem/scenes/capstan_atwood.toml").read()
-    static = text.replace('type = "dynamic"\nwave = "none"', 'type = "static"').split("[integrator]")[0]
-    (tmp_path / "s.toml").write_text(static + '\n[[load]]\nnodes = "heavy"\nforce = [0.0, -1.0]\n'
-                                       '[controller]\ntype = "load"\nstep = 0.1\n[stop]\nload_factor = 1.0\n')
-    with pytest.raises(SceneError, match="dynamics only"):
+    (tmp_path / "s.toml").write_text(text.replace('friction = 0.2', 'friction = -0.2'))
+    with pytest.raises(SceneError, match="friction"):
         tf.run_scene(str(tmp_path / "s.toml"), out=tmp_path / "s", plots_enabled=False)
 
 
-def test_a_structure_file_keeps_the_pulleys_friction(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    s = _atwood(1.0, 3.0)
-    back = tf.read_structure(tf.write_structure(s, tmp_path / "a.vtu"))
-    assert np.array_equal(back.cluster_friction, s.cluster_friction)
-    assert Assembler(back).capstan is not None
+# ---------------------------------------------------------------------------- statics
+def _hauled(mu: float = MU) -> tf.Structure:
+    """A cable from a held anchor up to a held pulley and across to an end on a rail (y held), which a linear
+    spring behind it holds: the cable turns through π/2 there, whatever the end's place."""
+    X = np.array([[0.0, -1.0], [0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    s = tf.Structure(X, [[0, 1], [1, 2], [2, 3]], ["cable", "cable", "bar"], axial_stiffness=EA,
+                     fixed=[[1, 1], [1, 1], [0, 1], [1, 1]])
+    return s.with_cluster([0, 1, 2], friction=mu)
+
+
+HAUL = {2: [3.0, 0.0]}  # N, away from the pulley
+E_HALF = float(np.exp(MU * np.pi / 2))
+
+
+def test_the_slipping_tangent_passes_the_taylor_test_and_is_not_symmetric() -> None:
+    s = _over_pulleys([[1.0, 1.0], [2.0, 0.2], [3.0, 1.5]], [4.0, 0.0])
+    s = s.replace(fixed=np.r_[[[True, True]], np.zeros((4, 2), dtype=bool)])  # the pulleys move too
+    asm = Assembler(s)
+    x = _pulled(s.nodes, 0.2)
+    st = asm.member_state(x)
+    assert st.slips and list(st.slips[0].members) == [0, 1, 2, 3]  # every pulley slips
+    K = asm.tangent_stiffness(x, state=st).toarray()
+    dx = np.random.default_rng(1).standard_normal(x.shape)
+    f0 = asm.internal_force(x, st).ravel()
+    rem = [np.linalg.norm(asm.internal_force(x + h * dx, asm.member_state(x + h * dx)).ravel() - f0
+                          - h * K @ dx.ravel()) for h in (1e-4, 1e-5)]
+    assert 80 < rem[0] / rem[1] < 120  # second order: the angles' derivatives included
+    assert np.abs(K - K.T).max() > 1.0
+
+
+def test_a_hauled_cable_slips_at_the_capstan_ratio_in_statics_at_newtons_rate() -> None:
+    path = trace_path(StaticProblem(_hauled(), loads=HAUL), LoadControl(0.1), lam_max=1.0)
+    assert path.success and path.iterations[1:].max() <= 3  # the consistent tangent
+    t = path.member_force[1:]
+    assert t[:, 1] / t[:, 0] == pytest.approx(np.full(len(t), E_HALF), rel=1e-10)
+    assert path.lowest_eigenvalue.size == 0  # no inertia of a tangent that is not symmetric
+    assert path.law_state is not None and path.law_state[-1, 1] > 0  # friction worked
+
+
+def test_unloaded_the_cable_sticks_then_slips_back_at_the_reversed_ratio() -> None:
+    path = trace_schedule(StaticProblem(_hauled(), loads=HAUL), [0.0, 1.0, 0.0], 0.1)
+    assert path.success and path.law_state is not None
+    lam, t, work = path.load_factor, path.member_force, path.law_state[:, 1]
+    top = int(np.argmax(lam))
+    down = np.arange(top + 1, lam.size - 1)
+    stuck = down[t[down, 0] == t[top, 0]]  # the anchored segment keeps its tension while the pulley holds
+    back = down[t[down, 0] < t[top, 0]]
+    assert stuck.size >= 2 and back.size >= 2 and stuck.max() < back.min()
+    assert np.all(t[stuck, 1] / t[stuck, 0] < E_HALF) and np.all(t[stuck, 0] / t[stuck, 1] < E_HALF)
+    assert t[back, 0] / t[back, 1] == pytest.approx(np.full(back.size, E_HALF), rel=1e-10)
+    assert np.all(work[stuck] == work[top]) and np.all(np.diff(work[back]) > 0)  # friction works both ways

@@ -127,17 +127,41 @@ def test_numba_runs_actuators_with_the_numpy_bits():
     assert np.array_equal(runs[0].recorded("strain_peak"), runs[1].recorded("strain_peak"))
 
 
-def test_numba_declines_member_damping_of_actuated_structures_and_motions():
+def test_numba_declines_member_damping_of_actuated_structures():
     pytest.importorskip("numba")
     model, s, v0 = _driven_prism()  # β and dashpots with actuators
     with pytest.raises(tf.ValidationError, match="does not damp actuated structures through their members"):
         simulate(model, s.nodes, v0, 1e-5, backend="numba")
-    free = tf.builders.prism(prestrain=1e-3, supports="none").structure
-    d = np.zeros((free.n_nodes, 3))
-    d[free.node_set("bottom"), 0] = 1e-4
-    moved = TrussModel(free, motions=[Motion(d, Sine(1.0, 1e3))], damping=Damping(members=1e-3))
-    with pytest.raises(tf.ValidationError, match="runs prescribed motions without damping"):
-        simulate(moved, s.nodes, None, 1e-5, backend="numba")
+
+
+def test_numba_runs_motions_with_damping_friction_actuators_and_stateful_laws_with_the_numpy_bits():
+    """A free prism on a moving table: member dashpots and Rayleigh damping, a ground with friction under it,
+    yielding bars and breaking cables, and an actuator on the cables the table's nodes hold (its rest lengths
+    enter the drivers' f_int). The drivers' power is a member pass on a copy of the law state: it commits none."""
+    pytest.importorskip("numba")
+    from tensfem.dynamics import Ground
+    from tensfem.laws import BreakingCable, YieldingBar
+
+    plain = tf.builders.prism(prestrain=1e-3, supports="none").structure
+    stateful = plain.with_law(YieldingBar(yield_strain=2e-5), plain.member_set("bars"))
+    stateful = stateful.with_law(BreakingCable(rupture_strain=2.5e-3), plain.member_set("cross_cables"))
+    bottom = plain.node_set("bottom")
+    d = np.zeros((plain.n_nodes, 3))
+    d[bottom, 2], d[bottom, 0] = 1e-5, 3e-6
+    ground = Ground(point=[0.0, 0.0, -2e-6], normal=[0.0, 0.0, 1.0], stiffness=1e4, friction=0.3)
+    cases = {"damped through the members, on a frictional ground":
+             (plain, dict(damping=Damping(mass=50.0, stiffness=1e-7, members=1e-3), ground=ground)),
+             "yielding, breaking, actuated at the table":
+             (stateful, dict(damping=Damping(mass=50.0), actuators=[
+                 Actuator(plain.member_set("bottom_cables"), Table([0.0, 1e-3], [1.0, 0.99]))]))}
+    for name, (s, extra) in cases.items():
+        model = TrussModel(s, gravity=[0.0, 0.0, -9.81], motions=[Motion(d, Sine(1.0, 2e3))], **extra)
+        runs = [simulate(model, s.nodes, None, 1e-3, backend=b, check_every=7,
+                         record=Recorder(20, ("x", "v", "law_state"))) for b in ("numpy", "numba")]
+        assert runs[1].backend == "numba", name
+        for field in ("x", "v", "energy", "law_states"):
+            assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), (name, field)
+    assert np.any(runs[0].law_state[:plain.n_members] != 0)  # the laws' state moved
 
 
 def test_numba_runs_prescribed_motions_with_the_numpy_bits():
@@ -329,3 +353,90 @@ def test_an_empty_node_set_in_histories_is_refused_before_the_run(tmp_path):
                                          .replace('histories = ["base", "tip"]', 'histories = ["none"]'))
     with pytest.raises(SceneError, match=r"\[output\] histories: the node set 'none' is empty"):
         dynamic_setup(compose(load_scene(tmp_path / "empty.toml")))
+
+
+def test_twice_integrates_an_acceleration_record_and_a_sine_exactly():
+    from scipy.integrate import cumulative_trapezoid
+
+    from tensfem.dynamics.drives import Twice
+
+    ts = np.linspace(0.0, 0.6, 120001)
+    for phi in (Table([0.0, 0.1, 0.3, 0.4], [0.0, 2.0, -1.0, 0.5]), Table([0.05, 0.2], [1.0, -3.0]),
+                Sine(3.0, 5.0, phase=0.4, offset=0.2)):
+        a = np.array([phi(t) for t in ts])
+        v = cumulative_trapezoid(a, ts, initial=0.0)  # independent: the trapezoid rule on a fine grid
+        d = cumulative_trapezoid(v, ts, initial=0.0)
+        tw = Twice(phi)
+        got_v = np.array([tw.rate(t) for t in ts[::200]])
+        got_d = np.array([tw(t) for t in ts[::200]])
+        assert np.abs(got_v - v[::200]).max() < 1e-8 and np.abs(got_d - d[::200]).max() < 1e-9
+    with pytest.raises(tf.ValidationError, match="Table or a Sine"):
+        Twice(lambda t: t)  # type: ignore[arg-type]
+
+
+def test_a_base_driven_by_its_acceleration_moves_the_mass_as_its_closed_form():
+    from tensfem.dynamics.drives import Twice
+
+    k, m, amp, f = 400.0, 1.0, 2.0, 3.0
+    s = tf.Structure([[0.0], [1.0]], [[0, 1]], "bar", axial_stiffness=k, node_mass=[1.0, m],
+                     fixed=[[False], [False]])
+    pattern = np.array([[1.0], [0.0]])
+    drive = Twice(Sine(amp, f))
+    w0, w = math.sqrt(k / m), 2 * math.pi * f
+    errors = []
+    for dt in (2e-4, 1e-4):
+        tr = simulate(TrussModel(s, motions=[Motion(pattern, drive)]), s.nodes, None, 1.0, integrator="verlet",
+                      dt=dt, record=Recorder(every=round(1e-3 / dt), fields=("x",)))
+        # relative to the base, z'' + w0² z = −a_base(t) from rest: z = −A/(w0² − w²) (sin wt − (w/w0) sin w0 t)
+        z = -amp / (w0 ** 2 - w ** 2) * (np.sin(w * tr.t) - w / w0 * np.sin(w0 * tr.t))
+        base = np.array([drive(t) for t in tr.t])
+        assert np.abs(tr.x[:, 0, 0] - base).max() == 0.0  # the base where the record puts it, exactly
+        errors.append(np.abs(tr.x[:, 1, 0] - 1.0 - base - z).max() / np.abs(z).max())
+        assert tr.energy_drift < 1e-8
+    assert errors[1] < 5e-6 and 3.5 < errors[0] / errors[1] < 4.5  # Verlet's second order
+
+
+def test_the_quake_scene_moves_its_table_by_the_record_integrated_twice(tmp_path):
+    from scipy.integrate import cumulative_trapezoid
+
+    res = tf.run_scene("tensfem/scenes/prism_quake.toml", out=tmp_path / "q", plots_enabled=False)
+    tr, s = res.trajectory, res.summary
+    assert s["success"] and s["energy_drift"] < 1e-6
+    st = tf.builders.prism(prestrain=1e-3).structure
+    bottom, top = st.node_set("bottom"), st.node_set("top")
+    ts = np.linspace(0.0, 2e-4, 20001)
+    rec = Table([0.0, 5e-5, 1.5e-4, 2e-4], [0.0, 2e4, -2e4, 0.0])
+    moved = cumulative_trapezoid(cumulative_trapezoid([rec(t) for t in ts], ts, initial=0.0), ts)[-1]
+    base = tr.x[:, bottom, 0].mean(axis=1) - st.nodes[bottom, 0].mean()
+    assert base[-1] == pytest.approx(moved, rel=1e-6)  # at rest after the pulse, where the record puts it
+    sway = tr.x[:, top, 0].mean(axis=1) - st.nodes[top, 0].mean() - base
+    assert np.abs(sway).max() > 0.1 * moved  # the top lags and rings
+
+
+def test_a_motion_is_a_displacement_or_an_acceleration(tmp_path):
+    from tensfem.scene.model import SceneError, load_scene
+
+    both = BASE.replace("displacement = [0.01]", "displacement = [0.01]\nacceleration = [1.0]")
+    neither = BASE.replace("displacement = [0.01]", "")
+    for text in (both, neither):
+        (tmp_path / "m.toml").write_text(text)
+        with pytest.raises(SceneError, match=r"displacement = \[\.\.\.\] or acceleration"):
+            load_scene(tmp_path / "m.toml")
+
+
+def test_numba_runs_acceleration_records_with_the_numpy_bits():
+    pytest.importorskip("numba")
+    from tensfem.dynamics.drives import Twice
+
+    s = tf.builders.prism(prestrain=1e-3, supports="none").structure
+    bottom = s.node_set("bottom")
+    ax, az = np.zeros((s.n_nodes, 3)), np.zeros((s.n_nodes, 3))
+    ax[bottom, 0], az[bottom, 2] = 1.0, 1.0
+    model = TrussModel(s, gravity=[0.0, 0.0, -9.81], damping=Damping(mass=50.0),
+                       motions=[Motion(ax, Twice(Table([0.0, 5e-5, 1.5e-4, 2e-4], [0.0, 2e4, -2e4, 0.0]))),
+                                Motion(az, Twice(Sine(5e3, 3e3, phase=0.2, offset=-100.0)))])
+    runs = [simulate(model, s.nodes, None, 6e-4, backend=b, check_every=7, record=Recorder(20, ("x", "v")))
+            for b in ("numpy", "numba")]
+    assert runs[1].backend == "numba" and np.abs(runs[0].energy[-1, 8]) > 0  # the table did work
+    for field in ("x", "v", "energy"):
+        assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), field

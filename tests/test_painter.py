@@ -35,7 +35,9 @@ def _pid_to(path: Path) -> None:
     path.write_text(str(os.getpid()))
 
 
-def test_helpers_draw_the_pictures_and_raise_their_errors_in_the_run(tmp_path):
+def test_helpers_draw_the_pictures_and_raise_their_errors_in_the_run(tmp_path, monkeypatch):
+    # a loaded machine may starve the helpers, and the run would draw for them: not what this test is about
+    monkeypatch.setattr("tensfem.reports.painter.STARVED_SHARE", 0.0)
     with Painter(("matplotlib",), processes=2) as painter:
         assert painter.processes == 2
         painter.draw(_pid_to, tmp_path / "pid.txt")

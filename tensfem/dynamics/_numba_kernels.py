@@ -539,9 +539,35 @@ def contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, 
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
+def twice_value(kind, prm, tt, vv, t, rate):  # pragma: no cover - jitted
+    """``Twice.__call__`` (or ``rate``) with its operations: see ``factor_value``."""
+    if t <= 0:
+        return 0.0
+    if kind == 3:
+        w = 2 * math.pi * prm[1]
+        if rate:
+            return prm[3] * t + prm[0] / w * (math.cos(prm[2]) - math.cos(w * t + prm[2]))
+        return (0.5 * prm[3] * t * t + prm[0] / w * t * math.cos(prm[2])
+                - prm[0] / (w * w) * (math.sin(w * t + prm[2]) - math.sin(prm[2])))
+    n = tt.shape[0]
+    k = 0
+    while k + 1 < n and tt[k + 1] <= t:  # searchsorted(knots, t, "right") − 1
+        k += 1
+    slope = (vv[k + 1] - vv[k]) / (tt[k + 1] - tt[k]) if k + 1 < n else 0.0
+    tau = t - tt[k]
+    phi, v, d = vv[k], vv[n + k], vv[2 * n + k]
+    if rate:
+        return v + phi * tau + 0.5 * slope * tau * tau
+    return d + v * tau + 0.5 * phi * tau * tau + slope * tau * tau * tau / 6
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def factor_value(kind, prm, tt, vv, t, rate):  # pragma: no cover - jitted
     """φ(t), or φ'(t) with ``rate``, of :mod:`tensfem.dynamics.drives`' Table (kind 0: its times ``tt`` and values
-    ``vv``) or Sine (kind 1: amplitude, frequency, phase, offset in ``prm``), with the Python operations."""
+    ``vv``) or Sine (kind 1: amplitude, frequency, phase, offset in ``prm``), or of a ``Twice`` (kind 2 of a table:
+    its knots ``tt`` and φ, ∫φ, ∫∫φ there in ``vv``; kind 3 of a sine), with the Python operations."""
+    if kind >= 2:
+        return twice_value(kind, prm, tt, vv, t, rate)
     if kind == 1:
         if rate:
             w = 2 * math.pi * prm[1]
@@ -688,13 +714,17 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
                special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic,
                tcur):  # pragma: no cover - jitted
     """∂E/∂t at time ``tcur``: the load histories', the motions' drivers' and the actuators' power, in the numpy
-    path's order (``TrussModel.drive_rate``). The motions' f_int is a member pass into ``mf`` (the kernel runs
-    motions on laws without internal state: the pass commits none)."""
+    path's order (``TrussModel.drive_rate``). The motions' f_int is a member pass into ``mf``, with the actuated
+    rest lengths of time ``tcur`` and on a copy of the law state: like the numpy path's trial state, the pass
+    commits none."""
     g = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
     if mov:
         mf[:] = 0.0
+        if act:
+            actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)
+        trial = plastic.copy() if special else plastic
         member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members,
-                      cl_ptr, cl_share, cl_cable, plastic)
+                      cl_ptr, cl_share, cl_cable, trial)
         g = motion_rate(g, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, tcur)
     if act:
         g = actuator_rate(g, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)

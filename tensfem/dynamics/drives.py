@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -22,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ValidationError
 
-__all__ = ["Actuator", "Factor", "Motion", "Sine", "Table", "TimedLoad", "deviation"]
+__all__ = ["Actuator", "Factor", "Motion", "Sine", "Table", "TimedLoad", "Twice", "deviation"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -98,6 +99,62 @@ class Sine:
     def rate(self, t: float) -> float:
         w = 2 * math.pi * self.frequency
         return self.amplitude * w * math.cos(w * t + self.phase)
+
+
+@dataclass(frozen=True)
+class Twice:
+    """D(t) = ∫₀ᵗ ∫₀^τ φ(σ) dσ dτ, from rest at t = 0, of a :class:`Table` or :class:`Sine` φ: the displacement factor
+    of a base whose acceleration is φ(t) times its pattern (an acceleration record, base excitation; docs/physics.md
+    §13). Exact: a table's linear pieces integrate to cubics, a sine to its closed form. ``rate`` is the velocity
+    factor ∫₀ᵗ φ."""
+
+    acceleration: Table | Sine
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.acceleration, (Table, Sine)):
+            raise ValidationError("Twice.acceleration", "must be a Table or a Sine")
+
+    @cached_property
+    def _knots(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Knots from t = 0 (the table's times after 0), φ there, and ∫φ and ∫∫φ up to each."""
+        a = self.acceleration
+        assert isinstance(a, Table)
+        t = np.concatenate([[0.0], np.asarray(a.t)[np.asarray(a.t) > 0]])
+        phi = np.array([a(float(v)) for v in t])
+        h = np.diff(t)
+        v = np.concatenate([[0.0], np.cumsum(0.5 * (phi[:-1] + phi[1:]) * h)])
+        d = np.zeros(t.size)
+        for k in range(1, t.size):  # over a linear piece: V_k h + h² (2 φ_k + φ_(k+1))/6
+            d[k] = d[k - 1] + v[k - 1] * h[k - 1] + h[k - 1] ** 2 * (2 * phi[k - 1] + phi[k]) / 6
+        return t, phi, v, d
+
+    def _piece(self, t: float) -> tuple[float, float, float, float, float]:
+        """τ from the knot before t, φ there, the slope after it, ∫φ and ∫∫φ at the knot."""
+        kt, phi, v, d = self._knots
+        k = max(int(np.searchsorted(kt, t, side="right")) - 1, 0)
+        slope = (phi[k + 1] - phi[k]) / (kt[k + 1] - kt[k]) if k + 1 < kt.size else 0.0
+        return t - float(kt[k]), float(phi[k]), float(slope), float(v[k]), float(d[k])
+
+    def __call__(self, t: float) -> float:
+        a = self.acceleration
+        if t <= 0:
+            return 0.0
+        if isinstance(a, Sine):
+            w = 2 * math.pi * a.frequency
+            return (0.5 * a.offset * t * t + a.amplitude / w * t * math.cos(a.phase)
+                    - a.amplitude / (w * w) * (math.sin(w * t + a.phase) - math.sin(a.phase)))
+        tau, phi, slope, v, d = self._piece(t)
+        return d + v * tau + 0.5 * phi * tau * tau + slope * tau * tau * tau / 6  # the fused kernel's operations
+
+    def rate(self, t: float) -> float:
+        a = self.acceleration
+        if t <= 0:
+            return 0.0
+        if isinstance(a, Sine):
+            w = 2 * math.pi * a.frequency
+            return a.offset * t + a.amplitude / w * (math.cos(a.phase) - math.cos(w * t + a.phase))
+        tau, phi, slope, v, _ = self._piece(t)
+        return v + phi * tau + 0.5 * slope * tau * tau
 
 
 def deviation(factor: Factor, about: float) -> float:

@@ -40,7 +40,7 @@ from ..laws import (
     BreakingCable,
     describe_type,
 )
-from .drives import Sine, Table
+from .drives import Sine, Table, Twice
 from .integrators import SplitScheme, State
 from .model import TrussModel
 
@@ -246,7 +246,14 @@ def _device_arrays(model: TrussModel) -> _Devices:
 
 
 def _factor_row(f: Any) -> tuple[int, list[float], FloatArray, FloatArray]:
-    """A Table's or a Sine's kind (0, 1), sine parameters and table (times, values) for the kernel."""
+    """A Table's or a Sine's kind (0, 1), sine parameters and table (times, values) for the kernel; a Twice's
+    kind 2 (of a table: its knots, and φ, ∫φ, ∫∫φ there end to end) or 3 (of a sine)."""
+    if isinstance(f, Twice):
+        a = f.acceleration
+        if isinstance(a, Sine):
+            return 3, [a.amplitude, a.frequency, a.phase, a.offset], np.zeros(1), np.zeros(1)
+        knots, phi, v, d = f._knots
+        return 2, [0.0] * 4, np.asarray(knots), np.concatenate([phi, v, d])
     if isinstance(f, Sine):
         return 1, [f.amplitude, f.frequency, f.phase, f.offset], np.zeros(1), np.zeros(1)
     return 0, [0.0] * 4, np.asarray(f.t, dtype=np.float64), np.asarray(f.value, dtype=np.float64)
@@ -455,13 +462,10 @@ def _why_not_fused(model: TrussModel) -> str | None:
         return "numba is not installed (pip install 'tensfem[fast]')"
     if getattr(model.accelerate, "__func__", None) is not TrussModel.accelerate:  # a subclass's, or an instance's
         return f"{type(model).__qualname__} computes its own forces (the kernel runs TrussModel's member laws)"
-    if model.motions and (model.has_velocity_stage or model.actuators or model.has_law_state):
-        return ("the fused kernel runs prescribed motions without damping, friction, actuators or laws with an "
-                "internal state (the numpy stepper runs them)")
     factors = [tl.factor for tl in model.timed_loads] + [a.factor for a in model.actuators] + [
         mo.factor for mo in model.motions]
-    if any(not isinstance(f, (Table, Sine)) for f in factors):
-        return "the fused kernel runs Table and Sine load histories and actuators only"
+    if any(not isinstance(f, (Table, Sine, Twice)) for f in factors):
+        return "the fused kernel runs Table, Sine and Twice histories only"
     return _why_not_fused_actuators(model) or _why_not_fused_laws(model)
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..dynamics import Damping, Ground, Striker, TrussModel
-from ..dynamics.drives import Actuator, Factor, Motion, Sine, Table, TimedLoad
+from ..dynamics.drives import Actuator, Factor, Motion, Sine, Table, TimedLoad, Twice
 from ..dynamics.events import CableSlack as DynCableSlack
 from ..dynamics.events import (
     DynamicEvent,
@@ -337,6 +337,16 @@ def _factor(c: Composed, table: Mapping[str, Any], key: str) -> Factor:
         raise c.scene.error(key, exc.problem) from None
 
 
+def _motion(c: Composed, i: int, mo: Mapping[str, Any]) -> Motion:
+    """A dynamic [[prescribed]] table: its displacement pattern times its factor, or its acceleration pattern
+    times the factor integrated twice from rest (base excitation by an acceleration record)."""
+    key = f"[[prescribed]] #{i + 1}"
+    factor = _factor(c, mo, key)
+    if "acceleration" in mo:
+        return Motion(_per_node(c, mo, key, "acceleration"), Twice(factor))  # type: ignore[arg-type]
+    return Motion(_per_node(c, mo, key, "displacement"), factor)
+
+
 def _drives(c: Composed) -> tuple[list[TimedLoad], list[Actuator]]:
     """The [[load]] tables with a history or a sine, and the dynamic [[actuator]] tables."""
     timed = [TimedLoad(_load(c, i, ld), _factor(c, ld, f"[[load]] #{i + 1}")) for i, ld in enumerate(c.scene.loads)
@@ -395,9 +405,7 @@ def dynamic_setup(c: Composed) -> DynamicSetup:
         dead = dead + c.built.external_force
     gravity = _gravity(c)
     timed, actuators = _drives(c)
-    motions = [Motion(_per_node(c, mo, f"[[prescribed]] #{i + 1}", "displacement"),
-                      _factor(c, mo, f"[[prescribed]] #{i + 1}"))
-               for i, mo in enumerate(c.scene.prescribed)]
+    motions = [_motion(c, i, mo) for i, mo in enumerate(c.scene.prescribed)]
     strikers = _strikers(c)
     for i, (sk, table) in enumerate(zip(strikers, c.scene.sections.get("striker", ()), strict=True)):
         v0[sk.node] = _vector(c.scene, table["v0"], s.dim, f"[[striker]] #{i + 1} v0", pad=True)

@@ -22,7 +22,7 @@ Layout::
                      found with the shape so that they carry it (Levenberg–Marquardt)
     [[support]]      nodes = "SET" (or indices), fix = ["x", "y", "z"]
     [[cluster]]      nodes = [path], axial_stiffness, rest_length | prestrain, friction (0), name: one cable through
-                     the path's inner nodes as pulleys, with capstan friction μ (dynamic only) (docs/physics.md §15)
+                     the path's inner nodes as pulleys, with capstan friction μ (docs/physics.md §15)
     [[load]]         nodes, force = [fx, fy, fz] per node [N] (static: scaled by λ; dynamic: constant);
                      dead = true: not scaled by λ (static), settled under with initial = "static" (dynamic);
                      dynamic: history = { t, value } or sine = { amplitude, frequency }, a factor in time
@@ -32,7 +32,8 @@ Layout::
     [[striker]]      dynamic: mass, v0 = [vx, vy, vz], nodes it strikes, stiffness, face = "plane" | "sphere",
                      normal, radius, gap (its face's distance from the nearest node at the start)
     [[prescribed]]   static: nodes + displacement = [dx, dy, dz] [m] scaled by λ, or pattern = "NAME" of the builder;
-                     dynamic: nodes + displacement times history = { t, value } or sine (base excitation)
+                     dynamic: nodes + displacement, or acceleration [m/s²] (from rest), times history =
+                     { t, value } or sine (base excitation)
     [[actuator]]     members (a set or indices); static: strain (rest lengths l̄ (1 + λ strain)); dynamic:
                      rest_length = { t, value } or sine = { amplitude, frequency } (a factor on l̄ in time)
     [impact]         dynamic, optional: v0 [m/s] on nodes (default "impact") along direction; mode = "double" also
@@ -158,7 +159,8 @@ LOAD_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "force": ((lis
                      "dead": ((bool,), False, None), "history": ((dict,), OPTIONAL, _history),
                      "sine": ((dict,), OPTIONAL, _sine)}
 GRAVITY_SCHEMA: Spec = {"g": ((list,), None, numbers())}
-MOTION_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "displacement": ((list,), None, numbers()),
+MOTION_SCHEMA: Spec = {"nodes": ((str, int, list), None, node_ref), "displacement": ((list,), OPTIONAL, numbers()),
+                       "acceleration": ((list,), OPTIONAL, numbers()),
                        "history": ((dict,), OPTIONAL, _history), "sine": ((dict,), OPTIONAL, _sine)}
 STRIKER_SCHEMA: Spec = {"mass": (NUM, None, positive), "v0": ((list,), None, numbers()),
                         "nodes": ((str, int, list), None, node_ref), "stiffness": (NUM, None, positive),
@@ -507,6 +509,8 @@ def parse_scene(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
 def _cross_checks(scene: Scene) -> None:
     """Checks that involve several tables."""
     for i, p in enumerate(scene.prescribed):
+        if scene.kind.name == "dynamic":  # a motion: checked with the other drives
+            continue
         if ("pattern" in p) == ("displacement" in p):
             raise scene.error(f"[prescribed #{i + 1}]", "give either pattern = \"NAME\" or nodes + displacement")
         if "displacement" in p and "nodes" not in p:
@@ -591,14 +595,23 @@ def _drive_tables_check(scene: Scene) -> None:
         if ld["dead"] and ("history" in ld or "sine" in ld):
             raise scene.error(f"[[load]] #{i + 1} dead", "a dead load is constant; remove history or sine")
     for i, mo in enumerate(scene.prescribed):
-        if ("history" in mo) == ("sine" in mo):
-            raise scene.error(f"[[prescribed]] #{i + 1}", "a dynamic motion needs history = { t, value } or sine = "
-                                                          "{ amplitude, frequency } (a factor on its displacement)")
+        _motion_check(scene, i, mo)
     for i, a in enumerate(scene.sections["actuator"]):
         if ("rest_length" in a) == ("sine" in a) or "strain" in a:
             raise scene.error(f"[[actuator]] #{i + 1}", "a dynamic actuator needs rest_length = { t, value } or "
                                                         "sine = { amplitude, frequency } (a factor on the rest "
                                                         "length), not strain")
+
+
+def _motion_check(scene: Scene, i: int, mo: Mapping[str, Any]) -> None:
+    """A dynamic [[prescribed]] table: a displacement or an acceleration pattern, and one factor."""
+    if ("displacement" in mo) == ("acceleration" in mo):
+        raise scene.error(f"[[prescribed]] #{i + 1}", "a dynamic motion needs displacement = [...] or "
+                                                      "acceleration = [...] (base excitation), not both")
+    if ("history" in mo) == ("sine" in mo):
+        raise scene.error(f"[[prescribed]] #{i + 1}", "a dynamic motion needs history = { t, value } or sine = "
+                                                      "{ amplitude, frequency } (a factor on its displacement "
+                                                      "or acceleration)")
 
 
 def _modal_check(scene: Scene) -> None:

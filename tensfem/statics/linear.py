@@ -13,7 +13,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from ..errors import SolverError
-from ..linalg import Factorization, SymbolicCache, factorize, lowest_eigenvalue
+from ..linalg import Factorization, SymbolicCache, factorize, factorize_lu, lowest_eigenvalue
 
 __all__ = ["Linear", "SolverCounter", "negative_count", "null_direction"]
 
@@ -34,12 +34,14 @@ class SolverCounter:
 class Linear:
     """K_ff (and the load-derivative vector q) at one point, factorized once."""
 
-    def __init__(self, K: sp.csr_matrix | FloatArray, q: FloatArray, counter: SolverCounter) -> None:
+    def __init__(self, K: sp.csr_matrix | FloatArray, q: FloatArray, counter: SolverCounter,
+                 symmetric: bool = True) -> None:
         self.K = K
         self.q = q
         self.fact: Factorization | None
-        try:
-            self.fact = factorize(K, method=counter.method, cache=counter.cache)  # type: ignore[arg-type]
+        try:  # a tangent that is not symmetric (pulleys slipping with friction) takes an LU
+            self.fact = (factorize(K, method=counter.method, cache=counter.cache) if symmetric  # type: ignore[arg-type]
+                         else factorize_lu(K))
             counter.n += 1
             counter.by_method[self.fact.method] = counter.by_method.get(self.fact.method, 0) + 1
         except SolverError:

@@ -154,7 +154,9 @@ class _Tracer:
         self.counter = SolverCounter(solver)
         n_free = problem.assembler.free_dofs.size  # a tangent that will be factorized densely is built dense
         self.dense = solver == "dense" or (solver == "auto" and n_free <= DENSE_LIMIT)
-        self.stability = stability
+        # pulleys with friction make the tangent not symmetric: no inertia, hence no stability analysis
+        self.symmetric = problem.assembler.capstan is None
+        self.stability = stability and self.symmetric
         self.locate_events = locate_events
         self.branch_switch = branch_switch
         self.events = tuple(events)
@@ -164,7 +166,9 @@ class _Tracer:
         self._k_max = float(np.max(st.axial_stiffness / st.rest_length))
         self._l_max = float(st.rest_length.max())
         self._sqrt_n = math.sqrt(st.n_members)
-        self.has_state = st.law_set.has_state
+        self.has_state = problem.assembler.has_state  # a law's, or the slid lengths of pulleys with friction
+        # the members whose own law has a state (yield and rupture events; not a pulley's slid length)
+        self.stateful = np.array([law.has_state for law in st.laws], dtype=bool)[st.law]
         self.psi2 = controller.psi2()
         self.points = _Points()
         self.n_rejected = 0
@@ -190,7 +194,7 @@ class _Tracer:
                                                                                    Linear]:
         R, f_full, st = self.problem.residual(u, lam, law_state)
         K, q = self.problem.tangent(u, lam, st, dense=self.dense)
-        return R, f_full, st, Linear(K, q, self.counter)
+        return R, f_full, st, Linear(K, q, self.counter, self.symmetric)
 
     def correct(self, start: StepStart, pred: FloatArray, ds: float) -> _Step | None:
         """Newton corrector from the predicted point; None when it does not converge."""
@@ -242,7 +246,7 @@ class _Tracer:
         if not self.has_state:
             return False
         s = self.problem.assembler.structure
-        began = np.flatnonzero(_began(start.law_state, res.start.law_state, s.n_members))
+        began = np.flatnonzero(_began(start.law_state, res.start.law_state, s.n_members) & self.stateful)
         return any(s.laws[int(s.law[m])].state_event == "rupture" for m in began)
 
     def step_with_cutbacks(self, start: StepStart, lin: Linear, t_new: FloatArray, ds: float, ds_min: float
@@ -475,11 +479,12 @@ class _Tracer:
         if not self.has_state:
             return
         s = self.problem.assembler.structure
-        began = _began(start.law_state, result.start.law_state, s.n_members)
+        began = _began(start.law_state, result.start.law_state, s.n_members) & self.stateful
         if not began.any():
             return
         loc = (self.locate(start, lin, t_new, result.ds,
-                           lambda r: not np.any(_began(start.law_state, r.start.law_state, s.n_members)))
+                           lambda r: not np.any(_began(start.law_state, r.start.law_state, s.n_members)
+                                                & self.stateful))
                if self.locate_events else None)
         at, where = (loc, "located by bisection") if loc is not None else (result, "at the end of the step")
         for kind in dict.fromkeys(s.laws[int(i)].state_event for i in s.law[began]):

@@ -52,12 +52,6 @@ TINY_PATTERN = 1e-150
 RIGID_CHECK_LIMIT = 3_000_000
 
 
-def _refuse_friction(s: Structure) -> None:
-    if np.any(s.cluster_friction > 0):
-        raise ValidationError("StaticProblem.structure", "friction at a cluster's pulleys runs in dynamics only "
-                              "(the statics' tangent of slipping pulleys, which is not symmetric, is not built)")
-
-
 @dataclass(frozen=True)
 class StaticProblem:
     """Structure + loading for path-following.
@@ -111,7 +105,6 @@ class StaticProblem:
     def __post_init__(self) -> None:
         self._by_name()
         s = self.structure
-        _refuse_friction(s)
         shape = (s.n_nodes, s.dim)
         for name in ("load", "prescribed", "x0", "dead_load"):
             v = getattr(self, name)
@@ -181,6 +174,10 @@ class StaticProblem:
             raise ValidationError("StaticProblem.actuation", f"members of law {s.laws[stateful[0]].type_name!r} "
                                                              "cannot be actuated (their force is not a function of "
                                                              "the strain alone)")
+        cap = s.cluster_map.capstan(s.axial_stiffness) if s.cluster_map is not None else None
+        if cap is not None and np.any(arr[cap.members] != 0):
+            raise ValidationError("StaticProblem.actuation", "a cluster with friction at its pulleys cannot be "
+                                                             "actuated yet (actuate a frictionless one)")
         arr.setflags(write=False)
         object.__setattr__(self, "actuation", arr if np.any(arr != 0) else None)
 
