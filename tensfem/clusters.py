@@ -262,37 +262,20 @@ class _Segments:
                   mu: float) -> list[SlipRun]:
         """The taut runs of segments joined by slipping pulleys (``mode`` ±1), with what their tangent needs."""
         out = []
-        j, n = 0, mode.size
-        while j < n:
-            if mode[j] == 0:
-                j += 1
-                continue
-            b = j
-            while b < n and mode[b] != 0:
-                b += 1
+        for j, b in _slipping(mode):
             seg = slice(j, b + 1)
             c = np.exp(np.concatenate([[0.0], np.cumsum(mode[j:b] * self.bound[j:b])]))
             t = self.tensions(lbar)[seg]
             out.append(SlipRun(path[seg], nodes[j:b + 2], d[seg], self.length[seg], lbar[seg], c, float(t[0]),
                                self.ea, np.asarray(mu * mode[j:b], dtype=np.float64)))
-            j = b
         return out
 
     def _groups(self, mode: NDArray[np.int64], u_old: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
         """The slid lengths with the pulleys of ``mode`` slipping (±1) and the others stuck at ``u_old``, and which
         slipping pulleys are in a slack run (no tension to bound)."""
         u, slack = u_old.copy(), np.zeros(u_old.size, dtype=bool)
-        j, n = 0, mode.size
-        while j < n:
-            if mode[j] == 0:
-                j += 1
-                continue
-            b = j
-            while b < n and mode[b] != 0:
-                b += 1
-            # segments j..b slip together; pulleys j..b−1 slip
+        for j, b in _slipping(mode):  # segments j..b slip together; pulleys j..b−1 slip
             u[j:b], slack[j:b] = self._run(j, b, mode[j:b], u_old)
-            j = b
         return u, slack
 
     def _run(self, a: int, b: int, mode: NDArray[np.int64], u_old: FloatArray) -> tuple[FloatArray, bool]:
@@ -307,6 +290,23 @@ class _Segments:
         into = u_old[a - 1] if a > 0 else 0.0
         u = into + np.cumsum(self.rest0[a:b] - lbar[:-1])
         return u, bool(lbar[0] >= length[0])
+
+
+def _slipping(mode: NDArray[np.int64]) -> list[tuple[int, int]]:
+    """The runs of slipping pulleys (``mode`` ≠ 0) as (first, one past the last): pulleys j..b−1 join segments
+    j..b."""
+    runs = []
+    j, n = 0, mode.size
+    while j < n:
+        if mode[j] == 0:
+            j += 1
+            continue
+        b = j
+        while b < n and mode[b] != 0:
+            b += 1
+        runs.append((j, b))
+        j = b
+    return runs
 
 
 def _rest_at_ratios(length: FloatArray, c: FloatArray, ea: float, total: float) -> FloatArray:

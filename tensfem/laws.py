@@ -228,9 +228,9 @@ class YieldingBar(MemberLaw):
     (t_y = EA ε_y, the same both ways; docs/physics.md §14).
 
     The internal state has two parts: the permanent elongation p [m], of either sign, and the work W [J] that
-    plastic flow has dissipated. The bar is elastic, t = k (s − p), while |s − p| ≤ ε_y l̄, and flows at ±t_y beyond
-    (p follows s ∓ ε_y l̄; tangent 0). Each increment of p dissipates t_y |Δp|, which W accumulates: under reversed
-    loading the dissipation is not a function of p alone, hence the second part.
+    plastic flow has dissipated. The bar is elastic, t = k (s − p), while abs(s − p) ≤ ε_y l̄, and flows at ±t_y
+    beyond (p follows s ∓ ε_y l̄; tangent 0). Each increment of p dissipates t_y abs(Δp), which W accumulates: under
+    reversed loading the dissipation is not a function of p alone, hence the second part.
     """
 
     yield_strain: float

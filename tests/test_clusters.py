@@ -243,6 +243,25 @@ def test_a_dynamically_actuated_cluster_closes_its_energy_audit() -> None:
     assert np.abs(total - total[0]).max() < 1e-4 * np.abs(drives).max()
 
 
+def test_the_fused_kernel_actuates_clusters_with_the_numpy_bits() -> None:
+    pytest.importorskip("numba")
+    from tensfem.dynamics import Damping
+    from tensfem.dynamics.drives import Actuator, Sine, Table
+
+    # the ring drawn in as a whole, one segment of an open cluster driven alone, and a plain cable actuated too
+    s = _clustered_prism("base").with_cluster([3, 1, 2], name="open")
+    plain = np.setdiff1d(s.member_set("cables"), np.concatenate(s.clusters))[:1]
+    model = TrussModel(s, gravity=[0.0, 0.0, -9.81], damping=Damping(mass=100.0),
+                       actuators=[Actuator(s.member_set("ring"), Table([0.0, 5e-4], [1.0, 0.96])),
+                                  Actuator(s.member_set("open")[:1], Sine(0.02, 2000.0, offset=1.0)),
+                                  Actuator(plain, Sine(0.01, 3000.0, offset=1.0))])
+    runs = [simulate(model, s.nodes, None, 5e-4, backend=b, check_every=7, record=Recorder(20, ("x", "v")))
+            for b in ("numpy", "numba")]
+    assert runs[1].backend == "numba" and np.abs(runs[0].energy[-1, 8]) > 0  # the actuators did work
+    for field in ("x", "v", "energy"):
+        assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), field
+
+
 @pytest.mark.parametrize(("path", "problem"), [
     ([0, 3, 4], "joined by a bar"), ([0, 0, 1], "follows itself"), ([0, 1], "at least three"),
 ])

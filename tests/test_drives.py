@@ -89,7 +89,7 @@ def _driven_prism() -> tuple[TrussModel, tf.Structure, np.ndarray]:
 def test_energy_balance_of_a_damped_loaded_actuated_prism_holds_to_1e_6():
     model, s, v0 = _driven_prism()
     tr = simulate(model, s.nodes, v0, 1e-3, safety=0.05, check_every=20, backend="auto")
-    assert tr.backend == "numpy" and tr.status == 0
+    assert tr.status == 0
     e = tr.energy
     scale = np.abs(e[:, [0, 4, 5, 6, 8]]).max()  # kinetic, stored, damped, work, drives
     assert e[-1, 5] > 0.01 * scale and np.abs(e[-1, 8]) > 0.01 * scale  # every part at work
@@ -127,11 +127,14 @@ def test_numba_runs_actuators_with_the_numpy_bits():
     assert np.array_equal(runs[0].recorded("strain_peak"), runs[1].recorded("strain_peak"))
 
 
-def test_numba_declines_member_damping_of_actuated_structures():
+def test_numba_damps_actuated_structures_through_their_members_with_the_numpy_bits():
     pytest.importorskip("numba")
-    model, s, v0 = _driven_prism()  # β and dashpots with actuators
-    with pytest.raises(tf.ValidationError, match="does not damp actuated structures through their members"):
-        simulate(model, s.nodes, v0, 1e-5, backend="numba")
+    model, s, v0 = _driven_prism()  # β and dashpots with actuators: each half stage at its own time
+    runs = [simulate(model, s.nodes, v0, 5e-4, backend=b, check_every=7, record=Recorder(20, ("x", "v")))
+            for b in ("numpy", "numba")]
+    assert runs[1].backend == "numba" and runs[0].energy[-1, 5] > 0  # the members damped
+    for field in ("x", "v", "energy"):
+        assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), field
 
 
 def test_numba_runs_motions_with_damping_friction_actuators_and_stateful_laws_with_the_numpy_bits():
@@ -440,3 +443,13 @@ def test_numba_runs_acceleration_records_with_the_numpy_bits():
     assert runs[1].backend == "numba" and np.abs(runs[0].energy[-1, 8]) > 0  # the table did work
     for field in ("x", "v", "energy"):
         assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), field
+
+
+def test_the_audit_of_a_member_damped_actuated_prism_converges_at_second_order():
+    # the closing half velocity stage takes the actuated rest lengths of the step's end
+    model, s, v0 = _driven_prism()
+    miss = []
+    for safety in (0.1, 0.05):
+        e = simulate(model, s.nodes, v0, 1e-3, safety=safety, check_every=1).energy
+        miss.append(np.abs(e[:, 2] - e[0, 2]).max())
+    assert 3.0 < miss[0] / miss[1] < 5.5

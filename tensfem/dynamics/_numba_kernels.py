@@ -184,18 +184,44 @@ def cluster_forces(x, members, k, rest, cl_members, cl_ptr, cl_share, cl_cable, 
     (``cl_share``, computed once by the stepper with numpy's operations) of the cluster's elongation
     Σ (l_s − l̄_s), summed in path order from zero as numpy's ``bincount`` sums it
     (:meth:`tensfem.clusters.ClusterMap.pool`); then its law: a cable's k s where s ≥ 0 (``cl_cable``), else k s."""
+    dynamic = cl_share.shape[0] == 0  # actuated clusters: each segment's share from the rest lengths of now
     for c in range(cl_ptr.shape[0] - 1):
         stretch = 0.0
+        total = 0.0
         for q in range(cl_ptr[c], cl_ptr[c + 1]):
             m = cl_members[q]
             lm = member_length(x, members[m, 0], members[m, 1])
             ll[m] = lm
             stretch += lm - rest[m]
+            total += rest[m]
         taut_only = cl_cable[c]
         for q in range(cl_ptr[c], cl_ptr[c + 1]):
             m = cl_members[q]
-            sm = cl_share[q] * stretch
+            sm = (rest[m] / total if dynamic else cl_share[q]) * stretch
             t[m] = 0.0 if (taut_only and sm < 0.0) else k[m] * sm
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def cluster_pool(x, members, rest, cl_members, cl_ptr, cl_cable, se, pl):  # pragma: no cover - jitted
+    """Each clustered segment's share of its cluster's stretch (zero where a cable cluster is slack) into ``se``
+    and of its cluster's length into ``pl``, with the shares l̄_s/l̄_c of the rest lengths of now: the numpy path's
+    ``ClusterMap.pool`` of the stretches and the lengths (``TrussModel.drive_rate``)."""
+    for c in range(cl_ptr.shape[0] - 1):
+        stretch = 0.0
+        length = 0.0
+        total = 0.0
+        for q in range(cl_ptr[c], cl_ptr[c + 1]):
+            m = cl_members[q]
+            lm = member_length(x, members[m, 0], members[m, 1])
+            stretch += lm - rest[m]
+            length += lm
+            total += rest[m]
+        for q in range(cl_ptr[c], cl_ptr[c + 1]):
+            m = cl_members[q]
+            share = rest[m] / total
+            sm = share * stretch
+            se[m] = 0.0 if (cl_cable[c] and sm < 0.0) else sm
+            pl[m] = share * length
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
@@ -528,6 +554,18 @@ def velocity_stage(x, v, f, members, code, k, rest, inv_m, free, first, tau, has
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
+def stage_at(t_stage, act, am, aptr, akind, aprm, atptr, at, av, rest0, ea, x, v, f, members, code, k, rest, inv_m,
+             free, first, tau, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc,
+             geometry, friction, gp, gn, gk, mu, reg):  # pragma: no cover - jitted
+    """``velocity_stage`` at time ``t_stage``: where it computes the members' damping geometry of actuated
+    members, with their rest lengths of that time (the numpy path's model clock)."""
+    if act and visc and geometry:
+        actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, t_stage)
+    velocity_stage(x, v, f, members, code, k, rest, inv_m, free, first, tau, has_mass, mass_factor, visc, dash, beta,
+                   dof_mass, damped, ke, a0, a1, vt, ve, vc, geometry, friction, gp, gn, gk, mu, reg)
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere,
                    sk_radius):  # pragma: no cover - jitted
     """The ground's and the strikers' penalty forces, after the members' (the numpy path's order)."""
@@ -637,10 +675,11 @@ def actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, t):  # pra
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def actuator_rate(rate, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av,
-                  t):  # pragma: no cover - jitted
+def actuator_rate(rate, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, t, se,
+                  pl):  # pragma: no cover - jitted
     """``rate`` plus the actuators' power Σ (∂U/∂l̄) l̄⁰ φ'(t), ∂U/∂l̄ = U/l̄ − t_axial l/l̄, each actuator's sum in its
-    members' order (the numpy path's ``TrussModel.drive_rate``; linear members and cables)."""
+    members' order (the numpy path's ``TrussModel.drive_rate``; linear members and cables). A clustered segment
+    (code 4) takes its cluster's stretch and length shares from ``se`` and ``pl`` (``cluster_pool``)."""
     for j in range(akind.shape[0]):
         tt, vv = at[atptr[j]:atptr[j + 1]], av[atptr[j]:atptr[j + 1]]
         phi = factor_value(akind[j], aprm[j], tt, vv, t, False)
@@ -649,12 +688,17 @@ def actuator_rate(rate, x, members, code, rest0, ea, am, aptr, akind, aprm, atpt
             m = am[q]
             r = rest0[m] * phi
             km = ea[m] / r
-            lm = member_length(x, members[m, 0], members[m, 1])
-            sm = lm - r
-            taut = code[m] == 0 or sm >= 0.0
-            se = sm if taut else 0.0
-            u = 0.5 * km * se * se
-            force = km * sm if taut else 0.0
+            if code[m] == 4:
+                lm = pl[m]
+                u = 0.5 * km * se[m] * se[m]
+                force = km * se[m]
+            else:
+                lm = member_length(x, members[m, 0], members[m, 1])
+                sm = lm - r
+                taut = code[m] == 0 or sm >= 0.0
+                sem = sm if taut else 0.0
+                u = 0.5 * km * sem * sem
+                force = km * sm if taut else 0.0
             term = (u / r - force * lm / r) * rest0[m]
             acc = term if q == aptr[j] else acc + term
         rate = rate + acc * factor_value(akind[j], aprm[j], tt, vv, t, True)
@@ -718,16 +762,18 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
     rest lengths of time ``tcur`` and on a copy of the law state: like the numpy path's trial state, the pass
     commits none."""
     g = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
+    if act:  # the actuated rest lengths of time tcur (the next force evaluation sets its own)
+        actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)
     if mov:
         mf[:] = 0.0
-        if act:
-            actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)
         trial = plastic.copy() if special else plastic
         member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members,
                       cl_ptr, cl_share, cl_cable, trial)
         g = motion_rate(g, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, tcur)
     if act:
-        g = actuator_rate(g, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)
+        if cl_ptr.shape[0] > 1:  # t and ll are scratch here: the clusters' shares of stretch and length
+            cluster_pool(x, members, rest, cl_members, cl_ptr, cl_cable, t, ll)
+        g = actuator_rate(g, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur, t, ll)
     return g
 
 
@@ -752,10 +798,10 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     for _ in range(n_steps):
         ts = tcur  # the time of the coming kick: the drifts so far advance it
         if stage:  # half a velocity stage before the symplectic step (docs/physics.md §13); the stage that ended
-            # the previous step left the members' geometry at these positions
-            velocity_stage(x, v, f, members, code, k, rest, inv_m, free, True, tau, has_mass, mass_factor, visc,
-                           dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, not geo, friction, gp, gn, gk, mu,
-                           reg)
+            # the previous step left the members' geometry at these positions (and this time)
+            stage_at(tcur, act, am, aptr, akind, aprm, atptr, at, av, rest0, ea, x, v, f, members, code, k, rest,
+                     inv_m, free, True, tau, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt,
+                     ve, vc, not geo, friction, gp, gn, gk, mu, reg)
         o = 0
         while o < n_ops:
             c = coefs[o] * h
@@ -785,10 +831,10 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                 o += 2
             else:
                 o += 1
-        if stage:  # and half a velocity stage after it
-            velocity_stage(x, v, f, members, code, k, rest, inv_m, free, False, tau, has_mass, mass_factor, visc,
-                           dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, True, friction, gp, gn, gk, mu,
-                           reg)
+        if stage:  # and half a velocity stage after it, at the step's end
+            stage_at(tcur + h, act, am, aptr, akind, aprm, atptr, at, av, rest0, ea, x, v, f, members, code, k,
+                     rest, inv_m, free, False, tau, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0,
+                     a1, vt, ve, vc, True, friction, gp, gn, gk, mu, reg)
             geo = True
         tcur += h
         # ∂E/∂t over the step by the trapezoidal rule (the numpy path's operations; it stays 0 without drives)

@@ -177,7 +177,10 @@ class NumpyStepper(_LocatedBreaks):
         g0 = self._drive_rate(s) if driven else 0.0
         if self.model.has_velocity_stage:  # Strang: half a velocity stage, the symplectic step, half a stage
             s = self._stage(s, 0.5 * h, True)
-            s = self._stage(self.scheme.step(s, h, accel, driven, place), 0.5 * h, False)
+            s = self.scheme.step(s, h, accel, driven, place)
+            if driven:  # the closing half stage is at the step's end: actuated rest lengths of that time
+                self.model.set_time(s.t)
+            s = self._stage(s, 0.5 * h, False)
         else:
             s = self.scheme.step(s, h, accel, driven, place)
         if driven:  # ∂E/∂t over the step by the trapezoidal rule
@@ -325,10 +328,12 @@ def _striker_arrays(model: TrussModel) -> tuple[Any, ...]:
 CLUSTERED = 4
 
 
-def _cluster_arrays(s: Any, code: NDArray[np.int64]) -> tuple[Any, ...]:
+def _cluster_arrays(s: Any, code: NDArray[np.int64], actuated: NDArray[np.int64]) -> tuple[Any, ...]:
     """The member codes with clustered segments marked CLUSTERED, and the clusters for the kernel: their members
     in path order, the offsets of each cluster (CSR), each segment's share l̄_s/l̄_c (the operation
-    :meth:`~tensfem.clusters.ClusterMap.pool` does) and whether each cluster's law is a cable's (else linear)."""
+    :meth:`~tensfem.clusters.ClusterMap.pool` does; empty when an actuator moves a clustered segment: the kernel
+    then computes the shares of the rest lengths of each moment) and whether each cluster's law is a cable's (else
+    linear)."""
     c = s.cluster_map
     if c is None:
         return (code, np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(0),
@@ -336,7 +341,7 @@ def _cluster_arrays(s: Any, code: NDArray[np.int64]) -> tuple[Any, ...]:
     marked = code.copy()
     marked[c.members] = CLUSTERED
     ptr = np.append(c.first, c.members.size).astype(np.int64)
-    share = c.shares(s.rest_length)
+    share = np.zeros(0) if np.any(c.mask[actuated]) else c.shares(s.rest_length)
     return (np.ascontiguousarray(marked), np.ascontiguousarray(c.members), ptr, np.ascontiguousarray(share),
             np.ascontiguousarray(code[c.members[c.first]] == CABLE))
 
@@ -371,7 +376,9 @@ class NumbaStepper(_LocatedBreaks):
         tab = np.flatnonzero(code == TABULATED).astype(np.int64)
         yl = np.flatnonzero((code == YIELDING) | (code == BREAKING)).astype(np.int64)
         bk = np.flatnonzero(code == BUCKLING).astype(np.int64)
-        marked, *clusters = _cluster_arrays(s, code)
+        actuated = np.concatenate([np.asarray(a.members, dtype=np.int64) for a in model.actuators] +
+                                  [np.zeros(0, dtype=np.int64)])
+        marked, *clusters = _cluster_arrays(s, code, actuated)
         # actuated members: the kernel updates working copies of k and l̄ at every force evaluation
         self._act = (*_actuator_arrays(model), *_motion_arrays(model))
         self._model = self.model = model
@@ -475,12 +482,8 @@ def _why_not_fused_actuators(model: TrussModel) -> str | None:
         return None
     s = model.structure
     m = np.concatenate([np.asarray(a.members, dtype=np.int64) for a in model.actuators])
-    if s.clusters:
-        return "the fused kernel does not actuate clustered cables yet (the numpy stepper does)"
     if not np.all(np.isin(s.law_set.kernel_arrays()[0][m], (LINEAR, CABLE))):
         return "the fused kernel actuates members of the linear and cable laws only"
-    if model.damping is not None and (model.damping.stiffness > 0 or np.any(model.dashpots > 0)):
-        return "the fused kernel does not damp actuated structures through their members yet (mass damping it does)"
     return None
 
 

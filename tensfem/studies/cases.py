@@ -8,6 +8,7 @@ planar rigid motions removed), the two-string's centre node moves transversally 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -96,13 +97,25 @@ def prism_law(eps_max: float = 0.95, step: float = 0.0025, eps_cut: float = _TAB
 
     The regularisation keywords are those of :class:`~tensfem.laws.TabulatedLaw`.
     """
+    eps, force, height = _prism_samples(float(eps_max), float(step))
+    law = TabulatedLaw(eps, force, eps_cut=eps_cut, regularization=regularization,  # type: ignore[arg-type]
+                       lock_factor=lock_factor, min_slope_factor=min_slope_factor, lock_strain=lock_strain)
+    return law, height
+
+
+@functools.lru_cache(maxsize=16)
+def _prism_samples(eps_max: float, step: float) -> tuple[FloatArray, FloatArray, float]:
+    """The traced t-prism curve's samples (ε, F) and the prism's height, traced once per process for each
+    (ε_max, step) and shared, read-only, by every scene and study that takes the law (composing a chain scene
+    traced it each time: 0.2 s; issue 29)."""
     p = prism()
     c = trace_prism(p, eps_max=eps_max, step=step)
     if c.path.status != 0:
         raise ValidationError("chain.law", f"the prism curve could not be traced: {c.path.message}")
-    law = TabulatedLaw(c.eps, c.force, eps_cut=eps_cut, regularization=regularization,  # type: ignore[arg-type]
-                       lock_factor=lock_factor, min_slope_factor=min_slope_factor, lock_strain=lock_strain)
-    return law, p.height
+    eps, force = np.array(c.eps, dtype=np.float64), np.array(c.force, dtype=np.float64)
+    eps.setflags(write=False)
+    force.setflags(write=False)
+    return eps, force, float(p.height)
 
 
 @dataclass(frozen=True)
