@@ -425,6 +425,9 @@ def test_a_motion_is_a_displacement_or_an_acceleration(tmp_path):
         (tmp_path / "m.toml").write_text(text)
         with pytest.raises(SceneError, match=r"displacement = \[\.\.\.\] or acceleration"):
             load_scene(tmp_path / "m.toml")
+    (tmp_path / "z.toml").write_text(BASE.replace("displacement = [0.01]", "acceleration = [0.0]"))
+    with pytest.raises(SceneError, match=r"\[\[prescribed\]\] #1 acceleration: must not be zero"):
+        tf.run_scene(str(tmp_path / "z.toml"), out=None, plots_enabled=False)
 
 
 def test_numba_runs_acceleration_records_with_the_numpy_bits():

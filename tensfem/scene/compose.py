@@ -342,9 +342,11 @@ def _motion(c: Composed, i: int, mo: Mapping[str, Any]) -> Motion:
     times the factor integrated twice from rest (base excitation by an acceleration record)."""
     key = f"[[prescribed]] #{i + 1}"
     factor = _factor(c, mo, key)
-    if "acceleration" in mo:
-        return Motion(_per_node(c, mo, key, "acceleration"), Twice(factor))  # type: ignore[arg-type]
-    return Motion(_per_node(c, mo, key, "displacement"), factor)
+    name = "acceleration" if "acceleration" in mo else "displacement"
+    pattern = _per_node(c, mo, key, name)
+    if not np.any(pattern != 0):
+        raise c.scene.error(f"{key} {name}", "must not be zero on every node it names")
+    return Motion(pattern, Twice(factor) if name == "acceleration" else factor)  # type: ignore[arg-type]
 
 
 def _drives(c: Composed) -> tuple[list[TimedLoad], list[Actuator]]:
