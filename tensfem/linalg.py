@@ -5,7 +5,8 @@ dominates); MKL PARDISO's Cholesky L Lᵀ when MKL is installed (``tensfem[pardi
 every eigenvalue positive, and an L D Lᵀ where the matrix is not positive definite; CHOLMOD's simplicial L D Lᵀ
 when scikit-sparse is installed; scipy's SuperLU with symmetric ordering otherwise. Every path reports the
 inertia (counts of negative, zero and positive pivots) by Sylvester's law of inertia: a congruence
-P K Pᵀ = L D Lᵀ keeps the signs of the eigenvalues.
+P K Pᵀ = L D Lᵀ keeps the signs of the eigenvalues. A tangent that is not symmetric (pulleys slipping with
+friction) takes ``factorize_lu`` instead, which solves but gives no inertia.
 
 A :class:`SymbolicCache` (one per equilibrium path: the tangent's pattern never changes) keeps the symbolic
 analyses of the pattern, so that each factorization is numeric only: PARDISO's analysed handles

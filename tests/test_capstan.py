@@ -224,7 +224,7 @@ def test_a_hauled_cable_slips_at_the_capstan_ratio_in_statics_at_newtons_rate() 
     assert path.success and path.iterations[1:].max() <= 3  # the consistent tangent
     t = path.member_force[1:]
     assert t[:, 1] / t[:, 0] == pytest.approx(np.full(len(t), E_HALF), rel=1e-10)
-    assert path.lowest_eigenvalue.size == 0  # no inertia of a tangent that is not symmetric
+    assert path.lowest_eigenvalue.size == 0 and "no stability analysis" in path.message  # no inertia here
     assert path.law_state is not None and path.law_state[-1, 1] > 0  # friction worked
 
 

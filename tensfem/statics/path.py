@@ -587,6 +587,8 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
     log.info("trace_path: %s, step %.4g, %d free DOFs, linear solver %s (dense below %d unknowns), up to %d steps",
              type(controller).__name__, controller.step, problem.n_free, solver, DENSE_LIMIT, max_steps)
     status, message = _run(tr, max_steps, stop, progress)
+    if stability and not tr.stability:
+        message += " (no stability analysis: the tangent of pulleys slipping with friction is not symmetric)"
     log.info("trace_path: %s; %d points, %d rejected steps, %.3g s", message, len(tr.points.lam), tr.n_rejected,
              time.perf_counter() - t0)
     pts = tr.points

@@ -90,6 +90,9 @@ def _joined(legs: list[tuple[float, float, EquilibriumPath]], values: list[float
     done = len(legs) == len(values) - 1 and last.status == 0
     message = (f"went through the schedule {values} in {len(legs)} legs" if done else
                f"leg {len(legs)} of {len(values) - 1} (λ {legs[-1][0]:g} → {legs[-1][1]:g}): {last.message}")
+    note = " (no stability analysis: "
+    if done and note in last.message:  # friction at pulleys: said once, for the whole schedule
+        message += note + last.message.split(note, 1)[1]
     return EquilibriumPath(lam, cat("x"), cat("reactions"), cat("member_force"), cat("iterations"),
                            cat("lowest_eigenvalue"), cat("negative_pivots"), cat("law_state"), _events(legs),
                            0 if done else (last.status if last.status != 0 else -1), message,
