@@ -456,3 +456,13 @@ def test_the_audit_of_a_member_damped_actuated_prism_converges_at_second_order()
         e = simulate(model, s.nodes, v0, 1e-3, safety=safety, check_every=1).energy
         miss.append(np.abs(e[:, 2] - e[0, 2]).max())
     assert 3.0 < miss[0] / miss[1] < 5.5
+
+
+def test_a_huge_motion_stops_the_run_instead_of_overflowing_its_energy_scale():
+    # the audit's scale Σ k (D max φ)² passed the largest float: an OverflowError before the run (issue 34)
+    s = tf.Structure([[0.0], [1.0]], [[0, 1]], "bar", axial_stiffness=1.0, node_mass=[1.0, 1.0],
+                     fixed=[[False], [False]])
+    model = TrussModel(s, motions=[Motion(np.array([[1e300], [0.0]]), Sine(1.0, 1.0))])
+    assert model.load_energy_scale() == math.inf
+    tr = simulate(model, s.nodes, None, 1.0, dt=1e-3)
+    assert tr.status == -1 and "non-finite" in tr.message

@@ -104,3 +104,11 @@ def test_the_law_and_its_scene_table() -> None:
     res = tf.run_scene("tensfem/scenes/bar_cycle.toml", out=None, plots_enabled=False)
     assert res.summary["success"] and res.path.law_state is not None
     assert res.path.law_state[-1, 1] == pytest.approx(10 * 1000.0 * 1e-3 ** 2, rel=1e-12)
+
+
+def test_a_schedule_of_elastic_laws_has_no_law_state():
+    # every leg's law_state is None without a stateful law: joining them failed (issue 34's campaign, session 18)
+    s = tf.Structure([[0.0], [L]], [[0, 1]], "bar", axial_stiffness=K * L, fixed=[[True], [False]])
+    path = trace_schedule(StaticProblem(s, prescribed=np.array([[0.0], [1e-3]])), [0.0, 1.0, -1.0], 0.25)
+    assert path.success and path.law_state is None
+    assert path.member_force[-1, 0] == pytest.approx(-K * 1e-3, rel=1e-12)

@@ -348,15 +348,17 @@ class TrussModel:
         do, the energy audit's scale when a run starts at rest with no energy (E0 = 0); zero without any."""
         X, s = self.structure.nodes, self.structure
         size = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0))) if X.size else 0.0
-        loads = float(np.abs(self.f_ext).sum()) + sum(float(np.abs(np.asarray(tl.force)).sum()) *
-                                                      deviation(tl.factor, 0.0) for tl in self.timed_loads)
-        # an actuator changing rest lengths by a fraction δ against forces up to EA δ does work ≲ EA l̄ δ²
-        actuated = sum(float(np.sum(s.axial_stiffness[np.asarray(a.members)] * s.rest_length[np.asarray(a.members)]))
-                       * deviation(a.factor, 1.0) ** 2 for a in self.actuators)
-        # a motion of amplitude D stretches the members by up to D: work ≲ Σ k D²
-        moved = sum(float(np.sum(s.stiffness)) * (float(np.abs(np.asarray(mo.displacement)).max()) *
-                                                  deviation(mo.factor, 0.0)) ** 2 for mo in self.motions)
-        return loads * size + actuated + moved
+        f64 = np.float64  # numpy floats: a scale past the largest float is inf, not an OverflowError
+        with np.errstate(over="ignore", invalid="ignore"):
+            loads = f64(np.abs(self.f_ext).sum()) + sum(f64(np.abs(np.asarray(tl.force)).sum()) *
+                                                        f64(deviation(tl.factor, 0.0)) for tl in self.timed_loads)
+            # an actuator changing rest lengths by a fraction δ against forces up to EA δ does work ≲ EA l̄ δ²
+            actuated = sum(f64(np.sum(s.axial_stiffness[np.asarray(a.members)] * s.rest_length[np.asarray(a.members)]))
+                           * f64(deviation(a.factor, 1.0)) ** 2 for a in self.actuators)
+            # a motion of amplitude D stretches the members by up to D: work ≲ Σ k D²
+            moved = sum(f64(np.sum(s.stiffness)) * (f64(np.abs(np.asarray(mo.displacement)).max()) *
+                                                    f64(deviation(mo.factor, 0.0))) ** 2 for mo in self.motions)
+            return float(loads * size + actuated + moved)
 
     # ---------------------------------------------------------------- velocity-dependent forces
     @property

@@ -82,8 +82,8 @@ def _joined(legs: list[tuple[float, float, EquilibriumPath]], values: list[float
     keep = [slice(None)] + [slice(1, None)] * (len(legs) - 1)
 
     def cat(name: str) -> Any:
-        parts = [getattr(p, name)[k] for (_, _, p), k in zip(legs, keep, strict=True)]
-        return None if parts[0] is None else np.concatenate(parts)
+        parts = [getattr(p, name) for _, _, p in legs]  # law_state: None for laws without a state
+        return None if parts[0] is None else np.concatenate([v[k] for v, k in zip(parts, keep, strict=True)])
 
     lam = np.concatenate([a + (b - a) * p.load_factor[k] for (a, b, p), k in zip(legs, keep, strict=True)])
     last = legs[-1][2]
