@@ -136,25 +136,26 @@ class Twice:
         return t - float(kt[k]), float(phi[k]), float(slope), float(v[k]), float(d[k])
 
     def __call__(self, t: float) -> float:
+        return self._at(t, False)
+
+    def rate(self, t: float) -> float:
+        return self._at(t, True)
+
+    def _at(self, t: float, rate: bool) -> float:
+        """D(t), or D'(t) with ``rate`` (the fused kernel's ``twice_value`` has the same operations)."""
         a = self.acceleration
         if t <= 0:
             return 0.0
         if isinstance(a, Sine):
             w = 2 * math.pi * a.frequency
+            if rate:
+                return a.offset * t + a.amplitude / w * (math.cos(a.phase) - math.cos(w * t + a.phase))
             return (0.5 * a.offset * t * t + a.amplitude / w * t * math.cos(a.phase)
                     - a.amplitude / (w * w) * (math.sin(w * t + a.phase) - math.sin(a.phase)))
         tau, phi, slope, v, d = self._piece(t)
-        return d + v * tau + 0.5 * phi * tau * tau + slope * tau * tau * tau / 6  # the fused kernel's operations
-
-    def rate(self, t: float) -> float:
-        a = self.acceleration
-        if t <= 0:
-            return 0.0
-        if isinstance(a, Sine):
-            w = 2 * math.pi * a.frequency
-            return a.offset * t + a.amplitude / w * (math.cos(a.phase) - math.cos(w * t + a.phase))
-        tau, phi, slope, v, _ = self._piece(t)
-        return v + phi * tau + 0.5 * slope * tau * tau
+        if rate:
+            return v + phi * tau + 0.5 * slope * tau * tau
+        return d + v * tau + 0.5 * phi * tau * tau + slope * tau * tau * tau / 6
 
 
 def deviation(factor: Factor, about: float) -> float:
