@@ -42,10 +42,10 @@ FloatArray = NDArray[np.float64]
 SOLVERS = METHODS
 
 
-
 def _began(old: FloatArray, new: FloatArray, n_members: int) -> NDArray[np.bool_]:
     """The members whose internal state left zero (a yield of either sign, a rupture), in their own slots."""
     return (new[:n_members] != old[:n_members]) & (old[:n_members] == 0)
+
 
 @dataclass(frozen=True)
 class EquilibriumPath:
