@@ -28,7 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["Capstan", "ClusterMap", "SlipRun", "slip_tangent"]
+__all__ = ["Capstan", "ClusterMap", "SlipRun", "path_nodes", "slip_tangent"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -75,10 +75,9 @@ class ClusterMap:
             return None
         on = np.flatnonzero(self.friction > 0)
         paths = tuple(self.paths[i] for i in on)
-        signs = tuple(_orientation(p, self.ends) for p in paths)
-        nodes = tuple(np.append(np.where(sg > 0, self.ends[p, 0], self.ends[p, 1]),
-                                self.ends[p[-1], 1] if sg[-1] > 0 else self.ends[p[-1], 0]).astype(np.int64)
-                      for p, sg in zip(paths, signs, strict=True))
+        nodes = tuple(path_nodes(p, self.ends) for p in paths)
+        # +1 for a segment whose end 0 → end 1 runs along the path, −1 for one that runs against it
+        signs = tuple(np.where(self.ends[p, 0] == n[:-1], 1.0, -1.0) for p, n in zip(paths, nodes, strict=True))
         return Capstan(paths, signs, nodes, self.friction[on],
                        np.array([float(axial_stiffness[p[0]]) for p in paths]), self.n_members)
 
@@ -136,15 +135,15 @@ class ClusterMap:
         return (g.T @ sp.diags(k_c) @ g).tocsr()
 
 
-def _orientation(path: IntArray, ends: IntArray) -> FloatArray:
-    """+1 for each segment whose end 0 → end 1 runs along the cluster's path, −1 for one that runs against it."""
-    a, b = ends[path[0]], ends[path[1]]
-    node = int(a[0]) if a[0] not in b else int(a[1])  # the path's first node: the end the next segment lacks
-    sign = np.empty(path.size)
-    for j, m in enumerate(path):
-        sign[j] = 1.0 if ends[m, 0] == node else -1.0
-        node = int(ends[m, 1] if sign[j] > 0 else ends[m, 0])
-    return sign
+def path_nodes(path: IntArray, ends: IntArray) -> IntArray:
+    """The nodes a chain of members (a cluster's segments, in path order) runs through, in order; ``ends``: the
+    structure's member ends (n_members, 2)."""
+    a, b = (int(v) for v in ends[path[0]])
+    nodes = [a, b] if b in ends[path[1]] else [b, a]
+    for m in path[1:]:
+        e0, e1 = (int(v) for v in ends[m])
+        nodes.append(e1 if e0 == nodes[-1] else e0)
+    return np.array(nodes, dtype=np.int64)
 
 
 #: relative tolerance on the capstan bound: a pulley at the bound (where the return mapping put it) sticks
@@ -262,11 +261,11 @@ class _Segments:
                   mu: float) -> list[SlipRun]:
         """The taut runs of segments joined by slipping pulleys (``mode`` ±1), with what their tangent needs."""
         out = []
+        t = self.tensions(lbar)
         for j, b in _slipping(mode):
             seg = slice(j, b + 1)
             c = np.exp(np.concatenate([[0.0], np.cumsum(mode[j:b] * self.bound[j:b])]))
-            t = self.tensions(lbar)[seg]
-            out.append(SlipRun(path[seg], nodes[j:b + 2], d[seg], self.length[seg], lbar[seg], c, float(t[0]),
+            out.append(SlipRun(path[seg], nodes[j:b + 2], d[seg], self.length[seg], lbar[seg], c, float(t[j]),
                                self.ea, np.asarray(mu * mode[j:b], dtype=np.float64)))
         return out
 

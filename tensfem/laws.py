@@ -65,7 +65,7 @@ MODULUS_STEPS = 60  # bound on a buckling bar's Newton–bisection steps for its
 
 # kernel branch of each law type (tensfem.dynamics._numba_kernels.member_force)
 LINEAR, CABLE, TABULATED, YIELDING = 0, 1, 2, 3
-BREAKING, BUCKLING = 5, 6  # (4 marks clustered segments in the kernel)
+BREAKING, BUCKLING, YIELDING_BAR = 5, 6, 7  # (4 marks clustered segments in the kernel)
 #: arithmetic–geometric mean steps of :func:`ellipke`: from b₀ = √(1 − m) ≥ 3e-8 (m ≤ 1 − 1e-15) the mean
 #: converges to the last bit in six; a fixed count, so that the fused kernel repeats the very operations
 AGM_STEPS = 10
@@ -115,6 +115,8 @@ class MemberLaw(abc.ABC):
     carries_compression: ClassVar[bool] = True
     #: the static path's event when the internal state starts to grow ("yield"; a breaking cable's "rupture")
     state_event: ClassVar[str] = "yield"
+    #: a one-parameter law's parameter: the fused kernel's table holds it in column 0, and summaries name it
+    parameter: ClassVar[str] = ""
 
     @abc.abstractmethod
     def force(self, stretch: FloatArray, rest: FloatArray, k: FloatArray, state: FloatArray
@@ -134,8 +136,11 @@ class MemberLaw(abc.ABC):
         return np.asarray(k, dtype=np.float64).copy()
 
     def kernel_params(self) -> FloatArray:
-        """The law's row of the fused kernel's parameter table (length 8)."""
-        return np.zeros(N_KERNEL_PARAMS)
+        """The law's row of the fused kernel's parameter table (length 8): its ``parameter`` first, if it has one."""
+        p = np.zeros(N_KERNEL_PARAMS)
+        if self.parameter:
+            p[0] = getattr(self, self.parameter)
+        return p
 
     def kernel_table(self) -> tuple[FloatArray, FloatArray]:
         """Breakpoints (n + 1,) and cubic coefficients (4, n) of a tabulated law; empty for the others."""
@@ -143,7 +148,7 @@ class MemberLaw(abc.ABC):
 
     def describe(self) -> dict[str, Any]:
         """Parameters for summaries (JSON-able)."""
-        return {"type": self.type_name}
+        return {"type": self.type_name, **({self.parameter: getattr(self, self.parameter)} if self.parameter else {})}
 
 
 @dataclass(frozen=True)
@@ -190,6 +195,7 @@ class YieldingCable(MemberLaw):
     yield_strain: float
     code: ClassVar[int] = YIELDING
     type_name: ClassVar[str] = "yielding_cable"
+    parameter: ClassVar[str] = "yield_strain"
     has_state: ClassVar[bool] = True
     carries_compression: ClassVar[bool] = False
 
@@ -213,13 +219,6 @@ class YieldingCable(MemberLaw):
     def dissipated(self, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
         return k * (self.yield_strain * rest) * state
 
-    def kernel_params(self) -> FloatArray:
-        p = np.zeros(N_KERNEL_PARAMS)
-        p[0] = self.yield_strain
-        return p
-
-    def describe(self) -> dict[str, Any]:
-        return {"type": self.type_name, "yield_strain": self.yield_strain}
 
 
 @dataclass(frozen=True)
@@ -234,8 +233,9 @@ class YieldingBar(MemberLaw):
     """
 
     yield_strain: float
-    code: ClassVar[int] = YIELDING
+    code: ClassVar[int] = YIELDING_BAR
     type_name: ClassVar[str] = "yielding_bar"
+    parameter: ClassVar[str] = "yield_strain"
     has_state: ClassVar[bool] = True
     state_width: ClassVar[int] = 2
 
@@ -262,14 +262,6 @@ class YieldingBar(MemberLaw):
     def dissipated(self, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
         return np.asarray(state[:, 1], dtype=np.float64)
 
-    def kernel_params(self) -> FloatArray:
-        """ε_y, and 2 in column 1: the kernel's loop over stateful members tells it from a yielding cable so."""
-        p = np.zeros(N_KERNEL_PARAMS)
-        p[0], p[1] = self.yield_strain, 2.0
-        return p
-
-    def describe(self) -> dict[str, Any]:
-        return {"type": self.type_name, "yield_strain": self.yield_strain}
 
 
 #: a breaking cable's law state while the stepper locates its break: intact, and it cannot break
@@ -290,6 +282,7 @@ class BreakingCable(MemberLaw):
     rupture_strain: float
     code: ClassVar[int] = BREAKING
     type_name: ClassVar[str] = "breaking_cable"
+    parameter: ClassVar[str] = "rupture_strain"
     has_state: ClassVar[bool] = True
     carries_compression: ClassVar[bool] = False
     state_event: ClassVar[str] = "rupture"
@@ -312,14 +305,6 @@ class BreakingCable(MemberLaw):
     def dissipated(self, rest: FloatArray, k: FloatArray, state: FloatArray) -> FloatArray:
         return np.maximum(np.asarray(state, dtype=np.float64), 0.0)
 
-    def kernel_params(self) -> FloatArray:
-        """ε_r, and 1 in column 1: the kernel's loop over stateful members tells it from a yielding cable so."""
-        p = np.zeros(N_KERNEL_PARAMS)
-        p[0], p[1] = self.rupture_strain, 1.0
-        return p
-
-    def describe(self) -> dict[str, Any]:
-        return {"type": self.type_name, "rupture_strain": self.rupture_strain}
 
 
 @dataclass(frozen=True)
@@ -340,6 +325,7 @@ class BucklingBar(MemberLaw):
     bending_stiffness: float
     code: ClassVar[int] = BUCKLING
     type_name: ClassVar[str] = "buckling_bar"
+    parameter: ClassVar[str] = "bending_stiffness"
 
     def __post_init__(self) -> None:
         _positive_parameter(self, "bending_stiffness", " [N·m²]")
@@ -420,13 +406,6 @@ class BucklingBar(MemberLaw):
             u[b] = P * P / (2 * k[b]) + bending
         return u
 
-    def kernel_params(self) -> FloatArray:
-        p = np.zeros(N_KERNEL_PARAMS)
-        p[0] = self.bending_stiffness
-        return p
-
-    def describe(self) -> dict[str, Any]:
-        return {"type": self.type_name, "bending_stiffness": self.bending_stiffness}
 
 
 @dataclass(frozen=True)
@@ -753,7 +732,7 @@ class LawSet:
 
 # The laws the fused kernel implements, by exact type: the kernel dispatches on these and nothing else
 KERNEL_LAWS: dict[type[MemberLaw], int] = {LinearElastic: LINEAR, Cable: CABLE, YieldingCable: YIELDING,
-                                            YieldingBar: YIELDING, TabulatedLaw: TABULATED, BreakingCable: BREAKING,
+                                            YieldingBar: YIELDING_BAR, TabulatedLaw: TABULATED, BreakingCable: BREAKING,
                                             BucklingBar: BUCKLING}
 
 

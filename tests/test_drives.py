@@ -86,6 +86,18 @@ def _driven_prism() -> tuple[TrussModel, tf.Structure, np.ndarray]:
     return model, s, v0
 
 
+def _both_backends(model: TrussModel, x0: np.ndarray, v0: Any, t_end: float, fields: tuple[str, ...] = ("x", "v"),
+                   **kw: Any) -> list[Any]:
+    """The run on the numpy stepper and on the fused kernel: the kernel ran it, and gave the same bits in every
+    recorded field and the audit."""
+    runs = [simulate(model, x0, v0, t_end, backend=b, check_every=7, record=Recorder(20, fields), **kw)
+            for b in ("numpy", "numba")]
+    assert runs[1].backend == "numba"
+    for name in (*("law_states" if f == "law_state" else f for f in fields if f != "strain_peak"), "energy"):
+        assert np.array_equal(getattr(runs[0], name), getattr(runs[1], name)), name
+    return runs
+
+
 def test_energy_balance_of_a_damped_loaded_actuated_prism_holds_to_1e_6():
     model, s, v0 = _driven_prism()
     tr = simulate(model, s.nodes, v0, 1e-3, safety=0.05, check_every=20, backend="auto")
@@ -119,22 +131,16 @@ def test_numba_runs_actuators_with_the_numpy_bits():
                        actuators=[Actuator(s.member_set("cross_cables"), Sine(0.002, 3e3, offset=1.0)),
                                   Actuator(s.member_set("top_cables"), Table([0.0, 2e-4, 5e-4], [1.0, 0.97, 0.98])),
                                   Actuator(s.member_set("bars")[:1], Sine(0.001, 2e3, offset=1.0))])
-    runs = [simulate(model, s.nodes, None, 5e-4, backend=b, check_every=7,
-                     record=Recorder(20, ("x", "v", "strain_peak"))) for b in ("numpy", "numba")]
-    assert runs[1].backend == "numba" and np.abs(runs[0].energy[-1, 8]) > 0  # the drives did work
-    for field in ("x", "v", "energy"):
-        assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), field
+    runs = _both_backends(model, s.nodes, None, 5e-4, ("x", "v", "strain_peak"))
+    assert np.abs(runs[0].energy[-1, 8]) > 0  # the drives did work
     assert np.array_equal(runs[0].recorded("strain_peak"), runs[1].recorded("strain_peak"))
 
 
 def test_numba_damps_actuated_structures_through_their_members_with_the_numpy_bits():
     pytest.importorskip("numba")
     model, s, v0 = _driven_prism()  # β and dashpots with actuators: each half stage at its own time
-    runs = [simulate(model, s.nodes, v0, 5e-4, backend=b, check_every=7, record=Recorder(20, ("x", "v")))
-            for b in ("numpy", "numba")]
-    assert runs[1].backend == "numba" and runs[0].energy[-1, 5] > 0  # the members damped
-    for field in ("x", "v", "energy"):
-        assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), field
+    runs = _both_backends(model, s.nodes, v0, 5e-4)
+    assert runs[0].energy[-1, 5] > 0  # the members damped
 
 
 def test_numba_runs_motions_with_damping_friction_actuators_and_stateful_laws_with_the_numpy_bits():
@@ -157,13 +163,9 @@ def test_numba_runs_motions_with_damping_friction_actuators_and_stateful_laws_wi
              "yielding, breaking, actuated at the table":
              (stateful, dict(damping=Damping(mass=50.0), actuators=[
                  Actuator(plain.member_set("bottom_cables"), Table([0.0, 1e-3], [1.0, 0.99]))]))}
-    for name, (s, extra) in cases.items():
+    for s, extra in cases.values():  # (the keys say what each case holds)
         model = TrussModel(s, gravity=[0.0, 0.0, -9.81], motions=[Motion(d, Sine(1.0, 2e3))], **extra)
-        runs = [simulate(model, s.nodes, None, 1e-3, backend=b, check_every=7,
-                         record=Recorder(20, ("x", "v", "law_state"))) for b in ("numpy", "numba")]
-        assert runs[1].backend == "numba", name
-        for field in ("x", "v", "energy", "law_states"):
-            assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), (name, field)
+        runs = _both_backends(model, s.nodes, None, 1e-3, ("x", "v", "law_state"))
     assert np.any(runs[0].law_state[:plain.n_members] != 0)  # the laws' state moved
 
 
@@ -177,11 +179,8 @@ def test_numba_runs_prescribed_motions_with_the_numpy_bits():
     dz[bottom, 2], dx[bottom, 0], force[top, 2] = 1e-5, 2e-6, -0.1
     model = TrussModel(s, gravity=[0.0, 0.0, -9.81], timed_loads=[TimedLoad(force, Sine(1.0, 1e3))],
                        motions=[Motion(dz, Sine(1.0, 2e3)), Motion(dx, Table([0.0, 2e-4, 5e-4], [0.0, 1.0, 0.5]))])
-    runs = [simulate(model, s.nodes, None, 5e-4, backend=b, check_every=7, record=Recorder(20, ("x", "v")))
-            for b in ("numpy", "numba")]
-    assert runs[1].backend == "numba" and np.abs(runs[0].energy[-1, 8]) > 0  # the drivers did work
-    for field in ("x", "v", "energy"):
-        assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), field
+    runs = _both_backends(model, s.nodes, None, 5e-4)
+    assert np.abs(runs[0].energy[-1, 8]) > 0  # the drivers did work
 
 
 def test_numba_runs_load_histories_with_the_numpy_bits():
@@ -441,11 +440,8 @@ def test_numba_runs_acceleration_records_with_the_numpy_bits():
     model = TrussModel(s, gravity=[0.0, 0.0, -9.81], damping=Damping(mass=50.0),
                        motions=[Motion(ax, Twice(Table([0.0, 5e-5, 1.5e-4, 2e-4], [0.0, 2e4, -2e4, 0.0]))),
                                 Motion(az, Twice(Sine(5e3, 3e3, phase=0.2, offset=-100.0)))])
-    runs = [simulate(model, s.nodes, None, 6e-4, backend=b, check_every=7, record=Recorder(20, ("x", "v")))
-            for b in ("numpy", "numba")]
-    assert runs[1].backend == "numba" and np.abs(runs[0].energy[-1, 8]) > 0  # the table did work
-    for field in ("x", "v", "energy"):
-        assert np.array_equal(getattr(runs[0], field), getattr(runs[1], field)), field
+    runs = _both_backends(model, s.nodes, None, 6e-4)
+    assert np.abs(runs[0].energy[-1, 8]) > 0  # the table did work
 
 
 def test_the_audit_of_a_member_damped_actuated_prism_converges_at_second_order():

@@ -37,7 +37,7 @@ import numba
 import numpy as np
 
 from .. import laws
-from ..laws import MODULUS_STEPS
+from ..laws import BREAKING, MODULUS_STEPS, YIELDING_BAR
 
 PI2 = np.pi ** 2  # as numpy's ``np.pi ** 2`` (a Python float)
 EPS8 = 8 * np.finfo(float).eps
@@ -124,12 +124,13 @@ def member_length(x, i, j):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll):  # pragma: no cover - jitted
+def law_forces(x, members, code, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t,
+               ll):  # pragma: no cover - jitted
     """Lengths and axial forces of the tabulated springs (``tab``), the stateful members (``yl``, in member order:
-    yielding cables; breaking cables, whose parameter row has 1 in column 1; yielding bars, 2 there) and the
-    buckling bars (``bk``); the state (a yielding member's permanent elongation and a yielding bar's dissipated
-    work, a breaking cable's released energy) is updated in place (committed at every force evaluation), with the
-    numpy laws' operations."""
+    yielding cables, breaking cables and yielding bars, told apart by their ``code``) and the buckling bars
+    (``bk``); the state (a yielding member's permanent elongation and a yielding bar's dissipated work, a breaking
+    cable's released energy) is updated in place (committed at every force evaluation), with the numpy laws'
+    operations."""
     for q in range(tab.shape[0]):
         m = tab[q]
         ll[m] = member_length(x, members[m, 0], members[m, 1])
@@ -139,7 +140,7 @@ def law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, 
         m = yl[q]
         ll[m] = member_length(x, members[m, 0], members[m, 1])
         s = ll[m] - rest[m]
-        if prm[lid[m], 1] == 2.0:  # a yielding bar: permanent elongation here, dissipated work in its second slot
+        if code[m] == YIELDING_BAR:  # permanent elongation here, dissipated work in its second slot
             sy = prm[lid[m], 0] * rest[m]
             p = plastic[m]
             se = s - p
@@ -157,7 +158,7 @@ def law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, 
             plastic[second] = plastic[second] + ty * abs(pn - p)
             second += 1
             continue
-        if prm[lid[m], 1] > 0.0:  # a breaking cable: intact (0), held intact (< 0) or broken (> 0)
+        if code[m] == BREAKING:  # intact (0), held intact (< 0) or broken (> 0)
             breaks = plastic[m] == 0.0 and s > prm[lid[m], 0] * rest[m]
             if breaks:
                 sr = prm[lid[m], 0] * rest[m]
@@ -284,7 +285,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid
     mid-run (benchmarks/loop.py times its reference loop both ways). The value is the numpy path's (k s where
     taut; a zero, possibly −0.0, where slack: the same forces), and a NaN stretch still gives a NaN force."""
     if special:
-        law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll)
+        law_forces(x, members, code, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     if cl_ptr.shape[0] > 1:  # clustered segments: code CLUSTERED, their lengths and forces stored here
         cluster_forces(x, members, k, rest, cl_members, cl_ptr, cl_share, cl_cable, t, ll)
     dim = x.shape[1]
@@ -762,8 +763,8 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
     rest lengths of time ``tcur`` and on a copy of the law state: like the numpy path's trial state, the pass
     commits none."""
     g = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
-    if act:  # the actuated rest lengths of time tcur (the next force evaluation sets its own)
-        actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)
+    if act and (mov or cl_ptr.shape[0] > 1):  # the passes below read the actuated rest lengths of time tcur
+        actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)  # (the next evaluation sets its own)
     if mov:
         mf[:] = 0.0
         trial = plastic.copy() if special else plastic
@@ -900,7 +901,7 @@ def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, b
     kernel (the same bits); a member across two parts is evaluated by both. f has one spare row per part after
     the nodes' rows (see ``part_forces``), cleared here."""
     if special:
-        law_forces(x, members, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll)
+        law_forces(x, members, code, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     n = x.shape[0]
     f[n:] = 0.0
     for p in numba.prange(bounds.shape[0] - 1):

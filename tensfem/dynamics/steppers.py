@@ -37,6 +37,7 @@ from ..laws import (
     LINEAR,
     TABULATED,
     YIELDING,
+    YIELDING_BAR,
     BreakingCable,
     describe_type,
 )
@@ -374,7 +375,7 @@ class NumbaStepper(_LocatedBreaks):
         code, lid, prm, breaks, pc = s.law_set.kernel_arrays()
         members = np.ascontiguousarray(s.members)
         tab = np.flatnonzero(code == TABULATED).astype(np.int64)
-        yl = np.flatnonzero((code == YIELDING) | (code == BREAKING)).astype(np.int64)
+        yl = np.flatnonzero(np.isin(code, (YIELDING, BREAKING, YIELDING_BAR))).astype(np.int64)  # stateful
         bk = np.flatnonzero(code == BUCKLING).astype(np.int64)
         actuated = np.concatenate([np.asarray(a.members, dtype=np.int64) for a in model.actuators] +
                                   [np.zeros(0, dtype=np.int64)])
@@ -499,7 +500,8 @@ def _why_not_fused_laws(model: TrussModel) -> str | None:
     if model.assembler.capstan is not None:
         return "the fused kernel runs frictionless clusters only (the numpy stepper runs pulleys with friction)"
     if model.damping is not None:
-        special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BREAKING, BUCKLING))
+        special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BREAKING, BUCKLING,
+                                                                       YIELDING_BAR))
         if special.any() and (model.damping.stiffness > 0 or np.any(model.dashpots[special] > 0)):
             return ("the fused kernel damps linear members and cables only (tabulated, yielding, breaking or buckling "
                     "laws are damped here)")

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..clusters import path_nodes
 from ..errors import ValidationError
 from ..laws import Cable, LinearElastic
 from ..structure import Structure
@@ -82,19 +83,8 @@ def _tendons(parent: ET.Element, s: Structure) -> None:
                     float(s.rest_length[m]), bool(cable[m]))
     for k, path in enumerate(s.clusters):  # one tendon through the sites of the cluster's path
         rest = float(s.rest_length[path].sum())
-        _tendon(parent, f"cluster{k}", _path_nodes(s, path), float(s.axial_stiffness[path[0]]) / rest, rest,
-                bool(cable[path[0]]))
-
-
-def _path_nodes(s: Structure, path: np.ndarray) -> list[int]:
-    """The nodes a chain of members runs through, in order."""
-    a, b = (int(v) for v in s.members[path[0]])
-    nxt = {int(v) for v in s.members[path[1]]}
-    nodes = [a, b] if b in nxt else [b, a]
-    for m in path[1:]:
-        e = [int(v) for v in s.members[m]]
-        nodes.append(e[1] if e[0] == nodes[-1] else e[0])
-    return nodes
+        _tendon(parent, f"cluster{k}", [int(v) for v in path_nodes(path, s.members)],
+                float(s.axial_stiffness[path[0]]) / rest, rest, bool(cable[path[0]]))
 
 
 def mjcf(structure: Structure, gravity: ArrayLike | None = None, timestep: float | None = None,
