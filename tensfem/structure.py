@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .clusters import ClusterMap
+from .clusters import ClusterMap, path_nodes
 from .errors import ValidationError
 from .laws import Cable, LawSet, MemberLaw, default_laws, law_index_for
 
@@ -323,7 +323,8 @@ def _parse_friction(friction: ArrayLike | None, clusters: tuple[IntArray, ...], 
         if type(own) is not Cable:
             raise ValidationError(field, f"friction at the pulleys needs the cable law (the cluster follows "
                                          f"{own.type_name})")
-        if set(C[idx[0]].tolist()) & set(C[idx[-1]].tolist()) and idx.size > 2:
+        nodes = path_nodes(idx, C)
+        if nodes[0] == nodes[-1]:
             raise ValidationError(field, "friction needs an open path: a closed loop has no free end")
     mu.setflags(write=False)
     return mu

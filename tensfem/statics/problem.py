@@ -174,8 +174,8 @@ class StaticProblem:
             raise ValidationError("StaticProblem.actuation", f"members of law {s.laws[stateful[0]].type_name!r} "
                                                              "cannot be actuated (their force is not a function of "
                                                              "the strain alone)")
-        cap = s.cluster_map.capstan(s.axial_stiffness) if s.cluster_map is not None else None
-        if cap is not None and np.any(arr[cap.members] != 0):
+        with_friction = [c for c, mu in zip(s.clusters, s.cluster_friction, strict=True) if mu > 0]
+        if any(np.any(arr[c] != 0) for c in with_friction):
             raise ValidationError("StaticProblem.actuation", "a cluster with friction at its pulleys cannot be "
                                                              "actuated yet (actuate a frictionless one)")
         arr.setflags(write=False)
