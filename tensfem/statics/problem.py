@@ -52,6 +52,15 @@ TINY_PATTERN = 1e-150
 RIGID_CHECK_LIMIT = 3_000_000
 
 
+def _refuse_actuated_friction(s: Structure, actuation: FloatArray) -> None:
+    """A cluster with friction at its pulleys cannot be actuated yet (its slid lengths are not a function of the
+    actuated rest lengths' rates)."""
+    for c, mu in zip(s.clusters, s.cluster_friction, strict=True):
+        if mu > 0 and np.any(actuation[c] != 0):
+            raise ValidationError("StaticProblem.actuation", "a cluster with friction at its pulleys cannot be "
+                                                             "actuated yet (actuate a frictionless one)")
+
+
 @dataclass(frozen=True)
 class StaticProblem:
     """Structure + loading for path-following.
@@ -174,10 +183,7 @@ class StaticProblem:
             raise ValidationError("StaticProblem.actuation", f"members of law {s.laws[stateful[0]].type_name!r} "
                                                              "cannot be actuated (their force is not a function of "
                                                              "the strain alone)")
-        with_friction = [c for c, mu in zip(s.clusters, s.cluster_friction, strict=True) if mu > 0]
-        if any(np.any(arr[c] != 0) for c in with_friction):
-            raise ValidationError("StaticProblem.actuation", "a cluster with friction at its pulleys cannot be "
-                                                             "actuated yet (actuate a frictionless one)")
+        _refuse_actuated_friction(s, arr)
         arr.setflags(write=False)
         object.__setattr__(self, "actuation", arr if np.any(arr != 0) else None)
 
