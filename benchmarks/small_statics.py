@@ -1,7 +1,8 @@
 """Small statics against OpenSees: the 24-member star dome traced by arc-length, per converged step.
 
 tensfem's arc-length (fixed steps of 0.1 in, Newton to rtol 1e-11) with its stability analysis and event location
-off, then with the stability analysis (the inertia and lowest eigenvalue of K_ff at every point), then with both;
+off, on the numpy evaluation and on the fused one (numba, the same bits: tensfem.statics.fused), then fused with the
+stability analysis (the inertia and lowest eigenvalue of K_ff at every point), then with both;
 openseespy on the same model (corotTruss elements, Newton, BandGeneral, its ArcLength integrator with the same
 step, NormDispIncr 1e-10). The rounds are interleaved in one process and each entry is the median over them of
 the wall time per converged step, with its ratio to OpenSees's median. Newton iterations per step are given
@@ -18,7 +19,7 @@ from collections.abc import Callable
 import numpy as np
 
 from tensfem.reports.markdown import md_table
-from tensfem.statics import ArcLength, StaticProblem, trace_path
+from tensfem.statics import ArcLength, StaticProblem, fused, trace_path
 from tensfem.structure import Structure
 from tensfem.verification import dome
 
@@ -33,12 +34,12 @@ def _dome() -> tuple[Structure, np.ndarray]:
     return s, f
 
 
-def _tensfem(n: int, stability: bool, locate: bool) -> Callable[[], tuple[int, float]]:
+def _tensfem(n: int, stability: bool, locate: bool, backend: str) -> Callable[[], tuple[int, float]]:
     s, f = _dome()
 
     def run() -> tuple[int, float]:
         p = trace_path(StaticProblem(s, load=f), ArcLength(step=STEP, max_step=STEP, min_step=STEP),
-                       max_steps=n, stability=stability, locate_events=locate)
+                       max_steps=n, stability=stability, locate_events=locate, backend=backend)
         return p.n_points - 1, float(p.iterations[1:].mean())
     return run
 
@@ -78,9 +79,11 @@ def _opensees(n: int) -> Callable[[], tuple[int, float]] | None:
 def section(quick: bool) -> list[str]:
     n, rounds = (100, 3) if quick else (400, 7)
     runs: dict[str, Callable[[], tuple[int, float]]] = {
-        "tensfem, stability and event location off": _tensfem(n, False, False),
-        "tensfem, stability on": _tensfem(n, True, False),
-        "tensfem, stability and event location on": _tensfem(n, True, True)}
+        "tensfem numpy, stability and event location off": _tensfem(n, False, False, "numpy")}
+    if fused.numba_installed():
+        runs.update({"tensfem numba (fused), stability and event location off": _tensfem(n, False, False, "numba"),
+                     "tensfem numba, stability on": _tensfem(n, True, False, "numba"),
+                     "tensfem numba, stability and event location on": _tensfem(n, True, True, "numba")})
     ref = _opensees(n)
     if ref is not None:
         runs["OpenSees (corotTruss, Newton, BandGeneral, ArcLength)"] = ref
@@ -104,7 +107,9 @@ def section(quick: bool) -> list[str]:
             "rounds.\n",
             md_table(["run", "ms per converged step", "× OpenSees", "Newton iterations per step"], rows, ".3g"),
             "" if base is not None else "\nopenseespy is not installed here (`pip install tensfem[export]`): no "
-            "OpenSees column.\n"]
+            "OpenSees column.\n",
+            "" if fused.numba_installed() else "\nnumba is not installed here (`pip install tensfem[fast]`): no "
+            "fused rows.\n"]
 
 
 if __name__ == "__main__":

@@ -54,6 +54,7 @@ STATIC: dict[str, Any] = {
     "load": [{"nodes": "apex", "force": [0.0, -1.0]}],
     "controller": {"type": "arc_length", "step": 0.01},
     "stop": {"max_steps": 30},
+    "solver": {"backend": "auto"},
 }
 DYNAMIC: dict[str, Any] = {
     "scene": {"name": "dy"},
@@ -67,11 +68,41 @@ DYNAMIC: dict[str, Any] = {
     "integrator": {"t_end": 0.5, "safety": 0.5, "max_steps": 100_000},
     "output": {"every": 10},
 }
+DEVICES: dict[str, Any] = {  # a dynamic scene of the devices and member kinds (issues 31 and 32)
+    "scene": {"name": "dv"},
+    "structure": {"nodes": [[0.0, 0.05], [1.0, 0.05], [0.5, 0.6], [1.5, 0.6]],
+                  "members": [[0, 1], [1, 2], [0, 2], [2, 3], [1, 3]], "kind": ["cable", "bar", "bar", "cable", "bar"],
+                  "axial_stiffness": [1000.0, 2000.0, 2000.0, 1000.0, 2000.0], "node_mass": [1.0, 1.0, 1.0, 1.0],
+                  "node_sets": {"feet": [0, 1], "top": [2], "tip": [3]},
+                  "member_sets": {"tie": [0], "guy": [3], "struts": [1, 2, 4]}},
+    "laws": {"tie": {"type": "breaking_cable", "rupture_strain": 0.2, "members": "tie"},
+             "guy": {"type": "cable", "damping": 0.05, "members": "guy"},
+             "struts": {"type": "buckling_bar", "bending_stiffness": 50.0, "members": "struts"}},
+    "analysis": {"type": "dynamic"},
+    "damping": {"mass": 0.1},
+    "gravity": {"g": [0.0, -9.81]},
+    "ground": {"point": [0.0, 0.0], "normal": [0.0, 1.0], "stiffness": 1e5, "friction": 0.3},
+    "actuator": [{"members": "guy", "rest_length": {"t": [0.0, 0.05], "value": [1.0, 0.95]}}],
+    "integrator": {"t_end": 0.05, "safety": 0.5},
+    "output": {"every": 10},
+}
+CLUSTER: dict[str, Any] = {  # a static scene of a cable over a pulley with friction, loaded and let go
+    "scene": {"name": "cl"},
+    "structure": {"nodes": [[0.0, -1.0], [0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], "members": [[0, 1], [1, 2], [2, 3]],
+                  "kind": ["cable", "cable", "bar"], "axial_stiffness": [100.0, 100.0, 20.0],
+                  "node_sets": {"anchors": [0, 3], "pulley": [1], "end": [2]}},
+    "cluster": [{"nodes": [0, 1, 2], "friction": 0.3, "name": "cable"}],
+    "analysis": {"type": "static"},
+    "support": [{"nodes": "anchors"}, {"nodes": "pulley"}, {"nodes": "end", "fix": ["y"]}],
+    "load": [{"nodes": "end", "force": [3.0, 0.0]}],
+    "controller": {"type": "load", "step": 0.05, "schedule": [0.0, 1.0, 0.0]},
+}
 ANALYZE: dict[str, Any] = {
     "scene": {"name": "an"},
     "structure": {"builder": "prism", "radius": 0.1, "height": 0.15},
 }
-BASES = {"static": STATIC, "dynamic": DYNAMIC, "analyze": ANALYZE, "file": None, "sweep": DYNAMIC}
+BASES = {"static": STATIC, "dynamic": DYNAMIC, "devices": DEVICES, "cluster": CLUSTER, "analyze": ANALYZE,
+         "file": None, "sweep": DYNAMIC}
 
 #: replacements by what the docs say the key takes; each knows whether it is invalid there
 HOSTILE: dict[str, list[tuple[Any, str]]] = {
@@ -92,12 +123,26 @@ HOSTILE: dict[str, list[tuple[Any, str]]] = {
     "name": [("", INVALID), (1, INVALID), ("a/b", MAYBE), ("x" * 300, MAYBE), ("ünïcode", MAYBE)],
     "index_list": [([0, 0], MAYBE), ([99], INVALID), ([-1], INVALID), (["a"], INVALID), ([0.5], INVALID),
                    ([True], INVALID), ([], MAYBE)],
+    "nonneg": [(-1.0, INVALID), (NAN, INVALID), (INF, INVALID), ("0.1", INVALID), (True, INVALID), ([0.1], INVALID),
+               (0.0, MAYBE), (1e308, MAYBE), (1e-300, MAYBE)],
+    "path": [([0, 1], INVALID), ([0, 1, 99], INVALID), ([0, -1, 2], INVALID), ([0, 1, 1], INVALID),
+             (["a", 1, 2], INVALID), ([0.5, 1, 2], INVALID), ([True, 1, 2], INVALID), ([], INVALID),
+             ([2, 1, 0], MAYBE), ([0, 1, 2, 3], MAYBE), ([0, 1, 2, 0], MAYBE)],
+    "schedule": [([], INVALID), ([0.0, NAN], INVALID), ([0.0, INF], INVALID), (["x"], INVALID), ([True], INVALID),
+                 (0.5, INVALID), ([0.0, 1.0, 1.0], MAYBE), ([0.0], MAYBE), ([0.0, -1.0, 2.0], MAYBE),
+                 ([1.0, 0.0], MAYBE), ([0.0, 1e300], MAYBE)],
+    "table": [({"t": [0.0, 1.0]}, INVALID), ({"t": [1.0, 0.0], "value": [1.0, 0.9]}, INVALID),
+              ({"t": [0.0, NAN], "value": [1.0, 0.9]}, INVALID), ({"t": [0.0, 1.0], "value": [1.0]}, INVALID),
+              ({"t": [0.0, 1.0], "value": [1.0, "x"]}, INVALID), ({"t": [], "value": []}, INVALID),
+              ({"t": [0.0, 1.0], "value": [1.0, 0.9], "x": 1}, INVALID), ("fast", INVALID),
+              ({"t": [0.0, 1.0], "value": [1.0, -1.0]}, MAYBE), ({"t": [0.0, 1e-300], "value": [1.0, 0.5]}, MAYBE)],
 }
 #: numbers drawn from a type's whole range, and the docs' rule for a valid one (None: any number may be valid)
 RULES: dict[str, tuple[type, Any]] = {
     "finite": (float, math.isfinite), "positive": (float, lambda v: math.isfinite(v) and v > 0),
     "step": (float, lambda v: math.isfinite(v) and v != 0),  # (its sign: the direction)
     "node": (int, lambda v: 0 <= v <= 3), "count": (int, lambda v: v >= 1),  # (nodes: the bases have 3 or 4)
+    "nonneg": (float, lambda v: math.isfinite(v) and v >= 0),
 }
 #: (base, path to a value, what it takes)
 TARGETS: list[tuple[str, tuple[Any, ...], str]] = [
@@ -118,12 +163,27 @@ TARGETS: list[tuple[str, tuple[Any, ...], str]] = [
     ("dynamic", ("laws", "soft", "members"), "set"), ("dynamic", ("impact", "nodes"), "set"),
     ("dynamic", ("impact", "v0"), "finite"), ("dynamic", ("integrator", "t_end"), "positive"),
     ("dynamic", ("integrator", "safety"), "positive"), ("dynamic", ("output", "every"), "count"),
+    ("static", ("solver", "backend"), "enum"),
+    ("devices", ("laws", "tie", "rupture_strain"), "positive"), ("devices", ("laws", "guy", "damping"), "nonneg"),
+    ("devices", ("laws", "struts", "bending_stiffness"), "positive"), ("devices", ("laws", "struts", "type"), "enum"),
+    ("devices", ("damping", "mass"), "nonneg"), ("devices", ("gravity", "g", 1), "finite"),
+    ("devices", ("ground", "stiffness"), "positive"), ("devices", ("ground", "friction"), "nonneg"),
+    ("devices", ("ground", "normal", 1), "finite"), ("devices", ("ground", "point", 1), "finite"),
+    ("devices", ("actuator", 0, "members"), "set"), ("devices", ("actuator", 0, "rest_length"), "table"),
+    ("devices", ("actuator", 0, "rest_length", "value", 1), "positive"),
+    ("devices", ("integrator", "backend"), "enum"),
+    ("cluster", ("cluster", 0, "nodes"), "path"), ("cluster", ("cluster", 0, "friction"), "nonneg"),
+    ("cluster", ("cluster", 0, "name"), "name"), ("cluster", ("controller", "schedule"), "schedule"),
+    ("cluster", ("structure", "axial_stiffness", 0), "positive"), ("cluster", ("support", 2, "nodes"), "set"),
     ("analyze", ("structure", "builder"), "enum"), ("analyze", ("structure", "radius"), "positive"),
     ("analyze", ("structure", "height"), "positive"),
 ]
 #: required keys whose removal the docs say is an error
 REQUIRED = {"static": [("structure", "members"), ("structure", "nodes"), ("load", 0, "force"), ("scene",)],
             "dynamic": [("impact", "v0"), ("structure", "axial_stiffness"), ("laws", "soft", "yield_strain")],
+            "devices": [("ground", "stiffness"), ("laws", "tie", "rupture_strain"),
+                        ("laws", "struts", "bending_stiffness"), ("actuator", 0, "members"), ("ground", "normal")],
+            "cluster": [("cluster", 0, "nodes")],
             "analyze": [("structure",)]}
 #: sweeps of the dynamic scene: (--set, more options, verdict)
 SWEEPS: list[tuple[str, tuple[str, ...], str]] = [
@@ -251,7 +311,8 @@ def strategy() -> Any:
             lambda hv: (base, ("set", path, hv[0]), hv[1], str(path[-1]) if hv[1] == INVALID else ""))
 
     value = st.one_of(st.sampled_from(TARGETS).flatmap(replacement), st.sampled_from(TARGETS).flatmap(drawn))
-    extra = st.tuples(st.sampled_from(["static", "dynamic", "analyze"]), st.sampled_from(["structure", "scene", "x"]),
+    extra = st.tuples(st.sampled_from(["static", "dynamic", "devices", "cluster", "analyze"]),
+                      st.sampled_from(["structure", "scene", "x"]),
                       st.sampled_from(["bogus_key", "Nodes", ""])).map(
         lambda t: (t[0], ("extra", (t[1],) if t[1] != "x" else (), t[2]), INVALID, t[2]))
     drop = st.sampled_from([(b, p) for b, ps in REQUIRED.items() for p in ps]).map(

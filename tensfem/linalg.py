@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 import warnings
 import weakref
 from dataclasses import dataclass
@@ -85,7 +86,7 @@ class Factorization:
 
     def solve(self, b: FloatArray) -> FloatArray:
         x = np.asarray(self._solve(np.asarray(b, dtype=np.float64)), dtype=np.float64)
-        if not np.isfinite(x).all():
+        if not math.isfinite(float(x @ x)) and not np.isfinite(x).all():  # (x·x finite: every entry is)
             raise SolverError(f"{self.method}: solve produced non-finite values (matrix numerically singular)")
         return x
 
@@ -120,11 +121,16 @@ def _dense(K: FloatArray) -> Factorization:
     n = K.shape[0]
     if n == 0:  # no unknowns (every DOF held or prescribed): nothing to solve
         return Factorization("dense", 0, lambda b: np.zeros(0), np.zeros(0))
-    lu, piv, info = sla.lapack.dsytrf(K, lower=1)
+    lu, piv, info = sla.lapack.dsytrf(K, lower=1, overwrite_a=1)
     if info < 0:
         raise SolverError(f"dsytrf failed (info={info})")
-    pv = _pivots(lu, piv)
-    if info > 0 or (pv == 0.0).any():
+    if piv.min() > 0:  # 1×1 pivots only: D is lu's diagonal, and info > 0 says where one is zero
+        pv = np.diagonal(lu)
+        singular = info > 0
+    else:
+        pv = _pivots(lu, piv)
+        singular = info > 0 or bool((pv == 0.0).any())
+    if singular:
         raise SolverError("matrix is exactly singular (zero pivot in dense LDLᵀ)")
 
     def solve(b: FloatArray) -> FloatArray:
@@ -305,9 +311,8 @@ def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = Non
     n = K.shape[0]
     if method == "auto":
         method = _auto(n)
-    if method == "dense":
-        A = K.toarray() if sp.issparse(K) else np.asarray(K, dtype=np.float64)
-        return _dense(np.array(A, dtype=np.float64))
+    if method == "dense":  # (a copy: dsytrf factorizes in place)
+        return _dense(K.toarray() if sp.issparse(K) else np.array(K, dtype=np.float64))
     if method == "pardiso":
         if not have_pardiso():
             raise ValidationError("method", "'pardiso' requested but MKL is not installed "

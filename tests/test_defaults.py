@@ -54,6 +54,7 @@ PAIRS = [  # (scene spec, scene key, library object, its parameter)
     (S.SOLVER_SCHEMA, "stability", trace_path, "stability"),
     (S.SOLVER_SCHEMA, "branch_switch", trace_path, "branch_switch"),
     (S.SOLVER_SCHEMA, "locate_events", trace_path, "locate_events"),
+    (S.SOLVER_SCHEMA, "backend", trace_path, "backend"),
     (REGULARISATION, "eps_cut", TabulatedLaw, "eps_cut"),
     (REGULARISATION, "regularization", TabulatedLaw, "regularization"),
     (REGULARISATION, "lock_factor", TabulatedLaw, "lock_factor"),

@@ -36,7 +36,7 @@ def solve(c: Composed, progress: Callable[[int, float], None] | None = None) -> 
     with task(f"run {c.scene.name}", setup.lam_max, "λ") as bar:
         cb = progress if progress is not None else (lambda k, lam: bar.update_to(abs(lam), f"step {k}"))
         options = dict(max_steps=setup.max_steps, events=setup.events, rtol=sv["rtol"], stability=sv["stability"],
-                       locate_events=sv["locate_events"], progress=cb, solver=sv["linear"])
+                       locate_events=sv["locate_events"], progress=cb, solver=sv["linear"], backend=sv["backend"])
         schedule = c.scene.controller.get("schedule")
         if schedule:  # load, unload, reload: legs of load control
             path = trace_schedule(setup.problem, schedule, abs(setup.controller.step), **options)

@@ -45,7 +45,7 @@ Layout::
     [stop]           static: load_factor, max_steps, displacement = {node, axis, value}
     [[event]]        static: type = "cable_slack" | "member_force" | "reaction" | "displacement" | "load_factor",
                      terminal, direction
-    [solver]         static: linear, rtol, stability, branch_switch
+    [solver]         static: linear, rtol, stability, branch_switch, locate_events, backend
     [output]         what to write (see OUTPUT_SCHEMA)
 """
 
@@ -67,6 +67,7 @@ from ..errors import ValidationError
 from ..linalg import METHODS
 from ..modal import MASS_KINDS, modes, path_modes
 from ..statics import ArcLength, Controller, trace_path
+from ..statics.fused import BACKENDS as STATIC_BACKENDS
 from ..statics.relax import relax
 from .kinds import COMMON_SECTIONS, AnalysisKind, Section, analysis_kind, analysis_kinds, register
 from .registry import BUILDERS, LAW_SPECS, cross_check
@@ -217,7 +218,8 @@ SOLVER_SCHEMA: Spec = {"linear": ((str,), default_of(trace_path, "solver"), one_
                        "rtol": (NUM, default_of(trace_path, "rtol"), positive),
                        "stability": ((bool,), default_of(trace_path, "stability"), None),
                        "branch_switch": ((bool,), default_of(trace_path, "branch_switch"), None),
-                       "locate_events": ((bool,), default_of(trace_path, "locate_events"), None)}
+                       "locate_events": ((bool,), default_of(trace_path, "locate_events"), None),
+                       "backend": ((str,), default_of(trace_path, "backend"), one_of(*STATIC_BACKENDS))}
 DYNAMIC_OUTPUT_SCHEMA: Spec = {
     "every": ((int,), default_of(Recorder, "every"), int_at_least(1)), "fields": ((list,), [], strings(DYNAMIC_FIELDS)),
     "waveplot": ((bool,), True, None), "vtu": ((bool,), False, None), "vtu_every": ((int,), 0, int_at_least(0)),

@@ -158,7 +158,7 @@ class DisplacementControl(Controller):
         n = lin.K.shape[0]
         a = np.zeros(n)
         a[self._dof(problem)] = 1.0 if self.step > 0 else -1.0
-        du, dl = lin.bordered(a, 0.0, np.zeros(n), 1.0)
+        du, dl = lin.bordered(a, 0.0, None, 1.0)
         t = np.append(du, dl)
         return t / float(np.linalg.norm(t))
 
@@ -209,12 +209,11 @@ class ArcLength(Controller):
 
     def tangent(self, problem: StaticProblem, lin: Linear, prev: FloatArray | None) -> FloatArray:
         psi2 = self.psi2()
-        n = lin.K.shape[0]
         if prev is None:
             t = np.append(lin.Kq, 1.0) if lin.fact is not None else np.append(null_direction(lin.K, lin.q), 0.0)
             return _unit(t, psi2)
         # border with the previous tangent in the arc-length metric: (t_u, ψ² t_λ)·t = 1 keeps the direction
-        du, dl = lin.bordered(prev[:-1].copy(), psi2 * float(prev[-1]), np.zeros(n), 1.0)
+        du, dl = lin.bordered(prev[:-1].copy(), psi2 * float(prev[-1]), None, 1.0)
         return _unit(np.append(du, dl), psi2)
 
     def predict(self, problem: StaticProblem, start: StepStart, lin: Linear, t: FloatArray, ds: float,

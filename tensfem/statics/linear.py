@@ -56,15 +56,19 @@ class Linear:
             self._Kq = self.fact.solve(self.q)
         return self._Kq
 
-    def bordered(self, a: FloatArray, b: float, r1: FloatArray, r2: float) -> tuple[FloatArray, float]:
-        """Solve [[K, −q], [aᵀ, b]] [x; y] = [r1; r2]."""
+    def bordered(self, a: FloatArray, b: float, r1: FloatArray | None, r2: float) -> tuple[FloatArray, float]:
+        """Solve [[K, −q], [aᵀ, b]] [x; y] = [r1; r2] (r1 None: zeros, which need no solve of their own)."""
+        n = self.K.shape[0]
         if self.fact is not None:
-            y1 = self.fact.solve(r1)
             den = float(a @ self.Kq) + b
             if den != 0.0 and math.isfinite(den):
+                if r1 is None:  # K⁻¹ 0 = 0
+                    y = r2 / den
+                    return y * self.Kq, y
+                y1 = self.fact.solve(r1)
                 y = (r2 - float(a @ y1)) / den
                 return y1 + y * self.Kq, y
-        n = self.K.shape[0]
+        r1 = np.zeros(n) if r1 is None else r1
         if n <= 400:
             A = np.zeros((n + 1, n + 1))
             A[:n, :n] = as_dense(self.K)

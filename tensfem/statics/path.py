@@ -32,6 +32,7 @@ from ..loading import gravity_force
 from ..structure import Structure
 from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, Refused, StepStart, psi_norm
 from .events import Event, LoadFactorReaches, PathEvent, PathPoint, check_event, crossed
+from .fused import FusedEvaluator, check_backend, fused_gap, wants_fused
 from .linear import Linear, SolverCounter, negative_count
 from .problem import StaticProblem
 
@@ -145,7 +146,7 @@ class _Tracer:
 
     def __init__(self, problem: StaticProblem, controller: Controller, *, rtol: float, jump_factor: float,
                  lam_max: float | None, solver: str, stability: bool, locate_events: bool, branch_switch: bool,
-                 events: Sequence[Event]) -> None:
+                 events: Sequence[Event], backend: str = "auto") -> None:
         self.problem = problem
         self.controller = controller
         self.rtol = rtol
@@ -154,6 +155,10 @@ class _Tracer:
         self.counter = SolverCounter(solver)
         n_free = problem.assembler.free_dofs.size  # a tangent that will be factorized densely is built dense
         self.dense = solver == "dense" or (solver == "auto" and n_free <= DENSE_LIMIT)
+        check_backend(backend, problem, self.dense)
+        self.backend = backend
+        self.fusable = backend != "numpy" and fused_gap(problem, self.dense) is None
+        self.fused: FusedEvaluator | None = None
         # pulleys with friction make the tangent not symmetric: no inertia, hence no stability analysis
         self.symmetric = problem.assembler.capstan is None
         self.stability = stability and self.symmetric
@@ -164,7 +169,8 @@ class _Tracer:
         self.cables = st.is_cable
         self.ea_max = float(st.axial_stiffness.max())
         self._k_max = float(np.max(st.axial_stiffness / st.rest_length))
-        self._l_max = float(st.rest_length.max())
+        self._l_max = float(st.rest_length.max())  # (rest lengths are positive)
+        self._ref_norm = _l2(problem.f_ref)
         self._sqrt_n = math.sqrt(st.n_members)
         self.has_state = problem.assembler.has_state  # a law's, or the slid lengths of pulleys with friction
         # the members whose own law has a state (yield and rupture events; not a pulley's slid length)
@@ -178,7 +184,7 @@ class _Tracer:
         self.dead_scale = float(np.linalg.norm(problem.f_dead))
 
     # ------------------------------------------------------------------ Newton
-    def floor(self, u: FloatArray, lam: float) -> float:
+    def floor(self, u: FloatArray, lam: float, u_max: float | None = None) -> float:
         """Round-off floor of the residual norm at (u, λ).
 
         The stretches come from displacements (:meth:`Assembler.member_state`), so each member force carries an
@@ -186,28 +192,37 @@ class _Tracer:
         lattices (k̃ ~ 1e7 N/m, 1e5 members, forces ~ 3e-4 N) it lies above rtol × the forces, and without it
         Newton would never stop. Never below the historical 1e-15 × max EA.
         """
-        u_max = float(np.abs(self.problem.displacement(u, lam)).max(initial=0.0))
+        if u_max is None:  # (max abs(U), when the evaluation at (u, λ) has not given it)
+            u_max = float(np.abs(self.problem.displacement(u, lam)).max(initial=0.0))
         noise = np.finfo(float).eps * self._k_max * (self._l_max + u_max) * self._sqrt_n
         return max(noise, 1e-15 * self.ea_max)
 
-    def evaluate(self, u: FloatArray, lam: float, law_state: FloatArray) -> tuple[FloatArray, FloatArray, Any,
-                                                                                   Linear]:
+    def evaluate(self, u: FloatArray, lam: float, law_state: FloatArray
+                 ) -> tuple[FloatArray, FloatArray, Any, Linear, float | None]:
+        """R(u, λ), the full internal force, the member state, K_ff with q factorized, and max abs(U) (None where
+        the numpy path has not computed it)."""
+        if self.fused is None and self.fusable and wants_fused(self.backend):
+            self.fused = FusedEvaluator(self.problem)
+        if self.fused is not None:  # the same bits, in two compiled passes (tensfem.statics.fused)
+            e = self.fused.evaluate(u, lam, law_state)
+            q = self.problem.load_derivative(e.x, lam, e.state, e.blocks)
+            return e.R, e.f_full, e.state, Linear(e.K, q, self.counter, self.symmetric), e.u_max
         R, f_full, st = self.problem.residual(u, lam, law_state)
         K, q = self.problem.tangent(u, lam, st, dense=self.dense)
-        return R, f_full, st, Linear(K, q, self.counter, self.symmetric)
+        return R, f_full, st, Linear(K, q, self.counter, self.symmetric), None
 
     def correct(self, start: StepStart, pred: FloatArray, ds: float) -> _Step | None:
         """Newton corrector from the predicted point; None when it does not converge."""
         u = start.u + pred[:-1]
         lam = start.lam + float(pred[-1])
-        lscale = float(np.abs(self.problem.assembler.structure.rest_length).max())
+        lscale = self._l_max
         for it in range(1, self.controller.max_iterations + 1):
-            R, f_full, st, lin = self.evaluate(u, lam, start.law_state)
-            if not np.isfinite(R).all():
-                return None
-            scale = _force_scale(st.force, lam, self.problem.f_ref) + self.dead_scale
+            R, f_full, st, lin, u_max = self.evaluate(u, lam, start.law_state)
             rn = _l2(R)
-            if it > 1 and rn <= self.rtol * scale + self.floor(u, lam):
+            if not math.isfinite(rn) and not np.isfinite(R).all():  # (a finite norm: every entry is finite)
+                return None
+            scale = _l2(st.force) + abs(lam) * self._ref_norm + self.dead_scale
+            if it > 1 and rn <= self.rtol * scale + self.floor(u, lam, u_max):
                 return _Step(StepStart(u, lam, st.law_state), it - 1, f_full, st, lin, ds)
             try:
                 du, dl = self.controller.correction(self.problem, lin, R, u, lam, start, pred, ds)
@@ -217,7 +232,7 @@ class _Tracer:
                 return None
             u, lam = u + du, lam + dl
             if it > 1 and _l2(du) <= 1e-14 * lscale and rn <= 1e-6 * scale:
-                _, f_full, st, lin = self.evaluate(u, lam, start.law_state)
+                _, f_full, st, lin, _ = self.evaluate(u, lam, start.law_state)
                 return _Step(StepStart(u, lam, st.law_state), it, f_full, st, lin, ds)
         return None
 
@@ -548,7 +563,8 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
                max_steps: int = 1000, stop: Callable[[FloatArray, float], bool] | None = None,
                events: Sequence[Event] = (), rtol: float = 1e-11, stability: bool = True,
                locate_events: bool = True, branch_switch: bool = False, jump_factor: float = 1.0,
-               progress: Callable[[int, float], None] | None = None, solver: str = "auto") -> EquilibriumPath:
+               progress: Callable[[int, float], None] | None = None, solver: str = "auto",
+               backend: str = "auto") -> EquilibriumPath:
     """Trace the equilibrium path of ``problem`` from λ = 0 at ``problem.x0``.
 
     Parameters
@@ -573,6 +589,10 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
     progress : optional callback ``progress(step, lam)``
     solver : sparse factorization of K_ff, as :func:`tensfem.factorize` (``"auto"``, ``"cholmod"``, ``"superlu"``,
         ``"dense"``)
+    backend : the evaluation of residual and tangent: ``"numpy"``, ``"numba"`` (two compiled passes, the same
+        bits; for a problem whose tangent is dense, without clusters or actuation) or ``"auto"`` (numba once the
+        process has imported it or made a few thousand evaluations, where it covers the problem; see
+        :mod:`tensfem.statics.fused`)
 
     Returns
     -------
@@ -583,7 +603,8 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
     events = _with_lam_max(controller, lam_max, events)
     t0 = time.perf_counter()
     tr = _Tracer(problem, controller, rtol=rtol, jump_factor=jump_factor, lam_max=lam_max, solver=solver,
-                 stability=stability, locate_events=locate_events, branch_switch=branch_switch, events=events)
+                 stability=stability, locate_events=locate_events, branch_switch=branch_switch, events=events,
+                 backend=backend)
     log.info("trace_path: %s, step %.4g, %d free DOFs, linear solver %s (dense below %d unknowns), up to %d steps",
              type(controller).__name__, controller.step, problem.n_free, solver, DENSE_LIMIT, max_steps)
     status, message = _run(tr, max_steps, stop, progress)
@@ -603,7 +624,7 @@ def trace_path(problem: StaticProblem, controller: Controller, *, lam_max: float
 def _start(tr: _Tracer) -> _Step | str:
     p = tr.problem
     start = StepStart(np.zeros(p.n_free), 0.0, p.start_law_state)
-    R, f_full, st, lin = tr.evaluate(start.u, 0.0, start.law_state)
+    R, f_full, st, lin, _ = tr.evaluate(start.u, 0.0, start.law_state)
     if np.linalg.norm(R) > 1e-8 * (_force_scale(st.force, 0.0, p.f_ref) + tr.dead_scale) + 1e-12 * tr.ea_max:
         hint = (": the path starts from x0, which must be the equilibrium under the dead load (settle the problem "
                 "first: tensfem.statics.settle)" if p.has_dead_load else "")
@@ -620,7 +641,7 @@ def _run(tr: _Tracer, max_steps: int, stop: Callable[[FloatArray, float], bool] 
     tr.record(first)
     cur, lin = first.start, first.lin
     tr.prev_slack = first.st.slack[tr.cables].copy()
-    before = tr.point(first)
+    before = tr.point(first) if tr.events else None  # what the user events' functions read at a step's start
     ds_min, ds_max = tr.controller.bounds()
     ds = float(tr.controller.step)
     tangent: FloatArray | None = None  # unit secant of the last step (u part, λ part)
@@ -650,7 +671,7 @@ def _run(tr: _Tracer, max_steps: int, stop: Callable[[FloatArray, float], bool] 
             if tr.terminal_name == LAM_MAX_EVENT:  # the stop rule, located by bisection
                 return 0, f"reached λ = {terminal.start.lam:.6g} in {k} steps (located by bisection)"
             return 1, f"terminal event {tr.terminal_name!r} at step {k}"
-        cur, lin, before = result.start, result.lin, tr.point(result)
+        cur, lin, before = result.start, result.lin, tr.point(result) if tr.events else None
         ds = _next_step(tr, ds, result.iterations, ds_min, ds_max)
         if progress is not None:
             progress(k, cur.lam)
@@ -679,19 +700,20 @@ def _log_step(tr: _Tracer, k: int, result: _Step, ds: float, n_events: int) -> N
 def _secant(tr: _Tracer, cur: StepStart, result: _Step, tangent: FloatArray | None) -> FloatArray | None:
     """The unit secant of the step just taken (u part, λ part); the previous one when the step did not move."""
     inc = np.append(result.start.u - cur.u, result.start.lam - cur.lam)
-    if np.linalg.norm(inc) > 0:
-        return inc / max(psi_norm(inc, tr.psi2), float(np.linalg.norm(inc)) * 1e-300, 1e-300)
+    norm = _l2(inc)  # (numpy's norm of a vector, √(v·v))
+    if norm > 0:
+        return inc / max(psi_norm(inc, tr.psi2), norm * 1e-300, 1e-300)
     return tangent
 
 
-def _detect(tr: _Tracer, k: int, cur: StepStart, lin: Linear, t_new: FloatArray, result: _Step, before: PathPoint
-            ) -> tuple[_Step, FloatArray | None, _Step | None]:
+def _detect(tr: _Tracer, k: int, cur: StepStart, lin: Linear, t_new: FloatArray, result: _Step,
+            before: PathPoint | None) -> tuple[_Step, FloatArray | None, _Step | None]:
     """Events inside a converged step: stability (and a branch switch), user events, yielding, slack/taut.
     Returns the point to continue from, a branch-switching predictor, and the point of a terminal event."""
     perturb = None
     if tr.stability and tr.locate_events and tr.points.negative_pivots:
         result, perturb = tr.stability_events(k, cur, lin, t_new, result, tr.points.negative_pivots[-1])
-    terminal = tr.user_events(k, cur, lin, t_new, before, result) if tr.events else None
+    terminal = tr.user_events(k, cur, lin, t_new, before, result) if before is not None else None
     tr.yield_events(k, cur, lin, t_new, result)
     tr.prev_slack = tr.switch_events(k, cur, lin, t_new, result, tr.prev_slack, bisect=perturb is None)
     return result, perturb, terminal
@@ -699,8 +721,8 @@ def _detect(tr: _Tracer, k: int, cur: StepStart, lin: Linear, t_new: FloatArray,
 
 def _next_step(tr: _Tracer, ds: float, iterations: int, ds_min: float, ds_max: float) -> float:
     """Adapt the step towards the controller's target number of Newton iterations (×0.5 … ×2)."""
-    factor = float(np.clip(math.sqrt(tr.controller.target_iterations / max(iterations, 1)), 0.5, 2.0))
-    return float(np.clip(abs(ds) * factor, ds_min, ds_max)) * (1 if ds > 0 else -1)
+    factor = min(max(math.sqrt(tr.controller.target_iterations / max(iterations, 1)), 0.5), 2.0)
+    return float(min(max(abs(ds) * factor, ds_min), ds_max)) * (1 if ds > 0 else -1)
 
 
 def _load_maximum(tr: _Tracer, k: int) -> None:

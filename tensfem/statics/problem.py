@@ -308,6 +308,12 @@ class StaticProblem:
         blocks = asm.tangent_blocks(st)
         K = (asm.tangent_stiffness_dense if dense else asm.tangent_stiffness)(x, reduced=True, state=st,
                                                                             blocks=blocks)
+        return K, self.load_derivative(x, lam, st, blocks)
+
+    def load_derivative(self, x: FloatArray, lam: float, st: MemberState, blocks: FloatArray) -> FloatArray:
+        """q = f_ref − K_fp d_ref (− the actuation's ∂f/∂λ) at positions x, member state ``st`` and its member
+        blocks: dR = K_ff du − q dλ."""
+        asm = self.assembler
         q = self.f_ref.copy()
         if self.has_prescribed:
             q -= asm.tangent_matvec(x, self.prescribed, state=st, blocks=blocks).ravel()[asm.free_dofs]
@@ -319,7 +325,7 @@ class StaticProblem:
             dt = -st.k_eff * (length / rest) * rate
             q -= mk.nodal_force(dt, st.direction, self.structure.members, self.structure.n_nodes).ravel()[
                 asm.free_dofs]
-        return K, q
+        return q
 
     def reactions(self, f_full: FloatArray) -> FloatArray:
         """Internal forces on the held DOFs (supports and prescribed), shape (n_nodes, dim), zero elsewhere."""

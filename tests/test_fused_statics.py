@@ -1,0 +1,142 @@
+"""The fused evaluation of the statics (tensfem.statics.fused): the numpy path's bits, for every law, controller
+and kind of loading it covers, and one-line refusals for what it does not cover."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import tensfem as tf
+from tensfem.errors import ValidationError
+from tensfem.laws import LinearElastic, YieldingCable
+from tensfem.statics import (
+    ArcLength,
+    DisplacementControl,
+    LoadControl,
+    StaticProblem,
+    fused,
+    trace_path,
+    trace_schedule,
+)
+from tensfem.statics.path import _Tracer
+from tensfem.verification import dome
+
+pytest.importorskip("numba")
+
+
+def same_path(a: tf.statics.EquilibriumPath, b: tf.statics.EquilibriumPath) -> None:
+    """Every array of two paths equal, bit for bit, and the same events at the same load factors."""
+    assert a.status == b.status and a.message == b.message
+    for name in ("load_factor", "x", "reactions", "member_force", "iterations", "lowest_eigenvalue",
+                 "negative_pivots"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert (a.law_state is None) == (b.law_state is None)
+    if a.law_state is not None:
+        assert np.array_equal(a.law_state, b.law_state)
+    assert [(e.kind, e.step, e.load_factor) for e in a.events] == [(e.kind, e.step, e.load_factor) for e in b.events]
+
+
+def both(problem: StaticProblem, controller, **kw) -> tf.statics.EquilibriumPath:
+    ref = trace_path(problem, controller, backend="numpy", **kw)
+    out = trace_path(problem, controller, backend="numba", **kw)
+    same_path(ref, out)
+    return out
+
+
+def star_dome() -> StaticProblem:
+    s = tf.Structure(dome.NODES, dome.MEMBERS, "bar", axial_stiffness=dome.EA,
+                     fixed=np.r_[np.zeros((7, 3)), np.ones((6, 3))].astype(bool))
+    return StaticProblem(s, loads={0: [0.0, 0.0, -1.0]})
+
+
+def test_the_star_dome_traced_through_its_critical_points_with_the_same_bits():
+    path = both(star_dome(), ArcLength(step=0.5), max_steps=120)
+    assert sum(e.kind in ("limit_point", "bifurcation") for e in path.events) >= 4  # located by bisection
+    assert path.factorizations_by_method == {"dense": path.n_factorizations}
+
+
+def test_a_compressed_prism_with_slack_cables_and_a_prescribed_motion_has_the_same_bits():
+    p = tf.builders.prism()
+    d = np.zeros((p.structure.n_nodes, 3))
+    d[p.top, 2] = -p.height
+    path = both(StaticProblem(p.structure, prescribed=d), LoadControl(step=0.02, max_step=0.02), lam_max=0.6)
+    assert path.success and path.member_force[-1][p.structure.is_cable].min() >= 0.0
+
+
+@pytest.mark.parametrize("controller", [ArcLength(step=5e-4, psi=1e-3), ArcLength(step=5e-4, variant="riks"),
+                                        DisplacementControl(step=5e-4, node=1, axis=1)],
+                         ids=["spherical", "riks", "displacement"])
+def test_the_two_string_from_its_zero_stiffness_start_has_the_same_bits(controller):
+    ts = tf.builders.two_string()
+    both(StaticProblem(ts.structure, loads={1: [0.0, 1.0]}), controller, max_steps=40)
+
+
+def test_a_yielding_cable_loaded_unloaded_and_reloaded_under_a_dead_load_has_the_same_bits():
+    s = tf.Structure([[0.0], [0.0], [1.0]], [[0, 2], [1, 2]], ["bar", "cable"], axial_stiffness=[100.0, 300.0],
+                     rest_length=[1, 1], fixed=[[True], [True], [False]])
+    s = s.with_law(YieldingCable(yield_strain=0.01), [1])
+    problem = tf.statics.settle(StaticProblem(s, loads={2: [10.0]}, dead_load={2: [0.5]}))
+    ref = trace_schedule(problem, [0.0, 1.0, 0.5, 1.5], 0.07, backend="numpy")
+    same_path(ref, trace_schedule(problem, [0.0, 1.0, 0.5, 1.5], 0.07, backend="numba"))
+    assert "yield" in [e.kind for e in ref.events]
+
+
+class Stiffening(LinearElastic):
+    """A user's own law: t = k s + k₃ s³ (runs as numpy computes it, on either backend)."""
+
+    type_name = "stiffening_test"
+
+    def force(self, stretch, rest, k, state):
+        return k * stretch + 1e6 * stretch ** 3, k + 3e6 * stretch ** 2, state
+
+
+def test_a_users_own_law_runs_as_numpy_computes_it():
+    s = tf.Structure([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], [[0, 1], [1, 2]], "bar", axial_stiffness=1e3,
+                     fixed=[[True, True], [False, True], [True, True]])
+    s = s.with_law(Stiffening(), [0, 1])
+    path = both(StaticProblem(s, loads={1: [50.0, 0.0]}), LoadControl(step=0.1), lam_max=1.0)
+    u = path.x[-1, 1, 0] - 1.0
+    assert 2 * (1e3 * u + 1e6 * u ** 3) == pytest.approx(50.0, rel=1e-10)  # both bars: k u + k₃ u³ each
+
+
+def test_backend_numba_is_refused_where_the_kernels_do_not_reach():
+    p = tf.builders.prism()
+    with pytest.raises(ValidationError, match="backend"):
+        trace_path(star_dome(), ArcLength(step=0.1), backend="fortran")
+    ring = StaticProblem(p.structure.with_cluster([3, 4, 5, 3]), loads={3: [0.0, 0.0, -1.0]})
+    with pytest.raises(ValidationError, match="does not cover clustered cables"):
+        trace_path(ring, ArcLength(step=1e-4), backend="numba", max_steps=2)
+    acted = StaticProblem(p.structure, actuation=np.where(p.structure.is_cable, -0.1, 0.0))
+    with pytest.raises(ValidationError, match="does not cover actuation"):
+        trace_path(acted, LoadControl(step=0.1), lam_max=0.2, backend="numba")
+    with pytest.raises(ValidationError, match="does not cover a tangent factorized sparse"):
+        trace_path(star_dome(), ArcLength(step=0.1), backend="numba", solver="superlu", max_steps=2)
+    # "auto" takes the numpy path where the kernels do not reach
+    assert trace_path(star_dome(), ArcLength(step=0.1), solver="superlu", max_steps=2).success
+
+
+def test_auto_switches_to_the_fused_evaluation_after_its_count_without_a_change_of_bits(monkeypatch):
+    made: list[int] = []
+    original = fused.FusedEvaluator.__init__
+
+    def counting(self, problem):
+        made.append(1)
+        original(self, problem)
+
+    monkeypatch.setattr(fused.FusedEvaluator, "__init__", counting)
+    monkeypatch.setattr(fused, "_numpy_evaluations", 0)
+    monkeypatch.setattr(fused, "FUSED_AFTER", 25)  # the switch inside the path, after a few steps
+    monkeypatch.delitem(__import__("sys").modules, "numba")  # as in a process that has not imported it
+    ref = trace_path(star_dome(), ArcLength(step=0.5), max_steps=60, backend="numpy")
+    assert not made
+    auto = trace_path(star_dome(), ArcLength(step=0.5), max_steps=60)
+    assert made and fused._numpy_evaluations == 25
+    same_path(ref, auto)
+
+
+def test_the_tracer_takes_the_fused_evaluation_only_where_asked():
+    problem = star_dome()
+    kw = dict(rtol=1e-11, jump_factor=1.0, lam_max=None, solver="auto", stability=False, locate_events=False,
+              branch_switch=False, events=())
+    assert not _Tracer(problem, ArcLength(step=0.1), backend="numpy", **kw).fusable
+    assert _Tracer(problem, ArcLength(step=0.1), backend="auto", **kw).fusable
