@@ -1,8 +1,10 @@
 """The hostile-input campaign (issue 34, item 2): generated bad input on every surface a user writes, run through the
 command line as a user would, each case classified.
 
-Each case starts from one of three small valid scenes (a static von Mises truss of inline arrays, a struck
-four-node chain with a yielding cable law, a prism's `tensfem analyze`), from the static one reading its
+Each case starts from one of five small valid scenes (a static von Mises truss of inline arrays, a struck
+four-node chain with a yielding cable law, a prism's `tensfem analyze`, a dynamic frame with the devices and
+member kinds (a breaking cable, a damped and actuated cable, buckling bars, Rayleigh damping, gravity and a ground
+with friction), a static cable over a pulley with friction, loaded and let go), from the static one reading its
 structure from a VTU file, or from a sweep of the dynamic one. Hypothesis draws one or two mutations: a value
 replaced by a hostile one (NaN, ±inf, a string, a boolean, a list, 0, a negative, 1e308, 1e-300, an index out of
 range ...), an unknown key or section, a required key removed, a member duplicated, a damaged structure file (NaN
@@ -83,7 +85,7 @@ DEVICES: dict[str, Any] = {  # a dynamic scene of the devices and member kinds (
     "gravity": {"g": [0.0, -9.81]},
     "ground": {"point": [0.0, 0.0], "normal": [0.0, 1.0], "stiffness": 1e5, "friction": 0.3},
     "actuator": [{"members": "guy", "rest_length": {"t": [0.0, 0.05], "value": [1.0, 0.95]}}],
-    "integrator": {"t_end": 0.05, "safety": 0.5},
+    "integrator": {"t_end": 0.05, "safety": 0.5, "max_steps": 100_000},
     "output": {"every": 10},
 }
 CLUSTER: dict[str, Any] = {  # a static scene of a cable over a pulley with friction, loaded and let go

@@ -40,6 +40,7 @@ that. A continuation softer than k_R cannot carry a steady wave, and the leading
 from __future__ import annotations
 
 import abc
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -66,28 +67,52 @@ MODULUS_STEPS = 60  # bound on a buckling bar's Newton–bisection steps for its
 # kernel branch of each law type (tensfem.dynamics._numba_kernels.member_force)
 LINEAR, CABLE, TABULATED, YIELDING = 0, 1, 2, 3
 BREAKING, BUCKLING, YIELDING_BAR = 5, 6, 7  # (4 marks clustered segments in the kernel)
-#: arithmetic–geometric mean steps of :func:`ellipke`: from b₀ = √(1 − m) ≥ 3e-8 (m ≤ 1 − 1e-15) the mean
-#: converges to the last bit in six; a fixed count, so that the fused kernel repeats the very operations
+#: the most arithmetic–geometric mean steps of :func:`ellipke`: from b₀ = √(1 − m) ≥ 3e-8 (m ≤ 1 − 1e-15) the
+#: mean converges to the last bit in six; it stops where a − b ≤ AGM_TOLERANCE a
 AGM_STEPS = 10
+AGM_TOLERANCE = 2 * np.finfo(float).eps
 
 
 def ellipke(m: Real) -> tuple[Real, Real]:
     """The complete elliptic integrals K(m) and E(m), 0 ≤ m < 1, by the arithmetic–geometric mean (Abramowitz &
     Stegun 17.6): a₀ = 1, b₀ = √(1 − m), c₀ = √m; a, b, c ← (a + b)/2, √(ab), (a − b)/2; K = π/(2a_N),
-    E = K (1 − Σ 2ⁿ⁻¹ c_n²). Elementwise operations in a fixed order, which the fused kernel of
-    :mod:`tensfem.dynamics` repeats for a buckling bar: both give the same bits. Agrees with scipy's ellipk and
-    ellipe to a few ulps (tests/test_buckling.py). Written for arrays and for numbers alike: the kernel compiles
-    this very function."""
-    a = m * 0.0 + 1.0
-    b = np.sqrt(1.0 - m)
-    c = np.sqrt(m)
+    E = K (1 − Σ 2ⁿ⁻¹ c_n²). Each value stops at the first step where a − b ≤ 2 ε a (a small m converges in two
+    or three steps, m = 0.5 in four; a and b can end a ulp apart and swap at every later step, so the test is not
+    a = b), the others going on: the fused kernel of :mod:`tensfem.dynamics` takes the same steps for each buckling
+    bar with :func:`ellipke_of_a_number`, and both give the same bits. Agrees with scipy's ellipk and ellipe to a
+    few ulps (tests/test_buckling.py)."""
+    a = np.asarray(m, dtype=np.float64) * 0.0 + 1.0
+    b = np.sqrt(1.0 - np.asarray(m, dtype=np.float64))
+    c = np.sqrt(np.asarray(m, dtype=np.float64))
+    w = 0.5
+    total = w * (c * c)
+    going = np.ones(a.shape, dtype=bool)
+    for _ in range(AGM_STEPS):
+        a1, b1, c1 = 0.5 * (a + b), np.sqrt(a * b), 0.5 * (a - b)
+        w = 2.0 * w
+        a, b, total = np.where(going, a1, a), np.where(going, b1, b), np.where(going, total + w * (c1 * c1), total)
+        going = going & ~(a - b <= AGM_TOLERANCE * a)  # (b ≤ a)
+        if not going.any():
+            break
+    K = (0.5 * np.pi) / a
+    E = K * (1.0 - total)
+    return (float(K), float(E)) if np.ndim(m) == 0 else (K, E)  # type: ignore[return-value]
+
+
+def ellipke_of_a_number(m: float) -> tuple[float, float]:
+    """:func:`ellipke` of one number, step for step (what the fused kernel compiles)."""
+    a = 1.0
+    b = math.sqrt(1.0 - m)
+    c = math.sqrt(m)
     w = 0.5
     total = w * (c * c)
     for _ in range(AGM_STEPS):
-        a, b, c = 0.5 * (a + b), np.sqrt(a * b), 0.5 * (a - b)
+        a, b, c = 0.5 * (a + b), math.sqrt(a * b), 0.5 * (a - b)
         w = 2.0 * w
         total = total + w * (c * c)
-    K = (0.5 * np.pi) / a
+        if a - b <= AGM_TOLERANCE * a:
+            break
+    K = (0.5 * math.pi) / a
     return K, K * (1.0 - total)
 
 

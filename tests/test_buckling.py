@@ -143,3 +143,20 @@ def test_the_elliptic_integrals_by_the_mean_are_scipys():
     K, E = ellipke(m)
     assert np.abs(K / ellipk(m) - 1).max() < 4 * np.finfo(float).eps
     assert np.abs(E / ellipe(m) - 1).max() < 32 * np.finfo(float).eps  # 1 − Σ cancels as m → 1
+
+
+def test_the_mean_of_an_array_is_the_mean_of_each_of_its_numbers_bit_for_bit():
+    """Each value stops at its own converged step (a and b can swap a ulp apart for ever: m = 1e-8, 0.5), so the
+    numpy law, which takes the buckled bars together, and the fused kernel, which takes them one by one, agree."""
+    from tensfem.laws import AGM_STEPS, AGM_TOLERANCE, ellipke, ellipke_of_a_number
+
+    rng = np.random.default_rng(3)
+    m = np.r_[1e-8, 0.5, 0.0, 1 - 1e-15, rng.uniform(0, 1, 400), 10 ** rng.uniform(-300, -1, 400),
+              1 - 10 ** rng.uniform(-15, -1, 400)]
+    K, E = ellipke(m)
+    each = np.array([ellipke_of_a_number(float(v)) for v in m])
+    assert np.array_equal(K, each[:, 0]) and np.array_equal(E, each[:, 1])
+    a, b = 1.0, np.sqrt(1 - 1e-8)  # (a value whose a and b never meet: the tolerance, not a = b, stops it)
+    for _ in range(AGM_STEPS):
+        a, b = 0.5 * (a + b), np.sqrt(a * b)
+    assert a != b and a - b <= AGM_TOLERANCE * a

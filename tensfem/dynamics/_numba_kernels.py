@@ -71,8 +71,9 @@ def tabulated(e, prm, r, breaks, pc):  # pragma: no cover - jitted
     return f if e > 0.0 else 0.0
 
 
-#: K(m) and E(m) by the arithmetic–geometric mean: :func:`tensfem.laws.ellipke` itself, compiled
-_ellipke_of_a_number: Callable[[float], tuple[float, float]] = laws.ellipke
+#: K(m) and E(m) by the arithmetic–geometric mean: :func:`tensfem.laws.ellipke_of_a_number`, compiled (the steps
+#: :func:`tensfem.laws.ellipke` takes for each value of an array)
+_ellipke_of_a_number: Callable[[float], tuple[float, float]] = laws.ellipke_of_a_number
 ellipke = numba.njit(cache=True, fastmath=False, error_model="numpy")(_ellipke_of_a_number)
 
 

@@ -17,6 +17,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from ..errors import ValidationError
 from .integrators import SplitScheme
 from .model import TrussModel
 
@@ -48,6 +49,7 @@ def highest_frequency(model: TrussModel, x: NDArray[np.float64],
         return 0.0, "dense"
     s = sp.diags(1.0 / np.sqrt(model.free_mass))
     D = (s @ K @ s).tocsr()
+    _check_finite(D, model)
     if n <= 300:
         w = np.linalg.eigvalsh(D.toarray())
         return math.sqrt(max(float(w[-1]), 0.0)), "dense"
@@ -59,6 +61,18 @@ def highest_frequency(model: TrussModel, x: NDArray[np.float64],
     except (spla.ArpackNoConvergence, spla.ArpackError) as exc:
         log.warning("Lanczos did not converge (%s); using the Gershgorin bound", exc)
         return bound, "bound"
+
+
+def _check_finite(D: sp.csr_matrix, model: TrussModel) -> None:
+    """Refuse a mass-scaled tangent M^-1/2 K M^-1/2 that overflows (a mass of 1e-308 kg under a stiffness of
+    100 N/m): no step is stable there, and the eigensolver would fail inside."""
+    if np.isfinite(D.data).all():
+        return
+    entry = int(np.flatnonzero(~np.isfinite(D.data))[0])
+    row = int(np.searchsorted(D.indptr, entry, side="right")) - 1  # the free DOF whose row holds it
+    node = int(np.flatnonzero(~model.structure.fixed.ravel())[row] // model.structure.dim)
+    raise ValidationError("Structure.node_mass", f"node {node}'s stiffness over its mass overflows (k/m above "
+                          "1.8e308 s⁻²): no explicit step is stable; give the light nodes more mass or fix them", node)
 
 
 def critical_time_step(model: TrussModel, x: NDArray[np.float64], scheme: SplitScheme,

@@ -132,9 +132,15 @@ def _path(v: Any) -> str | None:
     return None if all(a != b for a, b in zip(v, v[1:], strict=False)) else "a node follows itself in the path"
 
 
+def _set_name(v: Any) -> str | None:
+    return None if v.strip() else "must not be empty (it names the cluster's member set)"
+
+
 CLUSTER_SCHEMA: Spec = {"nodes": ((list,), None, _path), "axial_stiffness": (NUM, OPTIONAL, positive),
                         "rest_length": (NUM, OPTIONAL, positive), "prestrain": (NUM, OPTIONAL, finite),
-                        "friction": (NUM, 0.0, nonneg), "name": ((str,), OPTIONAL, None)}
+                        "friction": (NUM, 0.0, nonneg), "name": ((str,), OPTIONAL, _set_name)}
+
+
 def _history(v: Any) -> str | None:
     """A table {t = [...], value = [...]} (t increasing) or, with ``sine``, {amplitude, frequency[, phase]}."""
     if set(v) == {"t", "value"}:
