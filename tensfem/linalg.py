@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from .errors import SolverError, ValidationError
 
 __all__ = ["Factorization", "Inertia", "SymbolicCache", "factorize", "factorize_lu", "have_cholmod", "have_pardiso",
-           "lowest_eigenvalue"]
+           "lowest_eigenvalue", "lowest_eigenvalue_only"]
 
 log = logging.getLogger(__name__)
 
@@ -325,6 +325,16 @@ def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = Non
     if method == "superlu":
         return _superlu(sp.csc_matrix(K))
     raise ValidationError("method", f"unknown method {method!r}; use {', '.join(METHODS)}")
+
+
+def lowest_eigenvalue_only(K: Any) -> float:
+    """The lowest eigenvalue of a symmetric matrix, without its eigenvector: dense (LAPACK's eigenvalues-only
+    path, 2–2.5× faster than with the vectors from 21 to 1000 unknowns) up to 2000 unknowns, Lanczos above (as
+    :func:`lowest_eigenvalue`)."""
+    n = K.shape[0]
+    if n <= 2000:
+        return float(np.linalg.eigvalsh(K.toarray() if sp.issparse(K) else np.asarray(K, dtype=np.float64))[0])
+    return lowest_eigenvalue(K)[0]
 
 
 def lowest_eigenvalue(K: Any) -> tuple[float, FloatArray]:

@@ -153,3 +153,15 @@ def test_pardiso_needs_its_library():
     first, second = out.stdout.strip().splitlines()
     assert first == LDL
     assert second.startswith("method: 'pardiso' requested but")
+
+
+def test_the_lowest_eigenvalue_alone_is_the_one_with_its_vector():
+    from tensfem.linalg import lowest_eigenvalue, lowest_eigenvalue_only
+
+    rng = np.random.default_rng(5)
+    for n in (1, 21, 300):
+        A = rng.normal(size=(n, n))
+        A = A + A.T
+        scale = float(np.abs(A).max())
+        assert lowest_eigenvalue_only(A) == pytest.approx(lowest_eigenvalue(A)[0], abs=1e-13 * n * scale)
+        assert lowest_eigenvalue_only(sp.csr_matrix(A)) == lowest_eigenvalue_only(A)

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import SolverError, ValidationError
-from ..linalg import DENSE_LIMIT, METHODS, lowest_eigenvalue
+from ..linalg import DENSE_LIMIT, METHODS, lowest_eigenvalue, lowest_eigenvalue_only
 from ..loading import gravity_force
 from ..structure import Structure
 from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, Refused, StepStart, psi_norm
@@ -333,7 +333,7 @@ class _Tracer:
         if self.has_state:
             pts.law_state.append(r.start.law_state.copy())
         if self.stability:
-            pts.lowest_eigenvalue.append(lowest_eigenvalue(r.lin.K)[0] if r.lin.K.shape[0] else math.nan)
+            pts.lowest_eigenvalue.append(lowest_eigenvalue_only(r.lin.K) if r.lin.K.shape[0] else math.nan)
             pts.negative_pivots.append(negative_count(r.lin))
 
     def load_measure(self, i: int) -> float:
