@@ -86,7 +86,8 @@ class Factorization:
 
     def solve(self, b: FloatArray) -> FloatArray:
         x = np.asarray(self._solve(np.asarray(b, dtype=np.float64)), dtype=np.float64)
-        if not math.isfinite(float(x @ x)) and not np.isfinite(x).all():  # (x·x finite: every entry is)
+        flat = x.reshape(-1)  # (a right-hand side may have columns)
+        if not math.isfinite(float(flat @ flat)) and not np.isfinite(x).all():  # (x·x finite: every entry is)
             raise SolverError(f"{self.method}: solve produced non-finite values (matrix numerically singular)")
         return x
 
