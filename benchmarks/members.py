@@ -1,13 +1,16 @@
-"""New member kinds: what clustered cables and buckling bars cost per member in the explicit loop.
+"""New member kinds: what clustered cables, pulleys with friction and buckling bars cost per member in the
+explicit loop.
 
-The struck 2D strip (the paper's lattice) integrated with its cables gathered into clusters (chains of up to eight
-cables that share nodes, walked greedily) against the same strip unclustered, in the same process: the rounds are
-interleaved and each entry is the median over them of the loop's member force evaluations per second, with its
-ratio to the plain strip's median on the same backend. A clustered segment costs one more pass (its length, its
-cluster's sums, then its share of the elongation). Buckling bars (the elastica law: a buckled bar solves for its
-elastica's parameter at every evaluation, by Newton's method on complete elliptic integrals) are timed against
-linear bars on both backends, slender enough that the strip's prestress buckles them (the table says how many are
-at their critical load at the end). Usage: python
+The struck 2D strip (the paper's lattice) integrated by velocity Verlet with its cables gathered into clusters
+(chains of up to eight cables that share nodes, walked greedily) against the same strip unclustered, in the same
+process: the rounds are interleaved and each entry is the median over them of the loop's member force evaluations
+per second, with its ratio to the plain strip's median on the same backend. A clustered segment costs one more pass
+(its length, its cluster's sums, then its share of the elongation). Buckling bars (the elastica law: a buckled bar
+solves for its elastica's parameter at every evaluation, by Newton's method on complete elliptic integrals) are
+timed against linear bars on both backends, slender enough that the strip's prestress buckles them (the table says
+how many are at their critical load at the end). Pulleys with friction: a few of those chains with μ = 0.2 at their
+pulleys, the rest of the strip plain; their return mapping runs in numpy on both backends, between the kernel's
+drift and its force pass on the fused one, and under the wave they slip, so it dominates. Usage: python
 benchmarks/members.py [--quick] (writes benchmarks/members.md, or out/benchmarks_quick/members.md).
 """
 
@@ -26,6 +29,8 @@ from tensfem.structure import Structure
 
 #: EI of the strip's bars as elastica bars [N·m²]: a critical load of about 0.05 mN, below the bars' prestress
 BENDING = 4e-9
+#: clusters with friction μ = 0.2 in the strip (their return mapping is numpy on both backends, cluster by cluster)
+PULLEY_CLUSTERS = 8
 
 
 def chains(s: Structure, longest: int = 8) -> list[np.ndarray]:
@@ -59,7 +64,7 @@ def _rate(model: TrussModel, x0: np.ndarray, v0: np.ndarray, steps: int, dt: flo
           ) -> tuple[float, np.ndarray]:
     """Member evaluations per second, and the positions at the end."""
     tr = simulate(model, x0, v0, steps * dt, dt=dt, backend=backend, check_every=steps, allow_unstable=True,
-                  record=Recorder(every=steps, fields=("x",)))
+                  integrator="verlet", record=Recorder(every=steps, fields=("x",)))
     assert tr.x is not None
     return float(tr.n_force * model.structure.n_members / tr.wall_s), tr.x[-1]
 
@@ -81,8 +86,12 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
     clustered = s.replace(clusters=chains(s))
     n_seg = sum(c.size for c in clustered.clusters)
     buckling = s.with_law(BucklingBar(bending_stiffness=BENDING), s.member_set("bars"))
+    few = chains(s)[:PULLEY_CLUSTERS]
+    pulleys = s.replace(clusters=few, cluster_friction=[0.2] * len(few))
     cases = {("plain", "numba"): s, ("clustered", "numba"): clustered, ("buckling bars", "numba"): buckling,
-             ("plain", "numpy"): s, ("clustered", "numpy"): clustered, ("buckling bars", "numpy"): buckling}
+             ("pulleys with friction", "numba"): pulleys,
+             ("plain", "numpy"): s, ("clustered", "numpy"): clustered, ("buckling bars", "numpy"): buckling,
+             ("pulleys with friction", "numpy"): pulleys}
     if not fused_available():
         cases = {k: v for k, v in cases.items() if k[1] == "numpy"}
     models = {k: TrussModel(v) for k, v in cases.items()}
@@ -97,6 +106,8 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
     for (name, backend), r in rates.items():
         base = statistics.median(rates[("plain", backend)])
         what = (f"{len(clustered.clusters)} clusters, {n_seg} segments" if name == "clustered" else
+                f"{len(few)} clusters with friction, {sum(c.size for c in few)} segments"
+                if name == "pulleys with friction" else
                 f"{int(s.is_bar.sum())} elastica bars, {_buckled(models[(name, backend)], last[(name, backend)])} "
                 "buckled at the end" if name == "buckling bars" else "")
         out.append([name, backend, what, s.n_members, statistics.median(r), statistics.median(r) / base])
@@ -105,7 +116,7 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
 
 def section(quick: bool) -> list[str]:
     size, steps, rounds = ((10, 100), 200, 3) if quick else ((20, 200), 400, 5)
-    return ["\n## Member kinds: the cost of clustered cables and buckling bars\n",
+    return ["\n## Member kinds: the cost of clustered cables, pulleys with friction and buckling bars\n",
             __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip() + "\n",
             md_table(["members", "backend", "of which", "members", "member evaluations per second (median)",
                       "/ plain, same backend"], rows(size, steps, rounds), ".3g")]

@@ -191,8 +191,11 @@ class Capstan:
         the consistent tangent (:func:`slip_tangent`)."""
         stretch, rest, state = stretch.copy(), rest.copy(), state.copy()
         slips: list[SlipRun] = []
-        for path, sign, nodes, mu, ea in zip(self.paths, self.signs, self.nodes, self.friction,
-                                             self.axial_stiffness, strict=True):
+        stuck = self._stick(length, direction, stretch, rest, state)
+        for path, sign, nodes, mu, ea, held in zip(self.paths, self.signs, self.nodes, self.friction,
+                                                   self.axial_stiffness, stuck, strict=True):
+            if held:  # every pulley within its bound: nothing slides, no work (set by _stick)
+                continue
             d = sign[:, None] * direction[path]
             theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[:-1], d[1:]), -1.0, 1.0))
             seg = _Segments(length[path], rest[path], stretch[path], float(ea), mu * theta)
@@ -206,6 +209,45 @@ class Capstan:
             rest[path] = lbar
             slips.extend(seg.slip_runs(np.where(slack, 0, mode), lbar, path, nodes, d, mu))
         return stretch, rest, state, tuple(slips)
+
+
+    @cached_property
+    def _layout(self) -> tuple[IntArray, FloatArray, IntArray, IntArray, IntArray, IntArray, FloatArray, FloatArray,
+                               IntArray]:
+        """Every cluster's segments end to end (members, signs), each pulley's two segments (positions in that
+        list), the segments after and before a pulley, each segment's EA and each pulley's μ, and each pulley's
+        cluster."""
+        members = np.concatenate(self.paths)
+        signs = np.concatenate(self.signs)
+        start = np.cumsum([0] + [p.size for p in self.paths])
+        before = np.concatenate([np.arange(a, b - 1) for a, b in zip(start[:-1], start[1:], strict=True)])
+        owner = np.repeat(np.arange(len(self.paths)), [p.size - 1 for p in self.paths])
+        ea = np.repeat(self.axial_stiffness, [p.size for p in self.paths])
+        return (members, signs, before, before + 1, np.flatnonzero(~np.isin(np.arange(members.size), start[1:] - 1)),
+                np.flatnonzero(~np.isin(np.arange(members.size), start[:-1])), ea, self.friction[owner], owner)
+
+    def _stick(self, length: FloatArray, direction: FloatArray, stretch: FloatArray, rest: FloatArray,
+               state: FloatArray) -> NDArray[np.bool_]:
+        """Which clusters stick at every pulley (the first pass of :meth:`_Segments.slide`, for all clusters at
+        once, element for element as it computes it); their segments' stretches and rest lengths are set in
+        ``stretch`` and ``rest`` here, and their state stays (no slide, no work)."""
+        members, signs, a, b, leaves, enters, ea, mu, owner = self._layout
+        d = signs[:, None] * direction[members]
+        theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[a], d[b]), -1.0, 1.0))
+        u = state[members[a]]  # the slid length at each pulley
+        rest0, stretch0 = rest[members], stretch[members]
+        lbar = rest0.copy()
+        lbar[leaves] -= u  # as _Segments.rests: first what slid out, then what slid in
+        lbar[enters] += u
+        s = stretch0 - (lbar - rest0)
+        t = np.where(s > 0, ea * s / lbar, 0.0)
+        ratio = np.exp(mu * theta) * (1.0 + CONE_RTOL)
+        out = (t[b] > ratio * t[a]) | (t[a] > ratio * t[b]) | ~np.isfinite(t[a]) | ~np.isfinite(t[b])
+        stuck = np.ones(len(self.paths), dtype=bool)
+        stuck[owner[out]] = False
+        on = stuck[np.repeat(np.arange(len(self.paths)), [p.size for p in self.paths])]
+        stretch[members[on]], rest[members[on]] = s[on], lbar[on]
+        return stuck
 
 
 @dataclass

@@ -66,7 +66,7 @@ MODULUS_STEPS = 60  # bound on a buckling bar's Newton–bisection steps for its
 
 # kernel branch of each law type (tensfem.dynamics._numba_kernels.member_force)
 LINEAR, CABLE, TABULATED, YIELDING = 0, 1, 2, 3
-BREAKING, BUCKLING, YIELDING_BAR = 5, 6, 7  # (4 marks clustered segments in the kernel)
+BREAKING, BUCKLING, YIELDING_BAR = 5, 6, 7  # (the steppers mark clustered segments 4, those over friction 8)
 #: the most arithmetic–geometric mean steps of :func:`ellipke`: from b₀ = √(1 − m) ≥ 3e-8 (m ≤ 1 − 1e-15) the
 #: mean converges to the last bit in six; it stops where a − b ≤ AGM_TOLERANCE a
 AGM_STEPS = 10

@@ -157,13 +157,28 @@ def test_a_light_enough_imbalance_sticks() -> None:
     assert np.abs(tr.x[:, 3, 1] - s.nodes[3, 1]).max() <= 1e-3  # the elastic settling only
 
 
+@pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
+@pytest.mark.parametrize("heavy", [3.0, 1.5], ids=["slips", "sticks"])
+def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bits(heavy: float) -> None:
+    """The kernel integrates, the numpy Capstan maps the pulleys' return at each force evaluation in between."""
+    s = _atwood(1.0, heavy)
+    runs = [simulate(TrussModel(s, gravity=[0.0, -G]), s.nodes, None, 0.05, dt=2.5e-4, integrator="verlet",
+                     backend=b, record=Recorder(every=20, fields=("x", "v", "law_state"))) for b in ("numpy", "numba")]
+    assert runs[1].backend == "numba" and runs[0].n_force == runs[1].n_force
+    for f in ("x", "v", "law_states", "energy"):
+        assert np.array_equal(getattr(runs[0], f), getattr(runs[1], f)), f
+    work = runs[0].law_states[-1][2]  # what friction dissipated: along the slip, or in the first settling only
+    assert work > 1e-2 if heavy > 2 else work < 1e-3
+
+
 def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  # type: ignore[no-untyped-def]
     s = _atwood(1.0, 3.0)
     with pytest.raises(ValidationError, match="drifts backwards"):
         simulate(TrussModel(s), s.nodes, None, 0.01, integrator="pefrl")
     if fused_available():
-        with pytest.raises(ValidationError, match="frictionless clusters only"):
-            simulate(TrussModel(s), s.nodes, None, 0.01, integrator="verlet", backend="numba")
+        damped = TrussModel(s, damping=tf.dynamics.Damping(mass=1.0))
+        with pytest.raises(ValidationError, match="pulleys with friction without damping"):
+            simulate(damped, s.nodes, None, 0.01, integrator="verlet", backend="numba")
     with pytest.raises(ValidationError, match="cannot be actuated"):
         StaticProblem(s, actuation={"all": -0.1})
     with pytest.raises(ValidationError, match="history"):
@@ -240,3 +255,41 @@ def test_unloaded_the_cable_sticks_then_slips_back_at_the_reversed_ratio() -> No
     assert np.all(t[stuck, 1] / t[stuck, 0] < E_HALF) and np.all(t[stuck, 0] / t[stuck, 1] < E_HALF)
     assert t[back, 0] / t[back, 1] == pytest.approx(np.full(back.size, E_HALF), rel=1e-10)
     assert np.all(work[stuck] == work[top]) and np.all(np.diff(work[back]) > 0)  # friction works both ways
+
+
+def test_sticking_clusters_taken_together_give_each_clusters_own_bits(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Capstan.apply settles the clusters that stick at every pulley in one vectorised pass; the others, and every
+    cluster when that pass is switched off, go through the return mapping one by one: the same bits either way."""
+    from tensfem.builders.strip2d import strip2d
+    from tensfem.clusters import Capstan
+
+    rng = np.random.default_rng(11)
+    st = strip2d(2, 6).structure
+    used: set[int] = set()
+    chosen = []  # pairs of cables through a shared node, no cable in two
+    for node in range(st.n_nodes):
+        pair = [m for m in np.flatnonzero(st.is_cable & (st.members == node).any(axis=1)) if m not in used][:2]
+        if len(pair) == 2 and len(chosen) < 4:
+            used.update(int(m) for m in pair)
+            chosen.append(np.array(pair))
+    s = st.replace(clusters=chosen, cluster_friction=[0.1] * len(chosen))
+    asm = Assembler(s)
+    cap = asm.capstan
+    assert cap is not None and len(cap.paths) >= 2
+    cases = []
+    for _ in range(60):
+        x = s.nodes + rng.normal(scale=rng.choice([1e-5, 1e-3]), size=s.nodes.shape)  # sticking, or slipping
+        state = asm.initial_law_state
+        for p in cap.paths:
+            state[p[:-1]] = rng.normal(scale=1e-4, size=p.size - 1)
+        length, direction = tf.members.kinematics(x, s.members)
+        cases.append((length, direction, length - s.rest_length, s.rest_length, state))
+    fast = [cap.apply(*c) for c in cases]
+    monkeypatch.setattr(Capstan, "_stick", lambda self, *a: np.zeros(len(self.paths), dtype=bool))
+    slow = [cap.apply(*c) for c in cases]
+    for f, w in zip(fast, slow, strict=True):
+        for a, b in zip(f[:3], w[:3], strict=True):
+            assert np.array_equal(a, b)
+        assert len(f[3]) == len(w[3])
+    slipped = [len(f[3]) > 0 for f in fast]
+    assert any(slipped) and not all(slipped)  # both kinds of case were drawn

@@ -2,7 +2,8 @@
 
 Module-level functions, so that numba's on-disk cache works (closures are recompiled in every process). The member
 laws are dispatched on their code (:mod:`tensfem.laws`: 0 linear, 1 cable, 2 tabulated, 3 yielding cable,
-6 buckling bar; the stepper marks clustered segments 4, whose forces ``cluster_forces`` computes) with
+6 buckling bar, 7 yielding bar; the stepper marks clustered segments 4, whose forces ``cluster_forces`` computes,
+and the segments over pulleys with friction 8, whose lengths and forces it computes itself and hands over) with
 their parameters passed as arrays; every law is evaluated with the operations, in the order, of its numpy
 implementation, so the fused path reproduces the numpy path bit for bit.
 

@@ -27,6 +27,7 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
+from .. import members as mk
 from ..errors import ValidationError
 from ..laws import (
     BREAKING,
@@ -334,8 +335,8 @@ def _cluster_arrays(s: Any, code: NDArray[np.int64], actuated: NDArray[np.int64]
     in path order, the offsets of each cluster (CSR), each segment's share l̄_s/l̄_c (the operation
     :meth:`~tensfem.clusters.ClusterMap.pool` does; empty when an actuator moves a clustered segment: the kernel
     then computes the shares of the rest lengths of each moment) and whether each cluster's law is a cable's (else
-    linear)."""
-    c = s.cluster_map
+    linear). Clusters with friction are not pooled: their segments' forces come from :class:`_Pulleys`."""
+    c = None if s.cluster_map is None else s.cluster_map.frictionless()
     if c is None:
         return (code, np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(0),
                 np.zeros(0, dtype=np.bool_))
@@ -345,6 +346,50 @@ def _cluster_arrays(s: Any, code: NDArray[np.int64], actuated: NDArray[np.int64]
     share = np.zeros(0) if np.any(c.mask[actuated]) else c.shares(s.rest_length)
     return (np.ascontiguousarray(marked), np.ascontiguousarray(c.members), ptr, np.ascontiguousarray(share),
             np.ascontiguousarray(code[c.members[c.first]] == CABLE))
+
+
+GIVEN = 8  # members whose lengths and forces the stepper hands the kernel: the segments over pulleys with friction
+
+
+@dataclass(frozen=True)
+class _Pulleys:
+    """The clusters with friction of a model on the fused kernel (docs/physics.md §15): their segments (marked
+    GIVEN), whose return mapping the numpy :class:`~tensfem.clusters.Capstan` computes at each force evaluation on
+    the segments alone, element for element as the numpy stepper computes it for every member, and hands to the
+    kernel as lengths and forces."""
+
+    segments: NDArray[np.int64]  # the segments' members, cluster by cluster in path order
+    ends: NDArray[np.int64]  # their end nodes
+    capstan: Any  # the Capstan with paths into ``segments``
+    rest: FloatArray
+    ea: FloatArray
+    law: Any  # the segments' cable law
+
+    @classmethod
+    def of(cls, model: TrussModel) -> _Pulleys | None:
+        cap = model.assembler.capstan
+        if cap is None:
+            return None
+        s = model.structure
+        seg = np.concatenate(cap.paths).astype(np.int64)
+        where = np.full(s.n_members, -1, dtype=np.int64)
+        where[seg] = np.arange(seg.size)
+        local = replace(cap, paths=tuple(where[p] for p in cap.paths), n_members=int(seg.size))
+        return cls(seg, np.ascontiguousarray(s.members[seg]), local, s.rest_length[seg], s.axial_stiffness[seg],
+                   s.laws[int(s.law[seg[0]])])
+
+    def hand_over(self, x: FloatArray, law_state: FloatArray, t: FloatArray, ll: FloatArray) -> FloatArray:
+        """The segments' forces and lengths at x into ``t`` and ``ll`` (the kernel's arrays), from the committed
+        ``law_state``; returns the trial state (committed at this evaluation, as the numpy stepper commits it)."""
+        seg = self.segments
+        length, direction = mk.kinematics(x, self.ends)
+        stretch, rest, state, _ = self.capstan.apply(length, direction, length - self.rest, self.rest,
+                                                     law_state[seg])
+        force, _, _ = self.law.force(stretch, rest, self.ea / rest, state)
+        t[seg], ll[seg] = force, length
+        out = law_state.copy()
+        out[seg] = state
+        return out
 
 
 def _parts(members: NDArray[np.int64], n_nodes: int, n_parts: int
@@ -358,6 +403,15 @@ def _parts(members: NDArray[np.int64], n_nodes: int, n_parts: int
     mptr = np.zeros(n_parts + 1, dtype=np.int64)
     np.cumsum([len(x) for x in lists], out=mptr[1:])
     return bounds, mptr, np.concatenate(lists).astype(np.int64)
+
+
+def _split_ops(kinds: NDArray[np.int64], coefs: FloatArray
+               ) -> tuple[tuple[NDArray[np.int64], FloatArray], tuple[NDArray[np.int64], FloatArray]]:
+    """A scheme's operations up to its last drift, and the kick after it (velocity Verlet's kick–drift and kick:
+    the one scheme that runs pulleys with friction, whose force evaluation the stepper prepares between them)."""
+    if not (kinds.size == 3 and list(kinds) == [1, 0, 1]):
+        raise ValidationError("integrator", "pulleys with friction run with verlet only")
+    return (kinds[:2].copy(), coefs[:2].copy()), (kinds[2:].copy(), coefs[2:].copy())
 
 
 class NumbaStepper(_LocatedBreaks):
@@ -380,6 +434,11 @@ class NumbaStepper(_LocatedBreaks):
         actuated = np.concatenate([np.asarray(a.members, dtype=np.int64) for a in model.actuators] +
                                   [np.zeros(0, dtype=np.int64)])
         marked, *clusters = _cluster_arrays(s, code, actuated)
+        self._pulleys = _Pulleys.of(model)
+        if self._pulleys is not None:
+            marked = marked.copy()
+            marked[self._pulleys.segments] = GIVEN
+            self._split = _split_ops(*self._ops)
         # actuated members: the kernel updates working copies of k and l̄ at every force evaluation
         self._act = (*_actuator_arrays(model), *_motion_arrays(model))
         self._model = self.model = model
@@ -426,6 +485,26 @@ class NumbaStepper(_LocatedBreaks):
         return self._advance_plain(s, 1, h)
 
     def _advance_plain(self, s: State, n_steps: int, h: float) -> State:
+        if self._pulleys is None:
+            return self._kernel(s, n_steps, h, self._ops)
+        for _ in range(n_steps):
+            s = self._pulley_step(s, h)
+        return s
+
+    def _pulley_step(self, s: State, h: float) -> State:
+        """One step with pulleys with friction: the kernel's kicks and drift up to the step's force evaluation,
+        the pulleys' return mapping at the drifted positions (numpy), then the kernel's force pass and the closing
+        kick (the numpy stepper's operations: the same bits)."""
+        t0, p = s.t, self._pulleys
+        assert p is not None
+        t, ll = self._forces
+        if s.a is None:  # the first kick needs the forces where the step starts
+            s = replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll))
+        s = self._kernel(s, 1, h, self._split[0])
+        s = self._kernel(replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll)), 1, h, self._split[1])
+        return replace(s, t=_advance_time(t0, 1, h))
+
+    def _kernel(self, s: State, n_steps: int, h: float, ops: tuple[NDArray[np.int64], FloatArray]) -> State:
         x, v = s.x.copy(), s.v.copy()
         a = s.a.copy() if s.a is not None else np.zeros_like(x)
         plastic = np.ascontiguousarray(s.law_state, dtype=np.float64).copy()
@@ -439,7 +518,7 @@ class NumbaStepper(_LocatedBreaks):
         timed = (bool(self._timed[0].shape[0]), float(s.t),
                  np.ascontiguousarray(self.x_ref if self.x_ref is not None else s.x), np.zeros_like(x), *self._timed,
                  float(s.driven))
-        out = self._run(x, v, a, s.a is not None, n_steps, h, *self._ops, *self._scratch, *self._forces, *self._laws,
+        out = self._run(x, v, a, s.a is not None, n_steps, h, *ops, *self._scratch, *self._forces, *self._laws,
                         plastic, s.peak is not None, peak, *self._loads,
                         *(() if self._gather else (*stage, *ground, *timed, *self._act)), *self._gather)
         n_ev, valid = out[0], out[1]
@@ -455,6 +534,12 @@ class NumbaStepper(_LocatedBreaks):
 # measured gain is small or negative (benchmarks/README.md, throughput table: its "auto" column says which kernel
 # auto runs for each case, beside the measured ratio)
 AUTO_THREADS_MIN_MEMBERS = 100_000
+
+
+# "auto" runs a model with pulleys with friction on the kernel from this many members on: each step hands the
+# pulleys' return mapping (numpy) to the kernel between two calls, which a small model pays for (benchmarks/members.py:
+# the three-member Atwood machine ran slower on the kernel, the strip of about ten thousand members faster)
+AUTO_PULLEYS_MIN_MEMBERS = 1000
 
 
 def _threads_pay(model: TrussModel) -> bool:
@@ -497,8 +582,9 @@ def _why_not_fused_laws(model: TrussModel) -> str | None:
     c = model.structure.cluster_map
     if c is not None and not np.all(np.isin(model.structure.law_set.kernel_arrays()[0][c.members], (LINEAR, CABLE))):
         return "the fused kernel runs clustered cables of the linear and cable laws only"
-    if model.assembler.capstan is not None:
-        return "the fused kernel runs frictionless clusters only (the numpy stepper runs pulleys with friction)"
+    if model.assembler.capstan is not None and (model.has_velocity_stage or model.is_driven):
+        return ("the fused kernel runs pulleys with friction without damping, ground friction, load histories, "
+                "actuators or prescribed motions (the numpy stepper runs them with those)")
     if model.damping is not None:
         special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BREAKING, BUCKLING,
                                                                        YIELDING_BAR))
@@ -516,6 +602,10 @@ def make_stepper(model: TrussModel, scheme: SplitScheme, backend: str = "numpy")
     if backend == "numpy":
         return NumpyStepper(model, scheme)
     why_not = _why_not_fused(model)
+    if why_not is None and backend == "auto" and model.assembler.capstan is not None and \
+            model.structure.n_members < AUTO_PULLEYS_MIN_MEMBERS:
+        why_not = (f"its pulleys with friction take two kernel calls a step, which pay from "
+                   f"{AUTO_PULLEYS_MIN_MEMBERS} members on")
     if why_not is not None:
         if backend == "auto":
             log.info("backend auto: the numpy stepper, since %s", why_not)
