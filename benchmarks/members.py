@@ -114,12 +114,35 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
     return out
 
 
+def atwood_rows(steps: int, rounds: int) -> list[list[Any]]:
+    """The three-member capstan Atwood machine (tests/test_capstan.py's) on both backends: wall time per step of
+    the loop, medians of interleaved rounds, and the ratio to the numpy stepper's (why ``backend="auto"`` keeps
+    small models with pulleys with friction on numpy: ``steppers.AUTO_PULLEYS_MIN_MEMBERS``)."""
+    nodes = np.array([[0.0, 1.0], [0.0, 2.0], [1.0, 2.0], [1.0, 1.0]])
+    fixed = np.zeros((4, 2), dtype=bool)
+    fixed[[1, 2]] = True
+    s = Structure(nodes, [[0, 1], [1, 2], [2, 3]], "cable", axial_stiffness=1e5, node_mass=[1.0, 0, 0, 3.0],
+                  fixed=fixed).with_cluster([0, 1, 2, 3], prestrain=1e-4, friction=0.2)
+    model = TrussModel(s, gravity=[0.0, -9.81])
+    backends = ["numpy", "numba"] if fused_available() else ["numpy"]
+    walls: dict[str, list[float]] = {b: [] for b in backends}
+    for _ in range(rounds):
+        for b in backends:
+            tr = simulate(model, s.nodes, None, steps * 2.5e-4, dt=2.5e-4, integrator="verlet", backend=b)
+            walls[b].append(tr.wall_s / steps)
+    base = statistics.median(walls["numpy"])
+    return [[b, 1e6 * statistics.median(w), statistics.median(w) / base] for b, w in walls.items()]
+
+
 def section(quick: bool) -> list[str]:
     size, steps, rounds = ((10, 100), 200, 3) if quick else ((20, 200), 400, 5)
     return ["\n## Member kinds: the cost of clustered cables, pulleys with friction and buckling bars\n",
             __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip() + "\n",
             md_table(["members", "backend", "of which", "members", "member evaluations per second (median)",
-                      "/ plain, same backend"], rows(size, steps, rounds), ".3g")]
+                      "/ plain, same backend"], rows(size, steps, rounds), ".3g"),
+            "\n" + " ".join(atwood_rows.__doc__.split()) + "\n",
+            md_table(["backend", "µs per step (median)", "/ numpy"], atwood_rows(500 if quick else 2000, rounds),
+                     ".3g")]
 
 
 if __name__ == "__main__":

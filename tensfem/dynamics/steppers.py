@@ -537,7 +537,7 @@ AUTO_THREADS_MIN_MEMBERS = 100_000
 
 
 # "auto" runs a model with pulleys with friction on the kernel from this many members on: each step hands the
-# pulleys' return mapping (numpy) to the kernel between two calls, which a small model pays for (benchmarks/members.py:
+# pulleys' return mapping (numpy) to the kernel between two calls, which a small model pays for (benchmarks/members.py,
 # the three-member Atwood machine ran slower on the kernel, the strip of about ten thousand members faster)
 AUTO_PULLEYS_MIN_MEMBERS = 1000
 
