@@ -171,6 +171,21 @@ def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bit
     assert work > 1e-2 if heavy > 2 else work < 1e-3
 
 
+@pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
+def test_auto_takes_the_kernel_for_pulleys_with_friction_from_a_size_on(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from tensfem.dynamics import steppers
+
+    s = _atwood(1.0, 3.0)
+
+    def backend() -> str:
+        return simulate(TrussModel(s, gravity=[0.0, -G]), s.nodes, None, 2.5e-3, dt=2.5e-4,
+                        integrator="verlet").backend
+
+    assert backend() == "numpy"  # three members: two kernel calls a step do not pay
+    monkeypatch.setattr(steppers, "AUTO_PULLEYS_MIN_MEMBERS", 3)
+    assert backend() == "numba"
+
+
 def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  # type: ignore[no-untyped-def]
     s = _atwood(1.0, 3.0)
     with pytest.raises(ValidationError, match="drifts backwards"):

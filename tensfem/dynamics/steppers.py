@@ -485,7 +485,7 @@ class NumbaStepper(_LocatedBreaks):
         return self._advance_plain(s, 1, h)
 
     def _advance_plain(self, s: State, n_steps: int, h: float) -> State:
-        if self._pulleys is None:
+        if self._pulleys is None or n_steps == 0:  # (zero steps: ``load`` loads the kernel)
             return self._kernel(s, n_steps, h, self._ops)
         for _ in range(n_steps):
             s = self._pulley_step(s, h)
