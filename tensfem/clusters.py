@@ -148,6 +148,9 @@ def path_nodes(path: IntArray, ends: IntArray) -> IntArray:
 
 #: relative tolerance on the capstan bound: a pulley at the bound (where the return mapping put it) sticks
 CONE_RTOL = 1e-12
+#: from this many clusters with friction on, those that stick are settled in one vectorised pass (below, its
+#: fixed cost exceeds what it saves; either way the same bits)
+STICK_TOGETHER = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,7 +194,8 @@ class Capstan:
         the consistent tangent (:func:`slip_tangent`)."""
         stretch, rest, state = stretch.copy(), rest.copy(), state.copy()
         slips: list[SlipRun] = []
-        stuck = self._stick(length, direction, stretch, rest, state)
+        stuck = (self._stick(length, direction, stretch, rest, state) if len(self.paths) >= STICK_TOGETHER
+                 else np.zeros(len(self.paths), dtype=bool))
         for path, sign, nodes, mu, ea, held in zip(self.paths, self.signs, self.nodes, self.friction,
                                                    self.axial_stiffness, stuck, strict=True):
             if held:  # every pulley within its bound: nothing slides, no work (set by _stick)
@@ -293,7 +297,7 @@ class _Segments:
             new[(mode == 0) & (t[1:] > ratio * t[:-1])] = 1  # the far side pulls harder: rest length slides in
             new[(mode == 0) & (t[:-1] > ratio * t[1:])] = -1
             new[(mode != 0) & ~slack & (mode * (u - u_old) < 0)] = 0  # slid against its tensions: sticks
-            if np.array_equal(new, mode):
+            if (new == mode).all():
                 break
             mode = new
             u, slack = self._groups(mode, u_old)
@@ -357,15 +361,16 @@ def _rest_at_ratios(length: FloatArray, c: FloatArray, ea: float, total: float) 
     if length.sum() <= total:
         return length * (total / length.sum())
     tau = 0.0
+    eal = ea * length
     for _ in range(100):
         den = ea + tau * c
-        g = float(np.sum(ea * length / den)) - total
-        dg = float(np.sum(ea * length * c / (den * den)))
+        g = float((eal / den).sum()) - total
+        dg = float((eal * c / (den * den)).sum())
         step = g / dg
         if step <= 1e-15 * tau:  # converged (round-off may leave a step of either sign)
             break
         tau += step
-    return ea * length / (ea + tau * c)
+    return eal / (ea + tau * c)
 
 
 @dataclass(frozen=True)

@@ -276,7 +276,7 @@ def test_sticking_clusters_taken_together_give_each_clusters_own_bits(monkeypatc
     """Capstan.apply settles the clusters that stick at every pulley in one vectorised pass; the others, and every
     cluster when that pass is switched off, go through the return mapping one by one: the same bits either way."""
     from tensfem.builders.strip2d import strip2d
-    from tensfem.clusters import Capstan
+    from tensfem.clusters import STICK_TOGETHER, Capstan
 
     rng = np.random.default_rng(11)
     st = strip2d(2, 6).structure
@@ -284,13 +284,13 @@ def test_sticking_clusters_taken_together_give_each_clusters_own_bits(monkeypatc
     chosen = []  # pairs of cables through a shared node, no cable in two
     for node in range(st.n_nodes):
         pair = [m for m in np.flatnonzero(st.is_cable & (st.members == node).any(axis=1)) if m not in used][:2]
-        if len(pair) == 2 and len(chosen) < 4:
+        if len(pair) == 2 and len(chosen) < 6:
             used.update(int(m) for m in pair)
             chosen.append(np.array(pair))
     s = st.replace(clusters=chosen, cluster_friction=[0.1] * len(chosen))
     asm = Assembler(s)
     cap = asm.capstan
-    assert cap is not None and len(cap.paths) >= 2
+    assert cap is not None and len(cap.paths) >= STICK_TOGETHER  # (the vectorised pass runs)
     cases = []
     for _ in range(60):
         x = s.nodes + rng.normal(scale=rng.choice([1e-5, 1e-3]), size=s.nodes.shape)  # sticking, or slipping
