@@ -542,6 +542,14 @@ AUTO_THREADS_MIN_MEMBERS = 100_000
 AUTO_PULLEYS_MIN_MEMBERS = 1000
 
 
+def _pulleys_too_small(model: TrussModel) -> str | None:
+    """Why "auto" keeps a model with pulleys with friction on the numpy stepper (None where the kernel pays)."""
+    if model.assembler.capstan is None or model.structure.n_members >= AUTO_PULLEYS_MIN_MEMBERS:
+        return None
+    return (f"its pulleys with friction take two kernel calls a step, which pay from {AUTO_PULLEYS_MIN_MEMBERS} "
+            "members on")
+
+
 def _threads_pay(model: TrussModel) -> bool:
     import numba
 
@@ -601,11 +609,7 @@ def make_stepper(model: TrussModel, scheme: SplitScheme, backend: str = "numpy")
         raise ValidationError("backend", f"unknown backend {backend!r}; use {', '.join(BACKENDS)}")
     if backend == "numpy":
         return NumpyStepper(model, scheme)
-    why_not = _why_not_fused(model)
-    if why_not is None and backend == "auto" and model.assembler.capstan is not None and \
-            model.structure.n_members < AUTO_PULLEYS_MIN_MEMBERS:
-        why_not = (f"its pulleys with friction take two kernel calls a step, which pay from "
-                   f"{AUTO_PULLEYS_MIN_MEMBERS} members on")
+    why_not = _why_not_fused(model) or (_pulleys_too_small(model) if backend == "auto" else None)
     if why_not is not None:
         if backend == "auto":
             log.info("backend auto: the numpy stepper, since %s", why_not)
