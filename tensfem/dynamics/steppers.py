@@ -542,6 +542,12 @@ AUTO_THREADS_MIN_MEMBERS = 100_000
 AUTO_PULLEYS_MIN_MEMBERS = 1000
 
 
+def _has_devices(model: TrussModel) -> bool:
+    """Whether the model has what the threaded kernel does not run: damping, contact, drives, clusters."""
+    return (model.has_velocity_stage or model.ground is not None or bool(model.strikers) or model.is_driven
+            or bool(model.structure.clusters))
+
+
 def _pulleys_too_small(model: TrussModel) -> str | None:
     """Why "auto" keeps a model with pulleys with friction on the numpy stepper (None where the kernel pays)."""
     if model.assembler.capstan is None or model.structure.n_members >= AUTO_PULLEYS_MIN_MEMBERS:
@@ -615,8 +621,7 @@ def make_stepper(model: TrussModel, scheme: SplitScheme, backend: str = "numpy")
             log.info("backend auto: the numpy stepper, since %s", why_not)
             return NumpyStepper(model, scheme)
         raise ValidationError("backend", f"backend {backend!r} cannot run this model: {why_not}")
-    devices = (model.has_velocity_stage or model.ground is not None or bool(model.strikers) or model.is_driven
-               or bool(model.structure.clusters))
+    devices = _has_devices(model)
     if backend == "numba-parallel" and devices:
         raise ValidationError("backend", "backend 'numba-parallel' cannot run this model: the threaded kernel has "
                                          "no damping, ground contact or clustered cables yet (use 'numba')")
