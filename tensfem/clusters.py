@@ -23,6 +23,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -200,6 +201,9 @@ class Capstan:
                                                    self.axial_stiffness, stuck, strict=True):
             if held:  # every pulley within its bound: nothing slides, no work (set by _stick)
                 continue
+            if nodes[0] == nodes[-1]:
+                slips.extend(_loop(path, sign, nodes, float(mu), float(ea), length, direction, stretch, rest, state))
+                continue
             d = sign[:, None] * direction[path]
             theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[:-1], d[1:]), -1.0, 1.0))
             seg = _Segments(length[path], rest[path], stretch[path], float(ea), mu * theta)
@@ -247,11 +251,84 @@ class Capstan:
         t = np.where(s > 0, ea * s / lbar, 0.0)
         ratio = np.exp(mu * theta) * (1.0 + CONE_RTOL)
         out = (t[b] > ratio * t[a]) | (t[a] > ratio * t[b]) | ~np.isfinite(t[a]) | ~np.isfinite(t[b])
-        stuck = np.ones(len(self.paths), dtype=bool)
+        stuck = np.array([n[0] != n[-1] for n in self.nodes], dtype=bool)  # (a loop takes its own mapping)
         stuck[owner[out]] = False
         on = stuck[np.repeat(np.arange(len(self.paths)), [p.size for p in self.paths])]
         stretch[members[on]], rest[members[on]] = s[on], lbar[on]
         return stuck
+
+
+def _loop(path: IntArray, sign: FloatArray, nodes: IntArray, mu: float, ea: float, length: FloatArray,
+          direction: FloatArray, stretch: FloatArray, rest: FloatArray, state: FloatArray) -> list[SlipRun]:
+    """The return mapping of a closed loop of S segments, in place (docs/physics.md §15). Pulley j joins segment j
+    to segment j + 1 (mod S); the slid lengths keep a gauge (adding one length to all of them moves no rest
+    length), fixed by u_(S−1) = 0, so the last segment's slot holds the work W as on an open path. A loop cannot
+    slip all the way round (the capstan ratios would multiply to one), so one pulley holds: the mapping tries each
+    pulley as the one that holds (the closing one first, then by how near the trial tensions across it are to
+    equal), solves the others as the open chain from the segment after it round to it, and takes the first whose
+    own bound holds. Returns the taut runs that slip."""
+    d = sign[:, None] * direction[path]
+    theta = np.arccos(np.clip(np.einsum("ij,ij->i", d, np.roll(d, -1, axis=0)), -1.0, 1.0))
+    u_old = np.append(state[path[:-1]], 0.0)
+    bound = np.exp(mu * theta) * (1.0 + CONE_RTOL)
+    best: tuple[float, _Held] | None = None
+    for anchor in _anchors(path, length, rest, stretch, u_old, ea):
+        held = _anchored(anchor, path, length, rest, stretch, u_old, ea, mu * theta)
+        t = held.seg.tensions(held.seg.rests(held.u))
+        excess = max(t[0] - bound[anchor] * t[-1], t[-1] - bound[anchor] * t[0])
+        if best is None or excess < best[0]:
+            best = (excess, held)
+        if not excess > 0:
+            break
+    assert best is not None
+    seg, u, mode, slack, r = best[1]
+    free = r[:-1]
+    lbar = seg.rests(u)
+    q = seg.conjugate(lbar)
+    state[path[-1]] += float(np.sum((q[1:] - q[:-1]) * (u - u_old[free])))
+    u_all = u_old.copy()
+    u_all[free] = u
+    state[path[:-1]] = u_all[:-1] - u_all[-1]  # back to the gauge
+    stretch[path[r]] = seg.excess(lbar)
+    rest[path[r]] = lbar
+    return seg.slip_runs(np.where(slack, 0, mode), lbar, path[r], nodes[np.append(r, r[0])], d[r], mu)
+
+
+def _anchors(path: IntArray, length: FloatArray, rest: FloatArray, stretch: FloatArray, u_old: FloatArray,
+             ea: float) -> list[int]:
+    """The loop's pulleys in the order :func:`_loop` tries them as the one that holds: the closing one, then the
+    others by abs(log) of the trial tension ratio across them (nearest to equal first)."""
+    lbar = rest[path] - u_old + np.roll(u_old, 1)
+    s = stretch[path] - (lbar - rest[path])
+    t = np.where(s > 0, ea * s / lbar, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        skew = np.abs(np.log(np.roll(t, -1) / t))
+    order = [int(j) for j in np.argsort(np.nan_to_num(skew, nan=0.0, posinf=np.inf), kind="stable")]
+    return [path.size - 1] + [j for j in order if j != path.size - 1]
+
+
+class _Held(NamedTuple):
+    """A loop held at one pulley, solved as an open chain: the chain, its slid lengths, modes and slack flags,
+    and the order of the loop's segments in it."""
+
+    seg: _Segments
+    u: FloatArray
+    mode: NDArray[np.int64]
+    slack: NDArray[np.bool_]
+    order: IntArray
+
+
+def _anchored(anchor: int, path: IntArray, length: FloatArray, rest: FloatArray, stretch: FloatArray,
+              u_old: FloatArray, ea: float, bound: FloatArray) -> _Held:
+    """The loop held at pulley ``anchor``, solved as the open chain of its segments from the one after the anchor
+    round to it."""
+    S = path.size
+    r = (anchor + 1 + np.arange(S)) % S
+    shift = np.zeros(S)
+    shift[0], shift[-1] = u_old[anchor], -u_old[anchor]  # what slid through the anchor, held there
+    seg = _Segments(length[path[r]], rest[path[r]] + shift, stretch[path[r]] - shift, ea, bound[r[:-1]])
+    u, mode, slack = seg.slide(u_old[r[:-1]])
+    return _Held(seg, u, mode, slack, r)
 
 
 @dataclass

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .clusters import ClusterMap, path_nodes
+from .clusters import ClusterMap
 from .errors import ValidationError
 from .laws import Cable, LawSet, MemberLaw, default_laws, law_index_for
 
@@ -303,10 +303,10 @@ def _parse_clusters(clusters: Sequence[ArrayLike] | None, C: IntArray, kinds: ND
     return tuple(out)
 
 
-def _parse_friction(friction: ArrayLike | None, clusters: tuple[IntArray, ...], C: IntArray,
+def _parse_friction(friction: ArrayLike | None, clusters: tuple[IntArray, ...],
                     laws: tuple[MemberLaw, ...], law: IntArray) -> FloatArray:
-    """The friction coefficient μ ≥ 0 of each cluster's pulleys (docs/physics.md §15); μ > 0 needs an open path
-    and the cable law, whose rest length the capstan's return mapping solves for."""
+    """The friction coefficient μ ≥ 0 of each cluster's pulleys (docs/physics.md §15); μ > 0 needs the cable law,
+    whose rest length the capstan's return mapping solves for."""
     n = len(clusters)
     try:
         mu = np.zeros(n) if friction is None else np.array(friction, dtype=np.float64).reshape(-1)
@@ -323,9 +323,6 @@ def _parse_friction(friction: ArrayLike | None, clusters: tuple[IntArray, ...], 
         if type(own) is not Cable:
             raise ValidationError(field, f"friction at the pulleys needs the cable law (the cluster follows "
                                          f"{own.type_name})")
-        nodes = path_nodes(idx, C)
-        if nodes[0] == nodes[-1]:
-            raise ValidationError(field, "friction needs an open path: a closed loop has no free end")
     mu.setflags(write=False)
     return mu
 
@@ -440,7 +437,7 @@ class Structure:
         object.__setattr__(self, "node_sets", _parse_sets(node_sets, X.shape[0], "node"))
         object.__setattr__(self, "member_sets", _parse_sets(member_sets, C.shape[0], "member"))
         object.__setattr__(self, "clusters", _parse_clusters(clusters, C, kinds, EA, idx))
-        object.__setattr__(self, "cluster_friction", _parse_friction(cluster_friction, self.clusters, C, law_tuple,
+        object.__setattr__(self, "cluster_friction", _parse_friction(cluster_friction, self.clusters, law_tuple,
                                                                      idx))
 
     # ------------------------------------------------------------------ derived quantities

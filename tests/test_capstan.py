@@ -198,9 +198,6 @@ def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  #
         StaticProblem(s, actuation={"all": -0.1})
     with pytest.raises(ValidationError, match="history"):
         tf.statics.relax(s)
-    with pytest.raises(ValidationError, match="open path"):
-        tf.Structure([[0, 0], [1, 0], [0, 1]], [[0, 1], [1, 2], [2, 0]], "cable",
-                     axial_stiffness=1.0).with_cluster([0, 1, 2, 0], friction=0.1)
     with pytest.raises(ValidationError, match="cable law"):
         tf.Structure([[0, 0], [1, 0], [2, 0.5]], [[0, 1], [1, 2]], "cable", axial_stiffness=1.0,
                      laws=[tf.laws.LinearElastic()]).with_cluster([0, 1, 2], friction=0.1)
@@ -308,3 +305,81 @@ def test_sticking_clusters_taken_together_give_each_clusters_own_bits(monkeypatc
         assert len(f[3]) == len(w[3])
     slipped = [len(f[3]) > 0 for f in fast]
     assert any(slipped) and not all(slipped)  # both kinds of case were drawn
+
+
+def _belt(mu: float = MU) -> tf.Structure:
+    """A closed loop (a belt) round five nodes: every node a pulley with friction, the last one free."""
+    nodes = np.array([[0.0, 0.0], [2.0, -0.3], [3.0, 1.0], [1.5, 2.0], [-0.5, 1.2]])
+    fixed = np.ones((5, 2), dtype=bool)
+    fixed[4] = False
+    s = tf.Structure(nodes, [[i, (i + 1) % 5] for i in range(5)], "cable", axial_stiffness=EA, fixed=fixed,
+                     node_mass=1.0)
+    return s.with_cluster([0, 1, 2, 3, 4, 0], prestrain=0.01, friction=mu)
+
+
+def _loop_wraps(x: np.ndarray) -> np.ndarray:
+    """The angle the belt turns through at each of its pulleys 1, 2, 3, 4, 0 (after segments 0..4)."""
+    d = np.roll(x, -1, axis=0) - x
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    return np.arccos(np.clip(np.sum(d * np.roll(d, -1, axis=0), axis=1), -1.0, 1.0))
+
+
+def test_a_belt_slips_at_its_capstan_ratios_and_holds_at_one_pulley_at_least() -> None:
+    s = _belt()
+    asm = Assembler(s)
+    x = s.nodes.copy()
+    x[4] += [-0.3, 0.1]  # the free pulley pulled out: the segments beside it stretch, the far ones follow
+    st = asm.member_state(x)
+    t = st.force
+    assert st.rest is not None and st.rest.sum() == pytest.approx(s.rest_length.sum(), rel=1e-15)
+    ratio = t[np.r_[1:5, 0]] / t  # across the pulley after each segment
+    bound = np.exp(MU * _loop_wraps(x))
+    slipping = np.isclose(np.maximum(ratio, 1 / ratio), bound, rtol=1e-9)
+    assert slipping.any() and not slipping.all()  # it slips, not all the way round
+    assert np.all(np.maximum(ratio, 1 / ratio) <= bound * (1 + 1e-9))  # within the cone everywhere
+    # between two pulleys that hold, a run of segments keeps its rest length (they started unslid)
+    held = np.flatnonzero(~slipping)  # pulley j follows segment j
+    for a, b in zip(held, np.roll(held, -1), strict=True):
+        run = (np.arange(a + 1, a + 1 + (b - a) % 5 if b != a else a + 6) % 5)
+        assert st.rest[run].sum() == pytest.approx(s.rest_length[run].sum(), rel=1e-13)
+    assert st.law_state[s.clusters[0][-1]] >= 0  # the work slot (the gauge keeps the closing pulley's slide 0)
+    again = asm.member_state(x, law_state=st.law_state)  # from the state it reached: it holds there
+    assert np.allclose(again.force, t, rtol=1e-12) and again.law_state[s.clusters[0][-1]] == pytest.approx(
+        st.law_state[s.clusters[0][-1]], abs=1e-15)
+
+
+def test_a_belt_with_vanishing_friction_is_the_frictionless_loop() -> None:
+    x = _belt().nodes.copy()
+    x[4] += [-0.3, 0.1]
+    free = Assembler(_belt(0.0)).member_state(x).force
+    assert np.ptp(free) <= 1e-12 * free.max()  # one tension round the loop
+    assert Assembler(_belt(1e-12)).member_state(x).force == pytest.approx(free, rel=1e-9)
+
+
+def test_the_belts_slipping_tangent_passes_the_taylor_test() -> None:
+    s = _belt()
+    s = s.replace(fixed=np.r_[np.ones((1, 2), dtype=bool), np.zeros((4, 2), dtype=bool)])  # the pulleys move too
+    asm = Assembler(s)
+    x = s.nodes.copy()
+    x[4] += [-0.3, 0.1]
+    st = asm.member_state(x)
+    assert st.slips
+    K = asm.tangent_stiffness(x, state=st).toarray()
+    dx = np.random.default_rng(2).standard_normal(x.shape)
+    f0 = asm.internal_force(x, st).ravel()
+    rem = [np.linalg.norm(asm.internal_force(x + h * dx, asm.member_state(x + h * dx)).ravel() - f0
+                          - h * K @ dx.ravel()) for h in (1e-4, 1e-5)]
+    assert 80 < rem[0] / rem[1] < 120
+
+
+def test_a_struck_belt_closes_its_energy_audit_on_both_backends() -> None:
+    s = _belt()
+    v0 = np.zeros_like(s.nodes)
+    v0[4] = [-1.0, 0.5]
+    backends = ["numpy", "numba"] if fused_available() else ["numpy"]
+    runs = [simulate(TrussModel(s), s.nodes, v0, 0.3, dt=2e-4, integrator="verlet", backend=b,
+                     record=Recorder(every=50, fields=("x", "law_state"))) for b in backends]
+    total, dissipated = runs[0].energy[:, 2], runs[0].energy[-1, 3]
+    assert dissipated > 1e-3 and np.abs(total - total[0]).max() <= 1e-3 * dissipated
+    for f in ("x", "law_states", "energy"):
+        assert np.array_equal(getattr(runs[0], f), getattr(runs[-1], f)), f
