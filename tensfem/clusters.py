@@ -264,15 +264,15 @@ def _loop(path: IntArray, sign: FloatArray, nodes: IntArray, mu: float, ea: floa
     to segment j + 1 (mod S); the slid lengths keep a gauge (adding one length to all of them moves no rest
     length), fixed by u_(S−1) = 0, so the last segment's slot holds the work W as on an open path. A loop cannot
     slip all the way round (the capstan ratios would multiply to one), so one pulley holds: the mapping tries each
-    pulley as the one that holds (the closing one first, then by how near the trial tensions across it are to
-    equal), solves the others as the open chain from the segment after it round to it, and takes the first whose
-    own bound holds. Returns the taut runs that slip."""
+    pulley as the one that holds, by its margin in the trial state (:func:`_anchors`), solves the others as the
+    open chain from the segment after it round to it, and takes the first whose own bound holds. Returns the taut
+    runs that slip."""
     d = sign[:, None] * direction[path]
     theta = np.arccos(np.clip(np.einsum("ij,ij->i", d, np.roll(d, -1, axis=0)), -1.0, 1.0))
     u_old = np.append(state[path[:-1]], 0.0)
     bound = np.exp(mu * theta) * (1.0 + CONE_RTOL)
     best: tuple[float, _Held] | None = None
-    for anchor in _anchors(path, length, rest, stretch, u_old, ea):
+    for anchor in _anchors(path, length, rest, stretch, u_old, ea, mu * theta):
         held = _anchored(anchor, path, length, rest, stretch, u_old, ea, mu * theta)
         t = held.seg.tensions(held.seg.rests(held.u))
         excess = max(t[0] - bound[anchor] * t[-1], t[-1] - bound[anchor] * t[0])
@@ -295,16 +295,17 @@ def _loop(path: IntArray, sign: FloatArray, nodes: IntArray, mu: float, ea: floa
 
 
 def _anchors(path: IntArray, length: FloatArray, rest: FloatArray, stretch: FloatArray, u_old: FloatArray,
-             ea: float) -> list[int]:
-    """The loop's pulleys in the order :func:`_loop` tries them as the one that holds: the closing one, then the
-    others by abs(log) of the trial tension ratio across them (nearest to equal first)."""
+             ea: float, bound: FloatArray) -> list[int]:
+    """The loop's pulleys in the order :func:`_loop` tries them as the one that holds: by their margin in the
+    trial state (every pulley stuck at the committed slid lengths), the bound μθ less abs(log) of the tension ratio
+    across them, widest first (a pulley beside a slack segment has the whole bound)."""
     lbar = rest[path] - u_old + np.roll(u_old, 1)
     s = stretch[path] - (lbar - rest[path])
     t = np.where(s > 0, ea * s / lbar, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         skew = np.abs(np.log(np.roll(t, -1) / t))
-    order = [int(j) for j in np.argsort(np.nan_to_num(skew, nan=0.0, posinf=np.inf), kind="stable")]
-    return [path.size - 1] + [j for j in order if j != path.size - 1]
+    margin = bound - np.where(np.isfinite(skew), skew, 0.0)
+    return [int(j) for j in np.argsort(-margin, kind="stable")]
 
 
 class _Held(NamedTuple):

@@ -383,3 +383,23 @@ def test_a_struck_belt_closes_its_energy_audit_on_both_backends() -> None:
     assert dissipated > 1e-3 and np.abs(total - total[0]).max() <= 1e-3 * dissipated
     for f in ("x", "law_states", "energy"):
         assert np.array_equal(getattr(runs[0], f), getattr(runs[-1], f)), f
+
+
+def test_a_belt_loaded_and_let_go_in_statics_slips_at_its_ratios_and_dissipates_on_the_way_back() -> None:
+    """The belt's free pulley held by a spring (without it, a belt that slips is nearly a mechanism: a frictionless
+    one lets the pulley run round an ellipse of constant length)."""
+    nodes = np.r_[_belt().nodes, [[-1.5, 0.6]]]
+    fixed = np.ones((6, 2), dtype=bool)
+    fixed[4] = False
+    s = tf.Structure(nodes, [[i, (i + 1) % 5] for i in range(5)] + [[4, 5]], ["cable"] * 5 + ["bar"],
+                     axial_stiffness=[EA] * 5 + [20.0], fixed=fixed).with_cluster([0, 1, 2, 3, 4, 0], friction=MU)
+    path = trace_schedule(StaticProblem(s, loads={4: [-3.0, 1.2]}), [0.0, 1.0, 0.0], 0.05)
+    assert path.success and path.iterations[1:].max() <= 5  # the loop's consistent tangent
+    peak = int(np.argmax(path.load_factor))
+    t = path.member_force[peak][:5]
+    ratio = t[np.r_[1:5, 0]] / t
+    bound = np.exp(MU * _loop_wraps(path.x[peak][:5]))
+    slipping = np.isclose(np.maximum(ratio, 1 / ratio), bound, rtol=1e-9)
+    assert slipping.any() and not slipping.all() and np.all(np.maximum(ratio, 1 / ratio) <= bound * (1 + 1e-9))
+    work = path.law_state[:, s.clusters[0][-1]]
+    assert work[peak] > 0 and work[-1] > work[peak] and np.all(np.diff(work) >= -1e-15)
