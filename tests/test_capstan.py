@@ -210,6 +210,8 @@ def test_the_capstan_scenes_run(tmp_path) -> None:  # type: ignore[no-untyped-de
     assert res.summary["success"] and res.summary["dissipated_J"] > 1.0
     haul = tf.run_scene("tensfem/scenes/capstan_haul.toml", out=tmp_path / "h", plots_enabled=False)
     assert haul.summary["success"] and haul.path.law_state is not None and haul.path.law_state[-1, 1] > 0
+    belt = tf.run_scene("tensfem/scenes/belt_haul.toml", out=tmp_path / "b", plots_enabled=False)
+    assert belt.summary["success"] and belt.path.law_state is not None and belt.path.law_state[-1, 4] > 0
     text = open("tensfem/scenes/capstan_atwood.toml").read()
     (tmp_path / "s.toml").write_text(text.replace('friction = 0.2', 'friction = -0.2'))
     with pytest.raises(SceneError, match="friction"):
