@@ -279,6 +279,42 @@ def capstan_atwood() -> list[Check]:
                   float(np.abs(total - total[0]).max() / tr.energy[-1, 3]), 1e-3, False)]
 
 
+@case("belt", "clustered cables: capstan friction on a closed loop",
+      f"a belt round five pulleys, one pulled out: each slipping run's tensions τ c_s from its conserved rest "
+      f"length, solved here by brentq ({DOC} §17)")
+def belt() -> list[Check]:
+    ea, mu = 100.0, 0.3
+    nodes = np.array([[0.0, 0.0], [2.0, -0.3], [3.0, 1.0], [1.5, 2.0], [-0.5, 1.2]])
+    s = Structure(nodes, [[i, (i + 1) % 5] for i in range(5)], "cable", axial_stiffness=ea,
+                  fixed=np.ones((5, 2), dtype=bool)).with_cluster([0, 1, 2, 3, 4, 0], prestrain=0.01, friction=mu)
+    x = nodes.copy()
+    x[4] += [-0.3, 0.1]  # the free pulley pulled out (the mapping from the unslid state at these positions)
+    t = Assembler(s).member_state(x).force
+    d = np.roll(x, -1, axis=0) - x
+    length = np.linalg.norm(d, axis=1)
+    d /= length[:, None]
+    bound = np.exp(mu * np.arccos(np.clip(np.sum(d * np.roll(d, -1, axis=0), axis=1), -1.0, 1.0)))
+    ratio = np.roll(t, -1) / t  # across pulley j, after segment j
+    slips = np.isclose(np.maximum(ratio, 1 / ratio), bound, rtol=1e-6)
+    held = np.flatnonzero(~slips)
+    worst = 0.0
+    for a, b in zip(held, np.roll(held, -1), strict=True):  # the run of segments between two held pulleys
+        run = (a + 1 + np.arange((b - a) % 5 or 5)) % 5
+        c = np.cumprod(np.r_[1.0, np.where(ratio[run[:-1]] > 1, bound[run[:-1]], 1 / bound[run[:-1]])])
+        tau = brentq(_run_excess, 0.0, 1e3 * ea, args=(ea * length[run], ea, c, float(s.rest_length[run].sum())),
+                     xtol=1e-15, rtol=1e-15)
+        worst = max(worst, float(np.max(np.abs(t[run] / (tau * c) - 1))))
+    return [Check("some pulley slips (1: yes)", 1.0, float(min(slips.sum(), 1)), 0.0, False),
+            Check("some pulley holds (1: yes; a loop cannot slip all round)", 1.0, float(min(held.size, 1)), 0.0,
+                  False),
+            Check("largest abs(t / (τ c) − 1) over the runs", 0.0, worst, 1e-10, False)]
+
+
+def _run_excess(tau: float, eal: np.ndarray, ea: float, c: np.ndarray, total: float) -> float:
+    """Σ EA l_s/(EA + τ c_s) − the run's rest length: zero at the run's tension level τ."""
+    return float(np.sum(eal / (ea + tau * c))) - total
+
+
 @case("yielding_bar_cycle", "yielding bars",
       f"an elastic–perfectly-plastic bar cycled to ±3 ε_y l̄: its loop's force, set and area ({DOC} §16)")
 def yielding_bar_cycle() -> list[Check]:
