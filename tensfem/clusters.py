@@ -218,7 +218,6 @@ class Capstan:
             slips.extend(seg.slip_runs(np.where(slack, 0, mode), lbar, path, nodes, d, mu))
         return stretch, rest, state, tuple(slips)
 
-
     @cached_property
     def _layout(self) -> tuple[IntArray, FloatArray, IntArray, IntArray, IntArray, IntArray, FloatArray, FloatArray,
                                IntArray]:
@@ -272,7 +271,7 @@ def _loop(path: IntArray, sign: FloatArray, nodes: IntArray, mu: float, ea: floa
     u_old = np.append(state[path[:-1]], 0.0)
     bound = np.exp(mu * theta) * (1.0 + CONE_RTOL)
     best: tuple[float, _Held] | None = None
-    for anchor in _anchors(path, length, rest, stretch, u_old, ea, mu * theta):
+    for anchor in _anchors(path, rest, stretch, u_old, ea, mu * theta):
         held = _anchored(anchor, path, length, rest, stretch, u_old, ea, mu * theta)
         t = held.seg.tensions(held.seg.rests(held.u))
         excess = max(t[0] - bound[anchor] * t[-1], t[-1] - bound[anchor] * t[0])
@@ -294,8 +293,8 @@ def _loop(path: IntArray, sign: FloatArray, nodes: IntArray, mu: float, ea: floa
     return seg.slip_runs(np.where(slack, 0, mode), lbar, path[r], nodes[np.append(r, r[0])], d[r], mu)
 
 
-def _anchors(path: IntArray, length: FloatArray, rest: FloatArray, stretch: FloatArray, u_old: FloatArray,
-             ea: float, bound: FloatArray) -> list[int]:
+def _anchors(path: IntArray, rest: FloatArray, stretch: FloatArray, u_old: FloatArray, ea: float,
+             bound: FloatArray) -> list[int]:
     """The loop's pulleys in the order :func:`_loop` tries them as the one that holds: by their margin in the
     trial state (every pulley stuck at the committed slid lengths), the bound μθ less abs(log) of the tension ratio
     across them, widest first (a pulley beside a slack segment has the whole bound)."""
