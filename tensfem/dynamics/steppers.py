@@ -28,6 +28,7 @@ import scipy.optimize
 from numpy.typing import NDArray
 
 from .. import members as mk
+from ..clusters import Capstan
 from ..errors import ValidationError
 from ..laws import (
     BREAKING,
@@ -40,6 +41,7 @@ from ..laws import (
     YIELDING,
     YIELDING_BAR,
     BreakingCable,
+    MemberLaw,
     describe_type,
 )
 from .drives import Sine, Table, Twice
@@ -360,10 +362,10 @@ class _Pulleys:
 
     segments: NDArray[np.int64]  # the segments' members, cluster by cluster in path order
     ends: NDArray[np.int64]  # their end nodes
-    capstan: Any  # the Capstan with paths into ``segments``
+    capstan: Capstan  # with paths into ``segments``
     rest: FloatArray
     ea: FloatArray
-    law: Any  # the segments' cable law
+    law: MemberLaw  # the segments' (the cable law)
 
     @classmethod
     def of(cls, model: TrussModel) -> _Pulleys | None:
