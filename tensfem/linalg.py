@@ -330,8 +330,7 @@ def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = Non
 
 def lowest_eigenvalue_only(K: Any) -> float:
     """The lowest eigenvalue of a symmetric matrix, without its eigenvector: dense (LAPACK's eigenvalues-only
-    path, 2–2.5× faster than with the vectors from 21 to 1000 unknowns) up to 2000 unknowns, Lanczos above (as
-    :func:`lowest_eigenvalue`)."""
+    path, which skips forming the vectors) up to 2000 unknowns, Lanczos above (as :func:`lowest_eigenvalue`)."""
     n = K.shape[0]
     if n <= 2000:
         return float(np.linalg.eigvalsh(K.toarray() if sp.issparse(K) else np.asarray(K, dtype=np.float64))[0])
