@@ -158,11 +158,17 @@ def test_a_light_enough_imbalance_sticks() -> None:
 
 
 @pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
-@pytest.mark.parametrize("heavy", [3.0, 1.5], ids=["slips", "sticks"])
-def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bits(heavy: float) -> None:
-    """The kernel integrates, the numpy Capstan maps the pulleys' return at each force evaluation in between."""
+@pytest.mark.parametrize("heavy,devices", [(3.0, False), (1.5, False), (3.0, True)],
+                         ids=["slips", "sticks", "damped, on a ground with friction"])
+def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bits(heavy: float, devices: bool
+                                                                                  ) -> None:
+    """The kernel integrates, the numpy Capstan maps the pulleys' return at each force evaluation in between (and
+    the kernel's velocity stages, mass damping and the ground's friction, run one in each of the step's calls)."""
     s = _atwood(1.0, heavy)
-    runs = [simulate(TrussModel(s, gravity=[0.0, -G]), s.nodes, None, 0.05, dt=2.5e-4, integrator="verlet",
+    kw = dict(damping=tf.dynamics.Damping(mass=2.0),
+              ground=tf.dynamics.Ground(point=[0.0, -1.0005], normal=[0.0, 1.0], stiffness=1e5, friction=0.5)
+              ) if devices else {}
+    runs = [simulate(TrussModel(s, gravity=[0.0, -G], **kw), s.nodes, None, 0.05, dt=2.5e-4, integrator="verlet",
                      backend=b, record=Recorder(every=20, fields=("x", "v", "law_state"))) for b in ("numpy", "numba")]
     assert runs[1].backend == "numba" and runs[0].n_force == runs[1].n_force
     for f in ("x", "v", "law_states", "energy"):
@@ -191,9 +197,11 @@ def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  #
     with pytest.raises(ValidationError, match="drifts backwards"):
         simulate(TrussModel(s), s.nodes, None, 0.01, integrator="pefrl")
     if fused_available():
-        damped = TrussModel(s, damping=tf.dynamics.Damping(mass=1.0))
-        with pytest.raises(ValidationError, match="pulleys with friction without damping"):
-            simulate(damped, s.nodes, None, 0.01, integrator="verlet", backend="numba")
+        from tensfem.dynamics.drives import Sine, TimedLoad
+
+        loaded = TrussModel(s, timed_loads=[TimedLoad(np.ones(s.nodes.shape), Sine(1.0, 1.0))])
+        with pytest.raises(ValidationError, match="pulleys with friction without stiffness damping"):
+            simulate(loaded, s.nodes, None, 0.01, integrator="verlet", backend="numba")
     with pytest.raises(ValidationError, match="cannot be actuated"):
         StaticProblem(s, actuation={"all": -0.1})
     with pytest.raises(ValidationError, match="history"):

@@ -800,7 +800,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                     plastic, tcur)  # ∂E/∂t of the drives (0 without any)
     for _ in range(n_steps):
         ts = tcur  # the time of the coming kick: the drifts so far advance it
-        if stage:  # half a velocity stage before the symplectic step (docs/physics.md §13); the stage that ended
+        if stage & 1:  # half a velocity stage before the symplectic step (docs/physics.md §13); the stage that ended
             # the previous step left the members' geometry at these positions (and this time)
             stage_at(tcur, act, am, aptr, akind, aprm, atptr, at, av, rest0, ea, x, v, f, members, code, k, rest,
                      inv_m, free, True, tau, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt,
@@ -834,7 +834,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                 o += 2
             else:
                 o += 1
-        if stage:  # and half a velocity stage after it, at the step's end
+        if stage & 2:  # and half a velocity stage after it, at the step's end (``stage``: 1 the first, 2 this)
             stage_at(tcur + h, act, am, aptr, akind, aprm, atptr, at, av, rest0, ea, x, v, f, members, code, k,
                      rest, inv_m, free, False, tau, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0,
                      a1, vt, ve, vc, True, friction, gp, gn, gk, mu, reg)

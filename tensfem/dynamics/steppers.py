@@ -502,11 +502,14 @@ class NumbaStepper(_LocatedBreaks):
         t, ll = self._forces
         if s.a is None:  # the first kick needs the forces where the step starts
             s = replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll))
-        s = self._kernel(s, 1, h, self._split[0])
-        s = self._kernel(replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll)), 1, h, self._split[1])
+        s = self._kernel(s, 1, h, self._split[0], stages=1)  # (the velocity stages: the opening one here,)
+        s = self._kernel(replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll)), 1, h, self._split[1], stages=2)
         return replace(s, t=_advance_time(t0, 1, h))
 
-    def _kernel(self, s: State, n_steps: int, h: float, ops: tuple[NDArray[np.int64], FloatArray]) -> State:
+    def _kernel(self, s: State, n_steps: int, h: float, ops: tuple[NDArray[np.int64], FloatArray], stages: int = 3
+                ) -> State:
+        """``n_steps`` kernel steps of the operations ``ops``, with the velocity stages that ``stages`` asks for
+        (1: the opening half stage, 2: the closing one, 3: both; where the model has them)."""
         x, v = s.x.copy(), s.v.copy()
         a = s.a.copy() if s.a is not None else np.zeros_like(x)
         plastic = np.ascontiguousarray(s.law_state, dtype=np.float64).copy()
@@ -515,7 +518,8 @@ class NumbaStepper(_LocatedBreaks):
         damped = s.damped.copy() if s.damped is not None else dev.blank
         # the mass-damping factor of half a step, computed as the numpy path computes it
         factor = math.exp(-dev.alpha * (0.5 * h)) if dev.has_mass else 1.0
-        stage = (dev.stage, dev.has_mass, factor, dev.visc, dev.dash, dev.beta, dev.dof_mass, damped, *dev.scratch)
+        stage = (stages if dev.stage else 0, dev.has_mass, factor, dev.visc, dev.dash, dev.beta, dev.dof_mass, damped,
+                 *dev.scratch)
         ground = (dev.ground, dev.gp, dev.gn, dev.gk, dev.friction, dev.mu, dev.reg, *dev.strikers)
         timed = (bool(self._timed[0].shape[0]), float(s.t),
                  np.ascontiguousarray(self.x_ref if self.x_ref is not None else s.x), np.zeros_like(x), *self._timed,
@@ -542,6 +546,11 @@ AUTO_THREADS_MIN_MEMBERS = 100_000
 # pulleys' return mapping (numpy) to the kernel between two calls, which a small model pays for (benchmarks/members.py,
 # the three-member Atwood machine ran slower on the kernel, the strip of about ten thousand members faster)
 AUTO_PULLEYS_MIN_MEMBERS = 1000
+
+
+def _viscous(model: TrussModel) -> bool:
+    """Whether the model damps through its members (stiffness damping β, member dashpots)."""
+    return model.damping is not None and (model.damping.stiffness > 0 or bool(np.any(model.dashpots > 0)))
 
 
 def _has_devices(model: TrussModel) -> bool:
@@ -598,9 +607,9 @@ def _why_not_fused_laws(model: TrussModel) -> str | None:
     c = model.structure.cluster_map
     if c is not None and not np.all(np.isin(model.structure.law_set.kernel_arrays()[0][c.members], (LINEAR, CABLE))):
         return "the fused kernel runs clustered cables of the linear and cable laws only"
-    if model.assembler.capstan is not None and (model.has_velocity_stage or model.is_driven):
-        return ("the fused kernel runs pulleys with friction without damping, ground friction, load histories, "
-                "actuators or prescribed motions (the numpy stepper runs them with those)")
+    if model.assembler.capstan is not None and (model.is_driven or _viscous(model)):
+        return ("the fused kernel runs pulleys with friction without stiffness damping, member dashpots, load "
+                "histories, actuators or prescribed motions (the numpy stepper runs them with those)")
     if model.damping is not None:
         special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BREAKING, BUCKLING,
                                                                        YIELDING_BAR))
