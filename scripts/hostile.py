@@ -1,10 +1,11 @@
 """The hostile-input campaign (issue 34, item 2): generated bad input on every surface a user writes, run through the
 command line as a user would, each case classified.
 
-Each case starts from one of five small valid scenes (a static von Mises truss of inline arrays, a struck
+Each case starts from one of six small valid scenes (a static von Mises truss of inline arrays, a struck
 four-node chain with a yielding cable law, a prism's `tensfem analyze`, a dynamic frame with the devices and
 member kinds (a breaking cable, a damped and actuated cable, buckling bars, Rayleigh damping, gravity and a ground
-with friction), a static cable over a pulley with friction, loaded and let go), from the static one reading its
+with friction), a static cable over a pulley with friction, loaded and let go, a damped Atwood machine over two
+pulleys with friction on the fused kernel), from the static one reading its
 structure from a VTU file, or from a sweep of the dynamic one. Hypothesis draws one or two mutations: a value
 replaced by a hostile one (NaN, ±inf, a string, a boolean, a list, 0, a negative, 1e308, 1e-300, an index out of
 range ...), an unknown key or section, a required key removed, a member duplicated, a damaged structure file (NaN
@@ -99,12 +100,25 @@ CLUSTER: dict[str, Any] = {  # a static scene of a cable over a pulley with fric
     "load": [{"nodes": "end", "force": [3.0, 0.0]}],
     "controller": {"type": "load", "step": 0.05, "schedule": [0.0, 1.0, 0.0]},
 }
+PULLEYS: dict[str, Any] = {  # a mass-damped Atwood machine over two pulleys with friction, on the fused kernel
+    "scene": {"name": "pu"},
+    "structure": {"nodes": [[-0.05, -1.0], [-0.05, 0.0], [0.05, 0.0], [0.05, -1.0]],
+                  "members": [[0, 1], [1, 2], [2, 3]], "kind": "cable", "axial_stiffness": 1e5,
+                  "node_mass": [1.0, 0.0, 0.0, 3.0], "node_sets": {"pulleys": [1, 2], "masses": [0, 3]}},
+    "cluster": [{"nodes": [0, 1, 2, 3], "prestrain": 1e-4, "friction": 0.2, "name": "rope"}],
+    "support": [{"nodes": "pulleys"}, {"nodes": "masses", "fix": ["x"]}],
+    "gravity": {"g": [0.0, -9.81]},
+    "damping": {"mass": 0.5},
+    "analysis": {"type": "dynamic", "wave": "none"},
+    "integrator": {"method": "verlet", "t_end": 0.02, "max_steps": 100_000, "backend": "numba"},
+    "output": {"every": 50},
+}
 ANALYZE: dict[str, Any] = {
     "scene": {"name": "an"},
     "structure": {"builder": "prism", "radius": 0.1, "height": 0.15},
 }
-BASES = {"static": STATIC, "dynamic": DYNAMIC, "devices": DEVICES, "cluster": CLUSTER, "analyze": ANALYZE,
-         "file": None, "sweep": DYNAMIC}
+BASES = {"static": STATIC, "dynamic": DYNAMIC, "devices": DEVICES, "cluster": CLUSTER, "pulleys": PULLEYS,
+         "analyze": ANALYZE, "file": None, "sweep": DYNAMIC}
 
 #: replacements by what the docs say the key takes; each knows whether it is invalid there
 HOSTILE: dict[str, list[tuple[Any, str]]] = {
@@ -177,6 +191,10 @@ TARGETS: list[tuple[str, tuple[Any, ...], str]] = [
     ("cluster", ("cluster", 0, "nodes"), "path"), ("cluster", ("cluster", 0, "friction"), "nonneg"),
     ("cluster", ("cluster", 0, "name"), "name"), ("cluster", ("controller", "schedule"), "schedule"),
     ("cluster", ("structure", "axial_stiffness", 0), "positive"), ("cluster", ("support", 2, "nodes"), "set"),
+    ("pulleys", ("cluster", 0, "friction"), "nonneg"), ("pulleys", ("cluster", 0, "nodes"), "path"),
+    ("pulleys", ("cluster", 0, "prestrain"), "finite"), ("pulleys", ("integrator", "method"), "enum"),
+    ("pulleys", ("integrator", "backend"), "enum"), ("pulleys", ("structure", "node_mass", 3), "positive"),
+    ("pulleys", ("damping", "mass"), "nonneg"), ("pulleys", ("structure", "axial_stiffness"), "positive"),
     ("analyze", ("structure", "builder"), "enum"), ("analyze", ("structure", "radius"), "positive"),
     ("analyze", ("structure", "height"), "positive"),
 ]
@@ -186,6 +204,7 @@ REQUIRED = {"static": [("structure", "members"), ("structure", "nodes"), ("load"
             "devices": [("ground", "stiffness"), ("laws", "tie", "rupture_strain"),
                         ("laws", "struts", "bending_stiffness"), ("actuator", 0, "members"), ("ground", "normal")],
             "cluster": [("cluster", 0, "nodes")],
+            "pulleys": [("cluster", 0, "nodes"), ("integrator", "t_end")],
             "analyze": [("structure",)]}
 #: sweeps of the dynamic scene: (--set, more options, verdict)
 SWEEPS: list[tuple[str, tuple[str, ...], str]] = [
@@ -313,7 +332,7 @@ def strategy() -> Any:
             lambda hv: (base, ("set", path, hv[0]), hv[1], str(path[-1]) if hv[1] == INVALID else ""))
 
     value = st.one_of(st.sampled_from(TARGETS).flatmap(replacement), st.sampled_from(TARGETS).flatmap(drawn))
-    extra = st.tuples(st.sampled_from(["static", "dynamic", "devices", "cluster", "analyze"]),
+    extra = st.tuples(st.sampled_from(["static", "dynamic", "devices", "cluster", "pulleys", "analyze"]),
                       st.sampled_from(["structure", "scene", "x"]),
                       st.sampled_from(["bogus_key", "Nodes", ""])).map(
         lambda t: (t[0], ("extra", (t[1],) if t[1] != "x" else (), t[2]), INVALID, t[2]))

@@ -443,6 +443,8 @@ def _rest_at_ratios(length: FloatArray, c: FloatArray, ea: float, total: float) 
         den = ea + tau * c
         g = float((eal / den).sum()) - total
         dg = float((eal * c / (den * den)).sum())
+        if not dg > 0:  # den² overflowed (an EA near the float range): no Newton step to take
+            break
         step = g / dg
         if step <= 1e-15 * tau:  # converged (round-off may leave a step of either sign)
             break

@@ -60,13 +60,16 @@ def test_the_long_campaign_is_clean():
     ("devices", ("set", ("ground", "stiffness"), 4.758668840631677e+16), "refused", "max_steps"),
     ("dynamic", ("set", ("structure", "node_mass", 2), 4.376254341865488e-308), "refused",
      "stiffness over its mass overflows"),
+    ("cluster", ("set", ("structure", "axial_stiffness", 0), 7.626128618752032e+188), "stopped",
+     "step size fell below its minimum"),
 ])
 def test_the_campaigns_findings_are_refused_in_one_line(base, mutation, outcome, words):
     """What the campaign found: booleans and strings read as numbers, an empty name or node list, a path of 10³⁰
     steps, a subnormal mass (an internal LinAlgError), a subnormal step (cut back for ever), a step of 1e157
     (an OverflowError), `analyze` ignoring a table no kind knows; among the devices, a cluster's empty set name,
     and a ground so stiff that the run would take 5·10⁷ steps (refused before it starts, by its step limit); a
-    mass of 4e-308 kg, whose k/m overflowed inside the eigensolver (a LinAlgError)."""
+    mass of 4e-308 kg, whose k/m overflowed inside the eigensolver (a LinAlgError); a cable over a pulley with
+    friction of EA 8e188 N, whose slipping run's Newton slope underflowed (a ZeroDivisionError)."""
     h = _campaign()
     o = h.run_case(h.Case(base, (mutation,), h.MAYBE, ""))
     assert (o.outcome, o.code) == (outcome, 2 if outcome == "refused" else 3), o.message
