@@ -126,7 +126,7 @@ def test_auto_switches_to_the_fused_evaluation_after_its_count_without_a_change_
     monkeypatch.setattr(fused.FusedEvaluator, "__init__", counting)
     monkeypatch.setattr(fused, "_numpy_evaluations", 0)
     monkeypatch.setattr(fused, "FUSED_AFTER", 25)  # the switch inside the path, after a few steps
-    monkeypatch.delitem(__import__("sys").modules, "numba")  # as in a process that has not imported it
+    monkeypatch.setattr(fused, "numba_imported", lambda: False)  # as in a process that has not imported numba
     ref = trace_path(star_dome(), ArcLength(step=0.5), max_steps=60, backend="numpy")
     assert not made
     auto = trace_path(star_dome(), ArcLength(step=0.5), max_steps=60)

@@ -48,6 +48,11 @@ def numba_installed() -> bool:
     return True
 
 
+def numba_imported() -> bool:
+    """Whether this process has imported numba already (then the fused evaluation costs no import)."""
+    return "numba" in sys.modules
+
+
 def fused_gap(problem: StaticProblem, dense: bool) -> str | None:
     """What keeps ``problem`` from the fused evaluation (a phrase), or None when it may take it."""
     asm = problem.assembler
@@ -79,7 +84,7 @@ def wants_fused(backend: str) -> bool:
     global _numpy_evaluations
     if backend == "numba":
         return True
-    if "numba" in sys.modules or _numpy_evaluations >= FUSED_AFTER:
+    if numba_imported() or _numpy_evaluations >= FUSED_AFTER:
         return numba_installed()
     _numpy_evaluations += 1
     return False
