@@ -220,10 +220,10 @@ class Capstan:
 
     @cached_property
     def _layout(self) -> tuple[IntArray, FloatArray, IntArray, IntArray, IntArray, IntArray, FloatArray, FloatArray,
-                               IntArray]:
+                               IntArray, IntArray, NDArray[np.bool_]]:
         """Every cluster's segments end to end (members, signs), each pulley's two segments (positions in that
-        list), the segments after and before a pulley, each segment's EA and each pulley's μ, and each pulley's
-        cluster."""
+        list), the segments after and before a pulley, each segment's EA and each pulley's μ, each pulley's
+        cluster, each segment's cluster, and which clusters are open paths (a loop takes its own mapping)."""
         members = np.concatenate(self.paths)
         signs = np.concatenate(self.signs)
         start = np.cumsum([0] + [p.size for p in self.paths])
@@ -231,14 +231,16 @@ class Capstan:
         owner = np.repeat(np.arange(len(self.paths)), [p.size - 1 for p in self.paths])
         ea = np.repeat(self.axial_stiffness, [p.size for p in self.paths])
         return (members, signs, before, before + 1, np.flatnonzero(~np.isin(np.arange(members.size), start[1:] - 1)),
-                np.flatnonzero(~np.isin(np.arange(members.size), start[:-1])), ea, self.friction[owner], owner)
+                np.flatnonzero(~np.isin(np.arange(members.size), start[:-1])), ea, self.friction[owner], owner,
+                np.repeat(np.arange(len(self.paths)), [p.size for p in self.paths]),
+                np.array([n[0] != n[-1] for n in self.nodes], dtype=bool))
 
     def _stick(self, length: FloatArray, direction: FloatArray, stretch: FloatArray, rest: FloatArray,
                state: FloatArray) -> NDArray[np.bool_]:
         """Which clusters stick at every pulley (the first pass of :meth:`_Segments.slide`, for all clusters at
         once, element for element as it computes it); their segments' stretches and rest lengths are set in
         ``stretch`` and ``rest`` here, and their state stays (no slide, no work)."""
-        members, signs, a, b, leaves, enters, ea, mu, owner = self._layout
+        members, signs, a, b, leaves, enters, ea, mu, owner, segment_owner, open_path = self._layout
         d = signs[:, None] * direction[members]
         theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[a], d[b]), -1.0, 1.0))
         u = state[members[a]]  # the slid length at each pulley
@@ -250,9 +252,9 @@ class Capstan:
         t = np.where(s > 0, ea * s / lbar, 0.0)
         ratio = np.exp(mu * theta) * (1.0 + CONE_RTOL)
         out = (t[b] > ratio * t[a]) | (t[a] > ratio * t[b]) | ~np.isfinite(t[a]) | ~np.isfinite(t[b])
-        stuck = np.array([n[0] != n[-1] for n in self.nodes], dtype=bool)  # (a loop takes its own mapping)
+        stuck = open_path.copy()  # (a loop takes its own mapping)
         stuck[owner[out]] = False
-        on = stuck[np.repeat(np.arange(len(self.paths)), [p.size for p in self.paths])]
+        on = stuck[segment_owner]
         stretch[members[on]], rest[members[on]] = s[on], lbar[on]
         return stuck
 

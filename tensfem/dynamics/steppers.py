@@ -382,16 +382,16 @@ class _Pulleys:
 
     def hand_over(self, x: FloatArray, law_state: FloatArray, t: FloatArray, ll: FloatArray) -> FloatArray:
         """The segments' forces and lengths at x into ``t`` and ``ll`` (the kernel's arrays), from the committed
-        ``law_state``; returns the trial state (committed at this evaluation, as the numpy stepper commits it)."""
+        ``law_state``, whose segments' slots then take the trial state (committed at this evaluation, as the numpy
+        stepper commits it), in place; returns ``law_state``."""
         seg = self.segments
         length, direction = mk.kinematics(x, self.ends)
         stretch, rest, state, _ = self.capstan.apply(length, direction, length - self.rest, self.rest,
                                                      law_state[seg])
         force, _, _ = self.law.force(stretch, rest, self.ea / rest, state)
         t[seg], ll[seg] = force, length
-        out = law_state.copy()
-        out[seg] = state
-        return out
+        law_state[seg] = state
+        return law_state
 
 
 def _parts(members: NDArray[np.int64], n_nodes: int, n_parts: int
@@ -500,9 +500,10 @@ class NumbaStepper(_LocatedBreaks):
         t0, p = s.t, self._pulleys
         assert p is not None
         t, ll = self._forces
-        if s.a is None:  # the first kick needs the forces where the step starts
-            s = replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll))
+        if s.a is None:  # the first kick needs the forces where the step starts (on a copy: the caller's state)
+            s = replace(s, law_state=p.hand_over(s.x, s.law_state.copy(), t, ll))
         s = self._kernel(s, 1, h, self._split[0], stages=1)  # (the velocity stages: the opening one here,)
+        # the kernel's state between its two calls is this step's own: updated in place
         s = self._kernel(replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll)), 1, h, self._split[1], stages=2)
         return replace(s, t=_advance_time(t0, 1, h))
 
