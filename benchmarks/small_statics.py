@@ -1,8 +1,9 @@
 """Small statics against OpenSees: the 24-member star dome traced by arc-length, per converged step.
 
 tensfem's arc-length (fixed steps of 0.1 in, Newton to rtol 1e-11) with its stability analysis and event location
-off, on the numpy evaluation and on the fused one (numba, the same bits: tensfem.statics.fused), then fused with the
-stability analysis (the inertia and lowest eigenvalue of K_ff at every point), then with both;
+off, on the numpy evaluation and on the fused one (numba, the same bits: tensfem.statics.fused, whose compiled
+corrector runs each step's Newton loop in one call), then fused with the stability analysis (the inertia and lowest
+eigenvalue of K_ff at every point), then with both;
 openseespy on the same model (corotTruss elements, Newton, BandGeneral, its ArcLength integrator with the same
 step, NormDispIncr 1e-10). The rounds are interleaved in one process and each entry is the median over them of
 the wall time per converged step, with its ratio to OpenSees's median. Newton iterations per step are given

@@ -125,6 +125,12 @@ def _dense(K: FloatArray) -> Factorization:
     lu, piv, info = sla.lapack.dsytrf(K, lower=1, overwrite_a=1)
     if info < 0:
         raise SolverError(f"dsytrf failed (info={info})")
+    return dense_factorization(lu, piv, info)
+
+
+def dense_factorization(lu: FloatArray, piv: NDArray[np.int32], info: int = 0) -> Factorization:
+    """The Factorization of a Bunch–Kaufman L D Lᵀ made by LAPACK's ``dsytrf`` ("L"): its factor ``lu`` (a
+    Fortran-ordered array, or the transpose of a C-ordered one), ``piv`` and ``info``."""
     if piv.min() > 0:  # 1×1 pivots only: D is lu's diagonal, and info > 0 says where one is zero
         pv = np.diagonal(lu)
         singular = info > 0
@@ -138,7 +144,7 @@ def _dense(K: FloatArray) -> Factorization:
         x, _info = sla.lapack.dsytrs(lu, piv, b, lower=1)
         return np.asarray(x)
 
-    return Factorization("dense", n, solve, pv)
+    return Factorization("dense", lu.shape[0], solve, pv)
 
 
 def factorize_lu(K: sp.spmatrix | FloatArray) -> Factorization:

@@ -140,3 +140,111 @@ def test_the_tracer_takes_the_fused_evaluation_only_where_asked():
               branch_switch=False, events=())
     assert not _Tracer(problem, ArcLength(step=0.1), backend="numpy", **kw).fusable
     assert _Tracer(problem, ArcLength(step=0.1), backend="auto", **kw).fusable
+
+
+def corrected(monkeypatch) -> list[str]:
+    """Record what each call of the compiled corrector returned: "step", "failed" or "fallback"."""
+    seen: list[str] = []
+    original = fused.FusedCorrector.correct
+
+    def recording(self, start, pred, ds):
+        out = original(self, start, pred, ds)
+        seen.append("failed" if out is None else "fallback" if isinstance(out, int) else "step")
+        return out
+
+    monkeypatch.setattr(fused.FusedCorrector, "correct", recording)
+    return seen
+
+
+def same_counts(a: tf.statics.EquilibriumPath, b: tf.statics.EquilibriumPath) -> None:
+    assert (a.n_factorizations, a.n_rejected, a.factorizations_by_method) == (b.n_factorizations, b.n_rejected,
+                                                                             b.factorizations_by_method)
+
+
+def test_the_compiled_corrector_takes_crisfields_steps_with_the_same_bits_and_counts(monkeypatch):
+    seen = corrected(monkeypatch)
+    dome_problem = star_dome()
+    dead = StaticProblem(dome_problem.structure, loads={0: [0.0, 0.0, -1.0]}, dead_load={0: [0.0, 0.0, -20.0]})
+    for problem in (dome_problem, dead):
+        ref = trace_path(problem, ArcLength(step=0.5), max_steps=60, backend="numpy")
+        out = trace_path(problem, ArcLength(step=0.5), max_steps=60, backend="numba")
+        same_path(ref, out)
+        same_counts(ref, out)
+    assert seen.count("step") >= 100 and "fallback" not in seen
+    # cables going slack under a compressive arc-length (the cable law's branch in the kernel), and a spherical
+    # constraint (ψ > 0)
+    seen.clear()
+    p = tf.builders.prism()
+    top = {int(n): [0.0, 0.0, -1.0] for n in p.top}
+    problem = StaticProblem(p.structure, loads=top)
+    ref = trace_path(problem, ArcLength(step=2e-3, psi=1e-3), max_steps=60, backend="numpy")
+    out = trace_path(problem, ArcLength(step=2e-3, psi=1e-3), max_steps=60, backend="numba")
+    same_path(ref, out)
+    same_counts(ref, out)
+    assert seen.count("step") >= 50
+    assert (out.member_force[:, p.structure.is_cable] == 0.0).any()  # some cable went slack
+
+
+def test_a_newton_failure_in_the_compiled_corrector_cuts_the_step_back_as_the_python_loop_does(monkeypatch):
+    seen = corrected(monkeypatch)
+    controller = ArcLength(step=2.0, max_iterations=2)  # large steps, two iterations: some fail and are halved
+    ref = trace_path(star_dome(), controller, max_steps=40, backend="numpy")
+    out = trace_path(star_dome(), controller, max_steps=40, backend="numba")
+    same_path(ref, out)
+    same_counts(ref, out)
+    assert "failed" in seen and ref.n_rejected > 0
+
+
+def test_a_singular_tangent_hands_the_step_to_the_python_loop_with_the_same_bits(monkeypatch):
+    seen = corrected(monkeypatch)
+    ts = tf.builders.two_string(prestrain=-0.01)  # slack strings, K_ff = 0 until they tighten: bordered solves
+    problem = StaticProblem(ts.structure, loads={1: [0.0, 1.0]})
+    ref = trace_path(problem, ArcLength(step=5e-4, psi=1e-3), max_steps=40, backend="numpy")
+    out = trace_path(problem, ArcLength(step=5e-4, psi=1e-3), max_steps=40, backend="numba")
+    same_path(ref, out)
+    same_counts(ref, out)
+    assert "fallback" in seen and "step" in seen
+
+
+def test_the_compiled_corrector_is_for_the_laws_and_controllers_it_knows():
+    problem = star_dome()
+    assert fused.corrector_gap(problem, ArcLength(step=0.1)) is None
+    assert "controller" in fused.corrector_gap(problem, ArcLength(step=0.1, variant="riks"))
+    assert "controller" in fused.corrector_gap(problem, LoadControl(step=0.1))
+    own = StaticProblem(problem.structure.with_law(Stiffening(), [0]), loads={0: [0.0, 0.0, -1.0]})
+    assert "law" in fused.corrector_gap(own, ArcLength(step=0.1))  # a subclass is not its parent's physics
+    p = tf.builders.prism()
+    d = np.zeros((p.structure.n_nodes, 3))
+    d[p.top, 2] = -p.height
+    assert "prescribed" in fused.corrector_gap(StaticProblem(p.structure, prescribed=d), ArcLength(step=0.1))
+
+
+def test_the_compiled_correctors_lapack_and_blas_calls_give_scipys_and_numpys_bits():
+    """The kernel calls dsytrf, dsytrs (scipy's LAPACK, as ``scipy.linalg.lapack`` does) and ddot (for numpy's ``@``
+    of two vectors) by address; here against those Python calls on indefinite matrices, 2×2 pivots included."""
+    import scipy.linalg as sla
+    from numba.extending import get_cython_function_address
+
+    from tensfem.statics import _corrector_kernel as kern
+
+    trf, trs = (get_cython_function_address("scipy.linalg.cython_lapack", n) for n in ("dsytrf", "dsytrs"))
+    ddot = get_cython_function_address("scipy.linalg.cython_blas", "ddot")
+    rng = np.random.default_rng(7)
+    two_by_two = 0
+    for n in (1, 2, 5, 21, 64, 150):
+        for _ in range(5):
+            A = rng.standard_normal((n, n))
+            A = A + A.T
+            lu, piv, info = sla.lapack.dsytrf(A, lower=1)
+            mine, ipiv = np.empty((n, n)), np.empty(n, dtype=np.int32)
+            status = kern._factorized((np.array([trf, trs, ddot]), np.array([76, n, n, n, 0], dtype=np.int32)),
+                                      A, mine, ipiv, np.empty(n))
+            two_by_two += int((piv < 0).any())
+            assert info == 0 and status in (0, 2) and np.array_equal(ipiv, piv)
+            assert np.array_equal(np.tril(mine.T), np.tril(lu))
+            b = rng.standard_normal(n)
+            x = b.copy()
+            kern._dsytrs(trs, mine, ipiv, x, np.array([76, n, 1, n, n, 0], dtype=np.int32))
+            assert np.array_equal(x, sla.lapack.dsytrs(lu, piv, b, lower=1)[0])
+            assert kern._dot(ddot, b, x, np.array([0, 1], dtype=np.int32)) == b @ x
+    assert two_by_two > 0

@@ -24,12 +24,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..assembly import MemberState
-from ..errors import ValidationError
+from ..errors import SolverError, ValidationError
+from ..laws import Cable, LinearElastic, MemberLaw
+from ..linalg import dense_factorization
+from .controllers import ArcLength, Controller, StepStart
+from .linear import Linear, SolverCounter
 
 if TYPE_CHECKING:
     from .problem import StaticProblem
 
-__all__ = ["BACKENDS", "FUSED_AFTER", "Evaluation", "FusedEvaluator", "fused_gap"]
+__all__ = ["BACKENDS", "FUSED_AFTER", "Corrected", "Evaluation", "FusedCorrector", "FusedEvaluator", "corrector_gap",
+           "fused_gap"]
 
 FloatArray = NDArray[np.float64]
 BACKENDS = ("auto", "numpy", "numba")
@@ -37,6 +42,8 @@ BACKENDS = ("auto", "numpy", "numba")
 #: second of small evaluations: about numba's import)
 FUSED_AFTER = 2000
 _numpy_evaluations = 0
+#: the laws the compiled corrector evaluates itself, by exact type, with their kernel codes
+_COMPILED_LAWS: dict[type[MemberLaw], int] = {LinearElastic: 0, Cable: 1}
 
 
 @functools.cache
@@ -90,6 +97,20 @@ def wants_fused(backend: str) -> bool:
     return False
 
 
+def corrector_gap(problem: StaticProblem, controller: Controller) -> str | None:
+    """What keeps a fused path from the compiled corrector (:class:`FusedCorrector`), or None."""
+    if not isinstance(controller, ArcLength) or controller.variant != "crisfield":
+        return "a controller other than Crisfield's arc-length"
+    if problem.has_prescribed:
+        return "a prescribed motion"
+    if problem.n_free == 0:
+        return "no unknowns"
+    s = problem.structure
+    if any(type(law) not in _COMPILED_LAWS for law in s.laws):  # the exact type: never a subclass's physics
+        return "a member law the compiled corrector does not know"
+    return None
+
+
 class Evaluation(NamedTuple):
     """R(u, λ) on the unknowns, the internal force on every DOF (flat), the member state, the member blocks
     (n_members, dim, dim), K_ff (dense), the positions (n_nodes, dim) and max abs(U) over the displacements."""
@@ -139,3 +160,82 @@ class FusedEvaluator:
         return Evaluation(r - p.f_dead if p.has_dead_load else r, f, MemberState(length, direction, k_t, t, stretch,
                                                                                  new_state),
                           blocks, K, x.reshape(p.x0.shape), u_max)
+
+
+class Corrected(NamedTuple):
+    """A step converged by the compiled corrector: the point, its Newton iterations, the full internal force, the
+    member state and K_ff factorized."""
+
+    start: StepStart
+    iterations: int
+    f_full: FloatArray
+    state: MemberState
+    lin: Linear
+
+
+class FusedCorrector:
+    """The whole Newton corrector of a step of Crisfield's arc-length in one compiled call
+    (:func:`tensfem.statics._corrector_kernel.crisfield_newton`), with the Python loop's bits.
+
+    ``consts`` are the tracer's (ψ², rtol, ‖f_ref‖, k_max, l_max, √n_members, max EA, the length scale of a
+    vanishing correction, the dead load's norm). :meth:`correct` returns a :class:`Corrected` step, None where
+    Newton failed, or :data:`FALLBACK` where the step needs what only the Python loop does (a singular tangent's
+    bordered solve, a 2×2 pivot's eigenvalues): the caller then runs that loop on the step from its start.
+    """
+
+    def __init__(self, evaluator: FusedEvaluator, controller: ArcLength, consts: tuple[float, ...],
+                 counter: SolverCounter) -> None:
+        from numba.extending import get_cython_function_address
+
+        from . import _corrector_kernel as kern
+
+        self._kern = kern
+        self.FALLBACK = kern.FALLBACK
+        ev, p = evaluator, evaluator.problem
+        s = p.structure
+        self.problem, self.counter, self.max_iterations = p, counter, controller.max_iterations
+        self.consts = np.array([controller.psi2(), *consts], dtype=np.float64)
+        self._geo = (*ev._flat, ev._free, ev._members, *ev._ref, ev._red)
+        self._codes = np.array([_COMPILED_LAWS[type(law)] for law in s.laws], dtype=np.int64)[s.law]
+        self._loads = (np.ascontiguousarray(p.f_ref), np.ascontiguousarray(p.f_dead))
+        self._flags = np.array([p.has_dead_load], dtype=np.int64)
+        self._k = np.ascontiguousarray(s.stiffness, dtype=np.float64)
+        self._zero_state = ev._zero_state
+        addresses = np.array([get_cython_function_address(f"scipy.linalg.cython_{lib}", name)
+                              for lib, name in (("lapack", "dsytrf"), ("lapack", "dsytrs"), ("blas", "ddot"))],
+                             dtype=np.int64)
+        n, n_dofs = p.n_free, ev._red.size
+        self._work = (np.empty(n_dofs), *(np.empty(n) for _ in range(6)))
+        lower = ord("L")
+        self._lp = (addresses, np.array([lower, n, n, n, 0], dtype=np.int32),
+                    np.array([lower, n, 1, n, n, 0], dtype=np.int32), np.array([0, 1], dtype=np.int32))
+        self.calls = 0  # steps it corrected (tests: that a path took it)
+
+    def correct(self, start: StepStart, pred: FloatArray, ds: float) -> Corrected | int | None:
+        p = self.problem
+        n, n_dofs = p.n_free, self._work[0].size
+        n_m, dim = self._geo[5].shape
+        u, x, f = np.empty(n), np.empty(n_dofs), np.empty(n_dofs)
+        length, direction, stretch, t, kt = np.empty(n_m), np.empty((n_m, dim)), np.empty(n_m), np.empty(n_m), \
+            np.empty(n_m)
+        blocks, K, lu = np.empty((n_m, dim, dim)), np.empty((n, n)), np.empty((n, n))
+        ipiv, R, kq = np.empty(n, dtype=np.int32), np.empty(n), np.empty(n)
+        status, its, lam, made, kq_finite = self._kern.crisfield_newton(
+            start.u, float(start.lam), pred, float(ds), self.consts, self.max_iterations, self._geo, self._codes,
+            self._k, self._loads, self._flags, self._lp,
+            (u, x, f, length, direction, stretch, t, kt, blocks, K, lu, ipiv, R, kq), self._work)
+        self.calls += 1
+        if status == self._kern.FALLBACK:
+            return self.FALLBACK
+        if status == self._kern.FAILED:  # (its factorizations count, as the Python loop's would)
+            self.counter.n += int(made)
+            self.counter.by_method["dense"] = self.counter.by_method.get("dense", 0) + int(made)
+            return None
+        try:
+            fact = dense_factorization(lu.T, ipiv)
+        except SolverError:  # (the kernel has checked: not reached)
+            return self.FALLBACK
+        state = self._zero_state if start.law_state is None else np.asarray(start.law_state, dtype=np.float64)
+        lin = Linear.factorized(K, p.f_ref.copy(), fact, self.counter, int(made), kq if kq_finite else None)
+        return Corrected(StepStart(u, float(lam), state), int(its), f, MemberState(length, direction, kt, t, stretch,
+                                                                                   state), lin)

@@ -48,6 +48,17 @@ class Linear:
             self.fact = None
         self._Kq: FloatArray | None = None
 
+    @classmethod
+    def factorized(cls, K: FloatArray, q: FloatArray, fact: Factorization, counter: SolverCounter, made: int,
+                   Kq: FloatArray | None = None) -> Linear:
+        """K_ff with the factorization ``fact`` made elsewhere (the compiled corrector), which counts the ``made``
+        factorizations of its step, and K⁻¹q where it has solved it."""
+        lin = cls.__new__(cls)
+        lin.K, lin.q, lin.fact, lin._Kq = K, q, fact, Kq
+        counter.n += made
+        counter.by_method[fact.method] = counter.by_method.get(fact.method, 0) + made
+        return lin
+
     @property
     def Kq(self) -> FloatArray:
         """K⁻¹ q."""

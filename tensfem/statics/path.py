@@ -32,7 +32,7 @@ from ..loading import gravity_force
 from ..structure import Structure
 from .controllers import ArcLength, Controller, DisplacementControl, LoadControl, Refused, StepStart, psi_norm
 from .events import Event, LoadFactorReaches, PathEvent, PathPoint, check_event, crossed
-from .fused import FusedEvaluator, check_backend, fused_gap, wants_fused
+from .fused import Corrected, FusedCorrector, FusedEvaluator, check_backend, corrector_gap, fused_gap, wants_fused
 from .linear import Linear, SolverCounter, negative_count
 from .problem import StaticProblem
 
@@ -141,6 +141,11 @@ def _force_scale(t: FloatArray, lam: float, f_ref: FloatArray) -> float:
     return _l2(t) + abs(lam) * _l2(f_ref)
 
 
+def _compiled_step(c: Corrected | None, ds: float) -> _Step | None:
+    """The step the compiled corrector converged (None where Newton failed)."""
+    return None if c is None else _Step(c.start, c.iterations, c.f_full, c.state, c.lin, ds)
+
+
 class _Tracer:
     """Predictor + corrector + event detection for one controller."""
 
@@ -159,6 +164,7 @@ class _Tracer:
         self.backend = backend
         self.fusable = backend != "numpy" and fused_gap(problem, self.dense) is None
         self.fused: FusedEvaluator | None = None
+        self.compiled: FusedCorrector | None = None
         # pulleys with friction make the tangent not symmetric: no inertia, hence no stability analysis
         self.symmetric = problem.assembler.capstan is None
         self.stability = stability and self.symmetric
@@ -203,6 +209,9 @@ class _Tracer:
         the numpy path has not computed it)."""
         if self.fused is None and self.fusable and wants_fused(self.backend):
             self.fused = FusedEvaluator(self.problem)
+            if corrector_gap(self.problem, self.controller) is None:
+                assert isinstance(self.controller, ArcLength)
+                self.compiled = FusedCorrector(self.fused, self.controller, self._consts(), self.counter)
         if self.fused is not None:  # the same bits, in two compiled passes (tensfem.statics.fused)
             e = self.fused.evaluate(u, lam, law_state)
             q = self.problem.load_derivative(e.x, lam, e.state, e.blocks)
@@ -211,8 +220,18 @@ class _Tracer:
         K, q = self.problem.tangent(u, lam, st, dense=self.dense)
         return R, f_full, st, Linear(K, q, self.counter, self.symmetric), None
 
+    def _consts(self) -> tuple[float, ...]:
+        """The compiled corrector's constants (:class:`FusedCorrector`)."""
+        return (self.rtol, self._ref_norm, self._k_max, self._l_max, self._sqrt_n, self.ea_max, self._l_max,
+                self.dead_scale)
+
     def correct(self, start: StepStart, pred: FloatArray, ds: float) -> _Step | None:
-        """Newton corrector from the predicted point; None when it does not converge."""
+        """Newton corrector from the predicted point; None when it does not converge. The compiled corrector
+        takes the step where it may (the same bits), the Python loop below otherwise."""
+        if self.compiled is not None:
+            c = self.compiled.correct(start, pred, ds)
+            if not isinstance(c, int):  # (an int: the compiled corrector handed the step back)
+                return _compiled_step(c, ds)
         u = start.u + pred[:-1]
         lam = start.lam + float(pred[-1])
         lscale = self._l_max
