@@ -9,7 +9,7 @@ matplotlib, pyvista, numba and scikit-sparse are imported only by the modules th
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from . import builders
 from .assembly import Assembler, MemberState
@@ -83,7 +83,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
     """Load a lazy name (see ``_LAZY``) on first use and keep it in the module's namespace."""
     where = _LAZY.get(name)
     if where is None:

@@ -27,7 +27,6 @@ import os
 import sys
 import weakref
 from collections.abc import Callable, Iterator
-from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -62,7 +61,7 @@ def _candidates() -> Iterator[str]:
 
 
 @functools.cache
-def library() -> Any:
+def library() -> ctypes.CDLL:
     """MKL's runtime library with ``pardiso`` and ``pardiso_getdiag`` typed; OSError when it is not there."""
     for path in _candidates():
         try:

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .builders.chain import PAPER_DISC_MASS_KG
+from .documents import Document, Value
 from .errors import TensfemError, ValidationError
 
 if TYPE_CHECKING:
@@ -193,7 +194,7 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _shipped_data(name: str) -> tuple[dict[str, Any], str]:
+def _shipped_data(name: str) -> tuple[Document, str]:
     import tomllib
 
     from .scene.model import shipped_scene
@@ -202,14 +203,14 @@ def _shipped_data(name: str) -> tuple[dict[str, Any], str]:
     return tomllib.loads(path.read_text(encoding="utf-8")), str(path)
 
 
-def _run_data(data: dict[str, Any], source: str, out: Path, plots: bool) -> dict[str, Any]:
+def _run_data(data: Document, source: str, out: Path, plots: bool) -> Document:
     from .runs.runner import run_scene
     from .scene.model import parse_scene
 
     return dict(run_scene(parse_scene(data, source), out, plots_enabled=plots).summary)
 
 
-def _completion(summary: dict[str, Any]) -> int:
+def _completion(summary: Document) -> int:
     """Exit 0 for a path that reached its end, 3 for one that did not (a failed trace)."""
     ok = summary.get("success", summary.get("status", 0) == 0)
     return EXIT_OK if ok else EXIT_INCOMPLETE
@@ -343,7 +344,7 @@ def _cmd_run(a: argparse.Namespace) -> tuple[str, int]:
     return _described(scene, scene.kind, s, a.out), _completion(dict(s))
 
 
-def _described(scene: Scene, kind: AnalysisKind, s: Mapping[str, Any], out: Path) -> str:
+def _described(scene: Scene, kind: AnalysisKind, s: Mapping[str, Value], out: Path) -> str:
     """The kind's own lines about a finished run (its message when it has none), and where it wrote."""
     describe = kind.resolve("describe") if kind.describe is not None else None
     text = describe(scene, s) if describe is not None else str(s.get("message", "done"))

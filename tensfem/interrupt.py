@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import TypeVar, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["INTERRUPTIBLE_SIZE", "abandoned", "interruptible"]
 
@@ -22,23 +23,24 @@ INTERRUPTIBLE_SIZE = 250_000
 _abandoned = threading.Event()
 
 
-def interruptible(fn: Callable[..., T], *args: Any, size: int | None = None) -> T:
+def interruptible(fn: Callable[..., T], *args: object, size: int | None = None) -> T:
     """``fn(*args)`` (a dense LAPACK call: SVD, eigh) on a thread of its own while the calling thread waits in
     short slices, so that Ctrl-C (or SIGTERM turned into it) stops the wait at once instead of when LAPACK returns,
     tens of seconds later for a large equilibrium matrix. The call itself cannot be stopped: it is abandoned, runs to
     its end on its daemon thread, and :func:`abandoned` turns true; the command line then ends its process without
     the interpreter's teardown, which would wait for LAPACK's threads. ``size`` (default: the first argument's
     entries) below ``INTERRUPTIBLE_SIZE``, or a caller that is not the main thread, calls ``fn`` directly."""
-    n = int(np.size(args[0])) if size is None and args else (size or 0)
+    n = int(np.size(cast("ArrayLike", args[0]))) if size is None and args else (size or 0)
     if n < INTERRUPTIBLE_SIZE or threading.current_thread() is not threading.main_thread():
         return fn(*args)
-    box: dict[str, Any] = {}
+    value: list[T] = []
+    error: list[BaseException] = []
 
     def work() -> None:
         try:
-            box["value"] = fn(*args)
+            value.append(fn(*args))
         except BaseException as exc:  # handed to the caller
-            box["error"] = exc
+            error.append(exc)
 
     worker = threading.Thread(target=work, name="tensfem-dense", daemon=True)
     worker.start()
@@ -48,9 +50,9 @@ def interruptible(fn: Callable[..., T], *args: Any, size: int | None = None) -> 
     except BaseException:
         _abandoned.set()
         raise
-    if "error" in box:
-        raise box["error"]
-    return box["value"]  # type: ignore[no-any-return]
+    if error:
+        raise error[0]
+    return value[0]
 
 
 def abandoned() -> bool:

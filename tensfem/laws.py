@@ -44,11 +44,12 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypeVar
+from typing import TYPE_CHECKING, ClassVar, Literal, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .documents import Document, Value
 from .errors import ValidationError
 
 if TYPE_CHECKING:  # scipy.interpolate costs ~0.4 s to import: only tabulated laws load it
@@ -171,7 +172,7 @@ class MemberLaw(abc.ABC):
         """Breakpoints (n + 1,) and cubic coefficients (4, n) of a tabulated law; empty for the others."""
         return np.zeros(0), np.zeros((4, 0))
 
-    def describe(self) -> dict[str, Any]:
+    def describe(self) -> Document:
         """Parameters for summaries (JSON-able)."""
         return {"type": self.type_name, **({self.parameter: getattr(self, self.parameter)} if self.parameter else {})}
 
@@ -613,7 +614,7 @@ class TabulatedLaw(MemberLaw):
     def kernel_table(self) -> tuple[FloatArray, FloatArray]:
         return self.breaks, self.coefficients
 
-    def describe(self) -> dict[str, Any]:
+    def describe(self) -> Document:
         return {"type": self.type_name, "eps_cut": self.eps_cut, "regularization": self.regularization,
                 "lock_factor": self.lock_factor, "min_slope_factor": self.min_slope_factor,
                 "lock_strain": self.lock_strain, "samples": int(np.asarray(self.strain).size),
@@ -624,7 +625,7 @@ LAW_TYPES: dict[str, type[MemberLaw]] = {c.type_name: c for c in (LinearElastic,
                                                                     TabulatedLaw, BucklingBar, BreakingCable)}
 
 
-def make_law(type_name: str, **params: Any) -> MemberLaw:
+def make_law(type_name: str, **params: Value) -> MemberLaw:
     """A law by its scene name (``linear``, ``cable``, ``yielding_cable``, ``tabulated``) and parameters."""
     if type_name not in LAW_TYPES:
         raise ValidationError("law.type", f"unknown law {type_name!r}; use {', '.join(LAW_TYPES)}")
@@ -787,6 +788,6 @@ def law_index_for(laws: Sequence[MemberLaw], law: ArrayLike | None, kind: NDArra
     return arr.astype(np.int64)
 
 
-def describe_laws(laws: Sequence[MemberLaw], index: IntArray) -> list[Mapping[str, Any]]:
+def describe_laws(laws: Sequence[MemberLaw], index: IntArray) -> list[Mapping[str, Value]]:
     """One JSON-able entry per law with the number of members that use it."""
     return [dict(law.describe(), members=int(np.sum(index == i))) for i, law in enumerate(laws)]

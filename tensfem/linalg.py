@@ -24,8 +24,9 @@ import logging
 import math
 import warnings
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Literal, TypeAlias
 
 import numpy as np
 import scipy.linalg as sla
@@ -40,7 +41,14 @@ __all__ = ["Factorization", "Inertia", "SymbolicCache", "factorize", "factorize_
 
 log = logging.getLogger(__name__)
 
+if TYPE_CHECKING:
+    from sksparse.cholmod import Factor
+
+    from . import _pardiso
+
 FloatArray = NDArray[np.float64]
+#: a matrix the factorizations and eigensolvers take: scipy sparse or a dense array
+Matrix: TypeAlias = "sp.spmatrix | sp.sparray | FloatArray"
 Method = Literal["auto", "dense", "pardiso", "cholmod", "superlu"]
 METHODS: tuple[str, ...] = ("auto", "dense", "pardiso", "cholmod", "superlu")
 DENSE_LIMIT = 400  # below this many unknowns a dense factorization is faster than any sparse one
@@ -81,7 +89,7 @@ class Factorization:
 
     method: str
     n: int
-    _solve: Any
+    _solve: Callable[[FloatArray], FloatArray]
     pivots: FloatArray
 
     def solve(self, b: FloatArray) -> FloatArray:
@@ -177,8 +185,8 @@ class SymbolicCache:
     clears it."""
 
     def __init__(self) -> None:
-        self.key: tuple[Any, ...] | None = None
-        self.analyses: dict[str, Any] = {}
+        self.key: tuple[object, ...] | None = None
+        self.analyses: dict[str, object] = {}
         self.n_analyses = 0
         self.indefinite = False
 
@@ -189,7 +197,7 @@ class SymbolicCache:
         if key != self.key:
             self.key, self.analyses, self.indefinite = key, {}, False
 
-    def analysis(self, K: sp.csc_matrix, mode: str) -> Any:
+    def analysis(self, K: sp.csc_matrix, mode: str) -> Factor:
         """CHOLMOD's analysis of K's pattern in ``mode`` ("simplicial")."""
         from sksparse.cholmod import analyze
 
@@ -197,16 +205,18 @@ class SymbolicCache:
         if mode not in self.analyses:
             self.analyses[mode] = analyze(K, mode=mode, ordering_method=self.ordering(K.shape[0]))
             self.n_analyses += 1
-        return self.analyses[mode]
+        return self.analyses[mode]  # (a CHOLMOD Factor: this mode's entry)
 
-    def pardiso(self, K: sp.csr_matrix) -> Any:
+    def pardiso(self, K: sp.csr_matrix) -> _pardiso.Pattern:
         """PARDISO's analysed handles of K's pattern (CSR, sorted indices), once :meth:`check` has seen K (the
         caller checks first: the ``indefinite`` flag it reads belongs to the pattern)."""
         from . import _pardiso
 
         if "pardiso" not in self.analyses:
             self.analyses["pardiso"] = _pardiso.Pattern(K)
-        return self.analyses["pardiso"]
+        pattern = self.analyses["pardiso"]
+        assert isinstance(pattern, _pardiso.Pattern)
+        return pattern
 
     @staticmethod
     def ordering(n: int) -> str:
@@ -247,7 +257,7 @@ def _pardiso_cholesky(A: sp.csr_matrix, cache: SymbolicCache | None) -> Factoriz
     return F
 
 
-def _pardiso_or_ldl(K: Any, cache: SymbolicCache | None) -> Factorization:
+def _pardiso_or_ldl(K: Matrix, cache: SymbolicCache | None) -> Factorization:
     """Cholesky where K is positive definite (PARDISO), else CHOLMOD's (or SuperLU's) L D Lᵀ."""
     from ._pardiso import NotPositiveDefinite
 
@@ -294,7 +304,7 @@ def _auto(n: int) -> Method:
     return "cholmod" if have_cholmod() else "pardiso" if have_pardiso() else "superlu"
 
 
-def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = None) -> Factorization:
+def factorize(K: Matrix, method: Method = "auto", cache: SymbolicCache | None = None) -> Factorization:
     """Factorize a symmetric (possibly indefinite) matrix.
 
     Parameters
@@ -319,7 +329,7 @@ def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = Non
     if method == "auto":
         method = _auto(n)
     if method == "dense":  # (a copy: dsytrf factorizes in place)
-        return _dense(K.toarray() if sp.issparse(K) else np.array(K, dtype=np.float64))
+        return _dense(np.array(K, dtype=np.float64) if isinstance(K, np.ndarray) else K.toarray())
     if method == "pardiso":
         if not have_pardiso():
             raise ValidationError("method", "'pardiso' requested but MKL is not installed "
@@ -334,20 +344,21 @@ def factorize(K: Any, method: Method = "auto", cache: SymbolicCache | None = Non
     raise ValidationError("method", f"unknown method {method!r}; use {', '.join(METHODS)}")
 
 
-def lowest_eigenvalue_only(K: Any) -> float:
+def lowest_eigenvalue_only(K: Matrix) -> float:
     """The lowest eigenvalue of a symmetric matrix, without its eigenvector: dense (LAPACK's eigenvalues-only
     path, which skips forming the vectors) up to 2000 unknowns, Lanczos above (as :func:`lowest_eigenvalue`)."""
     n = K.shape[0]
     if n <= 2000:
-        return float(np.linalg.eigvalsh(K.toarray() if sp.issparse(K) else np.asarray(K, dtype=np.float64))[0])
+        A = np.asarray(K, dtype=np.float64) if isinstance(K, np.ndarray) else K.toarray()
+        return float(np.linalg.eigvalsh(A)[0])
     return lowest_eigenvalue(K)[0]
 
 
-def lowest_eigenvalue(K: Any) -> tuple[float, FloatArray]:
+def lowest_eigenvalue(K: Matrix) -> tuple[float, FloatArray]:
     """Lowest eigenvalue and its eigenvector of a symmetric matrix (dense for small, Lanczos otherwise)."""
     n = K.shape[0]
     if n <= 2000:
-        A = K.toarray() if sp.issparse(K) else np.asarray(K, dtype=np.float64)
+        A = np.asarray(K, dtype=np.float64) if isinstance(K, np.ndarray) else K.toarray()
         w, V = np.linalg.eigh(A)
         return float(w[0]), V[:, 0]
     w, V = spla.eigsh(sp.csr_matrix(K), k=1, which="SA", tol=1e-8, v0=np.random.default_rng(0).uniform(0.5, 1.5, n))

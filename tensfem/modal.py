@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import scipy.linalg as sla
@@ -324,7 +324,7 @@ class FrequencyPath:
         return np.take_along_axis(f, np.argmin(np.abs(f), axis=1)[:, None], axis=1)[:, 0]
 
 
-def _check_path_modes(problem: StaticProblem, every: Any) -> None:
+def _check_path_modes(problem: StaticProblem, every: object) -> None:
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise ValidationError("every", f"must be a positive integer, got {every!r}")
     if problem.actuated:

@@ -20,12 +20,28 @@ import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any, TextIO
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, TextIO
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
 
 __all__ = ["Task", "configure", "mode", "task"]
 
 MODES = ("auto", "bar", "lines", "off")
-_state: dict[str, Any] = {"mode": "off", "interval": 10.0, "stream": None, "quiet": False}
+
+
+@dataclass
+class _Settings:
+    """How :func:`task` reports (:func:`configure` sets it)."""
+
+    mode: str = "off"
+    interval: float = 10.0
+    stream: TextIO | None = None
+    quiet: bool = False
+
+
+_state = _Settings()
 
 
 def configure(mode: str = "auto", interval: float = 10.0, stream: TextIO | None = None, quiet: bool = False) -> None:
@@ -33,15 +49,15 @@ def configure(mode: str = "auto", interval: float = 10.0, stream: TextIO | None 
     ``quiet`` (``--quiet``) silences it whatever ``TENSFEM_PROGRESS`` says."""
     if mode not in MODES:
         raise ValueError(f"progress mode must be one of {', '.join(MODES)}, got {mode!r}")
-    _state.update(mode=mode, interval=float(interval), stream=stream, quiet=quiet)
+    _state.mode, _state.interval, _state.stream, _state.quiet = mode, float(interval), stream, quiet
 
 
 def mode() -> str:
     """The mode in force: ``"bar"``, ``"lines"`` or ``"off"``."""
-    if _state["quiet"]:
+    if _state.quiet:
         return "off"
-    m = os.environ.get("TENSFEM_PROGRESS", _state["mode"])
-    m = m if m in MODES else _state["mode"]
+    m = os.environ.get("TENSFEM_PROGRESS", _state.mode)
+    m = m if m in MODES else _state.mode
     if m == "auto":
         stream = _stream()
         m = "bar" if getattr(stream, "isatty", lambda: False)() else "lines"
@@ -54,7 +70,7 @@ def mode() -> str:
 
 
 def _stream() -> TextIO:
-    return _state["stream"] or sys.stderr
+    return _state.stream or sys.stderr
 
 
 def _fmt_s(s: float) -> str:
@@ -84,7 +100,7 @@ class Task:
         self.value = 0.0
         self.note = ""
         self._t0 = self._last = time.perf_counter()
-        self._bar: Any = None
+        self._bar: tqdm[object] | None = None
         if how == "bar":
             from tqdm.auto import tqdm
 
@@ -99,7 +115,7 @@ class Task:
             if note:
                 self._bar.set_postfix_str(note, refresh=False)
             self._bar.refresh()
-        elif self.how == "lines" and time.perf_counter() - self._last >= _state["interval"]:
+        elif self.how == "lines" and time.perf_counter() - self._last >= _state.interval:
             self._line()
 
     def advance(self, n: float = 1, note: str = "") -> None:

@@ -14,7 +14,6 @@ import math
 from collections.abc import Mapping, Sequence
 from functools import cached_property
 from types import MappingProxyType
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -38,7 +37,7 @@ class MemberKind(enum.IntEnum):
     CABLE = 1
 
 
-def _kind_value(item: Any, i: int) -> int:
+def _kind_value(item: object, i: int) -> int:
     if isinstance(item, MemberKind):
         return int(item)
     if isinstance(item, str) and item.strip().lower() in ("bar", "cable"):
@@ -48,12 +47,12 @@ def _kind_value(item: Any, i: int) -> int:
     raise ValidationError("Structure.kind", f"unknown member kind {item!r}; use 'bar' or 'cable'", i)
 
 
-def _parse_kinds(kind: Any, n_members: int) -> NDArray[np.int8]:
+def _parse_kinds(kind: object, n_members: int) -> NDArray[np.int8]:
     field = "Structure.kind"
     if isinstance(kind, (str, MemberKind)):
         kind = [kind] * n_members
     try:
-        items = list(kind)
+        items = list(kind)  # type: ignore[call-overload]  # (anything a user gave: a TypeError is refused below)
     except TypeError:
         raise ValidationError(field, f"expected a sequence of 'bar'/'cable', got {type(kind).__name__}") from None
     if len(items) != n_members:
@@ -61,27 +60,27 @@ def _parse_kinds(kind: Any, n_members: int) -> NDArray[np.int8]:
     return np.array([_kind_value(item, i) for i, item in enumerate(items)], dtype=np.int8)
 
 
-def _first_non_number(value: Any) -> tuple[Any, ...] | None:
+def _first_non_number(value: object) -> tuple[object, tuple[int, ...]] | None:
     """The first entry of nested lists that is a string or a boolean (numpy would read "1.5" as 1.5 and True as 1:
     a scene's typo would pass as a number), as (entry, index...); None where there is none or ``value`` is an
     array (whose dtype speaks for itself)."""
     if isinstance(value, (str, bool, np.bool_)):
-        return (value,)
+        return value, ()
     if isinstance(value, (list, tuple)):
         for i, v in enumerate(value):
             hit = _first_non_number(v)
             if hit is not None:
-                return (hit[0], i, *hit[1:])
+                return hit[0], (i, *hit[1])
     return None
 
 
-def _numbers_only(value: Any, field: str, what: str = "numbers") -> None:
+def _numbers_only(value: object, field: str, what: str = "numbers") -> None:
     """Refuse strings and booleans among the entries of ``value`` (lists), naming the first."""
     hit = _first_non_number(value)
     if hit is not None:
-        at = hit[1:]
-        raise ValidationError(field, f"must hold {what}, got {hit[0]!r}", None if not at else at[0] if len(at) == 1
-                              else tuple(at))
+        entry, at = hit
+        raise ValidationError(field, f"must hold {what}, got {entry!r}", None if not at else at[0] if len(at) == 1
+                              else at)
 
 
 def _float_array(value: ArrayLike, field: str, shape: tuple[int, ...]) -> FloatArray:
@@ -500,9 +499,9 @@ class Structure:
                 return builtin[name]
         return _lookup(self.member_sets, name, "member")
 
-    def replace(self, **changes: Any) -> Structure:
+    def replace(self, **changes: object) -> Structure:
         """A copy with some fields changed (validated again), like :func:`dataclasses.replace`."""
-        fields: dict[str, Any] = dict(nodes=self.nodes, members=self.members, kind=self.kind,
+        fields: dict[str, object] = dict(nodes=self.nodes, members=self.members, kind=self.kind,
                                       axial_stiffness=self.axial_stiffness, rest_length=self.rest_length,
                                       node_mass=self.node_mass, fixed=self.fixed, laws=self.laws, law=self.law,
                                       node_sets=self.node_sets, member_sets=self.member_sets,
@@ -512,7 +511,7 @@ class Structure:
         if "clusters" in changes and "cluster_friction" not in changes:
             fields["cluster_friction"] = None  # new clusters start frictionless
         fields.update(changes)
-        return Structure(allow_duplicate_members=True, **fields)
+        return Structure(allow_duplicate_members=True, **fields)  # type: ignore[arg-type]  # (validated there)
 
     def _law_follows_kind(self) -> bool:
         return self.laws == default_laws() and bool(np.array_equal(self.law, self.kind))

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from ..documents import Document, Value
 from ..errors import ValidationError
 from ..formats.files import claimed, write_csv, write_json
 from ..formats.store import Store
@@ -66,7 +67,7 @@ MAX_VARIANTS = 10_000
 LOCAL_OVERSUBSCRIPTION = 4
 
 
-def parse_settings(items: Sequence[str]) -> list[tuple[str, str, list[Any]]]:
+def parse_settings(items: Sequence[str]) -> list[tuple[str, str, list[Value]]]:
     """``section.key=v1,v2,…`` (or a deeper path, ``laws.prism.eps_cut=…``) → (section path, key, values)."""
     out = []
     for item in items:
@@ -97,7 +98,7 @@ def _identity(v: Any) -> tuple[str, Any]:
     return (type(v).__name__, v if isinstance(v, (str, bool, int, float)) else repr(v))
 
 
-def _table(d: dict[str, Any], path: str) -> dict[str, Any]:
+def _table(d: Document, path: str) -> Document:
     """The (nested) table ``a.b`` of a scene mapping, created when missing."""
     for part in path.split("."):
         d = d.setdefault(part, {})
@@ -114,15 +115,15 @@ def _slug(v: Any) -> str:
 class Variant:
     """One combination of the swept values: its scene data, content key and folder in the store."""
 
-    params: dict[str, Any]
-    data: dict[str, Any]
+    params: Document
+    data: Document
     key: str
     folder: str
     source: str
     estimate: dict[str, float] = field(default_factory=dict)
 
 
-def content_key(data: Mapping[str, Any]) -> str:
+def content_key(data: Mapping[str, Value]) -> str:
     """sha256 of the scene (canonical JSON) and the tensfem version: equal keys, equal runs."""
     from .. import __version__
 
@@ -130,7 +131,7 @@ def content_key(data: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _load_base(scene_path: str | Path) -> tuple[Path, dict[str, Any]]:
+def _load_base(scene_path: str | Path) -> tuple[Path, Document]:
     """The scene's data, a structure file relative to the scene made absolute: the variants are parsed without the
     scene's folder (a sweep from another folder refused what ``run`` accepts, issue 34)."""
     p = Path(scene_path)
@@ -141,7 +142,7 @@ def _load_base(scene_path: str | Path) -> tuple[Path, dict[str, Any]]:
     return p, data
 
 
-def _variants(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any]]]) -> list[Variant]:
+def _variants(p: Path, base: Document, sets: list[tuple[str, str, list[Value]]]) -> list[Variant]:
     """Every combination of the swept values, each validated as a scene before any work starts."""
     variants = []
     for combo in itertools.product(*[vals for _, _, vals in sets]):
@@ -170,7 +171,7 @@ def _estimate(scene: Scene) -> dict[str, float]:
     return dict(scene.kind.resolve("estimate")(compose(scene)))
 
 
-def _run_variant(data: dict[str, Any], source: str, store_url: str, folder: str, key: str) -> dict[str, Any]:
+def _run_variant(data: Document, source: str, store_url: str, folder: str, key: str) -> Document:
     """One variant on a worker (a top-level function, so that Dask workers can import it): run in a scratch
     folder, copy the run into the store, mark it done with its key; returns the summary, or the error."""
     from ..runs.runner import run_scene
@@ -222,7 +223,7 @@ def _client(cl: Cluster) -> tuple[Any, Any, float | None]:
     except ValueError:
         raise ValidationError("--memory-limit", f"cannot read {cl.memory_limit!r} as a size; give e.g. 4GB or "
                                                 "500MB") from None
-    kw: dict[str, Any] = {"memory_limit": limit} if limit else {}
+    kw: Document = {"memory_limit": limit} if limit else {}
     cluster = LocalCluster(n_workers=cl.n_workers, threads_per_worker=cl.threads_per_worker, processes=cl.processes,
                            dashboard_address=None, silence_logs=logging.INFO if verbose else logging.ERROR,
                            resources={"memory": float(limit)} if limit else None, **kw)
@@ -230,14 +231,14 @@ def _client(cl: Cluster) -> tuple[Any, Any, float | None]:
 
 
 def _run_variants(p: Path, todo: list[Variant], store: Store, cl: Cluster,
-                  progress: Callable[[int, int, str], None] | None) -> dict[str, dict[str, Any]]:
+                  progress: Callable[[int, int, str], None] | None) -> dict[str, Document]:
     """Submit every variant, collect what comes back (keyed by folder)."""
     import dask
     from distributed import as_completed
 
     environ = dict(os.environ)  # a Nanny sets its workers' variables in this process's environment before spawning
     client, cluster, limit = _client(cl)
-    results: dict[str, dict[str, Any]] = {}
+    results: dict[str, Document] = {}
     try:
         futures = {}
         for v in todo:
@@ -276,10 +277,10 @@ def _restore(environ: dict[str, str]) -> None:
             os.environ[key] = value
 
 
-def _done(store: Store, variants: list[Variant]) -> tuple[dict[str, dict[str, Any]], list[str]]:
+def _done(store: Store, variants: list[Variant]) -> tuple[dict[str, Document], list[str]]:
     """Variants already complete in the store (their done.json carries their key), and stale folders: runs of the
     same swept values under another key (an edited scene or another tensfem version)."""
-    done: dict[str, dict[str, Any]] = {}
+    done: dict[str, Document] = {}
     mine = {v.folder for v in variants}
     existing = store.folders()
     stale = sorted(f for f in existing if f not in mine and any(f.rsplit("_", 1)[0] == v.folder.rsplit("_", 1)[0]
@@ -294,11 +295,11 @@ def _done(store: Store, variants: list[Variant]) -> tuple[dict[str, dict[str, An
     return done, stale
 
 
-def _rows(variants: list[Variant], results: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+def _rows(variants: list[Variant], results: Mapping[str, Mapping[str, Value]]) -> list[Document]:
     rows = []
     for v in variants:
         r = results[v.folder]
-        row: dict[str, Any] = dict(v.params)
+        row: Document = dict(v.params)
         row["run_status"] = r["status"]
         row.update({k: val for k, val in r["summary"].items() if isinstance(val, (int, float))
                     and not isinstance(val, bool)})
@@ -316,8 +317,8 @@ SETTING_LABELS = {"impact.v0": "impact speed v0 [m/s]", "integrator.dt": "time s
                   "structure.nx": "cells along x"}
 
 
-def _plot(p: Path, base: dict[str, Any], summaries: list[Mapping[str, Any]], rows: list[dict[str, Any]], xname: str,
-          yk: str, out: Path, nesterenko_n: float | None, info: dict[str, Any]) -> None:
+def _plot(p: Path, base: Document, summaries: list[Mapping[str, Value]], rows: list[Document], xname: str,
+          yk: str, out: Path, nesterenko_n: float | None, info: Document) -> None:
     if not all(isinstance(r[xname], (int, float)) for r in rows):
         return
     x = np.array([r[xname] for r in rows], dtype=float)
@@ -338,7 +339,7 @@ def run_sweep(scene_path: str | Path, settings: Sequence[str], out: str | Path, 
               n_workers: int = 2, plot_key: str | None = None,
               progress: Callable[[int, int, str], None] | None = None,
               nesterenko_n: float | None = None, threads_per_worker: int = 1,
-              memory_limit: str | float | None = None, processes: bool = True) -> list[dict[str, Any]]:
+              memory_limit: str | float | None = None, processes: bool = True) -> list[Document]:
     """Run the Cartesian product of ``settings`` ("section.key=v1,v2,…") of a scene as Dask tasks into ``out``
     (a folder or an fsspec URL); see the module docstring.
 
@@ -372,10 +373,10 @@ def run_sweep(scene_path: str | Path, settings: Sequence[str], out: str | Path, 
                       memory_limit, processes, progress, plot_key, nesterenko_n)
 
 
-def _sweep(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any]]], settings: Sequence[str],
+def _sweep(p: Path, base: Document, sets: list[tuple[str, str, list[Value]]], settings: Sequence[str],
            variants: list[Variant], store: Store, scheduler: str | None, n_workers: int, threads_per_worker: int,
            memory_limit: str | float | None, processes: bool, progress: Callable[[int, int, str], None] | None,
-           plot_key: str | None, nesterenko_n: float | None) -> list[dict[str, Any]]:
+           plot_key: str | None, nesterenko_n: float | None) -> list[Document]:
     results, stale = _done(store, variants)
     for f in stale:
         log.warning("sweep: %s is a run of an earlier scene or tensfem version; its values are run again", f)
@@ -384,7 +385,7 @@ def _sweep(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any]]]
         results.update(_run_variants(p, todo, store, Cluster(scheduler, n_workers, threads_per_worker, memory_limit,
                                                              processes), progress))
     rows = _rows(variants, results)
-    info: dict[str, Any] = {"scene": str(p), "settings": list(settings), "store": store.url, "runs": rows,
+    info: Document = {"scene": str(p), "settings": list(settings), "store": store.url, "runs": rows,
                             "reused": sorted(f for f, r in results.items() if r.get("reused")), "stale": stale,
                             "failed": [r["folder"] for r in rows if r["run_status"] == "failed"],
                             "estimates": {v.folder: v.estimate for v in variants}}
@@ -392,9 +393,9 @@ def _sweep(p: Path, base: dict[str, Any], sets: list[tuple[str, str, list[Any]]]
     return rows
 
 
-def _write_results(p: Path, sets: list[tuple[str, str, list[Any]]], rows: list[dict[str, Any]],
-                   variants: list[Variant], results: Mapping[str, Mapping[str, Any]], base: dict[str, Any],
-                   store: Store, info: dict[str, Any], plot_key: str | None, nesterenko_n: float | None) -> None:
+def _write_results(p: Path, sets: list[tuple[str, str, list[Value]]], rows: list[Document],
+                   variants: list[Variant], results: Mapping[str, Mapping[str, Value]], base: Document,
+                   store: Store, info: Document, plot_key: str | None, nesterenko_n: float | None) -> None:
     """results.csv, the plot and sweep.json, made in a scratch folder and copied into the store."""
     keys = list(dict.fromkeys(k for r in rows for k in r))
     with tempfile.TemporaryDirectory(prefix="tensfem-sweep-") as tmp:
@@ -412,12 +413,12 @@ def _write_results(p: Path, sets: list[tuple[str, str, list[Any]]], rows: list[d
         _refuse_plot_key(str(plot_key), keys, rows)
 
 
-def _missing(plot_key: str | None, keys: list[str], rows: list[dict[str, Any]]) -> bool:
+def _missing(plot_key: str | None, keys: list[str], rows: list[Document]) -> bool:
     """Whether ``--plot`` names a value that no run which did not fail has."""
     return plot_key is not None and plot_key not in keys and any(r["run_status"] != "failed" for r in rows)
 
 
-def _refuse_plot_key(plot_key: str, keys: list[str], rows: list[dict[str, Any]]) -> None:
+def _refuse_plot_key(plot_key: str, keys: list[str], rows: list[Document]) -> None:
     """``--plot`` named a value no run's summary has: say which numbers there are."""
     ok = [r for r in rows if r["run_status"] != "failed"]
     numeric = [k for k in keys
@@ -426,9 +427,9 @@ def _refuse_plot_key(plot_key: str, keys: list[str], rows: list[dict[str, Any]])
                           f"written); its numbers: {', '.join(numeric[:12])}{' …' if len(numeric) > 12 else ''}")
 
 
-def _plot_if_any(p: Path, base: dict[str, Any], rows: list[dict[str, Any]], variants: list[Variant],
-                 results: Mapping[str, Mapping[str, Any]], xkey: str, yk: str, out: Path, nesterenko_n: float | None,
-                 info: dict[str, Any]) -> None:
+def _plot_if_any(p: Path, base: Document, rows: list[Document], variants: list[Variant],
+                 results: Mapping[str, Mapping[str, Value]], xkey: str, yk: str, out: Path, nesterenko_n: float | None,
+                 info: Document) -> None:
     """The sweep's plot over the runs that did not fail (none when all failed)."""
     ok = [r for r in rows if r["run_status"] != "failed"]
     if ok:
@@ -436,12 +437,12 @@ def _plot_if_any(p: Path, base: dict[str, Any], rows: list[dict[str, Any]], vari
         _plot(p, base, summaries, ok, xkey, yk, out, nesterenko_n, info)
 
 
-def _nesterenko_overlay(base: Mapping[str, Any], summaries: Sequence[Mapping[str, Any]], x: np.ndarray,
+def _nesterenko_overlay(base: Mapping[str, Value], summaries: Sequence[Mapping[str, Value]], x: np.ndarray,
                         y: np.ndarray, n_given: float | None
-                        ) -> tuple[dict[str, Any], list[tuple[np.ndarray, np.ndarray, str, str]]]:
+                        ) -> tuple[Document, list[tuple[np.ndarray, np.ndarray, str, str]]]:
     """Power-law fit of the speeds and the Nesterenko scaling through the fastest run (see :func:`run_sweep`)."""
     ok = np.isfinite(y) & (y > 0) & (x > 0)
-    over: dict[str, Any] = {}
+    over: Document = {}
     series: list[tuple[np.ndarray, np.ndarray, str, str]] = []
     grid = np.linspace(x[ok].min(), x[ok].max(), 50) if ok.sum() >= 2 else np.array([])
     if ok.sum() >= 2:
@@ -461,12 +462,12 @@ def _nesterenko_overlay(base: Mapping[str, Any], summaries: Sequence[Mapping[str
 
 
 def _power_fit(x: np.ndarray, y: np.ndarray, grid: np.ndarray
-               ) -> tuple[dict[str, Any], tuple[np.ndarray, np.ndarray, str, str]]:
+               ) -> tuple[Document, tuple[np.ndarray, np.ndarray, str, str]]:
     """V = A v0^β by least squares in log-log, the n it implies, and the fitted line over ``grid``."""
     from ..analysis.nesterenko import exponent_from_speed_slope
 
     beta, logA = np.polyfit(np.log(x), np.log(y), 1)
-    fit: dict[str, Any] = {"exponent": float(beta), "prefactor": float(np.exp(logA))}
+    fit: Document = {"exponent": float(beta), "prefactor": float(np.exp(logA))}
     try:
         fit["implied_n"] = exponent_from_speed_slope(float(beta))
     except ValidationError:
@@ -475,7 +476,7 @@ def _power_fit(x: np.ndarray, y: np.ndarray, grid: np.ndarray
     return fit, (grid, np.exp(logA) * grid ** beta, "k:", f"fit V ∝ v0^{beta:.3f}{n_txt}")
 
 
-def _chain_prediction(summaries: Sequence[Mapping[str, Any]]) -> np.ndarray:
+def _chain_prediction(summaries: Sequence[Mapping[str, Value]]) -> np.ndarray:
     """Each chain run's Nesterenko V_s from its first window fitted on the wave's strain range (NaN if none)."""
     pred = []
     for summary in summaries:
@@ -486,7 +487,7 @@ def _chain_prediction(summaries: Sequence[Mapping[str, Any]]) -> np.ndarray:
 
 
 def _scaling_through_fastest(x: np.ndarray, y: np.ndarray, ok: np.ndarray, grid: np.ndarray, n_given: float | None
-                             ) -> tuple[dict[str, Any], list[tuple[np.ndarray, np.ndarray, str, str]]]:
+                             ) -> tuple[Document, list[tuple[np.ndarray, np.ndarray, str, str]]]:
     """The Nesterenko exponent for n (given, else the cubic law's 3) through the run with the largest v0."""
     from ..analysis.nesterenko import speed_exponent
 

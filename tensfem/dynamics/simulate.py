@@ -24,17 +24,18 @@ import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, Protocol
+from typing import Protocol, TypedDict, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..assembly import MemberState
 from ..errors import ValidationError
 from ..loading import NodeRef, node_vectors
 from .events import DynamicEvent, EventWatch, TrajectoryEvent
 from .integrators import REFERENCE_METHODS, SplitScheme, State, get_integrator
 from .model import TrussModel
-from .steppers import make_stepper
+from .steppers import Stepper, make_stepper
 from .timestep import TimeStepEstimate, critical_time_step
 
 log = logging.getLogger(__name__)
@@ -64,7 +65,7 @@ class Observer(Protocol):
     def __call__(self, run: _Run, k: int, s: State, last: bool) -> str | None: ...
 
 
-def _check_every(every: Any, name: str) -> None:
+def _check_every(every: object, name: str) -> None:
     if not isinstance(every, int) or isinstance(every, bool) or every < 1:
         raise ValidationError(f"{name}.every", f"must be a positive integer, got {every!r}")
 
@@ -240,7 +241,7 @@ class _EnergyAudit(_Periodic):
     drift: float = 0.0
     scale: float = 0.0
 
-    def measure(self, model: TrussModel, s: State, st: Any = None) -> float:
+    def measure(self, model: TrussModel, s: State, st: MemberState | None = None) -> float:
         st = model.member_state(s.x, s.law_state) if st is None else st
         kin = model.kinetic_energy(s.v)
         stored, yielded, work, contact = model.energy_parts(s.x, self.x_ref, st=st)
@@ -326,13 +327,15 @@ class _Run:
     n_steps: int
     recorder: Recorder
     audit: _EnergyAudit
-    _state_at: tuple[int, Any] = (-1, None)
+    _state_at: tuple[int, MemberState | None] = (-1, None)
 
-    def member_state(self, k: int, s: State) -> Any:
+    def member_state(self, k: int, s: State) -> MemberState:
         """The member state at step k, computed once for all the observers due at k."""
-        if self._state_at[0] != k:
-            self._state_at = (k, self.model.member_state(s.x, s.law_state))
-        return self._state_at[1]
+        st = self._state_at[1]
+        if self._state_at[0] != k or st is None:
+            st = self.model.member_state(s.x, s.law_state)
+            self._state_at = (k, st)
+        return st
 
     def checkpoint(self, k: int, s: State) -> Checkpoint:
         rec = self.recorder
@@ -442,7 +445,7 @@ def _copy(s: State) -> State:
                    peak=None if s.peak is None else s.peak.copy(), damped=None if s.damped is None else s.damped.copy())
 
 
-def _loop(run: _Run, stepper: Any, s: State, k: int, t_end: float, observers: Sequence[Observer]
+def _loop(run: _Run, stepper: Stepper, s: State, k: int, t_end: float, observers: Sequence[Observer]
           ) -> tuple[State, int, str, float]:
     """Advance to the next due step, let the due observers look; returns the state, step, stop reason, output s."""
     output_s = 0.0
@@ -569,7 +572,7 @@ def _check_checkpointers(observers: Sequence[Observer], check_every: int) -> Non
                                                       f"got {o.every}")
 
 
-def _first_state(run: _Run, stepper: Any, x: FloatArray, v: FloatArray, observers: Sequence[Observer],
+def _first_state(run: _Run, stepper: Stepper, x: FloatArray, v: FloatArray, observers: Sequence[Observer],
                  resume: Checkpoint | None) -> tuple[State, int]:
     """The state and step the loop starts from: the initial state, recorded, audited and framed, or the
     checkpoint's."""
@@ -600,9 +603,20 @@ def _final_state(run: _Run, s: State, observers: Sequence[Observer]) -> State:
     return s
 
 
-def _arrays(rec: Recorder) -> dict[str, Any]:
-    return {("law_states" if f == "law_state" else f): np.array(rec.frames[f]) for f in rec.fields
-            if rec.frames.get(f)}
+class _Frames(TypedDict, total=False):
+    """The recorded frames' arrays, by the :class:`Trajectory` field each fills."""
+
+    x: FloatArray
+    v: FloatArray
+    strain: FloatArray
+    member_energy: FloatArray
+    law_states: FloatArray
+    strain_peak: FloatArray
+
+
+def _arrays(rec: Recorder) -> _Frames:
+    return cast(_Frames, {("law_states" if f == "law_state" else f): np.array(rec.frames[f]) for f in rec.fields
+                          if rec.frames.get(f)})
 
 
 def _trajectory(run: _Run, s: State, k: int, reason: str, est: TimeStepEstimate, backend: str, wall_s: float,

@@ -19,9 +19,10 @@ from __future__ import annotations
 import functools
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 import scipy.optimize
@@ -44,7 +45,8 @@ from ..laws import (
     MemberLaw,
     describe_type,
 )
-from .drives import Sine, Table, Twice
+from ..structure import Structure
+from .drives import Factor, Sine, Table, Twice
 from .integrators import SplitScheme, State
 from .model import TrussModel
 
@@ -52,6 +54,8 @@ __all__ = ["BACKENDS", "NumbaStepper", "NumpyStepper", "Stepper", "fused_availab
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
+#: arguments of the jitted kernels (arrays, flags and numbers), only ever unpacked into a kernel call
+KernelArgs = tuple[object, ...]
 BACKENDS = ("numpy", "numba", "numba-parallel", "auto")
 
 
@@ -228,7 +232,7 @@ class _Devices:
     friction: bool
     mu: float
     reg: float
-    strikers: tuple[Any, ...]
+    strikers: KernelArgs
 
 
 def _device_arrays(model: TrussModel) -> _Devices:
@@ -252,7 +256,7 @@ def _device_arrays(model: TrussModel) -> _Devices:
                     _striker_arrays(model))
 
 
-def _factor_row(f: Any) -> tuple[int, list[float], FloatArray, FloatArray]:
+def _factor_row(f: Factor) -> tuple[int, list[float], FloatArray, FloatArray]:
     """A Table's or a Sine's kind (0, 1), sine parameters and table (times, values) for the kernel; a Twice's
     kind 2 (of a table: its knots, and φ, ∫φ, ∫∫φ there end to end) or 3 (of a sine)."""
     if isinstance(f, Twice):
@@ -263,10 +267,11 @@ def _factor_row(f: Any) -> tuple[int, list[float], FloatArray, FloatArray]:
         return 2, [0.0] * 4, np.asarray(knots), np.concatenate([phi, v, d])
     if isinstance(f, Sine):
         return 1, [f.amplitude, f.frequency, f.phase, f.offset], np.zeros(1), np.zeros(1)
+    assert isinstance(f, Table)  # (the kernel takes these three kinds: ``_why_not_fused`` keeps others on numpy)
     return 0, [0.0] * 4, np.asarray(f.t, dtype=np.float64), np.asarray(f.value, dtype=np.float64)
 
 
-def _timed_arrays(model: TrussModel) -> tuple[Any, ...]:
+def _timed_arrays(model: TrussModel) -> KernelArgs:
     """The Table and Sine load histories as flat arrays: forces (n_loads, n_nodes, dim), factor kinds (0 table,
     1 sine), sine parameters (amplitude, frequency, phase, offset), table offsets (CSR), times and values."""
     tls = [tl for tl in model.timed_loads if isinstance(tl.factor, (Table, Sine))]
@@ -280,7 +285,7 @@ def _timed_arrays(model: TrussModel) -> tuple[Any, ...]:
                                                                                      [np.zeros(0)]))
 
 
-def _actuator_arrays(model: TrussModel) -> tuple[Any, ...]:
+def _actuator_arrays(model: TrussModel) -> KernelArgs:
     """The actuators for the kernel: a flag, their members (CSR by actuator), factor kinds, sine parameters, table
     offsets, times and values (as the load histories'), and the structure's own rest lengths and EA."""
     s = model.structure
@@ -297,7 +302,7 @@ def _actuator_arrays(model: TrussModel) -> tuple[Any, ...]:
             np.ascontiguousarray(s.rest_length), np.ascontiguousarray(s.axial_stiffness))
 
 
-def _motion_arrays(model: TrussModel) -> tuple[Any, ...]:
+def _motion_arrays(model: TrussModel) -> KernelArgs:
     """The prescribed motions for the kernel: a flag, their displacement patterns (n_motions, n_nodes, dim), factor
     kinds, sine parameters, table offsets, times and values, the reference positions and a scratch array for the
     drivers' f_int."""
@@ -314,7 +319,7 @@ def _motion_arrays(model: TrussModel) -> tuple[Any, ...]:
             np.zeros((n, dim)))
 
 
-def _striker_arrays(model: TrussModel) -> tuple[Any, ...]:
+def _striker_arrays(model: TrussModel) -> KernelArgs:
     """The strikers as flat arrays: nodes, target offsets and targets (CSR), stiffness, plane normals, sphere flags,
     radii."""
     sks, dim = model.strikers, model.shape[1]
@@ -332,7 +337,8 @@ def _striker_arrays(model: TrussModel) -> tuple[Any, ...]:
 CLUSTERED = 4
 
 
-def _cluster_arrays(s: Any, code: NDArray[np.int64], actuated: NDArray[np.int64]) -> tuple[Any, ...]:
+def _cluster_arrays(s: Structure, code: NDArray[np.int64], actuated: NDArray[np.int64]
+                    ) -> tuple[NDArray[np.int64], KernelArgs]:
     """The member codes with clustered segments marked CLUSTERED, and the clusters for the kernel: their members
     in path order, the offsets of each cluster (CSR), each segment's share l̄_s/l̄_c (the operation
     :meth:`~tensfem.clusters.ClusterMap.pool` does; empty when an actuator moves a clustered segment: the kernel
@@ -340,14 +346,14 @@ def _cluster_arrays(s: Any, code: NDArray[np.int64], actuated: NDArray[np.int64]
     linear). Clusters with friction are not pooled: their segments' forces come from :class:`_Pulleys`."""
     c = None if s.cluster_map is None else s.cluster_map.frictionless()
     if c is None:
-        return (code, np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(0),
-                np.zeros(0, dtype=np.bool_))
+        return code, (np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(0),
+                      np.zeros(0, dtype=np.bool_))
     marked = code.copy()
     marked[c.members] = CLUSTERED
     ptr = np.append(c.first, c.members.size).astype(np.int64)
     share = np.zeros(0) if np.any(c.mask[actuated]) else c.shares(s.rest_length)
-    return (np.ascontiguousarray(marked), np.ascontiguousarray(c.members), ptr, np.ascontiguousarray(share),
-            np.ascontiguousarray(code[c.members[c.first]] == CABLE))
+    return np.ascontiguousarray(marked), (np.ascontiguousarray(c.members), ptr, np.ascontiguousarray(share),
+                                          np.ascontiguousarray(code[c.members[c.first]] == CABLE))
 
 
 GIVEN = 8  # members whose lengths and forces the stepper hands the kernel: the segments over pulleys with friction
@@ -435,7 +441,7 @@ class NumbaStepper(_LocatedBreaks):
         bk = np.flatnonzero(code == BUCKLING).astype(np.int64)
         actuated = np.concatenate([np.asarray(a.members, dtype=np.int64) for a in model.actuators] +
                                   [np.zeros(0, dtype=np.int64)])
-        marked, *clusters = _cluster_arrays(s, code, actuated)
+        marked, clusters = _cluster_arrays(s, code, actuated)
         self._pulleys = _Pulleys.of(model)
         if self._pulleys is not None:
             marked = marked.copy()
@@ -445,7 +451,7 @@ class NumbaStepper(_LocatedBreaks):
         self._act = (*_actuator_arrays(model), *_motion_arrays(model))
         self._model = self.model = model
         k_w, rest_w = np.array(s.stiffness, order="C"), np.array(s.rest_length, order="C")  # writable copies
-        self._laws: tuple[Any, ...] = (members, marked, k_w, rest_w, bool(tab.size or yl.size or bk.size), tab, yl, bk,
+        self._laws: KernelArgs = (members, marked, k_w, rest_w, bool(tab.size or yl.size or bk.size), tab, yl, bk,
                                        lid,
                                        prm, breaks, pc, *clusters)
         self._forces = (np.zeros(s.n_members), np.zeros(s.n_members))  # t and l of the tabulated / yielding
@@ -454,16 +460,17 @@ class NumbaStepper(_LocatedBreaks):
                        np.ascontiguousarray(~s.fixed))
         self._devices = _device_arrays(model)
         self._timed = _timed_arrays(model)
+        self._has_timed = any(isinstance(tl.factor, (Table, Sine)) for tl in model.timed_loads)
         self._clock = model.set_time if model.is_driven else None  # observers see the loads at the state's time
         #: positions the drives' work is measured from (the run's start; ``simulate`` sets it)
         self.x_ref: FloatArray | None = None
-        self._run: Any
+        self._run: Callable[..., tuple[float, ...]]  # (steps evaluated, whether a is valid[, the drives' work])
         if parallel:
             self._run = _numba_kernels.run_parallel
             import numba
 
             n_parts = max(numba.get_num_threads(), 1)
-            self._gather: tuple[Any, ...] = _parts(members, s.n_nodes, n_parts)
+            self._gather: KernelArgs = _parts(members, s.n_nodes, n_parts)
         else:
             self._run = _numba_kernels.run
             self._gather = ()
@@ -522,7 +529,7 @@ class NumbaStepper(_LocatedBreaks):
         stage = (stages if dev.stage else 0, dev.has_mass, factor, dev.visc, dev.dash, dev.beta, dev.dof_mass, damped,
                  *dev.scratch)
         ground = (dev.ground, dev.gp, dev.gn, dev.gk, dev.friction, dev.mu, dev.reg, *dev.strikers)
-        timed = (bool(self._timed[0].shape[0]), float(s.t),
+        timed = (self._has_timed, float(s.t),
                  np.ascontiguousarray(self.x_ref if self.x_ref is not None else s.x), np.zeros_like(x), *self._timed,
                  float(s.driven))
         out = self._run(x, v, a, s.a is not None, n_steps, h, *ops, *self._scratch, *self._forces, *self._laws,

@@ -14,9 +14,10 @@ import os
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
+
+from ..documents import Value
 
 __all__ = ["atomic_path", "write_csv", "write_json", "write_text"]
 
@@ -50,7 +51,7 @@ def write_text(path: str | os.PathLike[str], text: str) -> Path:
     return Path(path)
 
 
-def _jsonable(v: Any) -> Any:
+def _jsonable(v: object) -> Value:
     if isinstance(v, Mapping):
         return {str(k): _jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
@@ -67,7 +68,7 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
-def write_json(path: str | os.PathLike[str], data: Mapping[str, Any]) -> Path:
+def write_json(path: str | os.PathLike[str], data: Mapping[str, Value]) -> Path:
     """JSON with numpy scalars converted and non-finite numbers written as null."""
     return write_text(path, json.dumps(_jsonable(data), indent=2, sort_keys=False) + "\n")
 
@@ -91,7 +92,7 @@ def write_csv(path: str | os.PathLike[str], columns: Mapping[str, Sequence[float
     return write_text(path, buf.getvalue())
 
 
-def _fmt(v: Any) -> str:
+def _fmt(v: object) -> str:
     if isinstance(v, (float, np.floating)):
         return repr(float(v)) if math.isfinite(float(v)) else "nan"
     return str(v)

@@ -10,7 +10,8 @@ from __future__ import annotations
 import json
 import uuid
 from pathlib import Path
-from typing import Any
+
+from ..documents import Value
 
 __all__ = ["Store"]
 
@@ -44,7 +45,7 @@ class Store:
         except FileNotFoundError:
             return None
 
-    def read_json(self, rel: str) -> Any:
+    def read_json(self, rel: str) -> Value:
         text = self.read_text(rel)
         return None if text is None else json.loads(text)
 

@@ -22,22 +22,29 @@ import io
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ValidationError
 from ..laws import MemberLaw
 from ..structure import Structure
 from .files import atomic_path
 
+if TYPE_CHECKING:
+    from meshio import Mesh
+
+AnyArray = NDArray[np.generic]
+#: named node or member sets: each name to its indices
+IndexSets = dict[str, ArrayLike]
+
 __all__ = ["read_structure", "structure_from_arrays", "write_structure"]
 
 SET_PREFIX = "set:"
 
 
-def _line_blocks(mesh: Any, where: str) -> tuple[NDArray[np.int64], list[int]]:
+def _line_blocks(mesh: Mesh, where: str) -> tuple[NDArray[np.int64], list[int]]:
     blocks = [i for i, c in enumerate(mesh.cells) if c.type == "line"]
     if not blocks:
         types = sorted({c.type for c in mesh.cells}) or ["none"]
@@ -45,7 +52,7 @@ def _line_blocks(mesh: Any, where: str) -> tuple[NDArray[np.int64], list[int]]:
     return np.vstack([mesh.cells[i].data for i in blocks]).astype(np.int64), blocks
 
 
-def _cell_field(mesh: Any, name: str, blocks: list[int], n: int, where: str) -> NDArray[Any] | None:
+def _cell_field(mesh: Mesh, name: str, blocks: list[int], n: int, where: str) -> AnyArray | None:
     if name not in mesh.cell_data:
         return None
     data = mesh.cell_data[name]
@@ -55,18 +62,19 @@ def _cell_field(mesh: Any, name: str, blocks: list[int], n: int, where: str) -> 
     return arr
 
 
-def _block(per_block: Any, i: int) -> NDArray[np.int64] | None:
+def _block(per_block: Sequence[NDArray[np.int64] | None], i: int) -> NDArray[np.int64] | None:
     """The cell indices of block i in a meshio cell set (None when the set has none there)."""
-    if i >= len(per_block) or per_block[i] is None or not len(per_block[i]):
+    block = per_block[i] if i < len(per_block) else None
+    if block is None or not len(block):
         return None
-    return np.asarray(per_block[i], dtype=np.int64)
+    return np.asarray(block, dtype=np.int64)
 
 
-def _cell_sets(mesh: Any, blocks: list[int]) -> tuple[dict[str, Any], dict[str, Any]]:
+def _cell_sets(mesh: Mesh, blocks: list[int]) -> tuple[IndexSets, IndexSets]:
     """meshio cell sets: their line cells become member sets, their vertex cells node sets (Gmsh physical
     groups)."""
-    node_sets: dict[str, Any] = {}
-    member_sets: dict[str, Any] = {}
+    node_sets: IndexSets = {}
+    member_sets: IndexSets = {}
     offsets = np.cumsum([0] + [len(mesh.cells[i].data) for i in blocks])
     vertex_blocks = [i for i, c in enumerate(mesh.cells) if c.type == "vertex"]
     for name, per_block in (mesh.cell_sets or {}).items():
@@ -81,8 +89,8 @@ def _cell_sets(mesh: Any, blocks: list[int]) -> tuple[dict[str, Any], dict[str, 
     return node_sets, member_sets
 
 
-def _sets(mesh: Any, blocks: list[int], n_members: int) -> tuple[dict[str, Any], dict[str, Any]]:
-    node_sets: dict[str, Any] = {k: np.asarray(v) for k, v in (mesh.point_sets or {}).items()}
+def _sets(mesh: Mesh, blocks: list[int], n_members: int) -> tuple[IndexSets, IndexSets]:
+    node_sets: IndexSets = {k: np.asarray(v) for k, v in (mesh.point_sets or {}).items()}
     from_cells, member_sets = _cell_sets(mesh, blocks)
     node_sets.update(from_cells)
     for key, values in mesh.point_data.items():
@@ -96,12 +104,13 @@ def _sets(mesh: Any, blocks: list[int], n_members: int) -> tuple[dict[str, Any],
     return node_sets, member_sets
 
 
-def _integers(arr: NDArray[Any] | None, where: str) -> NDArray[np.int64] | None:
+def _integers(arr: AnyArray | None, where: str) -> NDArray[np.int64] | None:
     """Integer data (some formats, Gmsh among them, store every field as floats)."""
     if arr is None:
         return None
     if arr.dtype.kind == "f":
-        if not np.all(arr == np.round(arr)):
+        f = arr.astype(np.float64)
+        if not np.all(f == np.round(f)):
             raise ValidationError(where, "must hold integers")
     return np.asarray(arr).astype(np.int64)
 
@@ -119,7 +128,7 @@ def _infer_dim(points: NDArray[np.float64], dim: int | None, where: str = "struc
     return 3
 
 
-def _stiffness(mesh: Any, blocks: list[int], n: int, where: str) -> dict[str, Any]:
+def _stiffness(mesh: Mesh, blocks: list[int], n: int, where: str) -> dict[str, object]:
     ea = _cell_field(mesh, "axial_stiffness", blocks, n, where)
     e = _cell_field(mesh, "youngs_modulus", blocks, n, where)
     a = _cell_field(mesh, "area", blocks, n, where)
@@ -155,7 +164,7 @@ def read_structure(path: str | os.PathLike[str], dim: int | None = None,
     n = members.shape[0]
     points = np.asarray(mesh.points, dtype=np.float64)
     d = _infer_dim(points, dim, where)
-    fields: dict[str, Any] = _stiffness(mesh, blocks, n, where)
+    fields = _stiffness(mesh, blocks, n, where)
     for name in ("rest_length", "prestrain", "prestress"):
         v = _cell_field(mesh, name, blocks, n, where)
         if v is not None:
@@ -180,7 +189,8 @@ def read_structure(path: str | os.PathLike[str], dim: int | None = None,
         where=where, allow_duplicate_members=allow_duplicate_members, **fields)
 
 
-def _clusters(cluster: Any, place: Any, where: str) -> list[Any] | None:
+def _clusters(cluster: NDArray[np.int64] | None, place: NDArray[np.int64] | None, where: str
+              ) -> list[NDArray[np.int64]] | None:
     """The clusters of a file's cell data 'cluster' (−1: none) and 'cluster_place' (the place along its path)."""
     if cluster is None:
         return None
@@ -189,14 +199,15 @@ def _clusters(cluster: Any, place: Any, where: str) -> list[Any] | None:
     return [np.flatnonzero(c == k)[np.argsort(order[c == k], kind="stable")] for k in np.unique(c[c >= 0])]
 
 
-def structure_from_arrays(nodes: Any, members: Any, kind: Any, *, where: str, laws: Sequence[MemberLaw] | None = None,
-                          law: Any = None, allow_duplicate_members: bool = False, **fields: Any) -> Structure:
+def structure_from_arrays(nodes: ArrayLike, members: ArrayLike, kind: object, *, where: str,
+                          laws: Sequence[MemberLaw] | None = None, law: ArrayLike | None = None,
+                          allow_duplicate_members: bool = False, **fields: object) -> Structure:
     """A Structure from file or scene arrays, with errors that name ``where``."""
     try:
-        if law is not None and laws is None and np.max(law) > 1:
+        if law is not None and laws is None and np.max(np.asarray(law)) > 1:
             raise ValidationError("law", "law indices above 1 need the laws they refer to")
-        return Structure(nodes, members, kind, laws=laws, law=law, allow_duplicate_members=allow_duplicate_members,
-                         **fields)
+        return Structure(nodes, members, kind, laws=laws, law=law,  # type: ignore[arg-type]
+                         allow_duplicate_members=allow_duplicate_members, **fields)  # type: ignore[arg-type]
     except ValidationError as exc:
         raise ValidationError(f"{where}: {exc.field}", exc.problem, exc.index) from None
 
@@ -210,8 +221,8 @@ def write_structure(structure: Structure, path: str | os.PathLike[str]) -> Path:
     pts[:, :s.dim] = s.nodes
     fixed = np.zeros((s.n_nodes, 3), dtype=np.int32)
     fixed[:, :s.dim] = s.fixed
-    point_data: dict[str, Any] = {"node_mass": s.node_mass, "fixed": fixed}
-    cell_data: dict[str, Any] = {"kind": [s.kind.astype(np.int32)], "axial_stiffness": [s.axial_stiffness],
+    point_data: dict[str, AnyArray] = {"node_mass": s.node_mass, "fixed": fixed}
+    cell_data: dict[str, list[AnyArray]] = {"kind": [s.kind.astype(np.int32)], "axial_stiffness": [s.axial_stiffness],
                                  "rest_length": [s.rest_length], "law": [s.law.astype(np.int32)]}
     for name, idx in s.node_sets.items():
         mask = np.zeros(s.n_nodes, dtype=np.int32)

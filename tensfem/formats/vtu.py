@@ -15,13 +15,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .files import atomic_path, write_text
+
+if TYPE_CHECKING:
+    from meshio import Mesh
 
 __all__ = ["PvdSeries", "read_frame", "write_frame"]
 
@@ -34,13 +37,14 @@ POINTS = ("deformed", "reference")
 
 
 def write_frame(path: str | Path, x: NDArray[np.float64], members: NDArray[np.int64],
-                point_data: Mapping[str, NDArray[Any]] | None = None,
-                cell_data: Mapping[str, NDArray[Any]] | None = None,
-                field_data: Mapping[str, NDArray[Any]] | None = None) -> Path:
+                point_data: Mapping[str, NDArray[np.generic]] | None = None,
+                cell_data: Mapping[str, NDArray[np.generic]] | None = None,
+                field_data: Mapping[str, NDArray[np.generic]] | None = None) -> Path:
     """One VTU file (XML, binary) of the members as line cells."""
     import meshio
 
-    pd = {k: (_points3(v) if v.ndim == 2 and v.shape[1] in (1, 2) else v) for k, v in (point_data or {}).items()}
+    pd = {k: (_points3(np.asarray(v, dtype=np.float64)) if v.ndim == 2 and v.shape[1] in (1, 2) else v)
+          for k, v in (point_data or {}).items()}
     cd = {k: [np.asarray(v)] for k, v in (cell_data or {}).items()}
     mesh = meshio.Mesh(_points3(x), [("line", np.asarray(members, dtype=np.int64))], point_data=pd, cell_data=cd)
     with atomic_path(path) as tmp:
@@ -50,7 +54,7 @@ def write_frame(path: str | Path, x: NDArray[np.float64], members: NDArray[np.in
     return Path(path)
 
 
-def _add_field_data(path: Path, field_data: Mapping[str, NDArray[Any]]) -> None:
+def _add_field_data(path: Path, field_data: Mapping[str, NDArray[np.generic]]) -> None:
     """meshio's VTU writer leaves out field data (its reader reads it): add integer arrays as ASCII ``FieldData``
     at the head of the grid, where VTK and meshio look for it."""
     arrays = "".join(f'<DataArray type="Int32" Name={quoteattr(k)} NumberOfTuples="{np.size(v)}" format="ascii">'
@@ -61,7 +65,7 @@ def _add_field_data(path: Path, field_data: Mapping[str, NDArray[Any]]) -> None:
     path.write_bytes(text[:i] + f"<FieldData>\n{arrays}</FieldData>\n".encode() + text[i:])
 
 
-def read_frame(path: str | Path) -> Any:
+def read_frame(path: str | Path) -> Mesh:
     import meshio
 
     return meshio.read(str(path), file_format="vtu")
@@ -89,8 +93,8 @@ class PvdSeries:
         return self.folder / f"{self.name}.pvd"
 
     def add(self, t: float, x: NDArray[np.float64], members: NDArray[np.int64],
-            point_data: Mapping[str, NDArray[Any]] | None = None,
-            cell_data: Mapping[str, NDArray[Any]] | None = None) -> Path:
+            point_data: Mapping[str, NDArray[np.generic]] | None = None,
+            cell_data: Mapping[str, NDArray[np.generic]] | None = None) -> Path:
         fname = f"{self.name}_{len(self.entries):05d}.vtu"
         pd = dict(point_data or {})
         if self.points == "reference":

@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 
 from ..analysis import ChainWaveAnalysis, analyse_chain_wave
 from ..analysis.nesterenko import law_predictions, rayleigh_check
+from ..documents import Document, Value
 from ..dynamics import Trajectory
 from ..laws import MemberLaw, TabulatedLaw
 from ..scene.compose import Composed
@@ -50,8 +50,8 @@ def chain_results(ctx: ChainContext, traj: Trajectory) -> ChainWaveAnalysis:
     return analyse_chain_wave(traj.t, -traj.recorded("strain"), ctx.eps0, ctx.n_units)
 
 
-def _branch(law: MemberLaw, wave: ChainWaveAnalysis, k_rayleigh: float, table: Mapping[str, Any]
-            ) -> dict[str, Any]:
+def _branch(law: MemberLaw, wave: ChainWaveAnalysis, k_rayleigh: float, table: Mapping[str, Value]
+            ) -> Document:
     """What the regularised branch looks like, and whether the run reached it (see :mod:`tensfem.laws`)."""
     row = {k: v for k, v in table.items() if k not in ("type", "members", "compare")}
     if not isinstance(law, TabulatedLaw):
@@ -65,10 +65,10 @@ def _branch(law: MemberLaw, wave: ChainWaveAnalysis, k_rayleigh: float, table: M
             "reached_lock": bool(top > lock) if lock is not None else False}
 
 
-def _nesterenko(ctx: ChainContext, wave: ChainWaveAnalysis, speed_m_s: float) -> dict[str, Any]:
+def _nesterenko(ctx: ChainContext, wave: ChainWaveAnalysis, speed_m_s: float) -> Document:
     """Eqs. 1–3 with power laws fitted to the spring law: on the paper's windows and on [ε0, ε_m]."""
     law, eps_m = ctx.law, wave.amplitude
-    out: dict[str, Any] = {"eps_m": eps_m, "eps0": ctx.eps0, "windows": []}
+    out: Document = {"eps_m": eps_m, "eps0": ctx.eps0, "windows": []}
     if not isinstance(law, TabulatedLaw):
         out["note"] = "the spring law is not a tabulated compression law: no power-law predictions"
         return out
@@ -77,7 +77,7 @@ def _nesterenko(ctx: ChainContext, wave: ChainWaveAnalysis, speed_m_s: float) ->
                        "regularised part of the law: fits of the static curve do not describe it")
         return out
     for p in law_predictions(law, PAPER_WINDOWS, ctx.mass, ctx.a, eps_m, ctx.eps0):
-        row: dict[str, Any] = {"window": list(p.window), "c_N": p.c, "n": p.n, "wave_range": p.wave_range}
+        row: Document = {"window": list(p.window), "c_N": p.c, "n": p.n, "wave_range": p.wave_range}
         if p.chain is not None:
             row.update(L_n_units=p.chain.wave_width_units, V_s_m_per_s=p.chain.solitary_speed,
                        V_s_units_per_s=p.chain.solitary_speed / ctx.a, c0_m_per_s=p.chain.sound_speed)
@@ -89,15 +89,15 @@ def _nesterenko(ctx: ChainContext, wave: ChainWaveAnalysis, speed_m_s: float) ->
     return out
 
 
-def chain_summary(ctx: ChainContext, wave: ChainWaveAnalysis, law_table: Mapping[str, Any],
-                  alternatives: Sequence[tuple[Mapping[str, Any], MemberLaw, ChainWaveAnalysis, Trajectory]]
-                  ) -> dict[str, Any]:
+def chain_summary(ctx: ChainContext, wave: ChainWaveAnalysis, law_table: Mapping[str, Value],
+                  alternatives: Sequence[tuple[Mapping[str, Value], MemberLaw, ChainWaveAnalysis, Trajectory]]
+                  ) -> Document:
     """The summary keys of the chain analysis (with the regularisation check over ``alternatives``)."""
     sp, a = wave.speed, ctx.a
     speed_m_s = sp.units_per_s * a if sp else math.nan
     k_r = ctx.mass * speed_m_s**2 / a
     cut = getattr(ctx.law, "eps_cut", math.inf)
-    out: dict[str, Any] = {
+    out: Document = {
         "wave_speed_units_per_s": sp.units_per_s if sp else None,
         "wave_speed_stderr_units_per_s": sp.stderr_units_per_s if sp else None,
         "wave_speed_m_per_s": speed_m_s if sp else None,
@@ -110,7 +110,7 @@ def chain_summary(ctx: ChainContext, wave: ChainWaveAnalysis, law_table: Mapping
         "regularization": _branch(ctx.law, wave, k_r, law_table), "rayleigh_slope_N": k_r,
         "nesterenko": _nesterenko(ctx, wave, speed_m_s)}
     if alternatives:
-        rows: list[dict[str, Any]] = []
+        rows: list[Document] = []
         for table, law, alt, traj in alternatives:
             s2 = alt.speed
             rel = abs(s2.units_per_s / sp.units_per_s - 1) if (sp and s2) else math.nan
@@ -123,7 +123,7 @@ def chain_summary(ctx: ChainContext, wave: ChainWaveAnalysis, law_table: Mapping
     return out
 
 
-def _law_name(d: Mapping[str, Any]) -> str:
+def _law_name(d: Mapping[str, Value]) -> str:
     if "regularization" not in d:
         return str(d.get("type", "law"))
     txt = f"{d['regularization']}, eps_cut {d['eps_cut']:g}, slope {d.get('branch_slope_N', math.nan):.3g} N"
@@ -132,7 +132,7 @@ def _law_name(d: Mapping[str, Any]) -> str:
     return txt
 
 
-def chain_markdown(summary: Mapping[str, Any], wave: ChainWaveAnalysis) -> list[str]:
+def chain_markdown(summary: Mapping[str, Value], wave: ChainWaveAnalysis) -> list[str]:
     md = ["## Leading wave\n",
           md_table(["quantity", "value"], [
               ["speed [units/s]", summary["wave_speed_units_per_s"] or "–"],

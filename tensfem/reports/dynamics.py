@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from ..documents import Document
 from ..formats.files import write_csv, write_json, write_text
 from ..studies.dynamics_convergence import ERROR_LABEL, OrderFit, WorkPrecisionCase, WorkPrecisionRow
 from . import plots
@@ -114,12 +115,12 @@ def _case_section(ci: int, case: WorkPrecisionCase, rows: Sequence[WorkPrecision
     return md
 
 
-def _cases(quick: bool) -> tuple[list[WorkPrecisionCase], dict[str, dict[str, Any]]]:
+def _cases(quick: bool) -> tuple[list[WorkPrecisionCase], dict[str, Document]]:
     from ..studies.dynamics_convergence import chain_wave_case, lattice_case, smooth_case
 
     if quick:
         cases = [smooth_case(), chain_wave_case(n_discs=60, t_end=0.03), lattice_case(cols=3, t_end=0.001)]
-        sweeps: dict[str, dict[str, Any]] = {
+        sweeps: dict[str, Document] = {
             "smooth": dict(fractions=(0.8, 0.4, 0.2, 0.1, 0.05), rtols=(1e-4, 1e-7, 1e-10)),
             "chain": dict(fractions=(0.2, 0.1, 0.05, 0.025), rtols=(1e-4, 1e-7, 1e-10)),
             "lattice": dict(fractions=(0.2, 0.1, 0.05, 0.025), rtols=(1e-4, 1e-7, 1e-10))}
@@ -128,7 +129,7 @@ def _cases(quick: bool) -> tuple[list[WorkPrecisionCase], dict[str, dict[str, An
 
 
 def write_convergence(out: str | Path, repeats: int = 3, plots_enabled: bool = True, quick: bool = False,
-                      progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+                      progress: Callable[[str], None] | None = None) -> Document:
     """Work–precision report (see :mod:`tensfem.studies.dynamics_convergence`); ``quick``: smaller cases and
     sweeps (for tests)."""
     from ..studies.dynamics_convergence import FIXED_STEP, fitted_order, work_precision
@@ -168,7 +169,7 @@ def _convergence_csv(path: Path, rows: Sequence[WorkPrecisionRow]) -> None:
                       "|E - E0|/|E0|; wall in s")
 
 
-def _convergence_summary(cases: Sequence[Any], fits: Mapping[str, Mapping[str, OrderFit | None]]) -> dict[str, Any]:
+def _convergence_summary(cases: Sequence[Any], fits: Mapping[str, Mapping[str, OrderFit | None]]) -> Document:
     """The fitted orders (the smooth case's, and every case's with its fit), floors, references, environment."""
     return {"orders": {m: f.order for m, f in fits["smooth"].items() if f},
             "orders_by_case": {tag: {m: (vars(f) if f else None) for m, f in fs.items()} for tag, fs in fits.items()},
@@ -176,7 +177,7 @@ def _convergence_summary(cases: Sequence[Any], fits: Mapping[str, Mapping[str, O
             "environment": environment()}
 
 
-def write_stability(out: str | Path, quick: bool = False) -> dict[str, Any]:
+def write_stability(out: str | Path, quick: bool = False) -> Document:
     from ..studies.stability import ENERGY_TOLERANCE, stability_limits, stability_table
 
     out = Path(out)

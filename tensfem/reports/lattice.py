@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,6 +24,7 @@ from ..analysis.ccw import (
     track_ccw,
     trajectory_energies,
 )
+from ..documents import Document, Value
 from ..dynamics import Trajectory, TrussModel
 from ..errors import ValidationError
 from ..formats.files import write_csv
@@ -71,7 +72,7 @@ def lattice_context(c: Composed) -> LatticeContext:
     return LatticeContext(float(a), int(n_cols), node_col, pos, p2, double, line)
 
 
-def _statistics(ctx: LatticeContext, en: LatticeEnergies, track: CcwTrack, out: Path) -> dict[str, Any]:
+def _statistics(ctx: LatticeContext, en: LatticeEnergies, track: CcwTrack, out: Path) -> Document:
     if ctx.part2_start is None:
         return {"ccw_note": "no [analysis] part2_start: no V_ccw statistics over Part 2"}
     try:
@@ -102,10 +103,10 @@ COLLISION_KEYS = (("energy_before", "ccw_energy_fraction_before_collision"),
                   ("speed_after", "ccw_speed_after_collision_m_per_s"), ("time", "collision_time_s"))
 
 
-def _collision(ctx: LatticeContext, en: LatticeEnergies) -> tuple[dict[str, Any], dict[str, CcwTrack]]:
+def _collision(ctx: LatticeContext, en: LatticeEnergies) -> tuple[Document, dict[str, CcwTrack]]:
     """Both waves of a double impact, each followed from its own end through the collision: summary keys (the
     right-going wave's under the plain names, the left-going one's with ``_left_going``) and the tracks."""
-    res: dict[str, Any] = {}
+    res: Document = {}
     tracks: dict[str, CcwTrack] = {}
     for end, wave, suffix in (("left", "right-going", ""), ("right", "left-going", "_left_going")):
         col = collision(en.t, en.fractions, ctx.member_position, ctx.n_cols, ctx.spacing, end=end)
@@ -120,7 +121,7 @@ def _collision(ctx: LatticeContext, en: LatticeEnergies) -> tuple[dict[str, Any]
 
 
 def _track_csv(en: LatticeEnergies, tracks: dict[str, CcwTrack], out: Path) -> None:
-    cols: dict[str, Any] = {"t_s": en.t}
+    cols: Document = {"t_s": en.t}
     if set(tracks) == {"ccw"}:
         cols.update(centre_lattice_units=tracks["ccw"].centre, ccw_energy_fraction=tracks["ccw"].energy_fraction)
     for name, tr in tracks.items():
@@ -132,7 +133,7 @@ def _track_csv(en: LatticeEnergies, tracks: dict[str, CcwTrack], out: Path) -> N
                       "±2.5 a; a double impact has one track per wave, each followed from its own impacted end")
 
 
-def _peak_strain(c: Composed, traj: Trajectory, summary: dict[str, Any]) -> dict[str, Any]:
+def _peak_strain(c: Composed, traj: Trajectory, summary: Document) -> Document:
     s = c.structure
     impact = np.zeros(s.n_nodes, dtype=bool)
     for i in c.scene.impacts:
@@ -160,10 +161,10 @@ def _samples(ctx: LatticeContext, en: LatticeEnergies, times: list[float]) -> di
             for t in times}
 
 
-def _collision_table(summary: dict[str, Any]) -> str:
+def _collision_table(summary: Document) -> str:
     rows = []
     for wave, sfx in (("right-going", ""), ("left-going", "_left_going")):
-        row: list[Any] = [wave]
+        row: list[Value] = [wave]
         for attr, key in COLLISION_KEYS:
             v = summary.get(key + sfx)
             row.append("–" if v is None else (100 * v if attr.startswith("energy") else v))
@@ -173,12 +174,12 @@ def _collision_table(summary: dict[str, Any]) -> str:
 
 
 def lattice_results(c: Composed, model: TrussModel, traj: Trajectory, out: Path, painter: Painter | None
-                    ) -> tuple[dict[str, Any], list[str]]:
+                    ) -> tuple[Document, list[str]]:
     """Summary keys and report lines of the ccw analysis; writes its CSV files, and hands its pictures to
     ``painter`` (none without one)."""
     ctx = lattice_context(c)
     en = trajectory_energies(model, traj)
-    summary: dict[str, Any] = {"max_cable_strain": en.max_cable_strain, "lattice_spacing_m": ctx.spacing}
+    summary: Document = {"max_cable_strain": en.max_cable_strain, "lattice_spacing_m": ctx.spacing}
     if ctx.double:
         part, tracks = _collision(ctx, en)
     else:
@@ -210,7 +211,7 @@ def lattice_results(c: Composed, model: TrussModel, traj: Trajectory, out: Path,
     return summary, md
 
 
-def _marks(summary: dict[str, Any], labels: tuple[str, ...]) -> list[tuple[float, str]]:
+def _marks(summary: Document, labels: tuple[str, ...]) -> list[tuple[float, str]]:
     """t_a, t_b (and t_c) as labelled marks: the paper's A (t_a), B (t_b) and C (the reflected wave leaves
     Part 2) on the correlation plot."""
     keys = ("ccw_t_a", "ccw_t_b", "ccw_t_c")
@@ -232,7 +233,7 @@ def _snapshots(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: di
 
 
 def _pictures(c: Composed, ctx: LatticeContext, en: LatticeEnergies, tracks: dict[str, CcwTrack], traj: Trajectory,
-              out: Path, summary: dict[str, Any], painter: Painter, frames: list[int]) -> list[str]:
+              out: Path, summary: Document, painter: Painter, frames: list[int]) -> list[str]:
     """The pictures after the snapshots: Ê_ccw, velocity profiles, animation, 3D render, correlation."""
     s, op, name = c.structure, c.scene.output, c.scene.name
     T, Xs, Vs = en.t, traj.recorded("x"), traj.recorded("v")

@@ -9,10 +9,12 @@ from collections.abc import Mapping, Sequence
 from importlib import metadata
 from typing import Any
 
+from ..documents import Value
+
 __all__ = ["environment", "footer", "md_table"]
 
 
-def format_keys(summary: Mapping[str, Any], keys: Sequence[str]) -> str:
+def format_keys(summary: Mapping[str, Value], keys: Sequence[str]) -> str:
     """``key=value`` for each of ``keys`` that the summary has (floats to 4 significant digits), for the CLI."""
     return ", ".join(f"{k}={summary[k]:.4g}" if isinstance(summary[k], float) else f"{k}={summary[k]}"
                      for k in keys if k in summary)

@@ -47,6 +47,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..documents import Document
 from ..errors import ValidationError
 
 if TYPE_CHECKING:
@@ -132,7 +133,7 @@ def _draw_small(folder: Path, libraries: tuple[str, ...]) -> None:
 
 
 Filters = list[tuple[str, str, Any, str, int]]
-_Job = tuple["Future[Any]", Callable[..., Any], tuple[Any, ...], dict[str, Any]]
+_Job = tuple["Future[Any]", Callable[..., Any], tuple[Any, ...], Document]
 
 
 def _warning_filters() -> Filters:
@@ -147,7 +148,7 @@ def _pattern(p: Any) -> str:
     return str(getattr(p, "pattern", p) or "")
 
 
-def _drawn(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any], errstate: Any,
+def _drawn(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: Document, errstate: Any,
            filters: Filters) -> Any:
     """``fn(*args, **kwargs)`` in a helper, under the run's numpy error state and warning filters."""
     with np.errstate(**errstate), warnings.catch_warnings():  # type: ignore[arg-type]
@@ -170,7 +171,7 @@ def _main_module_hidden() -> Iterator[None]:
         sys.modules["__main__"] = main
 
 
-def _remove_temporaries(args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
+def _remove_temporaries(args: tuple[Any, ...], kwargs: Document) -> None:
     """Remove what a killed helper left of the pictures it was writing: the temporary files that
     :func:`~tensfem.formats.files.atomic_path` makes beside each picture (".NAME.*"), for every path argument."""
     for a in (*args, *kwargs.values()):

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..documents import Document, Value
 from ..formats.files import atomic_path
 
 if TYPE_CHECKING:
@@ -209,7 +210,7 @@ def plot_mode(x: np.ndarray, members: np.ndarray, is_bar: np.ndarray, u: np.ndar
     return _save(fig, path)
 
 
-def plot_panels(panels: Sequence[dict[str, Any]], path: str | os.PathLike[str], title: str = "") -> Path:
+def plot_panels(panels: Sequence[Document], path: str | os.PathLike[str], title: str = "") -> Path:
     """Side-by-side line plots; each panel: ``series`` [(x, y, style, label)], ``xlabel``, ``ylabel``, ``title``
     and optional ``marks`` [(x, label)] (labelled vertical lines), ``xscale``, ``yscale`` ("linear", "log") and
     ``ylim``."""
@@ -269,7 +270,7 @@ def plot_xy(series: Sequence[tuple[np.ndarray, np.ndarray, str, str]], path: str
     return _finish(fig, ax, path, xlabel, ylabel, title)
 
 
-def plot_work_precision(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str], x: str, y: str,
+def plot_work_precision(rows: Sequence[Document], path: str | os.PathLike[str], x: str, y: str,
                         group: str, xlabel: str, ylabel: str, title: str, floor: float | None = None,
                         order: str | None = None) -> Path:
     """Log–log scatter of y against x, one line per value of ``group`` (and the reference's floor, dotted).
@@ -369,7 +370,7 @@ def _top(v: float) -> float:
     return v if math.isfinite(v) and v > 0 else 1.0
 
 
-def plot_lattice_snapshots(snaps: Sequence[dict[str, Any]], members: np.ndarray, path: str | os.PathLike[str],
+def plot_lattice_snapshots(snaps: Sequence[Document], members: np.ndarray, path: str | os.PathLike[str],
                            spacing: float, title: str = "", line: np.ndarray | None = None) -> Path:
     """Deformed 2D configurations coloured by member energy fraction (%), Ê_ccw annotated, window dashed.
 
@@ -419,7 +420,7 @@ def _wave_boxes(ax: Any, boxes: Sequence[tuple[float | None, float | None]], spa
     """Each tracked wave's window (dashed) and its Ê_ccw, written above the panel (clear of the members and
     kept inside the panel's width)."""
     lo, hi = ax.get_xlim()
-    labels: list[list[Any]] = []
+    labels: list[list[Value]] = []
     for centre, ehat in boxes:
         if centre is None or ehat is None or not np.isfinite(centre):
             continue

@@ -17,6 +17,7 @@ import numpy as np
 from ..analysis import NesterenkoChain, fit_windows, nesterenko
 from ..analysis.powerlaw import PowerLawFit
 from ..builders.prism import Prism
+from ..documents import Document, Value
 from ..formats.files import write_csv, write_json, write_text
 from ..studies.cases import PrismCurve, TwoStringCurve, trace_prism
 from ..studies.reference import CHAIN_DISC_MASS_KG, CHAIN_PRECOMPRESSION, PRISM_FITS
@@ -32,7 +33,7 @@ def _fits_csv(path: Path, fits: Sequence[PowerLawFit], paper: Sequence[tuple[flo
     """The fits; windows in columns ``{x}_lo``, ``{x}_hi``; ``y_token`` is the unit suffix of the c and residual
     columns (``c_N``; "" gives ``c``)."""
     suffix = f"_{y_token}" if y_token else ""
-    cols: dict[str, Any] = {
+    cols: Document = {
         f"{x}_lo": [f.eps_lo for f in fits], f"{x}_hi": [f.eps_hi for f in fits], f"c{suffix}": [f.c for f in fits],
         "n": [f.n for f in fits], "method": [f.method for f in fits], "n_samples": [f.n_samples for f in fits],
         f"rms_residual{suffix}": [f.rms_residual for f in fits]}
@@ -74,7 +75,7 @@ class PrismAnalysis:
 
 
 def _fit_rows(fits: Sequence[PowerLawFit], paper: Sequence[tuple[float, float, float, float]] | None
-              ) -> list[list[Any]]:
+              ) -> list[list[Value]]:
     rows = []
     for i, fit in enumerate(fits):
         ref = paper[i] if paper else None
@@ -84,8 +85,8 @@ def _fit_rows(fits: Sequence[PowerLawFit], paper: Sequence[tuple[float, float, f
     return rows
 
 
-def _chain_rows(an: PrismAnalysis, a: float) -> list[list[Any]]:
-    rows: list[list[Any]] = []
+def _chain_rows(an: PrismAnalysis, a: float) -> list[list[Value]]:
+    rows: list[list[Value]] = []
     for fit, ch in zip(an.fits, an.chains, strict=True):
         w = f"[{fit.eps_lo:g}, {fit.eps_hi:g}]"
         rows.append([w, fit.c, fit.n, ch.c_n, ch.wave_width_units, ch.solitary_speed, ch.solitary_speed / a,
@@ -95,7 +96,7 @@ def _chain_rows(an: PrismAnalysis, a: float) -> list[list[Any]]:
 
 
 def _prism_markdown(curve: PrismCurve, an: PrismAnalysis, paper: Sequence[tuple[float, float, float, float]] | None,
-                    figs: dict[str, str], events: Sequence[dict[str, Any]]) -> list[str]:
+                    figs: dict[str, str], events: Sequence[Document]) -> list[str]:
     p = curve.prism
     i_max = int(np.argmax(curve.force))
     w0, w1 = an.fits[0].eps_lo, an.fits[0].eps_hi
@@ -141,7 +142,7 @@ def _prism_markdown(curve: PrismCurve, an: PrismAnalysis, paper: Sequence[tuple[
 
 def prism_report(curve: PrismCurve, out: str | Path, windows: Sequence[float], chain_mass: float =
                  CHAIN_DISC_MASS_KG, eps0: float = CHAIN_PRECOMPRESSION, step: float = 0.0025, paper: bool = True,
-                 plots_enabled: bool = True) -> tuple[dict[str, Any], list[str]]:
+                 plots_enabled: bool = True) -> tuple[Document, list[str]]:
     """curve.csv, fits.csv and the PNGs of a traced prism; returns the summary and the report's lines.
 
     ``paper``: put the paper's fits (Sect. 2.1) beside tensfem's (only when the windows are the paper's).
@@ -158,7 +159,7 @@ def prism_report(curve: PrismCurve, out: str | Path, windows: Sequence[float], c
     _fits_csv(out / "fits.csv", an.fits, ref)
     i_max = int(np.argmax(curve.force))
     events = [dict(kind=e.kind, step=e.step, eps=float(e.load_factor), detail=e.detail) for e in curve.path.events]
-    summary: dict[str, Any] = {
+    summary: Document = {
         "case": "prism uniform compression", "reference": "paper" if ref else "none",
         "status": curve.path.status, "message": curve.path.message,
         "parameters": {"n": p.n, "radius_m": p.radius, "height_m": p.height, "twist_deg": p.twist_deg,
@@ -179,7 +180,7 @@ def prism_report(curve: PrismCurve, out: str | Path, windows: Sequence[float], c
 
 def write_prism_report(curve: PrismCurve, out: str | Path, windows: Sequence[float], chain_mass: float =
                        CHAIN_DISC_MASS_KG, eps0: float = CHAIN_PRECOMPRESSION, step: float = 0.0025,
-                       plots_enabled: bool = True, paper: bool = True) -> dict[str, Any]:
+                       plots_enabled: bool = True, paper: bool = True) -> Document:
     """curve.csv, fits.csv, summary.json, report.md (+ PNGs) for a traced prism."""
     summary, md = prism_report(curve, out, windows, chain_mass, eps0, step, paper, plots_enabled)
     write_json(Path(out) / "summary.json", summary)
@@ -188,7 +189,7 @@ def write_prism_report(curve: PrismCurve, out: str | Path, windows: Sequence[flo
 
 
 def two_string_report(curve: TwoStringCurve, out: str | Path, prestrain: float, plots_enabled: bool = True
-                      ) -> tuple[dict[str, Any], list[str]]:
+                      ) -> tuple[Document, list[str]]:
     """curve.csv (with the exact law) and a plot; returns the summary and the report's lines."""
     out = Path(out)
     ts = curve.system
@@ -220,7 +221,7 @@ def two_string_report(curve: TwoStringCurve, out: str | Path, prestrain: float, 
 
 def write_fit_report(x: np.ndarray, y: np.ndarray, xname: str, yname: str, windows: Sequence[float], out: str | Path,
                      source: str, plots_enabled: bool = True, x_unit: str | None = None, y_unit: str | None = None
-                     ) -> dict[str, Any]:
+                     ) -> Document:
     """Power-law fits y = c xⁿ of any curve; units are read from the column names (``force_N``: N) unless given."""
     out = Path(out)
     xu, yu, c_unit, token = _units_of_fit(xname, yname, x_unit, y_unit)
@@ -231,7 +232,7 @@ def write_fit_report(x: np.ndarray, y: np.ndarray, xname: str, yname: str, windo
     _fits_csv(out / "fits_loglog.csv", loglog, None, token, law + " (log-log)", xname)
     dx = np.diff(np.sort(x))
     min_dx, max_dx = (float(dx.min()), float(dx.max())) if dx.size else (float("nan"), float("nan"))
-    summary: dict[str, Any] = {"source": source, "x": xname, "y": yname, "x_unit": xu, "y_unit": yu,
+    summary: Document = {"source": source, "x": xname, "y": yname, "x_unit": xu, "y_unit": yu,
                                "c_unit": c_unit, "windows": list(windows),
                                "fits": [f.as_dict() for f in fits], "fits_loglog": [f.as_dict() for f in loglog],
                                "sampling": {"n": int(x.size), "min_dx": min_dx, "max_dx": max_dx}}
@@ -255,7 +256,7 @@ def write_fit_report(x: np.ndarray, y: np.ndarray, xname: str, yname: str, windo
     return summary
 
 
-def _fit_plots(x: np.ndarray, y: np.ndarray, fits: Sequence[Any], out: Path, source: str, labels: dict[str, Any]
+def _fit_plots(x: np.ndarray, y: np.ndarray, fits: Sequence[Any], out: Path, source: str, labels: Document
                ) -> list[str]:
     """The fitted windows over the samples, linear and log–log axes; the report's lines that show them."""
     name = Path(source).name
@@ -275,7 +276,7 @@ def _units_of_fit(xname: str, yname: str, x_unit: str | None, y_unit: str | None
     return xu, yu, c_unit, token
 
 
-def write_statics_convergence(out: str | Path, repeats: int = 3, plots_enabled: bool = True) -> dict[str, Any]:
+def write_statics_convergence(out: str | Path, repeats: int = 3, plots_enabled: bool = True) -> Document:
     from ..studies.statics_convergence import statics_work_precision
 
     out = Path(out)
@@ -309,7 +310,7 @@ def write_statics_convergence(out: str | Path, repeats: int = 3, plots_enabled: 
     return summary
 
 
-def _curve_orders(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+def _curve_orders(rows: Sequence[Mapping[str, Value]]) -> dict[str, float]:
     """The fitted order of the curve error in the step, per case and controller, at the tightest tolerance."""
     orders = {}
     for g in dict.fromkeys(r["case"] + " / " + r["controller"] for r in rows):
@@ -320,7 +321,7 @@ def _curve_orders(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
     return orders
 
 
-def _statics_convergence_plots(rows: Sequence[Mapping[str, Any]], out: Path) -> list[str]:
+def _statics_convergence_plots(rows: Sequence[Mapping[str, Value]], out: Path) -> list[str]:
     sel = [dict(r, label=f"{r['case']} / {r['controller']}") for r in rows if r["rtol"] == 1e-11]
     a = plots.plot_work_precision(sel, out / "error_vs_step.png", "step", "curve_error", "label",
                                   "step (m of displacement or arc length)", "relative curve error",

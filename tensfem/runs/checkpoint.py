@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..documents import Document
 from ..dynamics import Checkpoint, Checkpointer, State
 from ..dynamics.simulate import ENERGY_COLUMNS, Observer
 from ..errors import ValidationError
@@ -41,7 +42,7 @@ def scene_hash(scene: Scene) -> str:
     return h.hexdigest()
 
 
-def _digest(arrays: dict[str, Any]) -> str:
+def _digest(arrays: Document) -> str:
     """SHA-256 of every array of a checkpoint, by name: a checkpoint edited or damaged after it was written is
     refused (a state moved by hand would resume into a result that is not the run's)."""
     h = hashlib.sha256()
@@ -133,7 +134,7 @@ class Checkpoints:
         def save(ck: Checkpoint) -> None:
             fr = frames() if frames is not None else []
             s = ck.state
-            arrays: dict[str, Any] = dict(
+            arrays: Document = dict(
                 k=ck.k, t=s.t, x=s.x, v=s.v, a=s.a if s.a is not None else np.zeros(0), has_a=s.a is not None,
                 n_force=s.n_force, law_state=s.law_state, has_peak=s.peak is not None,
                 has_damped=s.damped is not None, damped=s.damped if s.damped is not None else np.zeros(0),

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..assembly import Assembler
 from ..bloch import Cell, Dispersion, StrainedCell, cell, dispersion, lattice_cell, long_wave_speeds, q_path, strained
+from ..documents import Document, Value
 from ..errors import ValidationError
 from ..formats.files import write_csv, write_json, write_text
 from ..reports.markdown import environment, footer, md_table
@@ -64,14 +65,14 @@ def _wave_vectors(c: Composed, pc: Cell) -> tuple[np.ndarray, tuple[tuple[int, s
     return q_path(pc, d["q_path"], d["n_q"])
 
 
-def _speeds(pc: Cell, q: np.ndarray, kw: Mapping[str, Any]) -> list[float]:
+def _speeds(pc: Cell, q: np.ndarray, kw: Mapping[str, Value]) -> list[float]:
     """The long-wave speeds along the path's first direction out of Γ (none when the path does not start at Γ)."""
     if q.shape[0] < 2 or np.linalg.norm(q[0]) > 0:
         return []
     return sorted(long_wave_speeds(pc, q[1] - q[0], **kw).tolist())
 
 
-def _summary(c: Composed, pc: Cell, d: Dispersion, speeds: list[float], wall_s: float) -> dict[str, Any]:
+def _summary(c: Composed, pc: Cell, d: Dispersion, speeds: list[float], wall_s: float) -> Document:
     s = pc.structure
     return {
         "scene": c.scene.name, "status": 0, "success": True,
@@ -86,7 +87,7 @@ def _summary(c: Composed, pc: Cell, d: Dispersion, speeds: list[float], wall_s: 
     }
 
 
-def _solve(req: RunRequest) -> tuple[Cell, Dispersion, dict[str, Any]]:
+def _solve(req: RunRequest) -> tuple[Cell, Dispersion, Document]:
     t0 = time.perf_counter()
     c = req.composed
     pc, sc = _strained(c, scene_cell(c))
@@ -111,7 +112,7 @@ def solve_scene(req: RunRequest) -> SceneResult:
 def _csv(out: Path, d: Dispersion) -> Path:
     q = np.zeros((d.q.shape[0], 3))
     q[:, :d.q.shape[1]] = d.q
-    cols: dict[str, Any] = {"q_index": np.arange(d.q.shape[0]), "q_norm": d.q_norm, "q_x": q[:, 0],
+    cols: Document = {"q_index": np.arange(d.q.shape[0]), "q_norm": d.q_norm, "q_x": q[:, 0],
                             "q_y": q[:, 1], "q_z": q[:, 2]}
     for j in range(d.frequency_hz.shape[1]):
         cols[f"band_{j + 1}_hz"] = d.frequency_hz[:, j]
@@ -120,7 +121,7 @@ def _csv(out: Path, d: Dispersion) -> Path:
                      f"in rad/m, q_norm the distance along the path{'; ' + named if named else ''}")
 
 
-def _strain_line(summary: Mapping[str, Any]) -> str:
+def _strain_line(summary: Mapping[str, Value]) -> str:
     """What the macroscopic strain did to the cell, when the scene gave one."""
     if "strain" not in summary:
         return ""
@@ -130,7 +131,7 @@ def _strain_line(summary: Mapping[str, Any]) -> str:
             f"{summary['cell_residual_N']:.3g} N); its member forces then lie in {f['min']:.6g} … {f['max']:.6g} N.\n")
 
 
-def _report(summary: Mapping[str, Any], pictures: list[str]) -> str:
+def _report(summary: Mapping[str, Value], pictures: list[str]) -> str:
     gaps = [[lo, hi, hi - lo] for lo, hi in summary["band_gaps_hz"]]
     return "\n".join([
         f"# Dispersion: {summary['scene']}\n",
@@ -159,7 +160,7 @@ def run(req: RunRequest) -> SceneResult:
     return SceneResult(req.scene, "dispersion", summary, dispersion=d, out=req.out)
 
 
-def describe(scene: Any, s: Mapping[str, Any]) -> str:
+def describe(scene: Any, s: Mapping[str, Value]) -> str:
     """The CLI's line about a finished dispersion run."""
     gaps = ", ".join(f"{lo:.4g}–{hi:.4g}" for lo, hi in s["band_gaps_hz"]) or "none"
     return f"{s['message']}; band gaps [Hz]: {gaps}"

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from ..documents import Document, Value
 from ..dynamics import FrameWriter, Progress, Recorder, State, Trajectory, simulate
 from ..dynamics.simulate import ENERGY_COLUMNS, Observer
 from ..formats.files import atomic_path, write_csv, write_json, write_text
@@ -106,7 +107,7 @@ def solve(c: Composed, out: Path | None, progress: Callable[[float], None] | Non
     return setup, traj, series
 
 
-def _common(c: Composed, traj: Trajectory, build_s: float) -> dict[str, Any]:
+def _common(c: Composed, traj: Trajectory, build_s: float) -> Document:
     s = c.structure
     return {
         "scene": c.scene.name, "source": c.scene.source, "analysis": "dynamic", "wave_analysis": c.wave,
@@ -125,7 +126,7 @@ def _common(c: Composed, traj: Trajectory, build_s: float) -> dict[str, Any]:
         "units": "SI (m, N, kg, s)", "environment": environment()}
 
 
-def _devices(c: Composed) -> dict[str, Any]:
+def _devices(c: Composed) -> Document:
     """What besides the members acts on the structure (the scene's tables, as given)."""
     own = c.scene.sections
     return {"initial": c.scene.integrator["initial"], "gravity": dict(own["gravity"]) if own.get("gravity") else None,
@@ -151,7 +152,7 @@ def _write_records(c: Composed, setup: DynamicSetup, traj: Trajectory, out: Path
         files.append("fields.npz")
     if _histories(c):
         X, V = traj.recorded("x"), traj.recorded("v")
-        cols: dict[str, Any] = {"t_s": traj.t}
+        cols: Document = {"t_s": traj.t}
         for name in _histories(c):
             idx = c.nodes(name, "[output] histories")
             for a in range(c.structure.dim):
@@ -169,15 +170,15 @@ def _write_records(c: Composed, setup: DynamicSetup, traj: Trajectory, out: Path
     return files
 
 
-def _chain(c: Composed, traj: Trajectory, out: Path, painter: Painter | None) -> tuple[dict[str, Any], list[str]]:
+def _chain(c: Composed, traj: Trajectory, out: Path, painter: Painter | None) -> tuple[Document, list[str]]:
     from ..reports import plots
     from ..reports.chain import chain_context, chain_markdown, chain_results, chain_summary
 
     ctx = chain_context(c)
     wave = chain_results(ctx, traj)
-    alts: list[tuple[Mapping[str, Any], Any, Any, Trajectory]] = []
+    alts: list[tuple[Mapping[str, Value], Any, Any, Trajectory]] = []
     name = ctx.law_name
-    table: Mapping[str, Any] = c.scene.laws[name] if name else {"type": ctx.law.type_name}
+    table: Mapping[str, Value] = c.scene.laws[name] if name else {"type": ctx.law.type_name}
     for alt in table.get("compare", ()):
         c2 = compose(c.scene, {name: alt} if name else None)
         _, tr2, _ = solve(c2, out, stream=False, label=f" (compare {len(alts) + 1})")
@@ -193,7 +194,7 @@ def _chain(c: Composed, traj: Trajectory, out: Path, painter: Painter | None) ->
 
 
 def _lattice(c: Composed, model: Any, traj: Trajectory, out: Path, painter: Painter | None
-             ) -> tuple[dict[str, Any], list[str]]:
+             ) -> tuple[Document, list[str]]:
     from ..reports.lattice import lattice_results
 
     return lattice_results(c, model, traj, out, painter)
@@ -246,7 +247,7 @@ def _history_plots(c: Composed, setup: DynamicSetup, traj: Trajectory, out: Path
 
 
 def run_dynamic(c: Composed, out: Path, progress: Callable[[float], None] | None, plots_enabled: bool,
-                ck: Checkpoints | None, build_s: float) -> tuple[dict[str, Any], Trajectory]:
+                ck: Checkpoints | None, build_s: float) -> tuple[Document, Trajectory]:
     """Solve, analyse and write a dynamic scene; returns the summary it wrote and the trajectory. The pictures'
     helper processes (:class:`.painter.Painter`) get ready while the scene integrates."""
     libraries = picture_libraries(c, plots_enabled)
@@ -262,7 +263,7 @@ def run_dynamic(c: Composed, out: Path, progress: Callable[[float], None] | None
 
 
 def _analyse_and_write(c: Composed, setup: DynamicSetup, traj: Trajectory, series: PvdSeries | None, out: Path,
-                       painter: Painter | None, build_s: float) -> dict[str, Any]:
+                       painter: Painter | None, build_s: float) -> Document:
     t0 = time.perf_counter()
     summary = _common(c, traj, build_s)
     summary["files"] = _write_records(c, setup, traj, out)
@@ -309,7 +310,7 @@ def solve_scene(req: RunRequest) -> SceneResult:
     return SceneResult(req.scene, "dynamic", _common(req.composed, traj, req.build_s), trajectory=traj)
 
 
-def describe(scene: Scene, s: Mapping[str, Any]) -> str:
+def describe(scene: Scene, s: Mapping[str, Value]) -> str:
     """The CLI's line about a finished dynamic run."""
     keys = ("n_members", "n_steps", "dt", "wall_s", "energy_drift",
             *{"chain": ("wave_speed_units_per_s", "wave_speed_m_per_s", "wave_support_units"),

@@ -7,11 +7,11 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from ..assembly import Assembler
+from ..documents import Document, Value
 from ..errors import ValidationError
 from ..formats.files import write_json, write_text
 from ..formats.structure_file import write_structure
@@ -39,7 +39,7 @@ def _lengths(s: Structure, which: np.ndarray) -> dict[str, float] | None:
 
 
 def _summary(scene: Scene, start: Structure, r: Relaxed, targets: np.ndarray | None, wall_s: float
-             ) -> dict[str, Any]:
+             ) -> Document:
     s = r.structure
     free = int((~s.fixed).sum())
     counts = None
@@ -61,7 +61,7 @@ def _summary(scene: Scene, start: Structure, r: Relaxed, targets: np.ndarray | N
     }
 
 
-def _target_summary(targets: np.ndarray | None, force: np.ndarray) -> dict[str, Any]:
+def _target_summary(targets: np.ndarray | None, force: np.ndarray) -> Document:
     """The members with target forces and the largest miss [N]."""
     given = np.zeros(force.size, dtype=bool) if targets is None else ~np.isnan(targets)
     miss = float(np.abs(force[given] - targets[given]).max(initial=0.0)) if targets is not None else 0.0
@@ -105,7 +105,7 @@ def solve_scene(req: RunRequest) -> SceneResult:
     return SceneResult(req.scene, "form_finding", summary, structure=r.structure)
 
 
-def _report(summary: Mapping[str, Any], pictures: list[str]) -> str:
+def _report(summary: Mapping[str, Value], pictures: list[str]) -> str:
     rows = [[k, summary[k]] for k in ("residual_N", "relative_residual", "n_relaxation_steps",
                                       "n_kinetic_energy_peaks", "n_newton_steps", "max_node_move_m")]
     if summary["n_target_forces"]:
@@ -150,6 +150,6 @@ def run(req: RunRequest) -> SceneResult:
     return res
 
 
-def describe(scene: Scene, s: Mapping[str, Any]) -> str:
+def describe(scene: Scene, s: Mapping[str, Value]) -> str:
     """The CLI's line about a finished form-finding run."""
     return f"{s['message']}; moved nodes by up to {s['max_node_move_m']:.4g} m"

@@ -7,10 +7,10 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from ..documents import Document, Value
 from ..formats.files import write_csv, write_json, write_text
 from ..formats.vtu import PvdSeries
 from ..modal import DENSE_MODAL_LIMIT, Modes, modes
@@ -26,7 +26,7 @@ ANIMATION_FRAMES = 24  # frames over one period of an animated mode
 ANIMATION_AMPLITUDE = 0.1  # of the structure's size
 
 
-def member_masses(s: Structure, modal: Mapping[str, Any]) -> np.ndarray:
+def member_masses(s: Structure, modal: Mapping[str, Value]) -> np.ndarray:
     """The members' own masses from ``[modal] bar_mass`` and ``cable_mass`` [kg per member]."""
     return np.where(s.is_bar, float(modal["bar_mass"]), float(modal["cable_mass"]))
 
@@ -38,7 +38,7 @@ def scene_modes(scene: Scene, s: Structure) -> Modes:
                  method=m["method"])
 
 
-def _self_stress_counts(s: Structure, md: Modes) -> dict[str, Any] | None:
+def _self_stress_counts(s: Structure, md: Modes) -> Document | None:
     """The self-stress analysis' count of zero modes (rigid motions + mechanisms of the equilibrium matrix) beside
     the modal count: the difference is what the prestress stabilises (docs/physics.md §11)."""
     if md.n_free > DENSE_MODAL_LIMIT or s.n_members ** 2 > DENSE_LIMIT:
@@ -51,7 +51,7 @@ def _self_stress_counts(s: Structure, md: Modes) -> dict[str, Any] | None:
     return out
 
 
-def _summary(scene: Scene, s: Structure, md: Modes, wall_s: float) -> dict[str, Any]:
+def _summary(scene: Scene, s: Structure, md: Modes, wall_s: float) -> Document:
     f = md.frequency_hz
     frac = md.effective_mass.sum(axis=0) / np.where(md.total_mass > 0, md.total_mass, 1.0)
     return {
@@ -70,7 +70,7 @@ def _summary(scene: Scene, s: Structure, md: Modes, wall_s: float) -> dict[str, 
 
 
 def _modes_csv(out: Path, md: Modes) -> Path:
-    cols: dict[str, Any] = {"mode": np.arange(1, md.eigenvalues.size + 1), "frequency_hz": md.frequency_hz,
+    cols: Document = {"mode": np.arange(1, md.eigenvalues.size + 1), "frequency_hz": md.frequency_hz,
                             "omega_rad_s": md.omega, "omega2_rad2_s2": md.eigenvalues, "kind": list(md.kinds)}
     for a, axis in enumerate("xyz"[:md.shapes.shape[2]]):
         cols[f"effective_mass_{axis}_kg"] = md.effective_mass[:, a]
@@ -108,7 +108,7 @@ def _pictures(out: Path, scene: Scene, s: Structure, md: Modes) -> list[str]:
     return pics
 
 
-def _report(summary: Mapping[str, Any], md: Modes, pictures: list[str]) -> str:
+def _report(summary: Mapping[str, Value], md: Modes, pictures: list[str]) -> str:
     rows = [[j + 1, md.frequency_hz[j], md.kinds[j], *md.effective_mass[j]] for j in range(min(20, md.n_free,
                                                                                               md.kinds.__len__()))]
     axes = "xyz"[:md.shapes.shape[2]]
@@ -154,7 +154,7 @@ def run(req: RunRequest) -> SceneResult:
     return res
 
 
-def describe(scene: Scene, s: Mapping[str, Any]) -> str:
+def describe(scene: Scene, s: Mapping[str, Value]) -> str:
     """The CLI's line about a finished modal run."""
     f = [x for x in s["frequencies_hz"]][:6]
     return (f"{s['n_modes']} modes of {s['n_free_dofs']} free DOFs ({s['method']}); {s['n_zero_modes']} zero "

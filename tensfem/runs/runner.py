@@ -12,8 +12,8 @@ import dataclasses
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
+from ..documents import Document
 from ..errors import ValidationError
 from ..formats.files import claimed
 from ..scene.compose import Composed, compose
@@ -80,7 +80,7 @@ def _solve(scene: Scene, kind: AnalysisKind, progress: Callable[[float], None] |
                                                  time.perf_counter() - t0)), None, composed)
 
 
-def _result(scene: Scene, kind: AnalysisKind, got: SceneResult | dict[str, Any], out: Path | None,
+def _result(scene: Scene, kind: AnalysisKind, got: SceneResult | Document, out: Path | None,
             composed: Composed) -> SceneResult:
     """A kind's return, a result or just a summary, as a SceneResult (with the structure the run built)."""
     if isinstance(got, SceneResult):

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..assembly import Assembler
+from ..documents import Document, Value
 from ..formats.files import write_json, write_text
 from ..formats.vtu import write_frame
 from ..reports.markdown import environment, footer, md_table
@@ -80,7 +81,7 @@ def _stability(s: Structure, an: EquilibriumAnalysis, own: tuple[float, float] |
 
 
 def _summary(scene: Scene, s: Structure, an: EquilibriumAnalysis, source: str, st: PrestressStability | None,
-             residual: float, feasible: Any) -> dict[str, Any]:
+             residual: float, feasible: Any) -> Document:
     lhs, rhs = an.maxwell_calladine()
     sv = np.sort(an.singular_values)
     return {
@@ -103,7 +104,7 @@ def _summary(scene: Scene, s: Structure, an: EquilibriumAnalysis, source: str, s
     }
 
 
-def _super(ps: Structure, st: PrestressStability | None) -> dict[str, Any]:
+def _super(ps: Structure, st: PrestressStability | None) -> Document:
     """Connelly's super-stability of the tested prestress (None without one)."""
     if st is None:
         return {"super_stable": None}
@@ -127,7 +128,7 @@ def _vtu(out: Path, s: Structure, an: EquilibriumAnalysis, feasible: Any, st: Pr
     return write_frame(out / "analysis.vtu", s.nodes, s.members, point_data=pd, cell_data=cd)
 
 
-def _report(summary: dict[str, Any], pictures: list[str]) -> str:
+def _report(summary: Document, pictures: list[str]) -> str:
     rows = [[k, summary[k]] for k in ("n_members", "n_nodes", "n_free_dofs", "rank", "n_self_stress",
                                       "n_mechanisms", "n_rigid_body_modes", "feasible_prestress",
                                       "prestress_tested", "prestress_stable", "lowest_stress_stiffness",
@@ -149,13 +150,13 @@ def analyze_scene(scene: Scene, out: str | Path, plots_enabled: bool = True) -> 
     return run_kind(scene, analysis_kind("self_stress"), out, plots_enabled=plots_enabled, fresh=False)
 
 
-def run(req: RunRequest) -> dict[str, Any]:
+def run(req: RunRequest) -> Document:
     """The ``self_stress`` kind's run (:mod:`.kinds`)."""
     assert req.out is not None
     return _analyse(req.scene, req.composed.structure, req.out, req.plots_enabled)
 
 
-def describe(scene: Scene, s: Mapping[str, Any]) -> str:
+def describe(scene: Scene, s: Mapping[str, Value]) -> str:
     """The CLI's line about a finished analysis."""
     stab = ("no feasible prestress" if s["prestress_stable"] is None else
             f"prestress {'stable' if s['prestress_stable'] else 'UNSTABLE'} ({s['prestress_tested']})")
@@ -163,7 +164,7 @@ def describe(scene: Scene, s: Mapping[str, Any]) -> str:
             f"self-stress states, {s['n_mechanisms']} mechanisms; {stab}")
 
 
-def _analyse(scene: Scene, s: Structure, out: Path, plots_enabled: bool) -> dict[str, Any]:
+def _analyse(scene: Scene, s: Structure, out: Path, plots_enabled: bool) -> Document:
     an = analyze_equilibrium(s)
     feasible = feasible_self_stress(s, an)
     own = own_residual(s)

@@ -8,10 +8,10 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from ..documents import Document, Value
 from ..formats.files import write_csv, write_json, write_text
 from ..formats.vtu import PvdSeries
 from ..modal import FrequencyPath, path_modes
@@ -55,7 +55,7 @@ def frequencies(c: Composed, setup: StaticSetup, path: EquilibriumPath) -> Frequ
                       member_mass=member_masses(c.structure, m), method=m["method"])
 
 
-def _frequency_summary(fp: FrequencyPath) -> dict[str, Any]:
+def _frequency_summary(fp: FrequencyPath) -> Document:
     plain = [r for r, e in enumerate(fp.event) if not e]
     return {"n_states": int(fp.point.size), "lowest_frequency_hz_first": float(fp.lowest_hz[plain[0]]),
             "critical": [{"kind": e, "step": int(fp.point[r]), "load_factor": float(fp.load_factor[r]),
@@ -64,7 +64,7 @@ def _frequency_summary(fp: FrequencyPath) -> dict[str, Any]:
 
 
 def _write_frequencies(c: Composed, fp: FrequencyPath, out: Path, plots_enabled: bool) -> list[str]:
-    cols: dict[str, Any] = {"step": fp.point, "event": list(fp.event), "load_factor": fp.load_factor,
+    cols: Document = {"step": fp.point, "event": list(fp.event), "load_factor": fp.load_factor,
                             "n_zero_modes": fp.n_zero}
     for j in range(fp.frequency_hz.shape[1]):
         cols[f"f_{j + 1}_hz"] = fp.frequency_hz[:, j]
@@ -79,18 +79,18 @@ def _write_frequencies(c: Composed, fp: FrequencyPath, out: Path, plots_enabled:
     return [f"\n![frequencies along the path]({png.name})\n"]
 
 
-def _named(refs: list[Any]) -> list[str]:
+def _named(refs: list[Value]) -> list[str]:
     return list(dict.fromkeys(r for r in refs if isinstance(r, str)))
 
 
-def _columns(c: Composed, setup: StaticSetup, path: EquilibriumPath) -> dict[str, Any]:
+def _columns(c: Composed, setup: StaticSetup, path: EquilibriumPath) -> Document:
     """path.csv: λ, the requested (or loaded / held) node sets' mean displacement and summed reaction, the requested
     member sets' mean axial force, Newton iterations, lowest eigenvalue and negative pivots of K_ff."""
     s, op, scene = c.structure, c.scene.output, c.scene
     nodes = op["nodes"] or _named([ld["nodes"] for ld in scene.loads] + [p.get("nodes") for p in scene.prescribed])
     reactions = op["reactions"] or _named([sp["nodes"] for sp in scene.supports]
                                           + [p.get("nodes") for p in scene.prescribed])
-    cols: dict[str, Any] = {"step": np.arange(path.n_points), "load_factor": path.load_factor}
+    cols: Document = {"step": np.arange(path.n_points), "load_factor": path.load_factor}
     U = path.x - s.nodes[None]
     for name in nodes:
         idx = c.nodes(name, "[output] nodes")
@@ -126,7 +126,7 @@ def _frames(c: Composed, path: EquilibriumPath, out: Path) -> PvdSeries:
     return series
 
 
-def _summary(c: Composed, setup: StaticSetup, path: EquilibriumPath, build_s: float) -> dict[str, Any]:
+def _summary(c: Composed, setup: StaticSetup, path: EquilibriumPath, build_s: float) -> Document:
     s = c.structure
     U = path.x - s.nodes[None] if path.n_points else np.zeros((0, s.n_nodes, s.dim))
     return {
@@ -146,7 +146,7 @@ def _summary(c: Composed, setup: StaticSetup, path: EquilibriumPath, build_s: fl
         "build_wall_s": build_s, "units": "SI (m, N, kg, s)", "environment": environment()}
 
 
-def _path_markdown(c: Composed, path: EquilibriumPath, cols: dict[str, Any], out: Path, plots_enabled: bool,
+def _path_markdown(c: Composed, path: EquilibriumPath, cols: Document, out: Path, plots_enabled: bool,
                    events: bool = True) -> list[str]:
     md = [f"# Scene `{c.scene.name}`: {c.scene.description or 'static path'}\n",
           f"**{path.message}** — {path.n_points} converged points, {path.n_factorizations} factorizations "
@@ -162,11 +162,11 @@ def _path_markdown(c: Composed, path: EquilibriumPath, cols: dict[str, Any], out
     return md
 
 
-def _largest(cols: dict[str, Any], keys: list[str]) -> str:
+def _largest(cols: Document, keys: list[str]) -> str:
     return max(keys, key=lambda k: float(np.abs(cols[k]).max()))
 
 
-def _path_plot(c: Composed, path: EquilibriumPath, cols: dict[str, Any], disp: list[str], out: Path) -> str:
+def _path_plot(c: Composed, path: EquilibriumPath, cols: Document, disp: list[str], out: Path) -> str:
     """path.png: the load factor against the largest displacement, or, for a path driven by a prescribed motion
     alone, its largest reaction; returns the file's name."""
     from ..reports import plots
@@ -182,7 +182,7 @@ def _path_plot(c: Composed, path: EquilibriumPath, cols: dict[str, Any], disp: l
     return png.name
 
 
-def _report(c: Composed, path: EquilibriumPath, out: Path, plots_enabled: bool) -> tuple[dict[str, Any], list[str]]:
+def _report(c: Composed, path: EquilibriumPath, out: Path, plots_enabled: bool) -> tuple[Document, list[str]]:
     """The study report of the scene's builder (prism, two-string) on top of the path's, if it has one."""
     from ..reports.static import prism_report, two_string_report
     from ..studies.cases import prism_curve, two_string_curve
@@ -201,7 +201,7 @@ def _report(c: Composed, path: EquilibriumPath, out: Path, plots_enabled: bool) 
 
 
 def run_static(c: Composed, out: Path, progress: Callable[[int, float], None] | None, plots_enabled: bool,
-               build_s: float) -> tuple[dict[str, Any], EquilibriumPath, FrequencyPath | None]:
+               build_s: float) -> tuple[Document, EquilibriumPath, FrequencyPath | None]:
     """Solve and write a static scene; returns the summary it wrote and the path."""
     setup, path = solve(c, progress)
     fp = frequencies(c, setup, path)
@@ -247,7 +247,7 @@ def solve_scene(req: RunRequest) -> SceneResult:
     return SceneResult(req.scene, "static", summary, path=path, frequency_path=fp)
 
 
-def describe(scene: Scene, s: Mapping[str, Any]) -> str:
+def describe(scene: Scene, s: Mapping[str, Value]) -> str:
     """The CLI's line about a finished static run."""
     extra = "; events: " + ", ".join(sorted({e["kind"] for e in s["events"]})) if s.get("events") else ""
     keys = ("n_members", "n_points", "load_factor_final", "max_displacement_m", "wall_s")

@@ -21,11 +21,11 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..assembly import MemberState
 from ..errors import SolverError, ValidationError
 from ..linalg import DENSE_LIMIT, METHODS, lowest_eigenvalue, lowest_eigenvalue_only
 from ..loading import gravity_force
@@ -118,7 +118,7 @@ class _Step:
     start: StepStart
     iterations: int
     f_full: FloatArray
-    st: Any
+    st: MemberState
     lin: Linear
     ds: float
 
@@ -128,7 +128,7 @@ class _Jump(Refused):
     """A step refused as a jump: the corrector's distance over the predictor's, and the point it reached."""
 
     ratio: float = 0.0
-    point: Any = None
+    point: _Step | None = None
 
 
 def _l2(v: FloatArray) -> float:
@@ -204,7 +204,7 @@ class _Tracer:
         return max(noise, 1e-15 * self.ea_max)
 
     def evaluate(self, u: FloatArray, lam: float, law_state: FloatArray
-                 ) -> tuple[FloatArray, FloatArray, Any, Linear, float | None]:
+                 ) -> tuple[FloatArray, FloatArray, MemberState, Linear, float | None]:
         """R(u, λ), the full internal force, the member state, K_ff with q factorized, and max abs(U) (None where
         the numpy path has not computed it)."""
         if self.fused is None and self.fusable and wants_fused(self.backend):
@@ -295,7 +295,7 @@ class _Tracer:
                 # to the predictor grows as the step is cut back; a kink of the path at the start (a cable going
                 # slack or yielding right there: the tangent is the stiffer side's) corrects in proportion, and
                 # the ratio stays: that step is the path's
-                if jump is not None and result.ratio <= 1.05 * jump.ratio:
+                if jump is not None and result.ratio <= 1.05 * jump.ratio and result.point is not None:
                     return result.point
                 jump = result
             self.n_rejected += 1

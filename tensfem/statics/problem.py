@@ -15,11 +15,10 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .. import members as mk
 from ..assembly import Assembler, MemberState
@@ -104,12 +103,12 @@ class StaticProblem:
     load: FloatArray = None  # type: ignore[assignment]
     prescribed: FloatArray = None  # type: ignore[assignment]
     x0: FloatArray = None  # type: ignore[assignment]
-    supports: Iterable[NodeRef] | Mapping[str, Any] = ()
-    loads: Mapping[NodeRef, Any] | None = None
+    supports: Iterable[NodeRef] | Mapping[str, Iterable[str] | str] = ()
+    loads: Mapping[NodeRef, ArrayLike] | None = None
     dead_load: FloatArray = None  # type: ignore[assignment]
-    gravity: Any = None
+    gravity: ArrayLike | None = None
     law_state: FloatArray | None = None
-    actuation: Any = None
+    actuation: FloatArray | None = None  # (a mapping of member sets or indices to strains is taken too)
 
     def __post_init__(self) -> None:
         self._by_name()

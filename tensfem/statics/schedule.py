@@ -11,17 +11,23 @@ factor is the schedule's λ, with every event at its place on the joined path.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
-from typing import Any
+from typing import cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import ValidationError
 from .controllers import LoadControl
-from .events import Event
+from .events import Event, PathEvent
 from .path import EquilibriumPath, trace_path
 from .problem import StaticProblem
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+#: a path's progress callback: (step, λ)
+Progress = Callable[[int, float], None]
 
 __all__ = ["trace_schedule"]
 
@@ -40,14 +46,14 @@ def _check(schedule: Sequence[float], step: float) -> list[float]:
     return values
 
 
-def _leg(problem: StaticProblem, a: float, b: float, x0: Any, law_state: Any) -> StaticProblem:
+def _leg(problem: StaticProblem, a: float, b: float, x0: FloatArray, law_state: FloatArray | None) -> StaticProblem:
     """The leg from λ = a to λ = b as a problem of its own, λ_leg ∈ [0, 1]."""
     return replace(problem, load=(b - a) * problem.load, prescribed=(b - a) * problem.prescribed,
                    dead_load=problem.dead_load + a * problem.load, x0=x0, law_state=law_state)
 
 
 def trace_schedule(problem: StaticProblem, schedule: Sequence[float], step: float, *,
-                   events: Sequence[Event] = (), max_steps: int = 1000, **options: Any) -> EquilibriumPath:
+                   events: Sequence[Event] = (), max_steps: int = 1000, **options: object) -> EquilibriumPath:
     """Trace λ through ``schedule`` (0, then the load factors to reach in turn) by load control in steps of
     ``step`` (in λ; cut back where Newton needs it, never larger). ``options`` go to :func:`~.path.trace_path`
     for every leg (``solver``, ``rtol``, ``stability``, …); ``events`` are watched on every leg. The trace stops
@@ -56,13 +62,13 @@ def trace_schedule(problem: StaticProblem, schedule: Sequence[float], step: floa
     values = _check(schedule, step)
     legs: list[tuple[float, float, EquilibriumPath]] = []
     x0, law_state = problem.x0, problem.law_state
-    progress = options.pop("progress", None)
+    progress = cast("Progress | None", options.pop("progress", None))
     for a, b in zip(values, values[1:], strict=False):
         leg = _leg(problem, a, b, x0, law_state)
         h = step / abs(b - a)  # the leg's λ runs 0 → 1: steps of ``step`` in the schedule's λ, never larger
         told = _told(progress, a, b)  # the progress callback gets the schedule's λ, not the leg's
         path = trace_path(leg, LoadControl(step=h, max_step=h), lam_max=1.0, events=events, max_steps=max_steps,
-                          progress=told, **options)
+                          progress=told, **options)  # type: ignore[arg-type]  # (trace_path checks them)
         legs.append((a, b, path))
         if path.status != 0 or not path.n_points or abs(path.load_factor[-1] - 1.0) > 1e-9:
             break
@@ -71,7 +77,7 @@ def trace_schedule(problem: StaticProblem, schedule: Sequence[float], step: floa
     return _joined(legs, values)
 
 
-def _told(progress: Any, a: float, b: float) -> Any:
+def _told(progress: Progress | None, a: float, b: float) -> Progress | None:
     if progress is None:
         return None
     return lambda k, lam: progress(k, a + (b - a) * lam)
@@ -81,9 +87,9 @@ def _joined(legs: list[tuple[float, float, EquilibriumPath]], values: list[float
     """The legs as one path: each leg's first point (the previous leg's last) dropped, λ mapped to the schedule's."""
     keep = [slice(None)] + [slice(1, None)] * (len(legs) - 1)
 
-    def cat(name: str) -> Any:
-        parts = [getattr(p, name) for _, _, p in legs]  # law_state: None for laws without a state
-        return None if parts[0] is None else np.concatenate([v[k] for v, k in zip(parts, keep, strict=True)])
+    def cat(name: str) -> FloatArray:
+        parts = [getattr(p, name) for _, _, p in legs]
+        return np.concatenate([v[k] for v, k in zip(parts, keep, strict=True)])
 
     lam = np.concatenate([a + (b - a) * p.load_factor[k] for (a, b, p), k in zip(legs, keep, strict=True)])
     last = legs[-1][2]
@@ -93,14 +99,15 @@ def _joined(legs: list[tuple[float, float, EquilibriumPath]], values: list[float
     note = " (no stability analysis: "
     if done and note in last.message:  # friction at pulleys: said once, for the whole schedule
         message += note + last.message.split(note, 1)[1]
-    return EquilibriumPath(lam, cat("x"), cat("reactions"), cat("member_force"), cat("iterations"),
-                           cat("lowest_eigenvalue"), cat("negative_pivots"), cat("law_state"), _events(legs),
+    return EquilibriumPath(lam, cat("x"), cat("reactions"), cat("member_force"), cast("IntArray", cat("iterations")),
+                           cat("lowest_eigenvalue"), cast("IntArray", cat("negative_pivots")),
+                           None if legs[0][2].law_state is None else cat("law_state"), _events(legs),
                            0 if done else (last.status if last.status != 0 else -1), message,
                            sum(p.n_factorizations for _, _, p in legs), sum(p.n_rejected for _, _, p in legs),
                            sum(p.wall_s for _, _, p in legs), _by_method(legs))
 
 
-def _events(legs: list[tuple[float, float, EquilibriumPath]]) -> tuple[Any, ...]:
+def _events(legs: list[tuple[float, float, EquilibriumPath]]) -> tuple[PathEvent, ...]:
     """Every leg's events at their step of the joined path and their load factor of the schedule."""
     out, offset = [], 0
     for i, (a, b, p) in enumerate(legs):

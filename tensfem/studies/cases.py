@@ -10,13 +10,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..builders.prism import Prism, base_radius, prism, twist_angle
 from ..builders.two_string import TwoString, exact_force
+from ..documents import Document
 from ..errors import ValidationError
 from ..laws import TabulatedLaw
 from ..statics import EquilibriumPath, LoadControl, StaticProblem, trace_path
@@ -85,7 +86,7 @@ def prism_curve(p: Prism, path: EquilibriumPath) -> PrismCurve:
 
 
 #: TabulatedLaw's regularisation defaults, which prism_law forwards
-_TAB: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(TabulatedLaw)
+_TAB: Document = {f.name: f.default for f in dataclasses.fields(TabulatedLaw)
                         if f.name in ("eps_cut", "regularization", "lock_factor", "min_slope_factor", "lock_strain")}
 
 

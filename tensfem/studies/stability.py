@@ -6,11 +6,11 @@ Each case runs through :func:`simulate` exactly as a user would; the table is ge
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
 from ..builders import chain
+from ..documents import Document
 from ..dynamics import Recorder, TrussModel, critical_time_step, get_integrator, simulate
 from ..errors import ValidationError
 from ..progress import Task, task
@@ -55,12 +55,12 @@ def _impact(s: Structure, v0: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _row(case: str, detail: str, model: TrussModel, x0: np.ndarray, v0: np.ndarray, t_end: float, dt_factor: float,
-         allow: bool = False, integrator: str = "verlet", max_steps: int = 40000) -> dict[str, Any]:
+         allow: bool = False, integrator: str = "verlet", max_steps: int = 40000) -> Document:
     scheme = get_integrator(integrator)
     est = critical_time_step(model, x0, scheme)
     dt = dt_factor * est.critical
     t_end = min(t_end, max_steps * dt)
-    row: dict[str, Any] = dict(case=case, detail=detail, integrator=integrator, dt_factor=dt_factor, dt=dt,
+    row: Document = dict(case=case, detail=detail, integrator=integrator, dt_factor=dt_factor, dt=dt,
                                critical_dt=est.critical, t_end=t_end)
     try:
         tr = simulate(model, x0, v0, t_end, integrator=integrator, dt=dt, allow_unstable=allow,
@@ -99,21 +99,21 @@ def true_limit(model: TrussModel, x0: np.ndarray, v0: np.ndarray, t_end: float, 
     return lo
 
 
-def stability_table(quick: bool = False) -> list[dict[str, Any]]:
+def stability_table(quick: bool = False) -> list[Document]:
     with task("stability table", 16, "cases") as bar:
         rows = _Rows(bar)
         _table(rows, 5000 if quick else 40000)
     return rows
 
 
-class _Rows(list[dict[str, Any]]):
+class _Rows(list[Document]):
     """The table's rows; each one appended advances the progress bar."""
 
     def __init__(self, bar: Task) -> None:
         super().__init__()
         self.bar = bar
 
-    def append(self, row: dict[str, Any]) -> None:
+    def append(self, row: Document) -> None:
         super().append(row)
         self.bar.advance(1, str(row.get("detail", "")))
 
@@ -148,11 +148,11 @@ def _table(rows: _Rows, steps: int) -> None:
                          0.1, integrator="pefrl", max_steps=steps))
 
 
-def stability_limits(quick: bool = False) -> list[dict[str, Any]]:
+def stability_limits(quick: bool = False) -> list[Document]:
     """Where the stability limit really lies, against the estimate, for the X-module cases of the table: the largest
     dt / critical that stays bounded (energy error ≤ 0.5) and the largest that stays accurate (≤ 1e-3)."""
     steps = 5000 if quick else 40000
-    out: list[dict[str, Any]] = []
+    out: list[Document] = []
     with task("stability limits", 3, "cases") as bar:
         rows = _Rows(bar)
         for detail, s in (("X-module, v0 = 5 m/s", x_module()), ("X-module, bar/cable k = 1e8", x_module(1e8)),

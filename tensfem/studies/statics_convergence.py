@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..builders import two_string, von_mises
+from ..documents import Document
 from ..statics import ArcLength, StaticProblem, trace_path
 from .cases import trace_two_string
 
@@ -26,9 +27,9 @@ def _curve_error(u: np.ndarray, f: np.ndarray, exact: Any, u_max: float, f_max: 
     return float(np.max(np.abs(np.interp(grid, u, f) - exact(grid))) / f_max)
 
 
-def statics_work_precision(repeats: int = 3) -> list[dict[str, Any]]:
+def statics_work_precision(repeats: int = 3) -> list[Document]:
     """Rows of (case, controller, step, rtol, errors, wall time, steps, factorizations)."""
-    rows: list[dict[str, Any]] = []
+    rows: list[Document] = []
     ts = two_string()
     u_max = 0.5 * ts.l0
     f_max = float(np.abs(ts.k * 2 * (np.hypot(ts.l0, u_max) - ts.lbar) * u_max / np.hypot(ts.l0, u_max)))

@@ -14,7 +14,8 @@ import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+
+from ..documents import Document, Value
 
 __all__ = ["CATALOGUE", "Case", "CaseResult", "Check", "run_catalogue", "write_report"]
 
@@ -103,9 +104,9 @@ def run_catalogue(quick: bool = False, cases: Sequence[Case] | None = None,
 class _Report:
     results: list[CaseResult]
     quick: bool
-    rows: list[list[Any]] = field(default_factory=list)
+    rows: list[list[Value]] = field(default_factory=list)
 
-    def json(self) -> dict[str, Any]:
+    def json(self) -> Document:
         from ..reports.markdown import environment
 
         return {"passed": all(r.passed for r in self.results), "quick": self.quick,
