@@ -38,16 +38,15 @@ import threading
 import time
 import types
 import warnings
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..documents import Document
 from ..errors import ValidationError
 
 if TYPE_CHECKING:
@@ -132,8 +131,8 @@ def _draw_small(folder: Path, libraries: tuple[str, ...]) -> None:
                        clim=(0.1, 1.0), label="warm", width=200)
 
 
-Filters = list[tuple[str, str, Any, str, int]]
-_Job = tuple["Future[Any]", Callable[..., Any], tuple[Any, ...], Document]
+Filters = list[tuple[str, str, type[Warning] | tuple[type[Warning], ...], str, int]]
+_Job = tuple["Future[object]", Callable[..., object], tuple[object, ...], dict[str, object]]
 
 
 def _warning_filters() -> Filters:
@@ -143,13 +142,13 @@ def _warning_filters() -> Filters:
             for action, msg, cat, mod, lineno in warnings.filters if getattr(cat, "__module__", "") == "builtins"]
 
 
-def _pattern(p: Any) -> str:
+def _pattern(p: object) -> str:
     """A filter's message or module regex as its source text ("" for none)."""
     return str(getattr(p, "pattern", p) or "")
 
 
-def _drawn(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: Document, errstate: Any,
-           filters: Filters) -> Any:
+def _drawn(fn: Callable[..., object], args: tuple[object, ...], kwargs: dict[str, object],
+           errstate: Mapping[str, object], filters: Filters) -> object:
     """``fn(*args, **kwargs)`` in a helper, under the run's numpy error state and warning filters."""
     with np.errstate(**errstate), warnings.catch_warnings():  # type: ignore[arg-type]
         warnings.resetwarnings()
@@ -171,7 +170,7 @@ def _main_module_hidden() -> Iterator[None]:
         sys.modules["__main__"] = main
 
 
-def _remove_temporaries(args: tuple[Any, ...], kwargs: Document) -> None:
+def _remove_temporaries(args: tuple[object, ...], kwargs: dict[str, object]) -> None:
     """Remove what a killed helper left of the pictures it was writing: the temporary files that
     :func:`~tensfem.formats.files.atomic_path` makes beside each picture (".NAME.*"), for every path argument."""
     for a in (*args, *kwargs.values()):
@@ -244,7 +243,7 @@ class Painter:
         """How many helpers draw (0: the run's own process draws)."""
         return self._n if self._pool is not None else 0
 
-    def draw(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> None:
+    def draw(self, fn: Callable[..., object], /, *args: object, **kwargs: object) -> None:
         """Draw ``fn(*args, **kwargs)`` in a helper (in this process where there is none); its errors come from
         :meth:`finish`."""
         if self._pool is not None:

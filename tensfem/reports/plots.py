@@ -6,16 +6,30 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from types import ModuleType
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..documents import Document, Value
 from ..formats.files import atomic_path
 
 if TYPE_CHECKING:
+    from matplotlib.artist import Artist
+    from matplotlib.axes import Axes
+    from matplotlib.axis import Axis
+    from matplotlib.colors import Colormap
+    from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d import Axes3D
+
     from ..analysis.powerlaw import PowerLawFit
+    from ..bloch import Dispersion
+    from ..modal import FrequencyPath
     from ..studies.cases import PrismCurve
+
+#: one line of a panel: x, y, matplotlib style, legend label
+Series = tuple[NDArray[np.float64], NDArray[np.float64], str, str | None]
 
 __all__ = ["plot_fits", "plot_mode", "plot_panels", "plot_prism", "plot_prism_sequence", "plot_work_precision",
            "plot_xy"]
@@ -26,13 +40,13 @@ class _Figures:
     switches the user's backend nor registers figures in pyplot's global state."""
 
     @property
-    def cm(self) -> Any:
+    def cm(self) -> ModuleType:
         import matplotlib.cm
 
         return matplotlib.cm
 
     @staticmethod
-    def figure(figsize: tuple[float, float] | None = None) -> Any:
+    def figure(figsize: tuple[float, float] | None = None) -> Figure:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
@@ -40,13 +54,21 @@ class _Figures:
         FigureCanvasAgg(fig)
         return fig
 
-    def subplots(self, nrows: int = 1, ncols: int = 1, figsize: tuple[float, float] | None = None,
-                 **kw: Any) -> tuple[Any, Any]:
+    def subplots(self, figsize: tuple[float, float] | None = None) -> tuple[Figure, Axes]:
+        """A figure with one axes."""
         fig = self.figure(figsize)
-        return fig, fig.subplots(nrows, ncols, **kw)
+        return fig, fig.subplots()
+
+    def grid(self, nrows: int, ncols: int, figsize: tuple[float, float] | None = None, *, sharex: bool = False,
+             width_ratios: Sequence[float] | None = None, height_ratios: Sequence[float] | None = None
+             ) -> tuple[Figure, NDArray[np.object_]]:
+        """A figure with an (nrows, ncols) array of axes."""
+        fig = self.figure(figsize)
+        return fig, fig.subplots(nrows, ncols, squeeze=False, sharex=sharex, width_ratios=width_ratios,
+                                 height_ratios=height_ratios)
 
 
-def energy_cmap() -> Any:
+def energy_cmap() -> Colormap:
     """inferno without its palest end, so that the most energetic members stay visible on a light background."""
     import matplotlib
     from matplotlib.colors import ListedColormap
@@ -58,7 +80,7 @@ def _plt() -> _Figures:
     return _Figures()
 
 
-def _save(fig: Any, path: str | os.PathLike[str], margins: dict[str, float] | None = None) -> Path:
+def _save(fig: Figure, path: str | os.PathLike[str], margins: dict[str, float] | None = None) -> Path:
     """Write the PNG atomically. Without ``margins`` the picture is cropped to its content (the tight bounding
     box, which costs a second layout pass); figures whose layout is fixed give their margins instead (a third to
     a half of a small figure's saving time; measured on the prism's figures)."""
@@ -69,7 +91,7 @@ def _save(fig: Any, path: str | os.PathLike[str], margins: dict[str, float] | No
     return Path(path)
 
 
-def _plain_log_labels(*axes: Any) -> None:
+def _plain_log_labels(*axes: Axis) -> None:
     """Decade labels of a log axis as plain numbers (0.01, 1e+04) instead of mathtext 10⁻²: the first mathtext
     label costs a tenth of a second of parser set-up, a third of a small figure's drawing time."""
     from matplotlib.ticker import FuncFormatter, LogFormatter
@@ -122,7 +144,8 @@ def plot_prism(curve: PrismCurve, folder: str | os.PathLike[str]) -> dict[str, P
     ax.set_title("t-prism: twist and base expansion under uniform compression")
     ax.grid(True, alpha=0.3)
     out["twist"] = _save(fig, folder / "twist.png", dict(left=0.1, right=0.89, bottom=0.12, top=0.92))
-    fig, (ax, axb) = plt.subplots(2, 1, figsize=(6.4, 6.0), sharex=True)
+    fig, grid = plt.grid(2, 1, figsize=(6.4, 6.0), sharex=True)
+    ax, axb = grid[:, 0]
     ax.plot(curve.eps, curve.bar_force, label="bars")
     ax.plot(curve.eps, curve.cross_cable_force, label="cross cables")
     ax.plot(curve.eps, curve.base_cable_force, label="base cables")
@@ -203,7 +226,7 @@ def plot_mode(x: np.ndarray, members: np.ndarray, is_bar: np.ndarray, u: np.ndar
         ax.plot(*X[[a, b]].T, color="0.75", lw=0.8)
         ax.plot(*Y[[a, b]].T, color="k" if is_bar[m] else "C3", lw=2.2 if is_bar[m] else 1.0)
     if three:
-        ax.set_box_aspect(tuple(np.maximum(np.ptp(Y, axis=0), 1e-3 * size)))
+        cast("Axes3D", ax).set_box_aspect(tuple(np.maximum(np.ptp(Y, axis=0), 1e-3 * size)))
     else:
         ax.set_aspect("equal")
     ax.set_title(title + f" (grey: {reference})", fontsize=9)
@@ -215,7 +238,7 @@ def plot_panels(panels: Sequence[Document], path: str | os.PathLike[str], title:
     and optional ``marks`` [(x, label)] (labelled vertical lines), ``xscale``, ``yscale`` ("linear", "log") and
     ``ylim``."""
     plt = _plt()
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.4 * len(panels), 3.8), squeeze=False)
+    fig, axes = plt.grid(1, len(panels), figsize=(4.4 * len(panels), 3.8))
     for ax, p in zip(axes[0], panels, strict=True):
         for x, y, style, label in p["series"]:
             ax.plot(x, y, style, label=label, ms=3)
@@ -237,7 +260,7 @@ def plot_panels(panels: Sequence[Document], path: str | os.PathLike[str], title:
     return _save(fig, path)
 
 
-def _finish(fig: Any, ax: Any, path: str | os.PathLike[str], xlabel: str, ylabel: str, title: str,
+def _finish(fig: Figure, ax: Axes, path: str | os.PathLike[str], xlabel: str, ylabel: str, title: str,
             legend_outside: bool = False) -> Path:
     """Labels, grid and legend of a line plot (beside the axes with ``legend_outside``), then save."""
     ax.set_xlabel(xlabel)
@@ -295,11 +318,11 @@ def plot_work_precision(rows: Sequence[Document], path: str | os.PathLike[str], 
                       ms=4)
     if floor is not None and floor > 0:
         ax.axhline(floor, color="0.4", ls=":", lw=1, label=f"reference floor {floor:.1g}")
-    ax.yaxis.label.set_size(8)
+    ax.yaxis.label.set_fontsize(8)
     return _finish(fig, ax, path, xlabel, ylabel, title, legend_outside=len(groups) > 6)  # many lines: clear of them
 
 
-def _family_styles(groups: Sequence[Any]) -> dict[Any, tuple[str, str]]:
+def _family_styles(groups: Sequence[Value]) -> dict[Value, tuple[str, str]]:
     """(marker, colour) per group: groups named "family: variant" share a marker per family and a colour per
     variant; without families, one colour each."""
     families = list(dict.fromkeys(str(g).split(":")[0] for g in groups))
@@ -321,7 +344,8 @@ def plot_waveplot(times: np.ndarray, eps: np.ndarray, path: str | os.PathLike[st
     """
     plt = _plt()
     idx = np.unique(np.linspace(0, len(times) - 1, n_curves).round().astype(int))
-    fig, (ax, az) = plt.subplots(1, 2, figsize=(10.5, 4.8), gridspec_kw={"width_ratios": [2.3, 1]})
+    fig, grid = plt.grid(1, 2, figsize=(10.5, 4.8), width_ratios=[2.3, 1])
+    ax, az = grid[0]
     shown = np.clip(np.nan_to_num(eps, nan=1.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
     amp = float(np.median(shown.max(axis=1))) if eps.size else 1.0
     off = 0.8 * amp if amp > 0 else 1.0
@@ -385,7 +409,7 @@ def plot_lattice_snapshots(snaps: Sequence[Document], members: np.ndarray, path:
     n = len(snaps)
     x0 = snaps[0]["x"]
     aspect = (np.ptp(x0[:, 1]) + spacing) / (np.ptp(x0[:, 0]) + 2 * spacing)  # of each panel, equal axes
-    fig, axes = plt.subplots(n, 1, figsize=(11, n * (8.6 * aspect + 0.45) + 0.9), squeeze=False, sharex=True)
+    fig, axes = plt.grid(n, 1, figsize=(11, n * (8.6 * aspect + 0.45) + 0.9), sharex=True)
     snaps = [dict(s, fraction=_finite(s["fraction"])) for s in snaps]
     vmax = _top(max(float(np.max(s["fraction"])) for s in snaps) * 100)
     norm = LogNorm(vmin=max(vmax * 1e-4, 1e-6), vmax=vmax)
@@ -416,7 +440,7 @@ def plot_lattice_snapshots(snaps: Sequence[Document], members: np.ndarray, path:
     return _save(fig, path)
 
 
-def _wave_boxes(ax: Any, boxes: Sequence[tuple[float | None, float | None]], spacing: float) -> None:
+def _wave_boxes(ax: Axes, boxes: Sequence[tuple[float | None, float | None]], spacing: float) -> None:
     """Each tracked wave's window (dashed) and its Ê_ccw, written above the panel (clear of the members and
     kept inside the panel's width)."""
     lo, hi = ax.get_xlim()
@@ -461,7 +485,7 @@ def animate_lattice(times: np.ndarray, xs: np.ndarray, fractions: np.ndarray, me
     title = ax.set_title("", fontsize=8, loc="left")
     fig.colorbar(lc, ax=ax, label="energy fraction [%]", shrink=0.8)
 
-    def update(k: int) -> Any:
+    def update(k: int) -> tuple[Artist, ...]:
         i = idx[k]
         x = xs[i][:, :2]
         lc.set_segments(list(np.stack([x[members[:, 0]], x[members[:, 1]]], axis=1)))
@@ -504,7 +528,7 @@ def plot_spectrum(frequency_hz: np.ndarray, kinds: Sequence[str], path: str | os
     return _finish(fig, ax, path, "mode", "frequency [Hz]", title)
 
 
-def plot_frequency_path(fp: Any, path: str | os.PathLike[str], title: str = "") -> Path:
+def plot_frequency_path(fp: FrequencyPath, path: str | os.PathLike[str], title: str = "") -> Path:
     """The lowest frequencies of a static path (a :class:`tensfem.modal.FrequencyPath`): against the load factor,
     and against the path step, with the located limit points and bifurcations marked (where the lowest one
     vanishes)."""
@@ -513,7 +537,7 @@ def plot_frequency_path(fp: Any, path: str | os.PathLike[str], title: str = "") 
     f = fp.frequency_hz
     panels = []
     for x, xlabel in ((fp.load_factor, "load factor λ"), (fp.point, "path step")):
-        lines: list[tuple[Any, Any, str, str | None]] = [(x[plain], f[plain, 0], "k.-", "lowest")]
+        lines: list[Series] = [(x[plain], f[plain, 0], "k.-", "lowest")]
         lines += [(x[plain], f[plain, j], "C0-", "higher" if j == 1 else None) for j in range(1, f.shape[1])]
         if crit.any():
             lines.append((x[crit], fp.nearest_zero_hz[crit], "rx", "limit point / bifurcation"))
@@ -522,7 +546,7 @@ def plot_frequency_path(fp: Any, path: str | os.PathLike[str], title: str = "") 
     return plot_panels(panels, path, title)
 
 
-def _dispersion_axes(ax: Any, d: Any, bands: range, gaps: list[tuple[float, float]]) -> None:
+def _dispersion_axes(ax: Axes, d: Dispersion, bands: range, gaps: list[tuple[float, float]]) -> None:
     for j in bands:
         ax.plot(d.q_norm, d.frequency_hz[:, j], "-", color="C0", lw=1.0)
     for lo, hi in gaps:
@@ -533,7 +557,7 @@ def _dispersion_axes(ax: Any, d: Any, bands: range, gaps: list[tuple[float, floa
     ax.grid(True, axis="y", alpha=0.3)
 
 
-def plot_dispersion(d: Any, path: str | os.PathLike[str], title: str = "") -> Path:
+def plot_dispersion(d: Dispersion, path: str | os.PathLike[str], title: str = "") -> Path:
     """Bands against the distance along the wave-vector path (a :class:`tensfem.bloch.Dispersion`), the named
     points as vertical lines and the complete band gaps shaded. Where one gap spans more than half the range (the
     bars' axial bands far above the rest), the axis is broken there: the bands above it in a small upper panel."""
@@ -544,7 +568,8 @@ def plot_dispersion(d: Any, path: str | os.PathLike[str], title: str = "") -> Pa
     n = f.shape[1]
     if wide is not None and wide[1] - wide[0] > 0.5 * span:
         split = int(np.sum(f.max(axis=0) <= wide[0]))
-        fig, (top, ax) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.2), height_ratios=[1, 3])
+        fig, grid = plt.grid(2, 1, figsize=(6.4, 5.2), sharex=True, height_ratios=[1, 3])
+        top, ax = grid[:, 0]
         _dispersion_axes(top, d, range(split, n), [g for g in gaps if g[0] >= wide[1]])
         _dispersion_axes(ax, d, range(split), [g for g in gaps if g[1] <= wide[0]])
         ax.set_ylim(top=wide[0] + 0.05 * (wide[0] - min(f.min(), 0.0)))
@@ -568,7 +593,7 @@ def plot_gap_sweep(panels: Sequence[tuple[np.ndarray, Sequence[Sequence[tuple[fl
     """Band gaps against a parameter, one panel per (values, gaps per value, x label, panel title): each gap a
     vertical bar from its lower to its upper edge, log-scaled axes."""
     plt = _plt()
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0), squeeze=False)
+    fig, axes = plt.grid(1, len(panels), figsize=(4.6 * len(panels), 4.0))
     for ax, (values, gaps, xlabel, sub) in zip(axes[0], panels, strict=True):
         for v, gs in zip(values, gaps, strict=True):
             for lo, hi in gs:

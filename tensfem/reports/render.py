@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..formats.files import atomic_path
+
+if TYPE_CHECKING:
+    import pyvista as pv
+    from pyvista.plotting._typing import ScalarBarArgs
 
 __all__ = ["render_members"]
 
@@ -36,8 +40,9 @@ def render_members(x: NDArray[np.float64], members: NDArray[np.int64], path: str
     plotter.set_background("#f4f4f4")  # type: ignore[arg-type]
     if scalars is not None:
         mesh.cell_data[scalar_name] = np.asarray(scalars, dtype=np.float64)
-        bar: Any = dict(title=scalar_name, vertical=True, position_x=0.90, position_y=0.08, width=0.035, height=0.70,
-                   title_font_size=16, label_font_size=14, n_labels=5, fmt="%.3g", color="black")
+        bar: ScalarBarArgs = {"title": scalar_name, "vertical": True, "position_x": 0.90, "position_y": 0.08,
+                              "width": 0.035, "height": 0.70, "title_font_size": 16, "label_font_size": 14,
+                              "n_labels": 5, "fmt": "%.3g", "color": "black"}
         plotter.add_mesh(mesh, scalars=scalar_name, cmap=energy_cmap(), line_width=2, log_scale=log_scale,
                          clim=list(clim) if clim is not None else None, scalar_bar_args=bar)
     else:
@@ -87,7 +92,7 @@ def _window(pts: NDArray[np.float64], width: int, width_share: float = 0.84) -> 
     return width, int(np.clip(h, 360, 900))
 
 
-def _frame(plotter: Any, pts: NDArray[np.float64], width_share: float = 0.84, margin: float = 1.06) -> None:
+def _frame(plotter: pv.Plotter, pts: NDArray[np.float64], width_share: float = 0.84, margin: float = 1.06) -> None:
     """Parallel projection along :func:`_view`, scaled so that the points fill ``width_share`` of the picture's
     width or its height, whichever binds."""
     centre, view, cam_up, (half_w, half_h, size) = _view(pts)
