@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import math
 import os
@@ -10,7 +11,8 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from types import FrameType
+from typing import TYPE_CHECKING
 
 from .builders.chain import PAPER_DISC_MASS_KG
 from .documents import Document, Value
@@ -19,6 +21,7 @@ from .errors import TensfemError, ValidationError
 if TYPE_CHECKING:
     from .scene.kinds import AnalysisKind
     from .scene.model import Scene
+    from .verification import Case
 
 log = logging.getLogger("tensfem")
 
@@ -415,7 +418,7 @@ def _cmd_verify(a: argparse.Namespace) -> tuple[str, int]:
     with claimed(a.out, fresh=False), task("verify", n, "cases") as bar:
         done = [0]
 
-        def tick(c: Any) -> None:
+        def tick(c: Case) -> None:
             bar.update_to(done[0], c.name)
             done[0] += 1
 
@@ -485,12 +488,10 @@ def _claim(out: Path) -> None:
                               f"cannot create {out}: {top} is not writable")
 
 
-def _quiet_numerics(verbose: int) -> Any:
+def _quiet_numerics(verbose: int) -> contextlib.AbstractContextManager[object]:
     """numpy's overflow, invalid-value and division warnings off (unless -v): every solver checks its values for
     finiteness and stops with a message saying where and why; the warning printed beside that message would be a
     second, less clear report of the same fault (e.g. ``two-string --u-max 1e308``)."""
-    import contextlib
-
     import numpy as np
 
     return contextlib.nullcontext() if verbose else np.errstate(over="ignore", invalid="ignore", divide="ignore")
@@ -541,7 +542,7 @@ def _terminate_as_interrupt() -> None:
     import signal
     import threading
 
-    def stop(signum: int, frame: Any) -> None:
+    def stop(signum: int, frame: FrameType | None) -> None:
         raise KeyboardInterrupt
 
     if threading.current_thread() is threading.main_thread():

@@ -1,6 +1,8 @@
 """The shape rules the code keeps: no function or method above cyclomatic complexity 15, layers that import downwards
-only (import-linter), and docs that name every scene key."""
+only (import-linter), ``typing.Any`` only at the document boundary, and docs that name every scene key."""
 
+import ast
+import re
 import shutil
 import subprocess
 import sys
@@ -29,6 +31,43 @@ def test_no_function_or_method_above_complexity_15():
                 if block.complexity > 15:
                     worst.append(f"{path.relative_to(ROOT)}:{block.lineno} {block.name} ({block.complexity})")
     assert not worst, worst
+
+
+#: where ``typing.Any`` may appear: the scene package (it reads the TOML) and the module naming a document's values
+ANY_ALLOWED = ("tensfem/scene/", "tensfem/documents.py")
+
+
+def _uses_of_any(source: str) -> list[int]:
+    """The lines where ``Any`` is named: as a name, as ``typing.Any``, or inside a string annotation."""
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Name) and node.id == "Any":
+            lines.append(node.lineno)
+        elif isinstance(node, ast.Attribute) and node.attr == "Any":
+            lines.append(node.lineno)
+        elif isinstance(node, ast.alias) and node.name == "Any":
+            lines.append(node.lineno)
+        elif (isinstance(node, ast.Constant) and isinstance(node.value, str) and len(node.value) < 200
+              and re.search(r"(\[|^|, |\| )Any(\]|$|,| \|)", node.value)):  # a string annotation
+            lines.append(node.lineno)
+    return sorted(lines)
+
+
+def test_any_only_at_the_document_boundary():
+    found = []
+    for path in sorted((ROOT / "tensfem").rglob("*.py")):
+        rel = path.relative_to(ROOT).as_posix()
+        if rel.startswith(ANY_ALLOWED):
+            continue
+        found += [f"{rel}:{line}" for line in _uses_of_any(path.read_text(encoding="utf-8"))]
+    assert not found, found
+
+
+def test_the_any_search_finds_each_spelling():
+    """The rule above would pass vacuously if the search missed a spelling."""
+    src = ("from typing import Any\nimport typing\nx: Any = 1\ny: typing.Any = 2\n"
+           "def f(a: 'dict[str, Any]') -> None: ...\nz = 'Anything goes'\n")
+    assert _uses_of_any(src) == [1, 3, 4, 5]
 
 
 def test_the_complexity_walk_sees_methods_and_closures():

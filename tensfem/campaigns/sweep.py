@@ -25,11 +25,11 @@ import math
 import os
 import re
 import tempfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +37,9 @@ from ..documents import Document, Value
 from ..errors import ValidationError
 from ..formats.files import claimed, write_csv, write_json
 from ..formats.store import Store
+
+if TYPE_CHECKING:
+    from distributed import Client, LocalCluster
 from ..progress import task
 from ..reports.markdown import axis_label
 from ..runs.extras import require
@@ -47,7 +50,7 @@ __all__ = ["Cluster", "Variant", "content_key", "parse_settings", "run_sweep"]
 log = logging.getLogger(__name__)
 
 
-def _value(text: str) -> Any:
+def _value(text: str) -> bool | int | float | str:
     t = text.strip()
     if t.lower() in ("true", "false"):
         return t.lower() == "true"
@@ -83,7 +86,7 @@ def parse_settings(items: Sequence[str]) -> list[tuple[str, str, list[Value]]]:
         raise ValidationError("--set", f"the product has {n} variants, above the {MAX_VARIANTS} one sweep takes; "
                                        "split it into several sweeps")
     for section, key, values in out:
-        seen: set[tuple[str, Any]] = set()
+        seen: set[tuple[str, Hashable]] = set()
         for v in values:
             if _identity(v) in seen:
                 raise ValidationError("--set", f"{section}.{key} lists {v!r} twice (two rows of one run)")
@@ -91,7 +94,7 @@ def parse_settings(items: Sequence[str]) -> list[tuple[str, str, list[Value]]]:
     return out
 
 
-def _identity(v: Any) -> tuple[str, Any]:
+def _identity(v: Value) -> tuple[str, Hashable]:
     """What makes two swept values one (1 and 1.0 are one value; True is not 1)."""
     if isinstance(v, (int, float)) and not isinstance(v, bool):
         return ("number", float(v))
@@ -107,7 +110,7 @@ def _table(d: Document, path: str) -> Document:
     return d
 
 
-def _slug(v: Any) -> str:
+def _slug(v: Value) -> str:
     return re.sub(r"[^A-Za-z0-9.+-]", "_", str(v)).replace(".", "p")
 
 
@@ -207,7 +210,7 @@ class Cluster:
     processes: bool = True
 
 
-def _client(cl: Cluster) -> tuple[Any, Any, float | None]:
+def _client(cl: Cluster) -> tuple[Client, LocalCluster | None, float | None]:
     from dask.utils import parse_bytes
     from distributed import Client, LocalCluster
 
@@ -223,7 +226,7 @@ def _client(cl: Cluster) -> tuple[Any, Any, float | None]:
     except ValueError:
         raise ValidationError("--memory-limit", f"cannot read {cl.memory_limit!r} as a size; give e.g. 4GB or "
                                                 "500MB") from None
-    kw: Document = {"memory_limit": limit} if limit else {}
+    kw: dict[str, float] = {"memory_limit": limit} if limit else {}
     cluster = LocalCluster(n_workers=cl.n_workers, threads_per_worker=cl.threads_per_worker, processes=cl.processes,
                            dashboard_address=None, silence_logs=logging.INFO if verbose else logging.ERROR,
                            resources={"memory": float(limit)} if limit else None, **kw)

@@ -6,7 +6,6 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -169,7 +168,8 @@ def _convergence_csv(path: Path, rows: Sequence[WorkPrecisionRow]) -> None:
                       "|E - E0|/|E0|; wall in s")
 
 
-def _convergence_summary(cases: Sequence[Any], fits: Mapping[str, Mapping[str, OrderFit | None]]) -> Document:
+def _convergence_summary(cases: Sequence[WorkPrecisionCase], fits: Mapping[str, Mapping[str, OrderFit | None]]
+                         ) -> Document:
     """The fitted orders (the smooth case's, and every case's with its fit), floors, references, environment."""
     return {"orders": {m: f.order for m, f in fits["smooth"].items() if f},
             "orders_by_case": {tag: {m: (vars(f) if f else None) for m, f in fs.items()} for tag, fs in fits.items()},

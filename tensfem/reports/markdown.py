@@ -7,7 +7,6 @@ import os
 import platform
 from collections.abc import Mapping, Sequence
 from importlib import metadata
-from typing import Any
 
 from ..documents import Value
 
@@ -20,8 +19,8 @@ def format_keys(summary: Mapping[str, Value], keys: Sequence[str]) -> str:
                      for k in keys if k in summary)
 
 
-def md_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], floatfmt: str = ".4g") -> str:
-    def cell(v: Any) -> str:
+def md_table(headers: Sequence[str], rows: Sequence[Sequence[object]], floatfmt: str = ".4g") -> str:
+    def cell(v: object) -> str:
         if isinstance(v, float):
             return format(v, floatfmt)
         return str(v)

@@ -10,7 +10,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 
@@ -248,16 +248,25 @@ def write_fit_report(x: np.ndarray, y: np.ndarray, xname: str, yname: str, windo
           md_table(["window", c_head, "n", "samples", "rms residual"],
                    [[f"[{f.eps_lo:g}, {f.eps_hi:g}]", f.c, f.n, f.n_samples, f.rms_residual] for f in loglog])]
     if plots_enabled:
-        md += _fit_plots(x, y, fits, out, source, dict(xlabel=axis_label(xname, x_unit),
-                                                        ylabel=axis_label(yname, y_unit), c_unit=c_unit,
-                                                        sample_label=yname))
+        md += _fit_plots(x, y, fits, out, source, _FitLabels(xlabel=axis_label(xname, x_unit),
+                                                              ylabel=axis_label(yname, y_unit), c_unit=c_unit,
+                                                              sample_label=yname))
     md.append(footer())
     write_text(out / "report.md", "\n".join(md))
     return summary
 
 
-def _fit_plots(x: np.ndarray, y: np.ndarray, fits: Sequence[Any], out: Path, source: str, labels: Document
-               ) -> list[str]:
+class _FitLabels(TypedDict):
+    """The labels of a fit report's figures (:func:`~tensfem.reports.plots.plot_fits`'s keywords)."""
+
+    xlabel: str
+    ylabel: str
+    c_unit: str
+    sample_label: str
+
+
+def _fit_plots(x: np.ndarray, y: np.ndarray, fits: Sequence[PowerLawFit], out: Path, source: str,
+               labels: _FitLabels) -> list[str]:
     """The fitted windows over the samples, linear and log–log axes; the report's lines that show them."""
     name = Path(source).name
     a = plots.plot_fits(x, y, fits, out / "fits.png", title=f"{name}: power-law fits (least squares)", **labels)

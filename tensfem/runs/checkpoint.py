@@ -13,7 +13,7 @@ import re
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from ..dynamics.simulate import ENERGY_COLUMNS, Observer
 from ..errors import ValidationError
 from ..formats.files import atomic_path
 from ..scene.model import Scene
+
+if TYPE_CHECKING:
+    from numpy.lib.npyio import NpzFile
 
 __all__ = ["Checkpoints"]
 
@@ -79,7 +82,7 @@ class Checkpoints:
             raise ValidationError("--resume", f"{self.path} is damaged and cannot be resumed from "
                                               f"({type(exc).__name__}: {exc}); rerun without --resume") from None
 
-    def _validated(self, z: Any) -> tuple[Checkpoint, list[tuple[float, str]]]:
+    def _validated(self, z: NpzFile) -> tuple[Checkpoint, list[tuple[float, str]]]:
         self._check_header(z)
         fields = [str(f) for f in z["fields"]]
         state = State(float(z["t"]), z["x"], z["v"], z["a"] if bool(z["has_a"]) else None, int(z["n_force"]),
@@ -99,7 +102,7 @@ class Checkpoints:
         self._check_frames(frames, ck)
         return ck, frames
 
-    def _check_header(self, z: Any) -> None:
+    def _check_header(self, z: NpzFile) -> None:
         """Format, digest, scene (and structure file) and tensfem version of a checkpoint."""
         from .. import __version__
 

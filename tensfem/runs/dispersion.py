@@ -7,7 +7,6 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -19,6 +18,7 @@ from ..formats.files import write_csv, write_json, write_text
 from ..reports.markdown import environment, footer, md_table
 from ..scene.compose import Composed
 from ..scene.kinds import RunRequest, SceneResult
+from ..scene.model import Scene
 from .modal import member_masses
 
 __all__ = ["describe", "run", "scene_cell", "solve_scene"]
@@ -160,7 +160,7 @@ def run(req: RunRequest) -> SceneResult:
     return SceneResult(req.scene, "dispersion", summary, dispersion=d, out=req.out)
 
 
-def describe(scene: Any, s: Mapping[str, Value]) -> str:
+def describe(scene: Scene, s: Mapping[str, Value]) -> str:
     """The CLI's line about a finished dispersion run."""
     gaps = ", ".join(f"{lo:.4g}–{hi:.4g}" for lo, hi in s["band_gaps_hz"]) or "none"
     return f"{s['message']}; band gaps [Hz]: {gaps}"

@@ -9,7 +9,7 @@ import warnings
 from collections.abc import Callable, Mapping
 from contextlib import nullcontext
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +26,11 @@ from ..scene.kinds import RunRequest, SceneResult
 from ..scene.model import Scene
 from .checkpoint import Checkpoints
 from .extras import require
+
+if TYPE_CHECKING:
+    from ..analysis.chainwave import ChainWaveAnalysis
+    from ..dynamics import TrussModel
+    from ..laws import MemberLaw
 
 __all__ = ["check_extras", "describe", "estimate", "run", "run_dynamic", "solve_scene"]
 
@@ -176,7 +181,7 @@ def _chain(c: Composed, traj: Trajectory, out: Path, painter: Painter | None) ->
 
     ctx = chain_context(c)
     wave = chain_results(ctx, traj)
-    alts: list[tuple[Mapping[str, Value], Any, Any, Trajectory]] = []
+    alts: list[tuple[Mapping[str, Value], MemberLaw, ChainWaveAnalysis, Trajectory]] = []
     name = ctx.law_name
     table: Mapping[str, Value] = c.scene.laws[name] if name else {"type": ctx.law.type_name}
     for alt in table.get("compare", ()):
@@ -193,7 +198,7 @@ def _chain(c: Composed, traj: Trajectory, out: Path, painter: Painter | None) ->
     return summary, md
 
 
-def _lattice(c: Composed, model: Any, traj: Trajectory, out: Path, painter: Painter | None
+def _lattice(c: Composed, model: TrussModel, traj: Trajectory, out: Path, painter: Painter | None
              ) -> tuple[Document, list[str]]:
     from ..reports.lattice import lattice_results
 

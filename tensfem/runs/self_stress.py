@@ -6,7 +6,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,7 +80,7 @@ def _stability(s: Structure, an: EquilibriumAnalysis, own: tuple[float, float] |
 
 
 def _summary(scene: Scene, s: Structure, an: EquilibriumAnalysis, source: str, st: PrestressStability | None,
-             residual: float, feasible: Any) -> Document:
+             residual: float, feasible: FeasibleStress) -> Document:
     lhs, rhs = an.maxwell_calladine()
     sv = np.sort(an.singular_values)
     return {
@@ -116,7 +115,8 @@ def _super(ps: Structure, st: PrestressStability | None) -> Document:
             "member_directions_conic_free": sup.conic_free}
 
 
-def _vtu(out: Path, s: Structure, an: EquilibriumAnalysis, feasible: Any, st: PrestressStability | None) -> Path:
+def _vtu(out: Path, s: Structure, an: EquilibriumAnalysis, feasible: FeasibleStress, st: PrestressStability | None
+         ) -> Path:
     pd = {f"mechanism_{k + 1}": _full(an, an.mechanisms[:, k], s) for k in range(min(an.n_mechanisms, MAX_MODES))}
     cd = {f"self_stress_{k + 1}": an.self_stress[:, k] for k in range(min(an.n_self_stress, MAX_MODES))}
     cd["feasible_self_stress"] = feasible.t

@@ -10,7 +10,7 @@ Two kinds of error are measured, both **relative** to the largest |force| on the
 from __future__ import annotations
 
 import time
-from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 
@@ -22,7 +22,8 @@ from .cases import trace_two_string
 __all__ = ["statics_work_precision"]
 
 
-def _curve_error(u: np.ndarray, f: np.ndarray, exact: Any, u_max: float, f_max: float) -> float:
+def _curve_error(u: np.ndarray, f: np.ndarray, exact: Callable[[np.ndarray], np.ndarray], u_max: float,
+                 f_max: float) -> float:
     grid = np.linspace(0, u_max, 4001)
     return float(np.max(np.abs(np.interp(grid, u, f) - exact(grid))) / f_max)
 
