@@ -30,38 +30,31 @@ LAW_LINEAR, LAW_CABLE = 0, 1
 _EPS = float(np.finfo(float).eps)
 
 
-@intrinsic
-def _call(typingctx, address, pointers):  # pragma: no cover - compiled
-    """Call the C function at ``address`` (an integer) with the pointers of the tuple ``pointers`` (integers), as
-    Fortran LAPACK is called: every argument by reference, no result. The address is an argument, not a constant,
-    so the functions that call it can be cached across processes."""
-    if not isinstance(pointers, types.UniTuple):
-        return None
+def _caller(returns_double):
+    """A numba intrinsic that calls the C function at ``address`` (an integer) with the pointers of the tuple
+    ``pointers`` (integers), as Fortran LAPACK and BLAS are called: every argument by reference; no result, or a
+    double (BLAS ``ddot``). The address is an argument, not a constant, so the functions that call it can be cached
+    across processes."""
+    result = ir.DoubleType() if returns_double else ir.VoidType()
 
-    def codegen(context, builder, signature, args):
-        ptr = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [ptr] * pointers.count)
-        fn = builder.inttoptr(args[0], fnty.as_pointer())
-        builder.call(fn, [builder.inttoptr(builder.extract_value(args[1], i), ptr) for i in range(pointers.count)])
-        return context.get_dummy_value()
+    @intrinsic
+    def call(typingctx, address, pointers):  # pragma: no cover - compiled
+        if not isinstance(pointers, types.UniTuple):
+            return None
 
-    return types.void(address, pointers), codegen
+        def codegen(context, builder, signature, args):
+            ptr = ir.IntType(8).as_pointer()
+            fn = builder.inttoptr(args[0], ir.FunctionType(result, [ptr] * pointers.count).as_pointer())
+            out = builder.call(fn, [builder.inttoptr(builder.extract_value(args[1], i), ptr)
+                                    for i in range(pointers.count)])
+            return out if returns_double else context.get_dummy_value()
+
+        return (types.float64 if returns_double else types.void)(address, pointers), codegen
+
+    return call
 
 
-@intrinsic
-def _call_double(typingctx, address, pointers):  # pragma: no cover - compiled
-    """As :func:`_call`, for a function that returns a double (BLAS ``ddot``)."""
-    if not isinstance(pointers, types.UniTuple):
-        return None
-
-    def codegen(context, builder, signature, args):
-        ptr = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.DoubleType(), [ptr] * pointers.count)
-        fn = builder.inttoptr(args[0], fnty.as_pointer())
-        return builder.call(fn, [builder.inttoptr(builder.extract_value(args[1], i), ptr)
-                                 for i in range(pointers.count)])
-
-    return types.float64(address, pointers), codegen
+_call, _call_double = _caller(False), _caller(True)
 
 
 @numba.njit(cache=True)
