@@ -25,7 +25,7 @@ import scipy.optimize
 from numpy.typing import NDArray
 
 from ..assembly import MemberState
-from ..crossing import crossed
+from ..crossing import CableSlackLevel, DisplacementLevel, MemberForceLevel, crossed, named
 from ..errors import ValidationError
 from .integrators import State
 from .model import TrussModel
@@ -56,28 +56,15 @@ class DynamicEvent(Protocol):
     def check(self, model: TrussModel) -> None: ...
 
 
-def _named(event: object, name: str) -> None:
-    """Give a frozen event its default name when none was given."""
-    if not getattr(event, "name"):  # noqa: B009 - the dataclasses below declare it
-        object.__setattr__(event, "name", name)
-
-
 def _index(value: int, n: int, field_name: str) -> None:
     if not isinstance(value, (int, np.integer)) or not 0 <= value < n:
         raise ValidationError(field_name, f"must be an index 0..{n - 1}, got {value!r}")
 
 
-@dataclass(frozen=True)
-class MemberForceReaches:
-    needs_members: ClassVar[bool] = True
-    member: int
-    force: float
-    terminal: bool = False
-    direction: int = 0
-    name: str = ""
+class MemberForceReaches(MemberForceLevel):
+    """The axial force of ``member`` reaches ``force`` [N]."""
 
-    def __post_init__(self) -> None:
-        _named(self, f"member {self.member} force = {self.force:g} N")
+    needs_members: ClassVar[bool] = True
 
     def check(self, model: TrussModel) -> None:
         _index(self.member, model.structure.n_members, "MemberForceReaches.member")
@@ -87,17 +74,10 @@ class MemberForceReaches:
         return float(st.force[self.member] - self.force)
 
 
-@dataclass(frozen=True)
-class CableSlack:
-    needs_members: ClassVar[bool] = True
-    member: int
-    terminal: bool = False
-    direction: int = -1
-    name: str = ""
+class CableSlack(CableSlackLevel):
+    """Member ``member`` goes slack (``direction`` −1, the default), taut (+1) or either (0)."""
 
-    def __post_init__(self) -> None:
-        what = "slack" if self.direction < 0 else "taut" if self.direction > 0 else "slack or taut"
-        _named(self, f"cable {self.member} {what}")
+    needs_members: ClassVar[bool] = True
 
     def check(self, model: TrussModel) -> None:
         _index(self.member, model.structure.n_members, "CableSlack.member")
@@ -111,17 +91,8 @@ class CableSlack:
         return float(st.stretch[self.member])
 
 
-@dataclass(frozen=True)
-class NodeDisplacementReaches:
-    node: int
-    axis: int
-    displacement: float
-    terminal: bool = False
-    direction: int = 0
-    name: str = ""
-
-    def __post_init__(self) -> None:
-        _named(self, f"node {self.node} u{'xyz'[self.axis]} = {self.displacement:g} m")
+class NodeDisplacementReaches(DisplacementLevel):
+    """The displacement of ``node`` along ``axis`` reaches ``displacement`` [m]."""
 
     def check(self, model: TrussModel) -> None:
         _index(self.node, model.structure.n_nodes, "NodeDisplacementReaches.node")
@@ -140,7 +111,7 @@ class KineticEnergyBelow:
     name: str = ""
 
     def __post_init__(self) -> None:
-        _named(self, f"kinetic energy below {self.level:g} J")
+        named(self, f"kinetic energy below {self.level:g} J")
 
     def check(self, model: TrussModel) -> None:
         if not self.level > 0:

@@ -89,36 +89,16 @@ class PathEvent:
     x: NDArray[np.float64] | None = field(default=None, repr=False, compare=False)
 
 
-@dataclass(frozen=True)
-class CableSlack:
-    """Member ``member`` goes slack: its stretch l − l̄ falls through 0."""
-
-    member: int
-    terminal: bool = False
-    direction: int = -1
-    name: str = ""
-
-    def __post_init__(self) -> None:
-        if not self.name:
-            object.__setattr__(self, "name", f"cable {self.member} slack")
+class CableSlack(crossing.CableSlackLevel):
+    """Member ``member`` goes slack (``direction`` −1, the default), taut (+1) or either (0): its stretch l − l̄
+    crosses 0."""
 
     def value(self, point: PathPoint) -> float:
         return float(point.stretch[self.member])
 
 
-@dataclass(frozen=True)
-class MemberForceReaches:
+class MemberForceReaches(crossing.MemberForceLevel):
     """The axial force of ``member`` reaches ``force`` [N]."""
-
-    member: int
-    force: float
-    terminal: bool = False
-    direction: int = 0
-    name: str = ""
-
-    def __post_init__(self) -> None:
-        if not self.name:
-            object.__setattr__(self, "name", f"member {self.member} force {self.force:g} N")
 
     def value(self, point: PathPoint) -> float:
         return float(point.member_force[self.member] - self.force)
@@ -137,27 +117,14 @@ class ReactionReaches:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nodes", tuple(int(n) for n in np.atleast_1d(self.nodes)))
-        if not self.name:
-            object.__setattr__(self, "name", f"reaction {'xyz'[self.axis]} = {self.force:g} N")
+        crossing.named(self, f"reaction {'xyz'[self.axis]} = {self.force:g} N")
 
     def value(self, point: PathPoint) -> float:
         return float(point.reactions[list(self.nodes), self.axis].sum() - self.force)
 
 
-@dataclass(frozen=True)
-class DisplacementReaches:
+class DisplacementReaches(crossing.DisplacementLevel):
     """The displacement of ``node`` along ``axis`` reaches ``displacement`` [m]."""
-
-    node: int
-    axis: int
-    displacement: float
-    terminal: bool = False
-    direction: int = 0
-    name: str = ""
-
-    def __post_init__(self) -> None:
-        if not self.name:
-            object.__setattr__(self, "name", f"node {self.node} u{'xyz'[self.axis]} = {self.displacement:g} m")
 
     def value(self, point: PathPoint) -> float:
         return float(point.displacement[self.node, self.axis] - self.displacement)
@@ -173,8 +140,7 @@ class LoadFactorReaches:
     name: str = ""
 
     def __post_init__(self) -> None:
-        if not self.name:
-            object.__setattr__(self, "name", f"load factor {self.load_factor:g}")
+        crossing.named(self, f"load factor {self.load_factor:g}")
 
     def value(self, point: PathPoint) -> float:
         return point.load_factor - self.load_factor
