@@ -2,7 +2,7 @@
 
 Module-level functions, so that numba's on-disk cache works (closures are recompiled in every process). The member
 laws are dispatched on their code (:mod:`tensfem.laws`: 0 linear, 1 cable, 2 tabulated, 3 yielding cable,
-6 buckling bar, 7 yielding bar; the stepper marks clustered segments 4, whose forces ``cluster_forces`` computes,
+6 buckling bar, 7 yielding bar; the stepper marks clustered segments 4, whose forces ``given_force`` computes,
 and the segments over pulleys with friction 8, whose lengths and forces it computes itself and hands over) with
 their parameters passed as arrays; every law is evaluated with the operations, in the order, of its numpy
 implementation, so the fused path reproduces the numpy path bit for bit.
@@ -181,13 +181,13 @@ def law_forces(x, members, code, tab, yl, bk, k, rest, lid, prm, breaks, pc, pla
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def cluster_forces(x, members, k, rest, cl_members, cl_ptr, cl_share, cl_cable, t, ll):  # pragma: no cover - jitted
-    """Lengths and axial forces of the clustered cables' segments (docs/physics.md §15): cluster c holds the
-    members ``cl_members[cl_ptr[c]:cl_ptr[c + 1]]`` in path order; each segment takes the share l̄_s/l̄_c
-    (``cl_share``, computed once by the stepper with numpy's operations) of the cluster's elongation
-    Σ (l_s − l̄_s), summed in path order from zero as numpy's ``bincount`` sums it
-    (:meth:`tensfem.clusters.ClusterMap.pool`); then its law: a cable's k s where s ≥ 0 (``cl_cable``), else k s."""
-    dynamic = cl_share.shape[0] == 0  # actuated clusters: each segment's share from the rest lengths of now
+def cluster_sums(x, members, rest, cl_members, cl_ptr, cl_share, cl_dynamic, cl_sums, ll):  # pragma: no cover
+    """The lengths of the clustered cables' segments into ``ll``, and each cluster's elongation Σ (l_s − l̄_s) into
+    ``cl_sums`` (docs/physics.md §15): cluster c holds the members ``cl_members[cl_ptr[c]:cl_ptr[c + 1]]`` in path
+    order, summed in that order from zero as numpy's ``bincount`` sums them (:meth:`tensfem.clusters.ClusterMap.pool`).
+    Where an actuator moves a cluster (``cl_dynamic``), each segment's share l̄_s/l̄_c of the rest lengths of now
+    into ``cl_share`` (otherwise the stepper's, computed once with numpy's operations). Each segment's force, its
+    share of the elongation through its law, is :func:`given_force`'s, in the member pass."""
     for c in range(cl_ptr.shape[0] - 1):
         stretch = 0.0
         total = 0.0
@@ -197,11 +197,25 @@ def cluster_forces(x, members, k, rest, cl_members, cl_ptr, cl_share, cl_cable, 
             ll[m] = lm
             stretch += lm - rest[m]
             total += rest[m]
-        taut_only = cl_cable[c]
-        for q in range(cl_ptr[c], cl_ptr[c + 1]):
-            m = cl_members[q]
-            sm = (rest[m] / total if dynamic else cl_share[q]) * stretch
-            t[m] = 0.0 if (taut_only and sm < 0.0) else k[m] * sm
+        cl_sums[c] = stretch
+        if cl_dynamic:
+            for q in range(cl_ptr[c], cl_ptr[c + 1]):
+                m = cl_members[q]
+                cl_share[m] = rest[m] / total
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def given_force(m, ll, t, k, cl_share, cl_cable, cl_owner, cl_sums):  # pragma: no cover - jitted
+    """The length and axial force of a member whose force the member pass does not compute itself: a clustered
+    segment's share l̄_s/l̄_c (``cl_share``, by member) of its cluster's elongation (``cl_sums``) through its law,
+    a cable's k s where s ≥ 0 (``cl_cable``), else k s; any other's (a law's special pass, a pulley's) as stored in
+    ``ll`` and ``t``. The cable's zero is a factor, as in :func:`member_forces` (a branch there made the clustered
+    strip's member pass several times slower)."""
+    c = cl_owner[m]
+    if c < 0:
+        return ll[m], t[m]
+    sm = cl_share[m] * cl_sums[c]
+    return ll[m], (k[m] * sm) * ((~cl_cable[c]) | (sm >= 0.0))
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
@@ -279,7 +293,7 @@ def drift_flat(x, v, c):  # pragma: no cover - jitted
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr,
-                  cl_share, cl_cable, plastic):  # pragma: no cover - jitted
+                  cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic):  # pragma: no cover - jitted
     """f += the internal nodal forces (f is zero on entry: the pass that consumes it clears it).
 
     A cable's force is k s times the 0/1 of "a bar, or not slack" rather than a branch: as a wave passes, cables go
@@ -289,7 +303,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid
     if special:
         law_forces(x, members, code, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     if cl_ptr.shape[0] > 1:  # clustered segments: code CLUSTERED, their lengths and forces stored here
-        cluster_forces(x, members, k, rest, cl_members, cl_ptr, cl_share, cl_cable, t, ll)
+        cluster_sums(x, members, rest, cl_members, cl_ptr, cl_share, cl_dynamic, cl_sums, ll)
     dim = x.shape[1]
     if dim == 2:  # the lattice case, written out (same operation order as the general loop)
         for m in range(members.shape[0]):
@@ -302,7 +316,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid
                 s = lm - rest[m]
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             else:
-                lm, tm = ll[m], t[m]
+                lm, tm = given_force(m, ll, t, k, cl_share, cl_cable, cl_owner, cl_sums)
             w0 = tm * (d0 / lm)
             w1 = tm * (d1 / lm)
             f[j, 0] += w0
@@ -321,7 +335,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid
                 s = lm - rest[m]
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             else:
-                lm, tm = ll[m], t[m]
+                lm, tm = given_force(m, ll, t, k, cl_share, cl_cable, cl_owner, cl_sums)
             w0 = tm * (d0 / lm)
             w1 = tm * (d1 / lm)
             w2 = tm * (d2 / lm)
@@ -340,7 +354,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid
                 s = lm - rest[m]
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             else:
-                lm, tm = ll[m], t[m]
+                lm, tm = given_force(m, ll, t, k, cl_share, cl_cable, cl_owner, cl_sums)
             for d in range(dim):
                 w = tm * ((x[j, d] - x[i, d]) / lm)
                 f[j, d] += w
@@ -758,8 +772,8 @@ def at_time(timed, f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea, am,
                aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t, ll, k, rest,
-               special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic,
-               tcur):  # pragma: no cover - jitted
+               special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums,
+               cl_dynamic, plastic, tcur):  # pragma: no cover - jitted
     """∂E/∂t at time ``tcur``: the load histories', the motions' drivers' and the actuators' power, in the numpy
     path's order (``TrussModel.drive_rate``). The motions' f_int is a member pass into ``mf``, with the actuated
     rest lengths of time ``tcur`` and on a copy of the law state: like the numpy path's trial state, the pass
@@ -771,7 +785,7 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
         mf[:] = 0.0
         trial = plastic.copy() if special else plastic
         member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members,
-                      cl_ptr, cl_share, cl_cable, trial)
+                      cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, trial)
         g = motion_rate(g, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, tcur)
     if act:
         if cl_ptr.shape[0] > 1:  # t and ll are scratch here: the clusters' shares of stretch and length
@@ -781,12 +795,12 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
-def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid,
-        prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic, track, peak, f_ext, inv_m, free, stage,
-        has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc, ground, gp, gn, gk,
-        friction, mu, reg, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere, sk_radius, timed, t0, x_ref,
-        fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, driven, act, am, aptr, akind, aprm, atptr, at, av,
-        rest0, ea, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, X0, mf):  # pragma: no cover - jitted
+def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm,
+        breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, track, peak,
+        f_ext, inv_m, free, stage, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc,
+        ground, gp, gn, gk, friction, mu, reg, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere, sk_radius,
+        timed, t0, x_ref, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, driven, act, am, aptr, akind, aprm,
+        atptr, at, av, rest0, ea, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, X0, mf):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]
@@ -797,7 +811,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     g0 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea,
                     am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t,
                     ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable,
-                    plastic, tcur)  # ∂E/∂t of the drives (0 without any)
+                    cl_owner, cl_sums, cl_dynamic, plastic, tcur)  # ∂E/∂t of the drives (0 without any)
     for _ in range(n_steps):
         ts = tcur  # the time of the coming kick: the drifts so far advance it
         if stage & 1:  # half a velocity stage before the symplectic step (docs/physics.md §13); the stage that ended
@@ -820,7 +834,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                 at_time(timed, f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, rest, k, rest0, ea,
                         am, aptr, akind, aprm, atptr, at, av, ts)
                 member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc,
-                              cl_members, cl_ptr, cl_share, cl_cable, plastic)
+                              cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic)
                 contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere,
                                sk_radius)
                 n_eval += 1
@@ -844,7 +858,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
         g1 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0,
                         ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v,
                         mf, t, ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share,
-                        cl_cable, plastic, tcur)
+                        cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, tcur)
         driven = driven + 0.5 * h * (g0 + g1)
         g0 = g1
         if track:  # strains from the structure's own rest lengths, as the numpy path measures them
@@ -961,9 +975,8 @@ def drift_parallel(x, v, c):  # pragma: no cover - jitted
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # serial: its passes are the parallel ones
 def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, bk,
-                 lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, plastic, track, peak, f_ext, inv_m, free,
-                 bounds,
-                 mptr, mlist):  # pragma: no cover - jitted
+                 lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic,
+                 track, peak, f_ext, inv_m, free, bounds, mptr, mlist):  # pragma: no cover - jitted
     # (no clusters here: make_stepper runs a model with clusters on the serial kernel)
     n_eval = 0
     valid = a_valid

@@ -333,27 +333,35 @@ def _striker_arrays(model: TrussModel) -> KernelArgs:
             np.array([sk.radius for sk in sks], dtype=np.float64))
 
 
-#: the kernel's code of a clustered segment (its length and force come from ``cluster_forces``)
+#: the kernel's code of a clustered segment (its length and force come from ``given_force``)
 CLUSTERED = 4
 
 
 def _cluster_arrays(s: Structure, code: NDArray[np.int64], actuated: NDArray[np.int64]
                     ) -> tuple[NDArray[np.int64], KernelArgs]:
     """The member codes with clustered segments marked CLUSTERED, and the clusters for the kernel: their members
-    in path order, the offsets of each cluster (CSR), each segment's share l̄_s/l̄_c (the operation
-    :meth:`~tensfem.clusters.ClusterMap.pool` does; empty when an actuator moves a clustered segment: the kernel
-    then computes the shares of the rest lengths of each moment) and whether each cluster's law is a cable's (else
-    linear). Clusters with friction are not pooled: their segments' forces come from :class:`_Pulleys`."""
+    in path order, the offsets of each cluster (CSR), each member's share l̄_s/l̄_c of its cluster (the operation
+    :meth:`~tensfem.clusters.ClusterMap.pool` does; where an actuator moves a clustered segment the kernel computes
+    the shares of the rest lengths of each moment there instead, and the last entry says so), whether each
+    cluster's law is a cable's (else linear), each member's cluster (−1: none), the clusters' elongations
+    (scratch) and that flag.
+    Clusters with friction are not pooled: their segments' forces come from :class:`_Pulleys`."""
     c = None if s.cluster_map is None else s.cluster_map.frictionless()
+    owner = np.full(s.n_members, -1, dtype=np.int64)
     if c is None:
         return code, (np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(0),
-                      np.zeros(0, dtype=np.bool_))
+                      np.zeros(0, dtype=np.bool_), owner, np.zeros(0), False)
     marked = code.copy()
     marked[c.members] = CLUSTERED
     ptr = np.append(c.first, c.members.size).astype(np.int64)
-    share = np.zeros(0) if np.any(c.mask[actuated]) else c.shares(s.rest_length)
-    return np.ascontiguousarray(marked), (np.ascontiguousarray(c.members), ptr, np.ascontiguousarray(share),
-                                          np.ascontiguousarray(code[c.members[c.first]] == CABLE))
+    owner[c.members] = c.owner
+    share = np.zeros(s.n_members)  # (scratch where an actuator moves a cluster: the kernel's shares of each moment)
+    dynamic = bool(np.any(c.mask[actuated]))
+    if not dynamic:
+        share[c.members] = c.shares(s.rest_length)
+    return np.ascontiguousarray(marked), (np.ascontiguousarray(c.members), ptr, share,
+                                          np.ascontiguousarray(code[c.members[c.first]] == CABLE), owner,
+                                          np.zeros(c.first.size), dynamic)
 
 
 GIVEN = 8  # members whose lengths and forces the stepper hands the kernel: the segments over pulleys with friction
