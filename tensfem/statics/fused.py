@@ -177,10 +177,11 @@ class FusedCorrector:
     """The whole Newton corrector of a step of Crisfield's arc-length in one compiled call
     (:func:`tensfem.statics._corrector_kernel.crisfield_newton`), with the Python loop's bits.
 
-    ``consts`` are the tracer's (ψ², rtol, ‖f_ref‖, k_max, l_max, √n_members, max EA, the length scale of a
-    vanishing correction, the dead load's norm). :meth:`correct` returns a :class:`Corrected` step, None where
-    Newton failed, or :data:`FALLBACK` where the step needs what only the Python loop does (a singular tangent's
-    bordered solve, a 2×2 pivot's eigenvalues): the caller then runs that loop on the step from its start.
+    ``consts`` are the tracer's (rtol, ‖f_ref‖, k_max, l_max, √n_members, max EA, the length scale of a vanishing
+    correction, the dead load's norm; the controller's ψ² goes first). :meth:`correct` returns a :class:`Corrected`
+    step, None where Newton failed, or ``FALLBACK`` (an int) where the step needs what only the Python loop does (a
+    singular tangent's bordered solve) or might (a 2×2 pivot block near singular): the caller then runs that loop
+    on the step from its start.
     """
 
     def __init__(self, evaluator: FusedEvaluator, controller: ArcLength, consts: tuple[float, ...],
@@ -209,7 +210,6 @@ class FusedCorrector:
         lower = ord("L")
         self._lp = (addresses, np.array([lower, n, n, n, 0], dtype=np.int32),
                     np.array([lower, n, 1, n, n, 0], dtype=np.int32), np.array([0, 1], dtype=np.int32))
-        self.calls = 0  # steps it corrected (tests: that a path took it)
 
     def correct(self, start: StepStart, pred: FloatArray, ds: float) -> Corrected | int | None:
         p = self.problem
@@ -224,7 +224,6 @@ class FusedCorrector:
             start.u, float(start.lam), pred, float(ds), self.consts, self.max_iterations, self._geo, self._codes,
             self._k, self._loads, self._flags, self._lp,
             (u, x, f, length, direction, stretch, t, kt, blocks, K, lu, ipiv, R, kq), self._work)
-        self.calls += 1
         if status == self._kern.FALLBACK:
             return self.FALLBACK
         if status == self._kern.FAILED:  # (its factorizations count, as the Python loop's would)
