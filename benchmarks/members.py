@@ -5,13 +5,14 @@ The struck 2D strip (the paper's lattice) integrated by velocity Verlet with its
 (chains of up to eight cables that share nodes, walked greedily) against the same strip unclustered, in the same
 process: the rounds are interleaved and each entry is the median over them of the loop's member force evaluations
 per second, with its ratio to the plain strip's median on the same backend. A clustered segment costs one more pass
-(its length and its cluster's sums, in path order); the member pass then takes its share of the elongation. Buckling bars (the elastica law: a buckled bar
-solves for its elastica's parameter at every evaluation, by Newton's method on complete elliptic integrals) are
-timed against linear bars on both backends, slender enough that the strip's prestress buckles them (the table says
-how many are at their critical load at the end). Pulleys with friction: a few of those chains with μ = 0.2 at their
-pulleys, the rest of the strip plain; their return mapping runs in numpy on both backends, between the kernel's
-drift and its force pass on the fused one, and under the wave they slip, so it dominates. Usage: python
-benchmarks/members.py [--quick] (writes benchmarks/members.md, or out/benchmarks_quick/members.md).
+(its length and its cluster's sums, in path order); the member pass then takes its share of the elongation. Buckling
+bars (the elastica law: a buckled bar solves for its elastica's parameter at every evaluation, by Newton's method on
+complete elliptic integrals) are timed against linear bars on both backends, slender enough that the strip's
+prestress buckles them (the table says how many are at their critical load at the end). Pulleys with friction: a few
+of those chains with μ = 0.2 at their pulleys, the rest of the strip plain; their return mapping runs in numpy on
+both backends, between the kernel's drift and its force pass on the fused one, and under the wave they slip, so it
+dominates. Usage: python benchmarks/members.py [--quick] (writes benchmarks/members.md, or
+out/benchmarks_quick/members.md).
 """
 
 from __future__ import annotations
