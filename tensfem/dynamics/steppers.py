@@ -54,7 +54,7 @@ __all__ = ["BACKENDS", "NumbaStepper", "NumpyStepper", "Stepper", "fused_availab
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
-#: arguments of the jitted kernels (arrays, flags and numbers), only ever unpacked into a kernel call
+# arguments of the jitted kernels (arrays, flags and numbers), only ever unpacked into a kernel call
 KernelArgs = tuple[object, ...]
 BACKENDS = ("numpy", "numba", "numba-parallel", "auto")
 

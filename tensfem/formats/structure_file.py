@@ -36,7 +36,7 @@ if TYPE_CHECKING:
     from meshio import Mesh
 
 AnyArray = NDArray[np.generic]
-#: named node or member sets: each name to its indices
+# named node or member sets: each name to its indices
 IndexSets = dict[str, ArrayLike]
 
 __all__ = ["read_structure", "structure_from_arrays", "write_structure"]
