@@ -185,6 +185,20 @@ def test_the_compiled_corrector_takes_crisfields_steps_with_the_same_bits_and_co
     assert (out.member_force[:, p.structure.is_cable] == 0.0).any()  # some cable went slack
 
 
+def test_load_control_takes_the_compiled_corrector_with_the_same_bits(monkeypatch):
+    seen = corrected(monkeypatch)
+    dome_problem = star_dome()
+    dead = tf.statics.settle(StaticProblem(dome_problem.structure, loads={0: [0.0, 0.0, -1.0]},
+                                           dead_load={0: [0.0, 0.0, -50.0]}))
+    for problem, lam_max in ((dome_problem, 200.0), (dead, 150.0)):  # (its first limit point: λ ≈ 316)
+        ref = trace_path(problem, LoadControl(step=lam_max / 10), lam_max=lam_max, backend="numpy")
+        out = trace_path(problem, LoadControl(step=lam_max / 10), lam_max=lam_max, backend="numba")
+        same_path(ref, out)
+        same_counts(ref, out)
+        assert out.load_factor[-1] == pytest.approx(lam_max)
+    assert seen.count("step") >= 15
+
+
 def test_a_newton_failure_in_the_compiled_corrector_cuts_the_step_back_as_the_python_loop_does(monkeypatch):
     seen = corrected(monkeypatch)
     controller = ArcLength(step=2.0, max_iterations=2)  # large steps, two iterations: some fail and are halved
@@ -210,7 +224,8 @@ def test_the_compiled_corrector_is_for_the_laws_and_controllers_it_knows():
     problem = star_dome()
     assert fused.corrector_gap(problem, ArcLength(step=0.1)) is None
     assert "controller" in fused.corrector_gap(problem, ArcLength(step=0.1, variant="riks"))
-    assert "controller" in fused.corrector_gap(problem, LoadControl(step=0.1))
+    assert fused.corrector_gap(problem, LoadControl(step=0.1)) is None
+    assert "controller" in fused.corrector_gap(problem, DisplacementControl(step=0.1, node=0, axis=2))
     own = StaticProblem(problem.structure.with_law(Stiffening(), [0]), loads={0: [0.0, 0.0, -1.0]})
     assert "law" in fused.corrector_gap(own, ArcLength(step=0.1))  # a subclass is not its parent's physics
     p = tf.builders.prism()

@@ -1,9 +1,9 @@
-"""The jitted Newton corrector of :mod:`tensfem.statics.fused` for Crisfield's arc-length (imports numba; loaded
-only when a path takes the compiled corrector).
+"""The jitted Newton corrector of :mod:`tensfem.statics.fused` for Crisfield's arc-length and load control (imports
+numba; loaded only when a path takes the compiled corrector).
 
 :func:`crisfield_newton` runs the whole corrector of one step, the loop of ``_Tracer.correct`` with
-``ArcLength.correction`` (variant "crisfield"), in one call: the kinematics and force kernels of
-:mod:`tensfem.statics._fused_kernels`, the member laws whose exact type it knows (:data:`LAW_LINEAR`,
+``ArcLength.correction`` (variant "crisfield") or ``LoadControl.correction``, in one call: the kinematics and
+force kernels of :mod:`tensfem.statics._fused_kernels`, the member laws whose exact type it knows (:data:`LAW_LINEAR`,
 :data:`LAW_CABLE`), the Bunch–Kaufman factorization of K_ff and its solves through the very LAPACK routines that
 ``scipy.linalg.lapack.dsytrf`` and ``dsytrs`` call (scipy's ``cython_lapack``, with the same work size: the
 unblocked factorization), and numpy's dot products (BLAS ``ddot``, which numpy's ``@`` of two vectors calls). Each
@@ -202,12 +202,18 @@ def _crisfield(lp, lu, ipiv, R, q, Du, Dl, ds, psi2, duR, duq, w, du):  # pragma
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def _update(lp, lu, ipiv, R, q, u, start_u, lam, start_lam, ds, psi2, Du, duR, duq, w, du):  # pragma: no cover
-    """One Newton update: Crisfield's correction of R at (u, λ), checked finite, added to u (in place) and λ.
-    Returns (status, the new λ)."""
-    for i in range(u.shape[0]):
-        Du[i] = u[i] - start_u[i]
-    status, dl = _crisfield(lp, lu, ipiv, R, q, Du, lam - start_lam, ds, psi2, duR, duq, w, du)
+def _update(lp, lu, ipiv, R, q, u, start_u, lam, start_lam, ds, psi2, load, Du, duR, duq, w,
+            du):  # pragma: no cover - jitted
+    """One Newton update, checked finite, added to u (in place) and λ: Crisfield's correction of R at (u, λ), or
+    with ``load`` load control's (``LoadControl.correction``: K⁻¹(−R), λ kept). Returns (status, the new λ)."""
+    if load:
+        for i in range(R.shape[0]):
+            w[i] = -R[i]
+        status, dl = (CONVERGED if _solved(lp, lu, ipiv, w, du) else FAILED), 0.0
+    else:
+        for i in range(u.shape[0]):
+            Du[i] = u[i] - start_u[i]
+        status, dl = _crisfield(lp, lu, ipiv, R, q, Du, lam - start_lam, ds, psi2, duR, duq, w, du)
     if status != CONVERGED or not (_finite(du) and np.isfinite(dl)):
         return FAILED, lam
     for i in range(u.shape[0]):
@@ -227,13 +233,13 @@ def _floor(u_max, consts):  # pragma: no cover - jitted
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def crisfield_newton(start_u, start_lam, pred, ds, consts, max_iterations, geo, law_code, k, loads, flags,
                      lp, out, work_arrays):  # pragma: no cover - jitted
-    """The corrector of one step (``_Tracer.correct`` with Crisfield's update) from the predicted increment
-    ``pred``. ``consts`` = (ψ², rtol, ‖f_ref‖, k_max, l_max, √n_members, max EA, l_max again as the step's length
-    scale, the dead load's norm). The converged point's state is left in ``out`` (u, x, f, length, direction,
-    stretch, t, kt, blocks, K, lu, ipiv, R, and K⁻¹q as ``Linear.Kq`` would solve it). ``lp`` holds the addresses
-    of LAPACK's dsytrf and dsytrs and BLAS's ddot, and their integer arguments (:func:`_dsytrf`, :func:`_dsytrs`,
-    :func:`_dot`). Returns (status, iterations,
-    λ, factorizations made, whether that K⁻¹q is finite: where it is not, the Python solve raises as it would)."""
+    """The corrector of one step (``_Tracer.correct`` with Crisfield's update, or load control's) from the
+    predicted increment ``pred``. ``consts`` = (ψ², rtol, ‖f_ref‖, k_max, l_max, √n_members, max EA, l_max again as
+    the step's length scale, the dead load's norm, 1 for load control else 0). The converged point's state is left
+    in ``out`` (u, x, f, length, direction, stretch, t, kt, blocks, K, lu, ipiv, R, and K⁻¹q as ``Linear.Kq``
+    would solve it). ``lp`` holds the addresses of LAPACK's dsytrf and dsytrs and BLAS's ddot, and their integer
+    arguments (:func:`_dsytrf`, :func:`_dsytrs`, :func:`_dot`). Returns (status, iterations, λ, factorizations
+    made, whether that K⁻¹q is finite: where it is not, the Python solve raises as it would)."""
     psi2, rtol, ref_norm, lscale, dead_scale = consts[0], consts[1], consts[2], consts[7], consts[8]
     u, x, f, length, direction, stretch, t, kt, blocks, K, lu, ipiv, R, kq = out
     disp, Du, duR, duq, w, du, work = work_arrays
@@ -256,7 +262,8 @@ def crisfield_newton(start_u, start_lam, pred, ds, consts, max_iterations, geo, 
         scale = _l2(lp, t) + abs(lam) * ref_norm + dead_scale
         if it > 1 and rn <= rtol * scale + _floor(u_max, consts):
             return CONVERGED, it - 1, lam, n_fact, _solved(lp, lu, ipiv, q, kq)
-        status, lam = _update(lp, lu, ipiv, R, q, u, start_u, lam, start_lam, ds, psi2, Du, duR, duq, w, du)
+        status, lam = _update(lp, lu, ipiv, R, q, u, start_u, lam, start_lam, ds, psi2, consts[9] > 0.0, Du, duR,
+                              duq, w, du)
         if status != CONVERGED:
             return FAILED, it, lam, n_fact, False
         if it > 1 and _l2(lp, du) <= 1e-14 * lscale and rn <= 1e-6 * scale:

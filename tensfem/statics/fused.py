@@ -27,7 +27,7 @@ from ..assembly import MemberState
 from ..errors import SolverError, ValidationError
 from ..laws import Cable, LinearElastic, MemberLaw
 from ..linalg import dense_factorization
-from .controllers import ArcLength, Controller, StepStart
+from .controllers import ArcLength, Controller, LoadControl, StepStart
 from .linear import Linear, SolverCounter
 
 if TYPE_CHECKING:
@@ -99,8 +99,9 @@ def wants_fused(backend: str) -> bool:
 
 def corrector_gap(problem: StaticProblem, controller: Controller) -> str | None:
     """What keeps a fused path from the compiled corrector (:class:`FusedCorrector`), or None."""
-    if not isinstance(controller, ArcLength) or controller.variant != "crisfield":
-        return "a controller other than Crisfield's arc-length"
+    crisfield = type(controller) is ArcLength and controller.variant == "crisfield"
+    if type(controller) is not LoadControl and not crisfield:  # (exact types: a subclass corrects its own way)
+        return "a controller other than Crisfield's arc-length or load control"
     if problem.has_prescribed:
         return "a prescribed motion"
     if problem.n_free == 0:
@@ -174,17 +175,17 @@ class Corrected(NamedTuple):
 
 
 class FusedCorrector:
-    """The whole Newton corrector of a step of Crisfield's arc-length in one compiled call
+    """The whole Newton corrector of a step of Crisfield's arc-length or of load control in one compiled call
     (:func:`tensfem.statics._corrector_kernel.crisfield_newton`), with the Python loop's bits.
 
     ``consts`` are the tracer's (rtol, ‖f_ref‖, k_max, l_max, √n_members, max EA, the length scale of a vanishing
-    correction, the dead load's norm; the controller's ψ² goes first). :meth:`correct` returns a :class:`Corrected`
-    step, None where Newton failed, or ``FALLBACK`` (an int) where the step needs what only the Python loop does (a
-    singular tangent's bordered solve) or might (a 2×2 pivot block near singular): the caller then runs that loop
-    on the step from its start.
+    correction, the dead load's norm; the controller's ψ² goes first, and whether it is load control last).
+    :meth:`correct` returns a :class:`Corrected` step, None where Newton failed, or ``FALLBACK`` (an int) where the
+    step needs what only the Python loop does (a singular tangent's bordered solve) or might (a 2×2 pivot block near
+    singular): the caller then runs that loop on the step from its start.
     """
 
-    def __init__(self, evaluator: FusedEvaluator, controller: ArcLength, consts: tuple[float, ...],
+    def __init__(self, evaluator: FusedEvaluator, controller: Controller, consts: tuple[float, ...],
                  counter: SolverCounter) -> None:
         from numba.extending import get_cython_function_address
 
@@ -195,7 +196,8 @@ class FusedCorrector:
         ev, p = evaluator, evaluator.problem
         s = p.structure
         self.problem, self.counter, self.max_iterations = p, counter, controller.max_iterations
-        self.consts = np.array([controller.psi2(), *consts], dtype=np.float64)
+        load = 1.0 if isinstance(controller, LoadControl) else 0.0
+        self.consts = np.array([controller.psi2(), *consts, load], dtype=np.float64)
         self._geo = (*ev._flat, ev._free, ev._members, *ev._ref, ev._red)
         self._codes = np.array([_COMPILED_LAWS[type(law)] for law in s.laws], dtype=np.int64)[s.law]
         self._loads = (np.ascontiguousarray(p.f_ref), np.ascontiguousarray(p.f_dead))

@@ -210,7 +210,6 @@ class _Tracer:
         if self.fused is None and self.fusable and wants_fused(self.backend):
             self.fused = FusedEvaluator(self.problem)
             if corrector_gap(self.problem, self.controller) is None:
-                assert isinstance(self.controller, ArcLength)
                 self.compiled = FusedCorrector(self.fused, self.controller, self._consts(), self.counter)
         if self.fused is not None:  # the same bits, in two compiled passes (tensfem.statics.fused)
             e = self.fused.evaluate(u, lam, law_state)
