@@ -229,8 +229,7 @@ class FusedCorrector:
         if status == self._kern.FALLBACK:
             return self.FALLBACK
         if status == self._kern.FAILED:  # (its factorizations count, as the Python loop's would)
-            self.counter.n += int(made)
-            self.counter.by_method["dense"] = self.counter.by_method.get("dense", 0) + int(made)
+            self.counter.count("dense", int(made))
             return None
         try:
             fact = dense_factorization(lu.T, ipiv)

@@ -30,6 +30,11 @@ class SolverCounter:
     cache: SymbolicCache = field(default_factory=SymbolicCache)
     by_method: dict[str, int] = field(default_factory=dict)  # factorizations per method that made them
 
+    def count(self, method: str, made: int = 1) -> None:
+        """Count ``made`` factorizations by ``method``."""
+        self.n += made
+        self.by_method[method] = self.by_method.get(method, 0) + made
+
 
 class Linear:
     """K_ff (and the load-derivative vector q) at one point, factorized once."""
@@ -42,8 +47,7 @@ class Linear:
         try:  # a tangent that is not symmetric (pulleys slipping with friction) takes an LU
             self.fact = (factorize(K, method=counter.method, cache=counter.cache) if symmetric  # type: ignore[arg-type]
                          else factorize_lu(K))
-            counter.n += 1
-            counter.by_method[self.fact.method] = counter.by_method.get(self.fact.method, 0) + 1
+            counter.count(self.fact.method)
         except SolverError:
             self.fact = None
         self._Kq: FloatArray | None = None
@@ -55,8 +59,7 @@ class Linear:
         factorizations of its step, and K⁻¹q where it has solved it."""
         lin = cls.__new__(cls)
         lin.K, lin.q, lin.fact, lin._Kq = K, q, fact, Kq
-        counter.n += made
-        counter.by_method[fact.method] = counter.by_method.get(fact.method, 0) + made
+        counter.count(fact.method, made)
         return lin
 
     @property
