@@ -4,9 +4,9 @@ The struck 2D strip (the paper's lattice, rows × cols cells) integrated on the 
 against the undamped run, in the same process: the rounds are interleaved (undamped, then each device, repeated)
 and each entry is the median over them of the loop's member force evaluations per second, with its ratio to the
 undamped median. Mass damping costs one pass over the DOFs per half stage; Rayleigh β (or member dashpots) adds
-the members' damping geometry once a step and four damping passes over the members (Heun's rule in each half
-stage); a ground adds a pass over the nodes at every force evaluation. Usage: python benchmarks/devices.py
-[--quick] (writes benchmarks/devices.md, or out/benchmarks_quick/devices.md).
+four damping passes over the members (Heun's rule in each half stage), the first of which also stores the members'
+directions and coefficients for the other three; a ground adds a pass over the nodes at every force evaluation.
+Usage: python benchmarks/devices.py [--quick] (writes benchmarks/devices.md, or out/benchmarks_quick/devices.md).
 """
 
 from __future__ import annotations

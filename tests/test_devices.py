@@ -13,6 +13,7 @@ import pytest
 import scipy.linalg as sla
 
 import tensfem as tf
+from tensfem.builders.strip2d import strip2d
 from tensfem.dynamics import (
     Checkpointer,
     Damping,
@@ -226,6 +227,23 @@ def test_numba_runs_the_devices_with_the_numpy_bits(devices):
         assert a.energy[-1, 5] > 0
     if "ground" in devices:
         assert a.energy[:, 7].max() > 0  # in contact
+
+
+def test_numba_damps_a_struck_strip_with_the_numpy_bits():
+    """The 2D member damping pass (written out for 2D: the lattice case), with cables going slack under the wave."""
+    pytest.importorskip("numba")
+    st = strip2d(2, 8)
+    s = st.structure
+    model = TrussModel(s, damping=Damping(mass=50.0, stiffness=2e-7, members=1e-3))
+    v0 = np.zeros((s.n_nodes, 2))
+    v0[st.node_col == 0, 0] = 5.0
+    runs = [simulate(model, s.nodes, v0, 4e-4, backend=b, check_every=7, record=Recorder(20, ("x", "v")))
+            for b in ("numpy", "numba")]
+    a, b = runs
+    assert b.backend == "numba" and a.n_steps == b.n_steps > 50
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v) and np.array_equal(a.energy, b.energy)
+    assert a.energy[-1, 5] > 0
+    assert np.any(model.member_state(a.x[-1]).slack[~s.is_bar])  # the wave slackened some cables
 
 
 def test_numba_declines_what_its_kernel_lacks():

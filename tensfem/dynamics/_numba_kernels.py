@@ -433,20 +433,76 @@ def striker_forces(x, f, node, targets, k, normal, sphere, radius):  # pragma: n
         f[node, a] = f[node, a] - (0.0 - total[a])
 
 
+@numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def damping_coefficient(m, s, code, k, dash, beta):  # pragma: no cover - jitted
+    """Member m's viscous coefficient β k + c^dashpot at stretch s, zero on a slack cable (or a member of no
+    stiffness)."""
+    slack = (k[m] == 0.0) | ((code[m] == 1) & (s < 0.0))
+    return 0.0 if slack else beta * k[m] + dash[m]
+
+
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def damping_geometry(x, members, code, k, rest, dash, beta, e, c):  # pragma: no cover - jitted
-    """Each member's unit direction e (x_j − x_i)/l and viscous coefficient c = β k + c^dashpot, zero on a slack
-    cable (or a member of no stiffness): computed once per velocity stage (the positions do not move in it)."""
+def damping_geometry(x, v, f, members, code, k, rest, dash, beta, e, c):  # pragma: no cover - jitted
+    """Each member's unit direction e (x_j − x_i)/l and viscous coefficient c (``damping_coefficient``), stored
+    for the velocity stage (the positions do not move in it), and in the same pass f += c (e·Δv) e at the
+    velocities v: the stage's first ``member_damping``, with its operations. Written out for 2D and 3D, as
+    ``member_forces`` is: the general loop took 1.7 × as long on the strip (a throwaway timing of this pass)."""
     dim = x.shape[1]
-    for m in range(members.shape[0]):
-        i = members[m, 0]
-        j = members[m, 1]
-        lm = member_length(x, i, j)
-        s = lm - rest[m]
-        slack = (k[m] == 0.0) | ((code[m] == 1) & (s < 0.0))
-        c[m] = 0.0 if slack else beta * k[m] + dash[m]
-        for a in range(dim):
-            e[m, a] = (x[j, a] - x[i, a]) / lm
+    if dim == 2:
+        for m in range(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            d0 = x[j, 0] - x[i, 0]
+            d1 = x[j, 1] - x[i, 1]
+            lm = np.sqrt(d0 * d0 + d1 * d1)
+            cm = damping_coefficient(m, lm - rest[m], code, k, dash, beta)
+            e0 = d0 / lm
+            e1 = d1 / lm
+            c[m] = cm
+            e[m, 0] = e0
+            e[m, 1] = e1
+            t = cm * ((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1)
+            w0 = t * e0
+            w1 = t * e1
+            f[j, 0] += w0
+            f[i, 0] -= w0
+            f[j, 1] += w1
+            f[i, 1] -= w1
+    elif dim == 3:
+        for m in range(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            d0 = x[j, 0] - x[i, 0]
+            d1 = x[j, 1] - x[i, 1]
+            d2 = x[j, 2] - x[i, 2]
+            lm = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            cm = damping_coefficient(m, lm - rest[m], code, k, dash, beta)
+            e0 = d0 / lm
+            e1 = d1 / lm
+            e2 = d2 / lm
+            c[m] = cm
+            e[m, 0] = e0
+            e[m, 1] = e1
+            e[m, 2] = e2
+            t = cm * (((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1) + (v[j, 2] - v[i, 2]) * e2)
+            w0 = t * e0
+            w1 = t * e1
+            w2 = t * e2
+            f[j, 0] += w0
+            f[i, 0] -= w0
+            f[j, 1] += w1
+            f[i, 1] -= w1
+            f[j, 2] += w2
+            f[i, 2] -= w2
+    else:
+        for m in range(members.shape[0]):
+            i = members[m, 0]
+            j = members[m, 1]
+            lm = member_length(x, i, j)
+            c[m] = damping_coefficient(m, lm - rest[m], code, k, dash, beta)
+            for a in range(dim):
+                e[m, a] = (x[j, a] - x[i, a]) / lm
+        member_damping(v, f, members, e, c)
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
@@ -554,8 +610,9 @@ def velocity_stage(x, v, f, members, code, k, rest, inv_m, free, first, tau, has
                 A1 = a1.reshape(-1)
                 VT = vt.reshape(-1)
                 if geometry:
-                    damping_geometry(x, members, code, k, rest, dash, beta, ve, vc)
-                member_damping(v, f, members, ve, vc)
+                    damping_geometry(x, v, f, members, code, k, rest, dash, beta, ve, vc)
+                else:
+                    member_damping(v, f, members, ve, vc)
                 damping_acceleration(f, inv_m, free, a0)
                 for q in range(n):
                     VT[q] = V[q] + tau * A0[q]
