@@ -6,9 +6,12 @@ The struck 2D strip (the paper's lattice) integrated by velocity Verlet with its
 process: the rounds are interleaved and each entry is the median over them of the loop's member force evaluations
 per second, with its ratio to the plain strip's median on the same backend. A clustered segment costs one more pass
 (its length and its cluster's sums, in path order); the member pass then takes its share of the elongation. Buckling
-bars (the elastica law: a buckled bar solves for its elastica's parameter at every evaluation, by Newton's method on
-complete elliptic integrals) are timed against linear bars on both backends, slender enough that the strip's
-prestress buckles them (the table says how many are at their critical load at the end). Pulleys with friction: a few
+bars (the elastica law: a buckled bar solves for its elastica's parameter m at every evaluation) are timed against
+linear bars on both backends, slender enough that the strip's prestress buckles them (the table says how many are at
+their critical load at the end). Just past buckling (m below 10⁻³: here about 10⁻⁸) that is the series of the
+complete elliptic integrals and one Newton step; "far past" gives the bars rest lengths 0.5 % longer, so that they
+start at m ≈ 0.005, where it is Newton's method on the integrals by the arithmetic–geometric mean (that strip is out
+of equilibrium: it is timed, not studied). Pulleys with friction: a few
 of those chains with μ = 0.2 at their pulleys, the rest of the strip plain; their return mapping runs in numpy on
 both backends, between the kernel's drift and its force pass on the fused one, and under the wave they slip, so it
 dominates. Usage: python benchmarks/members.py [--quick] (writes benchmarks/members.md, or
@@ -87,12 +90,13 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
     clustered = s.replace(clusters=chains(s))
     n_seg = sum(c.size for c in clustered.clusters)
     buckling = s.with_law(BucklingBar(bending_stiffness=BENDING), s.member_set("bars"))
+    far = buckling.replace(rest_length=np.where(s.is_bar, 1.005, 1.0) * s.rest_length)
     few = chains(s)[:PULLEY_CLUSTERS]
     pulleys = s.replace(clusters=few, cluster_friction=[0.2] * len(few))
     cases = {("plain", "numba"): s, ("clustered", "numba"): clustered, ("buckling bars", "numba"): buckling,
-             ("pulleys with friction", "numba"): pulleys,
+             ("buckling bars, far past", "numba"): far, ("pulleys with friction", "numba"): pulleys,
              ("plain", "numpy"): s, ("clustered", "numpy"): clustered, ("buckling bars", "numpy"): buckling,
-             ("pulleys with friction", "numpy"): pulleys}
+             ("buckling bars, far past", "numpy"): far, ("pulleys with friction", "numpy"): pulleys}
     if not fused_available():
         cases = {k: v for k, v in cases.items() if k[1] == "numpy"}
     models = {k: TrussModel(v) for k, v in cases.items()}
@@ -110,7 +114,7 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
                 f"{len(few)} clusters with friction, {sum(c.size for c in few)} segments"
                 if name == "pulleys with friction" else
                 f"{int(s.is_bar.sum())} elastica bars, {_buckled(models[(name, backend)], last[(name, backend)])} "
-                "buckled at the end" if name == "buckling bars" else "")
+                "buckled at the end" if name.startswith("buckling bars") else "")
         out.append([name, backend, what, s.n_members, statistics.median(r), statistics.median(r) / base])
     return out
 

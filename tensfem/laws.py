@@ -72,6 +72,16 @@ BREAKING, BUCKLING, YIELDING_BAR = 5, 6, 7  # (the steppers mark clustered segme
 #: mean converges to the last bit in six; it stops where a − b ≤ AGM_TOLERANCE a
 AGM_STEPS = 10
 AGM_TOLERANCE = 2 * np.finfo(float).eps
+# A buckled bar whose elastica parameter m is below ELASTICA_SERIES_LIMIT (its first guess, which exceeds it, is)
+# takes K and E from their series instead of the mean: 2K/π = Σ R_n mⁿ and (2K − 2E)/(π m) = Σ S_n mⁿ
+# (A&S 17.3.11–12: R_n = ((2n)!/(4ⁿ n!²))², S_n = 2(n + 1) R_{n+1}/(2n + 1); exact binary fractions). Five terms
+# leave out less than 0.6 ulp there, and E − (1 − m)K = (π/2) m (R − S) loses nothing to cancellation: by the
+# mean, the stored energy of a bar just past its critical load (m ≈ 1e-14) was off by up to 4e-6. Newton's method
+# on R·(the shortening's residual), a polynomial, from a second-order guess converges to the last bits in one step
+# below the limit (:func:`elastica_series_modulus`; docs/physics.md §14).
+ELASTICA_SERIES_LIMIT = 1e-3
+ELASTICA_R = (1.0, 0.25, 9 / 64, 25 / 256, 1225 / 16384)
+ELASTICA_S = (0.5, 3 / 16, 15 / 128, 175 / 2048, 2205 / 32768)
 
 
 def ellipke(m: Real) -> tuple[Real, Real]:
@@ -115,6 +125,38 @@ def ellipke_of_a_number(m: float) -> tuple[float, float]:
             break
     K = (0.5 * math.pi) / a
     return K, K * (1.0 - total)
+
+
+def elastica_series(m: Real) -> tuple[Real, Real, Real, Real]:
+    """R = 2K(m)/π, dR/dm, S = (2K − 2E)/(π m) and dS/dm by Horner's rule on :data:`ELASTICA_R` and
+    :data:`ELASTICA_S` (for m below :data:`ELASTICA_SERIES_LIMIT`; a number or an array, the same operations: the
+    fused kernel compiles it)."""
+    cr, cs = ELASTICA_R, ELASTICA_S
+    r, dr = cr[4] * m + cr[3], 0.0 * m + cr[4]  # (dr, dq: the leading coefficients, typed as m)
+    q, dq = cs[4] * m + cs[3], 0.0 * m + cs[4]
+    dr, r = dr * m + r, r * m + cr[2]
+    dq, q = dq * m + q, q * m + cs[2]
+    dr, r = dr * m + r, r * m + cr[1]
+    dq, q = dq * m + q, q * m + cs[1]
+    dr, r = dr * m + r, r * m + cr[0]
+    dq, q = dq * m + q, q * m + cs[0]
+    return r, dr, q, dq  # type: ignore[return-value]
+
+
+def elastica_series_modulus(short: Real, rest: Real, pk: Real, w: Real) -> tuple[Real, Real]:
+    """The elastica's parameter m and R(m) = 2K/π from w, the small-m expansion's guess (below
+    :data:`ELASTICA_SERIES_LIMIT`): the shortening is pk + (l̄ + pk/2) m + (l̄/8 + 11 pk/32) m² + O(m³), pk = P_cr/k,
+    so m₀ = w − c w² with c = (l̄/8 + 11 pk/32)/(l̄ + pk/2) is off by O(w³); one Newton step on
+    h(m) = R (pk R² + l̄ 2 m S/R − shortening) = pk R³ + 2 l̄ m S − shortening R, a polynomial, then leaves
+    O(w⁶), and R(m) = R(m₀) − R'(m₀) (the step), off by R'' (the step)²/2 = O(w⁶) (a number or an array, the same
+    operations: the fused kernel compiles it)."""
+    c = (0.125 * rest + 0.34375 * pk) / (rest + 0.5 * pk)
+    m = w - c * (w * w)
+    r, dr, q, dq = elastica_series(m)
+    h = pk * (r * r * r) + 2.0 * rest * (m * q) - short * r
+    dh = 3.0 * pk * (r * r) * dr + 2.0 * rest * (q + m * dq) - short * dr
+    step = h / dh
+    return m - step, r - dr * step
 
 
 def _positive_parameter(law: object, name: str, unit: str = "") -> None:
@@ -360,6 +402,36 @@ class BucklingBar(MemberLaw):
         """Euler's load π² EI/l̄² of each member [N]."""
         return np.pi ** 2 * self.bending_stiffness / (np.asarray(rest, dtype=np.float64) ** 2)
 
+    def _post_buckled(self, short: FloatArray, rest: FloatArray, k: FloatArray, pcr: FloatArray
+                      ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """P, dP/d(shortening) and the bending energy of buckled members: by the series where the first guess
+        of m is below :data:`ELASTICA_SERIES_LIMIT`, by the mean elsewhere."""
+        pk = pcr / k
+        guess = (short - pk) / (rest + 0.5 * pk)  # the small-m expansion's m (≥ the elastica's)
+        near = guess < ELASTICA_SERIES_LIMIT
+        out = np.empty((3, short.size))
+        if np.any(near):
+            n = np.flatnonzero(near)
+            m, r = elastica_series_modulus(short[n], rest[n], pk[n], guess[n])
+            out[:, n] = self._series_elastica(m, r, rest[n], k[n], pcr[n])
+        if not np.all(near):
+            f = np.flatnonzero(~near)
+            out[:, f] = self._elastica(self._modulus(short[f], rest[f], k[f], pcr[f]), rest[f], k[f], pcr[f])
+        return out[0], out[1], out[2]
+
+    def _series_elastica(self, m: FloatArray, r_m: FloatArray, rest: FloatArray, k: FloatArray, pcr: FloatArray
+                         ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`_elastica` by the series: P = P_cr R², δ = 2 m S/R, bending energy (8 EI K/l̄)(E − (1 − m) K)
+        = (2π² EI/l̄) R m (R − S); P from ``r_m``, the R that :func:`elastica_series_modulus` gives with m (as the
+        fused kernel takes it), the rest from the series at m."""
+        r, dr, q, dq = elastica_series(m)
+        P = pcr * (r_m * r_m)
+        dP = pcr * 2.0 * r * dr
+        dd = 2.0 * (q + m * dq) / r - 2.0 * m * q * dr / (r * r)
+        tangent = 1 / (1 / k + rest * (dd / dP))
+        bending = 2 * np.pi ** 2 * self.bending_stiffness / rest * (r * m * (r - q))
+        return P, tangent, bending
+
     def _modulus(self, short: FloatArray, rest: FloatArray, k: FloatArray, pcr: FloatArray) -> FloatArray:
         """The elastica's parameter m with P_cr (2K/π)²/k + l̄ 2(1 − E/K) = the shortening: Newton's method from
         the small-m expansion (shortening ≈ P_cr/k + m (l̄ + P_cr/2k)), safeguarded by bisection on the bracket it
@@ -414,8 +486,7 @@ class BucklingBar(MemberLaw):
         t, tangent = k * stretch, np.asarray(k, dtype=np.float64) * np.ones_like(stretch)
         if np.any(buckled):
             b = np.flatnonzero(buckled)
-            m = self._modulus(-stretch[b], rest[b], k[b], pcr[b])
-            P, kt, _ = self._elastica(m, rest[b], k[b], pcr[b])
+            P, kt, _ = self._post_buckled(-stretch[b], rest[b], k[b], pcr[b])
             t = t.copy()
             t[b], tangent[b] = -P, kt
         return t, tangent, state
@@ -426,8 +497,7 @@ class BucklingBar(MemberLaw):
         buckled = -stretch * k > pcr
         if np.any(buckled):
             b = np.flatnonzero(buckled)
-            m = self._modulus(-stretch[b], rest[b], k[b], pcr[b])
-            P, _, bending = self._elastica(m, rest[b], k[b], pcr[b])
+            P, _, bending = self._post_buckled(-stretch[b], rest[b], k[b], pcr[b])
             u = u.copy()
             u[b] = P * P / (2 * k[b]) + bending
         return u

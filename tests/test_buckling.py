@@ -8,7 +8,7 @@ from scipy.special import ellipe, ellipk
 
 import tensfem as tf
 from tensfem.dynamics import Recorder, TrussModel, simulate
-from tensfem.laws import BucklingBar
+from tensfem.laws import ELASTICA_SERIES_LIMIT, BucklingBar, elastica_series_modulus
 from tensfem.statics import LoadControl, StaticProblem, trace_path
 
 EI, EA, L = 0.01, 1e4, 1.0
@@ -117,23 +117,97 @@ def test_the_buckling_scene_levels_off_past_the_euler_load(tmp_path):
     assert res.summary["success"] and (-path.member_force[-1, bars] / pcr).max() > 1.0
 
 
-def test_the_fused_kernel_runs_buckling_bars_with_the_numpy_bits():
+def _guesses(model: TrussModel, xs: np.ndarray) -> np.ndarray:
+    """The small-m guess of every buckled bar in every frame (which picks the series or the mean)."""
+    s = model.structure
+    bars = s.member_set("bars")
+    rest, k = s.rest_length[bars], s.stiffness[bars]
+    law = s.laws[-1]
+    assert isinstance(law, BucklingBar)
+    pcr = law.critical_load(rest)
+    out = []
+    for x in xs:
+        short = rest - model.member_state(x).length[bars]
+        out.append(((short - pcr / k) / (rest + 0.5 * pcr / k))[short * k > pcr])
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("speed", [3.0, 10.0])
+def test_the_fused_kernel_runs_buckling_bars_with_the_numpy_bits(speed):
     """Struck hard enough that its bars pass Euler's load and go back: both backends, every bit the same (the
-    elliptic integrals by the same arithmetic–geometric mean, the elastica's Newton steps member by member)."""
+    elliptic integrals by the same arithmetic–geometric mean, the elastica's Newton steps member by member; at
+    3 m/s every buckled bar takes the series, at 10 m/s some take the mean)."""
     pytest.importorskip("numba")
     s, _, ei = _slender_prism()
     model = TrussModel(s)
     v0 = np.zeros((s.n_nodes, 3))
-    v0[s.node_set("top"), 2] = -3.0
+    v0[s.node_set("top"), 2] = -speed
     runs = [simulate(model, s.nodes, v0, 2e-4, safety=0.1, backend=b, record=Recorder(every=5, fields=("x", "v")))
             for b in ("numpy", "numba")]
     assert runs[1].backend == "numba"
     for f in ("x", "v", "energy"):
         assert np.array_equal(getattr(runs[0], f), getattr(runs[1], f)), f
-    bars = s.member_set("bars")
-    pcr = np.pi ** 2 * ei / s.rest_length[bars].max() ** 2
-    compression = np.array([-model.member_state(x).force[bars].max(initial=-np.inf) for x in runs[0].x])
-    assert compression.max() > pcr  # the run went past Euler's load: the elastica branch ran in both
+    guesses = _guesses(model, runs[0].x)  # the run went past Euler's load: the elastica branch ran in both
+    assert np.any(guesses < ELASTICA_SERIES_LIMIT) and (speed < 5 or np.any(guesses >= ELASTICA_SERIES_LIMIT))
+
+
+def test_the_series_branch_is_the_elastica_to_the_last_bits():
+    """Below ELASTICA_SERIES_LIMIT, against the elastica's series summed to 40 terms in 50 decimal digits and
+    solved there by Newton's method for the same shortening: P and the stored energy to a few ulps (by the mean,
+    E − (1 − m)K cancels: the stored energy at the smallest m was off by 4e-6)."""
+    from decimal import Decimal, getcontext
+    from fractions import Fraction
+    from math import factorial
+
+    getcontext().prec = 50
+    r_n = [Fraction(factorial(2 * n), 4 ** n * factorial(n) ** 2) ** 2 for n in range(40)]
+    s_n = [r_n[j + 1] * Fraction(2 * (j + 1), 2 * j + 1) for j in range(39)]
+    R_, S_ = ([Decimal(c.numerator) / Decimal(c.denominator) for c in cs] for cs in (r_n, s_n))
+
+    def poly(c: list[Decimal], m: Decimal, der: bool = False) -> Decimal:
+        return sum((i * ci * m ** (i - 1) if der else ci * m ** i) for i, ci in enumerate(c) if i or not der)
+
+    pi = Decimal("3.14159265358979323846264338327950288419716939937510")
+    law = BucklingBar(EI)
+    for q in (1e-10, 1e-3, 0.3):  # P_cr/(k l̄): slender to stubby
+        pcr = np.pi ** 2 * EI / L ** 2
+        k = pcr / (q * L)
+        pk, rest = Decimal(pcr) / Decimal(k), Decimal(L)
+        short = []
+        for m in np.logspace(-14, np.log10(0.99e-3), 12):
+            md = Decimal(m)
+            short.append(float(pk * poly(R_, md) ** 2 + rest * 2 * md * poly(S_, md) / poly(R_, md)))
+        n = len(short)
+        t, _, _ = law.force(-np.array(short), np.full(n, L), np.full(n, k), np.zeros(n))
+        u = law.energy(-np.array(short), np.full(n, L), np.full(n, k), np.zeros(n))
+        for sh, ti, ui in zip(short, t, u, strict=True):
+            m = Decimal(sh) / rest  # Newton's method in 50 digits on the shortening's residual
+            for _ in range(40):
+                r, s_ = poly(R_, m), poly(S_, m)
+                g = pk * r ** 2 + rest * 2 * m * s_ / r - Decimal(sh)
+                dr, ds = poly(R_, m, True), poly(S_, m, True)
+                m -= g / (pk * 2 * r * dr + rest * 2 * ((s_ + m * ds) / r - m * s_ * dr / r ** 2))
+            r, s_ = poly(R_, m), poly(S_, m)
+            P = Decimal(pcr) * r ** 2
+            U = P ** 2 / (2 * Decimal(k)) + 2 * pi ** 2 * Decimal(EI) / rest * r * m * (r - s_)
+            assert abs(float((Decimal(-ti) - P) / P)) < 2e-15
+            assert abs(float((Decimal(ui) - U) / U)) < 2e-15
+
+
+def test_the_series_and_the_mean_meet_at_the_limit():
+    law = BucklingBar(EI)
+    rest, k, _ = _law_arrays(3)
+    pcr = law.critical_load(rest)
+    pk = pcr / k
+    guess = ELASTICA_SERIES_LIMIT * np.array([0.999, 0.9999, 0.99999])
+    short = guess * (rest + 0.5 * pk) + pk
+    m, r = elastica_series_modulus(short, rest, pk, guess)
+    by_series = law._series_elastica(m, r, rest, k, pcr)
+    by_mean = law._elastica(law._modulus(short, rest, k, pcr), rest, k, pcr)
+    # P, the tangent and the bending energy; by the mean, E − (1 − m)K and the derivatives of K and E lose 1e-13
+    # and 1e-12 to cancellation here
+    for a, b in zip(by_series, by_mean, strict=True):
+        assert np.abs(a / b - 1).max() < 1e-11
 
 
 def test_the_elliptic_integrals_by_the_mean_are_scipys():

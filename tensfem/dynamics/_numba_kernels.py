@@ -78,6 +78,11 @@ _ellipke_of_a_number: Callable[[float], tuple[float, float]] = laws.ellipke_of_a
 ellipke = numba.njit(cache=True, fastmath=False, error_model="numpy")(_ellipke_of_a_number)
 
 
+# the series of K and E below ``laws.ELASTICA_SERIES_LIMIT``, compiled (:func:`tensfem.laws.elastica_series`)
+_elastica_series: Callable[[float], tuple[float, float, float, float]] = laws.elastica_series
+elastica_series = numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")(_elastica_series)
+
+
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def buckling(s, rest, k, ei):  # pragma: no cover - jitted
     """The axial force of :class:`~tensfem.laws.BucklingBar` at stretch s: k s up to Euler's load, then −P of the
@@ -87,8 +92,18 @@ def buckling(s, rest, k, ei):  # pragma: no cover - jitted
     if not -s * k > pcr:
         return k * s
     short = -s
+    pk = pcr / k
+    guess = (short - pk) / (rest + 0.5 * pk)
+    if guess < laws.ELASTICA_SERIES_LIMIT:  # by the series: ``BucklingBar._post_buckled``'s operations
+        c = (0.125 * rest + 0.34375 * pk) / (rest + 0.5 * pk)  # laws.elastica_series_modulus
+        m = guess - c * (guess * guess)
+        r, dr, q, dq = elastica_series(m)
+        h = pk * (r * r * r) + 2.0 * rest * (m * q) - short * r
+        dh = 3.0 * pk * (r * r) * dr + 2.0 * rest * (q + m * dq) - short * dr
+        r = r - dr * (h / dh)
+        return -(pcr * (r * r))
     lo, hi = 0.0, 1 - 1e-15
-    m = min(max((short - pcr / k) / (rest + 0.5 * pcr / k), 1e-300), hi)
+    m = min(max(guess, 1e-300), hi)
     for _ in range(MODULUS_STEPS):
         kk, ee = ellipke(m)
         r = 2 * kk / np.pi
