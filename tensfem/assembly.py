@@ -200,7 +200,7 @@ class Assembler:
                       ) -> FloatArray:
         """Stored elastic energy of each member [J], shape (n_members,); ``rest`` as in :meth:`member_state`."""
         st = self.member_state(x, rest=rest) if state is None else state
-        rest = st.rest if rest is None else rest
+        rest = rest if st.rest is None else st.rest  # the state's own: over pulleys with friction, the slid ones
         if rest is None:
             return self.laws.energy(st.stretch, self._rest, self._k, st.law_state)
         return self.laws.energy(st.stretch, rest, self.structure.axial_stiffness / rest, st.law_state)

@@ -10,7 +10,8 @@ from scipy.optimize import brentq
 
 import tensfem as tf
 from tensfem.assembly import Assembler
-from tensfem.dynamics import Recorder, TrussModel, simulate
+from tensfem.dynamics import Damping, Recorder, TrussModel, simulate
+from tensfem.dynamics.drives import Actuator, Table
 from tensfem.dynamics.steppers import fused_available
 from tensfem.errors import ValidationError
 from tensfem.formats.mujoco import mjcf
@@ -157,6 +158,47 @@ def test_a_light_enough_imbalance_sticks() -> None:
     assert np.abs(tr.x[:, 3, 1] - s.nodes[3, 1]).max() <= 1e-3  # the elastic settling only
 
 
+def _reeled(heavy: float, factor: Table, damping: float, mu: float = 0.2) -> tuple[TrussModel, tf.Structure]:
+    """The capstan Atwood machine with a winch in its first segment (the light mass's): that segment's rest
+    length follows ``factor``, under gravity and mass damping α = ``damping``."""
+    s = _atwood(1.0, heavy, mu)
+    return TrussModel(s, gravity=[0.0, -G], damping=Damping(mass=damping), actuators=[Actuator([0], factor)]), s
+
+
+def test_a_segment_reeled_in_over_a_sticking_pulley_lifts_its_mass_by_what_its_rest_length_lost() -> None:
+    """Stuck, nothing slides through the pulleys: the light mass rises by the 1 % its segment's rest length loses,
+    stretched by its weight, 0.01 l̄⁰ (1 + m g/EA), and the heavy one stays; the audit books the winch's work."""
+    ramp = np.linspace(0.0, 1.0, 51)  # smoothly (1 − cos), so that the winch's jerks do not make it slip
+    t_ramp = np.concatenate([[0.0], 1.0 + 0.5 * ramp, [3.0]])
+    phi = np.concatenate([[1.0], 1.0 - 0.005 * (1.0 - np.cos(np.pi * ramp)), [0.99]])
+    model, s = _reeled(1.5, Table(t_ramp, phi), 20.0, mu=0.5)
+    tr = simulate(model, s.nodes, None, 3.0, dt=2.5e-4, integrator="verlet",
+                  record=Recorder(every=100, fields=("x", "law_state")))
+    before, after = int(np.argmin(np.abs(tr.t - 0.95))), -1  # settled from the start, and at the end
+    rise = tr.x[after, 0, 1] - tr.x[before, 0, 1]
+    assert rise == pytest.approx(0.01 * s.rest_length[0] * (1 + 1.0 * G / 1e5), rel=1e-6)
+    assert abs(tr.x[after, 3, 1] - tr.x[before, 3, 1]) < 1e-7  # (what is left of the first settling)
+    assert np.array_equal(tr.law_states[after][:2], tr.law_states[before][:2])  # nothing slid
+    total, work = tr.energy[:, 2], tr.energy[:, 8]
+    # (at first order in the step here: across each kink of the table, docs/physics.md §13)
+    assert abs(work[-1]) > 0.05 and np.abs(total - total[0]).max() <= 2e-3 * abs(work[-1])
+
+
+def test_a_segment_reeled_in_and_out_while_its_cable_slips_closes_the_audit() -> None:
+    """Slipping: what the winch puts in, friction and damping take out, and the stored energy is the segments' at
+    their slid rest lengths. The audit's error then shrinks with the step, at first order (the slip's kinks and
+    the winch's); by the unslid rest lengths (as before the actuated rest lengths took the slid ones) it stalled
+    near 2e-3 of the dissipated energy."""
+    errors = []
+    for dt in (1e-4, 5e-5):
+        model, s = _reeled(3.0, Table([0.0, 0.1, 0.2, 0.3, 0.4], [1.0, 0.995, 1.0, 0.995, 1.0]), 2.0)
+        tr = simulate(model, s.nodes, None, 0.4, dt=dt, integrator="verlet", record=Recorder(every=100, fields=("x",)))
+        total, dissipated = tr.energy[:, 2], tr.energy[:, 3]
+        assert dissipated[-1] > 1.0 and np.abs(tr.energy[:, 8]).max() > 0.01  # it slipped; the winch worked
+        errors.append(np.abs(total - total[0]).max() / dissipated[-1])
+    assert errors[1] < 4e-4 and errors[0] / errors[1] > 1.5
+
+
 @pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
 @pytest.mark.parametrize("heavy,devices", [(3.0, False), (1.5, False), (3.0, True)],
                          ids=["slips", "sticks", "damped, on a ground with friction"])
@@ -202,7 +244,7 @@ def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  #
         loaded = TrussModel(s, timed_loads=[TimedLoad(np.ones(s.nodes.shape), Sine(1.0, 1.0))])
         with pytest.raises(ValidationError, match="pulleys with friction without stiffness damping"):
             simulate(loaded, s.nodes, None, 0.01, integrator="verlet", backend="numba")
-    with pytest.raises(ValidationError, match="cannot be actuated"):
+    with pytest.raises(ValidationError, match="cannot be actuated"):  # in statics (in dynamics it can)
         StaticProblem(s, actuation={"all": -0.1})
     with pytest.raises(ValidationError, match="history"):
         tf.statics.relax(s)
@@ -224,6 +266,29 @@ def test_the_capstan_scenes_run(tmp_path) -> None:  # type: ignore[no-untyped-de
     (tmp_path / "s.toml").write_text(text.replace('friction = 0.2', 'friction = -0.2'))
     with pytest.raises(SceneError, match="friction"):
         tf.run_scene(str(tmp_path / "s.toml"), out=tmp_path / "s", plots_enabled=False)
+
+
+def test_a_winch_between_two_pulleys_hauls_the_light_side_in_and_pays_the_heavy_side_out(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """scenes/capstan_winch.toml: drawn in, the middle segment slips through the first pulley at e^(μπ/2) times
+    the light mass's weight, and the light mass rises by what slid; paid out, it slips through the second pulley
+    at the heavy mass's weight over e^(μπ/2), and the heavy mass goes down. Each end state in closed form, from
+    the cable's rest length and those two tensions alone (quasi-static: the winch starts and stops smoothly)."""
+    res = tf.run_scene("tensfem/scenes/capstan_winch.toml", out=tmp_path / "w", plots_enabled=False)
+    tr = res.trajectory
+    assert res.summary["success"] and res.summary["energy_drift"] < 1e-6 and tr is not None and tr.x is not None
+    r, ea, pre = np.exp(0.5 * np.pi / 2), 1e5, 1e-4
+    light, heavy = 1.0 * G, 1.5 * G
+    rest = np.array([1.0, 0.1, 1.0]) / (1 + pre)  # the cluster's prestrain, on every segment
+    middle_in = 0.1 / (1 + r * light / ea)  # the middle segment's rest length as it slips in, at 0.8 of its own
+    slid = middle_in - 0.8 * rest[1]  # what came through the first pulley
+    hauled = int(np.argmin(np.abs(tr.t - 2.0)))
+    for i in (hauled, -1):  # hauled in; the light side then sticks
+        assert tr.x[i, 0, 1] == pytest.approx(-(rest[0] - slid) * (1 + light / ea), abs=1e-6)
+    assert tr.x[hauled, 3, 1] == pytest.approx(-rest[2] * (1 + heavy / ea), abs=1e-6)  # the second pulley held
+    middle_out = 0.1 / (1 + heavy / r / ea)  # paid out to its own rest length, slipping out at the second pulley
+    third = rest.sum() - (rest[0] - slid) - middle_out
+    assert tr.x[-1, 3, 1] == pytest.approx(-third * (1 + heavy / ea), abs=1e-6)
+    assert tr.x[-1, 0, 1] - tr.x[0, 0, 1] > 0.019 and tr.x[-1, 3, 1] - tr.x[0, 3, 1] < -0.019  # a ratchet
 
 
 # ---------------------------------------------------------------------------- statics

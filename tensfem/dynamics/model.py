@@ -168,9 +168,6 @@ class TrussModel:
             if any(s.laws[i].has_state for i in np.unique(s.law[m])):
                 raise ValidationError("Actuator.members", "members of a yielding law cannot be actuated (their "
                                                           "force is not a function of the strain alone)")
-            if self.assembler.capstan is not None and np.any(np.isin(m, self.assembler.capstan.members)):
-                raise ValidationError("Actuator.members", "a cluster with friction at its pulleys cannot be actuated "
-                                                          "yet (actuate a frictionless one)")
             seen[m] = True
 
     @property
@@ -231,9 +228,10 @@ class TrussModel:
                 rate += mo.factor.rate(t) * float(np.add.accumulate((f_int * d).ravel())[-1])
         if rest is not None:
             u = self.assembler.member_energy(x, st, rest=rest)
+            eff = rest if st.rest is None else st.rest  # over pulleys with friction: less what slid out, plus in
             c = self.assembler.clusters  # a segment's ratio l/l̄ is its cluster's, L_c/l̄_c
-            length = st.length if c is None else c.pool(st.length, rest)
-            du = u / rest - st.force * length / rest
+            length = st.length if c is None else c.pool(st.length, eff)
+            du = u / eff - st.force * length / eff  # ∂U/∂l̄ at the slid lengths held: their change is friction's
             for a in self.actuators:  # each sum in the members' order, as the fused kernel sums it
                 m = np.asarray(a.members)
                 terms = du[m] * self._rest[m]
