@@ -18,6 +18,7 @@ from ..builders.prism import prism, twist_angle
 from ..builders.two_string import two_string
 from ..builders.von_mises import von_mises
 from ..dynamics import Damping, Recorder, Striker, TrussModel, simulate, with_striker
+from ..dynamics.drives import Actuator, Sine
 from ..laws import BucklingBar, YieldingBar
 from ..modal import modes
 from ..selfstress import analyze_equilibrium, super_stability
@@ -277,6 +278,34 @@ def capstan_atwood() -> list[Check]:
             Check("end tensions' ratio at the last frame", e, float(t[2] / t[0]), 1e-9),
             Check("audit's largest miss / work dissipated", 0.0,
                   float(np.abs(total - total[0]).max() / tr.energy[-1, 3]), 1e-3, False)]
+
+
+@case("capstan_winch", "clustered cables: capstan friction, actuated",
+      f"a winch between two pulleys with friction: the masses' end states from the cable's rest length and the two "
+      f"slip tensions e^(μπ/2) m₁g and m₂g/e^(μπ/2) ({DOC} §18)")
+def capstan_winch() -> list[Check]:
+    g, mu, m1, m2, ea, pre = 9.81, 0.5, 1.0, 1.5, 1e5, 1e-4
+    s = Structure(np.array([[-0.05, -1.0], [-0.05, 0.0], [0.05, 0.0], [0.05, -1.0]]), [[0, 1], [1, 2], [2, 3]],
+                  "cable", axial_stiffness=ea, node_mass=[m1, 0.0, 0.0, m2],
+                  fixed=np.array([[1, 0], [1, 1], [1, 1], [1, 0]], dtype=bool)).with_cluster(
+        [0, 1, 2, 3], prestrain=pre, friction=mu)
+    winch = Actuator([1], Sine(0.1, 0.25, math.pi / 2, 0.9))  # the middle segment in by 20 % over 2 s, then out
+    model = TrussModel(s, gravity=[0.0, -g], damping=Damping(mass=5.0), actuators=[winch])
+    tr = simulate(model, s.nodes, None, 4.0, integrator="verlet", record=Recorder(every=100, fields=("x",)))
+    assert tr.x is not None
+    r = math.exp(mu * math.pi / 2)
+    rest = np.array([1.0, 0.1, 1.0]) / (1 + pre)
+    slid = 0.1 / (1 + r * m1 * g / ea) - 0.8 * rest[1]  # through the first pulley while drawn in
+    third = rest.sum() - (rest[0] - slid) - 0.1 / (1 + m2 * g / r / ea)  # through the second while paid out
+    hauled = int(np.argmin(np.abs(tr.t - 2.0)))
+    total = tr.energy[:, 2]
+    return [Check("light mass hauled in [m]", -(rest[0] - slid) * (1 + m1 * g / ea), float(tr.x[hauled, 0, 1]),
+                  1e-6, False),
+            Check("heavy mass paid out [m]", -third * (1 + m2 * g / ea), float(tr.x[-1, 3, 1]), 1e-6, False),
+            Check("light mass held while paid out [m]", float(tr.x[hauled, 0, 1]), float(tr.x[-1, 0, 1]), 1e-6,
+                  False),
+            Check("audit's largest miss / winch's largest work", 0.0,
+                  float(np.abs(total - total[0]).max() / np.abs(tr.energy[:, 8]).max()), 1e-4, False)]
 
 
 @case("belt", "clustered cables: capstan friction on a closed loop",
