@@ -434,11 +434,16 @@ class BucklingBar(MemberLaw):
 
     def _modulus(self, short: FloatArray, rest: FloatArray, k: FloatArray, pcr: FloatArray) -> FloatArray:
         """The elastica's parameter m with P_cr (2K/π)²/k + l̄ 2(1 − E/K) = the shortening: Newton's method from
-        the small-m expansion (shortening ≈ P_cr/k + m (l̄ + P_cr/2k)), safeguarded by bisection on the bracket it
-        keeps, to the last bits (the shortening grows with m). Each member iterates on its own until converged
-        (then one step more), so that the fused kernel, member by member, takes the same steps."""
+        the small-m expansion to second order (:func:`elastica_series_modulus`'s m₀, or its first-order w where
+        c w ≥ 1/2), safeguarded by bisection on the bracket it keeps, to the last bits (the shortening grows with
+        m). Each member iterates on its own until converged and keeps the iterate at which it found itself
+        converged, so that the fused kernel, member by member, takes the same steps and takes P from that
+        iterate's K."""
         lo, hi = np.zeros_like(short), np.full_like(short, 1 - 1e-15)
-        m = np.clip((short - pcr / k) / (rest + 0.5 * pcr / k), 1e-300, hi)
+        pk = pcr / k
+        w = (short - pk) / (rest + 0.5 * pk)
+        c = (0.125 * rest + 0.34375 * pk) / (rest + 0.5 * pk)
+        m = np.clip(np.where(c * w < 0.5, w - c * (w * w), w), 1e-300, hi)
         active = np.ones(m.shape, dtype=bool)
         eps8 = 8 * np.finfo(float).eps
         for _ in range(MODULUS_STEPS):  # Newton takes a handful; the bisection steps halve the bracket
@@ -457,7 +462,7 @@ class BucklingBar(MemberLaw):
             new = np.where((new >= lo) & (new <= hi), new, 0.5 * (lo + hi))
             # converged where the residual is at its round-off, ε (shortening + 2 l̄), or Newton's step below ε m
             done = (np.abs(g) <= eps8 * (short + 2 * rest)) | (np.abs(new - m) <= eps8 * m)
-            m = np.where(active, new, m)  # one Newton step more where converged: it stays within round-off
+            m = np.where(active & ~done, new, m)
             active = active & ~done
             if not active.any():
                 break

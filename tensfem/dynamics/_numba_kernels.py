@@ -94,8 +94,8 @@ def buckling(s, rest, k, ei):  # pragma: no cover - jitted
     short = -s
     pk = pcr / k
     guess = (short - pk) / (rest + 0.5 * pk)
+    c = (0.125 * rest + 0.34375 * pk) / (rest + 0.5 * pk)  # laws.elastica_series_modulus
     if guess < laws.ELASTICA_SERIES_LIMIT:  # by the series: ``BucklingBar._post_buckled``'s operations
-        c = (0.125 * rest + 0.34375 * pk) / (rest + 0.5 * pk)  # laws.elastica_series_modulus
         m = guess - c * (guess * guess)
         r, dr, q, dq = elastica_series(m)
         h = pk * (r * r * r) + 2.0 * rest * (m * q) - short * r
@@ -103,7 +103,9 @@ def buckling(s, rest, k, ei):  # pragma: no cover - jitted
         r = r - dr * (h / dh)
         return -(pcr * (r * r))
     lo, hi = 0.0, 1 - 1e-15
-    m = min(max(guess, 1e-300), hi)
+    m = min(max(guess - c * (guess * guess) if c * guess < 0.5 else guess, 1e-300), hi)
+    converged = False
+    kk = 0.0
     for _ in range(MODULUS_STEPS):
         kk, ee = ellipke(m)
         r = 2 * kk / np.pi
@@ -121,11 +123,12 @@ def buckling(s, rest, k, ei):  # pragma: no cover - jitted
         new = m - g / slope
         if not (new >= lo and new <= hi):
             new = 0.5 * (lo + hi)
-        done = abs(g) <= EPS8 * (short + 2 * rest) or abs(new - m) <= EPS8 * m
+        if abs(g) <= EPS8 * (short + 2 * rest) or abs(new - m) <= EPS8 * m:
+            converged = True
+            break  # m converged: P from its K
         m = new
-        if done:
-            break
-    kk, _ = ellipke(m)
+    if not converged:
+        kk, _ = ellipke(m)
     r = 2 * kk / np.pi
     return -(pcr * (r * r))
 
