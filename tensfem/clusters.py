@@ -482,6 +482,12 @@ class SlipRun:
         dtheta = self.tau * self.mu[None, :] * self.c[:, None] * (s_after_j - tail[None, :] / b)
         return dl, dtheta
 
+    def total_rate(self) -> FloatArray:
+        """∂t_s/∂L̄, L̄ the run's conserved rest length (its segments' own, which an actuator changes): t_s = τ c_s
+        with Σ EA l_s/(EA + τ c_s) = L̄, so ∂τ/∂L̄ = −1/Σ_s EA l_s c_s/(EA + τ c_s)² (docs/physics.md §15)."""
+        e = self.rest * self.rest / (self.ea * self.length)  # EA l_s/(EA + τ c_s)²
+        return np.asarray(-self.c / float(np.sum(e * self.c)), dtype=np.float64)
+
     def gradients(self) -> tuple[FloatArray, FloatArray]:
         """G (S × n_loc): ∂l_s/∂x, and H (S − 1 × n_loc): ∂θ_j/∂x, on the run's path nodes (local, node-major)."""
         S, dim = self.d.shape

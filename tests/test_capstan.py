@@ -244,8 +244,6 @@ def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  #
         loaded = TrussModel(s, timed_loads=[TimedLoad(np.ones(s.nodes.shape), Sine(1.0, 1.0))])
         with pytest.raises(ValidationError, match="pulleys with friction without stiffness damping"):
             simulate(loaded, s.nodes, None, 0.01, integrator="verlet", backend="numba")
-    with pytest.raises(ValidationError, match="cannot be actuated"):  # in statics (in dynamics it can)
-        StaticProblem(s, actuation={"all": -0.1})
     with pytest.raises(ValidationError, match="history"):
         tf.statics.relax(s)
     with pytest.raises(ValidationError, match="cable law"):
@@ -262,6 +260,9 @@ def test_the_capstan_scenes_run(tmp_path) -> None:  # type: ignore[no-untyped-de
     assert haul.summary["success"] and haul.path.law_state is not None and haul.path.law_state[-1, 1] > 0
     belt = tf.run_scene("tensfem/scenes/belt_haul.toml", out=tmp_path / "b", plots_enabled=False)
     assert belt.summary["success"] and belt.path.law_state is not None and belt.path.law_state[-1, 4] > 0
+    reel = tf.run_scene("tensfem/scenes/capstan_reel.toml", out=tmp_path / "r", plots_enabled=False)
+    end = reel.path.x[:, 2, 0] - 1.0  # reeled in, held, paid out: back where it started, slack
+    assert reel.summary["success"] and end.min() < -0.06 and abs(end[-1]) < 1e-9 and reel.path.iterations.max() <= 4
     text = open("tensfem/scenes/capstan_atwood.toml").read()
     (tmp_path / "s.toml").write_text(text.replace('friction = 0.2', 'friction = -0.2'))
     with pytest.raises(SceneError, match="friction"):
@@ -328,6 +329,35 @@ def test_a_hauled_cable_slips_at_the_capstan_ratio_in_statics_at_newtons_rate() 
     assert t[:, 1] / t[:, 0] == pytest.approx(np.full(len(t), E_HALF), rel=1e-10)
     assert path.lowest_eigenvalue.size == 0 and "no stability analysis" in path.message  # no inertia here
     assert path.law_state is not None and path.law_state[-1, 1] > 0  # friction worked
+
+
+def test_a_cable_drawn_in_at_its_anchor_slips_through_the_pulley_against_the_closed_form_at_newtons_rate() -> None:
+    """Actuation as the path's control parameter: the anchor's segment (held ends) drawn in by 10 %, the cable
+    slips through the pulley at once (the other side is slack to begin with) and pulls its end along the rail
+    against the spring: t₀ = e^(μπ/2) t₁ and t₁ = k δ, the end moved by δ, with the run's rest length
+    l̄⁰₀ (1 − 0.1 λ) + l̄⁰₁ = Σ EA l_s/(EA + t_s), solved here by brentq; the load derivative of the slipping run
+    (∂τ/∂λ) keeps Newton at its rate. Then let out again, the pulley sticks and slips back."""
+    s = _hauled()
+    path = trace_path(StaticProblem(s, actuation={0: -0.1}), LoadControl(0.1), lam_max=1.0)
+    assert path.success and path.iterations[1:].max() <= 4
+    for lam, x, t in zip(path.load_factor[1:], path.x[1:], path.member_force[1:], strict=True):
+        total = s.rest_length[0] * (1 - 0.1 * lam) + s.rest_length[1]
+
+        def gap(d: float, total: float = total) -> float:  # the end moved by d; the spring k = EA/1 m carries t₁
+            t1 = EA * d
+            return EA / (EA + E_HALF * t1) + EA * (1 - d) / (EA + t1) - total
+
+        d = brentq(gap, 0.0, 0.5, xtol=1e-15, rtol=1e-15)
+        assert 1.0 - x[2, 0] == pytest.approx(d, rel=1e-9)
+        assert t[0] / t[1] == pytest.approx(E_HALF, rel=1e-10)
+    back = trace_schedule(StaticProblem(s, actuation={0: -0.1}), [0.0, 1.0, 0.0], 0.1)
+    assert back.success and back.iterations[1:].max() <= 4
+    top = int(np.argmax(back.load_factor))
+    end, t = back.x[top:, 2, 0] - back.x[top, 2, 0], back.member_force[top:]
+    stuck, slipping = np.flatnonzero(np.abs(end) < 1e-12), np.flatnonzero((end > 1e-9) & (t[:, 1] > 0))
+    assert stuck.size >= 3 and slipping.size >= 3 and stuck.max() < slipping.min()  # first held, then back
+    assert t[slipping, 0] / t[slipping, 1] == pytest.approx(np.full(slipping.size, 1 / E_HALF), rel=1e-10)
+    assert np.abs(back.x[-1] - s.nodes).max() < 1e-9  # all of it slid back: slack where it started
 
 
 def test_unloaded_the_cable_sticks_then_slips_back_at_the_reversed_ratio() -> None:

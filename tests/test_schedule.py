@@ -97,3 +97,35 @@ def test_the_progress_callback_gets_the_schedules_load_factor():
     trace_schedule(StaticProblem(pair(), loads={2: [10.0]}), [0.0, 1.0, 0.5], step=0.1,
                    progress=lambda k, lam: seen.append(lam))
     assert max(seen) == pytest.approx(1.0) and seen[-1] == pytest.approx(0.5) and min(seen) > 0
+
+
+def test_an_actuation_schedule_draws_in_lets_out_and_draws_in_again():
+    """Two bars in series between held ends, the first one's rest length l̄ (1 − 0.1 λ) along λ = 0 → 1 → 0.4 → 0.8:
+    each leg starts from the rest lengths of its first λ, and the force is EA (L − Σ l̄)/Σ l̄ at every point."""
+    s = tf.Structure([[0.0], [0.6], [1.0]], [[0, 1], [1, 2]], "bar", axial_stiffness=[50.0, 80.0],
+                     fixed=[[True], [False], [True]])
+    path = trace_schedule(StaticProblem(s, actuation={0: -0.1}), [0.0, 1.0, 0.4, 0.8], step=0.1)
+    assert path.success and path.load_factor[-1] == pytest.approx(0.8)
+    rest = s.rest_length[:, None] * np.array([[1.0], [0.0]]) * (1 - 0.1 * path.load_factor) + \
+        s.rest_length[:, None] * np.array([[0.0], [1.0]])
+    # in series: one force t, each bar stretched by t l̄/EA, the two stretches filling the gap L − Σ l̄
+    t = (1.0 - rest.sum(axis=0)) / (rest[0] / 50.0 + rest[1] / 80.0)
+    assert np.abs(path.member_force[:, 0] - t).max() < 1e-10 * np.abs(t).max()
+    assert np.abs(path.member_force[:, 1] - t).max() < 1e-10 * np.abs(t).max()
+
+
+def test_a_leg_that_stops_at_its_start_ends_the_schedule_with_its_message():
+    """A leg whose start is no equilibrium traces no point: the joined path keeps the legs before it and says why
+    (it used to fail on joining the empty leg's arrays)."""
+    from tensfem.statics import LoadControl, trace_path
+    from tensfem.statics.schedule import _joined
+
+    problem = StaticProblem(pair(), loads={2: [10.0]})
+    good = trace_path(problem, LoadControl(0.25), lam_max=1.0)
+    off = problem.x0.copy()
+    off[2, 0] += 0.05  # not an equilibrium of the next leg
+    empty = trace_path(StaticProblem(pair(), loads={2: [-10.0]}, x0=off), LoadControl(0.25), lam_max=1.0)
+    assert empty.n_points == 0
+    path = _joined([(0.0, 1.0, good), (1.0, 0.0, empty)], [0.0, 1.0, 0.0])
+    assert path.n_points == good.n_points and path.status != 0
+    assert path.message.startswith("leg 2 of 2 (λ 1 → 0): the start is not an equilibrium")

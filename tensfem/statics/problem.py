@@ -51,15 +51,6 @@ TINY_PATTERN = 1e-150
 RIGID_CHECK_LIMIT = 3_000_000
 
 
-def _refuse_actuated_friction(s: Structure, actuation: FloatArray) -> None:
-    """A cluster with friction at its pulleys cannot be actuated yet (its slid lengths are not a function of the
-    actuated rest lengths' rates)."""
-    for c, mu in zip(s.clusters, s.cluster_friction, strict=True):
-        if mu > 0 and np.any(actuation[c] != 0):
-            raise ValidationError("StaticProblem.actuation", "a cluster with friction at its pulleys cannot be "
-                                                             "actuated yet (actuate a frictionless one)")
-
-
 @dataclass(frozen=True)
 class StaticProblem:
     """Structure + loading for path-following.
@@ -182,7 +173,6 @@ class StaticProblem:
             raise ValidationError("StaticProblem.actuation", f"members of law {s.laws[stateful[0]].type_name!r} "
                                                              "cannot be actuated (their force is not a function of "
                                                              "the strain alone)")
-        _refuse_actuated_friction(s, arr)
         arr.setflags(write=False)
         object.__setattr__(self, "actuation", arr if np.any(arr != 0) else None)
 
@@ -319,9 +309,12 @@ class StaticProblem:
         rest = self.rest_at(lam)
         if self.actuation is not None and rest is not None:  # ∂t/∂λ = −k_eff (l/l̄) dl̄/dλ, a law of the strain
             length, rate = st.length, self.structure.rest_length * self.actuation
+            eff = rest if st.rest is None else st.rest  # over pulleys with friction: the slid rest lengths
             if asm.clusters is not None:  # a cluster's strain: its total length and its total change of l̄
-                length, rate = asm.clusters.pool(length, rest), asm.clusters.pool(rate, rest)
-            dt = -st.k_eff * (length / rest) * rate
+                length, rate = asm.clusters.pool(length, eff), asm.clusters.pool(rate, eff)
+            dt = -st.k_eff * (length / eff) * rate
+            for run in st.slips:  # segments slipping together: τ c_s, τ set by their conserved rest length
+                dt[run.members] = run.total_rate() * float(np.sum(rate[run.members]))
             q -= mk.nodal_force(dt, st.direction, self.structure.members, self.structure.n_nodes).ravel()[
                 asm.free_dofs]
         return q

@@ -47,9 +47,16 @@ def _check(schedule: Sequence[float], step: float) -> list[float]:
 
 
 def _leg(problem: StaticProblem, a: float, b: float, x0: FloatArray, law_state: FloatArray | None) -> StaticProblem:
-    """The leg from λ = a to λ = b as a problem of its own, λ_leg ∈ [0, 1]."""
-    return replace(problem, load=(b - a) * problem.load, prescribed=(b - a) * problem.prescribed,
-                   dead_load=problem.dead_load + a * problem.load, x0=x0, law_state=law_state)
+    """The leg from λ = a to λ = b as a problem of its own, λ_leg ∈ [0, 1]. An actuation starts the leg from the
+    rest lengths of λ = a, l̄ (1 + a α), and drives them on by (b − a) α/(1 + a α): l̄ (1 + (a + (b − a) λ_leg) α)."""
+    leg = replace(problem, load=(b - a) * problem.load, prescribed=(b - a) * problem.prescribed,
+                  dead_load=problem.dead_load + a * problem.load, x0=x0, law_state=law_state)
+    if problem.actuation is None:
+        return leg
+    start = 1.0 + a * problem.actuation
+    s = problem.structure
+    return replace(leg, structure=s.replace(rest_length=s.rest_length * start),
+                   actuation=(b - a) * problem.actuation / start)
 
 
 def trace_schedule(problem: StaticProblem, schedule: Sequence[float], step: float, *,
@@ -84,14 +91,18 @@ def _told(progress: Progress | None, a: float, b: float) -> Progress | None:
 
 
 def _joined(legs: list[tuple[float, float, EquilibriumPath]], values: list[float]) -> EquilibriumPath:
-    """The legs as one path: each leg's first point (the previous leg's last) dropped, λ mapped to the schedule's."""
-    keep = [slice(None)] + [slice(1, None)] * (len(legs) - 1)
+    """The legs as one path: each leg's first point (the previous leg's last) dropped, λ mapped to the schedule's;
+    a leg that stopped before its first point (its start no equilibrium) adds none, only its message."""
+    traced = [leg for leg in legs if leg[2].n_points]
+    if not traced:
+        return legs[0][2]
+    keep = [slice(None)] + [slice(1, None)] * (len(traced) - 1)
 
     def cat(name: str) -> FloatArray:
-        parts = [getattr(p, name) for _, _, p in legs]
+        parts = [getattr(p, name) for _, _, p in traced]
         return np.concatenate([v[k] for v, k in zip(parts, keep, strict=True)])
 
-    lam = np.concatenate([a + (b - a) * p.load_factor[k] for (a, b, p), k in zip(legs, keep, strict=True)])
+    lam = np.concatenate([a + (b - a) * p.load_factor[k] for (a, b, p), k in zip(traced, keep, strict=True)])
     last = legs[-1][2]
     done = len(legs) == len(values) - 1 and last.status == 0
     message = (f"went through the schedule {values} in {len(legs)} legs" if done else
@@ -101,7 +112,7 @@ def _joined(legs: list[tuple[float, float, EquilibriumPath]], values: list[float
         message += note + last.message.split(note, 1)[1]
     return EquilibriumPath(lam, cat("x"), cat("reactions"), cat("member_force"), cast("IntArray", cat("iterations")),
                            cat("lowest_eigenvalue"), cast("IntArray", cat("negative_pivots")),
-                           None if legs[0][2].law_state is None else cat("law_state"), _events(legs),
+                           None if traced[0][2].law_state is None else cat("law_state"), _events(traced),
                            0 if done else (last.status if last.status != 0 else -1), message,
                            sum(p.n_factorizations for _, _, p in legs), sum(p.n_rejected for _, _, p in legs),
                            sum(p.wall_s for _, _, p in legs), _by_method(legs))
