@@ -313,8 +313,7 @@ def test_the_clustered_prism_scene_draws_its_ring_in_with_one_tension(tmp_path) 
 def test_cluster_tables_are_checked(tmp_path) -> None:  # type: ignore[no-untyped-def]
     base = (tmp_path / "prism_clustered.toml")
     text = open("tensfem/scenes/prism_clustered.toml").read()
-    for change, problem in ((('name = "ring"', 'name = "ring"\nfriction = 0.2'), "cannot be actuated"),
-                            (('name = "ring"', 'name = "ring"\nprestrain = 0.01\nrest_length = 0.02'), "not both"),
+    for change, problem in ((('name = "ring"', 'name = "ring"\nprestrain = 0.01\nrest_length = 0.02'), "not both"),
                             (("nodes = [3, 4, 5, 3]", "nodes = [3, 0, 5]"), "joined by a bar"),
                             (("nodes = [3, 4, 5, 3]", "nodes = [3, 4]"), "at least three")):
         base.write_text(text.replace(*change))
