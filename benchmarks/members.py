@@ -4,7 +4,9 @@ explicit loop.
 The struck 2D strip (the paper's lattice) integrated by velocity Verlet with its cables gathered into clusters
 (chains of up to eight cables that share nodes, walked greedily) against the same strip unclustered, in the same
 process: the rounds are interleaved and each entry is the median over them of the loop's member force evaluations
-per second, with its ratio to the plain strip's median on the same backend. A clustered segment costs one more pass
+per second, with its ratio to the plain strip's median on the same backend. The last column spreads the loop's extra
+time over the members of the new kind alone: what one of them costs, counted in plain members (1 + (1/ratio − 1)
+× all members / those members). A clustered segment costs one more pass
 (its length and its cluster's sums, in path order); the member pass then takes its share of the elongation. Buckling
 bars (the elastica law: a buckled bar solves for its elastica's parameter m at every evaluation) are timed against
 linear bars on both backends, slender enough that the strip's prestress buckles them (the table says how many are at
@@ -107,15 +109,20 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
         for key, model in models.items():
             rate, last[key] = _rate(model, s.nodes, v0, steps if key[1] == "numba" else steps // 10, dt, key[1])
             rates[key].append(rate)
+    special = {"plain": 0, "clustered": n_seg, "buckling bars": int(s.is_bar.sum()),
+               "buckling bars, far past": int(s.is_bar.sum()), "pulleys with friction": sum(c.size for c in few)}
     out = []
     for (name, backend), r in rates.items():
         base = statistics.median(rates[("plain", backend)])
+        ratio = statistics.median(r) / base
+        # the loop's extra time, 1/ratio − 1 plain loops, spread over the special members alone
+        each = 1.0 + (1.0 / ratio - 1.0) * s.n_members / special[name] if special[name] else 1.0
         what = (f"{len(clustered.clusters)} clusters, {n_seg} segments" if name == "clustered" else
                 f"{len(few)} clusters with friction, {sum(c.size for c in few)} segments"
                 if name == "pulleys with friction" else
                 f"{int(s.is_bar.sum())} elastica bars, {_buckled(models[(name, backend)], last[(name, backend)])} "
                 "buckled at the end" if name.startswith("buckling bars") else "")
-        out.append([name, backend, what, s.n_members, statistics.median(r), statistics.median(r) / base])
+        out.append([name, backend, what, s.n_members, statistics.median(r), ratio, each])
     return out
 
 
@@ -140,11 +147,12 @@ def atwood_rows(steps: int, rounds: int) -> list[list[Any]]:
 
 
 def section(quick: bool) -> list[str]:
-    size, steps, rounds = ((10, 100), 200, 3) if quick else ((20, 200), 400, 5)
+    size, steps, rounds = ((10, 100), 200, 3) if quick else ((20, 200), 400, 9)
     return ["\n## Member kinds: the cost of clustered cables, pulleys with friction and buckling bars\n",
             __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip() + "\n",
             md_table(["members", "backend", "of which", "members", "member evaluations per second (median)",
-                      "/ plain, same backend"], rows(size, steps, rounds), ".3g"),
+                      "/ plain, same backend", "one such member, in plain members"], rows(size, steps, rounds),
+                     ".3g"),
             "\n" + " ".join(atwood_rows.__doc__.split()) + "\n",
             md_table(["backend", "µs per step (median)", "/ numpy"], atwood_rows(500 if quick else 2000, rounds),
                      ".3g")]
