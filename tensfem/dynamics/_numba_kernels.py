@@ -452,6 +452,33 @@ def striker_forces(x, f, node, targets, k, normal, sphere, radius):  # pragma: n
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def damp_2d(v, f, i, j, cm, e0, e1):  # pragma: no cover - jitted
+    """f += c (e·Δv) e of one 2D member (e·Δv summed axis by axis; end j's +w before end i's −w)."""
+    t = cm * ((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1)
+    w0 = t * e0
+    w1 = t * e1
+    f[j, 0] += w0
+    f[i, 0] -= w0
+    f[j, 1] += w1
+    f[i, 1] -= w1
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def damp_3d(v, f, i, j, cm, e0, e1, e2):  # pragma: no cover - jitted
+    """f += c (e·Δv) e of one 3D member (as ``damp_2d``)."""
+    t = cm * (((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1) + (v[j, 2] - v[i, 2]) * e2)
+    w0 = t * e0
+    w1 = t * e1
+    w2 = t * e2
+    f[j, 0] += w0
+    f[i, 0] -= w0
+    f[j, 1] += w1
+    f[i, 1] -= w1
+    f[j, 2] += w2
+    f[i, 2] -= w2
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def damping_coefficient(m, s, code, k, dash, beta):  # pragma: no cover - jitted
     """Member m's viscous coefficient β k + c^dashpot at stretch s, zero on a slack cable (or a member of no
     stiffness)."""
@@ -479,13 +506,7 @@ def damping_geometry(x, v, f, members, code, k, rest, dash, beta, e, c):  # prag
             c[m] = cm
             e[m, 0] = e0
             e[m, 1] = e1
-            t = cm * ((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1)
-            w0 = t * e0
-            w1 = t * e1
-            f[j, 0] += w0
-            f[i, 0] -= w0
-            f[j, 1] += w1
-            f[i, 1] -= w1
+            damp_2d(v, f, i, j, cm, e0, e1)
     elif dim == 3:
         for m in range(members.shape[0]):
             i = members[m, 0]
@@ -502,16 +523,7 @@ def damping_geometry(x, v, f, members, code, k, rest, dash, beta, e, c):  # prag
             e[m, 0] = e0
             e[m, 1] = e1
             e[m, 2] = e2
-            t = cm * (((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1) + (v[j, 2] - v[i, 2]) * e2)
-            w0 = t * e0
-            w1 = t * e1
-            w2 = t * e2
-            f[j, 0] += w0
-            f[i, 0] -= w0
-            f[j, 1] += w1
-            f[i, 1] -= w1
-            f[j, 2] += w2
-            f[i, 2] -= w2
+            damp_3d(v, f, i, j, cm, e0, e1, e2)
     else:
         for m in range(members.shape[0]):
             i = members[m, 0]
@@ -530,34 +542,10 @@ def member_damping(v, f, members, e, c):  # pragma: no cover - jitted
     dim = v.shape[1]
     if dim == 2:
         for m in range(members.shape[0]):
-            i = members[m, 0]
-            j = members[m, 1]
-            e0 = e[m, 0]
-            e1 = e[m, 1]
-            t = c[m] * ((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1)
-            w0 = t * e0
-            w1 = t * e1
-            f[j, 0] += w0
-            f[i, 0] -= w0
-            f[j, 1] += w1
-            f[i, 1] -= w1
+            damp_2d(v, f, members[m, 0], members[m, 1], c[m], e[m, 0], e[m, 1])
     elif dim == 3:
         for m in range(members.shape[0]):
-            i = members[m, 0]
-            j = members[m, 1]
-            e0 = e[m, 0]
-            e1 = e[m, 1]
-            e2 = e[m, 2]
-            t = c[m] * (((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1) + (v[j, 2] - v[i, 2]) * e2)
-            w0 = t * e0
-            w1 = t * e1
-            w2 = t * e2
-            f[j, 0] += w0
-            f[i, 0] -= w0
-            f[j, 1] += w1
-            f[i, 1] -= w1
-            f[j, 2] += w2
-            f[i, 2] -= w2
+            damp_3d(v, f, members[m, 0], members[m, 1], c[m], e[m, 0], e[m, 1], e[m, 2])
     else:
         for m in range(members.shape[0]):
             i = members[m, 0]
