@@ -10,10 +10,10 @@ time over the members of the new kind alone: what one of them costs, counted in 
 (its length and its cluster's sums, in path order); the member pass then takes its share of the elongation. Buckling
 bars (the elastica law: a buckled bar solves for its elastica's parameter m at every evaluation) are timed against
 linear bars on both backends, slender enough that the strip's prestress buckles them (the table says how many are at
-their critical load at the end). Just past buckling (m below 10⁻³: here about 10⁻⁸) that is the series of the
-complete elliptic integrals and one Newton step; "far past" gives the bars rest lengths 0.5 % longer, so that they
-start at m ≈ 0.005, where it is Newton's method on the integrals by the arithmetic–geometric mean (that strip is out
-of equilibrium: it is timed, not studied). Pulleys with friction: a few
+their critical load at the end). Just past buckling (m below 10⁻³, as the strip's prestress leaves them) that is
+the series of the complete elliptic integrals and one Newton step; "far past" gives the bars rest lengths 0.5 %
+longer, so that they start at m ≈ 0.005, where it is Newton's method on the integrals by the arithmetic–geometric
+mean (that strip is out of equilibrium: it is timed, not studied). Pulleys with friction: a few
 of those chains with μ = 0.2 at their pulleys, the rest of the strip plain; their return mapping runs in numpy on
 both backends, between the kernel's drift and its force pass on the fused one, and under the wave they slip, so it
 dominates. Usage: python benchmarks/members.py [--quick] (writes benchmarks/members.md, or

@@ -75,7 +75,7 @@ AGM_TOLERANCE = 2 * np.finfo(float).eps
 # A buckled bar whose elastica parameter m is below ELASTICA_SERIES_LIMIT (its first guess, which exceeds it, is)
 # takes K and E from their series instead of the mean: 2K/π = Σ R_n mⁿ and (2K − 2E)/(π m) = Σ S_n mⁿ
 # (A&S 17.3.11–12: R_n = ((2n)!/(4ⁿ n!²))², S_n = 2(n + 1) R_{n+1}/(2n + 1); exact binary fractions). Five terms
-# leave out less than 0.6 ulp there, and E − (1 − m)K = (π/2) m (R − S) loses nothing to cancellation: by the
+# leave out R₅ m⁵ ≈ 0.06 m⁵ < 1e-16 there, and E − (1 − m)K = (π/2) m (R − S) loses nothing to cancellation: by the
 # mean, the stored energy of a bar just past its critical load (m ≈ 1e-14) was off by up to 4e-6. Newton's method
 # on R·(the shortening's residual), a polynomial, from a second-order guess converges to the last bits in one step
 # below the limit (:func:`elastica_series_modulus`; docs/physics.md §14).
@@ -132,8 +132,9 @@ def elastica_series(m: Real) -> tuple[Real, Real, Real, Real]:
     :data:`ELASTICA_S` (for m below :data:`ELASTICA_SERIES_LIMIT`; a number or an array, the same operations: the
     fused kernel compiles it)."""
     cr, cs = ELASTICA_R, ELASTICA_S
-    r, dr = cr[4] * m + cr[3], 0.0 * m + cr[4]  # (dr, dq: the leading coefficients, typed as m)
-    q, dq = cs[4] * m + cs[3], 0.0 * m + cs[4]
+    dr: Real = cr[4]  # type: ignore[assignment]  # (a number here, then of m's type)
+    dq: Real = cs[4]  # type: ignore[assignment]
+    r, q = cr[4] * m + cr[3], cs[4] * m + cs[3]
     dr, r = dr * m + r, r * m + cr[2]
     dq, q = dq * m + q, q * m + cs[2]
     dr, r = dr * m + r, r * m + cr[1]
