@@ -14,10 +14,10 @@ their critical load at the end). Just past buckling (m below 10⁻³, as the str
 the series of the complete elliptic integrals and one Newton step; "far past" gives the bars rest lengths 0.5 %
 longer, so that they start at m ≈ 0.005, where it is Newton's method on the integrals by the arithmetic–geometric
 mean (that strip is out of equilibrium: it is timed, not studied). Pulleys with friction: a few
-of those chains with μ = 0.2 at their pulleys, the rest of the strip plain; their return mapping runs in numpy on
-both backends, between the kernel's drift and its force pass on the fused one, and under the wave they slip, so it
-dominates. Usage: python benchmarks/members.py [--quick] (writes benchmarks/members.md, or
-out/benchmarks_quick/members.md).
+of those chains with μ = 0.2 at their pulleys, the rest of the strip plain; their return mapping is the same Python
+code on both backends (each chain's active set compiled by numba, the rest numpy), between the kernel's drift and
+its force pass on the fused one, and under the wave they slip, so it dominates. Usage: python
+benchmarks/members.py [--quick] (writes benchmarks/members.md, or out/benchmarks_quick/members.md).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from tensfem.structure import Structure
 
 #: EI of the strip's bars as elastica bars [N·m²]: a critical load of about 0.05 mN, below the bars' prestress
 BENDING = 4e-9
-#: clusters with friction μ = 0.2 in the strip (their return mapping is numpy on both backends, cluster by cluster)
+#: clusters with friction μ = 0.2 in the strip (their return mapping: the same code on both backends, chain by chain)
 PULLEY_CLUSTERS = 8
 
 

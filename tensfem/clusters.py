@@ -20,7 +20,8 @@ cluster's internal state; :meth:`Capstan.apply` is their return mapping at given
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import types
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
@@ -188,11 +189,11 @@ class Capstan:
         return out
 
     def apply(self, length: FloatArray, direction: FloatArray, stretch: FloatArray, rest: FloatArray,
-              state: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, tuple[SlipRun, ...]]:
+              state: FloatArray, runs: bool = True) -> tuple[FloatArray, FloatArray, FloatArray, tuple[SlipRun, ...]]:
         """The return mapping at given member lengths and directions: from the committed state, the segments'
         stretches l − l̄ and rest lengths, the trial state (``stretch``, ``rest``: those for the structure's own
         rest lengths l̄⁰; every array of shape (n_members,) but ``direction``), and the taut runs that slip, for
-        the consistent tangent (:func:`slip_tangent`)."""
+        the consistent tangent (:func:`slip_tangent`; none without ``runs``: an explicit step needs no tangent)."""
         stretch, rest, state = stretch.copy(), rest.copy(), state.copy()
         slips: list[SlipRun] = []
         stuck = (self._stick(length, direction, stretch, rest, state) if len(self.paths) >= STICK_TOGETHER
@@ -202,7 +203,8 @@ class Capstan:
             if held:  # every pulley within its bound: nothing slides, no work (set by _stick)
                 continue
             if nodes[0] == nodes[-1]:
-                slips.extend(_loop(path, sign, nodes, float(mu), float(ea), length, direction, stretch, rest, state))
+                slips.extend(_loop(path, sign, nodes, float(mu), float(ea), length, direction, stretch, rest, state,
+                                   runs))
                 continue
             d = sign[:, None] * direction[path]
             theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[:-1], d[1:]), -1.0, 1.0))
@@ -215,7 +217,8 @@ class Capstan:
             state[path[:-1]] = u
             stretch[path] = seg.excess(lbar)
             rest[path] = lbar
-            slips.extend(seg.slip_runs(np.where(slack, 0, mode), lbar, path, nodes, d, mu))
+            if runs:
+                slips.extend(seg.slip_runs(np.where(slack, 0, mode), lbar, path, nodes, d, mu))
         return stretch, rest, state, tuple(slips)
 
     @cached_property
@@ -260,14 +263,15 @@ class Capstan:
 
 
 def _loop(path: IntArray, sign: FloatArray, nodes: IntArray, mu: float, ea: float, length: FloatArray,
-          direction: FloatArray, stretch: FloatArray, rest: FloatArray, state: FloatArray) -> list[SlipRun]:
+          direction: FloatArray, stretch: FloatArray, rest: FloatArray, state: FloatArray, runs: bool = True
+          ) -> list[SlipRun]:
     """The return mapping of a closed loop of S segments, in place (docs/physics.md §15). Pulley j joins segment j
     to segment j + 1 (mod S); the slid lengths keep a gauge (adding one length to all of them moves no rest
     length), fixed by u_(S−1) = 0, so the last segment's slot holds the work W as on an open path. A loop cannot
     slip all the way round (the capstan ratios would multiply to one), so one pulley holds: the mapping tries each
     pulley as the one that holds, by its margin in the trial state (:func:`_anchors`), solves the others as the
     open chain from the segment after it round to it, and takes the first whose own bound holds. Returns the taut
-    runs that slip."""
+    runs that slip (with ``runs``)."""
     d = sign[:, None] * direction[path]
     theta = np.arccos(np.clip(np.einsum("ij,ij->i", d, np.roll(d, -1, axis=0)), -1.0, 1.0))
     u_old = np.append(state[path[:-1]], 0.0)
@@ -292,6 +296,8 @@ def _loop(path: IntArray, sign: FloatArray, nodes: IntArray, mu: float, ea: floa
     state[path[:-1]] = u_all[:-1] - u_all[-1]  # back to the gauge
     stretch[path[r]] = seg.excess(lbar)
     rest[path[r]] = lbar
+    if not runs:
+        return []
     return seg.slip_runs(np.where(slack, 0, mode), lbar, path[r], nodes[np.append(r, r[0])], d[r], mu)
 
 
@@ -366,21 +372,10 @@ class _Segments:
     def slide(self, u_old: FloatArray) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]:
         """The slid lengths after the return mapping (an active set: each pulley sticks, or slips forward or
         back with its tensions at the capstan bound; a few passes settle it), each pulley's mode (0 stuck, ±1
-        slipping) and which slipping ones are in a slack run."""
-        mode = np.zeros(u_old.size, dtype=np.int64)
-        u, slack = u_old, np.zeros(u_old.size, dtype=bool)
-        ratio = np.exp(self.bound) * (1.0 + CONE_RTOL)
-        for _ in range(3 * u_old.size + 3):
-            t = self.tensions(self.rests(u))
-            new = mode.copy()
-            new[(mode == 0) & (t[1:] > ratio * t[:-1])] = 1  # the far side pulls harder: rest length slides in
-            new[(mode == 0) & (t[:-1] > ratio * t[1:])] = -1
-            new[(mode != 0) & ~slack & (mode * (u - u_old) < 0)] = 0  # slid against its tensions: sticks
-            if (new == mode).all():
-                break
-            mode = new
-            u, slack = self._groups(mode, u_old)
-        return u, mode, slack
+        slipping) and which slipping ones are in a slack run (:func:`slide_chain`)."""
+        ratio = np.exp(self.bound) * (1.0 + CONE_RTOL)  # as Capstan._stick computes it
+        return _slide_chain()(self.length, self.rest0, self.stretch0, self.ea, self.bound, ratio,
+                              np.ascontiguousarray(u_old, dtype=np.float64))
 
     def slip_runs(self, mode: NDArray[np.int64], lbar: FloatArray, path: IntArray, nodes: IntArray, d: FloatArray,
                   mu: float) -> list[SlipRun]:
@@ -393,27 +388,6 @@ class _Segments:
             out.append(SlipRun(path[seg], nodes[j:b + 2], d[seg], self.length[seg], lbar[seg], c, float(t[j]),
                                self.ea, np.asarray(mu * mode[j:b], dtype=np.float64)))
         return out
-
-    def _groups(self, mode: NDArray[np.int64], u_old: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
-        """The slid lengths with the pulleys of ``mode`` slipping (±1) and the others stuck at ``u_old``, and which
-        slipping pulleys are in a slack run (no tension to bound)."""
-        u, slack = u_old.copy(), np.zeros(u_old.size, dtype=bool)
-        for j, b in _slipping(mode):  # segments j..b slip together; pulleys j..b−1 slip
-            u[j:b], slack[j:b] = self._run(j, b, mode[j:b], u_old)
-        return u, slack
-
-    def _run(self, a: int, b: int, mode: NDArray[np.int64], u_old: FloatArray) -> tuple[FloatArray, bool]:
-        """Segments a..b that slide together: their tensions t_s = τ c_s in the capstan ratios, τ from their
-        conserved rest length; the slid lengths of pulleys a..b−1."""
-        seg = slice(a, b + 1)
-        c = np.exp(np.concatenate([[0.0], np.cumsum(mode * self.bound[a:b])]))
-        total = float(self.rest0[seg].sum()) + (u_old[a - 1] if a > 0 else 0.0) - (
-            u_old[b] if b < u_old.size else 0.0)
-        length = self.length[seg]
-        lbar = _rest_at_ratios(length, c, self.ea, total)
-        into = u_old[a - 1] if a > 0 else 0.0
-        u = into + np.cumsum(self.rest0[a:b] - lbar[:-1])
-        return u, bool(lbar[0] >= length[0])
 
 
 def _slipping(mode: NDArray[np.int64]) -> list[tuple[int, int]]:
@@ -433,25 +407,142 @@ def _slipping(mode: NDArray[np.int64]) -> list[tuple[int, int]]:
     return runs
 
 
-def _rest_at_ratios(length: FloatArray, c: FloatArray, ea: float, total: float) -> FloatArray:
+def slide_chain(length: FloatArray, rest0: FloatArray, stretch0: FloatArray, ea: float, bound: FloatArray,
+                ratio: FloatArray, u_old: FloatArray) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]:
+    """The return mapping of an open chain of S segments (:meth:`_Segments.slide`): lengths l, initial rest lengths
+    l̄⁰, stretches l − l̄⁰, EA, each pulley's bound μθ and the tension ratio e^(μθ) (1 + ``CONE_RTOL``) it allows, and
+    the committed slid lengths. Returns the slid lengths u, each pulley's mode (0 stuck, ±1 slipping forward or
+    back) and which slipping pulleys are in a slack run.
+
+    An active set: from every pulley stuck, a stuck pulley whose tensions break its bound slips, a slipping pulley
+    that slid against its tensions sticks, and the runs of slipping pulleys are solved (:func:`_slide_run`) until
+    no mode changes. Written element by element with the ``math`` module, so that numba compiles it as it stands
+    and the compiled and the interpreted function give the same bits (tests/test_capstan.py compares them)."""
+    n = u_old.shape[0]
+    mode = np.zeros(n, dtype=np.int64)
+    new = np.zeros(n, dtype=np.int64)
+    u = u_old.copy()
+    slack = np.zeros(n, dtype=np.bool_)
+    t = np.empty(n + 1)
+    for _ in range(3 * n + 3):
+        _chain_tensions(stretch0, rest0, ea, u, t)
+        same = True
+        for j in range(n):
+            m = mode[j]
+            if m == 0:
+                m = 1 if t[j + 1] > ratio[j] * t[j] else 0  # the far side pulls harder: rest length slides in
+                m = -1 if t[j] > ratio[j] * t[j + 1] else m
+            elif not slack[j] and m * (u[j] - u_old[j]) < 0:  # slid against its tensions: sticks
+                m = 0
+            new[j] = m
+            same = same and m == mode[j]
+        if same:
+            break
+        mode[:] = new
+        u[:] = u_old
+        slack[:] = False
+        j = 0
+        while j < n:  # each run of slipping pulleys j..b−1 joins segments j..b, which slip together
+            if mode[j] == 0:
+                j += 1
+                continue
+            b = j
+            while b < n and mode[b] != 0:
+                b += 1
+            _slide_run(j, b, length, rest0, ea, bound, mode, u_old, u, slack)
+            j = b
+    return u, mode, slack
+
+
+def _chain_tensions(stretch0: FloatArray, rest0: FloatArray, ea: float, u: FloatArray, t: FloatArray) -> None:
+    """t = the segments' tensions at the slid lengths u: l̄_s = l̄⁰_s − u_s + u_(s−1), t_s = EA (l − l̄)/l̄ where
+    taut (l − l̄ from the stretch for l̄⁰: no cancellation of l against l̄)."""
+    n = u.shape[0]
+    for s in range(n + 1):
+        lbar = rest0[s] - u[s] if s < n else rest0[s]
+        if s > 0:
+            lbar = lbar + u[s - 1]
+        x = stretch0[s] - (lbar - rest0[s])
+        t[s] = ea * x / lbar if x > 0 else 0.0
+
+
+def _slide_run(a: int, b: int, length: FloatArray, rest0: FloatArray, ea: float, bound: FloatArray,
+               mode: NDArray[np.int64], u_old: FloatArray, u: FloatArray, slack: NDArray[np.bool_]) -> None:
+    """Segments a..b that slide together: their tensions t_s = τ c_s in the capstan ratios, c_s = e^(±Σ μθ), τ from
+    their conserved rest length; sets the slid lengths of pulleys a..b−1 in u, and in ``slack`` whether the run
+    is slack."""
+    S = b - a + 1
+    c = np.empty(S)
+    c[0] = 1.0
+    acc = 0.0
+    for s in range(a, b):
+        acc = acc + mode[s] * bound[s]
+        c[s - a + 1] = math.exp(acc)
+    total = 0.0
+    for s in range(a, b + 1):
+        total = total + rest0[s]
+    into = u_old[a - 1] if a > 0 else 0.0
+    total = total + into - (u_old[b] if b < u_old.shape[0] else 0.0)
+    lbar = rest_at_ratios(length[a:b + 1], c, ea, total)
+    acc = 0.0
+    for s in range(a, b):
+        acc = acc + (rest0[s] - lbar[s - a])
+        u[s] = into + acc
+        slack[s] = lbar[0] >= length[a]
+
+
+def rest_at_ratios(length: FloatArray, c: FloatArray, ea: float, total: float) -> FloatArray:
     """Rest lengths l̄_s = EA l_s/(EA + τ c_s) of cables whose tensions are τ c_s, with Σ l̄_s = ``total``
     (Newton on the convex decreasing Σ l̄_s(τ) from τ = 0: monotone); all slack in proportion to l when the
     run is longer than the segments."""
-    if length.sum() <= total:
-        return length * (total / length.sum())
+    S = length.shape[0]
+    out = np.empty(S)
+    whole = 0.0
+    for s in range(S):
+        whole = whole + length[s]
+    if whole <= total:
+        for s in range(S):
+            out[s] = length[s] * (total / whole)
+        return out
     tau = 0.0
-    eal = ea * length
     for _ in range(100):
-        den = ea + tau * c
-        g = float((eal / den).sum()) - total
-        dg = float((eal * c / (den * den)).sum())
+        g = 0.0
+        dg = 0.0
+        for s in range(S):
+            den = ea + tau * c[s]
+            g = g + ea * length[s] / den
+            dg = dg + ea * length[s] * c[s] / (den * den)
+        g = g - total
         if not dg > 0:  # den² overflowed (an EA near the float range): no Newton step to take
             break
         step = g / dg
         if step <= 1e-15 * tau:  # converged (round-off may leave a step of either sign)
             break
-        tau += step
-    return eal / (ea + tau * c)
+        tau = tau + step
+    for s in range(S):
+        out[s] = ea * length[s] / (ea + tau * c[s])
+    return out
+
+
+_COMPILED: list[Callable[..., tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]]] = []
+
+
+def _slide_chain() -> Callable[..., tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]]:
+    """:func:`slide_chain`, compiled by numba where it is installed (on first use), the interpreted function
+    otherwise: the same bits, slower. The compiled functions are copies of the four that call each other, sharing a
+    namespace where each name is the compiled copy."""
+    if not _COMPILED:
+        try:
+            import numba
+        except ImportError:
+            _COMPILED.append(slide_chain)
+        else:
+            jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
+            space = dict(globals())
+            for fn in (rest_at_ratios, _chain_tensions, _slide_run, slide_chain):
+                space[fn.__name__] = jit(types.FunctionType(fn.__code__, space, fn.__name__))
+            _COMPILED.append(space["slide_chain"])
+    return _COMPILED[0]
 
 
 @dataclass(frozen=True)

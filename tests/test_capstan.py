@@ -220,6 +220,32 @@ def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bit
 
 
 @pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
+def test_the_compiled_return_mapping_gives_the_interpreted_bits() -> None:
+    """clusters.slide_chain runs compiled where numba is installed and interpreted where not: the same bits, on
+    random chains that stick, slip forward and back in runs, and go slack."""
+    from tensfem import clusters
+
+    compiled = clusters._slide_chain()
+    assert compiled is not clusters.slide_chain
+    rng = np.random.default_rng(11)
+    modes = np.zeros(3, dtype=int)
+    for _ in range(300):
+        S = int(rng.integers(2, 14))
+        length = 1.0 + 0.2 * rng.random(S)
+        rest0 = length * (1.0 - 0.03 * rng.random(S) + 0.004)  # a few segments start slack
+        bound = 0.4 * np.pi * rng.random(S - 1)
+        args = (length, rest0, length - rest0, 1e3, bound, np.exp(bound) * (1.0 + clusters.CONE_RTOL),
+                2e-3 * rng.standard_normal(S - 1))
+        mine, its = clusters.slide_chain(*args), compiled(*args)
+        for a, b in zip(mine, its, strict=True):
+            assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+        modes += np.bincount(mine[1] + 1, minlength=3)
+        lbar = rest0 - np.append(mine[0], 0.0) + np.insert(mine[0], 0, 0.0)
+        assert lbar.sum() == pytest.approx(rest0.sum(), rel=1e-14)  # the chain keeps its rest length
+    assert modes.min() > 100  # pulleys slipped back, stuck and slipped forward
+
+
+@pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
 def test_auto_takes_the_kernel_for_pulleys_with_friction_from_a_size_on(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     from tensfem.dynamics import steppers
 

@@ -370,9 +370,9 @@ GIVEN = 8  # members whose lengths and forces the stepper hands the kernel: the 
 @dataclass(frozen=True)
 class _Pulleys:
     """The clusters with friction of a model on the fused kernel (docs/physics.md §15): their segments (marked
-    GIVEN), whose return mapping the numpy :class:`~tensfem.clusters.Capstan` computes at each force evaluation on
-    the segments alone, element for element as the numpy stepper computes it for every member, and hands to the
-    kernel as lengths and forces."""
+    GIVEN), whose return mapping the numpy stepper's :class:`~tensfem.clusters.Capstan` computes at each force
+    evaluation on the segments alone, element for element as the numpy stepper computes it for every member, and
+    hands to the kernel as lengths and forces."""
 
     segments: NDArray[np.int64]  # the segments' members, cluster by cluster in path order
     ends: NDArray[np.int64]  # their end nodes
@@ -401,7 +401,7 @@ class _Pulleys:
         seg = self.segments
         length, direction = mk.kinematics(x, self.ends)
         stretch, rest, state, _ = self.capstan.apply(length, direction, length - self.rest, self.rest,
-                                                     law_state[seg])
+                                                     law_state[seg], runs=False)
         force, _, _ = self.law.force(stretch, rest, self.ea / rest, state)
         t[seg], ll[seg] = force, length
         law_state[seg] = state
@@ -510,8 +510,8 @@ class NumbaStepper(_LocatedBreaks):
 
     def _pulley_step(self, s: State, h: float) -> State:
         """One step with pulleys with friction: the kernel's kicks and drift up to the step's force evaluation,
-        the pulleys' return mapping at the drifted positions (numpy), then the kernel's force pass and the closing
-        kick (the numpy stepper's operations: the same bits)."""
+        the pulleys' return mapping at the drifted positions (the numpy stepper's), then the kernel's force pass and
+        the closing kick (the numpy stepper's operations: the same bits)."""
         t0, p = s.t, self._pulleys
         assert p is not None
         t, ll = self._forces
@@ -559,8 +559,9 @@ AUTO_THREADS_MIN_MEMBERS = 100_000
 
 
 # "auto" runs a model with pulleys with friction on the kernel from this many members on: each step hands the
-# pulleys' return mapping (numpy) to the kernel between two calls, which a small model pays for (benchmarks/members.py,
-# the three-member Atwood machine ran slower on the kernel, the strip of about ten thousand members faster)
+# pulleys' return mapping (Python's) to the kernel between two calls, which a small model pays for
+# (benchmarks/members.py, the three-member Atwood machine ran slower on the kernel, the strip of about ten
+# thousand members faster)
 AUTO_PULLEYS_MIN_MEMBERS = 1000
 
 
