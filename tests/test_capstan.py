@@ -180,15 +180,15 @@ def test_a_segment_reeled_in_over_a_sticking_pulley_lifts_its_mass_by_what_its_r
     assert abs(tr.x[after, 3, 1] - tr.x[before, 3, 1]) < 1e-7  # (what is left of the first settling)
     assert np.array_equal(tr.law_states[after][:2], tr.law_states[before][:2])  # nothing slid
     total, work = tr.energy[:, 2], tr.energy[:, 8]
-    # (at first order in the step here: across each kink of the table, docs/physics.md §13)
-    assert abs(work[-1]) > 0.05 and np.abs(total - total[0]).max() <= 2e-3 * abs(work[-1])
+    # (the table's knots split the drives' work, docs/physics.md §13; the plain trapezoid failed this bound)
+    assert abs(work[-1]) > 0.05 and np.abs(total - total[0]).max() <= 1e-5 * abs(work[-1])
 
 
 def test_a_segment_reeled_in_and_out_while_its_cable_slips_closes_the_audit() -> None:
     """Slipping: what the winch puts in, friction and damping take out, and the stored energy is the segments' at
-    their slid rest lengths. The audit's error then shrinks with the step, at first order (the slip's kinks and
-    the winch's); by the unslid rest lengths (as before the actuated rest lengths took the slid ones) it stalled
-    near 2e-3 of the dissipated energy."""
+    their slid rest lengths. The audit's error then shrinks with the step, at first order (the slip's kinks); by
+    the unslid rest lengths (as before the actuated rest lengths took the slid ones) it stalled near 2e-3 of the
+    dissipated energy."""
     errors = []
     for dt in (1e-4, 5e-5):
         model, s = _reeled(3.0, Table([0.0, 0.1, 0.2, 0.3, 0.4], [1.0, 0.995, 1.0, 0.995, 1.0]), 2.0)

@@ -462,3 +462,48 @@ def test_a_huge_motion_stops_the_run_instead_of_overflowing_its_energy_scale():
     assert model.load_energy_scale() == math.inf
     tr = simulate(model, s.nodes, None, 1.0, dt=1e-3)
     assert tr.status == -1 and "non-finite" in tr.message
+
+
+@pytest.mark.parametrize("drive", ["load", "actuator", "motion"])
+def test_the_audit_closes_at_second_order_across_a_tables_kinks(drive: str) -> None:
+    """A table's knots fall inside steps (none on the step grid): the drives' work is split there
+    (drives.table_kink_work), and the audit's error falls as the step squared, not as the step (which the plain
+    trapezoid gave: across a knot it is off by the step times the jump of φ'). Both backends, the same bits."""
+    s = tf.Structure([[0.0], [L]], [[0, 1]], ["bar"], axial_stiffness=[K * L], rest_length=[L],
+                     node_mass=[0.1, M], fixed=[[drive != "motion"], [False]])
+    table = Table([0.0123, 0.1377, 0.2519, 0.3], [1.0, 0.9, 0.95, 0.93])
+    pattern = np.zeros((2, 1))
+    pattern[1 if drive == "load" else 0, 0] = 3.0 if drive == "load" else 0.05
+    kw: dict[str, Any] = {"load": dict(timed_loads=[TimedLoad(pattern, table)]),
+                          "actuator": dict(actuators=[Actuator([0], table)]),
+                          "motion": dict(motions=[Motion(pattern, table)])}[drive]
+    miss = []
+    for dt in (4e-3, 5e-4):
+        runs = _both_backends(TrussModel(s, **kw), s.nodes, None, 0.5, fields=("x",), dt=dt, integrator="verlet")
+        e = runs[0].energy
+        assert np.abs(e[:, 8]).max() > 1e-3  # the drive worked
+        miss.append(np.abs(e[:, 2] - e[0, 2]).max())
+    assert miss[0] / miss[1] > 30  # eight times smaller steps: 64 at second order, 8 at first
+
+
+def test_the_split_rule_integrates_a_tables_rate_times_a_linear_function_exactly() -> None:
+    """trapezoid + kink_work = ∫ φ'(t) G(t) dt for G linear, against scipy's quad split at the knots, over steps
+    with knots inside, at their end, before the table and past it; and 0 where the step holds no knot."""
+    from scipy.integrate import quad
+
+    from tensfem.dynamics.drives import kink_work
+
+    table = Table([0.1, 0.25, 0.3, 0.62], [1.0, 0.4, 1.3, 0.8])
+    g0, g1 = 2.0, -3.0
+    for t0, t1 in [(0.2, 0.35), (0.05, 0.12), (0.28, 0.3), (0.3, 0.31), (0.5, 0.9), (0.0, 1.0), (0.26, 0.29)]:
+
+        def g(t: float, t0: float = t0, t1: float = t1) -> float:
+            return g0 + (g1 - g0) * (t - t0) / (t1 - t0)
+
+        trap = 0.5 * (t1 - t0) * (table.rate(t0) * g0 + table.rate(t1) * g1)
+        inside = [k for k in np.asarray(table.t) if t0 < k <= t1]
+        exact = quad(lambda t: table.rate(t) * g(t), t0, t1, points=inside or None, epsabs=1e-14)[0]
+        work = kink_work(table, t0, t1, g0, g1)
+        assert trap + work == pytest.approx(exact, abs=1e-12)
+        assert (work == 0.0) == (not inside)
+    assert kink_work(Sine(1.0, 2.0), 0.0, 1.0, 1.0, 2.0) == 0.0

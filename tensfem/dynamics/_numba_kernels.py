@@ -39,6 +39,7 @@ import numpy as np
 
 from .. import laws
 from ..laws import BREAKING, MODULUS_STEPS, YIELDING_BAR
+from . import drives
 
 PI2 = np.pi ** 2  # as numpy's ``np.pi ** 2`` (a Python float)
 EPS8 = 8 * np.finfo(float).eps
@@ -76,6 +77,8 @@ def tabulated(e, prm, r, breaks, pc):  # pragma: no cover - jitted
 #: :func:`tensfem.laws.ellipke` takes for each value of an array)
 _ellipke_of_a_number: Callable[[float], tuple[float, float]] = laws.ellipke_of_a_number
 ellipke = numba.njit(cache=True, fastmath=False, error_model="numpy")(_ellipke_of_a_number)
+# the quadrature of the drives' work across a table's knots: drives.table_kink_work, compiled (the same bits)
+table_kink_work = numba.njit(cache=True, fastmath=False, error_model="numpy")(drives.table_kink_work)
 
 
 # the series of K and E below ``laws.ELASTICA_SERIES_LIMIT``, compiled (:func:`tensfem.laws.elastica_series`)
@@ -725,9 +728,9 @@ def timed_load(f_ext, out, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, t):  #
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, t):  # pragma: no cover - jitted
+def timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, t, conj):  # pragma: no cover - jitted
     """∂E/∂t of the timed loads: −Σ_j φ_j'(t) F_j·(x − x_ref), each dot product summed in order (the numpy path's
-    ``np.add.accumulate``)."""
+    ``np.add.accumulate``); each load's G_j = −F_j·(x − x_ref) into ``conj[j]``."""
     X = x.reshape(-1)
     XR = x_ref.reshape(-1)
     rate = 0.0
@@ -739,6 +742,7 @@ def timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, t):  # p
             acc = term if q == 0 else acc + term
         rate -= factor_value(tl_kind[j], tl_prm[j], tl_t[tl_ptr[j]:tl_ptr[j + 1]], tl_v[tl_ptr[j]:tl_ptr[j + 1]], t,
                              True) * acc
+        conj[j] = -acc
     return rate
 
 
@@ -755,11 +759,13 @@ def actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, t):  # pra
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def actuator_rate(rate, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, t, se,
-                  pl):  # pragma: no cover - jitted
+def actuator_rate(rate, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, t, se, pl,
+                  conj):  # pragma: no cover - jitted
     """``rate`` plus the actuators' power Σ (∂U/∂l̄) l̄⁰ φ'(t), ∂U/∂l̄ = U/l̄ − t_axial l/l̄, each actuator's sum in its
     members' order (the numpy path's ``TrussModel.drive_rate``; linear members and cables). A clustered segment
-    (code 4) takes its cluster's stretch and length shares from ``se`` and ``pl`` (``cluster_pool``)."""
+    (code 4) takes its cluster's stretch and length shares from ``se`` and ``pl`` (``cluster_pool``). Each actuator's
+    G = Σ (∂U/∂l̄) l̄⁰ goes into the last entries of ``conj``."""
+    first = conj.shape[0] - akind.shape[0]
     for j in range(akind.shape[0]):
         tt, vv = at[atptr[j]:atptr[j + 1]], av[atptr[j]:atptr[j + 1]]
         phi = factor_value(akind[j], aprm[j], tt, vv, t, False)
@@ -781,6 +787,7 @@ def actuator_rate(rate, x, members, code, rest0, ea, am, aptr, akind, aprm, atpt
                 force = km * sm if taut else 0.0
             term = (u / r - force * lm / r) * rest0[m]
             acc = term if q == aptr[j] else acc + term
+        conj[first + j] = acc
         rate = rate + acc * factor_value(akind[j], aprm[j], tt, vv, t, True)
     return rate
 
@@ -806,9 +813,10 @@ def place(mov, x, v, X0, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, t):  # prag
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def motion_rate(rate, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, t):  # pragma: no cover - jitted
+def motion_rate(rate, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, t, conj, first):  # pragma: no cover - jitted
     """``rate`` plus the drivers' power Σ_j φ_j'(t) f_int·d_j, ``mf`` the members' nodal forces f_int, each dot
-    product summed in order (the numpy path's ``TrussModel.drive_rate``)."""
+    product summed in order (the numpy path's ``TrussModel.drive_rate``); each motion's G_j = f_int·d_j into
+    ``conj[first + j]``."""
     F = mf.reshape(-1)
     for j in range(mo_kind.shape[0]):
         D = mo_d[j].reshape(-1)
@@ -816,6 +824,7 @@ def motion_rate(rate, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, t):  # pra
         for q in range(F.shape[0]):
             term = F[q] * D[q]
             acc = term if q == 0 else acc + term
+        conj[first + j] = acc
         rate = rate + factor_value(mo_kind[j], mo_prm[j], mo_t[mo_tptr[j]:mo_tptr[j + 1]],
                                    mo_v[mo_tptr[j]:mo_tptr[j + 1]], t, True) * acc
     return rate
@@ -833,15 +842,45 @@ def at_time(timed, f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
+def kink_work(driven, t0, t1, g0, g1, tl_kind, tl_ptr, tl_t, tl_v, mo_kind, mo_tptr, mo_t, mo_v, akind, atptr, at,
+              av):  # pragma: no cover - jitted
+    """``driven`` plus what the trapezoidal rule missed across each table drive's knots in the step [t0, t1]
+    (``table_kink_work``), drive by drive in ``drive_rate``'s order: the numpy path's ``TrussModel.kink_work``."""
+    d = 0
+    for j in range(tl_kind.shape[0]):
+        if tl_kind[j] == 0:
+            driven = driven + table_kink_work(tl_t[tl_ptr[j]:tl_ptr[j + 1]], tl_v[tl_ptr[j]:tl_ptr[j + 1]], t0, t1,
+                                              g0[d], g1[d])
+        else:
+            driven = driven + 0.0
+        d += 1
+    for j in range(mo_kind.shape[0]):
+        if mo_kind[j] == 0:
+            driven = driven + table_kink_work(mo_t[mo_tptr[j]:mo_tptr[j + 1]], mo_v[mo_tptr[j]:mo_tptr[j + 1]], t0,
+                                              t1, g0[d], g1[d])
+        else:
+            driven = driven + 0.0
+        d += 1
+    for j in range(akind.shape[0]):
+        if akind[j] == 0:
+            driven = driven + table_kink_work(at[atptr[j]:atptr[j + 1]], av[atptr[j]:atptr[j + 1]], t0, t1, g0[d],
+                                              g1[d])
+        else:
+            driven = driven + 0.0
+        d += 1
+    return driven
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea, am,
                aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t, ll, k, rest,
                special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums,
-               cl_dynamic, plastic, tcur):  # pragma: no cover - jitted
+               cl_dynamic, plastic, tcur, conj):  # pragma: no cover - jitted
     """∂E/∂t at time ``tcur``: the load histories', the motions' drivers' and the actuators' power, in the numpy
-    path's order (``TrussModel.drive_rate``). The motions' f_int is a member pass into ``mf``, with the actuated
-    rest lengths of time ``tcur`` and on a copy of the law state: like the numpy path's trial state, the pass
-    commits none."""
-    g = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur) if timed else 0.0
+    path's order, and each drive's G into ``conj`` (``TrussModel.drive_terms``). The motions' f_int is a member
+    pass into ``mf``, with the actuated rest lengths of time ``tcur`` and on a copy of the law state: like the numpy
+    path's trial state, the pass commits none."""
+    g = timed_rate(x, x_ref, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, tcur, conj) if timed else 0.0
     if act and (mov or cl_ptr.shape[0] > 1):  # the passes below read the actuated rest lengths of time tcur
         actuate(rest, k, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur)  # (the next evaluation sets its own)
     if mov:
@@ -849,11 +888,11 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
         trial = plastic.copy() if special else plastic
         member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members,
                       cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, trial)
-        g = motion_rate(g, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, tcur)
+        g = motion_rate(g, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, tcur, conj, tl_kind.shape[0])
     if act:
         if cl_ptr.shape[0] > 1:  # t and ll are scratch here: the clusters' shares of stretch and length
             cluster_pool(x, members, rest, cl_members, cl_ptr, cl_cable, t, ll)
-        g = actuator_rate(g, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur, t, ll)
+        g = actuator_rate(g, x, members, code, rest0, ea, am, aptr, akind, aprm, atptr, at, av, tcur, t, ll, conj)
     return g
 
 
@@ -863,7 +902,8 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
         f_ext, inv_m, free, stage, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc,
         ground, gp, gn, gk, friction, mu, reg, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere, sk_radius,
         timed, t0, x_ref, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, driven, act, am, aptr, akind, aprm,
-        atptr, at, av, rest0, ea, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, X0, mf):  # pragma: no cover - jitted
+        atptr, at, av, rest0, ea, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, X0, mf, conj0,
+        conj1):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]
@@ -874,7 +914,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     g0 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea,
                     am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t,
                     ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable,
-                    cl_owner, cl_sums, cl_dynamic, plastic, tcur)  # ∂E/∂t of the drives (0 without any)
+                    cl_owner, cl_sums, cl_dynamic, plastic, tcur, conj0)  # ∂E/∂t of the drives (0 without any)
     for _ in range(n_steps):
         ts = tcur  # the time of the coming kick: the drifts so far advance it
         if stage & 1:  # half a velocity stage before the symplectic step (docs/physics.md §13); the stage that ended
@@ -916,14 +956,18 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                      rest, inv_m, free, False, tau, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0,
                      a1, vt, ve, vc, True, friction, gp, gn, gk, mu, reg)
             geo = True
+        tstart = tcur
         tcur += h
-        # ∂E/∂t over the step by the trapezoidal rule (the numpy path's operations; it stays 0 without drives)
+        # ∂E/∂t over the step by the trapezoidal rule, split at a table's knots (the numpy path's operations; it
+        # stays 0 without drives)
         g1 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0,
                         ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v,
                         mf, t, ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share,
-                        cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, tcur)
-        driven = driven + 0.5 * h * (g0 + g1)
+                        cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, tcur, conj1)
+        driven = kink_work(driven + 0.5 * h * (g0 + g1), tstart, tcur, conj0, conj1, tl_kind, tl_ptr, tl_t, tl_v,
+                           mo_kind, mo_tptr, mo_t, mo_v, akind, atptr, at, av)
         g0 = g1
+        conj0[:] = conj1
         if track:  # strains from the structure's own rest lengths, as the numpy path measures them
             track_peak(x, members, rest0, peak)
     return n_eval, valid, driven

@@ -7,8 +7,8 @@ time of every kick of the split scheme.
 
 Both make the energy E = kinetic + stored − f(t)·(x − x₀) + … depend on time explicitly: along the motion
 dE/dt = ∂E/∂t = −φ'(t) F·(x − x₀) + Σ_e (∂U_e/∂l̄_e) l̄_e'(t). The stepper integrates that rate over every step
-by the trapezoidal rule and the audit subtracts it, so the audit's total stays constant up to second order in
-the step. For a law of the strain alone (U_e = l̄ Ψ(ε)), ∂U/∂l̄ = U/l̄ − t l/l̄.
+by the trapezoidal rule (split at a table's knots: :func:`kink_work`) and the audit subtracts it, so the audit's
+total stays constant up to second order in the step. For a law of the strain alone (U_e = l̄ Ψ(ε)), ∂U/∂l̄ = U/l̄ − t l/l̄.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ValidationError
 
-__all__ = ["Actuator", "Factor", "Motion", "Sine", "Table", "TimedLoad", "Twice", "deviation"]
+__all__ = ["Actuator", "Factor", "Motion", "Sine", "Table", "TimedLoad", "Twice", "deviation", "kink_work"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -156,6 +156,47 @@ class Twice:
         if rate:
             return v + phi * tau + 0.5 * slope * tau * tau
         return d + v * tau + 0.5 * phi * tau * tau + slope * tau * tau * tau / 6
+
+
+def table_kink_work(tt: FloatArray, vv: FloatArray, t0: float, t1: float, g0: float, g1: float) -> float:
+    """What the trapezoidal rule misses of ∫ φ'(t) G(t) dt over a step [t0, t1] across the knots of a table φ (its
+    times ``tt``, values ``vv``) in (t0, t1], 0 where there is none: the integral with G linear from g0 to g1 and φ'
+    the slope of each piece between the knots, less the trapezoid (t1 − t0)/2 (φ'(t0) g0 + φ'(t1) g1) with the
+    slopes after t0 and t1 (:meth:`Table.rate`). The rule is then exact for a linear G, and the audit closes at
+    second order across a kink (docs/physics.md §13). Element by element, so that the fused kernel compiles it as
+    it stands (the same bits)."""
+    n = tt.shape[0]
+    k = 0
+    while k < n and tt[k] <= t0:
+        k += 1
+    if k == n or tt[k] > t1:
+        return 0.0
+    first = k
+    h = t1 - t0
+    exact = 0.0
+    a = t0
+    while a < t1:  # piece [a, b] within the table's interval k − 1 (before its start or after its end: slope 0)
+        b = tt[k] if k < n and tt[k] < t1 else t1
+        slope = (vv[k] - vv[k - 1]) / (tt[k] - tt[k - 1]) if 0 < k < n else 0.0
+        ga = g0 + (g1 - g0) * ((a - t0) / h)
+        gb = g0 + (g1 - g0) * ((b - t0) / h)
+        exact = exact + slope * (b - a) * (0.5 * (ga + gb))
+        a = b
+        k += 1
+    r0 = (vv[first] - vv[first - 1]) / (tt[first] - tt[first - 1]) if 0 < first < n else 0.0  # the slope after t0
+    k = first
+    while k < n and tt[k] <= t1:
+        k += 1
+    r1 = (vv[k] - vv[k - 1]) / (tt[k] - tt[k - 1]) if 0 < k < n else 0.0  # and after t1
+    return exact - 0.5 * h * (r0 * g0 + r1 * g1)
+
+
+def kink_work(factor: Factor, t0: float, t1: float, g0: float, g1: float) -> float:
+    """:func:`table_kink_work` of a :class:`Table` factor (0 for a factor of another kind: a sine has no kink, and
+    a record integrated twice has a continuous rate)."""
+    if not isinstance(factor, Table):
+        return 0.0
+    return table_kink_work(factor.t, factor.value, t0, t1, g0, g1)  # type: ignore[arg-type]
 
 
 def deviation(factor: Factor, about: float) -> float:

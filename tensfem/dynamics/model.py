@@ -26,7 +26,7 @@ from ..errors import ValidationError
 from ..loading import gravity_force
 from ..structure import Structure
 from .devices import Damping, Ground, Striker
-from .drives import Actuator, Motion, TimedLoad, deviation
+from .drives import Actuator, Motion, TimedLoad, deviation, kink_work
 
 __all__ = ["TrussModel"]
 
@@ -213,19 +213,31 @@ class TrussModel:
 
     def drive_rate(self, x: FloatArray, x_ref: FloatArray, law_state: FloatArray, t: float) -> float:
         """∂E/∂t at (x, t) [W]: −φ'(t) F·(x − x_ref) of the timed loads, plus Σ (∂U/∂l̄) l̄'(t) of the actuated
-        members, ∂U/∂l̄ = U/l̄ − t_axial l/l̄ for a law of the strain alone."""
+        members, ∂U/∂l̄ = U/l̄ − t_axial l/l̄ for a law of the strain alone (:meth:`drive_terms`)."""
+        return self.drive_terms(x, x_ref, law_state, t)[0]
+
+    def drive_terms(self, x: FloatArray, x_ref: FloatArray, law_state: FloatArray, t: float
+                    ) -> tuple[float, FloatArray]:
+        """∂E/∂t at (x, t) [W] and what each drive's φ'(t) multiplies in it, G_d: −F·(x − x_ref) of a timed load,
+        f_int·d of a motion, Σ (∂U/∂l̄) l̄⁰ of an actuator's members (in that order; :meth:`kink_work`)."""
         rate = 0.0
-        for tl in self.timed_loads:  # each dot product summed in order, as the fused kernel sums it
-            rate -= tl.factor.rate(t) * float(np.add.accumulate((np.asarray(tl.force) * (x - x_ref)).ravel())[-1])
+        g = np.zeros(len(self.timed_loads) + len(self.motions) + len(self.actuators))
+        for j, tl in enumerate(self.timed_loads):  # each dot product summed in order, as the fused kernel sums it
+            dot = float(np.add.accumulate((np.asarray(tl.force) * (x - x_ref)).ravel())[-1])
+            rate -= tl.factor.rate(t) * dot
+            g[j] = -dot
         if not (self.motions or self.actuators):
-            return rate
+            return rate, g
         rest = self.rest_at(t)
         st = self.assembler.member_state(x, law_state=law_state, rest=rest)
+        j = len(self.timed_loads)
         if self.motions:  # the drivers' power f_int·v on the moved DOFs
             f_int = mk.nodal_force(st.force, st.direction, self._members, self.shape[0])
             for mo in self.motions:  # each dot product summed in order, as the fused kernel sums it
                 d = np.asarray(mo.displacement)
-                rate += mo.factor.rate(t) * float(np.add.accumulate((f_int * d).ravel())[-1])
+                g[j] = float(np.add.accumulate((f_int * d).ravel())[-1])
+                rate += mo.factor.rate(t) * g[j]
+                j += 1
         if rest is not None:
             u = self.assembler.member_energy(x, st, rest=rest)
             eff = rest if st.rest is None else st.rest  # over pulleys with friction: less what slid out, plus in
@@ -235,8 +247,20 @@ class TrussModel:
             for a in self.actuators:  # each sum in the members' order, as the fused kernel sums it
                 m = np.asarray(a.members)
                 terms = du[m] * self._rest[m]
-                rate += float(np.add.accumulate(terms)[-1] if terms.size else 0.0) * a.factor.rate(t)
-        return rate
+                g[j] = float(np.add.accumulate(terms)[-1] if terms.size else 0.0)
+                rate += g[j] * a.factor.rate(t)
+                j += 1
+        return rate, g
+
+    def kink_work(self, driven: float, t0: float, t1: float, g0: FloatArray, g1: FloatArray) -> float:
+        """``driven`` plus what the trapezoidal rule missed of each drive's ∫ φ' G dt over the step [t0, t1] across
+        its table's knots (:func:`~tensfem.dynamics.drives.kink_work`; G from :meth:`drive_terms` at both ends),
+        drive by drive in :meth:`drive_terms`' order, as the fused kernel adds them."""
+        factors = [*(d.factor for d in self.timed_loads), *(d.factor for d in self.motions),
+                   *(d.factor for d in self.actuators)]
+        for j, factor in enumerate(factors):
+            driven = driven + kink_work(factor, t0, t1, float(g0[j]), float(g1[j]))
+        return driven
 
     # ---------------------------------------------------------------- member quantities
     def member_state(self, x: FloatArray, law_state: FloatArray | None = None, t: float | None = None

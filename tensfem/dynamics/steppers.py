@@ -161,7 +161,7 @@ class NumpyStepper(_LocatedBreaks):
         self.scheme = scheme
         #: positions the drives' work is measured from (the run's start; ``simulate`` sets it)
         self.x_ref: FloatArray | None = None
-        self._rate: tuple[float, object, float] | None = None  # (t, x, ∂E/∂t) at the last step's end
+        self._rate: tuple[float, object, float, FloatArray] | None = None  # (t, x, ∂E/∂t, G) at the last step's end
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
         s = self.scheme.init(0.0, x, v, law_state)
@@ -182,7 +182,8 @@ class NumpyStepper(_LocatedBreaks):
         accel = self.model.accelerate
         driven = self.model.is_driven
         place = self.model.place if self.model.motions else None
-        g0 = self._drive_rate(s) if driven else 0.0
+        t0 = s.t
+        g0, G0 = self._drive_rate(s) if driven else (0.0, np.zeros(0))
         if self.model.has_velocity_stage:  # Strang: half a velocity stage, the symplectic step, half a stage
             s = self._stage(s, 0.5 * h, True)
             s = self.scheme.step(s, h, accel, driven, place)
@@ -191,21 +192,23 @@ class NumpyStepper(_LocatedBreaks):
             s = self._stage(s, 0.5 * h, False)
         else:
             s = self.scheme.step(s, h, accel, driven, place)
-        if driven:  # ∂E/∂t over the step by the trapezoidal rule
-            s = replace(s, driven=s.driven + 0.5 * h * (g0 + self._drive_rate(s)))
+        if driven:  # ∂E/∂t over the step by the trapezoidal rule, split at a table's knots
+            g1, G1 = self._drive_rate(s)
+            s = replace(s, driven=self.model.kink_work(s.driven + 0.5 * h * (g0 + g1), t0, s.t, G0, G1))
         if s.peak is not None:  # every step's end: the largest squared length so far (the kernel's operations)
             np.maximum(s.peak, self.model.squared_lengths(s.x), out=s.peak)
         return s
 
-    def _drive_rate(self, s: State) -> float:
-        """∂E/∂t at the state (kept from the step that ended there); the model's clock set to its time."""
+    def _drive_rate(self, s: State) -> tuple[float, FloatArray]:
+        """∂E/∂t at the state and each drive's G (``TrussModel.drive_terms``; kept from the step that ended
+        there); the model's clock set to its time."""
         self.model.set_time(s.t)
         if self._rate is not None and self._rate[0] == s.t and self._rate[1] is s.x:
-            return self._rate[2]
+            return self._rate[2], self._rate[3]
         x_ref = self.x_ref if self.x_ref is not None else self.model.structure.nodes
-        g = self.model.drive_rate(s.x, x_ref, s.law_state, s.t)
-        self._rate = (s.t, s.x, g)
-        return g
+        g, G = self.model.drive_terms(s.x, x_ref, s.law_state, s.t)
+        self._rate = (s.t, s.x, g, G)
+        return g, G
 
     def _stage(self, s: State, tau: float, first: bool) -> State:
         v, removed = self.model.velocity_stage(s.x, s.v, s.law_state, tau, first)
@@ -456,7 +459,9 @@ class NumbaStepper(_LocatedBreaks):
             marked[self._pulleys.segments] = GIVEN
             self._split = _split_ops(*self._ops)
         # actuated members: the kernel updates working copies of k and l̄ at every force evaluation
-        self._act = (*_actuator_arrays(model), *_motion_arrays(model))
+        # and each drive's G at the step's start and end (``drive_terms``), for the drives' work across a knot
+        n_drives = len(model.timed_loads) + len(model.motions) + len(model.actuators)
+        self._act = (*_actuator_arrays(model), *_motion_arrays(model), np.zeros(n_drives), np.zeros(n_drives))
         self._model = self.model = model
         k_w, rest_w = np.array(s.stiffness, order="C"), np.array(s.rest_length, order="C")  # writable copies
         self._laws: KernelArgs = (members, marked, k_w, rest_w, bool(tab.size or yl.size or bk.size), tab, yl, bk,
