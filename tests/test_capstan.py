@@ -200,16 +200,24 @@ def test_a_segment_reeled_in_and_out_while_its_cable_slips_closes_the_audit() ->
 
 
 @pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
-@pytest.mark.parametrize("heavy,devices", [(3.0, False), (1.5, False), (3.0, True)],
-                         ids=["slips", "sticks", "damped, on a ground with friction"])
-def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bits(heavy: float, devices: bool
+@pytest.mark.parametrize("heavy,devices", [(3.0, ""), (1.5, ""), (3.0, "ground"), (3.0, "members")],
+                         ids=["slips", "sticks", "damped, on a ground with friction", "a dashpot beside"])
+def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bits(heavy: float, devices: str
                                                                                   ) -> None:
     """The kernel integrates, the numpy Capstan maps the pulleys' return at each force evaluation in between (and
-    the kernel's velocity stages, mass damping and the ground's friction, run one in each of the step's calls)."""
+    the kernel's velocity stages, mass damping, the ground's friction and a dashpot outside the cluster, run one in
+    each of the step's calls)."""
     s = _atwood(1.0, heavy)
-    kw = dict(damping=tf.dynamics.Damping(mass=2.0),
-              ground=tf.dynamics.Ground(point=[0.0, -1.0005], normal=[0.0, 1.0], stiffness=1e5, friction=0.5)
-              ) if devices else {}
+    if devices == "members":  # a spring from the heavy mass to an anchor below, with a dashpot
+        s = tf.Structure(np.vstack([s.nodes, [[0.05, -1.5]]]), np.vstack([s.members, [[3, 4]]]),
+                         ["cable"] * 3 + ["bar"], axial_stiffness=[1e5] * 3 + [20.0], rest_length=[*s.rest_length, 0.5],
+                         node_mass=[1.0, 0, 0, heavy, 0], fixed=np.vstack([s.fixed, [[True, True]]])
+                         ).with_cluster([0, 1, 2, 3], prestrain=1e-4, friction=0.2)
+    kw: dict[str, object] = {
+        "": {}, "ground": dict(damping=tf.dynamics.Damping(mass=2.0),
+                               ground=tf.dynamics.Ground(point=[0.0, -1.0005], normal=[0.0, 1.0], stiffness=1e5,
+                                                         friction=0.5)),
+        "members": dict(damping=tf.dynamics.Damping(members=[0.0, 0.0, 0.0, 3.0]))}[devices]
     runs = [simulate(TrussModel(s, gravity=[0.0, -G], **kw), s.nodes, None, 0.05, dt=2.5e-4, integrator="verlet",
                      backend=b, record=Recorder(every=20, fields=("x", "v", "law_state"))) for b in ("numpy", "numba")]
     assert runs[1].backend == "numba" and runs[0].n_force == runs[1].n_force
@@ -268,7 +276,7 @@ def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  #
         from tensfem.dynamics.drives import Sine, TimedLoad
 
         loaded = TrussModel(s, timed_loads=[TimedLoad(np.ones(s.nodes.shape), Sine(1.0, 1.0))])
-        with pytest.raises(ValidationError, match="pulleys with friction without stiffness damping"):
+        with pytest.raises(ValidationError, match="pulleys with friction without load histories"):
             simulate(loaded, s.nodes, None, 0.01, integrator="verlet", backend="numba")
     with pytest.raises(ValidationError, match="history"):
         tf.statics.relax(s)

@@ -570,11 +570,6 @@ AUTO_THREADS_MIN_MEMBERS = 100_000
 AUTO_PULLEYS_MIN_MEMBERS = 1000
 
 
-def _viscous(model: TrussModel) -> bool:
-    """Whether the model damps through its members (stiffness damping β, member dashpots)."""
-    return model.damping is not None and (model.damping.stiffness > 0 or bool(np.any(model.dashpots > 0)))
-
-
 def _has_devices(model: TrussModel) -> bool:
     """Whether the model has what the threaded kernel does not run: damping, contact, drives, clusters."""
     return (model.has_velocity_stage or model.ground is not None or bool(model.strikers) or model.is_driven
@@ -629,9 +624,9 @@ def _why_not_fused_laws(model: TrussModel) -> str | None:
     c = model.structure.cluster_map
     if c is not None and not np.all(np.isin(model.structure.law_set.kernel_arrays()[0][c.members], (LINEAR, CABLE))):
         return "the fused kernel runs clustered cables of the linear and cable laws only"
-    if model.assembler.capstan is not None and (model.is_driven or _viscous(model)):
-        return ("the fused kernel runs pulleys with friction without stiffness damping, member dashpots, load "
-                "histories, actuators or prescribed motions (the numpy stepper runs them with those)")
+    if model.assembler.capstan is not None and model.is_driven:
+        return ("the fused kernel runs pulleys with friction without load histories, actuators or prescribed "
+                "motions (the numpy stepper runs them with those)")
     if model.damping is not None:
         special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BREAKING, BUCKLING,
                                                                        YIELDING_BAR))
