@@ -417,7 +417,8 @@ def slide_chain(length: FloatArray, rest0: FloatArray, stretch0: FloatArray, ea:
     An active set: from every pulley stuck, a stuck pulley whose tensions break its bound slips, a slipping pulley
     that slid against its tensions sticks, and the runs of slipping pulleys are solved (:func:`_slide_run`) until
     no mode changes. Written element by element with the ``math`` module, so that numba compiles it as it stands
-    and the compiled and the interpreted function give the same bits (tests/test_capstan.py compares them)."""
+    and the compiled and the interpreted function give the same bits (tests/test_capstan.py compares them), which
+    lets a run switch from one to the other (``COMPILE_AFTER``)."""
     n = u_old.shape[0]
     mode = np.zeros(n, dtype=np.int64)
     new = np.zeros(n, dtype=np.int64)
@@ -524,25 +525,44 @@ def rest_at_ratios(length: FloatArray, c: FloatArray, ea: float, total: float) -
     return out
 
 
-_COMPILED: list[Callable[..., tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]]] = []
+#: calls of :func:`slide_chain` in a process after which it runs compiled by numba, where numba is installed: a short
+#: run (a static path, a small model's few steps) never pays numba's import and compilation (seconds the first
+#: time, half a second from numba's cache), a long one pays it once; interpreted or compiled, the same bits
+COMPILE_AFTER = 2000
+_Slide = Callable[..., tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]]
 
 
-def _slide_chain() -> Callable[..., tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]]:
-    """:func:`slide_chain`, compiled by numba where it is installed (on first use), the interpreted function
-    otherwise: the same bits, slower. The compiled functions are copies of the four that call each other, sharing a
-    namespace where each name is the compiled copy."""
-    if not _COMPILED:
-        try:
-            import numba
-        except ImportError:
-            _COMPILED.append(slide_chain)
-        else:
-            jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
-            space = dict(globals())
-            for fn in (rest_at_ratios, _chain_tensions, _slide_run, slide_chain):
-                space[fn.__name__] = jit(types.FunctionType(fn.__code__, space, fn.__name__))
-            _COMPILED.append(space["slide_chain"])
-    return _COMPILED[0]
+class _Runs:
+    """How often :func:`slide_chain` ran in this process, and its compiled form once it has one."""
+
+    calls = 0
+    compiled: _Slide | None = None
+
+
+def _slide_chain() -> _Slide:
+    """:func:`slide_chain` as it runs now: interpreted for its first ``COMPILE_AFTER`` calls, then compiled
+    (:func:`compiled_slide_chain`) where numba is installed."""
+    if _Runs.compiled is None:
+        _Runs.calls += 1
+        if _Runs.calls < COMPILE_AFTER:
+            return slide_chain
+        _Runs.compiled = compiled_slide_chain() or slide_chain
+    return _Runs.compiled
+
+
+def compiled_slide_chain() -> _Slide | None:
+    """:func:`slide_chain` compiled by numba (None where numba is not installed): copies of the four functions that
+    call each other, sharing a namespace where each name is the compiled copy."""
+    try:
+        import numba
+    except ImportError:
+        return None
+    jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
+    space = dict(globals())
+    for fn in (rest_at_ratios, _chain_tensions, _slide_run, slide_chain):
+        space[fn.__name__] = jit(types.FunctionType(fn.__code__, space, fn.__name__))
+    compiled: _Slide = space["slide_chain"]
+    return compiled
 
 
 @dataclass(frozen=True)

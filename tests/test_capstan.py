@@ -233,8 +233,8 @@ def test_the_compiled_return_mapping_gives_the_interpreted_bits() -> None:
     random chains that stick, slip forward and back in runs, and go slack."""
     from tensfem import clusters
 
-    compiled = clusters._slide_chain()
-    assert compiled is not clusters.slide_chain
+    compiled = clusters.compiled_slide_chain()
+    assert compiled is not None
     rng = np.random.default_rng(11)
     modes = np.zeros(3, dtype=int)
     for _ in range(300):
@@ -251,6 +251,31 @@ def test_the_compiled_return_mapping_gives_the_interpreted_bits() -> None:
         lbar = rest0 - np.append(mine[0], 0.0) + np.insert(mine[0], 0, 0.0)
         assert lbar.sum() == pytest.approx(rest0.sum(), rel=1e-14)  # the chain keeps its rest length
     assert modes.min() > 100  # pulleys slipped back, stuck and slipped forward
+
+
+@pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
+def test_a_run_whose_return_mapping_turns_compiled_midway_keeps_its_bits(monkeypatch: pytest.MonkeyPatch) -> None:
+    """clusters.COMPILE_AFTER: the run switches from the interpreted to the compiled mapping after that many calls,
+    and its trajectory is the interpreted run's, bit for bit."""
+    from tensfem import clusters
+
+    s = _atwood(1.0, 3.0)
+
+    def run() -> tf.dynamics.Trajectory:
+        return simulate(TrussModel(s, gravity=[0.0, -G]), s.nodes, None, 0.05, dt=2.5e-4, integrator="verlet",
+                        backend="numpy", record=Recorder(every=20, fields=("x", "v", "law_state")))
+
+    monkeypatch.setattr(clusters._Runs, "compiled", None)
+    monkeypatch.setattr(clusters, "COMPILE_AFTER", 10 ** 9)
+    interpreted = run()
+    assert clusters._Runs.compiled is None
+    monkeypatch.setattr(clusters._Runs, "calls", 0)
+    monkeypatch.setattr(clusters, "COMPILE_AFTER", 50)
+    switched = run()
+    assert clusters._Runs.compiled is not None and clusters._Runs.compiled is not clusters.slide_chain
+    for f in ("x", "v", "law_states", "energy"):
+        assert np.array_equal(getattr(interpreted, f), getattr(switched, f)), f
+    assert interpreted.law_states[-1][2] > 1e-2  # it slipped
 
 
 @pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")

@@ -507,3 +507,19 @@ def test_the_split_rule_integrates_a_tables_rate_times_a_linear_function_exactly
         assert trap + work == pytest.approx(exact, abs=1e-12)
         assert (work == 0.0) == (not inside)
     assert kink_work(Sine(1.0, 2.0), 0.0, 1.0, 1.0, 2.0) == 0.0
+
+
+def test_a_long_record_with_many_knots_a_step_drives_both_backends_alike() -> None:
+    """A load and an actuator by tables of 20001 knots, about ten in every step: the kernel finds each piece by
+    bisection, as numpy's searchsorted does, and splits the drives' work at every knot, with the numpy bits; the
+    audit still closes."""
+    pytest.importorskip("numba")
+    s = bar()
+    t = np.linspace(0.0, 0.2, 20001)
+    force = np.zeros((2, 1))
+    force[1, 0] = 2.0
+    model = TrussModel(s, timed_loads=[TimedLoad(force, Table(t, np.sin(300.0 * t)))],
+                       actuators=[Actuator([0], Table(t, 1.0 - 0.02 * np.sin(170.0 * t) ** 2))])
+    runs = _both_backends(model, s.nodes, None, 0.25, dt=1e-4, integrator="verlet")
+    e = runs[0].energy
+    assert np.abs(e[:, 8]).max() > 1e-3 and np.abs(e[:, 2] - e[0, 2]).max() < 1e-4 * np.abs(e[:, 8]).max()

@@ -671,9 +671,7 @@ def twice_value(kind, prm, tt, vv, t, rate):  # pragma: no cover - jitted
         return (0.5 * prm[3] * t * t + prm[0] / w * t * math.cos(prm[2])
                 - prm[0] / (w * w) * (math.sin(w * t + prm[2]) - math.sin(prm[2])))
     n = tt.shape[0]
-    k = 0
-    while k + 1 < n and tt[k + 1] <= t:  # searchsorted(knots, t, "right") − 1
-        k += 1
+    k = max(np.searchsorted(tt, t, side="right") - 1, 0)
     slope = (vv[k + 1] - vv[k]) / (tt[k + 1] - tt[k]) if k + 1 < n else 0.0
     tau = t - tt[k]
     phi, v, d = vv[k], vv[n + k], vv[2 * n + k]
@@ -703,9 +701,7 @@ def factor_value(kind, prm, tt, vv, t, rate):  # pragma: no cover - jitted
             return vv[0]
         if t >= tt[n - 1]:
             return vv[n - 1]
-    i = 0
-    while i + 1 < n and tt[i + 1] <= t:  # searchsorted(tt, t, "right") − 1
-        i += 1
+    i = np.searchsorted(tt, t, side="right") - 1  # (a walk from the first knot cost a long record's length each time)
     i = min(max(i, 0), n - 2)
     if rate:
         return (vv[i + 1] - vv[i]) / (tt[i + 1] - tt[i])

@@ -166,9 +166,7 @@ def table_kink_work(tt: FloatArray, vv: FloatArray, t0: float, t1: float, g0: fl
     second order across a kink (docs/physics.md §13). Element by element, so that the fused kernel compiles it as
     it stands (the same bits)."""
     n = tt.shape[0]
-    k = 0
-    while k < n and tt[k] <= t0:
-        k += 1
+    k = np.searchsorted(tt, t0, side="right")  # the first knot after t0 (a bisection: a record can be long)
     if k == n or tt[k] > t1:
         return 0.0
     first = k
@@ -184,9 +182,7 @@ def table_kink_work(tt: FloatArray, vv: FloatArray, t0: float, t1: float, g0: fl
         a = b
         k += 1
     r0 = (vv[first] - vv[first - 1]) / (tt[first] - tt[first - 1]) if 0 < first < n else 0.0  # the slope after t0
-    k = first
-    while k < n and tt[k] <= t1:
-        k += 1
+    k = np.searchsorted(tt, t1, side="right")
     r1 = (vv[k] - vv[k - 1]) / (tt[k] - tt[k - 1]) if 0 < k < n else 0.0  # and after t1
     return exact - 0.5 * h * (r0 * g0 + r1 * g1)
 
