@@ -442,16 +442,8 @@ def slide_chain(length: FloatArray, rest0: FloatArray, stretch0: FloatArray, ea:
         mode[:] = new
         u[:] = u_old
         slack[:] = False
-        j = 0
-        while j < n:  # each run of slipping pulleys j..b−1 joins segments j..b, which slip together
-            if mode[j] == 0:
-                j += 1
-                continue
-            b = j
-            while b < n and mode[b] != 0:
-                b += 1
+        for j, b in _slipping(mode):  # pulleys j..b−1 join segments j..b, which slip together
             _slide_run(j, b, length, rest0, ea, bound, mode, u_old, u, slack)
-            j = b
     return u, mode, slack
 
 
@@ -551,7 +543,7 @@ def _slide_chain() -> _Slide:
 
 
 def compiled_slide_chain() -> _Slide | None:
-    """:func:`slide_chain` compiled by numba (None where numba is not installed): copies of the four functions that
+    """:func:`slide_chain` compiled by numba (None where numba is not installed): copies of the five functions that
     call each other, sharing a namespace where each name is the compiled copy."""
     try:
         import numba
@@ -559,7 +551,7 @@ def compiled_slide_chain() -> _Slide | None:
         return None
     jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
     space = dict(globals())
-    for fn in (rest_at_ratios, _chain_tensions, _slide_run, slide_chain):
+    for fn in (rest_at_ratios, _chain_tensions, _slide_run, _slipping, slide_chain):
         space[fn.__name__] = jit(types.FunctionType(fn.__code__, space, fn.__name__))
     compiled: _Slide = space["slide_chain"]
     return compiled
