@@ -229,7 +229,7 @@ def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bit
 
 @pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
 def test_the_compiled_return_mapping_gives_the_interpreted_bits() -> None:
-    """clusters.slide_chain runs compiled where numba is installed and interpreted where not: the same bits, on
+    """clusters.slide_chain, interpreted and compiled by numba (clusters.compiled_slide_chain): the same bits, on
     random chains that stick, slip forward and back in runs, and go slack."""
     from tensfem import clusters
 
