@@ -11,7 +11,7 @@ from scipy.optimize import brentq
 import tensfem as tf
 from tensfem.assembly import Assembler
 from tensfem.dynamics import Damping, Recorder, TrussModel, simulate
-from tensfem.dynamics.drives import Actuator, Table
+from tensfem.dynamics.drives import Actuator, Motion, Sine, Table, TimedLoad
 from tensfem.dynamics.steppers import fused_available
 from tensfem.errors import ValidationError
 from tensfem.formats.mujoco import mjcf
@@ -228,6 +228,31 @@ def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bit
 
 
 @pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
+@pytest.mark.parametrize("drive", ["winch", "load", "motion"])
+def test_the_fused_kernel_drives_pulleys_with_friction_with_the_numpy_steppers_bits(drive: str) -> None:
+    """A winch in a segment (an actuator by a table, reeling in while the cable slips), a load history on the heavy
+    mass, the light one moved by a table: the kernel hands over at the evaluation's actuated rest lengths, and the
+    drives' work is the numpy stepper's, integrated between the kernel's calls (the same bits, the audit included)."""
+    reel = Table([0.0, 0.1, 0.2, 0.3, 0.4], [1.0, 0.995, 1.0, 0.995, 1.0])
+    if drive == "winch":
+        model, s = _reeled(3.0, reel, 2.0)
+    else:
+        s = _atwood(1.0, 3.0)
+        pattern = np.zeros((4, 2))
+        pattern[3 if drive == "load" else 0, 1] = -5.0 if drive == "load" else 0.5  # on the heavy mass; the light
+        kw = (dict(timed_loads=[TimedLoad(pattern, Sine(1.0, 20.0))]) if drive == "load" else
+              dict(motions=[Motion(pattern, reel)]))
+        model = TrussModel(s, gravity=[0.0, -G], damping=Damping(mass=2.0), **kw)  # type: ignore[arg-type]
+    runs = [simulate(model, s.nodes, None, 0.4, dt=2.5e-4, integrator="verlet", backend=b,
+                     record=Recorder(every=200, fields=("x", "v", "law_state"))) for b in ("numpy", "numba")]
+    assert runs[1].backend == "numba"
+    for f in ("x", "v", "law_states", "energy"):
+        assert np.array_equal(getattr(runs[0], f), getattr(runs[1], f)), f
+    e = runs[0].energy
+    assert runs[0].law_states[-1][2] > 1e-2 and np.abs(e[:, 8]).max() > 1e-3  # it slipped; the drive worked
+
+
+@pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
 def test_the_compiled_return_mapping_gives_the_interpreted_bits() -> None:
     """clusters.slide_chain, interpreted and compiled by numba (clusters.compiled_slide_chain): the same bits, on
     random chains that stick, slip forward and back in runs, and go slack."""
@@ -298,11 +323,14 @@ def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  #
     with pytest.raises(ValidationError, match="drifts backwards"):
         simulate(TrussModel(s), s.nodes, None, 0.01, integrator="pefrl")
     if fused_available():
-        from tensfem.dynamics.drives import Sine, TimedLoad
-
-        loaded = TrussModel(s, timed_loads=[TimedLoad(np.ones(s.nodes.shape), Sine(1.0, 1.0))])
-        with pytest.raises(ValidationError, match="pulleys with friction without load histories"):
-            simulate(loaded, s.nodes, None, 0.01, integrator="verlet", backend="numba")
+        spring = tf.Structure(np.vstack([s.nodes, [[0.05, -1.5]]]), np.vstack([s.members, [[3, 4]]]),
+                              ["cable"] * 3 + ["bar"], axial_stiffness=[1e5] * 3 + [20.0],
+                              rest_length=[*s.rest_length, 0.5], node_mass=[1.0, 0, 0, 3.0, 0],
+                              fixed=np.vstack([s.fixed, [[True, True]]])).with_cluster([0, 1, 2, 3], friction=0.2)
+        both = TrussModel(spring, damping=Damping(members=[0.0, 0.0, 0.0, 3.0]),
+                          actuators=[Actuator([0], Table([0.0, 1.0], [1.0, 0.99]))])
+        with pytest.raises(ValidationError, match="pulleys with friction and actuators without member dashpots"):
+            simulate(both, spring.nodes, None, 0.01, integrator="verlet", backend="numba")
     with pytest.raises(ValidationError, match="history"):
         tf.statics.relax(s)
     with pytest.raises(ValidationError, match="cable law"):

@@ -898,8 +898,8 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
         f_ext, inv_m, free, stage, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc,
         ground, gp, gn, gk, friction, mu, reg, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere, sk_radius,
         timed, t0, x_ref, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, driven, act, am, aptr, akind, aprm,
-        atptr, at, av, rest0, ea, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, X0, mf, conj0,
-        conj1):  # pragma: no cover - jitted
+        atptr, at, av, rest0, ea, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, X0, mf, conj0, conj1,
+        work):  # pragma: no cover - jitted
     n_eval = 0
     valid = a_valid
     n_ops = kinds.shape[0]
@@ -907,10 +907,13 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     geo = False  # the members' damping geometry in ve, vc is of the current positions
     tcur = t0  # the state's time, advanced step by step as the numpy path does
     fe = fe_t if timed else f_ext
-    g0 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea,
-                    am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t,
-                    ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable,
-                    cl_owner, cl_sums, cl_dynamic, plastic, tcur, conj0)  # ∂E/∂t of the drives (0 without any)
+    # ∂E/∂t of the drives (0 without any; ``work`` False: the stepper integrates it itself, over pulleys)
+    g0 = 0.0
+    if work:
+        g0 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0,
+                        ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v,
+                        mf, t, ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share,
+                        cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, tcur, conj0)
     for _ in range(n_steps):
         ts = tcur  # the time of the coming kick: the drifts so far advance it
         if stage & 1:  # half a velocity stage before the symplectic step (docs/physics.md §13); the stage that ended
@@ -954,16 +957,16 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             geo = True
         tstart = tcur
         tcur += h
-        # ∂E/∂t over the step by the trapezoidal rule, split at a table's knots (the numpy path's operations; it
-        # stays 0 without drives)
-        g1 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0,
-                        ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v,
-                        mf, t, ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share,
-                        cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, tcur, conj1)
-        driven = kink_work(driven + 0.5 * h * (g0 + g1), tstart, tcur, conj0, conj1, tl_kind, tl_ptr, tl_t, tl_v,
-                           mo_kind, mo_tptr, mo_t, mo_v, akind, atptr, at, av)
-        g0 = g1
-        conj0[:] = conj1
+        if work:  # ∂E/∂t over the step by the trapezoidal rule, split at a table's knots (the numpy path's
+            # operations; it stays 0 without drives)
+            g1 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code,
+                            rest0, ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr,
+                            mo_t, mo_v, mf, t, ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members,
+                            cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, tcur, conj1)
+            driven = kink_work(driven + 0.5 * h * (g0 + g1), tstart, tcur, conj0, conj1, tl_kind, tl_ptr, tl_t,
+                               tl_v, mo_kind, mo_tptr, mo_t, mo_v, akind, atptr, at, av)
+            g0 = g1
+            conj0[:] = conj1
         if track:  # strains from the structure's own rest lengths, as the numpy path measures them
             track_peak(x, members, rest0, peak)
     return n_eval, valid, driven

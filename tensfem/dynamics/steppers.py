@@ -397,14 +397,17 @@ class _Pulleys:
         return cls(seg, np.ascontiguousarray(s.members[seg]), local, s.rest_length[seg], s.axial_stiffness[seg],
                    s.laws[int(s.law[seg[0]])])
 
-    def hand_over(self, x: FloatArray, law_state: FloatArray, t: FloatArray, ll: FloatArray) -> FloatArray:
+    def hand_over(self, x: FloatArray, law_state: FloatArray, t: FloatArray, ll: FloatArray,
+                  actuated: FloatArray | None = None) -> FloatArray:
         """The segments' forces and lengths at x into ``t`` and ``ll`` (the kernel's arrays), from the committed
         ``law_state``, whose segments' slots then take the trial state (committed at this evaluation, as the numpy
-        stepper commits it), in place; returns ``law_state``."""
+        stepper commits it), in place; returns ``law_state``. ``actuated``: every member's rest length at this
+        evaluation's time under the actuators (``TrussModel.rest_at``; None without actuators)."""
         seg = self.segments
+        rest0 = self.rest if actuated is None else actuated[seg]
         length, direction = mk.kinematics(x, self.ends)
-        stretch, rest, state, _ = self.capstan.apply(length, direction, length - self.rest, self.rest,
-                                                     law_state[seg], runs=False)
+        stretch, rest, state, _ = self.capstan.apply(length, direction, length - rest0, rest0, law_state[seg],
+                                                     runs=False)
         force, _, _ = self.law.force(stretch, rest, self.ea / rest, state)
         t[seg], ll[seg] = force, length
         law_state[seg] = state
@@ -460,8 +463,12 @@ class NumbaStepper(_LocatedBreaks):
             self._split = _split_ops(*self._ops)
         # actuated members: the kernel updates working copies of k and l̄ at every force evaluation
         # and each drive's G at the step's start and end (``drive_terms``), for the drives' work across a knot
+        # (over pulleys with friction the drives' work is the numpy stepper's, integrated here between the kernel's
+        # calls: ``_pulley_step``)
         n_drives = len(model.timed_loads) + len(model.motions) + len(model.actuators)
-        self._act = (*_actuator_arrays(model), *_motion_arrays(model), np.zeros(n_drives), np.zeros(n_drives))
+        self._act = (*_actuator_arrays(model), *_motion_arrays(model), np.zeros(n_drives), np.zeros(n_drives),
+                     self._pulleys is None)
+        self._rate: tuple[float, FloatArray, float, FloatArray] | None = None  # (t, x, ∂E/∂t, G): see _pulley_work
         self._model = self.model = model
         k_w, rest_w = np.array(s.stiffness, order="C"), np.array(s.rest_length, order="C")  # writable copies
         self._laws: KernelArgs = (members, marked, k_w, rest_w, bool(tab.size or yl.size or bk.size), tab, yl, bk,
@@ -520,12 +527,34 @@ class NumbaStepper(_LocatedBreaks):
         t0, p = s.t, self._pulleys
         assert p is not None
         t, ll = self._forces
+        model = self._model
+        g0 = self._pulley_work(s) if model.is_driven else None
         if s.a is None:  # the first kick needs the forces where the step starts (on a copy: the caller's state)
-            s = replace(s, law_state=p.hand_over(s.x, s.law_state.copy(), t, ll))
+            s = replace(s, law_state=p.hand_over(s.x, s.law_state.copy(), t, ll, model.rest_at(t0)))
         s = self._kernel(s, 1, h, self._split[0], stages=1)  # (the velocity stages: the opening one here,)
-        # the kernel's state between its two calls is this step's own: updated in place
-        s = self._kernel(replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll)), 1, h, self._split[1], stages=2)
-        return replace(s, t=_advance_time(t0, 1, h))
+        # the kernel's state between its two calls is this step's own: updated in place; the force evaluation's
+        # time as the numpy scheme advances it over the drift
+        t_eval = t0 + float(self._split[0][1][1]) * h
+        s = replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll, model.rest_at(t_eval)))
+        # (this call starts at the evaluation's time: its kick's loads and actuated rest lengths are of that time,
+        # and its closing velocity stage depends on no time, "auto" having kept actuators with dashpots off it)
+        s = replace(self._kernel(s, 1, h, self._split[1], stages=2), t=_advance_time(t0, 1, h))
+        if self._clock is not None:
+            self._clock(s.t)
+        if g0 is not None:  # ∂E/∂t over the step: the numpy stepper's rule and operations, the same bits
+            g1 = self._pulley_work(s)
+            s = replace(s, driven=model.kink_work(s.driven + 0.5 * h * (g0[0] + g1[0]), t0, s.t, g0[1], g1[1]))
+        return s
+
+    def _pulley_work(self, s: State) -> tuple[float, FloatArray]:
+        """∂E/∂t at the state and each drive's G, by the numpy stepper's ``TrussModel.drive_terms`` (kept from the
+        step that ended there)."""
+        if self._rate is not None and self._rate[0] == s.t and np.array_equal(self._rate[1], s.x):
+            return self._rate[2], self._rate[3]
+        x_ref = self.x_ref if self.x_ref is not None else self._model.structure.nodes
+        g, G = self._model.drive_terms(s.x, x_ref, s.law_state, s.t)
+        self._rate = (s.t, s.x.copy(), g, G)
+        return g, G
 
     def _kernel(self, s: State, n_steps: int, h: float, ops: tuple[NDArray[np.int64], FloatArray], stages: int = 3
                 ) -> State:
@@ -624,9 +653,9 @@ def _why_not_fused_laws(model: TrussModel) -> str | None:
     c = model.structure.cluster_map
     if c is not None and not np.all(np.isin(model.structure.law_set.kernel_arrays()[0][c.members], (LINEAR, CABLE))):
         return "the fused kernel runs clustered cables of the linear and cable laws only"
-    if model.assembler.capstan is not None and model.is_driven:
-        return ("the fused kernel runs pulleys with friction without load histories, actuators or prescribed "
-                "motions (the numpy stepper runs them with those)")
+    if model.assembler.capstan is not None and model.actuators and np.any(model.dashpots > 0):
+        return ("the fused kernel runs pulleys with friction and actuators without member dashpots (the numpy "
+                "stepper runs them together)")
     if model.damping is not None:
         special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BREAKING, BUCKLING,
                                                                        YIELDING_BAR))
