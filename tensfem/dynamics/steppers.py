@@ -537,7 +537,7 @@ class NumbaStepper(_LocatedBreaks):
         t_eval = t0 + float(self._split[0][1][1]) * h
         s = replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll, model.rest_at(t_eval)))
         # (this call starts at the evaluation's time: its kick's loads and actuated rest lengths are of that time,
-        # and its closing velocity stage depends on no time, "auto" having kept actuators with dashpots off it)
+        # and its closing velocity stage depends on no time here: actuators with dashpots are refused beside pulleys)
         s = replace(self._kernel(s, 1, h, self._split[1], stages=2), t=_advance_time(t0, 1, h))
         if self._clock is not None:
             self._clock(s.t)
