@@ -199,6 +199,16 @@ def test_a_segment_reeled_in_and_out_while_its_cable_slips_closes_the_audit() ->
     assert errors[1] < 4e-4 and errors[0] / errors[1] > 1.5
 
 
+def _sprung(heavy: float) -> tf.Structure:
+    """The capstan Atwood machine with a cable from the heavy mass to an anchor below, at its rest length (it goes
+    slack and taut; a member outside the cluster, to carry a dashpot)."""
+    s = _atwood(1.0, heavy)
+    return tf.Structure(np.vstack([s.nodes, [[0.05, -1.5]]]), np.vstack([s.members, [[3, 4]]]),
+                        "cable", axial_stiffness=[1e5] * 3 + [20.0], rest_length=[*s.rest_length, 0.5],
+                        node_mass=[1.0, 0, 0, heavy, 0], fixed=np.vstack([s.fixed, [[True, True]]])
+                        ).with_cluster([0, 1, 2, 3], prestrain=1e-4, friction=0.2)
+
+
 @pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
 @pytest.mark.parametrize("heavy,devices", [(3.0, ""), (1.5, ""), (3.0, "ground"), (3.0, "members")],
                          ids=["slips", "sticks", "damped, on a ground with friction", "a dashpot beside"])
@@ -207,12 +217,7 @@ def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bit
     """The kernel integrates, the numpy Capstan maps the pulleys' return at each force evaluation in between (and
     the kernel's velocity stages, mass damping, the ground's friction and a dashpot outside the cluster, run one in
     each of the step's calls)."""
-    s = _atwood(1.0, heavy)
-    if devices == "members":  # a spring from the heavy mass to an anchor below, with a dashpot
-        s = tf.Structure(np.vstack([s.nodes, [[0.05, -1.5]]]), np.vstack([s.members, [[3, 4]]]),
-                         ["cable"] * 3 + ["bar"], axial_stiffness=[1e5] * 3 + [20.0], rest_length=[*s.rest_length, 0.5],
-                         node_mass=[1.0, 0, 0, heavy, 0], fixed=np.vstack([s.fixed, [[True, True]]])
-                         ).with_cluster([0, 1, 2, 3], prestrain=1e-4, friction=0.2)
+    s = _sprung(heavy) if devices == "members" else _atwood(1.0, heavy)
     kw: dict[str, object] = {
         "": {}, "ground": dict(damping=tf.dynamics.Damping(mass=2.0),
                                ground=tf.dynamics.Ground(point=[0.0, -1.0005], normal=[0.0, 1.0], stiffness=1e5,
@@ -228,14 +233,19 @@ def test_the_fused_kernel_runs_pulleys_with_friction_with_the_numpy_steppers_bit
 
 
 @pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
-@pytest.mark.parametrize("drive", ["winch", "load", "motion"])
+@pytest.mark.parametrize("drive", ["winch", "load", "motion", "winch, a dashpot beside"])
 def test_the_fused_kernel_drives_pulleys_with_friction_with_the_numpy_steppers_bits(drive: str) -> None:
-    """A winch in a segment (an actuator by a table, reeling in while the cable slips), a load history on the heavy
-    mass, the light one moved by a table: the kernel hands over at the evaluation's actuated rest lengths, and the
-    drives' work is the numpy stepper's, integrated between the kernel's calls (the same bits, the audit included)."""
+    """A winch in a segment (an actuator by a table, reeling in while the cable slips; beside an actuated spring
+    with a dashpot), a load history on the heavy mass, the light one moved by a table: the kernel hands over at the
+    evaluation's actuated rest lengths, and the drives' work is the numpy stepper's, integrated between the
+    kernel's calls (the same bits, the audit included)."""
     reel = Table([0.0, 0.1, 0.2, 0.3, 0.4], [1.0, 0.995, 1.0, 0.995, 1.0])
     if drive == "winch":
         model, s = _reeled(3.0, reel, 2.0)
+    elif drive.startswith("winch"):  # the closing velocity stage takes the actuated cable's slackness of its time
+        s = _sprung(3.0)
+        model = TrussModel(s, gravity=[0.0, -G], damping=Damping(mass=2.0, members=[0.0, 0.0, 0.0, 3.0]),
+                           actuators=[Actuator([0, 3], reel)])
     else:
         s = _atwood(1.0, 3.0)
         pattern = np.zeros((4, 2))
@@ -322,15 +332,6 @@ def test_pulleys_with_friction_refuse_what_they_cannot_run(tmp_path) -> None:  #
     s = _atwood(1.0, 3.0)
     with pytest.raises(ValidationError, match="drifts backwards"):
         simulate(TrussModel(s), s.nodes, None, 0.01, integrator="pefrl")
-    if fused_available():
-        spring = tf.Structure(np.vstack([s.nodes, [[0.05, -1.5]]]), np.vstack([s.members, [[3, 4]]]),
-                              ["cable"] * 3 + ["bar"], axial_stiffness=[1e5] * 3 + [20.0],
-                              rest_length=[*s.rest_length, 0.5], node_mass=[1.0, 0, 0, 3.0, 0],
-                              fixed=np.vstack([s.fixed, [[True, True]]])).with_cluster([0, 1, 2, 3], friction=0.2)
-        both = TrussModel(spring, damping=Damping(members=[0.0, 0.0, 0.0, 3.0]),
-                          actuators=[Actuator([0], Table([0.0, 1.0], [1.0, 0.99]))])
-        with pytest.raises(ValidationError, match="pulleys with friction and actuators without member dashpots"):
-            simulate(both, spring.nodes, None, 0.01, integrator="verlet", backend="numba")
     with pytest.raises(ValidationError, match="history"):
         tf.statics.relax(s)
     with pytest.raises(ValidationError, match="cable law"):

@@ -950,10 +950,12 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                 o += 2
             else:
                 o += 1
-        if stage & 2:  # and half a velocity stage after it, at the step's end (``stage``: 1 the first, 2 this)
-            stage_at(tcur + h, act, am, aptr, akind, aprm, atptr, at, av, rest0, ea, x, v, f, members, code, k,
-                     rest, inv_m, free, False, tau, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0,
-                     a1, vt, ve, vc, True, friction, gp, gn, gk, mu, reg)
+        if stage & 2:  # and half a velocity stage after it, at the step's end (``stage``: 1 the first, 2 this; 4:
+            # this call started at the step's end, the closing call of a step over pulleys with friction)
+            t_end = tcur if stage & 4 else tcur + h  # (an inline if among the arguments defeats numba's bytecode)
+            stage_at(t_end, act, am, aptr, akind, aprm, atptr, at, av, rest0, ea, x, v, f,
+                     members, code, k, rest, inv_m, free, False, tau, has_mass, mass_factor, visc, dash, beta,
+                     dof_mass, damped, ke, a0, a1, vt, ve, vc, True, friction, gp, gn, gk, mu, reg)
             geo = True
         tstart = tcur
         tcur += h

@@ -536,9 +536,9 @@ class NumbaStepper(_LocatedBreaks):
         # time as the numpy scheme advances it over the drift
         t_eval = t0 + float(self._split[0][1][1]) * h
         s = replace(s, law_state=p.hand_over(s.x, s.law_state, t, ll, model.rest_at(t_eval)))
-        # (this call starts at the evaluation's time: its kick's loads and actuated rest lengths are of that time,
-        # and its closing velocity stage depends on no time here: actuators with dashpots are refused beside pulleys)
-        s = replace(self._kernel(s, 1, h, self._split[1], stages=2), t=_advance_time(t0, 1, h))
+        # (this call starts at the evaluation's time, the step's end: its kick's loads and actuated rest lengths
+        # are of that time, and so is its closing velocity stage)
+        s = replace(self._kernel(s, 1, h, self._split[1], stages=2 | 4), t=_advance_time(t0, 1, h))
         if self._clock is not None:
             self._clock(s.t)
         if g0 is not None:  # ∂E/∂t over the step: the numpy stepper's rule and operations, the same bits
@@ -559,7 +559,8 @@ class NumbaStepper(_LocatedBreaks):
     def _kernel(self, s: State, n_steps: int, h: float, ops: tuple[NDArray[np.int64], FloatArray], stages: int = 3
                 ) -> State:
         """``n_steps`` kernel steps of the operations ``ops``, with the velocity stages that ``stages`` asks for
-        (1: the opening half stage, 2: the closing one, 3: both; where the model has them)."""
+        (1: the opening half stage, 2: the closing one, 3: both; where the model has them; 4 added: the call starts
+        at the step's end, so its closing stage is at the state's time)."""
         x, v = s.x.copy(), s.v.copy()
         a = s.a.copy() if s.a is not None else np.zeros_like(x)
         plastic = np.ascontiguousarray(s.law_state, dtype=np.float64).copy()
@@ -653,9 +654,6 @@ def _why_not_fused_laws(model: TrussModel) -> str | None:
     c = model.structure.cluster_map
     if c is not None and not np.all(np.isin(model.structure.law_set.kernel_arrays()[0][c.members], (LINEAR, CABLE))):
         return "the fused kernel runs clustered cables of the linear and cable laws only"
-    if model.assembler.capstan is not None and model.actuators and np.any(model.dashpots > 0):
-        return ("the fused kernel runs pulleys with friction and actuators without member dashpots (the numpy "
-                "stepper runs them together)")
     if model.damping is not None:
         special = np.isin(model.structure.law_set.kernel_arrays()[0], (TABULATED, YIELDING, BREAKING, BUCKLING,
                                                                        YIELDING_BAR))
