@@ -847,22 +847,16 @@ def kink_work(driven, t0, t1, g0, g1, tl_kind, tl_ptr, tl_t, tl_v, mo_kind, mo_t
         if tl_kind[j] == 0:
             driven = driven + table_kink_work(tl_t[tl_ptr[j]:tl_ptr[j + 1]], tl_v[tl_ptr[j]:tl_ptr[j + 1]], t0, t1,
                                               g0[d], g1[d])
-        else:
-            driven = driven + 0.0
         d += 1
     for j in range(mo_kind.shape[0]):
         if mo_kind[j] == 0:
             driven = driven + table_kink_work(mo_t[mo_tptr[j]:mo_tptr[j + 1]], mo_v[mo_tptr[j]:mo_tptr[j + 1]], t0,
                                               t1, g0[d], g1[d])
-        else:
-            driven = driven + 0.0
         d += 1
     for j in range(akind.shape[0]):
         if akind[j] == 0:
             driven = driven + table_kink_work(at[atptr[j]:atptr[j + 1]], av[atptr[j]:atptr[j + 1]], t0, t1, g0[d],
                                               g1[d])
-        else:
-            driven = driven + 0.0
         d += 1
     return driven
 

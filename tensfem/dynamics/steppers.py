@@ -151,7 +151,33 @@ class _LocatedBreaks:
 
 
 
-class NumpyStepper(_LocatedBreaks):
+class _DriveWork:
+    """The drives' work ∫ ∂E/∂t dt over a step, the same rule and operations on both steppers (the numpy stepper's
+    every step, the fused one's over pulleys with friction, between its two kernel calls)."""
+
+    model: TrussModel
+    x_ref: FloatArray | None
+    _rate: tuple[float, object, float, FloatArray] | None  # (t, x, ∂E/∂t, G) at the last step's end
+
+    def _drive_rate(self, s: State) -> tuple[float, FloatArray]:
+        """∂E/∂t at the state and each drive's G (``TrussModel.drive_terms``; kept from the step that ended
+        there); the model's clock set to its time."""
+        self.model.set_time(s.t)
+        if self._rate is not None and self._rate[0] == s.t and self._rate[1] is s.x:
+            return self._rate[2], self._rate[3]
+        x_ref = self.x_ref if self.x_ref is not None else self.model.structure.nodes
+        g, G = self.model.drive_terms(s.x, x_ref, s.law_state, s.t)
+        self._rate = (s.t, s.x, g, G)
+        return g, G
+
+    def _drive_work(self, s: State, t0: float, h: float, start: tuple[float, FloatArray]) -> State:
+        """``s`` (a step's end) with the step's drives' work added: the trapezoidal rule from ``start`` (the rate
+        and G where the step began), split at a table's knots (``TrussModel.kink_work``)."""
+        g1, G1 = self._drive_rate(s)
+        return replace(s, driven=self.model.kink_work(s.driven + 0.5 * h * (start[0] + g1), t0, s.t, start[1], G1))
+
+
+class NumpyStepper(_LocatedBreaks, _DriveWork):
     """The scheme's kicks and drifts with the model's numpy force routine."""
 
     name = "numpy"
@@ -161,7 +187,7 @@ class NumpyStepper(_LocatedBreaks):
         self.scheme = scheme
         #: positions the drives' work is measured from (the run's start; ``simulate`` sets it)
         self.x_ref: FloatArray | None = None
-        self._rate: tuple[float, object, float, FloatArray] | None = None  # (t, x, ∂E/∂t, G) at the last step's end
+        self._rate = None  # (_DriveWork)
 
     def init(self, x: FloatArray, v: FloatArray, law_state: FloatArray) -> State:
         s = self.scheme.init(0.0, x, v, law_state)
@@ -183,7 +209,7 @@ class NumpyStepper(_LocatedBreaks):
         driven = self.model.is_driven
         place = self.model.place if self.model.motions else None
         t0 = s.t
-        g0, G0 = self._drive_rate(s) if driven else (0.0, np.zeros(0))
+        start = self._drive_rate(s) if driven else None
         if self.model.has_velocity_stage:  # Strang: half a velocity stage, the symplectic step, half a stage
             s = self._stage(s, 0.5 * h, True)
             s = self.scheme.step(s, h, accel, driven, place)
@@ -192,23 +218,11 @@ class NumpyStepper(_LocatedBreaks):
             s = self._stage(s, 0.5 * h, False)
         else:
             s = self.scheme.step(s, h, accel, driven, place)
-        if driven:  # ∂E/∂t over the step by the trapezoidal rule, split at a table's knots
-            g1, G1 = self._drive_rate(s)
-            s = replace(s, driven=self.model.kink_work(s.driven + 0.5 * h * (g0 + g1), t0, s.t, G0, G1))
+        if start is not None:  # ∂E/∂t over the step
+            s = self._drive_work(s, t0, h, start)
         if s.peak is not None:  # every step's end: the largest squared length so far (the kernel's operations)
             np.maximum(s.peak, self.model.squared_lengths(s.x), out=s.peak)
         return s
-
-    def _drive_rate(self, s: State) -> tuple[float, FloatArray]:
-        """∂E/∂t at the state and each drive's G (``TrussModel.drive_terms``; kept from the step that ended
-        there); the model's clock set to its time."""
-        self.model.set_time(s.t)
-        if self._rate is not None and self._rate[0] == s.t and self._rate[1] is s.x:
-            return self._rate[2], self._rate[3]
-        x_ref = self.x_ref if self.x_ref is not None else self.model.structure.nodes
-        g, G = self.model.drive_terms(s.x, x_ref, s.law_state, s.t)
-        self._rate = (s.t, s.x, g, G)
-        return g, G
 
     def _stage(self, s: State, tau: float, first: bool) -> State:
         v, removed = self.model.velocity_stage(s.x, s.v, s.law_state, tau, first)
@@ -436,7 +450,7 @@ def _split_ops(kinds: NDArray[np.int64], coefs: FloatArray
     return (kinds[:2].copy(), coefs[:2].copy()), (kinds[2:].copy(), coefs[2:].copy())
 
 
-class NumbaStepper(_LocatedBreaks):
+class NumbaStepper(_LocatedBreaks, _DriveWork):
     """The fused kernel (serial, or threaded with ``parallel=True``). With breaking cables it runs step by step,
     each step that breaks one redone as the numpy stepper redoes it."""
 
@@ -468,7 +482,7 @@ class NumbaStepper(_LocatedBreaks):
         n_drives = len(model.timed_loads) + len(model.motions) + len(model.actuators)
         self._act = (*_actuator_arrays(model), *_motion_arrays(model), np.zeros(n_drives), np.zeros(n_drives),
                      self._pulleys is None)
-        self._rate: tuple[float, FloatArray, float, FloatArray] | None = None  # (t, x, ∂E/∂t, G): see _pulley_work
+        self._rate = None  # (_DriveWork)
         self._model = self.model = model
         k_w, rest_w = np.array(s.stiffness, order="C"), np.array(s.rest_length, order="C")  # writable copies
         self._laws: KernelArgs = (members, marked, k_w, rest_w, bool(tab.size or yl.size or bk.size), tab, yl, bk,
@@ -528,7 +542,7 @@ class NumbaStepper(_LocatedBreaks):
         assert p is not None
         t, ll = self._forces
         model = self._model
-        g0 = self._pulley_work(s) if model.is_driven else None
+        start = self._drive_rate(s) if model.is_driven else None
         if s.a is None:  # the first kick needs the forces where the step starts (on a copy: the caller's state)
             s = replace(s, law_state=p.hand_over(s.x, s.law_state.copy(), t, ll, model.rest_at(t0)))
         s = self._kernel(s, 1, h, self._split[0], stages=1)  # (the velocity stages: the opening one here,)
@@ -539,22 +553,9 @@ class NumbaStepper(_LocatedBreaks):
         # (this call starts at the evaluation's time, the step's end: its kick's loads and actuated rest lengths
         # are of that time, and so is its closing velocity stage)
         s = replace(self._kernel(s, 1, h, self._split[1], stages=2 | 4), t=_advance_time(t0, 1, h))
-        if self._clock is not None:
-            self._clock(s.t)
-        if g0 is not None:  # ∂E/∂t over the step: the numpy stepper's rule and operations, the same bits
-            g1 = self._pulley_work(s)
-            s = replace(s, driven=model.kink_work(s.driven + 0.5 * h * (g0[0] + g1[0]), t0, s.t, g0[1], g1[1]))
-        return s
-
-    def _pulley_work(self, s: State) -> tuple[float, FloatArray]:
-        """∂E/∂t at the state and each drive's G, by the numpy stepper's ``TrussModel.drive_terms`` (kept from the
-        step that ended there)."""
-        if self._rate is not None and self._rate[0] == s.t and np.array_equal(self._rate[1], s.x):
-            return self._rate[2], self._rate[3]
-        x_ref = self.x_ref if self.x_ref is not None else self._model.structure.nodes
-        g, G = self._model.drive_terms(s.x, x_ref, s.law_state, s.t)
-        self._rate = (s.t, s.x.copy(), g, G)
-        return g, G
+        # ∂E/∂t over the step: the numpy stepper's rule and operations, the same bits (and the model's clock at the
+        # step's end: the closing call, which starts there, set it a step ahead)
+        return s if start is None else self._drive_work(s, t0, h, start)
 
     def _kernel(self, s: State, n_steps: int, h: float, ops: tuple[NDArray[np.int64], FloatArray], stages: int = 3
                 ) -> State:
