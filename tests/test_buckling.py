@@ -143,12 +143,32 @@ def test_the_fused_kernel_runs_buckling_bars_with_the_numpy_bits(speed):
     v0 = np.zeros((s.n_nodes, 3))
     v0[s.node_set("top"), 2] = -speed
     runs = [simulate(model, s.nodes, v0, 2e-4, safety=0.1, backend=b, record=Recorder(every=5, fields=("x", "v")))
-            for b in ("numpy", "numba")]
-    assert runs[1].backend == "numba"
-    for f in ("x", "v", "energy"):
-        assert np.array_equal(getattr(runs[0], f), getattr(runs[1], f)), f
+            for b in ("numpy", "numba", "numba-parallel")]
+    assert [r.backend for r in runs[1:]] == ["numba", "numba-parallel"]
+    for run in runs[1:]:
+        for f in ("x", "v", "energy"):
+            assert np.array_equal(getattr(runs[0], f), getattr(run, f)), f
     guesses = _guesses(model, runs[0].x)  # the run went past Euler's load: the elastica branch ran in both
     assert np.any(guesses < ELASTICA_SERIES_LIMIT) and (speed < 5 or np.any(guesses >= ELASTICA_SERIES_LIMIT))
+
+
+def test_the_fused_kernel_runs_buckling_bars_in_2d_with_the_numpy_bits():
+    """The member pass's 2D loop (the prism is 3D): a small struck strip whose bars are elastica bars slender
+    enough that its prestress buckles them, on the three backends, every bit the same."""
+    pytest.importorskip("numba")
+    from tensfem.builders.strip2d import strip2d
+
+    st = strip2d(2, 6)
+    s = st.structure.with_law(BucklingBar(bending_stiffness=4e-9), st.structure.member_set("bars"))
+    model = TrussModel(s)
+    v0 = np.zeros((s.n_nodes, 2))
+    v0[st.node_col == 0, 0] = 5.0
+    runs = [simulate(model, s.nodes, v0, 2e-5, dt=2e-7, backend=b, record=Recorder(every=10, fields=("x", "v")))
+            for b in ("numpy", "numba", "numba-parallel")]
+    for run in runs[1:]:
+        for f in ("x", "v", "energy"):
+            assert np.array_equal(getattr(runs[0], f), getattr(run, f)), f
+    assert _guesses(model, runs[0].x).size > 0  # buckled bars, in some frames at least
 
 
 def test_the_series_branch_is_the_elastica_to_the_last_bits():

@@ -2,10 +2,10 @@
 
 Module-level functions, so that numba's on-disk cache works (closures are recompiled in every process). The member
 laws are dispatched on their code (:mod:`tensfem.laws`: 0 linear, 1 cable, 2 tabulated, 3 yielding cable,
-6 buckling bar, 7 yielding bar; the stepper marks clustered segments 4, whose forces ``given_force`` computes,
-and the segments over pulleys with friction 8, whose lengths and forces it computes itself and hands over) with
-their parameters passed as arrays; every law is evaluated with the operations, in the order, of its numpy
-implementation, so the fused path reproduces the numpy path bit for bit.
+6 buckling bar (in the member pass itself), 7 yielding bar; the stepper marks clustered segments 4, whose forces
+``given_force`` computes, and the segments over pulleys with friction 8, whose lengths and forces it computes itself
+and hands over) with their parameters passed as arrays; every law is evaluated with the operations, in the order,
+of its numpy implementation, so the fused path reproduces the numpy path bit for bit.
 
 A force evaluation is one pass over the members into one nodal-force array (each node's sum over its members in
 index order, end 1's +w before end 0's −w: the order of numpy's ``bincount`` over the interleaved ends), then one
@@ -38,7 +38,7 @@ import numba
 import numpy as np
 
 from .. import laws
-from ..laws import BREAKING, MODULUS_STEPS, YIELDING_BAR
+from ..laws import BREAKING, BUCKLING, MODULUS_STEPS, YIELDING_BAR
 from . import drives
 
 PI2 = np.pi ** 2  # as numpy's ``np.pi ** 2`` (a Python float)
@@ -86,15 +86,22 @@ _elastica_series: Callable[[float], tuple[float, float, float, float]] = laws.el
 elastica_series = numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")(_elastica_series)
 
 
-@numba.njit(cache=True, fastmath=False, error_model="numpy")
+@numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def buckling(s, rest, k, ei):  # pragma: no cover - jitted
-    """The axial force of :class:`~tensfem.laws.BucklingBar` at stretch s: k s up to Euler's load, then −P of the
-    elastica whose parameter solves the shortening, with the numpy path's Newton–bisection steps, member by
-    member (``BucklingBar._modulus`` and ``_elastica``)."""
+    """The axial force of :class:`~tensfem.laws.BucklingBar` at stretch s: k s up to Euler's load, then
+    :func:`buckled`'s. Inlined in the member pass (a bar below its critical load costs a division more than a
+    linear one), the buckled branch a call."""
     pcr = PI2 * ei / (rest * rest)
     if not -s * k > pcr:
         return k * s
-    short = -s
+    return buckled(-s, rest, k, pcr)
+
+
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
+def buckled(short, rest, k, pcr):  # pragma: no cover - jitted
+    """−P of the elastica whose parameter solves the shortening ``short`` of a bar past its critical load
+    ``pcr``, with the numpy path's Newton–bisection steps, member by member (``BucklingBar._modulus`` and
+    ``_elastica``)."""
     pk = pcr / k
     guess = (short - pk) / (rest + 0.5 * pk)
     c = (0.125 * rest + 0.34375 * pk) / (rest + 0.5 * pk)  # laws.elastica_series_modulus
@@ -147,13 +154,13 @@ def member_length(x, i, j):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def law_forces(x, members, code, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t,
+def law_forces(x, members, code, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t,
                ll):  # pragma: no cover - jitted
     """Lengths and axial forces of the tabulated springs (``tab``), the stateful members (``yl``, in member order:
-    yielding cables, breaking cables and yielding bars, told apart by their ``code``) and the buckling bars
-    (``bk``); the state (a yielding member's permanent elongation and a yielding bar's dissipated work, a breaking
-    cable's released energy) is updated in place (committed at every force evaluation), with the numpy laws'
-    operations."""
+    yielding cables, breaking cables and yielding bars, told apart by their ``code``); the state (a yielding
+    member's permanent elongation and a yielding bar's dissipated work, a breaking cable's released energy) is
+    updated in place (committed at every force evaluation), with the numpy laws' operations. (The buckling bars'
+    forces are the member pass's own: :func:`buckling`.)"""
     for q in range(tab.shape[0]):
         m = tab[q]
         ll[m] = member_length(x, members[m, 0], members[m, 1])
@@ -195,10 +202,6 @@ def law_forces(x, members, code, tab, yl, bk, k, rest, lid, prm, breaks, pc, pla
             t[m] = k[m] * sy
         else:
             t[m] = 0.0 if se < 0.0 else k[m] * se
-    for q in range(bk.shape[0]):
-        m = bk[q]
-        ll[m] = member_length(x, members[m, 0], members[m, 1])
-        t[m] = buckling(ll[m] - rest[m], rest[m], k[m], prm[lid[m], 0])
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
@@ -208,18 +211,33 @@ def cluster_sums(x, members, rest, cl_members, cl_ptr, cl_share, cl_dynamic, cl_
     order, summed in that order from zero as numpy's ``bincount`` sums them (:meth:`tensfem.clusters.ClusterMap.pool`).
     Where an actuator moves a cluster (``cl_dynamic``), each segment's share l̄_s/l̄_c of the rest lengths of now
     into ``cl_share`` (otherwise the stepper's, computed once with numpy's operations). Each segment's force, its
-    share of the elongation through its law, is :func:`given_force`'s, in the member pass."""
+    share of the elongation through its law, is :func:`given_force`'s, in the member pass. The lengths are written
+    out for 2D and 3D, as in ``member_forces`` (the general loop's length took a third more time on the strip)."""
+    dim = x.shape[1]
     for c in range(cl_ptr.shape[0] - 1):
         stretch = 0.0
-        total = 0.0
         for q in range(cl_ptr[c], cl_ptr[c + 1]):
             m = cl_members[q]
-            lm = member_length(x, members[m, 0], members[m, 1])
+            i = members[m, 0]
+            j = members[m, 1]
+            if dim == 2:
+                d0 = x[j, 0] - x[i, 0]
+                d1 = x[j, 1] - x[i, 1]
+                lm = np.sqrt(d0 * d0 + d1 * d1)
+            elif dim == 3:
+                d0 = x[j, 0] - x[i, 0]
+                d1 = x[j, 1] - x[i, 1]
+                d2 = x[j, 2] - x[i, 2]
+                lm = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            else:
+                lm = member_length(x, i, j)
             ll[m] = lm
             stretch += lm - rest[m]
-            total += rest[m]
         cl_sums[c] = stretch
         if cl_dynamic:
+            total = 0.0
+            for q in range(cl_ptr[c], cl_ptr[c + 1]):
+                total += rest[cl_members[q]]
             for q in range(cl_ptr[c], cl_ptr[c + 1]):
                 m = cl_members[q]
                 cl_share[m] = rest[m] / total
@@ -313,7 +331,7 @@ def drift_flat(x, v, c):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr,
+def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr,
                   cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic):  # pragma: no cover - jitted
     """f += the internal nodal forces (f is zero on entry: the pass that consumes it clears it).
 
@@ -322,7 +340,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid
     mid-run (benchmarks/loop.py times its reference loop both ways). The value is the numpy path's (k s where
     taut; a zero, possibly −0.0, where slack: the same forces), and a NaN stretch still gives a NaN force."""
     if special:
-        law_forces(x, members, code, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll)
+        law_forces(x, members, code, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     if cl_ptr.shape[0] > 1:  # clustered segments: code CLUSTERED, their lengths and forces stored here
         cluster_sums(x, members, rest, cl_members, cl_ptr, cl_share, cl_dynamic, cl_sums, ll)
     dim = x.shape[1]
@@ -336,6 +354,9 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid
                 lm = np.sqrt(d0 * d0 + d1 * d1)
                 s = lm - rest[m]
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
+            elif code[m] == BUCKLING:  # (a pass of its own, as for the other laws, cost as much again)
+                lm = np.sqrt(d0 * d0 + d1 * d1)
+                tm = buckling(lm - rest[m], rest[m], k[m], prm[lid[m], 0])
             else:
                 lm, tm = given_force(m, ll, t, k, cl_share, cl_cable, cl_owner, cl_sums)
             w0 = tm * (d0 / lm)
@@ -355,6 +376,9 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid
                 lm = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
                 s = lm - rest[m]
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
+            elif code[m] == BUCKLING:
+                lm = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                tm = buckling(lm - rest[m], rest[m], k[m], prm[lid[m], 0])
             else:
                 lm, tm = given_force(m, ll, t, k, cl_share, cl_cable, cl_owner, cl_sums)
             w0 = tm * (d0 / lm)
@@ -374,6 +398,9 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid
                 lm = member_length(x, i, j)
                 s = lm - rest[m]
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
+            elif code[m] == BUCKLING:
+                lm = member_length(x, i, j)
+                tm = buckling(lm - rest[m], rest[m], k[m], prm[lid[m], 0])
             else:
                 lm, tm = given_force(m, ll, t, k, cl_share, cl_cable, cl_owner, cl_sums)
             for d in range(dim):
@@ -864,7 +891,7 @@ def kink_work(driven, t0, t1, g0, g1, tl_kind, tl_ptr, tl_t, tl_v, mo_kind, mo_t
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea, am,
                aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t, ll, k, rest,
-               special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums,
+               special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums,
                cl_dynamic, plastic, tcur, conj):  # pragma: no cover - jitted
     """∂E/∂t at time ``tcur``: the load histories', the motions' drivers' and the actuators' power, in the numpy
     path's order, and each drive's G into ``conj`` (``TrussModel.drive_terms``). The motions' f_int is a member
@@ -876,7 +903,7 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
     if mov:
         mf[:] = 0.0
         trial = plastic.copy() if special else plastic
-        member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members,
+        member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members,
                       cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, trial)
         g = motion_rate(g, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, tcur, conj, tl_kind.shape[0])
     if act:
@@ -887,7 +914,7 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
-def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm,
+def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm,
         breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, track, peak,
         f_ext, inv_m, free, stage, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc,
         ground, gp, gn, gk, friction, mu, reg, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere, sk_radius,
@@ -906,7 +933,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     if work:
         g0 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0,
                         ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v,
-                        mf, t, ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share,
+                        mf, t, ll, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share,
                         cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, tcur, conj0)
     for _ in range(n_steps):
         ts = tcur  # the time of the coming kick: the drifts so far advance it
@@ -929,7 +956,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             if fresh:
                 at_time(timed, f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, rest, k, rest0, ea,
                         am, aptr, akind, aprm, atptr, at, av, ts)
-                member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc,
+                member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
                               cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic)
                 contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere,
                                sk_radius)
@@ -957,7 +984,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             # operations; it stays 0 without drives)
             g1 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code,
                             rest0, ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr,
-                            mo_t, mo_v, mf, t, ll, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, cl_members,
+                            mo_t, mo_v, mf, t, ll, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members,
                             cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, tcur, conj1)
             driven = kink_work(driven + 0.5 * h * (g0 + g1), tstart, tcur, conj0, conj1, tl_kind, tl_ptr, tl_t,
                                tl_v, mo_kind, mo_tptr, mo_t, mo_v, akind, atptr, at, av)
@@ -969,7 +996,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi, spare):  # pragma: no cover - jitted
+def part_forces(x, f, t, ll, members, code, k, rest, lid, prm, mlist, lo, hi, spare):  # pragma: no cover - jitted
     """The members ``mlist`` (in index order) add their forces to the ends in [lo, hi): ``member_forces``' loop,
     written out for 2D and 3D in the same way, with the end it does not own sent to this part's ``spare`` row of f
     (never read). Picking the row is a select, not a branch around the stores: with the branches, the threaded 2D
@@ -989,6 +1016,9 @@ def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi, spare):  # p
                 lm = np.sqrt(d0 * d0 + d1 * d1)
                 s = lm - rest[m]
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
+            elif code[m] == BUCKLING:
+                lm = np.sqrt(d0 * d0 + d1 * d1)
+                tm = buckling(lm - rest[m], rest[m], k[m], prm[lid[m], 0])
             else:
                 lm, tm = ll[m], t[m]
             w0 = tm * (d0 / lm)
@@ -1002,6 +1032,9 @@ def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi, spare):  # p
                 lm = member_length(x, i, j)
                 s = lm - rest[m]
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
+            elif code[m] == BUCKLING:
+                lm = member_length(x, i, j)
+                tm = buckling(lm - rest[m], rest[m], k[m], prm[lid[m], 0])
             else:
                 lm, tm = ll[m], t[m]
             for d in range(dim):
@@ -1011,7 +1044,7 @@ def part_forces(x, f, t, ll, members, code, k, rest, mlist, lo, hi, spare):  # p
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False, error_model="numpy")
-def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc, plastic,
+def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic,
                         bounds, mptr, mlist):  # pragma: no cover - jitted
     """``member_forces`` in parallel, owner computes: part p owns the nodes [bounds[p], bounds[p+1]) and goes
     through the members touching them (``mlist[mptr[p]:mptr[p+1]]``, in index order), adding each member's force
@@ -1019,11 +1052,12 @@ def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, b
     kernel (the same bits); a member across two parts is evaluated by both. f has one spare row per part after
     the nodes' rows (see ``part_forces``), cleared here."""
     if special:
-        law_forces(x, members, code, tab, yl, bk, k, rest, lid, prm, breaks, pc, plastic, t, ll)
+        law_forces(x, members, code, tab, yl, k, rest, lid, prm, breaks, pc, plastic, t, ll)
     n = x.shape[0]
     f[n:] = 0.0
     for p in numba.prange(bounds.shape[0] - 1):
-        part_forces(x, f, t, ll, members, code, k, rest, mlist[mptr[p]:mptr[p + 1]], bounds[p], bounds[p + 1], n + p)
+        part_forces(x, f, t, ll, members, code, k, rest, lid, prm, mlist[mptr[p]:mptr[p + 1]], bounds[p],
+                    bounds[p + 1], n + p)
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False, error_model="numpy")
@@ -1076,8 +1110,8 @@ def drift_parallel(x, v, c):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # serial: its passes are the parallel ones
-def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, bk,
-                 lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic,
+def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
+                 prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic,
                  track, peak, f_ext, inv_m, free, bounds, mptr, mlist):  # pragma: no cover - jitted
     # (no clusters here: make_stepper runs a model with clusters on the serial kernel)
     n_eval = 0
@@ -1094,7 +1128,7 @@ def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, 
                 continue
             fresh = not valid
             if fresh:
-                member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, bk, lid, prm, breaks, pc,
+                member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
                                     plastic, bounds, mptr, mlist)
                 n_eval += 1
                 valid = True

@@ -466,7 +466,6 @@ class NumbaStepper(_LocatedBreaks, _DriveWork):
         members = np.ascontiguousarray(s.members)
         tab = np.flatnonzero(code == TABULATED).astype(np.int64)
         yl = np.flatnonzero(np.isin(code, (YIELDING, BREAKING, YIELDING_BAR))).astype(np.int64)  # stateful
-        bk = np.flatnonzero(code == BUCKLING).astype(np.int64)
         actuated = np.concatenate([np.asarray(a.members, dtype=np.int64) for a in model.actuators] +
                                   [np.zeros(0, dtype=np.int64)])
         marked, clusters = _cluster_arrays(s, code, actuated)
@@ -485,9 +484,9 @@ class NumbaStepper(_LocatedBreaks, _DriveWork):
         self._rate = None  # (_DriveWork)
         self._model = self.model = model
         k_w, rest_w = np.array(s.stiffness, order="C"), np.array(s.rest_length, order="C")  # writable copies
-        self._laws: KernelArgs = (members, marked, k_w, rest_w, bool(tab.size or yl.size or bk.size), tab, yl, bk,
-                                       lid,
-                                       prm, breaks, pc, *clusters)
+        # (the buckling bars' forces: in the member pass itself)
+        self._laws: KernelArgs = (members, marked, k_w, rest_w, bool(tab.size or yl.size), tab, yl, lid, prm, breaks,
+                                  pc, *clusters)
         self._forces = (np.zeros(s.n_members), np.zeros(s.n_members))  # t and l of the tabulated / yielding
         self._no_peak = np.zeros(1)
         self._loads = (np.ascontiguousarray(model.f_ext), np.ascontiguousarray(model.inv_mass),
