@@ -13,7 +13,8 @@ linear bars on both backends, slender enough that the strip's prestress buckles 
 their critical load at the end). Just past buckling (m below 10⁻³, as the strip's prestress leaves them) that is
 the series of the complete elliptic integrals and one Newton step; "far past" gives the bars rest lengths 0.5 %
 longer, so that they start at m ≈ 0.005, where it is Newton's method on the integrals by the arithmetic–geometric
-mean (that strip is out of equilibrium: it is timed, not studied). Pulleys with friction: a few
+mean (that strip is out of equilibrium: it is timed, not studied); "below P_cr" gives them a thousand times
+the bending stiffness, so that none buckles (the law's test against Euler's load alone). Pulleys with friction: a few
 of those chains with μ = 0.2 at their pulleys, the rest of the strip plain; their return mapping is the same Python
 code on both backends (each chain's active set compiled by numba, the rest numpy), between the kernel's drift and
 its force pass on the fused one, and under the wave they slip, so it dominates. Usage: python
@@ -93,12 +94,15 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
     n_seg = sum(c.size for c in clustered.clusters)
     buckling = s.with_law(BucklingBar(bending_stiffness=BENDING), s.member_set("bars"))
     far = buckling.replace(rest_length=np.where(s.is_bar, 1.005, 1.0) * s.rest_length)
+    below = s.with_law(BucklingBar(bending_stiffness=1000 * BENDING), s.member_set("bars"))
     few = chains(s)[:PULLEY_CLUSTERS]
     pulleys = s.replace(clusters=few, cluster_friction=[0.2] * len(few))
     cases = {("plain", "numba"): s, ("clustered", "numba"): clustered, ("buckling bars", "numba"): buckling,
-             ("buckling bars, far past", "numba"): far, ("pulleys with friction", "numba"): pulleys,
+             ("buckling bars, far past", "numba"): far, ("buckling bars, below P_cr", "numba"): below,
+             ("pulleys with friction", "numba"): pulleys,
              ("plain", "numpy"): s, ("clustered", "numpy"): clustered, ("buckling bars", "numpy"): buckling,
-             ("buckling bars, far past", "numpy"): far, ("pulleys with friction", "numpy"): pulleys}
+             ("buckling bars, far past", "numpy"): far, ("buckling bars, below P_cr", "numpy"): below,
+             ("pulleys with friction", "numpy"): pulleys}
     if not fused_available():
         cases = {k: v for k, v in cases.items() if k[1] == "numpy"}
     models = {k: TrussModel(v) for k, v in cases.items()}
@@ -110,7 +114,8 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
             rate, last[key] = _rate(model, s.nodes, v0, steps if key[1] == "numba" else steps // 10, dt, key[1])
             rates[key].append(rate)
     special = {"plain": 0, "clustered": n_seg, "buckling bars": int(s.is_bar.sum()),
-               "buckling bars, far past": int(s.is_bar.sum()), "pulleys with friction": sum(c.size for c in few)}
+               "buckling bars, far past": int(s.is_bar.sum()), "buckling bars, below P_cr": int(s.is_bar.sum()),
+               "pulleys with friction": sum(c.size for c in few)}
     out = []
     for (name, backend), r in rates.items():
         base = statistics.median(rates[("plain", backend)])

@@ -144,14 +144,22 @@ def elastica_series(m: Real) -> tuple[Real, Real, Real, Real]:
     return r, dr, q, dq  # type: ignore[return-value]
 
 
-def elastica_series_modulus(short: Real, rest: Real, pk: Real, w: Real) -> tuple[Real, Real]:
+def elastica_constants(pcr: Real, rest: Real, k: Real) -> tuple[Real, Real, Real]:
+    """What a buckled bar's small-m expansion needs of its critical load, rest length and stiffness: pk = P_cr/k,
+    1/(l̄ + pk/2) and c = (l̄/8 + 11 pk/32)/(l̄ + pk/2) (:func:`elastica_series_modulus`), computed at every
+    evaluation here and once per bar for the fused kernel, with the same operations (a number or an array)."""
+    pk = pcr / k
+    inv = 1.0 / (rest + 0.5 * pk)
+    return pk, inv, (0.125 * rest + 0.34375 * pk) * inv
+
+
+def elastica_series_modulus(short: Real, rest: Real, pk: Real, w: Real, c: Real) -> tuple[Real, Real]:
     """The elastica's parameter m and R(m) = 2K/π from w, the small-m expansion's guess (below
     :data:`ELASTICA_SERIES_LIMIT`): the shortening is pk + (l̄ + pk/2) m + (l̄/8 + 11 pk/32) m² + O(m³), pk = P_cr/k,
-    so m₀ = w − c w² with c = (l̄/8 + 11 pk/32)/(l̄ + pk/2) is off by O(w³); one Newton step on
-    h(m) = R (pk R² + l̄ 2 m S/R − shortening) = pk R³ + 2 l̄ m S − shortening R, a polynomial, then leaves
+    so m₀ = w − c w² with c = (l̄/8 + 11 pk/32)/(l̄ + pk/2) (:func:`elastica_constants`) is off by O(w³); one Newton
+    step on h(m) = R (pk R² + l̄ 2 m S/R − shortening) = pk R³ + 2 l̄ m S − shortening R, a polynomial, then leaves
     O(w⁶), and R(m) = R(m₀) − R'(m₀) (the step), off by R'' (the step)²/2 = O(w⁶) (a number or an array, the same
     operations: the fused kernel compiles it)."""
-    c = (0.125 * rest + 0.34375 * pk) / (rest + 0.5 * pk)
     m = w - c * (w * w)
     r, dr, q, dq = elastica_series(m)
     h = pk * (r * r * r) + 2.0 * rest * (m * q) - short * r
@@ -407,13 +415,13 @@ class BucklingBar(MemberLaw):
                       ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """P, dP/d(shortening) and the bending energy of buckled members: by the series where the first guess
         of m is below :data:`ELASTICA_SERIES_LIMIT`, by the mean elsewhere."""
-        pk = pcr / k
-        guess = (short - pk) / (rest + 0.5 * pk)  # the small-m expansion's m (≥ the elastica's)
+        pk, inv, c = elastica_constants(pcr, rest, k)
+        guess = (short - pk) * inv  # the small-m expansion's m (≥ the elastica's)
         near = guess < ELASTICA_SERIES_LIMIT
         out = np.empty((3, short.size))
         if np.any(near):
             n = np.flatnonzero(near)
-            m, r = elastica_series_modulus(short[n], rest[n], pk[n], guess[n])
+            m, r = elastica_series_modulus(short[n], rest[n], pk[n], guess[n], c[n])
             out[:, n] = self._series_elastica(m, r, rest[n], k[n], pcr[n])
         if not np.all(near):
             f = np.flatnonzero(~near)
@@ -441,9 +449,8 @@ class BucklingBar(MemberLaw):
         converged, so that the fused kernel, member by member, takes the same steps and takes P from that
         iterate's K."""
         lo, hi = np.zeros_like(short), np.full_like(short, 1 - 1e-15)
-        pk = pcr / k
-        w = (short - pk) / (rest + 0.5 * pk)
-        c = (0.125 * rest + 0.34375 * pk) / (rest + 0.5 * pk)
+        pk, inv, c = elastica_constants(pcr, rest, k)
+        w = (short - pk) * inv
         m = np.clip(np.where(c * w < 0.5, w - c * (w * w), w), 1e-300, hi)
         active = np.ones(m.shape, dtype=bool)
         eps8 = 8 * np.finfo(float).eps

@@ -8,7 +8,7 @@ from scipy.special import ellipe, ellipk
 
 import tensfem as tf
 from tensfem.dynamics import Recorder, TrussModel, simulate
-from tensfem.laws import ELASTICA_SERIES_LIMIT, BucklingBar, elastica_series_modulus
+from tensfem.laws import ELASTICA_SERIES_LIMIT, BucklingBar, elastica_constants, elastica_series_modulus
 from tensfem.statics import LoadControl, StaticProblem, trace_path
 
 EI, EA, L = 0.01, 1e4, 1.0
@@ -221,7 +221,7 @@ def test_the_series_and_the_mean_meet_at_the_limit():
     pk = pcr / k
     guess = ELASTICA_SERIES_LIMIT * np.array([0.999, 0.9999, 0.99999])
     short = guess * (rest + 0.5 * pk) + pk
-    m, r = elastica_series_modulus(short, rest, pk, guess)
+    m, r = elastica_series_modulus(short, rest, pk, guess, elastica_constants(pcr, rest, k)[2])
     by_series = law._series_elastica(m, r, rest, k, pcr)
     by_mean = law._elastica(law._modulus(short, rest, k, pcr), rest, k, pcr)
     # P, the tangent and the bending energy; by the mean, E − (1 − m)K and the derivatives of K and E lose 1e-13

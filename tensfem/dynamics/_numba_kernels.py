@@ -32,6 +32,7 @@ side.
 """
 
 import math
+import types
 from collections.abc import Callable
 
 import numba
@@ -86,31 +87,34 @@ _elastica_series: Callable[[float], tuple[float, float, float, float]] = laws.el
 elastica_series = numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")(_elastica_series)
 
 
+# a buckled bar's series branch: tensfem.laws' function, compiled (the same bits), a copy that calls the compiled
+# series
+elastica_series_modulus = numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")(
+    types.FunctionType(laws.elastica_series_modulus.__code__, {**vars(laws), "elastica_series": elastica_series},
+                       "elastica_series_modulus"))
+
+
 @numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-def buckling(s, rest, k, ei):  # pragma: no cover - jitted
-    """The axial force of :class:`~tensfem.laws.BucklingBar` at stretch s: k s up to Euler's load, then
-    :func:`buckled`'s. Inlined in the member pass (a bar below its critical load costs a division more than a
-    linear one), the buckled branch a call."""
-    pcr = PI2 * ei / (rest * rest)
-    if not -s * k > pcr:
-        return k * s
-    return buckled(-s, rest, k, pcr)
+def buckling(m, s, rest, k, bc):  # pragma: no cover - jitted
+    """The axial force of :class:`~tensfem.laws.BucklingBar` m at stretch s: k s up to Euler's load, then
+    :func:`buckled`'s. Inlined in the member pass, the buckled branch a call. ``bc[m]`` holds the bar's P_cr and
+    :func:`~tensfem.laws.elastica_constants`, the stepper's (with numpy's operations; the kernel actuates linear
+    members and cables only, so they stay those of the structure): four divisions that took about half the buckled
+    law's time, and the only one of a bar below Euler's load."""
+    if not -s * k[m] > bc[m, 0]:
+        return k[m] * s
+    return buckled(-s, rest[m], k[m], bc[m, 0], bc[m, 1], bc[m, 2], bc[m, 3])
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def buckled(short, rest, k, pcr):  # pragma: no cover - jitted
+def buckled(short, rest, k, pcr, pk, inv, c):  # pragma: no cover - jitted
     """−P of the elastica whose parameter solves the shortening ``short`` of a bar past its critical load
-    ``pcr``, with the numpy path's Newton–bisection steps, member by member (``BucklingBar._modulus`` and
+    ``pcr``, with the numpy path's steps (``BucklingBar._post_buckled``): the series below
+    ``laws.ELASTICA_SERIES_LIMIT``, else Newton–bisection member by member (``BucklingBar._modulus`` and
     ``_elastica``)."""
-    pk = pcr / k
-    guess = (short - pk) / (rest + 0.5 * pk)
-    c = (0.125 * rest + 0.34375 * pk) / (rest + 0.5 * pk)  # laws.elastica_series_modulus
-    if guess < laws.ELASTICA_SERIES_LIMIT:  # by the series: ``BucklingBar._post_buckled``'s operations
-        m = guess - c * (guess * guess)
-        r, dr, q, dq = elastica_series(m)
-        h = pk * (r * r * r) + 2.0 * rest * (m * q) - short * r
-        dh = 3.0 * pk * (r * r) * dr + 2.0 * rest * (q + m * dq) - short * dr
-        r = r - dr * (h / dh)
+    guess = (short - pk) * inv
+    if guess < laws.ELASTICA_SERIES_LIMIT:
+        _, r = elastica_series_modulus(short, rest, pk, guess, c)
         return -(pcr * (r * r))
     lo, hi = 0.0, 1 - 1e-15
     m = min(max(guess - c * (guess * guess) if c * guess < 0.5 else guess, 1e-300), hi)
@@ -331,8 +335,8 @@ def drift_flat(x, v, c):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr,
-                  cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic):  # pragma: no cover - jitted
+def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, bc, cl_members,
+                  cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic):  # pragma: no cover - jitted
     """f += the internal nodal forces (f is zero on entry: the pass that consumes it clears it).
 
     A cable's force is k s times the 0/1 of "a bar, or not slack" rather than a branch: as a wave passes, cables go
@@ -356,7 +360,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             elif code[m] == BUCKLING:  # (a pass of its own, as for the other laws, cost as much again)
                 lm = np.sqrt(d0 * d0 + d1 * d1)
-                tm = buckling(lm - rest[m], rest[m], k[m], prm[lid[m], 0])
+                tm = buckling(m, lm - rest[m], rest, k, bc)
             else:
                 lm, tm = given_force(m, ll, t, k, cl_share, cl_cable, cl_owner, cl_sums)
             w0 = tm * (d0 / lm)
@@ -378,7 +382,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             elif code[m] == BUCKLING:
                 lm = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                tm = buckling(lm - rest[m], rest[m], k[m], prm[lid[m], 0])
+                tm = buckling(m, lm - rest[m], rest, k, bc)
             else:
                 lm, tm = given_force(m, ll, t, k, cl_share, cl_cable, cl_owner, cl_sums)
             w0 = tm * (d0 / lm)
@@ -400,7 +404,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             elif code[m] == BUCKLING:
                 lm = member_length(x, i, j)
-                tm = buckling(lm - rest[m], rest[m], k[m], prm[lid[m], 0])
+                tm = buckling(m, lm - rest[m], rest, k, bc)
             else:
                 lm, tm = given_force(m, ll, t, k, cl_share, cl_cable, cl_owner, cl_sums)
             for d in range(dim):
@@ -891,7 +895,7 @@ def kink_work(driven, t0, t1, g0, g1, tl_kind, tl_ptr, tl_t, tl_v, mo_kind, mo_t
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
 def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0, ea, am,
                aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, mf, t, ll, k, rest,
-               special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums,
+               special, tab, yl, lid, prm, breaks, pc, bc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums,
                cl_dynamic, plastic, tcur, conj):  # pragma: no cover - jitted
     """∂E/∂t at time ``tcur``: the load histories', the motions' drivers' and the actuators' power, in the numpy
     path's order, and each drive's G into ``conj`` (``TrussModel.drive_terms``). The motions' f_int is a member
@@ -903,7 +907,7 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
     if mov:
         mf[:] = 0.0
         trial = plastic.copy() if special else plastic
-        member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members,
+        member_forces(x, mf, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, bc, cl_members,
                       cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, trial)
         g = motion_rate(g, mf, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v, tcur, conj, tl_kind.shape[0])
     if act:
@@ -915,7 +919,7 @@ def drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, a
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # see the module's docstring on the GIL
 def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm,
-        breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, track, peak,
+        breaks, pc, bc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, track, peak,
         f_ext, inv_m, free, stage, has_mass, mass_factor, visc, dash, beta, dof_mass, damped, ke, a0, a1, vt, ve, vc,
         ground, gp, gn, gk, friction, mu, reg, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere, sk_radius,
         timed, t0, x_ref, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, driven, act, am, aptr, akind, aprm,
@@ -933,7 +937,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
     if work:
         g0 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code, rest0,
                         ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr, mo_t, mo_v,
-                        mf, t, ll, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members, cl_ptr, cl_share,
+                        mf, t, ll, k, rest, special, tab, yl, lid, prm, breaks, pc, bc, cl_members, cl_ptr, cl_share,
                         cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, tcur, conj0)
     for _ in range(n_steps):
         ts = tcur  # the time of the coming kick: the drifts so far advance it
@@ -957,7 +961,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
                 at_time(timed, f_ext, fe_t, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, rest, k, rest0, ea,
                         am, aptr, akind, aprm, atptr, at, av, ts)
                 member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
-                              cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic)
+                              bc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic)
                 contact_forces(x, f, ground, gp, gn, gk, sk_node, sk_ptr, sk_targets, sk_k, sk_normal, sk_sphere,
                                sk_radius)
                 n_eval += 1
@@ -984,7 +988,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
             # operations; it stays 0 without drives)
             g1 = drive_rate(x, x_ref, timed, tl_force, tl_kind, tl_prm, tl_ptr, tl_t, tl_v, act, members, code,
                             rest0, ea, am, aptr, akind, aprm, atptr, at, av, mov, mo_d, mo_kind, mo_prm, mo_tptr,
-                            mo_t, mo_v, mf, t, ll, k, rest, special, tab, yl, lid, prm, breaks, pc, cl_members,
+                            mo_t, mo_v, mf, t, ll, k, rest, special, tab, yl, lid, prm, breaks, pc, bc, cl_members,
                             cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic, tcur, conj1)
             driven = kink_work(driven + 0.5 * h * (g0 + g1), tstart, tcur, conj0, conj1, tl_kind, tl_ptr, tl_t,
                                tl_v, mo_kind, mo_tptr, mo_t, mo_v, akind, atptr, at, av)
@@ -996,7 +1000,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def part_forces(x, f, t, ll, members, code, k, rest, lid, prm, mlist, lo, hi, spare):  # pragma: no cover - jitted
+def part_forces(x, f, t, ll, members, code, k, rest, lid, prm, bc, mlist, lo, hi, spare):  # pragma: no cover - jitted
     """The members ``mlist`` (in index order) add their forces to the ends in [lo, hi): ``member_forces``' loop,
     written out for 2D and 3D in the same way, with the end it does not own sent to this part's ``spare`` row of f
     (never read). Picking the row is a select, not a branch around the stores: with the branches, the threaded 2D
@@ -1018,7 +1022,7 @@ def part_forces(x, f, t, ll, members, code, k, rest, lid, prm, mlist, lo, hi, sp
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             elif code[m] == BUCKLING:
                 lm = np.sqrt(d0 * d0 + d1 * d1)
-                tm = buckling(lm - rest[m], rest[m], k[m], prm[lid[m], 0])
+                tm = buckling(m, lm - rest[m], rest, k, bc)
             else:
                 lm, tm = ll[m], t[m]
             w0 = tm * (d0 / lm)
@@ -1034,7 +1038,7 @@ def part_forces(x, f, t, ll, members, code, k, rest, lid, prm, mlist, lo, hi, sp
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
             elif code[m] == BUCKLING:
                 lm = member_length(x, i, j)
-                tm = buckling(lm - rest[m], rest[m], k[m], prm[lid[m], 0])
+                tm = buckling(m, lm - rest[m], rest, k, bc)
             else:
                 lm, tm = ll[m], t[m]
             for d in range(dim):
@@ -1044,7 +1048,7 @@ def part_forces(x, f, t, ll, members, code, k, rest, lid, prm, mlist, lo, hi, sp
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False, error_model="numpy")
-def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, plastic,
+def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc, bc, plastic,
                         bounds, mptr, mlist):  # pragma: no cover - jitted
     """``member_forces`` in parallel, owner computes: part p owns the nodes [bounds[p], bounds[p+1]) and goes
     through the members touching them (``mlist[mptr[p]:mptr[p+1]]``, in index order), adding each member's force
@@ -1056,7 +1060,7 @@ def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, l
     n = x.shape[0]
     f[n:] = 0.0
     for p in numba.prange(bounds.shape[0] - 1):
-        part_forces(x, f, t, ll, members, code, k, rest, lid, prm, mlist[mptr[p]:mptr[p + 1]], bounds[p],
+        part_forces(x, f, t, ll, members, code, k, rest, lid, prm, bc, mlist[mptr[p]:mptr[p + 1]], bounds[p],
                     bounds[p + 1], n + p)
 
 
@@ -1111,7 +1115,7 @@ def drift_parallel(x, v, c):  # pragma: no cover - jitted
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)  # serial: its passes are the parallel ones
 def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, rest, special, tab, yl, lid,
-                 prm, breaks, pc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic,
+                 prm, breaks, pc, bc, cl_members, cl_ptr, cl_share, cl_cable, cl_owner, cl_sums, cl_dynamic, plastic,
                  track, peak, f_ext, inv_m, free, bounds, mptr, mlist):  # pragma: no cover - jitted
     # (no clusters here: make_stepper runs a model with clusters on the serial kernel)
     n_eval = 0
@@ -1129,7 +1133,7 @@ def run_parallel(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, 
             fresh = not valid
             if fresh:
                 member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, prm, breaks, pc,
-                                    plastic, bounds, mptr, mlist)
+                                    bc, plastic, bounds, mptr, mlist)
                 n_eval += 1
                 valid = True
             drift = o + 1 < n_ops and kinds[o + 1] == 0

@@ -44,6 +44,7 @@ from ..laws import (
     BreakingCable,
     MemberLaw,
     describe_type,
+    elastica_constants,
 )
 from ..structure import Structure
 from .drives import Factor, Sine, Table, Twice
@@ -381,6 +382,18 @@ def _cluster_arrays(s: Structure, code: NDArray[np.int64], actuated: NDArray[np.
                                           np.zeros(c.first.size), dynamic)
 
 
+def _buckling_constants(code: NDArray[np.int64], lid: NDArray[np.int64], prm: FloatArray, k: FloatArray,
+                        rest: FloatArray) -> FloatArray:
+    """Each buckling bar's P_cr = π² EI/l̄² and :func:`~tensfem.laws.elastica_constants`, with the numpy law's
+    operations, for the fused kernel (NaN in the other members' rows). The kernel actuates linear members and
+    cables only (:func:`_why_not_fused_actuators`), so these stay those of every evaluation."""
+    out = np.full((code.size, 4), np.nan)
+    b = np.flatnonzero(code == BUCKLING)
+    pcr = np.pi ** 2 * prm[lid[b], 0] / (rest[b] ** 2)  # (BucklingBar.critical_load)
+    out[b] = np.column_stack([pcr, *elastica_constants(pcr, rest[b], k[b])])
+    return out
+
+
 GIVEN = 8  # members whose lengths and forces the stepper hands the kernel: the segments over pulleys with friction
 
 
@@ -484,9 +497,9 @@ class NumbaStepper(_LocatedBreaks, _DriveWork):
         self._rate = None  # (_DriveWork)
         self._model = self.model = model
         k_w, rest_w = np.array(s.stiffness, order="C"), np.array(s.rest_length, order="C")  # writable copies
-        # (the buckling bars' forces: in the member pass itself)
+        # (the buckling bars' forces: in the member pass itself, with their constants)
         self._laws: KernelArgs = (members, marked, k_w, rest_w, bool(tab.size or yl.size), tab, yl, lid, prm, breaks,
-                                  pc, *clusters)
+                                  pc, _buckling_constants(code, lid, prm, k_w, rest_w), *clusters)
         self._forces = (np.zeros(s.n_members), np.zeros(s.n_members))  # t and l of the tabulated / yielding
         self._no_peak = np.zeros(1)
         self._loads = (np.ascontiguousarray(model.f_ext), np.ascontiguousarray(model.inv_mass),
