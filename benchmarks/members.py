@@ -4,9 +4,9 @@ explicit loop.
 The struck 2D strip (the paper's lattice) integrated by velocity Verlet with its cables gathered into clusters
 (chains of up to eight cables that share nodes, walked greedily) against the same strip unclustered, in the same
 process: the rounds are interleaved and each entry is the median over them of the loop's member force evaluations
-per second, with its ratio to the plain strip's median on the same backend. The last column spreads the loop's extra
-time over the members of the new kind alone: what one of them costs, counted in plain members (1 + (1/ratio − 1)
-× all members / those members). A clustered segment costs one more pass
+per second, with the median over them of its ratio to the plain strip's rate of the same round, same backend. The
+last column spreads the loop's extra time over the members of the new kind alone: what one of them costs, counted
+in plain members (1 + (1/ratio − 1) × all members / those members). A clustered segment costs one more pass
 (its length and its cluster's sums, in path order); the member pass then takes its share of the elongation. Buckling
 bars (the elastica law: a buckled bar solves for its elastica's parameter m at every evaluation) are timed against
 linear bars on both backends, slender enough that the strip's prestress buckles them (the table says how many are at
@@ -14,10 +14,10 @@ their critical load at the end). Just past buckling (m below 10⁻³, as the str
 the series of the complete elliptic integrals and one Newton step; "far past" gives the bars rest lengths 0.5 %
 longer, so that they start at m ≈ 0.005, where it is Newton's method on the integrals by the arithmetic–geometric
 mean (that strip is out of equilibrium: it is timed, not studied); "below P_cr" gives them a thousand times
-the bending stiffness, so that none buckles (the law's test against Euler's load alone). Pulleys with friction: a few
-of those chains with μ = 0.2 at their pulleys, the rest of the strip plain; their return mapping is the same Python
-code on both backends (each chain's active set compiled by numba, the rest numpy), between the kernel's drift and
-its force pass on the fused one, and under the wave they slip, so it dominates. Usage: python
+the bending stiffness, so that few buckle (the law's test against Euler's load alone, for most). Pulleys with
+friction: a few of those chains with μ = 0.2 at their pulleys, the rest of the strip plain; their return mapping
+is the same Python code on both backends (each chain's active set compiled by numba, the rest numpy), between the
+kernel's drift and its force pass on the fused one, and under the wave they slip, so it dominates. Usage: python
 benchmarks/members.py [--quick] (writes benchmarks/members.md, or out/benchmarks_quick/members.md).
 """
 
@@ -118,8 +118,8 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
                "pulleys with friction": sum(c.size for c in few)}
     out = []
     for (name, backend), r in rates.items():
-        base = statistics.median(rates[("plain", backend)])
-        ratio = statistics.median(r) / base
+        # each round's rate over the plain strip's of the same round (the machine's speed drifts between rounds)
+        ratio = statistics.median([a / b for a, b in zip(r, rates[("plain", backend)], strict=True)])
         # the loop's extra time, 1/ratio − 1 plain loops, spread over the special members alone
         each = 1.0 + (1.0 / ratio - 1.0) * s.n_members / special[name] if special[name] else 1.0
         what = (f"{len(clustered.clusters)} clusters, {n_seg} segments" if name == "clustered" else
@@ -152,7 +152,7 @@ def atwood_rows(steps: int, rounds: int) -> list[list[Any]]:
 
 
 def section(quick: bool) -> list[str]:
-    size, steps, rounds = ((10, 100), 200, 3) if quick else ((20, 200), 400, 9)
+    size, steps, rounds = ((10, 100), 200, 3) if quick else ((20, 200), 200, 19)
     return ["\n## Member kinds: the cost of clustered cables, pulleys with friction and buckling bars\n",
             __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip() + "\n",
             md_table(["members", "backend", "of which", "members", "member evaluations per second (median)",
