@@ -358,7 +358,7 @@ def member_forces(x, f, t, ll, members, code, k, rest, special, tab, yl, lid, pr
                 lm = np.sqrt(d0 * d0 + d1 * d1)
                 s = lm - rest[m]
                 tm = (k[m] * s) * ((code[m] == 0) | (s >= 0.0))  # a slack cable: 0 (see member_forces)
-            elif code[m] == BUCKLING:  # (a pass of its own, as for the other laws, cost as much again)
+            elif code[m] == BUCKLING:  # (no pass of its own: its cost is the law's arithmetic)
                 lm = np.sqrt(d0 * d0 + d1 * d1)
                 tm = buckling(m, lm - rest[m], rest, k, bc)
             else:
@@ -1000,7 +1000,7 @@ def run(x, v, a, a_valid, n_steps, h, kinds, coefs, f, t, ll, members, code, k, 
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def part_forces(x, f, t, ll, members, code, k, rest, lid, prm, bc, mlist, lo, hi, spare):  # pragma: no cover - jitted
+def part_forces(x, f, t, ll, members, code, k, rest, bc, mlist, lo, hi, spare):  # pragma: no cover - jitted
     """The members ``mlist`` (in index order) add their forces to the ends in [lo, hi): ``member_forces``' loop,
     written out for 2D and 3D in the same way, with the end it does not own sent to this part's ``spare`` row of f
     (never read). Picking the row is a select, not a branch around the stores: with the branches, the threaded 2D
@@ -1060,8 +1060,8 @@ def member_forces_parts(x, f, t, ll, members, code, k, rest, special, tab, yl, l
     n = x.shape[0]
     f[n:] = 0.0
     for p in numba.prange(bounds.shape[0] - 1):
-        part_forces(x, f, t, ll, members, code, k, rest, lid, prm, bc, mlist[mptr[p]:mptr[p + 1]], bounds[p],
-                    bounds[p + 1], n + p)
+        part_forces(x, f, t, ll, members, code, k, rest, bc, mlist[mptr[p]:mptr[p + 1]], bounds[p], bounds[p + 1],
+                    n + p)
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False, error_model="numpy")
