@@ -15,9 +15,11 @@ the series of the complete elliptic integrals and one Newton step; "far past" gi
 longer, so that they start at m ≈ 0.005, where it is Newton's method on the integrals by the arithmetic–geometric
 mean (that strip is out of equilibrium: it is timed, not studied); "below P_cr" gives them a thousand times
 the bending stiffness, so that few buckle (the law's test against Euler's load alone, for most). Pulleys with
-friction: a few of those chains with μ = 0.2 at their pulleys, the rest of the strip plain; their return mapping
-is the same Python code on both backends (each chain's active set compiled by numba, the rest numpy), between the
-kernel's drift and its force pass on the fused one, and under the wave they slip, so it dominates. Usage: python
+friction: a few of those chains with μ = 0.2 at their pulleys, or many, the rest of the strip plain; their return
+mapping is the same code on both backends (the open chains that do not stick settled in one call, compiled by
+numba, the rest numpy), between the kernel's drift and its force pass on the fused one, and under the wave they
+slip. With a few, the step's fixed cost of handing the pulleys to the kernel dominates; with many, their return
+mapping. Usage: python
 benchmarks/members.py [--quick] (writes benchmarks/members.md, or out/benchmarks_quick/members.md).
 """
 
@@ -36,8 +38,9 @@ from tensfem.structure import Structure
 
 #: EI of the strip's bars as elastica bars [N·m²]: a critical load of about 0.05 mN, below the bars' prestress
 BENDING = 4e-9
-#: clusters with friction μ = 0.2 in the strip (their return mapping: the same code on both backends, chain by chain)
+#: clusters with friction μ = 0.2 in the strip (their return mapping: the same code on both backends), a few and many
 PULLEY_CLUSTERS = 8
+MANY_PULLEY_CLUSTERS = 512
 
 
 def chains(s: Structure, longest: int = 8) -> list[np.ndarray]:
@@ -97,12 +100,14 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
     below = s.with_law(BucklingBar(bending_stiffness=1000 * BENDING), s.member_set("bars"))
     few = chains(s)[:PULLEY_CLUSTERS]
     pulleys = s.replace(clusters=few, cluster_friction=[0.2] * len(few))
+    many = chains(s)[:MANY_PULLEY_CLUSTERS]
+    many_pulleys = s.replace(clusters=many, cluster_friction=[0.2] * len(many))
     cases = {("plain", "numba"): s, ("clustered", "numba"): clustered, ("buckling bars", "numba"): buckling,
              ("buckling bars, far past", "numba"): far, ("buckling bars, below P_cr", "numba"): below,
-             ("pulleys with friction", "numba"): pulleys,
+             ("pulleys with friction", "numba"): pulleys, ("pulleys with friction, many", "numba"): many_pulleys,
              ("plain", "numpy"): s, ("clustered", "numpy"): clustered, ("buckling bars", "numpy"): buckling,
              ("buckling bars, far past", "numpy"): far, ("buckling bars, below P_cr", "numpy"): below,
-             ("pulleys with friction", "numpy"): pulleys}
+             ("pulleys with friction", "numpy"): pulleys, ("pulleys with friction, many", "numpy"): many_pulleys}
     if not fused_available():
         cases = {k: v for k, v in cases.items() if k[1] == "numpy"}
     models = {k: TrussModel(v) for k, v in cases.items()}
@@ -115,7 +120,8 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
             rates[key].append(rate)
     special = {"plain": 0, "clustered": n_seg, "buckling bars": int(s.is_bar.sum()),
                "buckling bars, far past": int(s.is_bar.sum()), "buckling bars, below P_cr": int(s.is_bar.sum()),
-               "pulleys with friction": sum(c.size for c in few)}
+               "pulleys with friction": sum(c.size for c in few),
+               "pulleys with friction, many": sum(c.size for c in many)}
     out = []
     for (name, backend), r in rates.items():
         # each round's rate over the plain strip's of the same round (the machine's speed drifts between rounds)
@@ -125,6 +131,8 @@ def rows(size: tuple[int, int], steps: int, rounds: int) -> list[list[Any]]:
         what = (f"{len(clustered.clusters)} clusters, {n_seg} segments" if name == "clustered" else
                 f"{len(few)} clusters with friction, {sum(c.size for c in few)} segments"
                 if name == "pulleys with friction" else
+                f"{len(many)} clusters with friction, {sum(c.size for c in many)} segments"
+                if name == "pulleys with friction, many" else
                 f"{int(s.is_bar.sum())} elastica bars, {_buckled(models[(name, backend)], last[(name, backend)])} "
                 "buckled at the end" if name.startswith("buckling bars") else "")
         out.append([name, backend, what, s.n_members, statistics.median(r), ratio, each])

@@ -24,7 +24,7 @@ import types
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 import scipy.sparse as sp
@@ -194,32 +194,50 @@ class Capstan:
         stretches l − l̄ and rest lengths, the trial state (``stretch``, ``rest``: those for the structure's own
         rest lengths l̄⁰; every array of shape (n_members,) but ``direction``), and the taut runs that slip, for
         the consistent tangent (:func:`slip_tangent`; none without ``runs``: an explicit step needs no tangent)."""
+        trial = stretch, rest, state
         stretch, rest, state = stretch.copy(), rest.copy(), state.copy()
         slips: list[SlipRun] = []
-        stuck = (self._stick(length, direction, stretch, rest, state) if len(self.paths) >= STICK_TOGETHER
+        members, *_, open_path = self._layout
+        bound, ratio = self._bounds(direction)
+        stuck = (self._stick(stretch, rest, state, ratio) if len(self.paths) >= STICK_TOGETHER
                  else np.zeros(len(self.paths), dtype=bool))
-        for path, sign, nodes, mu, ea, held in zip(self.paths, self.signs, self.nodes, self.friction,
-                                                   self.axial_stiffness, stuck, strict=True):
-            if held:  # every pulley within its bound: nothing slides, no work (set by _stick)
-                continue
-            if nodes[0] == nodes[-1]:
-                slips.extend(_loop(path, sign, nodes, float(mu), float(ea), length, direction, stretch, rest, state,
-                                   runs))
-                continue
-            d = sign[:, None] * direction[path]
-            theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[:-1], d[1:]), -1.0, 1.0))
-            seg = _Segments(length[path], rest[path], stretch[path], float(ea), mu * theta)
-            u_old = state[path[:-1]]
-            u, mode, slack = seg.slide(u_old)
-            lbar = seg.rests(u)
-            q = seg.conjugate(lbar)  # the work of friction: the jump of q across each pulley times its slip
-            state[path[-1]] += float(np.sum((q[1:] - q[:-1]) * (u - u_old)))
-            state[path[:-1]] = u
-            stretch[path] = seg.excess(lbar)
-            rest[path] = lbar
-            if runs:
-                slips.extend(seg.slip_runs(np.where(slack, 0, mode), lbar, path, nodes, d, mu))
+        todo = np.flatnonzero(~stuck & open_path)  # (every pulley of a stuck one within its bound: set by _stick)
+        mode, slack = np.zeros(bound.size, dtype=np.int64), np.zeros(bound.size, dtype=bool)
+        if todo.size:  # the open chains, all in one call
+            _chain_functions(todo.size)["slide_open_chains"](todo, self._start, members, self.axial_stiffness,
+                                                             bound, ratio, length, stretch, rest, state, mode, slack)
+        for c in np.flatnonzero(~stuck & ~open_path):
+            slips.extend(_loop(self.paths[c], self.signs[c], self.nodes[c], float(self.friction[c]),
+                               float(self.axial_stiffness[c]), length, direction, stretch, rest, state, runs))
+        if runs:  # the taut runs that slip, for the statics' tangent
+            for c in todo:
+                slips.extend(self._open_runs(int(c), length, direction, trial, rest, mode, slack))
         return stretch, rest, state, tuple(slips)
+
+    @cached_property
+    def _start(self) -> IntArray:
+        """Where each cluster's segments start in :attr:`members`, and their end."""
+        return np.cumsum([0] + [p.size for p in self.paths]).astype(np.int64)
+
+    def _open_runs(self, c: int, length: FloatArray, direction: FloatArray,
+                   trial: tuple[FloatArray, FloatArray, FloatArray], rest: FloatArray, mode: NDArray[np.int64],
+                   slack: NDArray[np.bool_]) -> list[SlipRun]:
+        """Open cluster c's taut runs that slip, at the rest lengths ``rest`` its return mapping found from the
+        ``trial`` stretches, rest lengths and state."""
+        path, nodes, mu = self.paths[c], self.nodes[c], self.friction[c]
+        d = self.signs[c][:, None] * direction[path]
+        theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[:-1], d[1:]), -1.0, 1.0))
+        seg = _Segments(length[path], trial[1][path], trial[0][path], float(self.axial_stiffness[c]), mu * theta)
+        at = slice(int(self._start[c]) - c, int(self._start[c + 1]) - c - 1)
+        return seg.slip_runs(np.where(slack[at], 0, mode[at]), rest[path], path, nodes, d, mu)
+
+    def _bounds(self, direction: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Each pulley's bound μθ, θ its wrap angle from its two segments' path directions, and the tension ratio
+        e^(μθ) (1 + ``CONE_RTOL``) it allows, for every cluster at once (a loop's closing pulley aside)."""
+        members, signs, a, b, _, _, _, mu, *_ = self._layout
+        d = signs[:, None] * direction[members]
+        bound = mu * np.arccos(np.clip(np.einsum("ij,ij->i", d[a], d[b]), -1.0, 1.0))
+        return bound, np.exp(bound) * (1.0 + CONE_RTOL)
 
     @cached_property
     def _layout(self) -> tuple[IntArray, FloatArray, IntArray, IntArray, IntArray, IntArray, FloatArray, FloatArray,
@@ -238,14 +256,12 @@ class Capstan:
                 np.repeat(np.arange(len(self.paths)), [p.size for p in self.paths]),
                 np.array([n[0] != n[-1] for n in self.nodes], dtype=bool))
 
-    def _stick(self, length: FloatArray, direction: FloatArray, stretch: FloatArray, rest: FloatArray,
-               state: FloatArray) -> NDArray[np.bool_]:
-        """Which clusters stick at every pulley (the first pass of :meth:`_Segments.slide`, for all clusters at
-        once, element for element as it computes it); their segments' stretches and rest lengths are set in
-        ``stretch`` and ``rest`` here, and their state stays (no slide, no work)."""
+    def _stick(self, stretch: FloatArray, rest: FloatArray, state: FloatArray, ratio: FloatArray
+               ) -> NDArray[np.bool_]:
+        """Which clusters stick at every pulley (the first pass of :func:`slide_chain`, for all clusters at once,
+        element for element as it computes it, with the ratios of :meth:`_bounds`); their segments' stretches and
+        rest lengths are set in ``stretch`` and ``rest`` here, and their state stays (no slide, no work)."""
         members, signs, a, b, leaves, enters, ea, mu, owner, segment_owner, open_path = self._layout
-        d = signs[:, None] * direction[members]
-        theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[a], d[b]), -1.0, 1.0))
         u = state[members[a]]  # the slid length at each pulley
         rest0, stretch0 = rest[members], stretch[members]
         lbar = rest0.copy()
@@ -253,7 +269,6 @@ class Capstan:
         lbar[enters] += u
         s = stretch0 - (lbar - rest0)
         t = np.where(s > 0, ea * s / lbar, 0.0)
-        ratio = np.exp(mu * theta) * (1.0 + CONE_RTOL)
         out = (t[b] > ratio * t[a]) | (t[a] > ratio * t[b]) | ~np.isfinite(t[a]) | ~np.isfinite(t[b])
         stuck = open_path.copy()  # (a loop takes its own mapping)
         stuck[owner[out]] = False
@@ -517,6 +532,58 @@ def rest_at_ratios(length: FloatArray, c: FloatArray, ea: float, total: float) -
     return out
 
 
+def slide_open_chains(todo: IntArray, start: IntArray, members: IntArray, ea: FloatArray, bound: FloatArray,
+                      ratio: FloatArray, length: FloatArray, stretch: FloatArray, rest: FloatArray, state: FloatArray,
+                      mode: NDArray[np.int64], slack: NDArray[np.bool_]) -> None:
+    """The return mapping of the open clusters ``todo`` (:meth:`Capstan.apply`'s, for each of them): cluster c's
+    segments are ``members[start[c]:start[c + 1]]`` in path order, and its pulley j's bound μθ and tension ratio
+    e^(μθ) (1 + ``CONE_RTOL``) are ``bound`` and ``ratio`` at position ``start[c] − c + j``; :func:`slide_chain`
+    settles each. The segments' stretches and rest lengths at the slid lengths, the slid lengths and the work of
+    friction (the jump of q = t (1 + ε/2) across each pulley times its slip, summed in path order) go into
+    ``stretch``, ``rest`` and ``state`` in place, each pulley's mode and slack flag into ``mode`` and ``slack``.
+    Written element by element with the ``math`` module, as :func:`slide_chain` is: numba compiles it as it
+    stands, with the same bits, and one call settles every cluster (a Python call per cluster cost more than its
+    return mapping)."""
+    for q in range(todo.shape[0]):
+        c = todo[q]
+        a = start[c]
+        n = start[c + 1] - a - 1  # its pulleys
+        p = a - c  # its first pulley's position
+        seg_l = np.empty(n + 1)
+        rest0 = np.empty(n + 1)
+        stretch0 = np.empty(n + 1)
+        u_old = np.empty(n)
+        for s in range(n + 1):
+            m = members[a + s]
+            seg_l[s] = length[m]
+            rest0[s] = rest[m]
+            stretch0[s] = stretch[m]
+            if s < n:
+                u_old[s] = state[m]
+        u, mo, sl = slide_chain(seg_l, rest0, stretch0, ea[c], bound[p:p + n], ratio[p:p + n], u_old)
+        work = 0.0
+        q_before = 0.0
+        for s in range(n + 1):
+            lbar = rest0[s] - u[s] if s < n else rest0[s]
+            if s > 0:
+                lbar = lbar + u[s - 1]
+            x = stretch0[s] - (lbar - rest0[s])
+            t = ea[c] * x / lbar if x > 0 else 0.0
+            qs = t + t * t / (2.0 * ea[c])
+            if s > 0:
+                work = work + (qs - q_before) * (u[s - 1] - u_old[s - 1])
+            q_before = qs
+            m = members[a + s]
+            stretch[m] = x
+            rest[m] = lbar
+        last = members[a + n]
+        state[last] = state[last] + work
+        for j in range(n):
+            state[members[a + j]] = u[j]
+            mode[p + j] = mo[j]
+            slack[p + j] = sl[j]
+
+
 #: calls of :func:`slide_chain` in a process after which it runs compiled by numba, where numba is installed: a short
 #: run (a static path, a small model's few steps) never pays numba's import and compilation (seconds the first
 #: time, half a second from numba's cache), a long one pays it once; interpreted or compiled, the same bits
@@ -525,36 +592,49 @@ _Slide = Callable[..., tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]]
 
 
 class _Runs:
-    """How often :func:`slide_chain` ran in this process, and its compiled form once it has one."""
+    """How many chains :func:`slide_chain` settled in this process, and the compiled forms of it and of
+    :func:`slide_open_chains` once they have them."""
 
     calls = 0
-    compiled: _Slide | None = None
+    compiled: dict[str, Callable[..., object]] | None = None
 
 
-def _slide_chain() -> _Slide:
-    """:func:`slide_chain` as it runs now: interpreted for its first ``COMPILE_AFTER`` calls, then compiled
-    (:func:`compiled_slide_chain`) where numba is installed."""
+def _chain_functions(chains: int = 1) -> dict[str, Callable[..., object]]:
+    """:func:`slide_chain` and :func:`slide_open_chains` as they run now, about to settle ``chains`` chains:
+    interpreted for the first ``COMPILE_AFTER`` chains, then compiled (:func:`compiled_chain_functions`) where
+    numba is installed."""
     if _Runs.compiled is None:
-        _Runs.calls += 1
+        _Runs.calls += chains
         if _Runs.calls < COMPILE_AFTER:
-            return slide_chain
-        _Runs.compiled = compiled_slide_chain() or slide_chain
+            return {"slide_chain": slide_chain, "slide_open_chains": slide_open_chains}
+        _Runs.compiled = compiled_chain_functions() or {"slide_chain": slide_chain,
+                                                        "slide_open_chains": slide_open_chains}
     return _Runs.compiled
 
 
+def _slide_chain() -> _Slide:
+    """:func:`slide_chain` as it runs now (:func:`_chain_functions`)."""
+    return cast(_Slide, _chain_functions()["slide_chain"])
+
+
 def compiled_slide_chain() -> _Slide | None:
-    """:func:`slide_chain` compiled by numba (None where numba is not installed): copies of the five functions that
-    call each other, sharing a namespace where each name is the compiled copy."""
+    """:func:`slide_chain` compiled by numba (None where numba is not installed)."""
+    compiled = compiled_chain_functions()
+    return None if compiled is None else cast(_Slide, compiled["slide_chain"])
+
+
+def compiled_chain_functions() -> dict[str, Callable[..., object]] | None:
+    """:func:`slide_chain` and :func:`slide_open_chains` compiled by numba (None where numba is not installed):
+    copies of the functions that call each other, sharing a namespace where each name is the compiled copy."""
     try:
         import numba
     except ImportError:
         return None
     jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
     space = dict(globals())
-    for fn in (rest_at_ratios, _chain_tensions, _slide_run, _slipping, slide_chain):
+    for fn in (rest_at_ratios, _chain_tensions, _slide_run, _slipping, slide_chain, slide_open_chains):
         space[fn.__name__] = jit(types.FunctionType(fn.__code__, space, fn.__name__))
-    compiled: _Slide = space["slide_chain"]
-    return compiled
+    return {"slide_chain": space["slide_chain"], "slide_open_chains": space["slide_open_chains"]}
 
 
 @dataclass(frozen=True)

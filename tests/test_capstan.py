@@ -289,6 +289,43 @@ def test_the_compiled_return_mapping_gives_the_interpreted_bits() -> None:
 
 
 @pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
+def test_the_compiled_open_chains_give_the_interpreted_bits() -> None:
+    """clusters.slide_open_chains (every open cluster's return mapping in one call), interpreted and compiled: the
+    same bits in every array it writes, on random sets of chains (a subset of them settled, the others untouched)
+    whose pulleys stick, slip both ways and go slack."""
+    from tensfem import clusters
+
+    compiled = clusters.compiled_chain_functions()
+    assert compiled is not None
+    rng = np.random.default_rng(5)
+    modes = np.zeros(3, dtype=int)
+    for _ in range(60):
+        sizes = rng.integers(2, 9, int(rng.integers(1, 6)))
+        start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        n = int(start[-1]) + 3  # members beyond the clusters' stay as they are
+        members = rng.permutation(n)[:start[-1]].astype(np.int64)
+        bound = 0.4 * np.pi * rng.random(int(start[-1]) - sizes.size)
+        ratio = np.exp(bound) * (1.0 + clusters.CONE_RTOL)
+        length = 1.0 + 0.2 * rng.random(n)
+        rest = length * (1.0 - 0.03 * rng.random(n) + 0.004)
+        state = 2e-3 * rng.standard_normal(n)
+        ea = 1e3 * (1.0 + rng.random(sizes.size))
+        todo = np.flatnonzero(rng.random(sizes.size) < 0.8).astype(np.int64)
+        out = []
+        for fn in (clusters.slide_open_chains, compiled["slide_open_chains"]):
+            arrays = (length - rest, rest.copy(), state.copy(), np.zeros(members.size - sizes.size, dtype=np.int64),
+                      np.zeros(members.size - sizes.size, dtype=bool))
+            fn(todo, start, members, ea, bound, ratio, length, *arrays)
+            out.append(arrays)
+        for a, b in zip(*out, strict=True):
+            assert a.tobytes() == b.tobytes()
+        modes += np.bincount(out[0][3] + 1, minlength=3)
+        untouched = np.setdiff1d(np.arange(n), np.concatenate([members[start[c]:start[c + 1]] for c in todo] + [[]]))
+        assert np.array_equal(out[0][1][untouched], rest[untouched])
+    assert modes.min() > 50  # pulleys slipped back, stuck and slipped forward
+
+
+@pytest.mark.skipif(not fused_available(), reason="numba (tensfem[fast]) not installed")
 def test_a_run_whose_return_mapping_turns_compiled_midway_keeps_its_bits(monkeypatch: pytest.MonkeyPatch) -> None:
     """clusters.COMPILE_AFTER: the run switches from the interpreted to the compiled mapping after that many calls,
     and its trajectory is the interpreted run's, bit for bit."""
@@ -307,7 +344,7 @@ def test_a_run_whose_return_mapping_turns_compiled_midway_keeps_its_bits(monkeyp
     monkeypatch.setattr(clusters._Runs, "calls", 0)
     monkeypatch.setattr(clusters, "COMPILE_AFTER", 50)
     switched = run()
-    assert clusters._Runs.compiled is not None and clusters._Runs.compiled is not clusters.slide_chain
+    assert clusters._Runs.compiled is not None and clusters._Runs.compiled["slide_chain"] is not clusters.slide_chain
     for f in ("x", "v", "law_states", "energy"):
         assert np.array_equal(getattr(interpreted, f), getattr(switched, f)), f
     assert interpreted.law_states[-1][2] > 1e-2  # it slipped
