@@ -607,9 +607,10 @@ AUTO_THREADS_MIN_MEMBERS = 100_000
 
 
 # "auto" runs a model with pulleys with friction on the kernel from this many members on: each step hands the
-# pulleys' return mapping (Python's) to the kernel between two calls, which a small model pays for
-# (benchmarks/members.py, the three-member Atwood machine ran slower on the kernel, the strip of about ten
-# thousand members faster)
+# pulleys' return mapping to the kernel between two calls, which a small model pays for (benchmarks/members.py:
+# the three-member Atwood machine runs at about the numpy stepper's speed on the kernel, a few per cent either
+# way from run to run, so it would pay numba's import for nothing; the strip of about ten thousand members runs
+# faster)
 AUTO_PULLEYS_MIN_MEMBERS = 1000
 
 
