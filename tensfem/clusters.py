@@ -584,9 +584,10 @@ def slide_open_chains(todo: IntArray, start: IntArray, members: IntArray, ea: Fl
             slack[p + j] = sl[j]
 
 
-#: calls of :func:`slide_chain` in a process after which it runs compiled by numba, where numba is installed: a short
-#: run (a static path, a small model's few steps) never pays numba's import and compilation (seconds the first
-#: time, half a second from numba's cache), a long one pays it once; interpreted or compiled, the same bits
+#: chains the return mapping settles in a process (:func:`slide_chain`'s calls, alone or in
+#: :func:`slide_open_chains`) after which it runs compiled by numba, where numba is installed: a short run (a static
+#: path, a small model's few steps) never pays numba's import and compilation (seconds the first time, half a second
+#: from numba's cache), a long one pays it once; interpreted or compiled, the same bits
 COMPILE_AFTER = 2000
 _Slide = Callable[..., tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]]
 
