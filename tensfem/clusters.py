@@ -211,7 +211,7 @@ class Capstan:
                                float(self.axial_stiffness[c]), length, direction, stretch, rest, state, runs))
         if runs:  # the taut runs that slip, for the statics' tangent
             for c in todo:
-                slips.extend(self._open_runs(int(c), length, direction, trial, rest, mode, slack))
+                slips.extend(self._open_runs(int(c), length, direction, trial, rest, bound, mode, slack))
         return stretch, rest, state, tuple(slips)
 
     @cached_property
@@ -220,15 +220,14 @@ class Capstan:
         return np.cumsum([0] + [p.size for p in self.paths]).astype(np.int64)
 
     def _open_runs(self, c: int, length: FloatArray, direction: FloatArray,
-                   trial: tuple[FloatArray, FloatArray, FloatArray], rest: FloatArray, mode: NDArray[np.int64],
-                   slack: NDArray[np.bool_]) -> list[SlipRun]:
+                   trial: tuple[FloatArray, FloatArray, FloatArray], rest: FloatArray, bound: FloatArray,
+                   mode: NDArray[np.int64], slack: NDArray[np.bool_]) -> list[SlipRun]:
         """Open cluster c's taut runs that slip, at the rest lengths ``rest`` its return mapping found from the
-        ``trial`` stretches, rest lengths and state."""
+        ``trial`` stretches, rest lengths and state, with the bounds of :meth:`_bounds`."""
         path, nodes, mu = self.paths[c], self.nodes[c], self.friction[c]
-        d = self.signs[c][:, None] * direction[path]
-        theta = np.arccos(np.clip(np.einsum("ij,ij->i", d[:-1], d[1:]), -1.0, 1.0))
-        seg = _Segments(length[path], trial[1][path], trial[0][path], float(self.axial_stiffness[c]), mu * theta)
         at = slice(int(self._start[c]) - c, int(self._start[c + 1]) - c - 1)
+        seg = _Segments(length[path], trial[1][path], trial[0][path], float(self.axial_stiffness[c]), bound[at])
+        d = self.signs[c][:, None] * direction[path]
         return seg.slip_runs(np.where(slack[at], 0, mode[at]), rest[path], path, nodes, d, mu)
 
     def _bounds(self, direction: FloatArray) -> tuple[FloatArray, FloatArray]:
